@@ -55,7 +55,9 @@ __all__ = ["generate", "build_functions", "C_SOURCE_NAME", "C_HEADER_NAME"]
 C_SOURCE_NAME = "panda_dynamics.c"
 C_HEADER_NAME = "panda_dynamics.h"
 GRAVITY_M_PER_S2 = 9.81
-"""Only used to check that the Pinocchio model's gravity is the standard one along -z_B."""
+"""Standard gravity along -z_B (m/s^2): checked against the Pinocchio model's, and written into
+the generated header as ``PANDA_GRAVITY_M_PER_S2`` for the C that must use the same value (the
+tool-model gravity torque in ``PandaImpedance/panda_chain.h``)."""
 
 _ZERO = 1e-14
 """Placement entries smaller than this (URDF's cos(pi/2) = 2.2e-16) are snapped to 0, so the
@@ -341,6 +343,9 @@ def generate(out_dir: str | Path, tool: ToolParams | None = None) -> list[Path]:
             # -Wall -Wextra -Werror: CasADi's helpers leave some arguments (mem, iw, w) unused.
             text = ("#if defined(__GNUC__)\n#pragma GCC diagnostic ignored \"-Wunused-parameter\"\n"
                     "#pragma GCC diagnostic ignored \"-Wunused-function\"\n#endif\n") + text
+        else:
+            text += (f"\n/* gravity the model was generated with (m/s^2), models/codegen_panda.py */\n"
+                     f"#define PANDA_GRAVITY_M_PER_S2 {GRAVITY_M_PER_S2!r}\n")
         paths.append(atomic_write_text(out_dir / name, text))
         (tmp / name).unlink()
     tmp.rmdir()

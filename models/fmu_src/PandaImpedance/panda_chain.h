@@ -15,7 +15,6 @@
 #include "panda_dynamics.h"
 #include "panda_math.h"
 
-#define PC_GRAVITY 9.81 /* m/s^2, the value the CasADi model was generated with */
 
 /* ---- reproducible noise: splitmix64 (Steele, Lea, Flood 2014) + Box-Muller ---------------- */
 
@@ -109,8 +108,8 @@ static inline void pc_tool_gravity_error(const double *J_W, const double *p_U, c
     int i, j;
     panda_tool(NULL, res, iw, w, 0);
     m = mass_res[0];
-    fz = m * PC_GRAVITY;
-    fz_hat = (m + dm) * PC_GRAVITY;
+    fz = m * PANDA_GRAVITY_M_PER_S2;
+    fz_hat = (m + dm) * PANDA_GRAVITY_M_PER_S2;
     /* moment about p_U of the two loads: Σ ± (x - p_U) × (0, 0, f) = (r_y f, -r_x f, 0) */
     wr[0] = 0.0;
     wr[1] = 0.0;
