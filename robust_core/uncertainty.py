@@ -26,7 +26,7 @@ from scipy import stats
 
 from .errors import UserError
 from .fitted import fitted
-from .params import ContactParams
+from .params import ContactParams, ImpedanceParams
 
 __all__ = [
     "BAND_HIGH",
@@ -118,11 +118,29 @@ def _k_t_entry() -> Uncertain:
                      f"fitted (robust_core.fitted): {f.value:g} {f.unit}; spread: {f.uncertainty_source}")
 
 
+def _factor_of_two(key: str, label: str, default: float, unit: str, why: str, repeat: int = 1) -> Uncertain:
+    """A log-uniform bracket of a factor of 2 either side of params.py's ``default`` (read from
+    the parameter class, so the bracket follows the default instead of copying it)."""
+    return Uncertain(key, label, "loguniform", default / 2, 2 * default, "sample",
+                     f"{why}; stated assumption: a factor of 2 either side of params.py's {default:g} {unit}.",
+                     repeat=repeat)
+
+
 def _tissue_damping_entry() -> Uncertain:
-    c = ContactParams().tissue_damping_N_s_per_m  # the bracket follows params.py's default
-    return Uncertain("contact.tissue_damping_N_s_per_m", "tissue damping", "loguniform", c / 2, 2 * c, "sample",
-                     "Kelvin-Voigt c of the tissue under the face (N s/m); stated assumption: a factor of 2 either "
-                     f"side of params.py's {c:g} N s/m (no measurement of the phantom's loss factor).")
+    return _factor_of_two("contact.tissue_damping_N_s_per_m", "tissue damping",
+                          ContactParams().tissue_damping_N_s_per_m, "N s/m",
+                          "Kelvin-Voigt c of the tissue under the face (N s/m); no measurement of the "
+                          "phantom's loss factor")
+
+
+def _armature_entry() -> Uncertain:
+    a = ImpedanceParams().joint_armature_kg_m2
+    if len(set(a)) != 1:  # one scalar drawn for all seven joints
+        raise ValueError(f"impedance.joint_armature_kg_m2 default is not one value for all joints: {a}")
+    return _factor_of_two("impedance.joint_armature_kg_m2", "joint armature", a[0], "kg m²",
+                          "Reflected rotor inertia of every joint (kg m²), one scalar for all seven, about "
+                          "MuJoCo Menagerie's Panda (Franka publishes none; issue 11 asks for its sensitivity). "
+                          "Below ~0.03 the delayed loop of analysis.loop loses stability", repeat=7)
 
 
 UNCERTAIN: tuple[Uncertain, ...] = (
@@ -140,10 +158,7 @@ UNCERTAIN: tuple[Uncertain, ...] = (
               "hydrogel contact (~0.02) up to partly dried gel (0.3), below dry skin on smooth polymer "
               "(0.2-0.6, Derler & Gerhardt, Tribol. Lett. 45, 2012); params.py's 0.1 lies inside."),
     _tissue_damping_entry(),
-    Uncertain("impedance.joint_armature_kg_m2", "joint armature", "loguniform", 0.05, 0.2, "sample",
-              "Reflected rotor inertia of every joint (kg m²), one scalar for all seven; stated assumption: a "
-              "factor of 2 about MuJoCo Menagerie's 0.1 (Franka publishes none; issue 11 asks for its "
-              "sensitivity). Below ~0.03 the delayed loop of analysis.loop loses stability.", repeat=7),
+    _armature_entry(),
     Uncertain("contact.motion_amplitude_m", "body motion amplitude", "uniform", 0.0245, 0.0255, "sample",
               "Vertical amplitude of the second robot's motion (m): the paper's 25 mm (Sec. III) read to its "
               "last digit (± 0.5 mm); the industrial robot repeats to far better.", applies_to="moving"),
