@@ -598,9 +598,13 @@ class RobotParams:
 
 PANDA_REFLEX_FORCE_N: float = 20.0
 """Contact force (N, along x, y and z of the end effector) above which the Panda stops with a
-collision reflex at libfranka's default behaviour: ``setDefaultBehavior`` in libfranka's
-examples/examples_common.cpp sets the upper force thresholds of ``setCollisionBehavior`` to
-{20, 20, 20, 25, 25, 25} (N, N, N, Nm, Nm, Nm)."""
+collision reflex, as franka_ros configures it by default: ``collision_config`` of
+franka_control (docs of frankarobotics/franka_ros, franka_control_node) sets every upper force
+threshold, nominal and during acceleration, to {20, 20, 20, 25, 25, 25} (N, N, N, Nm, Nm, Nm).
+libfranka's own examples (``setDefaultBehavior`` in examples/examples_common.cpp) are stricter:
+20 N while accelerating but 10 N at constant velocity, which the paper's moving-scan peak of
+11.86 N (Sec. III) would have tripped, so the paper's setup cannot have used them; the paper
+does not say which thresholds it set. Stated assumption; ``safety.max_force_N`` overrides it."""
 
 
 @dataclass(frozen=True)
