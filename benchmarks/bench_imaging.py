@@ -1,12 +1,14 @@
 """Speed and PSF of the imaging half, old and new side by side in one run (issues 14 and 16).
 
-1. B-mode image formation, frames/s (issue 14: >= 50; issue 16: never below 20): main's
-   simulator and phantom (loaded from ``git show main:...`` into this process) vs this tree's,
-   on the same neck sweep. The two are different models (issue 16 changed the images), so the
-   figure pairs are speed only; the labels of this tree are checked equal to a full-grid
-   evaluation in tests/test_ultrasound.py.
-2. Pixels/s into the volume (issue 14: >= 50 M/s): main's reconstruct_volume (np.add.at) vs
-   this tree's compiled insertion, on the same images, and the two volumes compared bit for bit.
+1. B-mode image formation, frames/s (issue 14: >= 50; issue 16: never below 20): the reference
+   commit's simulator (``git archive BASE robust_core`` into a temporary folder, imported as its
+   own package by this script run under it in a subprocess, ``--child``) vs this tree's, on the
+   same neck sweep, CPU time (time.process_time: the shared machine's load does not count) and
+   wall. The images of the two trees may differ where the physics changed (issue 16); the
+   fixed-seed statistics are pinned by tests/test_ultrasound.py.
+2. Pixels/s into the volume (issue 14: >= 50 M/s): each tree's reconstruct_volume on the same
+   images (this tree's setting1 images, handed over in a file), and the two volumes compared bit
+   for bit.
 3. ``--pymust``: the PSF of the probe model (robust_core.imaging.ultrasound.Probe) against
    PyMUST's simulation of the same L11-5v probe (pymust.getparam('L11-5v'): simus + rf2iq +
    dasmtx, a focused transmit at the same focus, receive F-number the same) at 3 depths: -6 dB
@@ -14,27 +16,27 @@
    (tests/test_ultrasound.py checks the decorrelation against the PSF), so equal PSFs mean
    equal grain.
 
-Run: PYTHONPATH=. python benchmarks/bench_imaging.py [--frames N] [--pymust]
+Run: PYTHONPATH=. python benchmarks/bench_imaging.py [--frames N] [--base COMMIT] [--pymust]
 """
 
 from __future__ import annotations
 
 import argparse
+import json
+import os
+import shutil
 import subprocess
 import sys
+import tempfile
 import time
-import types
 from pathlib import Path
 
 import numpy as np
 
-from robust_core.imaging.reconstruction import reconstruct_volume
-from robust_core.imaging.ultrasound import simulate_record
-from robust_core.io.record import sweep_record
-from robust_core.params import ImageParams, ToolParams
-from robust_core.scene.phantom import default_phantom
-
 ROOT = Path(__file__).resolve().parents[1]
+BASE = "348ead1"
+"""main when the issue-14 imaging speed work started (the reference of the frames/s figures)."""
+SETTINGS = ("setting1", "setting2", "setting3")
 
 
 def best_of(fn, n=3):
@@ -50,59 +52,68 @@ def best_of(fn, n=3):
     return best, cpu, out
 
 
-def main_module(path: str, name: str, replace: dict[str, str]) -> types.ModuleType:
-    """A module of branch main, compiled from ``git show main:path`` with its relative imports
-    pointed at this tree (or at other main modules)."""
-    src = subprocess.run(["git", "-C", str(ROOT), "show", f"main:{path}"], check=True,
-                         capture_output=True, text=True).stdout
-    for a, b in replace.items():
-        src = src.replace(a, b)
-    mod = types.ModuleType(name)
-    mod.__dict__["__name__"] = name
-    sys.modules[name] = mod
-    exec(compile(src, f"main:{path}", "exec"), mod.__dict__)
-    return mod
+def _child(n_frames: int, images: Path, volume_out: Path) -> dict:
+    """Time image formation and volume insertion with the robust_core on sys.path (this tree's
+    or the reference's). ``images``: the setting1 images to insert (written here if absent)."""
+    from robust_core.imaging.reconstruction import reconstruct_volume
+    from robust_core.imaging.ultrasound import simulate_record
+    from robust_core.io.record import sweep_record
+    from robust_core.params import ToolParams
+    from robust_core.scene.phantom import default_phantom
 
-
-def old_modules():
-    ph = main_module("robust_core/scene/phantom.py", "_main_phantom",
-                     {"from ..errors": "from robust_core.errors", "from ..io.atomic": "from robust_core.io.atomic"})
-    us = main_module("robust_core/imaging/ultrasound.py", "_main_ultrasound",
-                     {"from ..errors": "from robust_core.errors", "from ..params": "from robust_core.params",
-                      "from ..scene.phantom import LABELS": "from _main_phantom import LABELS",
-                      "from ..scene.phantom import GelatinPhantom": "from _main_phantom import GelatinPhantom",
-                      "from ..io.record": "from robust_core.io.record"})
-    rc = main_module("robust_core/imaging/reconstruction.py", "_main_reconstruction",
-                     {"from ..errors": "from robust_core.errors", "from ..params": "from robust_core.params",
-                      "from ..geometry.frames": "from robust_core.geometry.frames",
-                      "from ..io.pointcloud": "from robust_core.io.pointcloud"})
-    return ph, us, rc
-
-
-def bench_speed(n_frames: int) -> None:
-    old_ph, old_us, old_rc = old_modules()
-    im = ImageParams()
     T_F_U = ToolParams().T_F_U
     ph = default_phantom()
     rec = sweep_record(ph, 0.533, 0.08, 0.16, n_frames, T_F_U, press_m=0.002)
-    n = rec.n_frames
     simulate_record(rec, "setting1", ph)    # compile the kernels (numba cache) outside the timing
-    print(f"image formation (460 x 256 frames, {n}-frame neck sweep, best of 2; wall and CPU time)")
-    for name in ("setting1", "setting2", "setting3"):
-        t_old, c_old, _ = best_of(lambda name=name: old_us.simulate_record(rec, name, old_ph.default_phantom()), 2)
-        t_new, c_new, _ = best_of(lambda name=name: simulate_record(rec, name, ph), 2)
-        print(f"  {name}: main {n / t_old:6.1f} frames/s (CPU {n / c_old:6.1f})   this tree {n / t_new:6.1f} "
-              f"frames/s (CPU {n / c_new:6.1f})   ratio {c_old / c_new:5.2f}   (issue 14 target >= 50, issue 16 floor 20)")
-    imgs = simulate_record(rec, "setting1", ph)
-    n_px = int((~np.all(imgs == 0, axis=1)).sum()) * im.n_rows
+    out = {"n_frames": rec.n_frames}
+    for name in SETTINGS:
+        wall, cpu, _ = best_of(lambda name=name: simulate_record(rec, name, ph), 2)
+        out[name] = {"wall_s": wall, "cpu_s": cpu}
+    if not images.exists():
+        np.save(images, simulate_record(rec, "setting1", ph))
+    imgs = np.load(images)
+    out["n_px"] = int((~np.all(imgs == 0, axis=1)).sum()) * imgs.shape[1]
     reconstruct_volume(imgs[:2], rec.frame_T_B_F[:2], T_F_U, fill=False)     # compile
-    t_old, c_old, v_old = best_of(lambda: old_rc.reconstruct_volume(imgs, rec.frame_T_B_F, T_F_U, spacing_m=3e-4, fill=False), 3)
-    t_new, c_new, v_new = best_of(lambda: reconstruct_volume(imgs, rec.frame_T_B_F, T_F_U, spacing_m=3e-4, fill=False), 3)
-    same = np.array_equal(v_old.data, v_new.data) and np.array_equal(v_old.count, v_new.count)
-    print(f"volume insertion ({n_px / 1e6:.1f} M pixels, {v_new.data.shape} voxels at 0.3 mm, best of 3; wall and CPU)")
-    print(f"  main (np.add.at) {n_px / t_old / 1e6:6.1f} M px/s (CPU {n_px / c_old / 1e6:6.1f})   this tree (compiled) "
-          f"{n_px / t_new / 1e6:6.1f} M px/s (CPU {n_px / c_new / 1e6:6.1f})   ratio {c_old / c_new:5.2f}   "
-          f"same volume bit for bit: {same}   (target >= 50)")
+    wall, cpu, vol = best_of(lambda: reconstruct_volume(imgs, rec.frame_T_B_F, T_F_U, spacing_m=3e-4, fill=False), 3)
+    out["volume"] = {"wall_s": wall, "cpu_s": cpu, "shape": list(vol.data.shape)}
+    np.savez(volume_out, data=vol.data, count=vol.count)
+    return out
+
+
+def bench_speed(n_frames: int, base: str) -> None:
+    sys.path.insert(0, str(ROOT))
+    from benchmarks.bench_fmu_speed import reference_tree
+
+    tmp = Path(tempfile.mkdtemp(prefix="bench-imaging-"))
+    try:
+        trees = {"new": ROOT, "old": reference_tree(base, tmp / "old", "robust_core")}
+        res = {}
+        for k, tree in trees.items():       # new first: it writes the images both trees insert
+            env = dict(os.environ, PYTHONPATH=str(tree))
+            r = subprocess.run([sys.executable, str(Path(__file__).resolve()), "--child", "--frames", str(n_frames),
+                                "--images", str(tmp / "images.npy"), "--volume", str(tmp / f"volume-{k}.npz")],
+                               cwd=tree, env=env, check=True, capture_output=True, text=True)
+            res[k] = json.loads(r.stdout.strip().splitlines()[-1])
+        n = res["new"]["n_frames"]
+        print(f"image formation (460 x 256 frames, {n}-frame neck sweep, best of 2); reference = {base}")
+        print(f"{'':10s} {'old fps (CPU)':>14s} {'new fps (CPU)':>14s} {'old/new CPU':>12s} "
+              f"{'old fps (wall)':>15s} {'new fps (wall)':>15s}")
+        for name in SETTINGS:
+            o, w = res["old"][name], res["new"][name]
+            print(f"{name:10s} {n / o['cpu_s']:14.1f} {n / w['cpu_s']:14.1f} {o['cpu_s'] / w['cpu_s']:12.2f} "
+                  f"{n / o['wall_s']:15.1f} {n / w['wall_s']:15.1f}")
+        print("  (issue 14 target >= 50 frames/s, issue 16 floor 20)")
+        vo, vn = (np.load(tmp / f"volume-{k}.npz") for k in ("old", "new"))
+        same = np.array_equal(vo["data"], vn["data"]) and np.array_equal(vo["count"], vn["count"])
+        n_px = res["new"]["n_px"]
+        o, w = res["old"]["volume"], res["new"]["volume"]
+        print(f"volume insertion ({n_px / 1e6:.1f} M pixels, {tuple(w['shape'])} voxels at 0.3 mm, best of 3; "
+              f"the same images in both trees)")
+        print(f"  old {n_px / o['cpu_s'] / 1e6:6.1f} M px/s (CPU; wall {n_px / o['wall_s'] / 1e6:6.1f})   "
+              f"new {n_px / w['cpu_s'] / 1e6:6.1f} M px/s (CPU; wall {n_px / w['wall_s'] / 1e6:6.1f})   "
+              f"old/new CPU {o['cpu_s'] / w['cpu_s']:5.2f}   same volume bit for bit: {same}   (target >= 50)")
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
 
 
 def _fwhm(x: np.ndarray, y: np.ndarray) -> float:
@@ -172,11 +183,18 @@ def bench_pymust() -> None:
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--frames", type=int, default=120)
+    ap.add_argument("--base", default=BASE, help=f"reference commit (default {BASE})")
     ap.add_argument("--pymust", action="store_true", help="also compare the PSF with PyMUST's")
     ap.add_argument("--no-speed", action="store_true")
+    ap.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
+    ap.add_argument("--images", type=Path, help=argparse.SUPPRESS)
+    ap.add_argument("--volume", type=Path, help=argparse.SUPPRESS)
     args = ap.parse_args()
+    if args.child:
+        print(json.dumps(_child(args.frames, args.images, args.volume)))
+        return
     if not args.no_speed:
-        bench_speed(args.frames)
+        bench_speed(args.frames, args.base)
     if args.pymust:
         bench_pymust()
 
