@@ -11,7 +11,8 @@
    for bit.
 3. ``--pymust``: the PSF of the probe model (robust_core.imaging.ultrasound.Probe) against
    PyMUST's simulation of the same L11-5v probe (pymust.getparam('L11-5v'): simus + rf2iq +
-   dasmtx, a focused transmit at the same focus, receive F-number the same) at 3 depths: -6 dB
+   dasmtx, a focused transmit at the same focus and F-number, receive F-number the same) at 3
+   depths (and 3 more near the focus): -6 dB
    lateral and axial widths of a point's envelope. Speckle grain is the PSF's autocorrelation
    (tests/test_ultrasound.py checks the decorrelation against the PSF), so equal PSFs mean
    equal grain.
@@ -131,26 +132,44 @@ def _fwhm(x: np.ndarray, y: np.ndarray) -> float:
     return float(xr - xl)
 
 
-def pymust_psf(depths_m, focus_m: float, f_number_rx: float, n_lateral: int = 25, half_m: float = 1.2e-3):
+def pymust_psf(depths_m, focus_m: float, f_number_rx: float, n_lateral: int = 25, half_m: float = 1.2e-3,
+               f_number_tx: float = 2.0, window_m: float = 1.5e-3):
     """PyMUST's -6 dB lateral and axial widths (m) of a point's envelope at each depth: the
-    L11-5v with a plane-wave transmit (``focus_m`` = inf) or focused at (0, focus_m), receive
-    F-number ``f_number_rx``; the point moved across the beam (two-way lateral profile of the
-    line x = 0) and on the axis (axial profile)."""
+    L11-5v with a plane-wave transmit (``focus_m`` = inf) or focused at (0, focus_m) by the
+    central elements within D_tx = focus_m / f_number_tx (as the probe model's transmit aperture;
+    PyMUST's txdelay alone fires all 128 elements, F# 0.5 at 20 mm), receive F-number
+    ``f_number_rx``; the point moved across the beam (the two-way lateral profile of the line
+    x = 0, as a line-by-line scan sees it) and on the axis (axial profile), the envelope's peak
+    searched over depth +- ``window_m``.
+
+    Focused: dasmtx's transmit times come from the virtual-source model
+    (``param.useVirtualSource``); its default, min over elements of (delay c + distance), is
+    early beyond the focus (by ~1.5 mm of depth at 35 mm for the full aperture), which put the
+    echo outside a +-1 mm window and made the beam look narrower than the receive beam alone."""
     import pymust
     p = pymust.getparam("L11-5v")
     p.fs = 4 * p.fc
     p.fnumber = f_number_rx
-    tx = pymust.txdelay(p, 0.0) if not np.isfinite(focus_m) else pymust.txdelay(0.0, focus_m, p)
+    if np.isfinite(focus_m):
+        xe = (np.arange(p.Nelements) - (p.Nelements - 1) / 2) * p.pitch
+        on = np.abs(xe) <= min(focus_m / f_number_tx, p.Nelements * p.pitch) / 2
+        tx = np.asarray(pymust.txdelay(0.0, focus_m, p), dtype=float).reshape(1, -1)
+        tx = np.where(on, tx - tx[0, on].min(), np.nan)       # NaN: the element does not fire
+        p.TXapodization = on.astype(float)
+        p.useVirtualSource = True
+    else:
+        tx = pymust.txdelay(p, 0.0)
     out = []
     for z in depths_m:
         xs = np.linspace(-half_m, half_m, n_lateral)
-        zz = np.linspace(z - 1e-3, z + 1e-3, 81)
+        zz = np.linspace(z - window_m, z + window_m, int(round(2 * window_m / 25e-6)) + 1)
         amp = []
         M, shape = None, None
         for x in xs:
             RF, _ = pymust.simus(np.array([x]), np.array([z]), np.array([1.0]), tx, p)
             IQ = pymust.rf2iq(RF, p)
             if IQ.shape != shape:
+                p.pop("TXdelay", None)       # simus stored it; NaN != NaN fails dasmtx's check
                 M, shape = pymust.dasmtx(IQ, np.zeros_like(zz), zz, tx, p), IQ.shape
             env = np.abs(M @ IQ.flatten(order="F"))
             amp.append(env.max())
@@ -167,10 +186,10 @@ def bench_pymust() -> None:
     f = 7.6e6          # the L11-5v's centre frequency (getparam)
     k = 2 * np.sqrt(2 * np.log(2))
     for label, pr in (("plane-wave transmit", replace(Probe(), transmit_focus_m=np.inf)),
-                      ("transmit focused at 20 mm", Probe())):
-        depths = (0.010, 0.020, 0.035)
+                      ("transmit focused at 20 mm, F# 2", Probe())):
+        depths = (0.010, 0.020, 0.035) if not np.isfinite(pr.transmit_focus_m) else (0.010, 0.014, 0.017, 0.020, 0.023, 0.027, 0.035)
         t = time.perf_counter()
-        pm = pymust_psf(depths, pr.transmit_focus_m, pr.f_number_rx)
+        pm = pymust_psf(depths, pr.transmit_focus_m, pr.f_number_rx, f_number_tx=pr.f_number_tx)
         print(f"PSF -6 dB widths, L11-5v at 7.6 MHz, {label}, receive F# {pr.f_number_rx} "
               f"(PyMUST simus + rf2iq + dasmtx, {time.perf_counter() - t:.1f} s)")
         for z, (lat, ax) in zip(depths, pm):

@@ -259,11 +259,13 @@ def test_bad_setting_name():
     assert set(PRESETS) == {"setting1", "setting2", "setting3"}
 
 
-def test_psf_within_25_percent_of_pymust_for_the_l11_5v():
+@pytest.mark.parametrize("focused", [False, True], ids=["plane-wave", "focused-20mm"])
+def test_psf_within_25_percent_of_pymust_for_the_l11_5v(focused):
     """Issue 16: the probe model's PSF (so its speckle grain, see the decorrelation test) against
-    PyMUST's simulation of the same probe (pymust.getparam('L11-5v'), plane-wave transmit,
-    receive F# 1.75) at 3 depths, -6 dB widths of a point's envelope, lateral and axial. Small:
-    9 lateral positions per depth (~3 s)."""
+    PyMUST's simulation of the same probe (pymust.getparam('L11-5v'); a plane-wave transmit, or
+    the default transmit focus 20 mm at F# 2; receive F# 1.75) at 10, 20 and 35 mm (before, at
+    and beyond the focus), -6 dB widths of a point's envelope, lateral and axial. Small: 9
+    lateral positions per depth (~3 s per transmit)."""
     import importlib.util
     from dataclasses import replace
     from pathlib import Path
@@ -274,13 +276,18 @@ def test_psf_within_25_percent_of_pymust_for_the_l11_5v():
         "bench_imaging", Path(__file__).resolve().parents[1] / "benchmarks" / "bench_imaging.py")
     bench = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(bench)
-    pr = replace(Probe(), transmit_focus_m=np.inf)
+    pr = Probe() if focused else replace(Probe(), transmit_focus_m=np.inf)
+    assert not focused or pr.transmit_focus_m == 0.020
     depths = (0.010, 0.020, 0.035)
-    got = bench.pymust_psf(depths, np.inf, pr.f_number_rx, n_lateral=9, half_m=0.6e-3)
+    got = bench.pymust_psf(depths, pr.transmit_focus_m, pr.f_number_rx, n_lateral=9, half_m=0.6e-3,
+                           f_number_tx=pr.f_number_tx)
     k = 2 * np.sqrt(2 * np.log(2))
     for z, (lat, ax) in zip(depths, got):
         assert k * float(pr.sigma_lateral_m(z, 7.6e6)) == pytest.approx(lat, rel=0.25), z
         assert k * pr.sigma_axial_m(7.6e6) == pytest.approx(ax, rel=0.25), z
+    if focused:      # the focus narrows PyMUST's beam and the model's alike
+        assert got[1][0] < 0.85 * min(got[0][0], got[2][0])
+        assert pr.sigma_lateral_m(0.020, 7.6e6) < 0.85 * min(pr.sigma_lateral_m(np.array([0.010, 0.035]), 7.6e6))
 
 
 def test_specular_wall_echo_drops_out_laterally():
