@@ -53,9 +53,10 @@ def best_of(fn, n=3):
     return best, cpu, out
 
 
-def _child(n_frames: int, images: Path, volume_out: Path) -> dict:
+def _child(n_frames: int, images: Path, volume_out: Path, frames_out: Path) -> dict:
     """Time image formation and volume insertion with the robust_core on sys.path (this tree's
-    or the reference's). ``images``: the setting1 images to insert (written here if absent)."""
+    or the reference's). ``images``: the setting1 images to insert (written here if absent);
+    ``frames_out``: every setting's images, to compare the trees'."""
     from robust_core.imaging.reconstruction import reconstruct_volume
     from robust_core.imaging.ultrasound import simulate_record
     from robust_core.io.record import sweep_record
@@ -70,6 +71,7 @@ def _child(n_frames: int, images: Path, volume_out: Path) -> dict:
     for name in SETTINGS:
         wall, cpu, _ = best_of(lambda name=name: simulate_record(rec, name, ph), 2)
         out[name] = {"wall_s": wall, "cpu_s": cpu}
+    np.savez_compressed(frames_out, **{name: simulate_record(rec, name, ph) for name in SETTINGS})
     if not images.exists():
         np.save(images, simulate_record(rec, "setting1", ph))
     imgs = np.load(images)
@@ -81,22 +83,29 @@ def _child(n_frames: int, images: Path, volume_out: Path) -> dict:
     return out
 
 
-def bench_speed(n_frames: int, base: str) -> None:
+def bench_speed(n_frames: int, base: str, rounds: int) -> None:
     sys.path.insert(0, str(ROOT))
     from benchmarks.bench_fmu_speed import reference_tree
 
     tmp = Path(tempfile.mkdtemp(prefix="bench-imaging-"))
     try:
         trees = {"new": ROOT, "old": reference_tree(base, tmp / "old", "robust_core")}
-        res = {}
-        for k, tree in trees.items():       # new first: it writes the images both trees insert
-            env = dict(os.environ, PYTHONPATH=str(tree))
-            r = subprocess.run([sys.executable, str(Path(__file__).resolve()), "--child", "--frames", str(n_frames),
-                                "--images", str(tmp / "images.npy"), "--volume", str(tmp / f"volume-{k}.npz")],
-                               cwd=tree, env=env, check=True, capture_output=True, text=True)
-            res[k] = json.loads(r.stdout.strip().splitlines()[-1])
+        res: dict = {}
+        for _ in range(rounds):             # interleaved rounds, the least disturbed figure of each
+            for k, tree in trees.items():   # new first: it writes the images both trees insert
+                env = dict(os.environ, PYTHONPATH=str(tree))
+                r = subprocess.run([sys.executable, str(Path(__file__).resolve()), "--child", "--frames", str(n_frames),
+                                    "--images", str(tmp / "images.npy"), "--volume", str(tmp / f"volume-{k}.npz"),
+                                    "--frames-out", str(tmp / f"frames-{k}.npz")],
+                                   cwd=tree, env=env, check=True, capture_output=True, text=True)
+                got = json.loads(r.stdout.strip().splitlines()[-1])
+                prev = res.setdefault(k, got)
+                for key in SETTINGS + ("volume",):
+                    for t in ("wall_s", "cpu_s"):
+                        prev[key][t] = min(prev[key][t], got[key][t])
         n = res["new"]["n_frames"]
-        print(f"image formation (460 x 256 frames, {n}-frame neck sweep, best of 2); reference = {base}")
+        print(f"image formation (460 x 256 frames, {n}-frame neck sweep, best of 2 x {rounds} interleaved rounds); "
+              f"reference = {base}")
         print(f"{'':10s} {'old fps (CPU)':>14s} {'new fps (CPU)':>14s} {'old/new CPU':>12s} "
               f"{'old fps (wall)':>15s} {'new fps (wall)':>15s}")
         for name in SETTINGS:
@@ -104,12 +113,17 @@ def bench_speed(n_frames: int, base: str) -> None:
             print(f"{name:10s} {n / o['cpu_s']:14.1f} {n / w['cpu_s']:14.1f} {o['cpu_s'] / w['cpu_s']:12.2f} "
                   f"{n / o['wall_s']:15.1f} {n / w['wall_s']:15.1f}")
         print("  (issue 14 target >= 50 frames/s, issue 16 floor 20)")
+        fo, fn = (np.load(tmp / f"frames-{k}.npz") for k in ("old", "new"))
+        for name in SETTINGS:
+            d = np.abs(fo[name].astype(int) - fn[name].astype(int))
+            print(f"  images {name}, old vs new: {np.mean(d == 0):.5%} of pixels equal, {np.mean(d > 1):.5%} differ "
+                  f"by more than 1 grey level, max |difference| {d.max()}")
         vo, vn = (np.load(tmp / f"volume-{k}.npz") for k in ("old", "new"))
         same = np.array_equal(vo["data"], vn["data"]) and np.array_equal(vo["count"], vn["count"])
         n_px = res["new"]["n_px"]
         o, w = res["old"]["volume"], res["new"]["volume"]
-        print(f"volume insertion ({n_px / 1e6:.1f} M pixels, {tuple(w['shape'])} voxels at 0.3 mm, best of 3; "
-              f"the same images in both trees)")
+        print(f"volume insertion ({n_px / 1e6:.1f} M pixels, {tuple(w['shape'])} voxels at 0.3 mm, best of 3 x "
+              f"{rounds}; the same images in both trees)")
         print(f"  old {n_px / o['cpu_s'] / 1e6:6.1f} M px/s (CPU; wall {n_px / o['wall_s'] / 1e6:6.1f})   "
               f"new {n_px / w['cpu_s'] / 1e6:6.1f} M px/s (CPU; wall {n_px / w['wall_s'] / 1e6:6.1f})   "
               f"old/new CPU {o['cpu_s'] / w['cpu_s']:5.2f}   same volume bit for bit: {same}   (target >= 50)")
@@ -202,18 +216,20 @@ def bench_pymust() -> None:
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--frames", type=int, default=120)
+    ap.add_argument("--rounds", type=int, default=2, help="interleaved old/new rounds (least time wins)")
     ap.add_argument("--base", default=BASE, help=f"reference commit (default {BASE})")
     ap.add_argument("--pymust", action="store_true", help="also compare the PSF with PyMUST's")
     ap.add_argument("--no-speed", action="store_true")
     ap.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--images", type=Path, help=argparse.SUPPRESS)
     ap.add_argument("--volume", type=Path, help=argparse.SUPPRESS)
+    ap.add_argument("--frames-out", type=Path, help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.child:
-        print(json.dumps(_child(args.frames, args.images, args.volume)))
+        print(json.dumps(_child(args.frames, args.images, args.volume, args.frames_out)))
         return
     if not args.no_speed:
-        bench_speed(args.frames, args.base)
+        bench_speed(args.frames, args.base, args.rounds)
     if args.pymust:
         bench_pymust()
 

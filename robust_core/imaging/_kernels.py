@@ -18,6 +18,13 @@ _F2 = np.uint64(0x94D049BB133111EB)
 _INV32 = 2.0 ** -32
 _MASK21 = np.uint64((1 << 21) - 1)
 _INV21 = 2.0 ** -21
+# the carrier phase exp(-i 2 k z) from a table (4096 steps per turn, linear between them: error
+# < 1.2e-6 of the amplitude, below float32's resolution of the accumulated field): np.cos and
+# np.sin were ~40 % of the splat's time
+_NPH = 4096
+_PH_SCALE = _NPH / (2.0 * np.pi)
+_COS = np.cos(np.arange(_NPH + 1) * 2.0 * np.pi / _NPH)
+_SIN = np.sin(np.arange(_NPH + 1) * 2.0 * np.pi / _NPH)
 
 
 @njit(cache=True, inline="always")
@@ -61,6 +68,8 @@ def splat_scatterers(o, ex, ey, ez, push_px, cell_m, half_slab_m, seed, axis, lo
     x_reach = 0.5 * width_m + (half_k + 1) * pix_w + col_reach
     z_lo = -np.max(push_px) * pix_h - 2.0 * pix_h - col_reach
     z_hi = n_rows * pix_h + pix_h + col_reach
+    inv_sig = 64.0 / elev_sigma_m
+    inv_norm = 1.0 / elev_norm
     for iu in range(lo[0], hi[0] + 1):
         for iv in range(lo[1], hi[1] + 1):
             cu = (iu + 0.5) * cell_m - o[au]
@@ -107,19 +116,22 @@ def splat_scatterers(o, ex, ey, ez, push_px, cell_m, half_slab_m, seed, axis, lo
                 if g == 0.0:
                     continue
                 # elevation weight exp(-u^2/2), u = |y|/sigma, from a table (1/64 steps, linear)
-                u = abs(y) / elev_sigma_m[rn] * 64.0
+                u = abs(y) * inv_sig[rn]
                 iu0 = int(u)
                 if iu0 >= elev_table.size - 1:
                     continue
                 fw = u - iu0
-                w = g * (elev_table[iu0] * (1.0 - fw) + elev_table[iu0 + 1] * fw) / elev_norm[rn]
+                w = g * (elev_table[iu0] * (1.0 - fw) + elev_table[iu0 + 1] * fw) * inv_norm[rn]
                 # the cell's circular complex Gaussian amplitude (a seeded table, hashed index),
                 # turned by the carrier phase exp(-i 2 k z)
                 h2 = hash_u64(iu, iv, ia, seed + np.uint64(0x5851F42D4C957F2D))
                 ti = int(h2 >> np.uint64(48))
-                ph = two_k * z
-                cph = np.cos(ph)
-                sph = np.sin(ph)
+                ph = two_k * z * _PH_SCALE
+                fl = np.floor(ph)
+                ip = int(fl) & (_NPH - 1)
+                fp = ph - fl
+                cph = _COS[ip] + fp * (_COS[ip + 1] - _COS[ip])
+                sph = _SIN[ip] + fp * (_SIN[ip + 1] - _SIN[ip])
                 are = w * (amp_re[ti] * cph + amp_im[ti] * sph)
                 aim = w * (amp_im[ti] * cph - amp_re[ti] * sph)
                 # bilinear onto the half-pixel grid: column index 2 cf + pad, rows r0, r0 + 1
