@@ -525,17 +525,15 @@ class BModeSimulator:
         """Per-pixel amplitude loss (attenuation x transmission above the pixel) and the
         specular sources (rows, cols, amplitudes) at the boundaries (module doc, 3-4)."""
         im, s = self.image, self.settings
-        Z = _Z_LUT[lab]
-        cs = _C_LUT[lab]
+        Z = cv2.LUT(lab, _Z_LUT)
         # in-plane boundary normal from the smoothed impedance map: incidence angle theta
         Zs = cv2.GaussianBlur(Z, (0, 0), 1.0)
         gx = cv2.Sobel(Zs, cv2.CV_32F, 1, 0, ksize=3) / np.float32(im.pixel_width_m)
         gz = cv2.Sobel(Zs, cv2.CV_32F, 0, 1, ksize=3) / np.float32(im.pixel_height_m)
-        dZ = Z[1:] - Z[:-1]
-        br, bc = np.nonzero(dZ != 0)
+        br, bc = np.nonzero(Z[1:] != Z[:-1])
         rows = br + 1
         Z1, Z2 = Z[br, bc].astype(float), Z[rows, bc].astype(float)
-        c1, c2 = cs[br, bc].astype(float), cs[rows, bc].astype(float)
+        c1, c2 = _C_LUT[lab[br, bc]].astype(float), _C_LUT[lab[rows, bc]].astype(float)
         gxx, gzz = gx[br, bc] + gx[rows, bc], gz[br, bc] + gz[rows, bc]
         cos_i = np.abs(gzz) / np.maximum(np.hypot(gxx, gzz), 1e-30)
         cos_i = np.where(np.hypot(gxx, gzz) > 0, cos_i, 1.0)
@@ -546,11 +544,17 @@ class BModeSimulator:
         r = np.where(den > 0, (Z2 * cos_i - Z1 * cos_t) / np.where(den > 0, den, 1.0), 1.0)
         r = np.where(tir, 1.0, r)
         R = np.minimum(r * r, 1.0)
-        trans = np.ones_like(Z)
-        trans[rows, bc] = (1.0 - R).astype(np.float32)
-        trans = np.cumprod(trans, axis=0, dtype=np.float32)
-        att = np.exp(-self._att_per_alpha * np.cumsum(_ALPHA_LUT[lab], axis=0, dtype=np.float32))
-        loss = att * np.vstack([np.ones((1, im.n_columns), np.float32), trans[:-1]])
+        # loss = attenuation above x the transmissions of the boundaries above (not the pixel's
+        # own): running sums and products down the columns, row by row (the same float32
+        # sequence as np.cumsum/np.cumprod along axis 0, which stride through the array 2x slower)
+        trans = np.ones((im.n_rows + 1, im.n_columns), dtype=np.float32)
+        trans[rows + 1, bc] = (1.0 - R).astype(np.float32)
+        att = cv2.LUT(lab, _ALPHA_LUT)
+        for i in range(1, im.n_rows):
+            att[i] += att[i - 1]
+            trans[i + 1] *= trans[i]
+        loss = np.exp(-self._att_per_alpha * att)
+        loss *= trans[:-1]
         theta = np.arccos(np.clip(cos_i, 0.0, 1.0))
         catch = np.exp(-(2.0 * theta / self._aperture_half_angle) ** 2)
         amp = s.specular_gain * np.abs(r) * catch * loss[rows, bc] * self.tgc[rows, 0]
@@ -567,7 +571,7 @@ class BModeSimulator:
         push = self.tissue_push(T_B_U, body_offset_z_m) if push_m is None else push_m
         lab = self.labels(T_B_U, body_offset_z_m, columns, push_m=push) if labels is None else labels
         loss, sr, sc, samp = self._loss_and_specular(lab)
-        gain = _ECHO_LUT[lab] * loss * self.tgc
+        gain = cv2.LUT(lab, _ECHO_LUT) * loss * self.tgc
         o = np.asarray(T_B_U[:3, 3], dtype=float) - np.array([0.0, 0.0, body_offset_z_m])
         ex, ey, ez = (np.ascontiguousarray(T_B_U[:3, i], dtype=float) for i in range(3))
         push_px = np.zeros(im.n_columns) if push is None else push / im.pixel_height_m
