@@ -156,22 +156,39 @@ def splat_scatterers(o, ex, ey, ez, push_px, cell_m, half_slab_m, seed, axis, lo
 @njit(cache=True, fastmath=True)
 def lateral_filter(g_re, g_im, k, row_half, pad, out_re, out_im):
     """Per row, the lateral PSF (row's kernel ``k[r]`` on the half-pixel grid, its half-width
-    ``row_half[r]``) evaluated at the pixel centres (half-pixel index 2 c + pad)."""
+    ``row_half[r]``) evaluated at the pixel centres (half-pixel index 2 c + pad).
+
+    Why this shape: the row is split into its even and odd half-pixel samples, so that each tap
+    is one contiguous multiply-add over all columns; unsigned indices spare numba's
+    negative-index wrap-around, which kept the loop from vectorising (8x fewer instructions)."""
     n_rows, n_cols = out_re.shape
     half = (k.shape[1] - 1) // 2
+    n_half = g_re.shape[1] // 2                 # the grid is 2 n_cols + 2 pad wide: even
+    par_re = np.zeros((2, n_half), dtype=np.float32)
+    par_im = np.zeros((2, n_half), dtype=np.float32)
+    acc_re = np.zeros(n_cols, dtype=np.float32)
+    acc_im = np.zeros(n_cols, dtype=np.float32)
+    nc = np.uint64(n_cols)
     for r in range(n_rows):
+        for j in range(n_half):
+            par_re[0, j] = g_re[r, 2 * j]
+            par_re[1, j] = g_re[r, 2 * j + 1]
+            par_im[0, j] = g_im[r, 2 * j]
+            par_im[1, j] = g_im[r, 2 * j + 1]
+        acc_re[:] = 0.0
+        acc_im[:] = 0.0
         hk = row_half[r]
-        for c in range(n_cols):
-            j = 2 * c + pad
-            sr = 0.0
-            si = 0.0
-            for t in range(half - hk, half + hk + 1):
-                jj = j + t - half
-                kk = k[r, t]
-                sr += kk * g_re[r, jj]
-                si += kk * g_im[r, jj]
-            out_re[r, c] = sr
-            out_im[r, c] = si
+        for t in range(half - hk, half + hk + 1):
+            off = pad + t - half                # half-pixel index 2 c + off, off >= 0
+            src_re = par_re[off & 1]
+            src_im = par_im[off & 1]
+            s0 = np.uint64(off >> 1)
+            kk = np.float32(k[r, t])
+            for c in range(nc):
+                acc_re[c] += kk * src_re[c + s0]
+                acc_im[c] += kk * src_im[c + s0]
+        out_re[r] = acc_re
+        out_im[r] = acc_im
 
 
 @njit(cache=True)
