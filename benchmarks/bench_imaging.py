@@ -193,6 +193,50 @@ def pymust_psf(depths_m, focus_m: float, f_number_rx: float, n_lateral: int = 25
     return out
 
 
+class _Slab:
+    """A homogeneous half-space of soft tissue, top at z_B = 0.12 m (for the speckle grain)."""
+    top = 0.12
+
+    def height(self, x, y):
+        return np.full(np.shape(x), self.top)
+
+    def labels(self, p, off=0.0):
+        from robust_core.scene.phantom import LABELS
+        p = np.asarray(p)
+        return np.where(p[..., 2] - off <= self.top, LABELS["tissue"], LABELS["air"]).astype(np.uint8)
+
+
+def image_grain(depths_m, frequency_MHz: float = 7.6, n_frames: int = 6, half_band_m: float = 2.5e-3, **settings):
+    """-6 dB full widths (m), lateral and axial, of the speckle's intensity autocovariance in this
+    tree's simulated envelope of homogeneous tissue, in a band of rows around each depth (the
+    default probe, noise off; ``settings``: other ImagingSettings fields). For circular Gaussian speckle through a Gaussian PSF the intensity
+    autocovariance is |rho|^2 = the PSF's amplitude profile squared's autocorrelation, of the same
+    -6 dB width as the PSF's amplitude: the number to set beside PyMUST's PSF widths."""
+    from robust_core.geometry.frames import make_T
+    from robust_core.imaging.ultrasound import BModeSimulator, ImagingSettings
+    ph = _Slab()
+    sim = BModeSimulator(ph, ImagingSettings(frequency_MHz=frequency_MHz, noise_dB=-300.0, **settings),
+                         push_tissue=False)
+    im = sim.image
+    R = np.diag([1.0, -1.0, -1.0])
+    frames = [sim.envelope(make_T(R, [0.48, y, ph.top])) ** 2 for y in np.linspace(-0.06, -0.02, n_frames)]
+    out = []
+    lags = np.arange(8)
+    for z in depths_m:
+        r0, r1 = int((z - half_band_m) / im.pixel_height_m), int((z + half_band_m) / im.pixel_height_m)
+        lat = np.zeros(len(lags))
+        ax = np.zeros(len(lags))
+        for intensity in frames:
+            a = intensity[r0 - 8:r1 + 8, 20:236]
+            a = a / a.mean(axis=1, keepdims=True) - 1.0      # per row: the depth trend out
+            v = np.mean(a[8:-8] ** 2)
+            lat += [np.mean(a[8:-8, : a.shape[1] - L] * a[8:-8, L:]) / v for L in lags]
+            ax += [np.mean(a[8:-8] * a[8 + L: a.shape[0] - 8 + L]) / v for L in lags]
+        out.append((_fwhm(np.r_[-lags[:0:-1], lags] * im.pixel_width_m, np.r_[lat[:0:-1], lat]),
+                    _fwhm(np.r_[-lags[:0:-1], lags] * im.pixel_height_m, np.r_[ax[:0:-1], ax])))
+    return out
+
+
 def bench_pymust() -> None:
     from dataclasses import replace
 
@@ -201,7 +245,8 @@ def bench_pymust() -> None:
     k = 2 * np.sqrt(2 * np.log(2))
     for label, pr in (("plane-wave transmit", replace(Probe(), transmit_focus_m=np.inf)),
                       ("transmit focused at 20 mm, F# 2", Probe())):
-        depths = (0.010, 0.020, 0.035) if not np.isfinite(pr.transmit_focus_m) else (0.010, 0.014, 0.017, 0.020, 0.023, 0.027, 0.035)
+        depths = (0.010, 0.014, 0.017, 0.020, 0.023, 0.027, 0.035) if np.isfinite(pr.transmit_focus_m) \
+            else (0.010, 0.020, 0.035)
         t = time.perf_counter()
         pm = pymust_psf(depths, pr.transmit_focus_m, pr.f_number_rx, f_number_tx=pr.f_number_tx)
         print(f"PSF -6 dB widths, L11-5v at 7.6 MHz, {label}, receive F# {pr.f_number_rx} "
@@ -211,6 +256,14 @@ def bench_pymust() -> None:
             ma = k * pr.sigma_axial_m(f)
             print(f"  depth {z * 1e3:4.0f} mm: lateral model {ml * 1e3:.3f} mm  PyMUST {lat * 1e3:.3f} mm  "
                   f"({ml / lat - 1:+.0%});  axial model {ma * 1e3:.3f} mm  PyMUST {ax * 1e3:.3f} mm  ({ma / ax - 1:+.0%})")
+        if np.isfinite(pr.transmit_focus_m):
+            grain_depths = (0.010, 0.020, 0.035)
+            pm3 = [pm[depths.index(z)] for z in grain_depths]
+            print("  speckle grain of the simulated images (intensity autocovariance -6 dB width, homogeneous "
+                  "tissue, 7.6 MHz, 0.148 x 0.152 mm pixels) vs PyMUST's PSF:")
+            for z, (gl, ga), (lat, ax) in zip(grain_depths, image_grain(grain_depths), pm3):
+                print(f"  depth {z * 1e3:4.0f} mm: lateral {gl * 1e3:.3f} mm vs {lat * 1e3:.3f} mm ({gl / lat - 1:+.0%});  "
+                      f"axial {ga * 1e3:.3f} mm vs {ax * 1e3:.3f} mm ({ga / ax - 1:+.0%})")
 
 
 def main() -> None:
