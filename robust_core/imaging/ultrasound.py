@@ -240,12 +240,18 @@ class ImagingSettings:
     scatterers per resolution cell), 0.20 mm costs 40 % more time."""
     slab_half_m: float = 4.0e-4
     """Half-thickness of the elevation slab whose scatterers are summed (m; the cost bound:
-    beyond it the elevation profile is cut)."""
+    beyond it the elevation profile is cut). It holds 94 % of the profile's energy at the lens
+    focus (sigma_e 0.2-0.3 mm); +-3 sigma_e everywhere would be +-4 mm on average over the 70 mm
+    depth (the unfocused far field), ~10x the scatterers and the splat's time (measured here),
+    for an effect only on out-of-plane decorrelation (the echogenicity is the image plane's)."""
     display_sigma_px: float = 1.0
     """Axial smoothing (px, sigma) of the envelope's resampling to the display grid: the pulse's
     axial envelope (sigma 29-54 um at 13-7 MHz) is narrower than a row (152 um), so the display's
     anti-aliasing sets the axial grain of the images; 1 px keeps the speckle fully developed
-    with the scatterer density above (0.5 px: SNR 1.78 at 13 MHz)."""
+    with the scatterer density above (0.5 px: SNR 1.78 at 13 MHz). The price: the images' axial
+    speckle grain (intensity autocovariance -6 dB width, benchmarks/bench_imaging.py --pymust)
+    is 0.36 mm at 7.6 MHz, twice PyMUST's L11-5v PSF (0.18-0.20 mm); 0.5 px with 0.175 mm cells
+    gives 0.16 mm and SNR 1.85-1.90, at ~1.6x the splat's time (measured here)."""
     probe: Probe = field(default_factory=Probe)
     seed: int = 0
     """Seed of the scatterer hash (a different phantom realisation) and the noise."""
