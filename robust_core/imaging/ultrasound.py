@@ -576,6 +576,7 @@ class BModeSimulator:
         im, s = self.image, self.settings
         push = self.tissue_push(T_B_U, body_offset_z_m) if push_m is None else push_m
         lab = self.labels(T_B_U, body_offset_z_m, columns, push_m=push) if labels is None else labels
+        lab = np.ascontiguousarray(lab, dtype=np.uint8)      # cv2.LUT's input (labels are < 256)
         loss, sr, sc, samp = self._loss_and_specular(lab)
         gain = cv2.LUT(lab, _ECHO_LUT) * loss * self.tgc
         o = np.asarray(T_B_U[:3, 3], dtype=float) - np.array([0.0, 0.0, body_offset_z_m])
