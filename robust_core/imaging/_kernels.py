@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-__all__ = ["hash_u64", "insert_frame", "lateral_filter", "mean_and_grey", "splat_scatterers"]
+__all__ = ["accumulate_down", "hash_u64", "insert_frame", "lateral_filter", "mean_and_grey", "splat_scatterers"]
 
 _M1 = np.uint64(0x9E3779B97F4A7C15)
 _M2 = np.uint64(0xC2B2AE3D27D4EB4F)
@@ -189,6 +189,21 @@ def lateral_filter(g_re, g_im, k, row_half, pad, out_re, out_im):
                 acc_im[c] += kk * src_im[c + s0]
         out_re[r] = acc_re
         out_im[r] = acc_im
+
+
+@njit(cache=True)
+def accumulate_down(att, trans):
+    """In place, down every column: att[r] = sum of att[0..r] and trans[r] = product of
+    trans[0..r] (float32, in order: what np.cumsum / np.cumprod along axis 0 give, bit for bit,
+    without their strided walk through the array; no fastmath, so no reordering)."""
+    n_rows, n_cols = att.shape
+    for r in range(1, n_rows):
+        for c in range(n_cols):
+            att[r, c] += att[r - 1, c]
+    n_rows, n_cols = trans.shape
+    for r in range(1, n_rows):
+        for c in range(n_cols):
+            trans[r, c] *= trans[r - 1, c]
 
 
 @njit(cache=True)

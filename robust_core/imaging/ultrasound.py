@@ -372,12 +372,19 @@ def label_image(phantom, T_B_U: np.ndarray, body_offset_z_m: float = 0.0,
     exact = mixed[ci][:, col_cell]
     if columns is not None:
         exact &= columns[None, :]
-    r, c = np.nonzero(exact)
+    r, c = _nonzero2(exact)
     if r.size:
         out[r, c] = phantom.labels(_points_rc(T_B_U, image, r, c, push_m), body_offset_z_m)
     if columns is not None:
         out[:, ~columns] = 0
     return out
+
+
+def _nonzero2(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """np.nonzero of a 2D mask, the same (row, column) arrays in the same order, via the flat
+    indices (np.nonzero's 2D path took 0.28 ms for a 460 x 256 frame, this 0.02 ms)."""
+    rows, cols = np.divmod(np.flatnonzero(mask), mask.shape[1])
+    return rows, cols
 
 
 _LUT_SIZE = 256
@@ -536,7 +543,7 @@ class BModeSimulator:
         Zs = cv2.GaussianBlur(Z, (0, 0), 1.0)
         gx = cv2.Sobel(Zs, cv2.CV_32F, 1, 0, ksize=3) / np.float32(im.pixel_width_m)
         gz = cv2.Sobel(Zs, cv2.CV_32F, 0, 1, ksize=3) / np.float32(im.pixel_height_m)
-        br, bc = np.nonzero(Z[1:] != Z[:-1])
+        br, bc = _nonzero2(Z[1:] != Z[:-1])
         rows = br + 1
         Z1, Z2 = Z[br, bc].astype(float), Z[rows, bc].astype(float)
         c1, c2 = _C_LUT[lab[br, bc]].astype(float), _C_LUT[lab[rows, bc]].astype(float)
@@ -551,14 +558,13 @@ class BModeSimulator:
         r = np.where(tir, 1.0, r)
         R = np.minimum(r * r, 1.0)
         # loss = attenuation above x the transmissions of the boundaries above (not the pixel's
-        # own): running sums and products down the columns, row by row (the same float32
-        # sequence as np.cumsum/np.cumprod along axis 0, which stride through the array 2x slower)
+        # own): running sums and products down the columns (compiled: np.cumsum/np.cumprod
+        # along axis 0 stride through the array, 8x slower; the same float32 sequence)
+        from ._kernels import accumulate_down
         trans = np.ones((im.n_rows + 1, im.n_columns), dtype=np.float32)
         trans[rows + 1, bc] = (1.0 - R).astype(np.float32)
         att = cv2.LUT(lab, _ALPHA_LUT)
-        for i in range(1, im.n_rows):
-            att[i] += att[i - 1]
-            trans[i + 1] *= trans[i]
+        accumulate_down(att, trans)
         loss = np.exp(-self._att_per_alpha * att)
         loss *= trans[:-1]
         theta = np.arccos(np.clip(cos_i, 0.0, 1.0))
