@@ -42,19 +42,21 @@ def hash_u64(i, j, k, seed):
 @njit(cache=True, fastmath=True)
 def splat_scatterers(o, ex, ey, ez, push_px, cell_m, half_slab_m, seed, axis, lo, hi,
                      n_rows, n_cols, pix_w, pix_h, width_m, gain, elev_sigma_m, elev_norm,
-                     pad, two_k, elev_table, amp_re, amp_im, out_re, out_im):
+                     pad, two_k, elev_table, amp, out):
     """Add every body-fixed scatterer of the slab |y_U| <= half_slab_m to the complex field.
 
     One scatterer per body-fixed cubic cell (pitch ``cell_m``) at its own hashed position in the
-    cell, with a circular complex Gaussian amplitude (entry h mod 65536 of the tables
-    ``amp_re``, ``amp_im``: 65536 seeded unit-variance samples). Cells are
+    cell, with a circular complex Gaussian amplitude (row h mod 65536 of the table ``amp``,
+    (65536, 2) float32: re, im of 65536 seeded samples). Cells are
     enumerated along the B axis ``axis`` most normal to the image plane, over the (u, v) cell
     box ``lo``..``hi`` of the other two axes. A scatterer at depth z (plus the column's push) and
     lateral x lands at row rf = z/h, column cf = (x + v/2)/w; it is weighted by its pixel's
     ``gain`` (echogenicity x loss x TGC), the elevation profile exp(-y^2/2 sigma_e^2) / norm of its
     row, the carrier phase exp(-i 2 k z), and spread laterally by the row's sub-pixel kernel
-    bilinearly onto the laterally 2x oversampled grid ``out`` (column 2 cf + ``pad``) and
-    between rows r and r + 1; :func:`lateral_filter` then applies the lateral PSF.
+    bilinearly onto the laterally 2x oversampled grid ``out`` (column 2 cf + ``pad``; (rows,
+    columns, 2) float32, re and im side by side so that a scatterer's four updates per row share
+    a cache line) and between rows r and r + 1; :func:`lateral_filter` then applies the lateral
+    PSF.
     """
     au = (axis + 1) % 3
     av = (axis + 2) % 3
@@ -90,9 +92,9 @@ def splat_scatterers(o, ex, ey, ez, push_px, cell_m, half_slab_m, seed, axis, lo
                 # position first (three 21-bit uniforms of one hash), the amplitude's hash only
                 # for scatterers inside the slab
                 h1 = hash_u64(iu, iv, ia, seed)
-                fu = (h1 & _MASK21) * _INV21
-                fv = ((h1 >> np.uint64(21)) & _MASK21) * _INV21
-                fa = ((h1 >> np.uint64(42)) & _MASK21) * _INV21
+                fu = np.int64(h1 & _MASK21) * _INV21        # int64: a one-instruction conversion
+                fv = np.int64((h1 >> np.uint64(21)) & _MASK21) * _INV21
+                fa = np.int64((h1 >> np.uint64(42)) & _MASK21) * _INV21
                 qu = (iu + fu) * cell_m - o[au]
                 qv = (iv + fv) * cell_m - o[av]
                 qa = (ia + fa) * cell_m - o[axis]
@@ -132,13 +134,15 @@ def splat_scatterers(o, ex, ey, ez, push_px, cell_m, half_slab_m, seed, axis, lo
                 fp = ph - fl
                 cph = _COS[ip] + fp * (_COS[ip + 1] - _COS[ip])
                 sph = _SIN[ip] + fp * (_SIN[ip + 1] - _SIN[ip])
-                are = w * (amp_re[ti] * cph + amp_im[ti] * sph)
-                aim = w * (amp_im[ti] * cph - amp_re[ti] * sph)
+                a_re = amp[ti, 0]
+                a_im = amp[ti, 1]
+                are = w * (a_re * cph + a_im * sph)
+                aim = w * (a_im * cph - a_re * sph)
                 # bilinear onto the half-pixel grid: column index 2 cf + pad, rows r0, r0 + 1
                 h2f = 2.0 * cf + pad
                 j0 = int(np.floor(h2f))
                 fc = h2f - j0
-                if j0 < 0 or j0 + 1 >= out_re.shape[1]:
+                if j0 < 0 or j0 + 1 >= out.shape[1]:
                     continue
                 for step in range(2):
                     rr = r0 + step
@@ -147,23 +151,24 @@ def splat_scatterers(o, ex, ey, ez, push_px, cell_m, half_slab_m, seed, axis, lo
                     wr = fr if step else 1.0 - fr
                     ar = are * wr
                     ai = aim * wr
-                    out_re[rr, j0] += ar * (1.0 - fc)
-                    out_im[rr, j0] += ai * (1.0 - fc)
-                    out_re[rr, j0 + 1] += ar * fc
-                    out_im[rr, j0 + 1] += ai * fc
+                    out[rr, j0, 0] += ar * (1.0 - fc)
+                    out[rr, j0, 1] += ai * (1.0 - fc)
+                    out[rr, j0 + 1, 0] += ar * fc
+                    out[rr, j0 + 1, 1] += ai * fc
 
 
 @njit(cache=True, fastmath=True)
-def lateral_filter(g_re, g_im, k, row_half, pad, out_re, out_im):
+def lateral_filter(g, k, row_half, pad, out_re, out_im):
     """Per row, the lateral PSF (row's kernel ``k[r]`` on the half-pixel grid, its half-width
-    ``row_half[r]``) evaluated at the pixel centres (half-pixel index 2 c + pad).
+    ``row_half[r]``) evaluated at the pixel centres (half-pixel index 2 c + pad) of the splat
+    grid ``g`` (rows, columns, 2: re, im).
 
     Why this shape: the row is split into its even and odd half-pixel samples, so that each tap
     is one contiguous multiply-add over all columns; unsigned indices spare numba's
     negative-index wrap-around, which kept the loop from vectorising (8x fewer instructions)."""
     n_rows, n_cols = out_re.shape
     half = (k.shape[1] - 1) // 2
-    n_half = g_re.shape[1] // 2                 # the grid is 2 n_cols + 2 pad wide: even
+    n_half = g.shape[1] // 2                    # the grid is 2 n_cols + 2 pad wide: even
     par_re = np.zeros((2, n_half), dtype=np.float32)
     par_im = np.zeros((2, n_half), dtype=np.float32)
     acc_re = np.zeros(n_cols, dtype=np.float32)
@@ -171,10 +176,10 @@ def lateral_filter(g_re, g_im, k, row_half, pad, out_re, out_im):
     nc = np.uint64(n_cols)
     for r in range(n_rows):
         for j in range(n_half):
-            par_re[0, j] = g_re[r, 2 * j]
-            par_re[1, j] = g_re[r, 2 * j + 1]
-            par_im[0, j] = g_im[r, 2 * j]
-            par_im[1, j] = g_im[r, 2 * j + 1]
+            par_re[0, j] = g[r, 2 * j, 0]
+            par_re[1, j] = g[r, 2 * j + 1, 0]
+            par_im[0, j] = g[r, 2 * j, 1]
+            par_im[1, j] = g[r, 2 * j + 1, 1]
         acc_re[:] = 0.0
         acc_im[:] = 0.0
         hk = row_half[r]

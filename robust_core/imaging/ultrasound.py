@@ -495,8 +495,10 @@ class BModeSimulator:
                     ).astype(np.float32)[:, None]
         self.noise_amp = np.float32(10.0 ** (s.noise_dB / 20.0) / np.sqrt(2.0))
         self._two_k = 2.0 * 2.0 * np.pi / pr.wavelength_m(f_Hz)
-        # the scatterers' complex amplitudes: circular Gaussian, E|a|^2 = 1, per seed
-        self._amp = np.random.default_rng([s.seed, 0x5CA7]).standard_normal((2, 65536)) / np.sqrt(2.0)
+        # the scatterers' complex amplitudes: circular Gaussian, E|a|^2 = 1, per seed; (65536, 2)
+        # float32, re and im of an entry side by side (one cache line per lookup in the splat)
+        self._amp = np.ascontiguousarray(
+            (np.random.default_rng([s.seed, 0x5CA7]).standard_normal((2, 65536)) / np.sqrt(2.0)).T, dtype=np.float32)
         # receive aperture half-angle: the mirror echo from a boundary tilted by theta returns at
         # 2 theta off the beam axis and is caught while 2 theta is within it
         self._aperture_half_angle = np.arctan(1.0 / (2.0 * pr.f_number_rx))
@@ -602,17 +604,16 @@ class BModeSimulator:
         lo = np.floor(corners[:, [au, av]].min(axis=0) / cell).astype(np.int64)
         hi = np.floor(corners[:, [au, av]].max(axis=0) / cell).astype(np.int64)
         pad = self._pad
-        g_re = np.zeros((im.n_rows, 2 * im.n_columns + 2 * pad), dtype=np.float32)
-        g_im = np.zeros_like(g_re)
+        g = np.zeros((im.n_rows, 2 * im.n_columns + 2 * pad, 2), dtype=np.float32)
         splat_scatterers(o, ex, ey, ez, push_px, cell, s.slab_half_m, np.uint64(s.seed * 0x27D4EB2F165667C5 % 2**64),
                          axis, lo, hi, im.n_rows, im.n_columns, im.pixel_width_m, im.pixel_height_m,
                          im.width_m, gain, self.sigma_elev_m, self._elev_norm, pad, self._two_k,
-                         _ELEV_TABLE, self._amp[0], self._amp[1], g_re, g_im)
+                         _ELEV_TABLE, self._amp, g)
         if sr.size:
-            np.add.at(g_re, (sr, 2 * sc + pad), samp)
+            np.add.at(g[..., 0], (sr, 2 * sc + pad), samp)
         re = np.empty((im.n_rows, im.n_columns), dtype=np.float32)
         imag = np.empty_like(re)
-        lateral_filter(g_re, g_im, self._k_lat, self._row_half, pad, re, imag)
+        lateral_filter(g, self._k_lat, self._row_half, pad, re, imag)
         field = np.empty((im.n_rows, im.n_columns, 2), dtype=np.float32)
         nre, nim = _frame_noise((im.n_rows, im.n_columns), frame_index, s.seed)
         field[..., 0] = re + (self.noise_amp * self.tgc) * nre
