@@ -158,15 +158,16 @@ def splat_scatterers(o, ex, ey, ez, push_px, cell_m, half_slab_m, seed, axis, lo
 
 
 @njit(cache=True, fastmath=True)
-def lateral_filter(g, k, row_half, pad, out_re, out_im):
+def lateral_filter(g, k, row_half, pad, noise_scale, noise_re, noise_im, out):
     """Per row, the lateral PSF (row's kernel ``k[r]`` on the half-pixel grid, its half-width
     ``row_half[r]``) evaluated at the pixel centres (half-pixel index 2 c + pad) of the splat
-    grid ``g`` (rows, columns, 2: re, im).
+    grid ``g`` (rows, columns, 2: re, im), plus the receiver noise ``noise_scale[r]`` x
+    (``noise_re``, ``noise_im``)[r, c]: into ``out`` (n_rows, n_cols, 2).
 
     Why this shape: the row is split into its even and odd half-pixel samples, so that each tap
     is one contiguous multiply-add over all columns; unsigned indices spare numba's
     negative-index wrap-around, which kept the loop from vectorising (8x fewer instructions)."""
-    n_rows, n_cols = out_re.shape
+    n_rows, n_cols = out.shape[0], out.shape[1]
     half = (k.shape[1] - 1) // 2
     n_half = g.shape[1] // 2                    # the grid is 2 n_cols + 2 pad wide: even
     par_re = np.zeros((2, n_half), dtype=np.float32)
@@ -192,8 +193,10 @@ def lateral_filter(g, k, row_half, pad, out_re, out_im):
             for c in range(nc):
                 acc_re[c] += kk * src_re[c + s0]
                 acc_im[c] += kk * src_im[c + s0]
-        out_re[r] = acc_re
-        out_im[r] = acc_im
+        ns = noise_scale[r]
+        for c in range(n_cols):
+            out[r, c, 0] = acc_re[c] + ns * noise_re[r, c]
+            out[r, c, 1] = acc_im[c] + ns * noise_im[r, c]
 
 
 @njit(cache=True)

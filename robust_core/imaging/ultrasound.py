@@ -414,15 +414,17 @@ def _gauss_taps(sigma_px: float, half: int, frac: float) -> np.ndarray:
 
 def _frame_noise(shape, frame_index: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
     """Deterministic white complex noise (unit variance per component) of one frame: a cyclic
-    shift of one seeded bank by a frame-dependent offset (a different noise draw per frame at
-    the cost of a copy)."""
+    shift of one seeded bank by a frame-dependent offset (a different noise draw per frame),
+    np.roll(bank, shift) taken as a view into the bank stored twice over (no copy)."""
     key = (shape, seed)
     bank = _NOISE_BANKS.get(key)
+    n = int(np.prod(shape))
     if bank is None:
-        bank = np.random.default_rng(seed + 1).standard_normal((2, int(np.prod(shape))), dtype=np.float32)
+        bank = np.random.default_rng(seed + 1).standard_normal((2, n), dtype=np.float32)
+        bank = np.concatenate([bank, bank], axis=1)
         _NOISE_BANKS[key] = bank
-    shift = (frame_index * 104729) % bank.shape[1]
-    return (np.roll(bank[0], shift).reshape(shape), np.roll(bank[1], shift).reshape(shape))
+    shift = (frame_index * 104729) % n
+    return bank[0, n - shift:2 * n - shift].reshape(shape), bank[1, n - shift:2 * n - shift].reshape(shape)
 
 
 _NOISE_BANKS: dict = {}
@@ -494,6 +496,7 @@ class BModeSimulator:
         self.tgc = (10.0 ** (2.0 * s.tgc_dB_per_cm_MHz * s.frequency_MHz * self.depth_m * 100.0 / 20.0)
                     ).astype(np.float32)[:, None]
         self.noise_amp = np.float32(10.0 ** (s.noise_dB / 20.0) / np.sqrt(2.0))
+        self._noise_scale = np.ascontiguousarray((self.noise_amp * self.tgc)[:, 0])   # per row, TGC'd
         self._two_k = 2.0 * 2.0 * np.pi / pr.wavelength_m(f_Hz)
         # the scatterers' complex amplitudes: circular Gaussian, E|a|^2 = 1, per seed; (65536, 2)
         # float32, re and im of an entry side by side (one cache line per lookup in the splat)
@@ -611,13 +614,9 @@ class BModeSimulator:
                          _ELEV_TABLE, self._amp, g)
         if sr.size:
             np.add.at(g[..., 0], (sr, 2 * sc + pad), samp)
-        re = np.empty((im.n_rows, im.n_columns), dtype=np.float32)
-        imag = np.empty_like(re)
-        lateral_filter(g, self._k_lat, self._row_half, pad, re, imag)
         field = np.empty((im.n_rows, im.n_columns, 2), dtype=np.float32)
         nre, nim = _frame_noise((im.n_rows, im.n_columns), frame_index, s.seed)
-        field[..., 0] = re + (self.noise_amp * self.tgc) * nre
-        field[..., 1] = imag + (self.noise_amp * self.tgc) * nim
+        lateral_filter(g, self._k_lat, self._row_half, pad, self._noise_scale, nre, nim, field)
         field = cv2.sepFilter2D(field, -1, np.ones(1, np.float32), self._k_ax, borderType=cv2.BORDER_REFLECT)
         return np.sqrt(field[..., 0] ** 2 + field[..., 1] ** 2)
 
