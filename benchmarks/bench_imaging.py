@@ -3,21 +3,20 @@
 1. B-mode image formation, frames/s (issue 14: >= 50; issue 16: never below 20): the reference
    commit's simulator (``git archive BASE robust_core`` into a temporary folder, imported as its
    own package by this script run under it in a subprocess, ``--child``) vs this tree's, on the
-   same neck sweep, CPU time (time.process_time: the shared machine's load does not count) and
-   wall. The images of the two trees may differ where the physics changed (issue 16); the
-   fixed-seed statistics are pinned by tests/test_ultrasound.py.
+   same neck sweep, CPU time (time.process_time: the shared machine's load counts less) and
+   wall, the least of --rounds interleaved runs. The two trees' images are compared pixel by
+   pixel (same seeds: equal up to float32 round-off, at most 1 grey level apart).
 2. Pixels/s into the volume (issue 14: >= 50 M/s): each tree's reconstruct_volume on the same
    images (this tree's setting1 images, handed over in a file), and the two volumes compared bit
    for bit.
 3. ``--pymust``: the PSF of the probe model (robust_core.imaging.ultrasound.Probe) against
    PyMUST's simulation of the same L11-5v probe (pymust.getparam('L11-5v'): simus + rf2iq +
-   dasmtx, a focused transmit at the same focus and F-number, receive F-number the same) at 3
-   depths (and 3 more near the focus): -6 dB
-   lateral and axial widths of a point's envelope. Speckle grain is the PSF's autocorrelation
-   (tests/test_ultrasound.py checks the decorrelation against the PSF), so equal PSFs mean
-   equal grain.
+   dasmtx; the transmit focused at the same depth by the same sub-aperture, F# 2, receive F#
+   the same) at 7 depths from 10 to 35 mm, and plane-wave at 3: -6 dB lateral and axial widths
+   of a point's envelope; then the speckle grain of this tree's images (intensity
+   autocovariance -6 dB widths, homogeneous tissue) beside PyMUST's PSF at 10, 20 and 35 mm.
 
-Run: PYTHONPATH=. python benchmarks/bench_imaging.py [--frames N] [--base COMMIT] [--pymust]
+Run: PYTHONPATH=. python benchmarks/bench_imaging.py [--frames N] [--rounds R] [--base COMMIT] [--pymust]
 """
 
 from __future__ import annotations
