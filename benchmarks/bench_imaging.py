@@ -1,40 +1,42 @@
 """Speed and PSF of the imaging half, old and new side by side in one run (issues 14 and 16).
 
-1. B-mode image formation, frames/s (issue 14: >= 50; issue 16: never below 20): main's
-   simulator and phantom (loaded from ``git show main:...`` into this process) vs this tree's,
-   on the same neck sweep. The two are different models (issue 16 changed the images), so the
-   figure pairs are speed only; the labels of this tree are checked equal to a full-grid
-   evaluation in tests/test_ultrasound.py.
-2. Pixels/s into the volume (issue 14: >= 50 M/s): main's reconstruct_volume (np.add.at) vs
-   this tree's compiled insertion, on the same images, and the two volumes compared bit for bit.
+1. B-mode image formation, frames/s (issue 14: >= 50; issue 16: never below 20): the reference
+   commit's simulator (``git archive BASE robust_core`` into a temporary folder, imported as its
+   own package by this script run under it in a subprocess, ``--child``) vs this tree's, on the
+   same neck sweep, CPU time (time.process_time: the shared machine's load counts less) and
+   wall, the least of --rounds interleaved runs. The two trees' images are compared pixel by
+   pixel (same seeds: equal up to float32 round-off, at most 1 grey level apart).
+2. Pixels/s into the volume (issue 14: >= 50 M/s): each tree's reconstruct_volume on the same
+   images (this tree's setting1 images, handed over in a file), and the two volumes compared bit
+   for bit.
 3. ``--pymust``: the PSF of the probe model (robust_core.imaging.ultrasound.Probe) against
    PyMUST's simulation of the same L11-5v probe (pymust.getparam('L11-5v'): simus + rf2iq +
-   dasmtx, a focused transmit at the same focus, receive F-number the same) at 3 depths: -6 dB
-   lateral and axial widths of a point's envelope. Speckle grain is the PSF's autocorrelation
-   (tests/test_ultrasound.py checks the decorrelation against the PSF), so equal PSFs mean
-   equal grain.
+   dasmtx; the transmit focused at the same depth by the same sub-aperture, F# 2, receive F#
+   the same) at 7 depths from 10 to 35 mm, and plane-wave at 3: -6 dB lateral and axial widths
+   of a point's envelope; then the speckle grain of this tree's images (intensity
+   autocovariance -6 dB widths, homogeneous tissue) beside PyMUST's PSF at 10, 20 and 35 mm.
 
-Run: PYTHONPATH=. python benchmarks/bench_imaging.py [--frames N] [--pymust]
+Run: PYTHONPATH=. python benchmarks/bench_imaging.py [--frames N] [--rounds R] [--base COMMIT] [--pymust]
 """
 
 from __future__ import annotations
 
 import argparse
+import json
+import os
+import shutil
 import subprocess
 import sys
+import tempfile
 import time
-import types
 from pathlib import Path
 
 import numpy as np
 
-from robust_core.imaging.reconstruction import reconstruct_volume
-from robust_core.imaging.ultrasound import simulate_record
-from robust_core.io.record import sweep_record
-from robust_core.params import ImageParams, ToolParams
-from robust_core.scene.phantom import default_phantom
-
 ROOT = Path(__file__).resolve().parents[1]
+BASE = "348ead1"
+"""main when the issue-14 imaging speed work started (the reference of the frames/s figures)."""
+SETTINGS = ("setting1", "setting2", "setting3")
 
 
 def best_of(fn, n=3):
@@ -50,59 +52,82 @@ def best_of(fn, n=3):
     return best, cpu, out
 
 
-def main_module(path: str, name: str, replace: dict[str, str]) -> types.ModuleType:
-    """A module of branch main, compiled from ``git show main:path`` with its relative imports
-    pointed at this tree (or at other main modules)."""
-    src = subprocess.run(["git", "-C", str(ROOT), "show", f"main:{path}"], check=True,
-                         capture_output=True, text=True).stdout
-    for a, b in replace.items():
-        src = src.replace(a, b)
-    mod = types.ModuleType(name)
-    mod.__dict__["__name__"] = name
-    sys.modules[name] = mod
-    exec(compile(src, f"main:{path}", "exec"), mod.__dict__)
-    return mod
+def _child(n_frames: int, images: Path, volume_out: Path, frames_out: Path) -> dict:
+    """Time image formation and volume insertion with the robust_core on sys.path (this tree's
+    or the reference's). ``images``: the setting1 images to insert (written here if absent);
+    ``frames_out``: every setting's images, to compare the trees'."""
+    from robust_core.imaging.reconstruction import reconstruct_volume
+    from robust_core.imaging.ultrasound import simulate_record
+    from robust_core.io.record import sweep_record
+    from robust_core.params import ToolParams
+    from robust_core.scene.phantom import default_phantom
 
-
-def old_modules():
-    ph = main_module("robust_core/scene/phantom.py", "_main_phantom",
-                     {"from ..errors": "from robust_core.errors", "from ..io.atomic": "from robust_core.io.atomic"})
-    us = main_module("robust_core/imaging/ultrasound.py", "_main_ultrasound",
-                     {"from ..errors": "from robust_core.errors", "from ..params": "from robust_core.params",
-                      "from ..scene.phantom import LABELS": "from _main_phantom import LABELS",
-                      "from ..scene.phantom import GelatinPhantom": "from _main_phantom import GelatinPhantom",
-                      "from ..io.record": "from robust_core.io.record"})
-    rc = main_module("robust_core/imaging/reconstruction.py", "_main_reconstruction",
-                     {"from ..errors": "from robust_core.errors", "from ..params": "from robust_core.params",
-                      "from ..geometry.frames": "from robust_core.geometry.frames",
-                      "from ..io.pointcloud": "from robust_core.io.pointcloud"})
-    return ph, us, rc
-
-
-def bench_speed(n_frames: int) -> None:
-    old_ph, old_us, old_rc = old_modules()
-    im = ImageParams()
     T_F_U = ToolParams().T_F_U
     ph = default_phantom()
     rec = sweep_record(ph, 0.533, 0.08, 0.16, n_frames, T_F_U, press_m=0.002)
-    n = rec.n_frames
     simulate_record(rec, "setting1", ph)    # compile the kernels (numba cache) outside the timing
-    print(f"image formation (460 x 256 frames, {n}-frame neck sweep, best of 2; wall and CPU time)")
-    for name in ("setting1", "setting2", "setting3"):
-        t_old, c_old, _ = best_of(lambda name=name: old_us.simulate_record(rec, name, old_ph.default_phantom()), 2)
-        t_new, c_new, _ = best_of(lambda name=name: simulate_record(rec, name, ph), 2)
-        print(f"  {name}: main {n / t_old:6.1f} frames/s (CPU {n / c_old:6.1f})   this tree {n / t_new:6.1f} "
-              f"frames/s (CPU {n / c_new:6.1f})   ratio {c_old / c_new:5.2f}   (issue 14 target >= 50, issue 16 floor 20)")
-    imgs = simulate_record(rec, "setting1", ph)
-    n_px = int((~np.all(imgs == 0, axis=1)).sum()) * im.n_rows
+    out = {"n_frames": rec.n_frames}
+    for name in SETTINGS:
+        wall, cpu, _ = best_of(lambda name=name: simulate_record(rec, name, ph), 2)
+        out[name] = {"wall_s": wall, "cpu_s": cpu}
+    np.savez_compressed(frames_out, **{name: simulate_record(rec, name, ph) for name in SETTINGS})
+    if not images.exists():
+        np.save(images, simulate_record(rec, "setting1", ph))
+    imgs = np.load(images)
+    out["n_px"] = int((~np.all(imgs == 0, axis=1)).sum()) * imgs.shape[1]
     reconstruct_volume(imgs[:2], rec.frame_T_B_F[:2], T_F_U, fill=False)     # compile
-    t_old, c_old, v_old = best_of(lambda: old_rc.reconstruct_volume(imgs, rec.frame_T_B_F, T_F_U, spacing_m=3e-4, fill=False), 3)
-    t_new, c_new, v_new = best_of(lambda: reconstruct_volume(imgs, rec.frame_T_B_F, T_F_U, spacing_m=3e-4, fill=False), 3)
-    same = np.array_equal(v_old.data, v_new.data) and np.array_equal(v_old.count, v_new.count)
-    print(f"volume insertion ({n_px / 1e6:.1f} M pixels, {v_new.data.shape} voxels at 0.3 mm, best of 3; wall and CPU)")
-    print(f"  main (np.add.at) {n_px / t_old / 1e6:6.1f} M px/s (CPU {n_px / c_old / 1e6:6.1f})   this tree (compiled) "
-          f"{n_px / t_new / 1e6:6.1f} M px/s (CPU {n_px / c_new / 1e6:6.1f})   ratio {c_old / c_new:5.2f}   "
-          f"same volume bit for bit: {same}   (target >= 50)")
+    wall, cpu, vol = best_of(lambda: reconstruct_volume(imgs, rec.frame_T_B_F, T_F_U, spacing_m=3e-4, fill=False), 3)
+    out["volume"] = {"wall_s": wall, "cpu_s": cpu, "shape": list(vol.data.shape)}
+    np.savez(volume_out, data=vol.data, count=vol.count)
+    return out
+
+
+def bench_speed(n_frames: int, base: str, rounds: int) -> None:
+    sys.path.insert(0, str(ROOT))
+    from benchmarks.bench_fmu_speed import reference_tree
+
+    tmp = Path(tempfile.mkdtemp(prefix="bench-imaging-"))
+    try:
+        trees = {"new": ROOT, "old": reference_tree(base, tmp / "old", "robust_core")}
+        res: dict = {}
+        for _ in range(rounds):             # interleaved rounds, the least disturbed figure of each
+            for k, tree in trees.items():   # new first: it writes the images both trees insert
+                env = dict(os.environ, PYTHONPATH=str(tree))
+                r = subprocess.run([sys.executable, str(Path(__file__).resolve()), "--child", "--frames", str(n_frames),
+                                    "--images", str(tmp / "images.npy"), "--volume", str(tmp / f"volume-{k}.npz"),
+                                    "--frames-out", str(tmp / f"frames-{k}.npz")],
+                                   cwd=tree, env=env, check=True, capture_output=True, text=True)
+                got = json.loads(r.stdout.strip().splitlines()[-1])
+                prev = res.setdefault(k, got)
+                for key in SETTINGS + ("volume",):
+                    for t in ("wall_s", "cpu_s"):
+                        prev[key][t] = min(prev[key][t], got[key][t])
+        n = res["new"]["n_frames"]
+        print(f"image formation (460 x 256 frames, {n}-frame neck sweep, best of 2 x {rounds} interleaved rounds); "
+              f"reference = {base}")
+        print(f"{'':10s} {'old fps (CPU)':>14s} {'new fps (CPU)':>14s} {'old/new CPU':>12s} "
+              f"{'old fps (wall)':>15s} {'new fps (wall)':>15s}")
+        for name in SETTINGS:
+            o, w = res["old"][name], res["new"][name]
+            print(f"{name:10s} {n / o['cpu_s']:14.1f} {n / w['cpu_s']:14.1f} {o['cpu_s'] / w['cpu_s']:12.2f} "
+                  f"{n / o['wall_s']:15.1f} {n / w['wall_s']:15.1f}")
+        print("  (issue 14 target >= 50 frames/s, issue 16 floor 20)")
+        fo, fn = (np.load(tmp / f"frames-{k}.npz") for k in ("old", "new"))
+        for name in SETTINGS:
+            d = np.abs(fo[name].astype(int) - fn[name].astype(int))
+            print(f"  images {name}, old vs new: {np.mean(d == 0):.5%} of pixels equal, {np.mean(d > 1):.5%} differ "
+                  f"by more than 1 grey level, max |difference| {d.max()}")
+        vo, vn = (np.load(tmp / f"volume-{k}.npz") for k in ("old", "new"))
+        same = np.array_equal(vo["data"], vn["data"]) and np.array_equal(vo["count"], vn["count"])
+        n_px = res["new"]["n_px"]
+        o, w = res["old"]["volume"], res["new"]["volume"]
+        print(f"volume insertion ({n_px / 1e6:.1f} M pixels, {tuple(w['shape'])} voxels at 0.3 mm, best of 3 x "
+              f"{rounds}; the same images in both trees)")
+        print(f"  old {n_px / o['cpu_s'] / 1e6:6.1f} M px/s (CPU; wall {n_px / o['wall_s'] / 1e6:6.1f})   "
+              f"new {n_px / w['cpu_s'] / 1e6:6.1f} M px/s (CPU; wall {n_px / w['wall_s'] / 1e6:6.1f})   "
+              f"old/new CPU {o['cpu_s'] / w['cpu_s']:5.2f}   same volume bit for bit: {same}   (target >= 50)")
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
 
 
 def _fwhm(x: np.ndarray, y: np.ndarray) -> float:
@@ -120,32 +145,94 @@ def _fwhm(x: np.ndarray, y: np.ndarray) -> float:
     return float(xr - xl)
 
 
-def pymust_psf(depths_m, focus_m: float, f_number_rx: float, n_lateral: int = 25, half_m: float = 1.2e-3):
+def pymust_psf(depths_m, focus_m: float, f_number_rx: float, n_lateral: int = 25, half_m: float = 1.2e-3,
+               f_number_tx: float = 2.0, window_m: float = 1.5e-3):
     """PyMUST's -6 dB lateral and axial widths (m) of a point's envelope at each depth: the
-    L11-5v with a plane-wave transmit (``focus_m`` = inf) or focused at (0, focus_m), receive
-    F-number ``f_number_rx``; the point moved across the beam (two-way lateral profile of the
-    line x = 0) and on the axis (axial profile)."""
+    L11-5v with a plane-wave transmit (``focus_m`` = inf) or focused at (0, focus_m) by the
+    central elements within D_tx = focus_m / f_number_tx (as the probe model's transmit aperture;
+    PyMUST's txdelay alone fires all 128 elements, F# 0.5 at 20 mm), receive F-number
+    ``f_number_rx``; the point moved across the beam (the two-way lateral profile of the line
+    x = 0, as a line-by-line scan sees it) and on the axis (axial profile), the envelope's peak
+    searched over depth +- ``window_m``.
+
+    Focused: dasmtx's transmit times come from the virtual-source model
+    (``param.useVirtualSource``); its default, min over elements of (delay c + distance), is
+    early beyond the focus (by ~1.5 mm of depth at 35 mm for the full aperture), which put the
+    echo outside a +-1 mm window and made the beam look narrower than the receive beam alone."""
     import pymust
     p = pymust.getparam("L11-5v")
     p.fs = 4 * p.fc
     p.fnumber = f_number_rx
-    tx = pymust.txdelay(p, 0.0) if not np.isfinite(focus_m) else pymust.txdelay(0.0, focus_m, p)
+    if np.isfinite(focus_m):
+        xe = (np.arange(p.Nelements) - (p.Nelements - 1) / 2) * p.pitch
+        on = np.abs(xe) <= min(focus_m / f_number_tx, p.Nelements * p.pitch) / 2
+        tx = np.asarray(pymust.txdelay(0.0, focus_m, p), dtype=float).reshape(1, -1)
+        tx = np.where(on, tx - tx[0, on].min(), np.nan)       # NaN: the element does not fire
+        p.TXapodization = on.astype(float)
+        p.useVirtualSource = True
+    else:
+        tx = pymust.txdelay(p, 0.0)
     out = []
     for z in depths_m:
         xs = np.linspace(-half_m, half_m, n_lateral)
-        zz = np.linspace(z - 1e-3, z + 1e-3, 81)
+        zz = np.linspace(z - window_m, z + window_m, int(round(2 * window_m / 25e-6)) + 1)
         amp = []
         M, shape = None, None
         for x in xs:
             RF, _ = pymust.simus(np.array([x]), np.array([z]), np.array([1.0]), tx, p)
             IQ = pymust.rf2iq(RF, p)
             if IQ.shape != shape:
+                p.pop("TXdelay", None)       # simus stored it; NaN != NaN fails dasmtx's check
                 M, shape = pymust.dasmtx(IQ, np.zeros_like(zz), zz, tx, p), IQ.shape
             env = np.abs(M @ IQ.flatten(order="F"))
             amp.append(env.max())
             if abs(x) < 1e-9:
                 ax = env
         out.append((_fwhm(xs, np.array(amp)), _fwhm(zz, ax)))
+    return out
+
+
+class _Slab:
+    """A homogeneous half-space of soft tissue, top at z_B = 0.12 m (for the speckle grain)."""
+    top = 0.12
+
+    def height(self, x, y):
+        return np.full(np.shape(x), self.top)
+
+    def labels(self, p, off=0.0):
+        from robust_core.scene.phantom import LABELS
+        p = np.asarray(p)
+        return np.where(p[..., 2] - off <= self.top, LABELS["tissue"], LABELS["air"]).astype(np.uint8)
+
+
+def image_grain(depths_m, frequency_MHz: float = 7.6, n_frames: int = 6, half_band_m: float = 2.5e-3, **settings):
+    """-6 dB full widths (m), lateral and axial, of the speckle's intensity autocovariance in this
+    tree's simulated envelope of homogeneous tissue, in a band of rows around each depth (the
+    default probe, noise off; ``settings``: other ImagingSettings fields). For circular Gaussian speckle through a Gaussian PSF the intensity
+    autocovariance is |rho|^2 = the PSF's amplitude profile squared's autocorrelation, of the same
+    -6 dB width as the PSF's amplitude: the number to set beside PyMUST's PSF widths."""
+    from robust_core.geometry.frames import make_T
+    from robust_core.imaging.ultrasound import BModeSimulator, ImagingSettings
+    ph = _Slab()
+    sim = BModeSimulator(ph, ImagingSettings(frequency_MHz=frequency_MHz, noise_dB=-300.0, **settings),
+                         push_tissue=False)
+    im = sim.image
+    R = np.diag([1.0, -1.0, -1.0])
+    frames = [sim.envelope(make_T(R, [0.48, y, ph.top])) ** 2 for y in np.linspace(-0.06, -0.02, n_frames)]
+    out = []
+    lags = np.arange(8)
+    for z in depths_m:
+        r0, r1 = int((z - half_band_m) / im.pixel_height_m), int((z + half_band_m) / im.pixel_height_m)
+        lat = np.zeros(len(lags))
+        ax = np.zeros(len(lags))
+        for intensity in frames:
+            a = intensity[r0 - 8:r1 + 8, 20:236]
+            a = a / a.mean(axis=1, keepdims=True) - 1.0      # per row: the depth trend out
+            v = np.mean(a[8:-8] ** 2)
+            lat += [np.mean(a[8:-8, : a.shape[1] - L] * a[8:-8, L:]) / v for L in lags]
+            ax += [np.mean(a[8:-8] * a[8 + L: a.shape[0] - 8 + L]) / v for L in lags]
+        out.append((_fwhm(np.r_[-lags[:0:-1], lags] * im.pixel_width_m, np.r_[lat[:0:-1], lat]),
+                    _fwhm(np.r_[-lags[:0:-1], lags] * im.pixel_height_m, np.r_[ax[:0:-1], ax])))
     return out
 
 
@@ -156,10 +243,11 @@ def bench_pymust() -> None:
     f = 7.6e6          # the L11-5v's centre frequency (getparam)
     k = 2 * np.sqrt(2 * np.log(2))
     for label, pr in (("plane-wave transmit", replace(Probe(), transmit_focus_m=np.inf)),
-                      ("transmit focused at 20 mm", Probe())):
-        depths = (0.010, 0.020, 0.035)
+                      ("transmit focused at 20 mm, F# 2", Probe())):
+        depths = (0.010, 0.014, 0.017, 0.020, 0.023, 0.027, 0.035) if np.isfinite(pr.transmit_focus_m) \
+            else (0.010, 0.020, 0.035)
         t = time.perf_counter()
-        pm = pymust_psf(depths, pr.transmit_focus_m, pr.f_number_rx)
+        pm = pymust_psf(depths, pr.transmit_focus_m, pr.f_number_rx, f_number_tx=pr.f_number_tx)
         print(f"PSF -6 dB widths, L11-5v at 7.6 MHz, {label}, receive F# {pr.f_number_rx} "
               f"(PyMUST simus + rf2iq + dasmtx, {time.perf_counter() - t:.1f} s)")
         for z, (lat, ax) in zip(depths, pm):
@@ -167,16 +255,33 @@ def bench_pymust() -> None:
             ma = k * pr.sigma_axial_m(f)
             print(f"  depth {z * 1e3:4.0f} mm: lateral model {ml * 1e3:.3f} mm  PyMUST {lat * 1e3:.3f} mm  "
                   f"({ml / lat - 1:+.0%});  axial model {ma * 1e3:.3f} mm  PyMUST {ax * 1e3:.3f} mm  ({ma / ax - 1:+.0%})")
+        if np.isfinite(pr.transmit_focus_m):
+            grain_depths = (0.010, 0.020, 0.035)
+            pm3 = [pm[depths.index(z)] for z in grain_depths]
+            print("  speckle grain of the simulated images (intensity autocovariance -6 dB width, homogeneous "
+                  "tissue, 7.6 MHz, 0.148 x 0.152 mm pixels) vs PyMUST's PSF:")
+            for z, (gl, ga), (lat, ax) in zip(grain_depths, image_grain(grain_depths), pm3):
+                print(f"  depth {z * 1e3:4.0f} mm: lateral {gl * 1e3:.3f} mm vs {lat * 1e3:.3f} mm ({gl / lat - 1:+.0%});  "
+                      f"axial {ga * 1e3:.3f} mm vs {ax * 1e3:.3f} mm ({ga / ax - 1:+.0%})")
 
 
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--frames", type=int, default=120)
+    ap.add_argument("--rounds", type=int, default=2, help="interleaved old/new rounds (least time wins)")
+    ap.add_argument("--base", default=BASE, help=f"reference commit (default {BASE})")
     ap.add_argument("--pymust", action="store_true", help="also compare the PSF with PyMUST's")
     ap.add_argument("--no-speed", action="store_true")
+    ap.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
+    ap.add_argument("--images", type=Path, help=argparse.SUPPRESS)
+    ap.add_argument("--volume", type=Path, help=argparse.SUPPRESS)
+    ap.add_argument("--frames-out", type=Path, help=argparse.SUPPRESS)
     args = ap.parse_args()
+    if args.child:
+        print(json.dumps(_child(args.frames, args.images, args.volume, args.frames_out)))
+        return
     if not args.no_speed:
-        bench_speed(args.frames)
+        bench_speed(args.frames, args.base, args.rounds)
     if args.pymust:
         bench_pymust()
 

@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-__all__ = ["hash_u64", "insert_frame", "lateral_filter", "mean_and_grey", "splat_scatterers"]
+__all__ = ["accumulate_down", "hash_u64", "insert_frame", "lateral_filter", "mean_and_grey", "splat_scatterers"]
 
 _M1 = np.uint64(0x9E3779B97F4A7C15)
 _M2 = np.uint64(0xC2B2AE3D27D4EB4F)
@@ -18,6 +18,13 @@ _F2 = np.uint64(0x94D049BB133111EB)
 _INV32 = 2.0 ** -32
 _MASK21 = np.uint64((1 << 21) - 1)
 _INV21 = 2.0 ** -21
+# the carrier phase exp(-i 2 k z) from a table (4096 steps per turn, linear between them: error
+# < 1.2e-6 of the amplitude, below float32's resolution of the accumulated field): np.cos and
+# np.sin were ~40 % of the splat's time
+_NPH = 4096
+_PH_SCALE = _NPH / (2.0 * np.pi)
+_COS = np.cos(np.arange(_NPH + 1) * 2.0 * np.pi / _NPH)
+_SIN = np.sin(np.arange(_NPH + 1) * 2.0 * np.pi / _NPH)
 
 
 @njit(cache=True, inline="always")
@@ -35,19 +42,21 @@ def hash_u64(i, j, k, seed):
 @njit(cache=True, fastmath=True)
 def splat_scatterers(o, ex, ey, ez, push_px, cell_m, half_slab_m, seed, axis, lo, hi,
                      n_rows, n_cols, pix_w, pix_h, width_m, gain, elev_sigma_m, elev_norm,
-                     pad, two_k, elev_table, amp_re, amp_im, out_re, out_im):
+                     pad, two_k, elev_table, amp, out):
     """Add every body-fixed scatterer of the slab |y_U| <= half_slab_m to the complex field.
 
     One scatterer per body-fixed cubic cell (pitch ``cell_m``) at its own hashed position in the
-    cell, with a circular complex Gaussian amplitude (entry h mod 65536 of the tables
-    ``amp_re``, ``amp_im``: 65536 seeded unit-variance samples). Cells are
+    cell, with a circular complex Gaussian amplitude (row h mod 65536 of the table ``amp``,
+    (65536, 2) float32: re, im of 65536 seeded samples). Cells are
     enumerated along the B axis ``axis`` most normal to the image plane, over the (u, v) cell
     box ``lo``..``hi`` of the other two axes. A scatterer at depth z (plus the column's push) and
     lateral x lands at row rf = z/h, column cf = (x + v/2)/w; it is weighted by its pixel's
     ``gain`` (echogenicity x loss x TGC), the elevation profile exp(-y^2/2 sigma_e^2) / norm of its
     row, the carrier phase exp(-i 2 k z), and spread laterally by the row's sub-pixel kernel
-    bilinearly onto the laterally 2x oversampled grid ``out`` (column 2 cf + ``pad``) and
-    between rows r and r + 1; :func:`lateral_filter` then applies the lateral PSF.
+    bilinearly onto the laterally 2x oversampled grid ``out`` (column 2 cf + ``pad``; (rows,
+    columns, 2) float32, re and im side by side so that a scatterer's four updates per row share
+    a cache line) and between rows r and r + 1; :func:`lateral_filter` then applies the lateral
+    PSF.
     """
     au = (axis + 1) % 3
     av = (axis + 2) % 3
@@ -61,6 +70,8 @@ def splat_scatterers(o, ex, ey, ez, push_px, cell_m, half_slab_m, seed, axis, lo
     x_reach = 0.5 * width_m + (half_k + 1) * pix_w + col_reach
     z_lo = -np.max(push_px) * pix_h - 2.0 * pix_h - col_reach
     z_hi = n_rows * pix_h + pix_h + col_reach
+    inv_sig = 64.0 / elev_sigma_m
+    inv_norm = 1.0 / elev_norm
     for iu in range(lo[0], hi[0] + 1):
         for iv in range(lo[1], hi[1] + 1):
             cu = (iu + 0.5) * cell_m - o[au]
@@ -81,9 +92,9 @@ def splat_scatterers(o, ex, ey, ez, push_px, cell_m, half_slab_m, seed, axis, lo
                 # position first (three 21-bit uniforms of one hash), the amplitude's hash only
                 # for scatterers inside the slab
                 h1 = hash_u64(iu, iv, ia, seed)
-                fu = (h1 & _MASK21) * _INV21
-                fv = ((h1 >> np.uint64(21)) & _MASK21) * _INV21
-                fa = ((h1 >> np.uint64(42)) & _MASK21) * _INV21
+                fu = np.int64(h1 & _MASK21) * _INV21        # int64: a one-instruction conversion
+                fv = np.int64((h1 >> np.uint64(21)) & _MASK21) * _INV21
+                fa = np.int64((h1 >> np.uint64(42)) & _MASK21) * _INV21
                 qu = (iu + fu) * cell_m - o[au]
                 qv = (iv + fv) * cell_m - o[av]
                 qa = (ia + fa) * cell_m - o[axis]
@@ -107,26 +118,31 @@ def splat_scatterers(o, ex, ey, ez, push_px, cell_m, half_slab_m, seed, axis, lo
                 if g == 0.0:
                     continue
                 # elevation weight exp(-u^2/2), u = |y|/sigma, from a table (1/64 steps, linear)
-                u = abs(y) / elev_sigma_m[rn] * 64.0
+                u = abs(y) * inv_sig[rn]
                 iu0 = int(u)
                 if iu0 >= elev_table.size - 1:
                     continue
                 fw = u - iu0
-                w = g * (elev_table[iu0] * (1.0 - fw) + elev_table[iu0 + 1] * fw) / elev_norm[rn]
+                w = g * (elev_table[iu0] * (1.0 - fw) + elev_table[iu0 + 1] * fw) * inv_norm[rn]
                 # the cell's circular complex Gaussian amplitude (a seeded table, hashed index),
                 # turned by the carrier phase exp(-i 2 k z)
                 h2 = hash_u64(iu, iv, ia, seed + np.uint64(0x5851F42D4C957F2D))
                 ti = int(h2 >> np.uint64(48))
-                ph = two_k * z
-                cph = np.cos(ph)
-                sph = np.sin(ph)
-                are = w * (amp_re[ti] * cph + amp_im[ti] * sph)
-                aim = w * (amp_im[ti] * cph - amp_re[ti] * sph)
+                ph = two_k * z * _PH_SCALE
+                fl = np.floor(ph)
+                ip = int(fl) & (_NPH - 1)
+                fp = ph - fl
+                cph = _COS[ip] + fp * (_COS[ip + 1] - _COS[ip])
+                sph = _SIN[ip] + fp * (_SIN[ip + 1] - _SIN[ip])
+                a_re = amp[ti, 0]
+                a_im = amp[ti, 1]
+                are = w * (a_re * cph + a_im * sph)
+                aim = w * (a_im * cph - a_re * sph)
                 # bilinear onto the half-pixel grid: column index 2 cf + pad, rows r0, r0 + 1
                 h2f = 2.0 * cf + pad
                 j0 = int(np.floor(h2f))
                 fc = h2f - j0
-                if j0 < 0 or j0 + 1 >= out_re.shape[1]:
+                if j0 < 0 or j0 + 1 >= out.shape[1]:
                     continue
                 for step in range(2):
                     rr = r0 + step
@@ -135,31 +151,67 @@ def splat_scatterers(o, ex, ey, ez, push_px, cell_m, half_slab_m, seed, axis, lo
                     wr = fr if step else 1.0 - fr
                     ar = are * wr
                     ai = aim * wr
-                    out_re[rr, j0] += ar * (1.0 - fc)
-                    out_im[rr, j0] += ai * (1.0 - fc)
-                    out_re[rr, j0 + 1] += ar * fc
-                    out_im[rr, j0 + 1] += ai * fc
+                    out[rr, j0, 0] += ar * (1.0 - fc)
+                    out[rr, j0, 1] += ai * (1.0 - fc)
+                    out[rr, j0 + 1, 0] += ar * fc
+                    out[rr, j0 + 1, 1] += ai * fc
 
 
 @njit(cache=True, fastmath=True)
-def lateral_filter(g_re, g_im, k, row_half, pad, out_re, out_im):
+def lateral_filter(g, k, row_half, pad, noise_scale, noise_re, noise_im, out):
     """Per row, the lateral PSF (row's kernel ``k[r]`` on the half-pixel grid, its half-width
-    ``row_half[r]``) evaluated at the pixel centres (half-pixel index 2 c + pad)."""
-    n_rows, n_cols = out_re.shape
+    ``row_half[r]``) evaluated at the pixel centres (half-pixel index 2 c + pad) of the splat
+    grid ``g`` (rows, columns, 2: re, im), plus the receiver noise ``noise_scale[r]`` x
+    (``noise_re``, ``noise_im``)[r, c]: into ``out`` (n_rows, n_cols, 2).
+
+    Why this shape: the row is split into its even and odd half-pixel samples, so that each tap
+    is one contiguous multiply-add over all columns; unsigned indices spare numba's
+    negative-index wrap-around, which kept the loop from vectorising (8x fewer instructions)."""
+    n_rows, n_cols = out.shape[0], out.shape[1]
     half = (k.shape[1] - 1) // 2
+    n_half = g.shape[1] // 2                    # the grid is 2 n_cols + 2 pad wide: even
+    par_re = np.zeros((2, n_half), dtype=np.float32)
+    par_im = np.zeros((2, n_half), dtype=np.float32)
+    acc_re = np.zeros(n_cols, dtype=np.float32)
+    acc_im = np.zeros(n_cols, dtype=np.float32)
+    nc = np.uint64(n_cols)
     for r in range(n_rows):
+        for j in range(n_half):
+            par_re[0, j] = g[r, 2 * j, 0]
+            par_re[1, j] = g[r, 2 * j + 1, 0]
+            par_im[0, j] = g[r, 2 * j, 1]
+            par_im[1, j] = g[r, 2 * j + 1, 1]
+        acc_re[:] = 0.0
+        acc_im[:] = 0.0
         hk = row_half[r]
+        for t in range(half - hk, half + hk + 1):
+            off = pad + t - half                # half-pixel index 2 c + off, off >= 0
+            src_re = par_re[off & 1]
+            src_im = par_im[off & 1]
+            s0 = np.uint64(off >> 1)
+            kk = np.float32(k[r, t])
+            for c in range(nc):
+                acc_re[c] += kk * src_re[c + s0]
+                acc_im[c] += kk * src_im[c + s0]
+        ns = noise_scale[r]
         for c in range(n_cols):
-            j = 2 * c + pad
-            sr = 0.0
-            si = 0.0
-            for t in range(half - hk, half + hk + 1):
-                jj = j + t - half
-                kk = k[r, t]
-                sr += kk * g_re[r, jj]
-                si += kk * g_im[r, jj]
-            out_re[r, c] = sr
-            out_im[r, c] = si
+            out[r, c, 0] = acc_re[c] + ns * noise_re[r, c]
+            out[r, c, 1] = acc_im[c] + ns * noise_im[r, c]
+
+
+@njit(cache=True)
+def accumulate_down(att, trans):
+    """In place, down every column: att[r] = sum of att[0..r] and trans[r] = product of
+    trans[0..r] (float32, in order: what np.cumsum / np.cumprod along axis 0 give, bit for bit,
+    without their strided walk through the array; no fastmath, so no reordering)."""
+    n_rows, n_cols = att.shape
+    for r in range(1, n_rows):
+        for c in range(n_cols):
+            att[r, c] += att[r - 1, c]
+    n_rows, n_cols = trans.shape
+    for r in range(1, n_rows):
+        for c in range(n_cols):
+            trans[r, c] *= trans[r - 1, c]
 
 
 @njit(cache=True)

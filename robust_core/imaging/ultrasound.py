@@ -240,12 +240,18 @@ class ImagingSettings:
     scatterers per resolution cell), 0.20 mm costs 40 % more time."""
     slab_half_m: float = 4.0e-4
     """Half-thickness of the elevation slab whose scatterers are summed (m; the cost bound:
-    beyond it the elevation profile is cut)."""
+    beyond it the elevation profile is cut). It holds 94 % of the profile's energy at the lens
+    focus (sigma_e 0.2-0.3 mm); +-3 sigma_e everywhere would be +-4 mm on average over the 70 mm
+    depth (the unfocused far field), ~10x the scatterers and the splat's time (measured here),
+    for an effect only on out-of-plane decorrelation (the echogenicity is the image plane's)."""
     display_sigma_px: float = 1.0
     """Axial smoothing (px, sigma) of the envelope's resampling to the display grid: the pulse's
     axial envelope (sigma 29-54 um at 13-7 MHz) is narrower than a row (152 um), so the display's
     anti-aliasing sets the axial grain of the images; 1 px keeps the speckle fully developed
-    with the scatterer density above (0.5 px: SNR 1.78 at 13 MHz)."""
+    with the scatterer density above (0.5 px: SNR 1.78 at 13 MHz). The price: the images' axial
+    speckle grain (intensity autocovariance -6 dB width, benchmarks/bench_imaging.py --pymust)
+    is 0.36 mm at 7.6 MHz, twice PyMUST's L11-5v PSF (0.18-0.20 mm); 0.5 px with 0.175 mm cells
+    gives 0.16 mm and SNR 1.85-1.90, at ~1.6x the splat's time (measured here)."""
     probe: Probe = field(default_factory=Probe)
     seed: int = 0
     """Seed of the scatterer hash (a different phantom realisation) and the noise."""
@@ -366,12 +372,19 @@ def label_image(phantom, T_B_U: np.ndarray, body_offset_z_m: float = 0.0,
     exact = mixed[ci][:, col_cell]
     if columns is not None:
         exact &= columns[None, :]
-    r, c = np.nonzero(exact)
+    r, c = _nonzero2(exact)
     if r.size:
         out[r, c] = phantom.labels(_points_rc(T_B_U, image, r, c, push_m), body_offset_z_m)
     if columns is not None:
         out[:, ~columns] = 0
     return out
+
+
+def _nonzero2(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """np.nonzero of a 2D mask, the same (row, column) arrays in the same order, via the flat
+    indices (np.nonzero's 2D path took 0.28 ms for a 460 x 256 frame, this 0.02 ms)."""
+    rows, cols = np.divmod(np.flatnonzero(mask), mask.shape[1])
+    return rows, cols
 
 
 _LUT_SIZE = 256
@@ -401,15 +414,17 @@ def _gauss_taps(sigma_px: float, half: int, frac: float) -> np.ndarray:
 
 def _frame_noise(shape, frame_index: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
     """Deterministic white complex noise (unit variance per component) of one frame: a cyclic
-    shift of one seeded bank by a frame-dependent offset (a different noise draw per frame at
-    the cost of a copy)."""
+    shift of one seeded bank by a frame-dependent offset (a different noise draw per frame),
+    np.roll(bank, shift) taken as a view into the bank stored twice over (no copy)."""
     key = (shape, seed)
     bank = _NOISE_BANKS.get(key)
+    n = int(np.prod(shape))
     if bank is None:
-        bank = np.random.default_rng(seed + 1).standard_normal((2, int(np.prod(shape))), dtype=np.float32)
+        bank = np.random.default_rng(seed + 1).standard_normal((2, n), dtype=np.float32)
+        bank = np.concatenate([bank, bank], axis=1)
         _NOISE_BANKS[key] = bank
-    shift = (frame_index * 104729) % bank.shape[1]
-    return (np.roll(bank[0], shift).reshape(shape), np.roll(bank[1], shift).reshape(shape))
+    shift = (frame_index * 104729) % n
+    return bank[0, n - shift:2 * n - shift].reshape(shape), bank[1, n - shift:2 * n - shift].reshape(shape)
 
 
 _NOISE_BANKS: dict = {}
@@ -481,9 +496,12 @@ class BModeSimulator:
         self.tgc = (10.0 ** (2.0 * s.tgc_dB_per_cm_MHz * s.frequency_MHz * self.depth_m * 100.0 / 20.0)
                     ).astype(np.float32)[:, None]
         self.noise_amp = np.float32(10.0 ** (s.noise_dB / 20.0) / np.sqrt(2.0))
+        self._noise_scale = np.ascontiguousarray((self.noise_amp * self.tgc)[:, 0])   # per row, TGC'd
         self._two_k = 2.0 * 2.0 * np.pi / pr.wavelength_m(f_Hz)
-        # the scatterers' complex amplitudes: circular Gaussian, E|a|^2 = 1, per seed
-        self._amp = np.random.default_rng([s.seed, 0x5CA7]).standard_normal((2, 65536)) / np.sqrt(2.0)
+        # the scatterers' complex amplitudes: circular Gaussian, E|a|^2 = 1, per seed; (65536, 2)
+        # float32, re and im of an entry side by side (one cache line per lookup in the splat)
+        self._amp = np.ascontiguousarray(
+            (np.random.default_rng([s.seed, 0x5CA7]).standard_normal((2, 65536)) / np.sqrt(2.0)).T, dtype=np.float32)
         # receive aperture half-angle: the mirror echo from a boundary tilted by theta returns at
         # 2 theta off the beam axis and is caught while 2 theta is within it
         self._aperture_half_angle = np.arctan(1.0 / (2.0 * pr.f_number_rx))
@@ -525,17 +543,15 @@ class BModeSimulator:
         """Per-pixel amplitude loss (attenuation x transmission above the pixel) and the
         specular sources (rows, cols, amplitudes) at the boundaries (module doc, 3-4)."""
         im, s = self.image, self.settings
-        Z = _Z_LUT[lab]
-        cs = _C_LUT[lab]
+        Z = cv2.LUT(lab, _Z_LUT)
         # in-plane boundary normal from the smoothed impedance map: incidence angle theta
         Zs = cv2.GaussianBlur(Z, (0, 0), 1.0)
         gx = cv2.Sobel(Zs, cv2.CV_32F, 1, 0, ksize=3) / np.float32(im.pixel_width_m)
         gz = cv2.Sobel(Zs, cv2.CV_32F, 0, 1, ksize=3) / np.float32(im.pixel_height_m)
-        dZ = Z[1:] - Z[:-1]
-        br, bc = np.nonzero(dZ != 0)
+        br, bc = _nonzero2(Z[1:] != Z[:-1])
         rows = br + 1
         Z1, Z2 = Z[br, bc].astype(float), Z[rows, bc].astype(float)
-        c1, c2 = cs[br, bc].astype(float), cs[rows, bc].astype(float)
+        c1, c2 = _C_LUT[lab[br, bc]].astype(float), _C_LUT[lab[rows, bc]].astype(float)
         gxx, gzz = gx[br, bc] + gx[rows, bc], gz[br, bc] + gz[rows, bc]
         cos_i = np.abs(gzz) / np.maximum(np.hypot(gxx, gzz), 1e-30)
         cos_i = np.where(np.hypot(gxx, gzz) > 0, cos_i, 1.0)
@@ -546,11 +562,16 @@ class BModeSimulator:
         r = np.where(den > 0, (Z2 * cos_i - Z1 * cos_t) / np.where(den > 0, den, 1.0), 1.0)
         r = np.where(tir, 1.0, r)
         R = np.minimum(r * r, 1.0)
-        trans = np.ones_like(Z)
-        trans[rows, bc] = (1.0 - R).astype(np.float32)
-        trans = np.cumprod(trans, axis=0, dtype=np.float32)
-        att = np.exp(-self._att_per_alpha * np.cumsum(_ALPHA_LUT[lab], axis=0, dtype=np.float32))
-        loss = att * np.vstack([np.ones((1, im.n_columns), np.float32), trans[:-1]])
+        # loss = attenuation above x the transmissions of the boundaries above (not the pixel's
+        # own): running sums and products down the columns (compiled: np.cumsum/np.cumprod
+        # along axis 0 stride through the array, 8x slower; the same float32 sequence)
+        from ._kernels import accumulate_down
+        trans = np.ones((im.n_rows + 1, im.n_columns), dtype=np.float32)
+        trans[rows + 1, bc] = (1.0 - R).astype(np.float32)
+        att = cv2.LUT(lab, _ALPHA_LUT)
+        accumulate_down(att, trans)
+        loss = np.exp(-self._att_per_alpha * att)
+        loss *= trans[:-1]
         theta = np.arccos(np.clip(cos_i, 0.0, 1.0))
         catch = np.exp(-(2.0 * theta / self._aperture_half_angle) ** 2)
         amp = s.specular_gain * np.abs(r) * catch * loss[rows, bc] * self.tgc[rows, 0]
@@ -566,8 +587,9 @@ class BModeSimulator:
         im, s = self.image, self.settings
         push = self.tissue_push(T_B_U, body_offset_z_m) if push_m is None else push_m
         lab = self.labels(T_B_U, body_offset_z_m, columns, push_m=push) if labels is None else labels
+        lab = np.ascontiguousarray(lab, dtype=np.uint8)      # cv2.LUT's input (labels are < 256)
         loss, sr, sc, samp = self._loss_and_specular(lab)
-        gain = _ECHO_LUT[lab] * loss * self.tgc
+        gain = cv2.LUT(lab, _ECHO_LUT) * loss * self.tgc
         o = np.asarray(T_B_U[:3, 3], dtype=float) - np.array([0.0, 0.0, body_offset_z_m])
         ex, ey, ez = (np.ascontiguousarray(T_B_U[:3, i], dtype=float) for i in range(3))
         push_px = np.zeros(im.n_columns) if push is None else push / im.pixel_height_m
@@ -585,21 +607,16 @@ class BModeSimulator:
         lo = np.floor(corners[:, [au, av]].min(axis=0) / cell).astype(np.int64)
         hi = np.floor(corners[:, [au, av]].max(axis=0) / cell).astype(np.int64)
         pad = self._pad
-        g_re = np.zeros((im.n_rows, 2 * im.n_columns + 2 * pad), dtype=np.float32)
-        g_im = np.zeros_like(g_re)
+        g = np.zeros((im.n_rows, 2 * im.n_columns + 2 * pad, 2), dtype=np.float32)
         splat_scatterers(o, ex, ey, ez, push_px, cell, s.slab_half_m, np.uint64(s.seed * 0x27D4EB2F165667C5 % 2**64),
                          axis, lo, hi, im.n_rows, im.n_columns, im.pixel_width_m, im.pixel_height_m,
                          im.width_m, gain, self.sigma_elev_m, self._elev_norm, pad, self._two_k,
-                         _ELEV_TABLE, self._amp[0], self._amp[1], g_re, g_im)
+                         _ELEV_TABLE, self._amp, g)
         if sr.size:
-            np.add.at(g_re, (sr, 2 * sc + pad), samp)
-        re = np.empty((im.n_rows, im.n_columns), dtype=np.float32)
-        imag = np.empty_like(re)
-        lateral_filter(g_re, g_im, self._k_lat, self._row_half, pad, re, imag)
+            np.add.at(g[..., 0], (sr, 2 * sc + pad), samp)
         field = np.empty((im.n_rows, im.n_columns, 2), dtype=np.float32)
         nre, nim = _frame_noise((im.n_rows, im.n_columns), frame_index, s.seed)
-        field[..., 0] = re + (self.noise_amp * self.tgc) * nre
-        field[..., 1] = imag + (self.noise_amp * self.tgc) * nim
+        lateral_filter(g, self._k_lat, self._row_half, pad, self._noise_scale, nre, nim, field)
         field = cv2.sepFilter2D(field, -1, np.ones(1, np.float32), self._k_ax, borderType=cv2.BORDER_REFLECT)
         return np.sqrt(field[..., 0] ** 2 + field[..., 1] ** 2)
 
