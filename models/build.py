@@ -272,6 +272,7 @@ def build_fmus(out_dir: str | os.PathLike | None = None, force: bool = False,
                 result[n] = _zip_fmu(n, CMAKE_DIR / bins / n / f"{n}.so", out, fmi_version)
                 os.utime(result[n], (snapshot[n], snapshot[n]))
                 _log(f"wrote {result[n]}")
+    build_kernels()
     for n, log in failures.items():
         _log(f"{n} FAILED:\n{log[-4000:]}")
     if failures and strict:
@@ -281,3 +282,14 @@ def build_fmus(out_dir: str | os.PathLike | None = None, force: bool = False,
 
 
 build_fmus.failures = {}
+
+
+def build_kernels() -> None:
+    """Compile the C kernels a run loads (the camera's ray caster; robust_core.native, into
+    models/build/kernel/) if they are missing, so the FMU build also readies them: a sweep's
+    workers and a timed scan then only load them. Without a C compiler the camera keeps its
+    numba kernels; nothing fails here."""
+    from robust_core.native import load_library
+    from robust_core.scene.camera_kernels import SOURCE
+
+    load_library(SOURCE)
