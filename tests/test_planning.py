@@ -11,6 +11,7 @@ from robust_core.errors import UserError
 from robust_core.scene.planning import (
     CSV_HEADER,
     grid_counts,
+    pca_normal,
     plan_path,
     project_eq3_bruteforce,
     read_path_csv,
@@ -182,7 +183,7 @@ def test_curved_surface_refines_grid_so_path_spacing_stays_within_g():
         assert np.linalg.norm(np.diff(pr, axis=0), axis=1).max() <= G + 1e-12
 
 
-def test_eq3_kdtree_matches_bruteforce():
+def test_eq3_cells_match_bruteforce():
     rng = np.random.default_rng(3)
     pts = rng.uniform([-0.1, -0.1, 0], [0.1, 0.1, 0.02], (20000, 3))
     lim = np.array([[-0.06, -0.05, 0.01], [0.06, -0.05, 0.012], [0.06, 0.05, 0.01], [-0.06, 0.05, 0.008]])
@@ -198,6 +199,27 @@ def test_eq3_kdtree_matches_bruteforce():
     dist_tree = np.linalg.norm(np.cross(path.positions - s, n), axis=1)
     dist_brute = np.linalg.norm(np.cross(pts[j] - s, n), axis=1)
     np.testing.assert_allclose(dist_tree, dist_brute, atol=1e-12)
+
+
+def test_eq4_neighbourhoods_match_bruteforce():
+    """The normals' neighbour counts (cloud points strictly within g of each path point) equal a
+    brute-force count over the whole cloud, and each normal is the PCA normal of exactly those;
+    for the path points inside the limits (the planner looks for neighbours among the points
+    within g of the limits' rectangle in the plane, so at an edge point a neighbour up to 2 g
+    out is missed, as it was with the k-d tree)."""
+    rng = np.random.default_rng(4)
+    pts = rng.uniform([-0.1, -0.1, 0], [0.1, 0.1, 0.02], (20000, 3))
+    lim = np.array([[-0.06, -0.05, 0.01], [0.06, -0.05, 0.012], [0.06, 0.05, 0.01], [-0.06, 0.05, 0.008]])
+    g = 0.03
+    path = plan_path(pts, lim, g, viewpoint=[0, 0, 0.5], min_neighbours=3)
+    inside = np.all((path.positions[:, :2] >= lim[:, :2].min(axis=0)) &
+                    (path.positions[:, :2] <= lim[:, :2].max(axis=0)), axis=1)
+    assert inside.sum() >= len(path) // 3
+    d = np.linalg.norm(pts[None, :, :] - path.positions[inside, None, :], axis=2)
+    np.testing.assert_array_equal(path.n_neighbours[inside], (d < g).sum(axis=1))
+    for i, k in enumerate(np.flatnonzero(inside)):
+        z = pca_normal(pts[d[i] < g])
+        assert abs(abs(np.dot(z, path.T[k, :3, 2])) - 1.0) < 1e-12
 
 
 def test_viewpoint_decides_inward_direction():

@@ -16,10 +16,12 @@ Steps, as in Section II.B of the paper:
     so through the bilinear grid); the path point ρ_i is the cloud point nearest to the ray
     σ_i + t n, argmin_j ||σ_i κ_j × n||. That distance is the distance between the
     projections of σ_i and κ_j onto the plane, so eq. (3) is answered exactly by a
-    nearest-neighbour query in a 2-D k-d tree of the cloud projected onto the plane
-    (``scipy.spatial.cKDTree``), not by a loop over the cloud.
+    nearest-neighbour query among the cloud's points projected onto the plane, answered from a
+    grid of g-sized cells (:class:`_Cells`: the nearest point within g lies in the 3 x 3 cells
+    around the query; beyond g there is no path point anyway), not by a loop over the cloud.
 (c) Orientation: z_i is the least-squares plane normal (PCA, smallest eigenvector of the
-    covariance, as PCL's ``normal{}``) of the cloud points within g of ρ_i, eq. (4), oriented
+    covariance, as PCL's ``normal{}``) of the cloud points within g of ρ_i (from the 3 x 3 x 3
+    cells of g around it, in the cloud's order), eq. (4), oriented
     into the body, i.e. away from the viewpoint the cloud was seen from (PCL orients normals
     towards the viewpoint; the probe looks the other way). yy_i = ρ_{i+1} - ρ_i, the last point
     of each row reuses the previous yy, returning rows use -yy so that the probe never turns;
@@ -37,7 +39,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from ..errors import UserError
 from ..geometry.frames import R_from_quat, make_T, quat_from_R
@@ -186,6 +187,71 @@ def project_eq3_bruteforce(points: np.ndarray, sigma: np.ndarray, n: np.ndarray)
     return out
 
 
+# -- neighbour queries ---------------------------------------------------------------------------
+class _Cells:
+    """Points (N, k) binned into cubic cells of edge ``size``, for queries within a radius of a
+    point: every neighbour within ``reach`` cells' edges lies in the (2 reach + 1)^k cells around
+    the query's. The few queries of a plan (tens to thousands) need no tree; the cells also cost
+    no scipy.spatial import (a quarter of a second at start-up)."""
+
+    def __init__(self, points: np.ndarray, size: float) -> None:
+        self.points, self.size = points, float(size)
+        self.lo = points.min(axis=0)
+        cell = np.floor((points - self.lo) / self.size).astype(np.int64)
+        self.shape = [int(n) for n in cell.max(axis=0) + 1]
+        if math.prod(self.shape) >= 2**62:
+            raise PlanningError(f"g = {size:g} m is too small for a cloud spanning "
+                                f"{_mm(points.max(axis=0) - self.lo)} (more than 2^62 cells)")
+        key = np.ravel_multi_index(cell.T, self.shape)
+        self.order = np.argsort(key, kind="stable")
+        self.keys = key[self.order]
+
+    def candidates(self, q: np.ndarray, reach: int) -> np.ndarray:
+        """Indices of the points in the cells within ``reach`` cells of q's (per axis): all those
+        within reach * size of q, in cell order."""
+        c = [int(v) for v in np.floor((q - self.lo) / self.size)]
+        shape = self.shape
+        lo_last, hi_last = max(c[-1] - reach, 0), min(c[-1] + reach, shape[-1] - 1)
+        # cells adjacent along the last axis have adjacent keys: one key range per cell of the
+        # leading axes (row-major keys)
+        bases = [0] if lo_last <= hi_last else []
+        for ci, n, n_after in zip(c[:-1], shape[:-1], shape[1:]):
+            rows = range(max(ci - reach, 0), min(ci + reach, n - 1) + 1)
+            bases = [(b + h) * n_after for b in bases for h in rows]
+        if not bases:
+            return np.zeros(0, dtype=np.int64)
+        bounds = np.searchsorted(self.keys, [(b + lo_last, b + hi_last + 1) for b in bases])
+        return np.concatenate([self.order[i:j] for i, j in bounds])
+
+    def nearest(self, queries: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray]:
+        """Per query the distance to and index of the nearest point, (inf, -1) if none is within
+        ``radius``. The neighbouring cells first (the nearest point of a dense cloud is there),
+        the whole radius only if they hold none within one cell's edge."""
+        dist, idx = np.full(len(queries), np.inf), np.full(len(queries), -1, dtype=np.int64)
+        far = math.ceil(radius / self.size - 1e-9)
+        for i, q in enumerate(queries):
+            for reach, bound in ((1, self.size), (far, radius)):
+                cand = self.candidates(q, reach)
+                if cand.size:
+                    d2 = _sq_dist(self.points[cand], q)
+                    m = int(np.argmin(d2))
+                    if d2[m] <= bound * bound:
+                        dist[i], idx[i] = math.sqrt(d2[m]), cand[m]
+                        break
+        return dist, idx
+
+    def within(self, q: np.ndarray, radius: float) -> np.ndarray:
+        """Indices (ascending) of the points within ``radius`` of q."""
+        cand = self.candidates(q, math.ceil(radius / self.size - 1e-9))
+        return np.sort(cand[_sq_dist(self.points[cand], q) <= radius * radius])
+
+
+def _sq_dist(points: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """Squared distances of points (n, k) from q (k,)."""
+    d = points - q
+    return np.einsum("ij,ij->i", d, d)  # einsum: no BLAS threads to wake, no (n, k) square
+
+
 # -- the planner ---------------------------------------------------------------------------------
 def _mm(p: np.ndarray) -> str:
     return "(" + ", ".join(f"{v * 1e3:.1f}" for v in p) + ") mm"
@@ -269,11 +335,12 @@ def plan_path(points: np.ndarray, limits: np.ndarray, g_m: float, viewpoint: np.
         raise PlanningError(f"{source}: no cloud point lies within g = {g * 1e3:.1f} mm of the "
                             f"area between the limits {', '.join(_mm(p) for p in L)}")
     uv = uv_all[near]
-    # unbalanced trees build ~2x faster and query as fast for these few queries
-    tree2 = cKDTree(uv, balanced_tree=False, compact_nodes=False)
-    tree3 = cKDTree(sub, balanced_tree=False, compact_nodes=False)
+    # cells of g / 4 in the plane (eq. 3's nearest point is mostly within one), g / 2 in 3-D
+    # (eq. 4's neighbourhood of g): fewer points to test than cells of g
+    cells2 = _Cells(uv, g / 4)
+    cells3 = _Cells(sub, g / 2)
 
-    d_lim, _ = tree3.query(L, distance_upper_bound=2.0 * g)
+    d_lim, _ = cells3.nearest(L, g)
     for k, d in enumerate(d_lim):
         if d > g:  # the crop holds every point within g of a limit; beyond that ask the whole cloud
             d = float(np.sqrt(np.min(np.sum((pts - L[k]) ** 2, axis=1))))
@@ -284,7 +351,7 @@ def plan_path(points: np.ndarray, limits: np.ndarray, g_m: float, viewpoint: np.
     n_cols, n_rows = grid_counts(L, g)
     for _ in range(_MAX_REFINE):
         sigma = grid_points(L, n_cols, n_rows)
-        d_ray, j = tree2.query((sigma.reshape(-1, 3) - centre) @ basis)
+        d_ray, j = cells2.nearest((sigma.reshape(-1, 3) - centre) @ basis, g)
         worst = int(np.argmax(d_ray))
         if d_ray[worst] > g:
             raise PlanningError(f"{source}: grid point {_mm(sigma.reshape(-1, 3)[worst])} has no cloud point "
@@ -311,7 +378,7 @@ def plan_path(points: np.ndarray, limits: np.ndarray, g_m: float, viewpoint: np.
 
     # eq. (4): PCA normal of the cloud points within g (strictly) of each path point
     radius = np.nextafter(g, 0.0)
-    nbrs = tree3.query_ball_point(P, radius, return_sorted=False)
+    nbrs = [cells3.within(p, radius) for p in P]
     Z = np.empty_like(P)
     counts = np.array([len(ix) for ix in nbrs], dtype=int)
     for i, ix in enumerate(nbrs):
