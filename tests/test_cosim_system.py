@@ -243,3 +243,14 @@ def test_the_ssp_stop_time_covers_the_scan_it_describes(fmus, tmp_path):
         assert m["sim_time_s"] <= spec.stop_time <= 1.6 * m["sim_time_s"]
     finally:
         spec.cleanup()
+
+
+@pytest.mark.parametrize("text", ["N.m", "", 'a"b', "a'b", "a\"b'c", "<&>\n\r\t x", "a&quot;b", "ü"])
+def test_quoteattr_escapes_as_the_standard_library_does(text):
+    from xml.sax.saxutils import quoteattr as reference
+
+    from cosim.system import quoteattr
+
+    assert quoteattr(text) == reference(text)
+    # and an XML parser reads the value back
+    assert etree.fromstring(f"<a v={quoteattr(text)}/>".encode()).get("v") == text
