@@ -73,14 +73,16 @@ RECORD_VARS: list[tuple[str, str]] = [
 
 
 @functools.lru_cache(maxsize=16)
-def _planned_path(region: str, g_m: float, min_neighbours: int):
+def _planned_path(region: str, g_m: float, min_neighbours: int, camera_seed: int = 0):
+    """The path over ``region`` planned on the default capture drawn with ``camera_seed``
+    (camera.noise_seed), computed once per process and arguments."""
     from robust_core.scene.camera import (
         capture_default_cloud,
         default_scan_region_limits,
     )
     from robust_core.scene.planning import plan_path
 
-    points, viewpoint = capture_default_cloud(seed=0)
+    points, viewpoint = capture_default_cloud(seed=camera_seed)
     return plan_path(points, default_scan_region_limits(region), g_m, viewpoint=viewpoint,
                      min_neighbours=min_neighbours)
 
@@ -208,7 +210,8 @@ def prepare_scenario(name: str, out_dir: str | Path, values: dict[str, Any] | No
                         row=np.zeros(1, dtype=int))
         surface = flat_surface()
     else:
-        path = _planned_path(scenario.surface, params.planning.g_m, params.planning.min_normal_neighbours)
+        path = _planned_path(scenario.surface, params.planning.g_m, params.planning.min_normal_neighbours,
+                             params.camera.noise_seed)
         surface = _default_surface()
     run = RunFolder(out)
     path.to_csv(run.path_csv)

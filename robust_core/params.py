@@ -33,6 +33,7 @@ __all__ = [
     "ToolParams",
     "MotionParams",
     "PlanningParams",
+    "CameraParams",
     "ContactParams",
     "ImageParams",
     "RobotParams",
@@ -311,6 +312,25 @@ class PlanningParams:
         _check_pos("planning.g_m", self.g_m)
         if self.min_normal_neighbours < 3:
             raise ParameterError("planning.min_normal_neighbours must be >= 3")
+
+
+@dataclass(frozen=True)
+class CameraParams:
+    """The depth camera's capture the path is planned on (robust_core.scene.camera: the simulated
+    SR305 over the default phantom). No FMU reads it: it decides the cloud, so the path, the start
+    posture and, through them, the run."""
+
+    noise_seed: int = 0
+    """Seed of the capture's random draws (dimensionless): its depth noise sigma_z = k z^2 and its
+    1 % random dropouts (robust_core.scene.camera.DepthCamera.capture). Equal seeds give the same
+    cloud bit for bit; a Monte Carlo or sweep that varies it draws a new camera frame per run.
+    Default 0: the capture every run used before this parameter existed (stated assumption: one
+    frame stands for the camera unless a study asks for its noise)."""
+
+    def validate(self) -> None:
+        if isinstance(self.noise_seed, bool) or not isinstance(self.noise_seed, (int, np.integer)) or \
+                not 0 <= self.noise_seed < 2**31:
+            raise ParameterError(f"camera.noise_seed must be an integer in 0..2^31-1, got {self.noise_seed!r}")
 
 
 @dataclass(frozen=True)
@@ -623,6 +643,7 @@ class SimParams:
     tool: ToolParams = field(default_factory=ToolParams)
     motion: MotionParams = field(default_factory=MotionParams)
     planning: PlanningParams = field(default_factory=PlanningParams)
+    camera: CameraParams = field(default_factory=CameraParams)
     contact: ContactParams = field(default_factory=ContactParams)
     image: ImageParams = field(default_factory=ImageParams)
     robot: RobotParams = field(default_factory=RobotParams)

@@ -171,3 +171,26 @@ def test_step_study_residual_shrinks_with_h(fmus, tmp_path):
     r1, r2 = abs(rows[1.0]["energy_residual_J"]), abs(rows[2.0]["energy_residual_J"])
     assert 0 < abs(rows[0.5]["energy_residual_J"]) < r1 < r2
     assert (tmp_path / "step_study.json").is_file()
+
+
+def test_camera_noise_seed_draws_the_capture_the_path_is_planned_on(fmus, tmp_path):
+    """camera.noise_seed feeds the capture: the default (0) plans on capture 0, another seed on
+    its own frame (a path a few tenths of a millimetre away, the camera's noise), and params.json
+    records the seed."""
+    from cosim.run import prepare_scenario
+    from robust_core.scene.camera import capture_default_cloud, default_scan_region_limits
+    from robust_core.scene.planning import plan_path
+
+    p = SimParams().with_values(get_scenario("moving-chest").values)
+    paths = {}
+    for seed in (0, 5):
+        prep = prepare_scenario("moving-chest", tmp_path / str(seed), {"camera.noise_seed": seed}, fmus=fmus)
+        pts, vp = capture_default_cloud(seed=seed)
+        own = plan_path(pts, default_scan_region_limits("chest"), p.planning.g_m, viewpoint=vp,
+                        min_neighbours=p.planning.min_normal_neighbours)
+        assert np.array_equal(prep.path.T, own.T)
+        assert json.loads((tmp_path / str(seed) / "params.json").read_text())["camera"]["noise_seed"] == seed
+        paths[seed] = prep.path.positions
+    assert paths[0].shape == paths[5].shape
+    shift = np.abs(paths[5] - paths[0]).max()
+    assert 1e-6 < shift < 2e-3

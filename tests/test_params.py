@@ -84,6 +84,9 @@ def test_json_round_trip():
     ({"motion.switch_radius_m": "abc"}, "motion.switch_radius_m must be a number"),
     ({"contact.n_face_samples": 1}, "contact.n_face_samples must be >= 2"),
     ({"tool.mass_kg": -1}, "tool.mass_kg must be > 0"),
+    ({"camera.noise_seed": -1}, "camera.noise_seed must be an integer in 0..2.31-1, got -1"),
+    ({"camera.noise_seed": 2**31}, "camera.noise_seed must be an integer in 0..2.31-1, got 2147483648"),
+    ({"camera.noise_seed": 1.5}, "camera.noise_seed must be an integer, got 1.5"),
 ])
 def test_bad_values_name_the_key(values, match):
     with pytest.raises(ParameterError, match=match.replace("(", r"\(").replace(")", r"\)")):
@@ -96,3 +99,11 @@ def test_a_flag_that_is_neither_true_nor_false_is_refused():
     assert _coerce("x.flag", False, "Yes") is True and _coerce("x.flag", True, " off ") is False
     with pytest.raises(ParameterError, match="x.flag must be true or false, got 'ture'"):
         _coerce("x.flag", False, "ture")   # was silently False
+
+
+def test_camera_noise_seed_defaults_to_the_one_capture_and_takes_sweep_values():
+    assert SimParams().camera.noise_seed == 0
+    # a sweep axis hands floats, --set strings
+    assert SimParams().with_values({"camera.noise_seed": 7.0}).camera.noise_seed == 7
+    assert SimParams().with_values({"camera.noise_seed": "12"}).camera.noise_seed == 12
+    assert SimParams.from_dict(json.loads(SimParams().with_values({"camera.noise_seed": 3}).to_json())).camera.noise_seed == 3
