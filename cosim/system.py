@@ -32,6 +32,7 @@ The archive is checked against the SSP 1.0 schema fmpy ships (``fmpy/ssp/schema`
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import os
 import shutil
@@ -123,10 +124,18 @@ def sha256(path: str | os.PathLike) -> str:
 
 
 def _model_variables(fmu: Path) -> dict[str, Any]:
+    st = Path(fmu).stat()
+    return _model_variables_of(str(Path(fmu).resolve()), st.st_mtime_ns, st.st_size)
+
+
+@functools.lru_cache(maxsize=16)
+def _model_variables_of(fmu: str, mtime_ns: int, size: int) -> dict[str, Any]:
+    """The variables of the FMU file as it is now (a rebuilt FMU has another mtime or size):
+    read once per process, not once per run of a sweep's worker."""
     from fmpy import read_model_description
 
     try:
-        md = read_model_description(str(fmu), validate=False)
+        md = read_model_description(fmu, validate=False)
     except Exception as exc:  # fmpy raises bare Exceptions for unreadable archives
         raise SystemError_(f"FMU {fmu}: cannot read its modelDescription.xml ({exc})") from None
     return {v.name: v for v in md.modelVariables}
@@ -279,17 +288,32 @@ def _ssd(name: str, variables: dict[str, dict[str, Any]], step_size: float, star
 
 def _fmu_with_resources(fmu: Path, resources: dict[str, Path]) -> bytes:
     """The .fmu archive ``fmu`` with ``resources`` (name in resources/ -> file) added; deflated at
-    level 1 (the contact surface's 1.7 MB in 15 ms instead of 24 ms, 2 % larger)."""
+    level 1 (the contact surface's 1.7 MB in 15 ms instead of 24 ms, 2 % larger). Made once per
+    process for the same FMU file and resource contents (every run of the default phantom packs
+    the same surface file)."""
+    st = Path(fmu).stat()
+    key = (str(Path(fmu).resolve()), st.st_mtime_ns, st.st_size,
+           tuple((rname, Path(file).read_bytes()) for rname, file in sorted(resources.items())))
+    return _packed_fmu(key)
+
+
+@functools.lru_cache(maxsize=4)
+def _packed_fmu(key: tuple) -> bytes:
     import io
 
+    fmu, _, _, resources = key
+    names = {rname for rname, _ in resources}
     buf = io.BytesIO()
     with zipfile.ZipFile(fmu) as src, zipfile.ZipFile(buf, "w", zipfile.ZIP_DEFLATED, compresslevel=1) as dst:
         for item in src.infolist():
-            if item.filename[len("resources/"):] in resources and item.filename.startswith("resources/"):
+            if item.filename[len("resources/"):] in names and item.filename.startswith("resources/"):
                 continue
             dst.writestr(item, src.read(item.filename))
-        for rname, file in resources.items():
-            dst.write(file, f"resources/{rname}")
+        for rname, data in resources:
+            # a fixed date (zip's earliest): the archive depends on the contents only
+            info = zipfile.ZipInfo(f"resources/{rname}", date_time=(1980, 1, 1, 0, 0, 0))
+            info.compress_type, info.external_attr = zipfile.ZIP_DEFLATED, 0o644 << 16
+            dst.writestr(info, data, compresslevel=1)
     return buf.getvalue()
 
 
