@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import functools
 import hashlib
+import io
 import os
 import shutil
 import tempfile
@@ -287,33 +288,40 @@ def _ssd(name: str, variables: dict[str, dict[str, Any]], step_size: float, star
 
 
 def _fmu_with_resources(fmu: Path, resources: dict[str, Path]) -> bytes:
-    """The .fmu archive ``fmu`` with ``resources`` (name in resources/ -> file) added; deflated at
-    level 1 (the contact surface's 1.7 MB in 15 ms instead of 24 ms, 2 % larger). Made once per
-    process for the same FMU file and resource contents (every run of the default phantom packs
-    the same surface file)."""
+    """The .fmu archive ``fmu`` with ``resources`` (name in resources/ -> file) added, deflated at
+    level 1 (the contact surface's 1.7 MB in 15 ms instead of 24 ms, 2 % larger). The FMU's own
+    members are copied as they are (appended to, not recompressed), and the whole archive is made
+    once per process for the same FMU file and resource contents (every run of the default
+    phantom packs the same surface file)."""
     st = Path(fmu).stat()
-    key = (str(Path(fmu).resolve()), st.st_mtime_ns, st.st_size,
-           tuple((rname, Path(file).read_bytes()) for rname, file in sorted(resources.items())))
-    return _packed_fmu(key)
+    fmu_key = (str(Path(fmu).resolve()), st.st_mtime_ns, st.st_size)
+    return _packed_fmu(fmu_key, tuple((rname, Path(file).read_bytes()) for rname, file in sorted(resources.items())))
 
 
 @functools.lru_cache(maxsize=4)
-def _packed_fmu(key: tuple) -> bytes:
-    import io
-
-    fmu, _, _, resources = key
-    names = {rname for rname, _ in resources}
-    buf = io.BytesIO()
-    with zipfile.ZipFile(fmu) as src, zipfile.ZipFile(buf, "w", zipfile.ZIP_DEFLATED, compresslevel=1) as dst:
-        for item in src.infolist():
-            if item.filename[len("resources/"):] in names and item.filename.startswith("resources/"):
-                continue
-            dst.writestr(item, src.read(item.filename))
+def _packed_fmu(fmu_key: tuple, resources: tuple[tuple[str, bytes], ...]) -> bytes:
+    buf = io.BytesIO(_fmu_without(fmu_key, frozenset(f"resources/{rname}" for rname, _ in resources)))
+    with zipfile.ZipFile(buf, "a") as dst:
         for rname, data in resources:
             # a fixed date (zip's earliest): the archive depends on the contents only
             info = zipfile.ZipInfo(f"resources/{rname}", date_time=(1980, 1, 1, 0, 0, 0))
             info.compress_type, info.external_attr = zipfile.ZIP_DEFLATED, 0o644 << 16
             dst.writestr(info, data, compresslevel=1)
+    return buf.getvalue()
+
+
+@functools.lru_cache(maxsize=8)
+def _fmu_without(fmu_key: tuple, names: frozenset[str]) -> bytes:
+    """The FMU's bytes without the members ``names`` (the FMU itself if it has none of them)."""
+    fmu = fmu_key[0]
+    with zipfile.ZipFile(fmu) as src:
+        if not names & set(src.namelist()):
+            return Path(fmu).read_bytes()
+        buf = io.BytesIO()
+        with zipfile.ZipFile(buf, "w", zipfile.ZIP_DEFLATED) as dst:
+            for item in src.infolist():
+                if item.filename not in names:
+                    dst.writestr(item, src.read(item.filename))
     return buf.getvalue()
 
 
