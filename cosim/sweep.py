@@ -114,15 +114,24 @@ FORK = multiprocessing.get_context("fork")
 """Workers are forked so they inherit the parent's warm caches (see warm_caches)."""
 
 
-def warm_caches(scenario: str, fixed: dict[str, Any]) -> None:
+def warm_caches(scenario: str, fixed: dict[str, Any], first: dict[str, Any] | None = None) -> None:
     """Prepare the scenario once here, before the workers fork: the camera capture, the planned
     path and the start posture are cached per process, so forked workers inherit them instead
-    of each recomputing the same seconds of work."""
+    of each recomputing the same seconds of work. ``first``: the first point's values, prepared
+    with ``fixed`` so that none of this work is wasted when the points vary what it depends on
+    (camera.noise_seed: each point its own capture); if that point cannot be prepared (its own
+    error, reported when it runs) the fixed values alone are."""
     import tempfile
 
     from cosim.run import prepare_scenario
 
     with tempfile.TemporaryDirectory() as tmp:
+        if first:
+            try:
+                prepare_scenario(scenario, tmp, {**fixed, **first})
+                return
+            except Exception:  # the point fails as data in its worker, with its message
+                pass
         prepare_scenario(scenario, tmp, fixed)
 
 
@@ -339,7 +348,7 @@ def run_points(scenario: str, points: list[dict[str, Any]], out_dir: str | os.Pa
                          lambda: _write_table(out, rows_now()))
         elif todo:
             if pool is None:
-                warm_caches(scenario, fixed)
+                warm_caches(scenario, fixed, todo[0][1])
             _run_local(workers, todo, out, finished, lost, (scenario, fixed, post, duration_s, post_point), pool)
     except BaseException:
         _write_table(out, rows_now())  # every point as it is now

@@ -138,3 +138,27 @@ def test_heat_map_of_a_three_axis_sweep_shows_the_worst_case_not_the_last_point(
     assert heatmap_grid(rows, "a", "b", "mean_force_N")[2].tolist() == [[7.0, 5.0]]
     assert heatmap_grid(rows, "a", "b", "contact_loss")[2].tolist() == [[0.2, 0.0]]
     assert heatmap_grid(rows[3:4], "a", "b", "min_force_N")[3] == ""   # one point per cell: nothing combined
+
+
+def test_warm_caches_prepares_the_first_point_and_falls_back_to_the_fixed_values(fmus):
+    """Before the workers fork, the parent prepares the first point (its own camera frame, path
+    and start posture, then inherited by the worker that runs it); a first point that cannot be
+    prepared is left to fail in its worker, the fixed values are prepared instead."""
+    from cosim.run import _planned_path
+    from cosim.scenarios import get_scenario
+    from cosim.sweep import warm_caches
+
+    p = SimParams().with_values(get_scenario("moving-chest").values)
+    args = ("chest", p.planning.g_m, p.planning.min_normal_neighbours)
+
+    def cached(seed: int) -> bool:
+        hits = _planned_path.cache_info().hits
+        _planned_path(*args, seed)
+        return _planned_path.cache_info().hits == hits + 1
+
+    _planned_path.cache_clear()
+    warm_caches("moving-chest", {}, {"camera.noise_seed": 4})
+    assert cached(4)
+    _planned_path.cache_clear()
+    warm_caches("moving-chest", {}, {"camera.noise_seed": -1})  # no error here: the point's own, later
+    assert cached(0)
