@@ -142,11 +142,14 @@ def main() -> int:
         n = sum(v for s, v in stages["new"].items() if s != "camera")
         print_ratio("total without the camera", o, n, 34, "8.3f")
         print(f"runs/s on 2 cores (2 / total CPU)  {2 / sum(stages['old'].values()):8.2f} "
-              f"{2 / sum(stages['new'].values()):8.2f}")
+              f"{2 / sum(stages['new'].values()):8.2f}   (an estimate; measured through the sweep engine: "
+              "bench_sweep.py --rate)")
         print("`robust scan --scenario moving-chest`, whole process:")
         print_rows(procs, (("cpu_s", "  CPU s (user + sys)"), ("wall_s", "  wall s (shared machine)"),
                            ("imports_s", "  imports s (-X importtime)")), width=34, fmt="8.3f")
-        print(f"  {'real-time factor on CPU':32s} {22 / procs['old']['cpu_s']:7.1f}x {22 / procs['new']['cpu_s']:7.1f}x")
+        print(f"  {'real-time factor on CPU':32s} {22 / procs['old']['cpu_s']:7.1f}x {22 / procs['new']['cpu_s']:7.1f}x"
+              f"   (target >= 20x: CPU <= 1.1 s)")
+        print(f"  {'real-time factor on wall':32s} {22 / procs['old']['wall_s']:7.1f}x {22 / procs['new']['wall_s']:7.1f}x")
         return 0
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
