@@ -85,7 +85,7 @@ def kernels():
         counts = np.empty(4, dtype=np.int64)
         n = c_sel(_ptr(t), _ptr(cos_inc), _ptr(u), t.size, t_lo, t_hi, cos_max, p_drop, _ptr(keep), _ptr(t_out),
                   _ptr(cos_out), _ptr(counts))
-        return keep[:n].copy(), t_out[:n].copy(), cos_out[:n].copy(), tuple(int(c) for c in counts)
+        return keep[:n], t_out[:n], cos_out[:n], tuple(int(c) for c in counts)  # views: no 3 x 2.4 MB copies
 
     def emit(idx, t, cos_inc, R, o, fx, fy, cx, cy, W, H, skin):
         """Depth image, points in C and B, pixels and colours of the kept pixels (see camera_kernels.c)."""
