@@ -7,7 +7,7 @@ Prints, per capture (wall and CPU, best of --repeat):
     h everywhere; the grid sampled in every capture),
   * the new capture with a kept Scene (what repeated captures from one pose cost: Monte Carlo),
   * the new capture making its Scene (what a single capture costs: 1 mm sampling of the exact h),
-  * the first new capture of the process (loading the compiled C kernels),
+  * the first new capture of the process (its Scene sampled, the C kernels loaded),
 and the ratio old / new (target: new <= 30 ms, a real depth camera's frame time); then the
 agreement of the two noise-free depth images in units of the noise sigma_z = k z^2.
 
@@ -177,7 +177,7 @@ def main() -> int:
     print(f"  new depth buffer, kept Scene:      {new_w:8.1f} wall  {new_c:8.1f} CPU  (median wall {new_med:.1f})"
           f"   target <= 30 ms: {'met' if new_w <= 30 else 'NOT met'}")
     print(f"  new, making its Scene:             {full_w:8.1f} wall  {full_c:8.1f} CPU  (Scene alone {scene_w:.1f})")
-    print(f"  first capture of this process:     {first_ms:8.1f} wall  (loading the compiled C kernels)")
+    print(f"  first capture of this process:     {first_ms:8.1f} wall  (its Scene sampled, the C kernels loaded)")
     print(f"  ratio old / new: {old_w / new_w:.0f}x wall ({old_c / new_c:.0f}x CPU) with a kept Scene, "
           f"{old_w / full_w:.0f}x wall ({old_c / full_c:.0f}x CPU) making it")
     print(f"  noise-free depth, new vs old: {both.sum()} pixels in both, {out['only_old']} only old, "
