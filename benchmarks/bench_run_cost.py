@@ -12,7 +12,10 @@ a subprocess (``--child``), so both use the same harness.
 
 Also: `robust scan --scenario moving-chest` as a whole process (start-up, imports and all):
 CPU (user + sys of the child, resource.getrusage) and wall, and `python -X importtime` of its
-imports (wall), for both trees; the least of three interleaved runs each.
+imports (wall), for both trees; the least of three interleaved runs each. Once in the caller's
+environment (where PYTHONDONTWRITEBYTECODE=1 and no __pycache__, every process compiles the
+project's modules from source: ~0.1 s) and once with all bytecode cached (PYTHONPYCACHEPREFIX in
+a temporary folder), as a normal install runs it.
 
     PYTHONPATH=. python benchmarks/bench_run_cost.py [--runs 3] [--base COMMIT]
 """
@@ -85,8 +88,14 @@ def _child(runs: int) -> dict:
     return {s: float(np.median(v)) for s, v in out.items()}
 
 
-def _scan_process(tree: Path, out: Path) -> dict:
+def _scan_process(tree: Path, out: Path, pyc_dir: Path | None = None) -> dict:
+    """The whole `robust scan` process: in the caller's environment, or (``pyc_dir``) with the
+    bytecode of every module cached there, as a normal install has it (an environment with
+    PYTHONDONTWRITEBYTECODE=1 and no __pycache__ compiles the project's modules in every process)."""
     env = dict(os.environ, PYTHONPATH=str(tree))
+    if pyc_dir is not None:
+        env.pop("PYTHONDONTWRITEBYTECODE", None)
+        env["PYTHONPYCACHEPREFIX"] = str(pyc_dir)
     cmd = [sys.executable, "-m", "robust_cli", "scan", "--scenario", "moving-chest", "--out", str(out), "--no-progress"]
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t = time.perf_counter()
@@ -94,6 +103,8 @@ def _scan_process(tree: Path, out: Path) -> dict:
     wall = time.perf_counter() - t
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    if pyc_dir is not None:
+        return {"cpu_s": cpu, "wall_s": wall}
     imp = subprocess.run([sys.executable, "-X", "importtime", "-m", "robust_cli", "scan", "--scenario", "moving-chest",
                           "--out", str(out) + "-imp", "--no-progress"], cwd=tree, env=env, check=True,
                          capture_output=True, text=True).stderr
@@ -125,12 +136,16 @@ def main() -> int:
             res = subprocess.run([sys.executable, str(Path(__file__).resolve()), "--child", "--runs", str(args.runs)],
                                  cwd=tree, env=env, check=True, capture_output=True, text=True)
             stages[k] = json.loads(res.stdout.strip().splitlines()[-1])
+        cached = {}
         for k, tree in trees.items():
-            _scan_process(tree, tmp / f"warm-{k}")  # FMUs built, .pyc written
+            _scan_process(tree, tmp / f"warm-{k}")  # FMUs built
+            _scan_process(tree, tmp / f"warm-pyc-{k}", tmp / f"pyc-{k}")  # bytecode written
         for i in range(3):  # interleaved, the least disturbed of three
             for k, tree in trees.items():
                 r = _scan_process(tree, tmp / f"scan-{k}-{i}")
                 procs[k] = {x: min(v, procs.get(k, r)[x]) for x, v in r.items()}
+                r = _scan_process(tree, tmp / f"scan-pyc-{k}-{i}", tmp / f"pyc-{k}")
+                cached[k] = {x: min(v, cached.get(k, r)[x]) for x, v in r.items()}
         print(f"one complete moving-chest run (22 s simulated), CPU s per stage, median of {args.runs} "
               f"(camera seeds 1001..); reference = {base}")
         print(f"{'':34s} {'old':>8s} {'new':>8s} {'old/new':>8s}")
@@ -150,6 +165,13 @@ def main() -> int:
         print(f"  {'real-time factor on CPU':32s} {22 / procs['old']['cpu_s']:7.1f}x {22 / procs['new']['cpu_s']:7.1f}x"
               f"   (target >= 20x: CPU <= 1.1 s)")
         print(f"  {'real-time factor on wall':32s} {22 / procs['old']['wall_s']:7.1f}x {22 / procs['new']['wall_s']:7.1f}x")
+        dont = os.environ.get("PYTHONDONTWRITEBYTECODE")
+        print(f"  (above: this environment{', PYTHONDONTWRITEBYTECODE=' + dont if dont else ''}; with every module's "
+              "bytecode cached, as a normal install:)")
+        print_rows(cached, (("cpu_s", "  CPU s (user + sys), .pyc cached"), ("wall_s", "  wall s, .pyc cached")),
+                   width=34, fmt="8.3f")
+        print(f"  {'real-time factor on CPU, cached':32s} {22 / cached['old']['cpu_s']:7.1f}x "
+              f"{22 / cached['new']['cpu_s']:7.1f}x")
         return 0
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
