@@ -32,7 +32,9 @@ The archive is checked against the SSP 1.0 schema fmpy ships (``fmpy/ssp/schema`
 
 from __future__ import annotations
 
+import functools
 import hashlib
+import io
 import os
 import shutil
 import tempfile
@@ -40,7 +42,6 @@ import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
-from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
@@ -124,13 +125,32 @@ def sha256(path: str | os.PathLike) -> str:
 
 
 def _model_variables(fmu: Path) -> dict[str, Any]:
+    st = Path(fmu).stat()
+    return _model_variables_of(str(Path(fmu).resolve()), st.st_mtime_ns, st.st_size)
+
+
+@functools.lru_cache(maxsize=16)
+def _model_variables_of(fmu: str, mtime_ns: int, size: int) -> dict[str, Any]:
+    """The variables of the FMU file as it is now (a rebuilt FMU has another mtime or size):
+    read once per process, not once per run of a sweep's worker."""
     from fmpy import read_model_description
 
     try:
-        md = read_model_description(str(fmu), validate=False)
+        md = read_model_description(fmu, validate=False)
     except Exception as exc:  # fmpy raises bare Exceptions for unreadable archives
         raise SystemError_(f"FMU {fmu}: cannot read its modelDescription.xml ({exc})") from None
     return {v.name: v for v in md.modelVariables}
+
+
+def quoteattr(data: str) -> str:
+    """``data`` as a quoted XML attribute value: xml.sax.saxutils.quoteattr, the same characters
+    escaped the same way (its module imports urllib.request and http.client, 40 ms of every
+    scan's start-up, for these few lines)."""
+    data = data.replace("&", "&amp;").replace(">", "&gt;").replace("<", "&lt;")
+    data = data.replace("\n", "&#10;").replace("\r", "&#13;").replace("\t", "&#9;")
+    if '"' not in data:
+        return '"' + data + '"'
+    return '"' + data.replace('"', "&quot;") + '"' if "'" in data else "'" + data + "'"
 
 
 def _xml_value(kind: str, value: Any) -> str:
@@ -268,17 +288,40 @@ def _ssd(name: str, variables: dict[str, dict[str, Any]], step_size: float, star
 
 
 def _fmu_with_resources(fmu: Path, resources: dict[str, Path]) -> bytes:
-    """The .fmu archive ``fmu`` with ``resources`` (name in resources/ -> file) added."""
-    import io
+    """The .fmu archive ``fmu`` with ``resources`` (name in resources/ -> file) added, deflated at
+    level 1 (the contact surface's 1.7 MB in 15 ms instead of 24 ms, 2 % larger). The FMU's own
+    members are copied as they are (appended to, not recompressed), and the whole archive is made
+    once per process for the same FMU file and resource contents (every run of the default
+    phantom packs the same surface file)."""
+    st = Path(fmu).stat()
+    fmu_key = (str(Path(fmu).resolve()), st.st_mtime_ns, st.st_size)
+    return _packed_fmu(fmu_key, tuple((rname, Path(file).read_bytes()) for rname, file in sorted(resources.items())))
 
-    buf = io.BytesIO()
-    with zipfile.ZipFile(fmu) as src, zipfile.ZipFile(buf, "w", zipfile.ZIP_DEFLATED) as dst:
-        for item in src.infolist():
-            if item.filename[len("resources/"):] in resources and item.filename.startswith("resources/"):
-                continue
-            dst.writestr(item, src.read(item.filename))
-        for rname, file in resources.items():
-            dst.write(file, f"resources/{rname}")
+
+@functools.lru_cache(maxsize=4)
+def _packed_fmu(fmu_key: tuple, resources: tuple[tuple[str, bytes], ...]) -> bytes:
+    buf = io.BytesIO(_fmu_without(fmu_key, frozenset(f"resources/{rname}" for rname, _ in resources)))
+    with zipfile.ZipFile(buf, "a") as dst:
+        for rname, data in resources:
+            # a fixed date (zip's earliest): the archive depends on the contents only
+            info = zipfile.ZipInfo(f"resources/{rname}", date_time=(1980, 1, 1, 0, 0, 0))
+            info.compress_type, info.external_attr = zipfile.ZIP_DEFLATED, 0o644 << 16
+            dst.writestr(info, data, compresslevel=1)
+    return buf.getvalue()
+
+
+@functools.lru_cache(maxsize=8)
+def _fmu_without(fmu_key: tuple, names: frozenset[str]) -> bytes:
+    """The FMU's bytes without the members ``names`` (the FMU itself if it has none of them)."""
+    fmu = fmu_key[0]
+    with zipfile.ZipFile(fmu) as src:
+        if not names & set(src.namelist()):
+            return Path(fmu).read_bytes()
+        buf = io.BytesIO()
+        with zipfile.ZipFile(buf, "w", zipfile.ZIP_DEFLATED) as dst:
+            for item in src.infolist():
+                if item.filename not in names:
+                    dst.writestr(item, src.read(item.filename))
     return buf.getvalue()
 
 
