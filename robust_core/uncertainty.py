@@ -186,6 +186,10 @@ UNCERTAIN: tuple[Uncertain, ...] = (
               "3.1 N/Nm map of a joint torque to F_zU at the neck pose)."),
     Uncertain("robot.noise_seed", "torque-sensor noise", "randint", 0, 2 ** 31 - 1, "run",
               "Seed of the sensor noise realisation, fresh per run (aleatory; not a regressor of the budget)."),
+    Uncertain("camera.noise_seed", "camera noise (planned path)", "randint", 0, 2 ** 31 - 1, "run",
+              "Seed of the depth camera's noise and dropouts in the capture a run's path is planned on, fresh "
+              "per run (aleatory; stated assumption: every scan planned on a capture of its own, as the "
+              "paper's pipeline captures before it plans). Not a regressor of the budget."),
     Uncertain("robot.torque_sensor_bias_Nm", "torque-sensor bias", "normal", 0.0, 0.25, "run",
               "Constant offset of each joint torque sensor over a run (Nm), independent per joint: normal, std "
               "0.25 Nm, RobotParams.torque_sensor_bias_Nm's assumption (the datasheet's 0.8 N relative force "
