@@ -198,3 +198,28 @@ def test_boussinesq_and_tube_law_against_closed_forms():
     want = max((1 + (sigma - c.venous_pressure_Pa) / c.bending_stiffness_Pa) ** (-2 / 3), c.min_area_fraction)
     assert jugular_area_fraction(ph, T, F, span) == pytest.approx(want, rel=1e-6)
     assert jugular_area_fraction(ph, T, 0.5, span) == 1.0        # below the venous pressure: round
+
+
+@pytest.mark.parametrize("y_band", [(-0.26, 0.23), (0.06, 0.20), (-0.24, -0.01), (-0.02, 0.07)])
+def test_compiled_labels_are_the_numpy_definitions_bit_for_bit(y_band):
+    """The compiled labels (and the heights inside them) against the numpy evaluation they replace
+    (labels_numpy, phantom.height), on random points of the whole body, neck-only, chest-only and
+    the blend between them (the kernel skips the terms whose weight is exactly 0 per batch)."""
+    from robust_core.scene._phantom_kernels import height_exact
+    rng = np.random.default_rng(7)
+    n = 200_000
+    x = rng.uniform(0.27, 0.73, n)
+    y = rng.uniform(*y_band, n)
+    h = PH.height(x, y)
+    he = height_exact(x, y, MIDLINE_X_M, BED_Z_M, PH.y_range_m)
+    assert np.array_equal(h.view(np.int64), he.view(np.int64))
+    p = np.stack([x, y, h - rng.uniform(-0.005, 0.05, n)], axis=-1)
+    for ph, off in ((PH, 0.0), (PH.with_jugular_area(0.3), 0.0), (PH, 0.012)):
+        q = p + [0.0, 0.0, off]
+        fast, ref = ph.labels(q, off), ph.labels_numpy(q, off)
+        np.testing.assert_array_equal(fast, ref)
+        assert len(np.unique(ref)) >= 5          # the points reach several tissues
+    # shapes pass through, as numpy's broadcasting did
+    assert PH.labels(p[:12].reshape(3, 4, 3)).shape == (3, 4)
+    with pytest.raises(UserError, match="shape"):
+        PH.labels(np.zeros((4, 2)))

@@ -49,7 +49,8 @@ def test_fast_labels_equal_full_evaluation(neck):
     T_B_U = rec.frame_T_B_U
     sim = BModeSimulator(ph)
     for k in (0, 6, 11):
-        full = ph.labels(pixel_points_B(T_B_U[k], IM, push_m=sim.tissue_push(T_B_U[k])))
+        # against the numpy definition of the anatomy (phantom.labels itself is compiled)
+        full = ph.labels_numpy(pixel_points_B(T_B_U[k], IM, push_m=sim.tissue_push(T_B_U[k])))
         full[:, ~rec.column_contact(256)[k]] = 0
         np.testing.assert_array_equal(labs[k], full)
 
@@ -310,3 +311,16 @@ def test_specular_wall_echo_drops_out_laterally():
     sides = np.abs(np.cos(ang)) > 0.9
     assert top_bottom.sum() > 50 and sides.sum() > 50
     assert env[wr[top_bottom], wc[top_bottom]].mean() > 1.4 * env[wr[sides], wc[sides]].mean()
+
+
+def test_compiled_pixel_points_equal_numpy_bit_for_bit():
+    from scipy.spatial.transform import Rotation
+
+    from robust_core.imaging.ultrasound import _points_rc, _points_rc_numpy
+    rng = np.random.default_rng(0)
+    for k in range(6):
+        T = make_T(Rotation.random(random_state=k).as_matrix(), rng.uniform(-1, 1, 3))
+        r, c = rng.integers(0, IM.n_rows, 3000), rng.integers(0, IM.n_columns, 3000)
+        push = rng.uniform(0, 3e-3, IM.n_columns) if k % 2 else None
+        a, b = _points_rc(T, IM, r, c, push), _points_rc_numpy(T, IM, r, c, push)
+        assert np.array_equal(a.view(np.int64), b.view(np.int64))

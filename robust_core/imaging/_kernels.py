@@ -8,7 +8,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-__all__ = ["accumulate_down", "hash_u64", "insert_frame", "lateral_filter", "mean_and_grey", "splat_scatterers"]
+__all__ = ["accumulate_down", "hash_u64", "insert_frame", "lateral_filter", "mean_and_grey", "pixel_points_rc",
+           "splat_scatterers"]
 
 _M1 = np.uint64(0x9E3779B97F4A7C15)
 _M2 = np.uint64(0xC2B2AE3D27D4EB4F)
@@ -197,6 +198,20 @@ def lateral_filter(g, k, row_half, pad, noise_scale, noise_re, noise_im, out):
         for c in range(n_cols):
             out[r, c, 0] = acc_re[c] + ns * noise_re[r, c]
             out[r, c, 1] = acc_im[c] + ns * noise_im[r, c]
+
+
+@njit(cache=True, error_model="numpy")
+def pixel_points_rc(t, R, pix_w, pix_h, width_m, r, c, push_m, has_push, out):
+    """out[i] = B position of pixel (r[i], c[i]): t + z_U R[:, 2] + x_U R[:, 0], the same
+    operations in the same order as ultrasound._points_rc's numpy (bit for bit), without its
+    (M, 3) temporaries."""
+    for i in range(r.size):
+        x_u = c[i] * pix_w - width_m / 2
+        z_u = r[i] * pix_h
+        if has_push:
+            z_u = z_u - push_m[c[i]]
+        for k in range(3):
+            out[i, k] = t[k] + z_u * R[k, 2] + x_u * R[k, 0]
 
 
 @njit(cache=True)

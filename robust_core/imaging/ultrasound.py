@@ -328,7 +328,22 @@ def pixel_points_B(T_B_U: np.ndarray, image: ImageParams = ImageParams(),
 
 def _points_rc(T_B_U: np.ndarray, image: ImageParams, r: np.ndarray, c: np.ndarray,
                push_m: np.ndarray | None) -> np.ndarray:
-    """(M, 3) B positions of the pixels (r[i], c[i]) (as pixel_points_B, for a subset)."""
+    """(M, 3) B positions of the pixels (r[i], c[i]) (as pixel_points_B, for a subset); compiled
+    (_kernels.pixel_points_rc, bit for bit :func:`_points_rc_numpy`'s)."""
+    from ._kernels import pixel_points_rc
+    T = np.asarray(T_B_U, dtype=float)
+    out = np.empty((r.size, 3))
+    has_push = push_m is not None
+    push = np.ascontiguousarray(push_m, dtype=float) if has_push else np.zeros(1)
+    pixel_points_rc(np.ascontiguousarray(T[:3, 3]), np.ascontiguousarray(T[:3, :3]), float(image.pixel_width_m),
+                    float(image.pixel_height_m), float(image.width_m), np.ascontiguousarray(r, dtype=np.int64),
+                    np.ascontiguousarray(c, dtype=np.int64), push, has_push, out)
+    return out
+
+
+def _points_rc_numpy(T_B_U: np.ndarray, image: ImageParams, r: np.ndarray, c: np.ndarray,
+                     push_m: np.ndarray | None) -> np.ndarray:
+    """:func:`_points_rc` in numpy (the reference its test compares with)."""
     x_U = c * image.pixel_width_m - image.width_m / 2
     z_U = r * image.pixel_height_m
     if push_m is not None:

@@ -161,7 +161,28 @@ class AnthropomorphicPhantom:
     # -- anatomy -------------------------------------------------------------------------------
     def labels(self, p_B: np.ndarray, body_offset_z_m: float = 0.0) -> np.ndarray:
         """Ground-truth label (LABELS) of points p_B (..., 3) in B, the body displaced by
-        ``body_offset_z_m`` vertically (the moving-phantom experiment)."""
+        ``body_offset_z_m`` vertically (the moving-phantom experiment).
+
+        Compiled (robust_core.scene._phantom_kernels: the same arithmetic in the same order, and
+        numpy's own exp/pow/cos), bit for bit :meth:`labels_numpy`, the definition, ~5x faster:
+        the B-mode simulator labels ~10^4 points a frame."""
+        from ._phantom_kernels import labels_exact
+        p = np.asarray(p_B, dtype=float)
+        if p.shape[-1:] != (3,):
+            raise UserError(f"phantom labels: points must have shape (..., 3), got {p.shape}")
+        flat = p.reshape(-1, 3)
+        x = np.ascontiguousarray(flat[:, 0])
+        y = np.ascontiguousarray(flat[:, 1])
+        z = flat[:, 2] - body_offset_z_m
+        tubes = np.array([[t.x_at_y0_m, t.x_slope, t.depth_m, t.a_m, t.b_m, t.wall_m, t.wall_label,
+                           t.y_min_m, t.y_max_m, t.lumen_label] for t in self.tubes], dtype=float).reshape(-1, 10)
+        lab = labels_exact(x, y, z, MIDLINE_X_M, BED_Z_M, self.y_range_m, SKIN_THICKNESS_M, FAT_BOTTOM_M,
+                           MUSCLE_BOTTOM_M, tubes)
+        return lab.reshape(p.shape[:-1])
+
+    def labels_numpy(self, p_B: np.ndarray, body_offset_z_m: float = 0.0) -> np.ndarray:
+        """:meth:`labels` evaluated with numpy array operations: the definition of the anatomy
+        (the compiled path is tested equal to it, bit for bit)."""
         p = np.asarray(p_B, dtype=float)
         x, y, z = p[..., 0], p[..., 1], p[..., 2] - body_offset_z_m
         h = self.height(x, y)
