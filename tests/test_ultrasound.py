@@ -289,11 +289,15 @@ def test_psf_within_25_percent_of_pymust_for_the_l11_5v(focused):
     if focused:      # the focus narrows PyMUST's beam and the model's alike
         assert got[1][0] < 0.85 * min(got[0][0], got[2][0])
         assert pr.sigma_lateral_m(0.020, 7.6e6) < 0.85 * min(pr.sigma_lateral_m(np.array([0.010, 0.035]), 7.6e6))
-        # and the simulated images' lateral speckle grain (intensity autocovariance width of
-        # homogeneous tissue at 7.6 MHz) follows PyMUST's PSF too. Not the axial: the display's
-        # 1 px smoothing sets it (ImagingSettings.display_sigma_px: 2x PyMUST's, a known gap)
-        for z, (lat, _), (grain, _) in zip(depths, got, bench.image_grain(depths)):
-            assert grain == pytest.approx(lat, rel=0.25), z
+        # and the simulated images' speckle grain (intensity autocovariance -6 dB widths of
+        # homogeneous tissue at 7.6 MHz), lateral and axial, follows PyMUST's PSF too (issue 16;
+        # the axial was 2x PyMUST's with the former 1 px display smoothing)
+        grains = bench.image_grain(depths)
+        for z, (lat, ax), (g_lat, g_ax) in zip(depths, got, grains):
+            assert g_lat == pytest.approx(lat, rel=0.25), z
+            assert g_ax == pytest.approx(ax, rel=0.25), z
+        # and it is the PSF's, not the pixel grid's: the axial grain is sub-2-row (< 0.30 mm)
+        assert max(g for _, g in grains) < 2 * IM.pixel_height_m
 
 
 def test_specular_wall_echo_drops_out_laterally():

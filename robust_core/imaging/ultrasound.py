@@ -11,7 +11,8 @@ The model, per frame (a baseband / IQ model of a linear array, one A-line per co
    the frame's contact pressure (:func:`frame_phantoms`). :func:`label_image` evaluates the
    phantom coarse-to-fine (equal to ``phantom.labels`` on the full grid).
 2. Scatterers fixed to the body at sub-pixel precision: one scatterer per body-fixed cubic cell
-   (``scatterer_cell_m``) at its own hashed position inside the cell, with a circular complex
+   (``scatterer_cell_m``) at its own hashed position inside the cell (stratified over the
+   cell's quarters along each column of cells, _kernels.splat_scatterers), with a circular complex
    Gaussian amplitude (the sum of the cell's many sub-resolution scatterers), in the elevation
    slab around the image plane. The same tissue point gives the same scatterer in every frame,
    so speckle moves with the body, and decorrelates with probe shift as the PSF says.
@@ -28,7 +29,9 @@ The model, per frame (a baseband / IQ model of a linear array, one A-line per co
    (less than the layers' real loss: a residual fall-off with depth remains).
 6. PSF (:class:`Probe`): axial Gaussian envelope from the fractional bandwidth, lateral two-way
    Gaussian from the transmit focus and aperture and the dynamically focused receive aperture,
-   varying with depth, applied per scatterer at its sub-pixel position; envelope |.|.
+   varying with depth, applied per scatterer at its sub-pixel position (the axial Gaussian,
+   no narrower than the display's anti-aliasing ``display_sigma_px``, sampled at the rows);
+   envelope |.|.
 7. Log compression around mid grey: grey = 128 + 255 (20 log10 env + gain - ref) / DR, so gain
    shifts brightness and DR sets contrast (the tissue echo, ref, stays mid grey at zero gain);
    columns where the face does not touch the skin are 0 (Fig. 5a).
@@ -236,22 +239,23 @@ class ImagingSettings:
     scatterer_cell_m: float = 2.2e-4
     """Pitch of the body-fixed scatterer cells (m): one scatterer (a complex Gaussian amplitude)
     per cell, ~1.7 per pixel in the image plane's slab. Chosen by measurement: envelope SNR
-    1.85-1.91 at the presets (Rayleigh: 1.91); 0.25 mm gives 1.80 at 13 MHz (too few
-    scatterers per resolution cell), 0.20 mm costs 40 % more time."""
+    1.86-1.90 at the presets (Rayleigh: 1.91) with the 0.6 px axial sigma and the stratified
+    positions (1.81 at 13 MHz unstratified); 0.20 mm costs ~1.3x the splat's time."""
     slab_half_m: float = 4.0e-4
     """Half-thickness of the elevation slab whose scatterers are summed (m; the cost bound:
     beyond it the elevation profile is cut). It holds 94 % of the profile's energy at the lens
     focus (sigma_e 0.2-0.3 mm); +-3 sigma_e everywhere would be +-4 mm on average over the 70 mm
     depth (the unfocused far field), ~10x the scatterers and the splat's time (measured here),
     for an effect only on out-of-plane decorrelation (the echogenicity is the image plane's)."""
-    display_sigma_px: float = 1.0
-    """Axial smoothing (px, sigma) of the envelope's resampling to the display grid: the pulse's
-    axial envelope (sigma 29-54 um at 13-7 MHz) is narrower than a row (152 um), so the display's
-    anti-aliasing sets the axial grain of the images; 1 px keeps the speckle fully developed
-    with the scatterer density above (0.5 px: SNR 1.78 at 13 MHz). The price: the images' axial
-    speckle grain (intensity autocovariance -6 dB width, benchmarks/bench_imaging.py --pymust)
-    is 0.36 mm at 7.6 MHz, twice PyMUST's L11-5v PSF (0.18-0.20 mm); 0.5 px with 0.175 mm cells
-    gives 0.16 mm and SNR 1.85-1.90, at ~1.6x the splat's time (measured here)."""
+    display_sigma_px: float = 0.6
+    """Least axial sigma (px) of the image: the pulse's axial envelope (sigma 40-74 um at 13-7
+    MHz, 0.26-0.49 rows of 152 um) is sampled by the rows as the Gaussian max(sigma_z, this)
+    (the display's anti-aliasing: below ~0.5 px a scatterer between rows is seen by none).
+    0.6 px chosen by measurement (benchmarks/bench_imaging.py --pymust; tests): the images'
+    axial speckle grain (intensity autocovariance -6 dB width, homogeneous tissue, 7.6 MHz)
+    is 0.20 mm at 10, 20 and 35 mm, +4 to +14 % of PyMUST's L11-5v PSF (0.18-0.20 mm), with
+    envelope SNR 1.86-1.90 at the presets; 0.5 px: -2 to -11 %, SNR 1.84 at 13 MHz; the former
+    1 px (a two-row linear split): 0.36 mm, twice PyMUST's."""
     probe: Probe = field(default_factory=Probe)
     seed: int = 0
     """Seed of the scatterer hash (a different phantom realisation) and the noise."""
@@ -490,15 +494,15 @@ class BModeSimulator:
         self._k_lat = k
         self._row_half = np.minimum(np.ceil(3.0 * sig_k).astype(np.int64), half)
         self._pad = half + 2
-        # axial: linear splat between rows (variance f(1-f), 1/6 px^2 on average) then a
-        # Gaussian making up the rest of max(sigma_z, display sigma)
-        sz_px = max(self.sigma_ax_m / im.pixel_height_m, s.display_sigma_px)
-        s_rest = np.sqrt(max(sz_px ** 2 - 1.0 / 6.0, 0.05))
-        ka = _gauss_taps(s_rest, max(1, int(np.ceil(3 * s_rest))), 0.0)
-        # unit mean energy of a scatterer's axial response at a uniform random sub-row f:
-        # E sum_n ((1 - f) ka[n] + f ka[n - 1])^2 = (2/3) sum ka^2 + (1/3) sum ka[n] ka[n - 1]
-        e = (2.0 / 3.0) * np.sum(ka * ka) + (1.0 / 3.0) * np.sum(ka[1:] * ka[:-1])
-        self._k_ax = (ka / np.sqrt(e)).astype(np.float32)
+        # axial: the PSF's Gaussian, sigma max(sigma_z, the display's anti-aliasing), sampled at
+        # the rows within 3 sigma of each scatterer (in the splat); unit mean energy over a
+        # uniform random sub-row f: E_f sum_n g(n - f)^2 (~ sigma sqrt(pi), computed)
+        self._ax_sigma_px = float(max(self.sigma_ax_m / im.pixel_height_m, s.display_sigma_px))
+        f = (np.arange(256) + 0.5) / 256.0
+        n = np.arange(-int(np.ceil(3 * self._ax_sigma_px)) - 1, int(np.ceil(3 * self._ax_sigma_px)) + 2)
+        d = np.abs(n[None, :] - f[:, None])
+        g_ax = np.where(d <= 3.0 * self._ax_sigma_px, np.exp(-0.5 * (d / self._ax_sigma_px) ** 2), 0.0)
+        self._ax_norm = float(1.0 / np.sqrt(np.mean(np.sum(g_ax ** 2, axis=1))))
         # elevation: weight exp(-y^2 / 2 s^2) over |y| <= slab; E|sum|^2 = density * int w^2 dy
         from scipy.special import erf
         sl = s.slab_half_m
@@ -626,13 +630,12 @@ class BModeSimulator:
         splat_scatterers(o, ex, ey, ez, push_px, cell, s.slab_half_m, np.uint64(s.seed * 0x27D4EB2F165667C5 % 2**64),
                          axis, lo, hi, im.n_rows, im.n_columns, im.pixel_width_m, im.pixel_height_m,
                          im.width_m, gain, self.sigma_elev_m, self._elev_norm, pad, self._two_k,
-                         _ELEV_TABLE, self._amp, g)
+                         _ELEV_TABLE, self._amp, self._ax_sigma_px, self._ax_norm, g)
         if sr.size:
             np.add.at(g[..., 0], (sr, 2 * sc + pad), samp)
         field = np.empty((im.n_rows, im.n_columns, 2), dtype=np.float32)
         nre, nim = _frame_noise((im.n_rows, im.n_columns), frame_index, s.seed)
         lateral_filter(g, self._k_lat, self._row_half, pad, self._noise_scale, nre, nim, field)
-        field = cv2.sepFilter2D(field, -1, np.ones(1, np.float32), self._k_ax, borderType=cv2.BORDER_REFLECT)
         return np.sqrt(field[..., 0] ** 2 + field[..., 1] ** 2)
 
     def compress(self, env: np.ndarray) -> np.ndarray:
