@@ -43,7 +43,7 @@ def hash_u64(i, j, k, seed):
 @njit(cache=True, fastmath=True)
 def splat_scatterers(o, ex, ey, ez, push_px, cell_m, half_slab_m, seed, axis, lo, hi,
                      n_rows, n_cols, pix_w, pix_h, width_m, gain, elev_sigma_m, elev_norm,
-                     pad, two_k, elev_table, amp, ax_sigma_px, ax_norm, out):
+                     pad, two_k, elev_table, amp, ax_pad, out):
     """Add every body-fixed scatterer of the slab |y_U| <= half_slab_m to the complex field.
 
     One scatterer per body-fixed cubic cell (pitch ``cell_m``) at its own hashed position in the
@@ -62,12 +62,9 @@ def splat_scatterers(o, ex, ey, ez, push_px, cell_m, half_slab_m, seed, axis, lo
     row, the carrier phase exp(-i 2 k z), and spread laterally by the row's sub-pixel kernel
     bilinearly onto the laterally 2x oversampled grid ``out`` (column 2 cf + ``pad``; (rows,
     columns, 2) float32, re and im side by side so that a scatterer's four updates per row share
-    a cache line), and axially by the axial PSF exp(-(r - rf)^2 / 2 ax_sigma_px^2) / ``ax_norm``
-    sampled at the rows within 3 sigma (the same table as the elevation's): sampling the
-    Gaussian itself, not a linear split between two rows, keeps a scatterer's energy independent
-    of its sub-row position (within 3 % at 0.5 px; the split's varies 2x), so the speckle stays
-    fully developed at a sub-pixel axial grain. :func:`lateral_filter` then applies the lateral
-    PSF.
+    a cache line), and axially linearly between the half-rows 2 rf + ``ax_pad`` and the next
+    (the grid is axially 2x oversampled too, with ``ax_pad`` half-rows of margin above and
+    below); :func:`lateral_filter` then applies the axial and the lateral PSF.
     """
     au = (axis + 1) % 3
     av = (axis + 2) % 3
@@ -79,10 +76,8 @@ def splat_scatterers(o, ex, ey, ez, push_px, cell_m, half_slab_m, seed, axis, lo
     # a scatterer of a column lies within reach of the column's plane crossing
     col_reach = 2.0 * (half_slab_m / abs(na) + spread + cell_m)
     x_reach = 0.5 * width_m + (half_k + 1) * pix_w + col_reach
-    ax_reach = 3.0 * ax_sigma_px
-    inv_ax = 64.0 / ax_sigma_px
-    z_lo = -np.max(push_px) * pix_h - (ax_reach + 2.0) * pix_h - col_reach
-    z_hi = n_rows * pix_h + (ax_reach + 1.0) * pix_h + col_reach
+    z_lo = -np.max(push_px) * pix_h - (0.5 * ax_pad + 2.0) * pix_h - col_reach
+    z_hi = n_rows * pix_h + (0.5 * ax_pad + 1.0) * pix_h + col_reach
     inv_sig = 64.0 / elev_sigma_m
     inv_norm = 1.0 / elev_norm
     for iu in range(lo[0], hi[0] + 1):
@@ -128,10 +123,12 @@ def splat_scatterers(o, ex, ey, ez, push_px, cell_m, half_slab_m, seed, axis, lo
                 cp = min(max(c0, 0), n_cols - 1)
                 z = ez[au] * qu + ez[av] * qv + ez[axis] * qa + push_px[cp] * pix_h
                 rf = z / pix_h
-                r_lo = max(int(np.ceil(rf - ax_reach)), 0)
-                r_hi = min(int(np.floor(rf + ax_reach)), n_rows - 1)
-                if r_lo > r_hi:
+                # half-row index (grid row 2 rf + ax_pad) and its linear split
+                h2r = 2.0 * rf + ax_pad
+                r0 = int(np.floor(h2r))
+                if r0 < 0 or r0 + 1 >= out.shape[0]:
                     continue
+                fr = h2r - r0
                 rn = min(max(int(np.floor(rf + 0.5)), 0), n_rows - 1)
                 g = gain[rn, cp]
                 if g == 0.0:
@@ -142,7 +139,7 @@ def splat_scatterers(o, ex, ey, ez, push_px, cell_m, half_slab_m, seed, axis, lo
                 if iu0 >= elev_table.size - 1:
                     continue
                 fw = u - iu0
-                w = g * (elev_table[iu0] * (1.0 - fw) + elev_table[iu0 + 1] * fw) * inv_norm[rn] * ax_norm
+                w = g * (elev_table[iu0] * (1.0 - fw) + elev_table[iu0 + 1] * fw) * inv_norm[rn]
                 # the cell's circular complex Gaussian amplitude (a seeded table, hashed index),
                 # turned by the carrier phase exp(-i 2 k z)
                 h2 = hash_u64(iu, iv, ia, seed + np.uint64(0x5851F42D4C957F2D))
@@ -157,18 +154,15 @@ def splat_scatterers(o, ex, ey, ez, push_px, cell_m, half_slab_m, seed, axis, lo
                 a_im = amp[ti, 1]
                 are = w * (a_re * cph + a_im * sph)
                 aim = w * (a_im * cph - a_re * sph)
-                # bilinear onto the half-pixel grid: column index 2 cf + pad; the axial Gaussian
-                # over rows r_lo..r_hi
+                # bilinear onto the half-pixel, half-row grid: column 2 cf + pad, rows r0, r0 + 1
                 h2f = 2.0 * cf + pad
                 j0 = int(np.floor(h2f))
                 fc = h2f - j0
                 if j0 < 0 or j0 + 1 >= out.shape[1]:
                     continue
-                for rr in range(r_lo, r_hi + 1):
-                    ua = abs(rr - rf) * inv_ax
-                    k0 = int(ua)
-                    fk = ua - k0
-                    wr = elev_table[k0] * (1.0 - fk) + elev_table[k0 + 1] * fk
+                for step in range(2):
+                    rr = r0 + step
+                    wr = fr if step else 1.0 - fr
                     ar = are * wr
                     ai = aim * wr
                     out[rr, j0, 0] += ar * (1.0 - fc)
@@ -178,7 +172,7 @@ def splat_scatterers(o, ex, ey, ez, push_px, cell_m, half_slab_m, seed, axis, lo
 
 
 @njit(cache=True, fastmath=True)
-def lateral_filter(g, k, row_half, pad, noise_scale, noise_re, noise_im, out):
+def lateral_filter(g, k, row_half, pad, k_ax, ax_pad, noise_scale, noise_re, noise_im, out):
     """Per row, the lateral PSF (row's kernel ``k[r]`` on the half-pixel grid, its half-width
     ``row_half[r]``) evaluated at the pixel centres (half-pixel index 2 c + pad) of the splat
     grid ``g`` (rows, columns, 2: re, im), plus the receiver noise ``noise_scale[r]`` x
@@ -186,21 +180,36 @@ def lateral_filter(g, k, row_half, pad, noise_scale, noise_re, noise_im, out):
 
     Why this shape: the row is split into its even and odd half-pixel samples, so that each tap
     is one contiguous multiply-add over all columns; unsigned indices spare numba's
-    negative-index wrap-around, which kept the loop from vectorising (8x fewer instructions)."""
+    negative-index wrap-around, which kept the loop from vectorising (8x fewer instructions).
+
+    ``g`` is axially 2x oversampled (half-rows, ``ax_pad`` of margin) and passed flat per
+    half-row ((half-rows, 2 x half-pixel columns): re, im interleaved): row r's input is first
+    the axial kernel ``k_ax`` (odd length, half-row taps, centred on half-row 2 r + ax_pad)
+    over the half-rows."""
     n_rows, n_cols = out.shape[0], out.shape[1]
     half = (k.shape[1] - 1) // 2
-    n_half = g.shape[1] // 2                    # the grid is 2 n_cols + 2 pad wide: even
+    n_half = g.shape[1] // 4                    # 2 n_cols + 2 pad half-px columns x (re, im)
     par_re = np.zeros((2, n_half), dtype=np.float32)
     par_im = np.zeros((2, n_half), dtype=np.float32)
     acc_re = np.zeros(n_cols, dtype=np.float32)
     acc_im = np.zeros(n_cols, dtype=np.float32)
     nc = np.uint64(n_cols)
+    half_ax = (k_ax.size - 1) // 2
+    n_flat = g.shape[1]                         # g: (half-rows, 2 x half-pixel columns) flat
+    row = np.zeros(n_flat, dtype=np.float32)
     for r in range(n_rows):
+        # axial first, over the contiguous half-rows (one multiply-add per tap and value)
+        row[:] = 0.0
+        for t in range(k_ax.size):
+            src = g[2 * r + ax_pad + t - half_ax]
+            ka = k_ax[t]
+            for j in range(n_flat):
+                row[j] += ka * src[j]
         for j in range(n_half):
-            par_re[0, j] = g[r, 2 * j, 0]
-            par_re[1, j] = g[r, 2 * j + 1, 0]
-            par_im[0, j] = g[r, 2 * j, 1]
-            par_im[1, j] = g[r, 2 * j + 1, 1]
+            par_re[0, j] = row[4 * j]
+            par_re[1, j] = row[4 * j + 2]
+            par_im[0, j] = row[4 * j + 1]
+            par_im[1, j] = row[4 * j + 3]
         acc_re[:] = 0.0
         acc_im[:] = 0.0
         hk = row_half[r]

@@ -494,15 +494,29 @@ class BModeSimulator:
         self._k_lat = k
         self._row_half = np.minimum(np.ceil(3.0 * sig_k).astype(np.int64), half)
         self._pad = half + 2
-        # axial: the PSF's Gaussian, sigma max(sigma_z, the display's anti-aliasing), sampled at
-        # the rows within 3 sigma of each scatterer (in the splat); unit mean energy over a
-        # uniform random sub-row f: E_f sum_n g(n - f)^2 (~ sigma sqrt(pi), computed)
+        # axial: the PSF's Gaussian, sigma max(sigma_z, the display's anti-aliasing), on the
+        # axially 2x oversampled (half-row) grid the scatterers are split onto linearly (as the
+        # lateral): the split's mean variance (1/6 half-row^2) is taken off the kernel's, and
+        # the kernel normalised to unit mean energy at the rows (even half-rows) of a source at
+        # a uniform random half-row position (a 2-row split at 1 px varied a scatterer's
+        # energy 2x with its sub-row position; at half-rows +-5 %)
         self._ax_sigma_px = float(max(self.sigma_ax_m / im.pixel_height_m, s.display_sigma_px))
-        f = (np.arange(256) + 0.5) / 256.0
-        n = np.arange(-int(np.ceil(3 * self._ax_sigma_px)) - 1, int(np.ceil(3 * self._ax_sigma_px)) + 2)
-        d = np.abs(n[None, :] - f[:, None])
-        g_ax = np.where(d <= 3.0 * self._ax_sigma_px, np.exp(-0.5 * (d / self._ax_sigma_px) ** 2), 0.0)
-        self._ax_norm = float(1.0 / np.sqrt(np.mean(np.sum(g_ax ** 2, axis=1))))
+        sa = np.sqrt(max((2.0 * self._ax_sigma_px) ** 2 - 1.0 / 6.0, 0.1))
+        ha = int(np.ceil(3.0 * sa))
+        ka = np.exp(-0.5 * (np.arange(-ha, ha + 1) / sa) ** 2)
+        fa = np.arange(32) / 16.0                                 # [0, 2) half-rows
+        ja = np.floor(fa).astype(int)
+        ca = np.arange(-(ha + 2), ha + 3)
+        da = 2 * ca[None, :] - ja[:, None]
+
+        def kaval(d):
+            return np.where(np.abs(d) <= ha, ka[np.clip(d + ha, 0, 2 * ha)], 0.0)
+        resp_a = (1 - (fa - ja))[:, None] * kaval(da) + (fa - ja)[:, None] * kaval(da - 1)
+        self._k_ax = (ka / np.sqrt(np.mean(np.sum(resp_a ** 2, axis=1)))).astype(np.float32)
+        self._ax_pad = ha + 2
+        # a specular echo is one source at its boundary's row: scaled so that its peak there is
+        # its amplitude (re. the rms diffuse echo, ImagingSettings.specular_gain)
+        self._k_ax_peak_inv = float(1.0 / self._k_ax[ha])
         # elevation: weight exp(-y^2 / 2 s^2) over |y| <= slab; E|sum|^2 = density * int w^2 dy
         from scipy.special import erf
         sl = s.slab_half_m
@@ -626,16 +640,17 @@ class BModeSimulator:
         lo = np.floor(corners[:, [au, av]].min(axis=0) / cell).astype(np.int64)
         hi = np.floor(corners[:, [au, av]].max(axis=0) / cell).astype(np.int64)
         pad = self._pad
-        g = np.zeros((im.n_rows, 2 * im.n_columns + 2 * pad, 2), dtype=np.float32)
+        g = np.zeros((2 * im.n_rows + 2 * self._ax_pad, 2 * im.n_columns + 2 * pad, 2), dtype=np.float32)
         splat_scatterers(o, ex, ey, ez, push_px, cell, s.slab_half_m, np.uint64(s.seed * 0x27D4EB2F165667C5 % 2**64),
                          axis, lo, hi, im.n_rows, im.n_columns, im.pixel_width_m, im.pixel_height_m,
                          im.width_m, gain, self.sigma_elev_m, self._elev_norm, pad, self._two_k,
-                         _ELEV_TABLE, self._amp, self._ax_sigma_px, self._ax_norm, g)
+                         _ELEV_TABLE, self._amp, self._ax_pad, g)
         if sr.size:
-            np.add.at(g[..., 0], (sr, 2 * sc + pad), samp)
+            np.add.at(g[..., 0], (2 * sr + self._ax_pad, 2 * sc + pad), samp * self._k_ax_peak_inv)
         field = np.empty((im.n_rows, im.n_columns, 2), dtype=np.float32)
         nre, nim = _frame_noise((im.n_rows, im.n_columns), frame_index, s.seed)
-        lateral_filter(g, self._k_lat, self._row_half, pad, self._noise_scale, nre, nim, field)
+        lateral_filter(g.reshape(g.shape[0], -1), self._k_lat, self._row_half, pad, self._k_ax, self._ax_pad,
+                       self._noise_scale, nre, nim, field)
         return np.sqrt(field[..., 0] ** 2 + field[..., 1] ** 2)
 
     def compress(self, env: np.ndarray) -> np.ndarray:
