@@ -213,6 +213,7 @@ def test_compiled_labels_are_the_numpy_definitions_bit_for_bit(y_band):
     h = PH.height(x, y)
     he = height_exact(x, y, MIDLINE_X_M, BED_Z_M, PH.y_range_m)
     assert np.array_equal(h.view(np.int64), he.view(np.int64))
+    assert np.array_equal(h.view(np.int64), PH.height_1d(x, y).view(np.int64))
     p = np.stack([x, y, h - rng.uniform(-0.005, 0.05, n)], axis=-1)
     for ph, off in ((PH, 0.0), (PH.with_jugular_area(0.3), 0.0), (PH, 0.012)):
         q = p + [0.0, 0.0, off]

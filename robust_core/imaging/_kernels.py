@@ -17,8 +17,8 @@ _M3 = np.uint64(0x165667B19E3779F9)
 _F1 = np.uint64(0xBF58476D1CE4E5B9)
 _F2 = np.uint64(0x94D049BB133111EB)
 _INV32 = 2.0 ** -32
-_MASK21 = np.uint64((1 << 21) - 1)
-_INV21 = 2.0 ** -21
+_MASK16 = np.uint64((1 << 16) - 1)
+_INV16 = 2.0 ** -16
 # the carrier phase exp(-i 2 k z) from a table (4096 steps per turn, linear between them: error
 # < 1.2e-6 of the amplitude, below float32's resolution of the accumulated field): np.cos and
 # np.sin were ~40 % of the splat's time
@@ -53,8 +53,9 @@ def splat_scatterers(o, ex, ey, ez, push_px, cell_m, half_slab_m, seed, axis, lo
     field correlation is that of uniform random positions (any position law with a uniform
     marginal gives rho int h h'), only the pixel-to-pixel fluctuation of the summed PSF energy,
     a finite-density artefact, is smaller: envelope SNR at 13 MHz 1.81 -> 1.86 (measured), for
-    no time; with a circular complex Gaussian amplitude (row h mod 65536 of the table ``amp``,
-    (65536, 2) float32: re, im of 65536 seeded samples). Cells are
+    no time; with a circular complex Gaussian amplitude (row h >> 52 of the table ``amp``,
+    (4096, 2) float32: re, im of 4096 seeded samples; position and row from one 64-bit hash).
+    Cells are
     enumerated along the B axis ``axis`` most normal to the image plane, over the (u, v) cell
     box ``lo``..``hi`` of the other two axes. A scatterer at depth z (plus the column's push) and
     lateral x lands at row rf = z/h, column cf = (x + v/2)/w; it is weighted by its pixel's
@@ -100,15 +101,15 @@ def splat_scatterers(o, ex, ey, ez, push_px, cell_m, half_slab_m, seed, axis, lo
             # (ia + q0) mod 4 of its cell (stratified, see the doc)
             q0 = np.int64(hash_u64(iu, iv, 0, seed + np.uint64(0x2545F4914F6CDD1D)) & np.uint64(3))
             for ia in range(ia0, ia1 + 1):
-                # position first (three 21-bit uniforms of one hash), the amplitude's hash only
-                # for scatterers inside the slab
+                # one hash per cell: three 16-bit uniforms for the position (3.4 nm steps at
+                # 0.22 mm), the top 12 bits for the amplitude's row (one hash fewer: ~5 %)
                 h1 = hash_u64(iu, iv, ia, seed)
-                fu = np.int64(h1 & _MASK21) * _INV21        # int64: a one-instruction conversion
-                fv = np.int64((h1 >> np.uint64(21)) & _MASK21) * _INV21
+                fu = np.int64(h1 & _MASK16) * _INV16        # int64: a one-instruction conversion
+                fv = np.int64((h1 >> np.uint64(16)) & _MASK16) * _INV16
                 q = (ia + q0) & 3
                 fu = ((q & 1) + fu) * 0.5
                 fv = ((q >> 1) + fv) * 0.5
-                fa = np.int64((h1 >> np.uint64(42)) & _MASK21) * _INV21
+                fa = np.int64((h1 >> np.uint64(32)) & _MASK16) * _INV16
                 qu = (iu + fu) * cell_m - o[au]
                 qv = (iv + fv) * cell_m - o[av]
                 qa = (ia + fa) * cell_m - o[axis]
@@ -142,8 +143,7 @@ def splat_scatterers(o, ex, ey, ez, push_px, cell_m, half_slab_m, seed, axis, lo
                 w = g * (elev_table[iu0] * (1.0 - fw) + elev_table[iu0 + 1] * fw) * inv_norm[rn]
                 # the cell's circular complex Gaussian amplitude (a seeded table, hashed index),
                 # turned by the carrier phase exp(-i 2 k z)
-                h2 = hash_u64(iu, iv, ia, seed + np.uint64(0x5851F42D4C957F2D))
-                ti = int(h2 >> np.uint64(48))
+                ti = int(h1 >> np.uint64(52))
                 ph = two_k * z * _PH_SCALE
                 fl = np.floor(ph)
                 ip = int(fl) & (_NPH - 1)

@@ -149,6 +149,14 @@ class AnthropomorphicPhantom:
         inside = (r < 1.0) & (y >= self.y_range_m[0]) & (y <= self.y_range_m[1])
         return np.where(inside, BED_Z_M + np.maximum(z, 0.0), BED_Z_M)
 
+    def height_1d(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """:meth:`height` of 1-D float arrays, compiled (robust_core.scene._phantom_kernels), bit
+        for bit the same: for the per-frame callers (the imaging's tissue push evaluates 256
+        points 6 times a frame, where numpy's ~60 array operations cost 0.1 ms a call)."""
+        from ._phantom_kernels import height_exact
+        return height_exact(np.ascontiguousarray(x, dtype=float).ravel(), np.ascontiguousarray(y, dtype=float).ravel(),
+                            MIDLINE_X_M, BED_Z_M, self.y_range_m)
+
     def normal(self, x: np.ndarray, y: np.ndarray, eps: float = 1e-5) -> np.ndarray:
         """Outward unit skin normal (..., 3) by central differences of h."""
         x = np.asarray(x, dtype=float)
