@@ -14,7 +14,12 @@
    dasmtx; the transmit focused at the same depth by the same sub-aperture, F# 2, receive F#
    the same) at 7 depths from 10 to 35 mm, and plane-wave at 3: -6 dB lateral and axial widths
    of a point's envelope; then the speckle grain of this tree's images (intensity
-   autocovariance -6 dB widths, homogeneous tissue) beside PyMUST's PSF at 10, 20 and 35 mm.
+   autocovariance -6 dB widths, homogeneous tissue) beside PyMUST's PSF at 10, 20 and 35 mm,
+   and the envelope SNR of each preset (Rayleigh 1.91; issue 16: +-0.08).
+
+The images of a reference before 68ab61b differ from this tree's by design (the axial PSF is
+the probe's, not a 1 px display smoothing; stratified scatterer positions; one hash per cell):
+the pixel comparison then says how much, not that they agree.
 
 Run: PYTHONPATH=. python benchmarks/bench_imaging.py [--frames N] [--rounds R] [--base COMMIT] [--pymust]
 """
@@ -236,6 +241,24 @@ def image_grain(depths_m, frequency_MHz: float = 7.6, n_frames: int = 6, half_ba
     return out
 
 
+def envelope_snr(preset: str, ys=(-0.05, -0.03)) -> float:
+    """Envelope mean / std of this tree's images of homogeneous tissue (rows 60-400, columns
+    20-236, each row normalised to unit rms: the depth trend out), as tests/test_ultrasound.py's
+    Rayleigh test measures it."""
+    from dataclasses import replace
+
+    from robust_core.geometry.frames import make_T
+    from robust_core.imaging.ultrasound import PRESETS, BModeSimulator
+    ph = _Slab()
+    sim = BModeSimulator(ph, replace(PRESETS[preset], noise_dB=-300.0), push_tissue=False)
+    out = []
+    for y in ys:
+        A = sim.envelope(make_T(np.diag([1.0, -1.0, -1.0]), [0.48, y, ph.top]))[60:400, 20:236]
+        A = A / np.sqrt(np.mean(A ** 2, axis=1, keepdims=True))
+        out.append(A.mean() / A.std())
+    return float(np.mean(out))
+
+
 def bench_pymust() -> None:
     from dataclasses import replace
 
@@ -263,6 +286,8 @@ def bench_pymust() -> None:
             for z, (gl, ga), (lat, ax) in zip(grain_depths, image_grain(grain_depths), pm3):
                 print(f"  depth {z * 1e3:4.0f} mm: lateral {gl * 1e3:.3f} mm vs {lat * 1e3:.3f} mm ({gl / lat - 1:+.0%});  "
                       f"axial {ga * 1e3:.3f} mm vs {ax * 1e3:.3f} mm ({ga / ax - 1:+.0%})")
+            print("  envelope SNR (mean/std, homogeneous tissue, per row normalised; Rayleigh 1.913): "
+                  + ", ".join(f"{name} {envelope_snr(name):.3f}" for name in SETTINGS))
 
 
 def main() -> None:

@@ -29,9 +29,9 @@ The model, per frame (a baseband / IQ model of a linear array, one A-line per co
    (less than the layers' real loss: a residual fall-off with depth remains).
 6. PSF (:class:`Probe`): axial Gaussian envelope from the fractional bandwidth, lateral two-way
    Gaussian from the transmit focus and aperture and the dynamically focused receive aperture,
-   varying with depth, applied per scatterer at its sub-pixel position (the axial Gaussian,
-   no narrower than the display's anti-aliasing ``display_sigma_px``, sampled at the rows);
-   envelope |.|.
+   varying with depth, applied per scatterer at its sub-pixel position (split linearly onto a
+   grid oversampled 2x laterally and axially, then the Gaussians: the axial one no narrower
+   than the display's anti-aliasing ``display_sigma_px``); envelope |.|.
 7. Log compression around mid grey: grey = 128 + 255 (20 log10 env + gain - ref) / DR, so gain
    shifts brightness and DR sets contrast (the tissue echo, ref, stays mid grey at zero gain);
    columns where the face does not touch the skin are 0 (Fig. 5a).
@@ -253,7 +253,7 @@ class ImagingSettings:
     (the display's anti-aliasing: below ~0.5 px a scatterer between rows is seen by none).
     0.6 px chosen by measurement (benchmarks/bench_imaging.py --pymust; tests): the images'
     axial speckle grain (intensity autocovariance -6 dB width, homogeneous tissue, 7.6 MHz)
-    is 0.20 mm at 10, 20 and 35 mm, +4 to +14 % of PyMUST's L11-5v PSF (0.18-0.20 mm), with
+    is 0.20 mm at 10, 20 and 35 mm, +4 to +11 % of PyMUST's L11-5v PSF (0.18-0.20 mm), with
     envelope SNR 1.86-1.90 at the presets; 0.5 px: -2 to -11 %, SNR 1.84 at 13 MHz; the former
     1 px (a two-row linear split): 0.36 mm, twice PyMUST's."""
     probe: Probe = field(default_factory=Probe)
