@@ -49,7 +49,8 @@ def test_fast_labels_equal_full_evaluation(neck):
     T_B_U = rec.frame_T_B_U
     sim = BModeSimulator(ph)
     for k in (0, 6, 11):
-        full = ph.labels(pixel_points_B(T_B_U[k], IM, push_m=sim.tissue_push(T_B_U[k])))
+        # against the numpy definition of the anatomy (phantom.labels itself is compiled)
+        full = ph.labels_numpy(pixel_points_B(T_B_U[k], IM, push_m=sim.tissue_push(T_B_U[k])))
         full[:, ~rec.column_contact(256)[k]] = 0
         np.testing.assert_array_equal(labs[k], full)
 
@@ -288,11 +289,15 @@ def test_psf_within_25_percent_of_pymust_for_the_l11_5v(focused):
     if focused:      # the focus narrows PyMUST's beam and the model's alike
         assert got[1][0] < 0.85 * min(got[0][0], got[2][0])
         assert pr.sigma_lateral_m(0.020, 7.6e6) < 0.85 * min(pr.sigma_lateral_m(np.array([0.010, 0.035]), 7.6e6))
-        # and the simulated images' lateral speckle grain (intensity autocovariance width of
-        # homogeneous tissue at 7.6 MHz) follows PyMUST's PSF too. Not the axial: the display's
-        # 1 px smoothing sets it (ImagingSettings.display_sigma_px: 2x PyMUST's, a known gap)
-        for z, (lat, _), (grain, _) in zip(depths, got, bench.image_grain(depths)):
-            assert grain == pytest.approx(lat, rel=0.25), z
+        # and the simulated images' speckle grain (intensity autocovariance -6 dB widths of
+        # homogeneous tissue at 7.6 MHz), lateral and axial, follows PyMUST's PSF too (issue 16;
+        # the axial was 2x PyMUST's with the former 1 px display smoothing)
+        grains = bench.image_grain(depths)
+        for z, (lat, ax), (g_lat, g_ax) in zip(depths, got, grains):
+            assert g_lat == pytest.approx(lat, rel=0.25), z
+            assert g_ax == pytest.approx(ax, rel=0.25), z
+        # and it is the PSF's, not the pixel grid's: the axial grain is sub-2-row (< 0.30 mm)
+        assert max(g for _, g in grains) < 2 * IM.pixel_height_m
 
 
 def test_specular_wall_echo_drops_out_laterally():
@@ -310,3 +315,16 @@ def test_specular_wall_echo_drops_out_laterally():
     sides = np.abs(np.cos(ang)) > 0.9
     assert top_bottom.sum() > 50 and sides.sum() > 50
     assert env[wr[top_bottom], wc[top_bottom]].mean() > 1.4 * env[wr[sides], wc[sides]].mean()
+
+
+def test_compiled_pixel_points_equal_numpy_bit_for_bit():
+    from scipy.spatial.transform import Rotation
+
+    from robust_core.imaging.ultrasound import _points_rc, _points_rc_numpy
+    rng = np.random.default_rng(0)
+    for k in range(6):
+        T = make_T(Rotation.random(random_state=k).as_matrix(), rng.uniform(-1, 1, 3))
+        r, c = rng.integers(0, IM.n_rows, 3000), rng.integers(0, IM.n_columns, 3000)
+        push = rng.uniform(0, 3e-3, IM.n_columns) if k % 2 else None
+        a, b = _points_rc(T, IM, r, c, push), _points_rc_numpy(T, IM, r, c, push)
+        assert np.array_equal(a.view(np.int64), b.view(np.int64))

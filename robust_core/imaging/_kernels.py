@@ -8,7 +8,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-__all__ = ["accumulate_down", "hash_u64", "insert_frame", "lateral_filter", "mean_and_grey", "splat_scatterers"]
+__all__ = ["accumulate_down", "hash_u64", "insert_frame", "lateral_filter", "mean_and_grey", "pixel_points_rc",
+           "splat_scatterers"]
 
 _M1 = np.uint64(0x9E3779B97F4A7C15)
 _M2 = np.uint64(0xC2B2AE3D27D4EB4F)
@@ -16,8 +17,8 @@ _M3 = np.uint64(0x165667B19E3779F9)
 _F1 = np.uint64(0xBF58476D1CE4E5B9)
 _F2 = np.uint64(0x94D049BB133111EB)
 _INV32 = 2.0 ** -32
-_MASK21 = np.uint64((1 << 21) - 1)
-_INV21 = 2.0 ** -21
+_MASK16 = np.uint64((1 << 16) - 1)
+_INV16 = 2.0 ** -16
 # the carrier phase exp(-i 2 k z) from a table (4096 steps per turn, linear between them: error
 # < 1.2e-6 of the amplitude, below float32's resolution of the accumulated field): np.cos and
 # np.sin were ~40 % of the splat's time
@@ -42,12 +43,19 @@ def hash_u64(i, j, k, seed):
 @njit(cache=True, fastmath=True)
 def splat_scatterers(o, ex, ey, ez, push_px, cell_m, half_slab_m, seed, axis, lo, hi,
                      n_rows, n_cols, pix_w, pix_h, width_m, gain, elev_sigma_m, elev_norm,
-                     pad, two_k, elev_table, amp, out):
+                     pad, two_k, elev_table, amp, ax_pad, out):
     """Add every body-fixed scatterer of the slab |y_U| <= half_slab_m to the complex field.
 
     One scatterer per body-fixed cubic cell (pitch ``cell_m``) at its own hashed position in the
-    cell, with a circular complex Gaussian amplitude (row h mod 65536 of the table ``amp``,
-    (65536, 2) float32: re, im of 65536 seeded samples). Cells are
+    cell, stratified: along each (u, v) column of cells the scatterers take the four (u, v)
+    quarters of their cells in turn (from a hashed start), so that the ~4 cells of a column in
+    the slab, projected onto the image plane, cover their cell's footprint evenly. The expected
+    field correlation is that of uniform random positions (any position law with a uniform
+    marginal gives rho int h h'), only the pixel-to-pixel fluctuation of the summed PSF energy,
+    a finite-density artefact, is smaller: envelope SNR at 13 MHz 1.81 -> 1.86 (measured), for
+    no time; with a circular complex Gaussian amplitude (row h >> 52 of the table ``amp``,
+    (4096, 2) float32: re, im of 4096 seeded samples; position and row from one 64-bit hash).
+    Cells are
     enumerated along the B axis ``axis`` most normal to the image plane, over the (u, v) cell
     box ``lo``..``hi`` of the other two axes. A scatterer at depth z (plus the column's push) and
     lateral x lands at row rf = z/h, column cf = (x + v/2)/w; it is weighted by its pixel's
@@ -55,8 +63,9 @@ def splat_scatterers(o, ex, ey, ez, push_px, cell_m, half_slab_m, seed, axis, lo
     row, the carrier phase exp(-i 2 k z), and spread laterally by the row's sub-pixel kernel
     bilinearly onto the laterally 2x oversampled grid ``out`` (column 2 cf + ``pad``; (rows,
     columns, 2) float32, re and im side by side so that a scatterer's four updates per row share
-    a cache line) and between rows r and r + 1; :func:`lateral_filter` then applies the lateral
-    PSF.
+    a cache line), and axially linearly between the half-rows 2 rf + ``ax_pad`` and the next
+    (the grid is axially 2x oversampled too, with ``ax_pad`` half-rows of margin above and
+    below); :func:`lateral_filter` then applies the axial and the lateral PSF.
     """
     au = (axis + 1) % 3
     av = (axis + 2) % 3
@@ -68,8 +77,8 @@ def splat_scatterers(o, ex, ey, ez, push_px, cell_m, half_slab_m, seed, axis, lo
     # a scatterer of a column lies within reach of the column's plane crossing
     col_reach = 2.0 * (half_slab_m / abs(na) + spread + cell_m)
     x_reach = 0.5 * width_m + (half_k + 1) * pix_w + col_reach
-    z_lo = -np.max(push_px) * pix_h - 2.0 * pix_h - col_reach
-    z_hi = n_rows * pix_h + pix_h + col_reach
+    z_lo = -np.max(push_px) * pix_h - (0.5 * ax_pad + 2.0) * pix_h - col_reach
+    z_hi = n_rows * pix_h + (0.5 * ax_pad + 1.0) * pix_h + col_reach
     inv_sig = 64.0 / elev_sigma_m
     inv_norm = 1.0 / elev_norm
     for iu in range(lo[0], hi[0] + 1):
@@ -88,13 +97,19 @@ def splat_scatterers(o, ex, ey, ez, push_px, cell_m, half_slab_m, seed, axis, lo
             reach = half_slab_m / abs(na) + 0.5 * spread
             ia0 = int(np.floor((a_mid - reach) / cell_m))
             ia1 = int(np.floor((a_mid + reach) / cell_m))
+            # the column's quadrant cycle: the cell at ia lies in the (u, v) quarter
+            # (ia + q0) mod 4 of its cell (stratified, see the doc)
+            q0 = np.int64(hash_u64(iu, iv, 0, seed + np.uint64(0x2545F4914F6CDD1D)) & np.uint64(3))
             for ia in range(ia0, ia1 + 1):
-                # position first (three 21-bit uniforms of one hash), the amplitude's hash only
-                # for scatterers inside the slab
+                # one hash per cell: three 16-bit uniforms for the position (3.4 nm steps at
+                # 0.22 mm), the top 12 bits for the amplitude's row (one hash fewer: ~5 %)
                 h1 = hash_u64(iu, iv, ia, seed)
-                fu = np.int64(h1 & _MASK21) * _INV21        # int64: a one-instruction conversion
-                fv = np.int64((h1 >> np.uint64(21)) & _MASK21) * _INV21
-                fa = np.int64((h1 >> np.uint64(42)) & _MASK21) * _INV21
+                fu = np.int64(h1 & _MASK16) * _INV16        # int64: a one-instruction conversion
+                fv = np.int64((h1 >> np.uint64(16)) & _MASK16) * _INV16
+                q = (ia + q0) & 3
+                fu = ((q & 1) + fu) * 0.5
+                fv = ((q >> 1) + fv) * 0.5
+                fa = np.int64((h1 >> np.uint64(32)) & _MASK16) * _INV16
                 qu = (iu + fu) * cell_m - o[au]
                 qv = (iv + fv) * cell_m - o[av]
                 qa = (ia + fa) * cell_m - o[axis]
@@ -109,10 +124,12 @@ def splat_scatterers(o, ex, ey, ez, push_px, cell_m, half_slab_m, seed, axis, lo
                 cp = min(max(c0, 0), n_cols - 1)
                 z = ez[au] * qu + ez[av] * qv + ez[axis] * qa + push_px[cp] * pix_h
                 rf = z / pix_h
-                r0 = int(np.floor(rf))
-                if r0 < -1 or r0 > n_rows - 1:
+                # half-row index (grid row 2 rf + ax_pad) and its linear split
+                h2r = 2.0 * rf + ax_pad
+                r0 = int(np.floor(h2r))
+                if r0 < 0 or r0 + 1 >= out.shape[0]:
                     continue
-                fr = rf - r0
+                fr = h2r - r0
                 rn = min(max(int(np.floor(rf + 0.5)), 0), n_rows - 1)
                 g = gain[rn, cp]
                 if g == 0.0:
@@ -126,8 +143,7 @@ def splat_scatterers(o, ex, ey, ez, push_px, cell_m, half_slab_m, seed, axis, lo
                 w = g * (elev_table[iu0] * (1.0 - fw) + elev_table[iu0 + 1] * fw) * inv_norm[rn]
                 # the cell's circular complex Gaussian amplitude (a seeded table, hashed index),
                 # turned by the carrier phase exp(-i 2 k z)
-                h2 = hash_u64(iu, iv, ia, seed + np.uint64(0x5851F42D4C957F2D))
-                ti = int(h2 >> np.uint64(48))
+                ti = int(h1 >> np.uint64(52))
                 ph = two_k * z * _PH_SCALE
                 fl = np.floor(ph)
                 ip = int(fl) & (_NPH - 1)
@@ -138,7 +154,7 @@ def splat_scatterers(o, ex, ey, ez, push_px, cell_m, half_slab_m, seed, axis, lo
                 a_im = amp[ti, 1]
                 are = w * (a_re * cph + a_im * sph)
                 aim = w * (a_im * cph - a_re * sph)
-                # bilinear onto the half-pixel grid: column index 2 cf + pad, rows r0, r0 + 1
+                # bilinear onto the half-pixel, half-row grid: column 2 cf + pad, rows r0, r0 + 1
                 h2f = 2.0 * cf + pad
                 j0 = int(np.floor(h2f))
                 fc = h2f - j0
@@ -146,8 +162,6 @@ def splat_scatterers(o, ex, ey, ez, push_px, cell_m, half_slab_m, seed, axis, lo
                     continue
                 for step in range(2):
                     rr = r0 + step
-                    if rr < 0 or rr >= n_rows:
-                        continue
                     wr = fr if step else 1.0 - fr
                     ar = are * wr
                     ai = aim * wr
@@ -158,7 +172,7 @@ def splat_scatterers(o, ex, ey, ez, push_px, cell_m, half_slab_m, seed, axis, lo
 
 
 @njit(cache=True, fastmath=True)
-def lateral_filter(g, k, row_half, pad, noise_scale, noise_re, noise_im, out):
+def lateral_filter(g, k, row_half, pad, k_ax, ax_pad, noise_scale, noise_re, noise_im, out):
     """Per row, the lateral PSF (row's kernel ``k[r]`` on the half-pixel grid, its half-width
     ``row_half[r]``) evaluated at the pixel centres (half-pixel index 2 c + pad) of the splat
     grid ``g`` (rows, columns, 2: re, im), plus the receiver noise ``noise_scale[r]`` x
@@ -166,21 +180,36 @@ def lateral_filter(g, k, row_half, pad, noise_scale, noise_re, noise_im, out):
 
     Why this shape: the row is split into its even and odd half-pixel samples, so that each tap
     is one contiguous multiply-add over all columns; unsigned indices spare numba's
-    negative-index wrap-around, which kept the loop from vectorising (8x fewer instructions)."""
+    negative-index wrap-around, which kept the loop from vectorising (8x fewer instructions).
+
+    ``g`` is axially 2x oversampled (half-rows, ``ax_pad`` of margin) and passed flat per
+    half-row ((half-rows, 2 x half-pixel columns): re, im interleaved): row r's input is first
+    the axial kernel ``k_ax`` (odd length, half-row taps, centred on half-row 2 r + ax_pad)
+    over the half-rows."""
     n_rows, n_cols = out.shape[0], out.shape[1]
     half = (k.shape[1] - 1) // 2
-    n_half = g.shape[1] // 2                    # the grid is 2 n_cols + 2 pad wide: even
+    n_half = g.shape[1] // 4                    # 2 n_cols + 2 pad half-px columns x (re, im)
     par_re = np.zeros((2, n_half), dtype=np.float32)
     par_im = np.zeros((2, n_half), dtype=np.float32)
     acc_re = np.zeros(n_cols, dtype=np.float32)
     acc_im = np.zeros(n_cols, dtype=np.float32)
     nc = np.uint64(n_cols)
+    half_ax = (k_ax.size - 1) // 2
+    n_flat = g.shape[1]                         # g: (half-rows, 2 x half-pixel columns) flat
+    row = np.zeros(n_flat, dtype=np.float32)
     for r in range(n_rows):
+        # axial first, over the contiguous half-rows (one multiply-add per tap and value)
+        row[:] = 0.0
+        for t in range(k_ax.size):
+            src = g[2 * r + ax_pad + t - half_ax]
+            ka = k_ax[t]
+            for j in range(n_flat):
+                row[j] += ka * src[j]
         for j in range(n_half):
-            par_re[0, j] = g[r, 2 * j, 0]
-            par_re[1, j] = g[r, 2 * j + 1, 0]
-            par_im[0, j] = g[r, 2 * j, 1]
-            par_im[1, j] = g[r, 2 * j + 1, 1]
+            par_re[0, j] = row[4 * j]
+            par_re[1, j] = row[4 * j + 2]
+            par_im[0, j] = row[4 * j + 1]
+            par_im[1, j] = row[4 * j + 3]
         acc_re[:] = 0.0
         acc_im[:] = 0.0
         hk = row_half[r]
@@ -197,6 +226,20 @@ def lateral_filter(g, k, row_half, pad, noise_scale, noise_re, noise_im, out):
         for c in range(n_cols):
             out[r, c, 0] = acc_re[c] + ns * noise_re[r, c]
             out[r, c, 1] = acc_im[c] + ns * noise_im[r, c]
+
+
+@njit(cache=True, error_model="numpy")
+def pixel_points_rc(t, R, pix_w, pix_h, width_m, r, c, push_m, has_push, out):
+    """out[i] = B position of pixel (r[i], c[i]): t + z_U R[:, 2] + x_U R[:, 0], the same
+    operations in the same order as ultrasound._points_rc's numpy (bit for bit), without its
+    (M, 3) temporaries."""
+    for i in range(r.size):
+        x_u = c[i] * pix_w - width_m / 2
+        z_u = r[i] * pix_h
+        if has_push:
+            z_u = z_u - push_m[c[i]]
+        for k in range(3):
+            out[i, k] = t[k] + z_u * R[k, 2] + x_u * R[k, 0]
 
 
 @njit(cache=True)

@@ -11,7 +11,8 @@ The model, per frame (a baseband / IQ model of a linear array, one A-line per co
    the frame's contact pressure (:func:`frame_phantoms`). :func:`label_image` evaluates the
    phantom coarse-to-fine (equal to ``phantom.labels`` on the full grid).
 2. Scatterers fixed to the body at sub-pixel precision: one scatterer per body-fixed cubic cell
-   (``scatterer_cell_m``) at its own hashed position inside the cell, with a circular complex
+   (``scatterer_cell_m``) at its own hashed position inside the cell (stratified over the
+   cell's quarters along each column of cells, _kernels.splat_scatterers), with a circular complex
    Gaussian amplitude (the sum of the cell's many sub-resolution scatterers), in the elevation
    slab around the image plane. The same tissue point gives the same scatterer in every frame,
    so speckle moves with the body, and decorrelates with probe shift as the PSF says.
@@ -28,7 +29,9 @@ The model, per frame (a baseband / IQ model of a linear array, one A-line per co
    (less than the layers' real loss: a residual fall-off with depth remains).
 6. PSF (:class:`Probe`): axial Gaussian envelope from the fractional bandwidth, lateral two-way
    Gaussian from the transmit focus and aperture and the dynamically focused receive aperture,
-   varying with depth, applied per scatterer at its sub-pixel position; envelope |.|.
+   varying with depth, applied per scatterer at its sub-pixel position (split linearly onto a
+   grid oversampled 2x laterally and axially, then the Gaussians: the axial one no narrower
+   than the display's anti-aliasing ``display_sigma_px``); envelope |.|.
 7. Log compression around mid grey: grey = 128 + 255 (20 log10 env + gain - ref) / DR, so gain
    shifts brightness and DR sets contrast (the tissue echo, ref, stays mid grey at zero gain);
    columns where the face does not touch the skin are 0 (Fig. 5a).
@@ -236,22 +239,23 @@ class ImagingSettings:
     scatterer_cell_m: float = 2.2e-4
     """Pitch of the body-fixed scatterer cells (m): one scatterer (a complex Gaussian amplitude)
     per cell, ~1.7 per pixel in the image plane's slab. Chosen by measurement: envelope SNR
-    1.85-1.91 at the presets (Rayleigh: 1.91); 0.25 mm gives 1.80 at 13 MHz (too few
-    scatterers per resolution cell), 0.20 mm costs 40 % more time."""
+    1.86-1.90 at the presets (Rayleigh: 1.91) with the 0.6 px axial sigma and the stratified
+    positions (1.81 at 13 MHz unstratified); 0.20 mm costs ~1.3x the splat's time."""
     slab_half_m: float = 4.0e-4
     """Half-thickness of the elevation slab whose scatterers are summed (m; the cost bound:
     beyond it the elevation profile is cut). It holds 94 % of the profile's energy at the lens
     focus (sigma_e 0.2-0.3 mm); +-3 sigma_e everywhere would be +-4 mm on average over the 70 mm
     depth (the unfocused far field), ~10x the scatterers and the splat's time (measured here),
     for an effect only on out-of-plane decorrelation (the echogenicity is the image plane's)."""
-    display_sigma_px: float = 1.0
-    """Axial smoothing (px, sigma) of the envelope's resampling to the display grid: the pulse's
-    axial envelope (sigma 29-54 um at 13-7 MHz) is narrower than a row (152 um), so the display's
-    anti-aliasing sets the axial grain of the images; 1 px keeps the speckle fully developed
-    with the scatterer density above (0.5 px: SNR 1.78 at 13 MHz). The price: the images' axial
-    speckle grain (intensity autocovariance -6 dB width, benchmarks/bench_imaging.py --pymust)
-    is 0.36 mm at 7.6 MHz, twice PyMUST's L11-5v PSF (0.18-0.20 mm); 0.5 px with 0.175 mm cells
-    gives 0.16 mm and SNR 1.85-1.90, at ~1.6x the splat's time (measured here)."""
+    display_sigma_px: float = 0.6
+    """Least axial sigma (px) of the image: the pulse's axial envelope (sigma 40-74 um at 13-7
+    MHz, 0.26-0.49 rows of 152 um) is sampled by the rows as the Gaussian max(sigma_z, this)
+    (the display's anti-aliasing: below ~0.5 px a scatterer between rows is seen by none).
+    0.6 px chosen by measurement (benchmarks/bench_imaging.py --pymust; tests): the images'
+    axial speckle grain (intensity autocovariance -6 dB width, homogeneous tissue, 7.6 MHz)
+    is 0.20 mm at 10, 20 and 35 mm, +4 to +11 % of PyMUST's L11-5v PSF (0.18-0.20 mm), with
+    envelope SNR 1.86-1.90 at the presets; 0.5 px: -2 to -11 %, SNR 1.84 at 13 MHz; the former
+    1 px (a two-row linear split): 0.36 mm, twice PyMUST's."""
     probe: Probe = field(default_factory=Probe)
     seed: int = 0
     """Seed of the scatterer hash (a different phantom realisation) and the noise."""
@@ -328,7 +332,22 @@ def pixel_points_B(T_B_U: np.ndarray, image: ImageParams = ImageParams(),
 
 def _points_rc(T_B_U: np.ndarray, image: ImageParams, r: np.ndarray, c: np.ndarray,
                push_m: np.ndarray | None) -> np.ndarray:
-    """(M, 3) B positions of the pixels (r[i], c[i]) (as pixel_points_B, for a subset)."""
+    """(M, 3) B positions of the pixels (r[i], c[i]) (as pixel_points_B, for a subset); compiled
+    (_kernels.pixel_points_rc, bit for bit :func:`_points_rc_numpy`'s)."""
+    from ._kernels import pixel_points_rc
+    T = np.asarray(T_B_U, dtype=float)
+    out = np.empty((r.size, 3))
+    has_push = push_m is not None
+    push = np.ascontiguousarray(push_m, dtype=float) if has_push else np.zeros(1)
+    pixel_points_rc(np.ascontiguousarray(T[:3, 3]), np.ascontiguousarray(T[:3, :3]), float(image.pixel_width_m),
+                    float(image.pixel_height_m), float(image.width_m), np.ascontiguousarray(r, dtype=np.int64),
+                    np.ascontiguousarray(c, dtype=np.int64), push, has_push, out)
+    return out
+
+
+def _points_rc_numpy(T_B_U: np.ndarray, image: ImageParams, r: np.ndarray, c: np.ndarray,
+                     push_m: np.ndarray | None) -> np.ndarray:
+    """:func:`_points_rc` in numpy (the reference its test compares with)."""
     x_U = c * image.pixel_width_m - image.width_m / 2
     z_U = r * image.pixel_height_m
     if push_m is not None:
@@ -475,15 +494,29 @@ class BModeSimulator:
         self._k_lat = k
         self._row_half = np.minimum(np.ceil(3.0 * sig_k).astype(np.int64), half)
         self._pad = half + 2
-        # axial: linear splat between rows (variance f(1-f), 1/6 px^2 on average) then a
-        # Gaussian making up the rest of max(sigma_z, display sigma)
-        sz_px = max(self.sigma_ax_m / im.pixel_height_m, s.display_sigma_px)
-        s_rest = np.sqrt(max(sz_px ** 2 - 1.0 / 6.0, 0.05))
-        ka = _gauss_taps(s_rest, max(1, int(np.ceil(3 * s_rest))), 0.0)
-        # unit mean energy of a scatterer's axial response at a uniform random sub-row f:
-        # E sum_n ((1 - f) ka[n] + f ka[n - 1])^2 = (2/3) sum ka^2 + (1/3) sum ka[n] ka[n - 1]
-        e = (2.0 / 3.0) * np.sum(ka * ka) + (1.0 / 3.0) * np.sum(ka[1:] * ka[:-1])
-        self._k_ax = (ka / np.sqrt(e)).astype(np.float32)
+        # axial: the PSF's Gaussian, sigma max(sigma_z, the display's anti-aliasing), on the
+        # axially 2x oversampled (half-row) grid the scatterers are split onto linearly (as the
+        # lateral): the split's mean variance (1/6 half-row^2) is taken off the kernel's, and
+        # the kernel normalised to unit mean energy at the rows (even half-rows) of a source at
+        # a uniform random half-row position (a 2-row split at 1 px varied a scatterer's
+        # energy 2x with its sub-row position; at half-rows +-5 %)
+        self._ax_sigma_px = float(max(self.sigma_ax_m / im.pixel_height_m, s.display_sigma_px))
+        sa = np.sqrt(max((2.0 * self._ax_sigma_px) ** 2 - 1.0 / 6.0, 0.1))
+        ha = int(np.ceil(3.0 * sa))
+        ka = np.exp(-0.5 * (np.arange(-ha, ha + 1) / sa) ** 2)
+        fa = np.arange(32) / 16.0                                 # [0, 2) half-rows
+        ja = np.floor(fa).astype(int)
+        ca = np.arange(-(ha + 2), ha + 3)
+        da = 2 * ca[None, :] - ja[:, None]
+
+        def kaval(d):
+            return np.where(np.abs(d) <= ha, ka[np.clip(d + ha, 0, 2 * ha)], 0.0)
+        resp_a = (1 - (fa - ja))[:, None] * kaval(da) + (fa - ja)[:, None] * kaval(da - 1)
+        self._k_ax = (ka / np.sqrt(np.mean(np.sum(resp_a ** 2, axis=1)))).astype(np.float32)
+        self._ax_pad = ha + 2
+        # a specular echo is one source at its boundary's row: scaled so that its peak there is
+        # its amplitude (re. the rms diffuse echo, ImagingSettings.specular_gain)
+        self._k_ax_peak_inv = float(1.0 / self._k_ax[ha])
         # elevation: weight exp(-y^2 / 2 s^2) over |y| <= slab; E|sum|^2 = density * int w^2 dy
         from scipy.special import erf
         sl = s.slab_half_m
@@ -498,10 +531,13 @@ class BModeSimulator:
         self.noise_amp = np.float32(10.0 ** (s.noise_dB / 20.0) / np.sqrt(2.0))
         self._noise_scale = np.ascontiguousarray((self.noise_amp * self.tgc)[:, 0])   # per row, TGC'd
         self._two_k = 2.0 * 2.0 * np.pi / pr.wavelength_m(f_Hz)
-        # the scatterers' complex amplitudes: circular Gaussian, E|a|^2 = 1, per seed; (65536, 2)
-        # float32, re and im of an entry side by side (one cache line per lookup in the splat)
-        self._amp = np.ascontiguousarray(
-            (np.random.default_rng([s.seed, 0x5CA7]).standard_normal((2, 65536)) / np.sqrt(2.0)).T, dtype=np.float32)
+        # the scatterers' complex amplitudes: circular Gaussian, per seed, scaled to a mean |a|^2
+        # of exactly 1; (4096, 2) float32, re and im of an entry side by side. 4096 entries (32 KB,
+        # in the L1/L2 cache: the splat ~8 % faster than 65536's 512 KB, measured) drawn by a
+        # cell's hash: two cells share an amplitude with probability 1/4096, independently of
+        # where they are, so no spatial correlation arises
+        a = np.random.default_rng([s.seed, 0x5CA7]).standard_normal((4096, 2))
+        self._amp = np.ascontiguousarray(a / np.sqrt(np.mean(np.sum(a * a, axis=1))), dtype=np.float32)
         # receive aperture half-angle: the mirror echo from a boundary tilted by theta returns at
         # 2 theta off the beam axis and is caught while 2 theta is within it
         self._aperture_half_angle = np.arctan(1.0 / (2.0 * pr.f_number_rx))
@@ -527,9 +563,11 @@ class BModeSimulator:
         # t: distance back along the beam from the face to the skin, h(p0 - t ez) = z(p0 - t ez),
         # by a few fixed-point steps of the vertical gap (the skin's slope is small per step)
         t = np.zeros(im.n_columns)
+        # the compiled height where the phantom has one (bit for bit its height)
+        height = getattr(self.phantom, "height_1d", self.phantom.height)
         for _ in range(6):
             q = p0 - t[:, None] * ez
-            t = t + (self.phantom.height(q[:, 0], q[:, 1]) + body_offset_z_m - q[:, 2]) / down
+            t = t + (height(q[:, 0], q[:, 1]) + body_offset_z_m - q[:, 2]) / down
         # a micrometre less than t, so the face pixel lands inside the skin despite round-off
         return np.where(t > 1e-6, t - 1e-6, 0.0)
 
@@ -607,17 +645,17 @@ class BModeSimulator:
         lo = np.floor(corners[:, [au, av]].min(axis=0) / cell).astype(np.int64)
         hi = np.floor(corners[:, [au, av]].max(axis=0) / cell).astype(np.int64)
         pad = self._pad
-        g = np.zeros((im.n_rows, 2 * im.n_columns + 2 * pad, 2), dtype=np.float32)
+        g = np.zeros((2 * im.n_rows + 2 * self._ax_pad, 2 * im.n_columns + 2 * pad, 2), dtype=np.float32)
         splat_scatterers(o, ex, ey, ez, push_px, cell, s.slab_half_m, np.uint64(s.seed * 0x27D4EB2F165667C5 % 2**64),
                          axis, lo, hi, im.n_rows, im.n_columns, im.pixel_width_m, im.pixel_height_m,
                          im.width_m, gain, self.sigma_elev_m, self._elev_norm, pad, self._two_k,
-                         _ELEV_TABLE, self._amp, g)
+                         _ELEV_TABLE, self._amp, self._ax_pad, g)
         if sr.size:
-            np.add.at(g[..., 0], (sr, 2 * sc + pad), samp)
+            np.add.at(g[..., 0], (2 * sr + self._ax_pad, 2 * sc + pad), samp * self._k_ax_peak_inv)
         field = np.empty((im.n_rows, im.n_columns, 2), dtype=np.float32)
         nre, nim = _frame_noise((im.n_rows, im.n_columns), frame_index, s.seed)
-        lateral_filter(g, self._k_lat, self._row_half, pad, self._noise_scale, nre, nim, field)
-        field = cv2.sepFilter2D(field, -1, np.ones(1, np.float32), self._k_ax, borderType=cv2.BORDER_REFLECT)
+        lateral_filter(g.reshape(g.shape[0], -1), self._k_lat, self._row_half, pad, self._k_ax, self._ax_pad,
+                       self._noise_scale, nre, nim, field)
         return np.sqrt(field[..., 0] ** 2 + field[..., 1] ** 2)
 
     def compress(self, env: np.ndarray) -> np.ndarray:
