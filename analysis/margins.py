@@ -19,7 +19,7 @@ import numpy as np
 
 from .loop import LoopModel, discrete_closed_loop, loop_broken_at_force
 
-__all__ = ["Margins", "loop_margins", "margins_of", "frequency_grid"]
+__all__ = ["Margins", "loop_margins", "margins_of", "frequency_grid", "smallest_margins"]
 
 
 @dataclass(frozen=True)
@@ -57,8 +57,10 @@ def loop_margins(L: control.StateSpace, closed_loop_stable: bool, n: int = 3000)
     """Margins of the SISO discrete loop L (negative feedback)."""
     w = frequency_grid(L.dt, n)
     frd = control.frd(L, w)
-    gm, pm, wpc, wgc = control.margin(frd)
+    # one search for the crossings: control.margin(frd) is stability_margins(frd) without
+    # returnall, the same search with a selection after it (most of the analysis stage's time)
     ret = control.stability_margins(frd, returnall=True)
+    gm, pm, wpc, wgc = smallest_margins(ret)
     pms, wgcs = np.atleast_1d(ret[1]), np.atleast_1d(ret[4])
     dm = np.inf
     for p, wc in zip(pms, wgcs):
@@ -71,6 +73,24 @@ def loop_margins(L: control.StateSpace, closed_loop_stable: bool, n: int = 3000)
     return Margins(gain_margin_db=float(gm_db), phase_margin_deg=float(pm) if np.isfinite(pm) else np.inf,
                    delay_margin_s=float(dm), gain_crossover_rad_s=float(wgc), phase_crossover_rad_s=float(wpc),
                    open_loop_unstable_poles=unstable, closed_loop_stable=closed_loop_stable)
+
+
+def smallest_margins(all_margins) -> tuple[float, float, float, float]:
+    """(gm, pm, wpc, wgc) as ``control.margin`` picks them from ``stability_margins(...,
+    returnall=True)``'s arrays (python-control 0.10, margins.py): the gain margin of smallest
+    |log GM| (inf when none is finite) and its phase crossover, the phase margin of smallest
+    |PM| and its gain crossover (inf / nan when there is none)."""
+    GM, PM, _, w_180, wc, _ = (np.atleast_1d(a) for a in all_margins)
+    gm, wpc = np.inf, np.nan
+    if GM.shape[0] and not np.isinf(GM).all():
+        with np.errstate(all="ignore"):
+            i = np.nonzero(np.abs(np.log(GM)) == np.min(np.abs(np.log(GM))))[0][0]
+        gm, wpc = GM[i], w_180[i]
+    pm, wgc = np.inf, np.nan
+    if PM.shape[0]:
+        i = np.nonzero(np.abs(PM) == np.amin(np.abs(PM)))[0][0]
+        pm, wgc = PM[i], (wc[i] if wc.shape[0] else np.nan)
+    return gm, pm, wpc, wgc
 
 
 def margins_of(lm: LoopModel, axis: int = 2) -> Margins:

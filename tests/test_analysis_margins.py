@@ -94,3 +94,19 @@ def test_torque_lowpass_costs_phase(neck):
     assert fast.phase_margin_deg == pytest.approx(base.phase_margin_deg, abs=0.5)
     lag = np.degrees(np.arctan(base.gain_crossover_rad_s / (2 * np.pi * 20.0)))
     assert base.phase_margin_deg - slow.phase_margin_deg > 0.5 * lag
+
+
+@pytest.mark.parametrize("contact", [False, True])
+def test_one_crossing_search_picks_what_control_margin_picks(neck, contact):
+    """loop_margins searches the crossings once (stability_margins, returnall) and picks the
+    smallest margins itself: the same four numbers as python-control's own control.margin."""
+    import control
+
+    from analysis.margins import frequency_grid, smallest_margins
+    Lam = build_loop(neck.q_rad, Kc=KC_MOVING, contact=False).Lambda
+    lm = build_loop(neck.q_rad, Kc=KC_MOVING, Kd=kd_critical(KC_MOVING, Lam), contact=contact, delta_z_m=0.04)
+    L = loop_broken_at_force(lm)
+    frd = control.frd(L, frequency_grid(L.dt))
+    want = control.margin(frd)
+    got = smallest_margins(control.stability_margins(frd, returnall=True))
+    np.testing.assert_array_equal(np.array(got, dtype=float), np.array(want, dtype=float))
