@@ -60,3 +60,30 @@ def test_no_valid_pixels(scan1):
     rec, imgs, _ = scan1
     with pytest.raises(UserError, match="no valid pixels"):
         segment_paper(np.zeros_like(imgs), rec.frame_T_B_F, T_F_U)
+
+
+def test_compiled_assignment_equals_the_numpy_nearest_centroid(scan1):
+    """Every valid pixel goes to the centroid the plain numpy float32 expression picks (the one
+    segment_paper used before its loop was compiled), bit for bit; the improved segmentation
+    from a given paper segmentation equals the one that segments again."""
+    from robust_core.imaging.reconstruction import frame_pixels_B, zero_columns
+    rec, imgs, _ = scan1
+    seg = segment_paper(imgs, rec.frame_T_B_F, T_F_U, keep_filtered=True)
+    T_B_U = rec.frame_T_B_F @ T_F_U
+    valid = ~zero_columns(imgs)
+    order = np.argsort(seg.centroids[:, 3:].mean(axis=1))
+    assert list(order) == [0, 2, 1]            # ordered lumen, wall, tissue: darkest, brightest, middle
+    c = seg.centroids.astype(np.float32)
+    for k in range(imgs.shape[0]):
+        P = frame_pixels_B(T_B_U[k], valid_columns=valid[k]).astype(np.float32).reshape(-1, 3)
+        g = seg.filtered[k][:, valid[k]].astype(np.float32).reshape(-1, 1) * (1.0 / 255.0)
+        F = np.concatenate([P, np.repeat(g, 3, axis=1)], axis=1)
+        want = np.argmin(((F[:, None, :] - c[None]) ** 2).sum(axis=2), axis=1).astype(np.int8)
+        np.testing.assert_array_equal(seg.classes[k][:, valid[k]].ravel(), want)
+    dr = PRESETS["setting1"].dynamic_range_dB
+    before = seg.classes.copy()
+    again = segment_improved(imgs, rec.frame_T_B_F, T_F_U, dynamic_range_dB=dr)
+    reused = segment_improved(imgs, rec.frame_T_B_F, T_F_U, dynamic_range_dB=dr, paper=seg)
+    np.testing.assert_array_equal(again.classes, reused.classes)
+    np.testing.assert_array_equal(seg.classes, before)        # the paper's segmentation is left as it was
+    assert not np.array_equal(reused.classes, before)

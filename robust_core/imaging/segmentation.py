@@ -39,7 +39,7 @@ import numpy as np
 from ..errors import UserError
 from ..params import ImageParams
 from ..scene.phantom import LABELS
-from .reconstruction import check_images, frame_pixels_B, zero_columns
+from .reconstruction import _affine_terms, check_images, zero_columns
 
 __all__ = ["EPF_SIGMA_S", "EPF_SIGMA_R", "CLASS_NAMES", "epf", "Segmentation", "segment_paper",
            "segment_improved", "jugular_iou", "CLASS_RGB"]
@@ -74,11 +74,15 @@ class Segmentation:
     """(N, rows, cols) uint8 grey of the EPF output (its three channels are equal)."""
 
 
-def _features(images_f: np.ndarray, T_B_U: np.ndarray, valid: np.ndarray, image: ImageParams,
-              k: int, colour_scale: float, position_scale: float) -> np.ndarray:
-    P = frame_pixels_B(T_B_U[k], image, valid[k]) * position_scale
-    g = images_f[k][:, valid[k]].astype(np.float32)[..., None] * colour_scale
-    return np.concatenate([P.astype(np.float32).reshape(-1, 3), np.repeat(g.reshape(-1, 1), 3, axis=1)], axis=1)
+def _fit_features(filt: np.ndarray, T_B_U: np.ndarray, cols: np.ndarray, image: ImageParams, sel: np.ndarray,
+                  colour_scale: float, position_scale: float) -> np.ndarray:
+    """(len(sel), 6) float32 XYZRGB features of one frame's valid pixels numbered ``sel`` (row
+    major over rows x valid columns ``cols``): eq. (2) positions, the EPF grey thrice."""
+    row_t, col_t = _affine_terms(T_B_U, image, np.zeros(3), 1.0)
+    r, j = np.divmod(sel, cols.size)
+    P = ((row_t[:, r] + col_t[:, cols[j]]).T * position_scale).astype(np.float32)
+    g = filt[r, cols[j]].astype(np.float32)[:, None] * colour_scale
+    return np.concatenate([P, np.repeat(g, 3, axis=1)], axis=1)
 
 
 def segment_paper(images: np.ndarray, T_B_F: np.ndarray, T_F_U: np.ndarray,
@@ -86,6 +90,7 @@ def segment_paper(images: np.ndarray, T_B_F: np.ndarray, T_F_U: np.ndarray,
                   colour_scale: float = 1.0 / 255.0, position_scale: float = 1.0,
                   attempts: int = 3, keep_filtered: bool = False) -> Segmentation:
     """The paper's segmentation (module doc): EPF -> eq. (2) -> 3-means on XYZRGB -> names."""
+    from ._segkernels import assign_frame
     T_B_F = np.asarray(T_B_F, dtype=float)
     images = check_images(images, T_B_F.shape[0], image)
     T_B_U = T_B_F @ np.asarray(T_F_U, dtype=float)
@@ -93,9 +98,12 @@ def segment_paper(images: np.ndarray, T_B_F: np.ndarray, T_F_U: np.ndarray,
     n_valid = int(valid.sum()) * image.n_rows
     if n_valid < 3:
         raise UserError("segmentation: no valid pixels (every column is zero)")
-    filt = np.stack([epf(im)[..., 0] for im in images])   # R = G = B for a grey input
+    # R = G = B for a grey input; a frame without contact is all zero, and so is its EPF output
+    filt = np.zeros_like(images)
+    for k in np.nonzero(valid.any(axis=1))[0]:
+        filt[k] = epf(images[k])[..., 0]
     rng = np.random.default_rng(seed)
-    # sample uniformly over all valid pixels: frame-wise counts, then features of those frames only
+    # sample uniformly over all valid pixels: frame-wise counts, then features of those pixels only
     per_frame = valid.sum(axis=1) * image.n_rows
     take = min(n_fit, n_valid)
     pick = np.sort(rng.choice(n_valid, size=take, replace=False))
@@ -104,7 +112,8 @@ def segment_paper(images: np.ndarray, T_B_F: np.ndarray, T_F_U: np.ndarray,
     for k in np.nonzero(per_frame)[0]:
         sel = pick[(pick >= starts[k]) & (pick < starts[k + 1])] - starts[k]
         if sel.size:
-            fit.append(_features(filt, T_B_U, valid, image, k, colour_scale, position_scale)[sel])
+            fit.append(_fit_features(filt[k], T_B_U[k], np.nonzero(valid[k])[0], image, sel,
+                                     colour_scale, position_scale))
     data = np.concatenate(fit).astype(np.float32)
     cv2.setRNGSeed(seed)
     crit = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 100, 1e-6)
@@ -113,11 +122,13 @@ def segment_paper(images: np.ndarray, T_B_F: np.ndarray, T_F_U: np.ndarray,
     named = np.empty(3, dtype=int)
     named[order[0]], named[order[2]], named[order[1]] = 0, 1, 2   # lumen, wall, tissue
     classes = np.full(images.shape, -1, dtype=np.int8)
+    # every valid pixel to its nearest centroid (squared distance in float32, a compiled loop)
+    c32 = np.ascontiguousarray(centres, dtype=np.float32)
     for k in np.nonzero(per_frame)[0]:
-        F = _features(filt, T_B_U, valid, image, k, colour_scale, position_scale)
-        d = ((F[:, None, :] - centres[None, :, :]) ** 2).sum(axis=2)
-        cls = named[np.argmin(d, axis=1)].astype(np.int8)
-        classes[k][:, valid[k]] = cls.reshape(image.n_rows, -1)
+        row_t, col_t = _affine_terms(T_B_U[k], image, np.zeros(3), 1.0)
+        cols = np.nonzero(valid[k])[0]
+        assign_frame(row_t, np.ascontiguousarray(col_t[:, cols]), cols, filt[k], c32, named.astype(np.int8),
+                     np.float32(colour_scale), float(position_scale), classes[k])
     ordered = np.empty_like(centres)
     for c in range(3):
         ordered[named[c]] = centres[c]
@@ -127,7 +138,7 @@ def segment_paper(images: np.ndarray, T_B_F: np.ndarray, T_F_U: np.ndarray,
 
 def segment_improved(images: np.ndarray, T_B_F: np.ndarray, T_F_U: np.ndarray,
                      image: ImageParams = ImageParams(), *, dynamic_range_dB: float = 60.0,
-                     open_px: int = 5, **kw) -> Segmentation:
+                     open_px: int = 5, paper: Segmentation | None = None, **kw) -> Segmentation:
     """The paper's pipeline with two changes (reported separately from it):
 
     1. The lumen/tissue decision is moved from the midpoint of the two centroids' grey levels
@@ -137,8 +148,17 @@ def segment_improved(images: np.ndarray, T_B_F: np.ndarray, T_F_U: np.ndarray,
        inside the lumen, so the paper's rule shrinks the lumen by the wall's blooming.
     2. Per image, the lumen class is opened with a ``open_px`` disc (speckle-sized dark specks
        out) and closed (holes in the lumen filled).
+
+    ``paper``: :func:`segment_paper` of these images with ``keep_filtered`` and these ``kw``, if
+    the caller has it already (it is deterministic: the same EPF and K-means); it is not changed.
     """
-    seg = segment_paper(images, T_B_F, T_F_U, image, keep_filtered=True, **kw)
+    if paper is None:
+        seg = segment_paper(images, T_B_F, T_F_U, image, keep_filtered=True, **kw)
+    else:
+        if paper.filtered is None or paper.classes.shape != np.shape(images):
+            raise UserError("segment_improved: 'paper' must be segment_paper of these images with keep_filtered=True")
+        seg = Segmentation(classes=paper.classes.copy(), centroids=paper.centroids, n_points=paper.n_points,
+                           filtered=paper.filtered)
     g_lumen, g_tissue = seg.centroids[0, 3:].mean() * 255.0, seg.centroids[2, 3:].mean() * 255.0
     amp = lambda g: 10.0 ** (np.asarray(g, dtype=float) * dynamic_range_dB / (255.0 * 20.0))
     g_cut = 255.0 * 20.0 / dynamic_range_dB * np.log10(0.5 * (amp(g_lumen) + amp(g_tissue)))
