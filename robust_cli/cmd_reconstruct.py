@@ -24,6 +24,7 @@ directly, contact computed from the phantom's skin), so this runs without the co
 from __future__ import annotations
 
 import argparse
+import os
 
 import numpy as np
 
@@ -87,7 +88,7 @@ def run(args: argparse.Namespace) -> int:
         demo_neck_record(args.demo_frames).save(out)
     summary = reconstruct_run(out, args.setting, spacing_m=args.spacing_mm * 1e-3, cloud_stride=args.cloud_stride,
                               ply=not args.no_ply, progress=not args.no_progress,
-                              compress_jugular=args.compress_jugular)
+                              compress_jugular=args.compress_jugular, workers=os.cpu_count() or 1)
     iou = "n/a" if summary["iou_jugular"] is None else f"{summary['iou_jugular']:.3f}"
     print(f"{args.run}: {summary['n_frames']} frames, {summary['n_points']} points, "
           f"{summary['zero_columns_dropped']} zero columns dropped, IoU jugular {iou} ({summary['setting']})")

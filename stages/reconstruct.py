@@ -83,10 +83,71 @@ def _push_summary(rec, phantom, image: ImageParams) -> dict:
     return {"tissue_push_mm_median": float(np.median(per)) * 1e3, "tissue_push_mm_max": float(np.max(per)) * 1e3}
 
 
+_SHARED: dict = {}
+"""The record, phantom and image parameters of the running reconstruct_run: its forked workers
+inherit them instead of receiving them pickled."""
+
+
+def _worker_count(workers: int, n_jobs: int) -> int:
+    """Forked workers for ``n_jobs`` image jobs: none in a daemonic process (a sweep's worker
+    may not have children) or when asked for at most one process."""
+    import multiprocessing
+
+    if int(workers) <= 1 or n_jobs == 0 or multiprocessing.current_process().daemon:
+        return 0
+    return min(int(workers), n_jobs)
+
+
+def _images_and_segmentation(rec, phantom, image: ImageParams, name: str, compress_jugular: bool, *,
+                             improved: bool, bar: bool = False):
+    """One image job: the images of ``name`` (jugular compressed or not), the paper's
+    segmentation, with ``improved`` the improved one too; returns (images, labels, paper
+    segmentation, result dict, timings)."""
+    t0 = time.perf_counter()
+    pbar = None
+    if bar:
+        from tqdm import tqdm
+
+        pbar = tqdm(total=rec.n_frames, unit="frame", leave=False, desc=name)
+    try:
+        imgs, labs = simulate_record(rec, name, phantom, image, with_labels=True, compress_jugular=compress_jugular,
+                                     progress=None if pbar is None else (lambda k: pbar.update(k + 1 - pbar.n)))
+    finally:
+        if pbar is not None:
+            pbar.close()
+    t_img = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    seg = segment_paper(imgs, rec.frame_T_B_F, rec.T_F_U, image, keep_filtered=improved)
+    t_seg = time.perf_counter() - t0
+    s = get_settings(name)
+    has_jugular = bool((labs == LABELS["jugular_lumen"]).any())
+    r_paper = jugular_iou(seg.classes, labs) if has_jugular else None
+    res = {"frequency_MHz": s.frequency_MHz, "dynamic_range_dB": s.dynamic_range_dB, "gain_dB": s.gain_dB,
+           "iou_jugular": r_paper["iou"] if r_paper else None}
+    if improved:
+        impr = segment_improved(imgs, rec.frame_T_B_F, rec.T_F_U, image, dynamic_range_dB=s.dynamic_range_dB,
+                                paper=seg)
+        r_impr = jugular_iou(impr.classes, labs) if has_jugular else None
+        res.update({
+            "iou_jugular_mean_per_frame": r_paper["iou_mean_per_frame"] if r_paper else None,
+            "iou_jugular_improved": r_impr["iou"] if r_impr else None,
+            "n_frames_evaluated": r_paper["n_frames_evaluated"] if r_paper else 0,
+            "centroid_grey": (seg.centroids[:, 3:].mean(axis=1) * 255).round(1).tolist(),
+        })
+    return imgs, labs, seg, res, {"images_s": t_img, "segmentation_s": t_seg}
+
+
+def _job(name: str, compress_jugular: bool, improved: bool):
+    """An image job in a forked worker: only the small results travel back."""
+    _, _, _, res, t = _images_and_segmentation(_SHARED["rec"], _SHARED["phantom"], _SHARED["image"], name,
+                                               compress_jugular, improved=improved)
+    return res, t
+
+
 def reconstruct_run(run_dir: str | os.PathLike, setting: str = "setting1", spacing_m: float = VOXEL_SPACING_M,
                     cloud_stride: int = CLOUD_STRIDE, image: ImageParams = ImageParams(), *,
                     ply: bool = True, progress: bool = False, rigid_all_settings: bool = False,
-                    compress_jugular: bool = False) -> dict:
+                    compress_jugular: bool = False, workers: int = 1) -> dict:
     """The imaging stage of a run folder (what ``robust reconstruct`` does): read
     ``run_dir/record.npz``; form the images with ``setting`` ('setting1'..'setting3', or 'all' for
     the three of Fig. 10, volume and clouds then from setting1); write volume.nrrd,
@@ -102,7 +163,11 @@ def reconstruct_run(run_dir: str | os.PathLike, setting: str = "setting1", spaci
     phantom, whose vessels are fluid channels in gel that stay open at scan forces; on, the
     images are those of a living neck. Whichever is chosen, when a living vein would collapse
     under this record the IoU of the other case is computed as well (the images formed again)
-    for the first setting, or for every setting with ``rigid_all_settings``."""
+    for the first setting, or for every setting with ``rigid_all_settings``.
+
+    ``workers``: processes forming the other image jobs (the other settings, the other jugular
+    case) while this one forms the first setting's (forked; 1 = all here, one after the other).
+    The results are the same either way: each job is deterministic."""
     out = Path(run_dir)
     rf = RunFolder(out)
     if not (np.isfinite(spacing_m) and spacing_m > 0):
@@ -120,54 +185,57 @@ def reconstruct_run(run_dir: str | os.PathLike, setting: str = "setting1", spaci
         if progress:
             print(f"[reconstruct {time.perf_counter() - t_start:6.1f} s] {msg}", file=sys.stderr, flush=True)
     timings: dict[str, float] = {}
-    results: dict[str, dict] = {}
-    first = None
     _, alpha = frame_phantoms(rec, phantom, image, compress_jugular=True)
     would_collapse = bool((alpha < 1.0).any())   # a living vein, under this record's forces
-    for name in names:
-        t0 = time.perf_counter()
-        step(f"B-mode images of {rec.n_frames} frames, {name}")
-        bar = None
-        if progress:
-            from tqdm import tqdm
+    other = "without" if compress_jugular else "with"
+    # (setting, jugular compressed, improved segmentation too): the first is formed here, since
+    # its images go on to the volume; the others in forked workers meanwhile
+    jobs = [(n, compress_jugular, True) for n in names]
+    jobs += [(n, not compress_jugular, False) for n in (names if rigid_all_settings else names[:1]) if would_collapse]
+    n_workers = _worker_count(workers, len(jobs) - 1)
+    done: dict[tuple[str, bool], tuple[dict, dict]] = {}
+    pool = None
+    try:
+        if n_workers:
+            import multiprocessing
+            from concurrent.futures import ProcessPoolExecutor
 
-            bar = tqdm(total=rec.n_frames, unit="frame", leave=False, desc=name)
-        try:
-            imgs, labs = simulate_record(rec, name, phantom, image, with_labels=True,
-                                         compress_jugular=compress_jugular, progress=None if bar is None else (lambda k: bar.update(k + 1 - bar.n)))  # noqa: B023 (called in this iteration)
-        finally:
-            if bar is not None:
-                bar.close()
-        step(f"segmentation, {name}")
-        timings[f"images_{name}_s"] = time.perf_counter() - t0
-        s = get_settings(name)
-        t0 = time.perf_counter()
-        seg = segment_paper(imgs, rec.frame_T_B_F, rec.T_F_U, image, keep_filtered=True)
-        timings[f"segmentation_{name}_s"] = time.perf_counter() - t0
-        improved = segment_improved(imgs, rec.frame_T_B_F, rec.T_F_U, image, dynamic_range_dB=s.dynamic_range_dB)
-        has_jugular = bool((labs == LABELS["jugular_lumen"]).any())
-        r_paper = jugular_iou(seg.classes, labs) if has_jugular else None
-        r_impr = jugular_iou(improved.classes, labs) if has_jugular else None
-        results[name] = {
-            "frequency_MHz": s.frequency_MHz, "dynamic_range_dB": s.dynamic_range_dB, "gain_dB": s.gain_dB,
-            "iou_jugular": r_paper["iou"] if r_paper else None,
-            "iou_jugular_mean_per_frame": r_paper["iou_mean_per_frame"] if r_paper else None,
-            "iou_jugular_improved": r_impr["iou"] if r_impr else None,
-            "n_frames_evaluated": r_paper["n_frames_evaluated"] if r_paper else 0,
-            "centroid_grey": (seg.centroids[:, 3:].mean(axis=1) * 255).round(1).tolist(),
-        }
-        if would_collapse and (first is None or rigid_all_settings):
-            t0 = time.perf_counter()
-            other = "without" if compress_jugular else "with"
-            step(f"images and segmentation {other} the jugular's compression, {name}")
-            imgs_r, labs_r = simulate_record(rec, name, phantom, image, with_labels=True,
-                                             compress_jugular=not compress_jugular)
-            seg_r = segment_paper(imgs_r, rec.frame_T_B_F, rec.T_F_U, image)
-            r_other = jugular_iou(seg_r.classes, labs_r) if (labs_r == LABELS["jugular_lumen"]).any() else None
-            results[name][f"iou_jugular_{other}_compression"] = r_other["iou"] if r_other else None
-            timings[f"{other}_compression_{name}_s"] = time.perf_counter() - t0
-        if first is None:
-            first = (name, imgs, labs, seg)
+            _SHARED.update(rec=rec, phantom=phantom, image=image)
+            pool = ProcessPoolExecutor(n_workers, mp_context=multiprocessing.get_context("fork"))
+            futures = {(n, c): pool.submit(_job, n, c, i) for n, c, i in jobs[1:]}
+            step(f"{len(futures)} more image job(s) in {n_workers} worker process(es)")
+        name = names[0]
+        step(f"B-mode images of {rec.n_frames} frames, {name}")
+        imgs, labs, seg, res, t = _images_and_segmentation(rec, phantom, image, name, compress_jugular,
+                                                           improved=True, bar=progress)
+        done[(name, compress_jugular)] = (res, t)
+        for n, c, i in jobs[1:]:
+            what = f"{n}" + ("" if c == compress_jugular else f", {other} the jugular's compression")
+            if pool is not None:
+                step(f"waiting for the images and segmentation, {what}")
+                done[(n, c)] = futures[(n, c)].result()
+            else:
+                step(f"images and segmentation, {what}")
+                done[(n, c)] = _images_and_segmentation(rec, phantom, image, n, c, improved=i)[3:]
+    except BaseException:
+        if pool is not None:   # the workers' jobs are of no use now: stop the processes started here
+            for proc in list(getattr(pool, "_processes", {}).values()):
+                proc.terminate()
+        raise
+    finally:
+        if pool is not None:
+            pool.shutdown(wait=True, cancel_futures=True)
+        _SHARED.clear()
+    results: dict[str, dict] = {}
+    for n in names:
+        res, t = done[(n, compress_jugular)]
+        timings[f"images_{n}_s"], timings[f"segmentation_{n}_s"] = t["images_s"], t["segmentation_s"]
+        results[n] = dict(res)
+        if (n, not compress_jugular) in done:
+            res_o, t_o = done[(n, not compress_jugular)]
+            results[n][f"iou_jugular_{other}_compression"] = res_o["iou_jugular"]
+            timings[f"{other}_compression_{n}_s"] = t_o["images_s"] + t_o["segmentation_s"]
+    first = (name, imgs, labs, seg)
     name, imgs, labs, seg = first
     zc = zero_columns(imgs)
     t0 = time.perf_counter()
