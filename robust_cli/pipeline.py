@@ -16,6 +16,12 @@ that will be redone is marked pending first, and an earlier run's report is remo
 that fails half way never leaves an earlier run's results looking current. ``resume=True``
 skips every stage whose record is ok, whose key is the same and whose outputs are all there
 unchanged.
+
+Concurrency: the stages that read nothing of the scan and write only into their own sub-folder
+(paper experiments, accuracy, analysis: ``_Stage.folder``) run beside the reconstruction, in
+one forked process (robust_cli.beside), while this one reconstructs; their records arrive as
+each completes. Their wall times then overlap the reconstruction's, so the stages' wall times
+add up to more than the run's. Without a reconstruction to redo they run in turn as before.
 """
 
 from __future__ import annotations
@@ -24,6 +30,7 @@ import hashlib
 import json
 import os
 import sys
+import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -58,6 +65,9 @@ class _Stage:
     params: dict[str, Any]
     needs: tuple[str, ...] = ()
     """Stages whose outputs this one reads (their digests are part of its key)."""
+    folder: str | None = None
+    """The run folder's sub-folder this stage writes in, if it needs nothing and writes nowhere
+    else: it may then run beside the reconstruction (module doc)."""
 
 
 def check_pipeline_args(out_dir: str | os.PathLike, scenario: str, setting: str,
@@ -120,15 +130,18 @@ def run_pipeline(out_dir: str | Path, scenario: str = "static-neck", *, setting:
     stages = [_Stage("scan", lambda: run_scenario(scenario, out, values, progress=True), scan_params),
               _Stage("path picture", lambda: path_picture(out, ply=ply), {"ply": ply}, ("scan",))]
     if sc.surface != "flat":
-        stages.append(_Stage("reconstruction", lambda: reconstruct_run(out, setting, ply=ply, progress=True),
+        stages.append(_Stage("reconstruction", lambda: reconstruct_run(out, setting, ply=ply, progress=True,
+                                                                       workers=os.cpu_count() or 1),
                              {"setting": setting, "ply": ply}, ("scan",)))
+    rel = lambda p: p.relative_to(out).as_posix()
     if with_paper_experiments:
-        stages.append(_Stage("paper experiments", lambda: paper_experiments(out), {"fmus": fmu_sha}))
+        stages.append(_Stage("paper experiments", lambda: paper_experiments(out), {"fmus": fmu_sha},
+                             folder=rel(rf.paper_dir)))
     if with_accuracy:
-        stages.append(_Stage("accuracy", lambda: accuracy(rf.accuracy_dir), {}))
+        stages.append(_Stage("accuracy", lambda: accuracy(rf.accuracy_dir), {}, folder=rel(rf.accuracy_dir)))
     if with_analysis:
         stages.append(_Stage("analysis", lambda: analyse(rf.analysis_dir, params, say=note),
-                             {"params": params.to_dict()}))
+                             {"params": params.to_dict()}, folder=rel(rf.analysis_dir)))
     names = [s.name for s in stages]
     stages.append(_Stage("report", lambda: write_run_report(out), {"stages": names}, tuple(names)))
 
@@ -153,32 +166,77 @@ def run_pipeline(out_dir: str | Path, scenario: str = "static-neck", *, setting:
     walls = {k: v for k, v in state.items()  # the wall times of the stages kept from before
              if k in result.skipped and isinstance(v, (int, float)) and not isinstance(v, bool)}
 
+    lock = threading.Lock()   # the records are written from the thread that hears the stages beside
+
     def save(complete: bool) -> None:
-        atomic_write_text(rf.stages, json.dumps({**walls, "complete": complete, "records": records}, indent=2))
+        with lock:
+            atomic_write_text(rf.stages, json.dumps({**walls, "complete": complete, "records": records}, indent=2))
+
+    number = {s.name: i for i, s in enumerate(stages, 1)}
+
+    def heard(kind: str, name: str, info: dict) -> None:   # a report of a stage run beside
+        if kind == "start":
+            note(f"stage {number[name]}/{len(stages)}: {name} (beside the reconstruction)")
+            return
+        with lock:
+            if kind == "ok":
+                walls[name] = result.stage_wall_s[name] = info["wall_s"]
+                records[name] = {"status": "ok", "key": keys[name], "wall_s": info["wall_s"], "outputs": info["outputs"]}
+            else:
+                records[name] = {"status": "failed", "error": info["error"], "key": keys[name]}
+        save(False)
 
     save(False)
-    for i, s in enumerate(stages, 1):
-        if s.name not in redo:
-            note(f"stage {i}/{len(stages)}: {s.name} (up to date, skipped)")
-            continue
-        note(f"stage {i}/{len(stages)}: {s.name}")
-        keys[s.name] = _key(s, records)  # the outputs it needs may be new now
-        before = _snapshot(out)
-        ts = time.perf_counter()
-        try:
-            s.run()
-            if SIGINT_SEEN:  # a library swallowed the KeyboardInterrupt of a Ctrl-C
-                raise KeyboardInterrupt
-        except BaseException as exc:
-            what = "interrupted" if isinstance(exc, KeyboardInterrupt) else f"{type(exc).__name__}: {exc}"
-            records[s.name] = {"status": "failed", "error": what, "key": keys[s.name]}
+    beside = None
+    aside: set[str] = set()   # the folders of the stages run beside, while they run
+    apart: set[str] = set()   # their names
+    try:
+        for i, s in enumerate(stages, 1):
+            if s.name not in redo:
+                note(f"stage {i}/{len(stages)}: {s.name} (up to date, skipped)")
+                continue
+            if s.name in apart:
+                continue
+            if s.name == "reconstruction":
+                group = [t for t in stages[i:] if t.folder and t.name in redo]
+                if group:
+                    from .beside import Beside
+
+                    beside = Beside(group, lambda f: _snapshot(out, only=f),
+                                    lambda f, b: _outputs(out, b, only=f), heard)
+                    aside, apart = {t.folder for t in group}, {t.name for t in group}
+            if s.name == "report" and beside is not None:
+                beside.wait()
+                aside = set()
+            note(f"stage {i}/{len(stages)}: {s.name}")
+            keys[s.name] = _key(s, records)  # the outputs it needs may be new now
+            before = _snapshot(out, skip=aside)
+            ts = time.perf_counter()
+            try:
+                s.run()
+                if SIGINT_SEEN:  # a library swallowed the KeyboardInterrupt of a Ctrl-C
+                    raise KeyboardInterrupt
+            except BaseException as exc:
+                if beside is not None:
+                    beside.stop(interrupt=isinstance(exc, KeyboardInterrupt))
+                what = "interrupted" if isinstance(exc, KeyboardInterrupt) else f"{type(exc).__name__}: {exc}"
+                with lock:
+                    records[s.name] = {"status": "failed", "error": what, "key": keys[s.name]}
+                save(False)
+                raise
+            wall = time.perf_counter() - ts
+            with lock:
+                walls[s.name] = result.stage_wall_s[s.name] = wall
+                records[s.name] = {"status": "ok", "key": keys[s.name], "wall_s": wall,
+                                   "outputs": _outputs(out, before, skip=aside)}
             save(False)
-            raise
-        wall = time.perf_counter() - ts
-        walls[s.name] = result.stage_wall_s[s.name] = wall
-        records[s.name] = {"status": "ok", "key": keys[s.name], "wall_s": wall,
-                           "outputs": _outputs(out, before)}
-        save(False)
+        if beside is not None:
+            beside.wait()
+    except BaseException as exc:
+        if beside is not None:
+            beside.stop(interrupt=isinstance(exc, KeyboardInterrupt))
+            save(False)
+        raise
     save(True)
     result.report_html, result.report_pdf = rf.report_html, rf.report_pdf
     if rf.metrics.is_file():
@@ -212,10 +270,13 @@ def _up_to_date(out: Path, record: dict[str, Any] | None, key: str) -> bool:
         return False
 
 
-def _snapshot(out: Path) -> dict[str, tuple[int, int]]:
+def _snapshot(out: Path, only: str | None = None, skip=()) -> dict[str, tuple[int, int]]:
+    """Relative path -> (mtime, size) of the run folder's files: ``only`` those under that
+    sub-folder; none under the sub-folders ``skip``."""
     snap = {}
-    for root, dirs, files in os.walk(out):
-        dirs[:] = [d for d in dirs if not d.startswith(".")]
+    skip = {out / d for d in skip}
+    for root, dirs, files in os.walk(out / only if only else out):
+        dirs[:] = [d for d in dirs if not d.startswith(".") and Path(root, d) not in skip]
         for f in files:
             p = Path(root, f)
             if f.startswith(".") or p == out / "stages.json":
@@ -225,7 +286,8 @@ def _snapshot(out: Path) -> dict[str, tuple[int, int]]:
     return snap
 
 
-def _outputs(out: Path, before: dict[str, tuple[int, int]]) -> dict[str, str]:
-    """The files a stage wrote (new or changed since ``before``) -> SHA-256."""
-    after = _snapshot(out)
+def _outputs(out: Path, before: dict[str, tuple[int, int]], only: str | None = None, skip=()) -> dict[str, str]:
+    """The files a stage wrote (new or changed since ``before``; ``only``, ``skip``: as
+    :func:`_snapshot`) -> SHA-256."""
+    after = _snapshot(out, only, skip)
     return {rel: sha256(out / rel) for rel, sig in sorted(after.items()) if before.get(rel) != sig}
