@@ -144,6 +144,59 @@ def _job(name: str, compress_jugular: bool, improved: bool):
     return res, t
 
 
+def _clouds_and_pictures(rf, rec, phantom, image, imgs, labs, seg, vol, cloud_stride, ply, step):
+    """The point clouds (PLY unless not ``ply``) and the PNGs of the imaging stage; returns the US
+    cloud, the surface cloud and its source, and the example frames."""
+    zc = zero_columns(imgs)
+    pts, val = us_point_cloud(imgs, rec.frame_T_B_F, rec.T_F_U, image, stride=cloud_stride)
+    step("point clouds" if ply else "point clouds (not written: no PLY)")
+    if ply:
+        write_us_cloud(rf.us_cloud, pts, val)
+    if len(pts):
+        sp, sc, source = _surface_for(rec, phantom, pts)
+    else:
+        sp, sc, source = np.zeros((0, 3)), np.zeros((0, 3), np.uint8), "none"
+    if ply:
+        write_multimodal(rf.multimodal, sp, sc, pts, val)
+    # the segmented cloud, in the pixel order of us_point_cloud
+    rows = np.arange(0, image.n_rows, cloud_stride)
+    cls = []
+    for k in range(rec.n_frames):
+        cols = np.zeros(image.n_columns, dtype=bool)
+        cols[::cloud_stride] = True
+        cols &= ~zc[k]
+        if cols.any():
+            cls.append(seg.classes[k][rows][:, cols].ravel())
+    cls = np.concatenate(cls) if cls else np.zeros(0, dtype=np.int8)
+    if ply:
+        write_ply(rf.segmentation_ply, pts, CLASS_RGB[np.clip(cls, 0, 2)])
+    # example frames: B-mode | EPF | classes | truth
+    rf.images_dir.mkdir(parents=True, exist_ok=True)
+    # four frames spread over those with the face on the skin (the approach has none: all zero)
+    touching = np.nonzero(~zc.all(axis=1))[0]
+    pool = touching if touching.size else np.arange(rec.n_frames)
+    examples = sorted({int(pool[i]) for i in np.linspace(0, pool.size - 1, 4).round().astype(int)})
+    for k in examples:
+        grey = np.repeat(imgs[k][..., None], 3, axis=2)
+        epf_rgb = np.repeat(seg.filtered[k][..., None], 3, axis=2)
+        cl = np.where(seg.classes[k][..., None] >= 0, CLASS_RGB[np.clip(seg.classes[k], 0, 2)], 0).astype(np.uint8)
+        truth = np.zeros_like(grey)
+        truth[labs[k] == LABELS["jugular_lumen"]] = CLASS_RGB[0]
+        truth[labs[k] == LABELS["jugular_wall"]] = CLASS_RGB[1]
+        sep = np.full((image.n_rows, 4, 3), 255, np.uint8)
+        composite = np.hstack([grey, sep, epf_rgb, sep, cl, sep, truth])
+        _png(rf.image_frame(k), composite)
+        if k in examples[1:3]:
+            _png(rf.segmentation_frame(k), composite)
+    # volume cross-sections (Fig. 5b / 6c): x-z at mid y, y-z at mid x, z up
+    xz = vol.data[:, vol.data.shape[1] // 2, :].T[::-1]
+    yz = vol.data[vol.data.shape[0] // 2, :, :].T[::-1]
+    h = max(xz.shape[0], yz.shape[0])
+    pad = lambda a: np.pad(a, ((0, h - a.shape[0]), (0, 4)), constant_values=255)
+    _png(rf.volume_slices_png, np.hstack([pad(xz), pad(yz)]))
+    return pts, val, sp, sc, source, examples
+
+
 def reconstruct_run(run_dir: str | os.PathLike, setting: str = "setting1", spacing_m: float = VOXEL_SPACING_M,
                     cloud_stride: int = CLOUD_STRIDE, image: ImageParams = ImageParams(), *,
                     ply: bool = True, progress: bool = False, rigid_all_settings: bool = False,
@@ -235,62 +288,25 @@ def reconstruct_run(run_dir: str | os.PathLike, setting: str = "setting1", spaci
             res_o, t_o = done[(n, not compress_jugular)]
             results[n][f"iou_jugular_{other}_compression"] = res_o["iou_jugular"]
             timings[f"{other}_compression_{n}_s"] = t_o["images_s"] + t_o["segmentation_s"]
-    first = (name, imgs, labs, seg)
-    name, imgs, labs, seg = first
     zc = zero_columns(imgs)
     t0 = time.perf_counter()
     step("volume")
     vol = reconstruct_volume(imgs, rec.frame_T_B_F, rec.T_F_U, spacing_m=spacing_m, image=image)
     timings["volume_s"] = time.perf_counter() - t0
-    write_volume_nrrd(rf.volume, vol)
-    write_mask_nrrd(rf.volume_mask, vol, vol.filled)
-    write_mask_nrrd(rf.volume_labels, vol, label_volume(labs, vol, rec.frame_T_B_F, rec.T_F_U, imgs, image))
-    pts, val = us_point_cloud(imgs, rec.frame_T_B_F, rec.T_F_U, image, stride=cloud_stride)
-    step("point clouds" if ply else "point clouds (not written: no PLY)")
-    if ply:
-        write_us_cloud(rf.us_cloud, pts, val)
-    if len(pts):
-        sp, sc, source = _surface_for(rec, phantom, pts)
-    else:
-        sp, sc, source = np.zeros((0, 3)), np.zeros((0, 3), np.uint8), "none"
-    if ply:
-        write_multimodal(rf.multimodal, sp, sc, pts, val)
-    # the segmented cloud, in the pixel order of us_point_cloud
-    rows = np.arange(0, image.n_rows, cloud_stride)
-    cls = []
-    for k in range(rec.n_frames):
-        cols = np.zeros(image.n_columns, dtype=bool)
-        cols[::cloud_stride] = True
-        cols &= ~zc[k]
-        if cols.any():
-            cls.append(seg.classes[k][rows][:, cols].ravel())
-    cls = np.concatenate(cls) if cls else np.zeros(0, dtype=np.int8)
-    if ply:
-        write_ply(rf.segmentation_ply, pts, CLASS_RGB[np.clip(cls, 0, 2)])
-    # example frames: B-mode | EPF | classes | truth
-    rf.images_dir.mkdir(parents=True, exist_ok=True)
-    # four frames spread over those with the face on the skin (the approach has none: all zero)
-    touching = np.nonzero(~zc.all(axis=1))[0]
-    pool = touching if touching.size else np.arange(rec.n_frames)
-    examples = sorted({int(pool[i]) for i in np.linspace(0, pool.size - 1, 4).round().astype(int)})
-    for k in examples:
-        grey = np.repeat(imgs[k][..., None], 3, axis=2)
-        epf_rgb = np.repeat(seg.filtered[k][..., None], 3, axis=2)
-        cl = np.where(seg.classes[k][..., None] >= 0, CLASS_RGB[np.clip(seg.classes[k], 0, 2)], 0).astype(np.uint8)
-        truth = np.zeros_like(grey)
-        truth[labs[k] == LABELS["jugular_lumen"]] = CLASS_RGB[0]
-        truth[labs[k] == LABELS["jugular_wall"]] = CLASS_RGB[1]
-        sep = np.full((image.n_rows, 4, 3), 255, np.uint8)
-        composite = np.hstack([grey, sep, epf_rgb, sep, cl, sep, truth])
-        _png(rf.image_frame(k), composite)
-        if k in examples[1:3]:
-            _png(rf.segmentation_frame(k), composite)
-    # volume cross-sections (Fig. 5b / 6c): x-z at mid y, y-z at mid x, z up
-    xz = vol.data[:, vol.data.shape[1] // 2, :].T[::-1]
-    yz = vol.data[vol.data.shape[0] // 2, :, :].T[::-1]
-    h = max(xz.shape[0], yz.shape[0])
-    pad = lambda a: np.pad(a, ((0, h - a.shape[0]), (0, 4)), constant_values=255)
-    _png(rf.volume_slices_png, np.hstack([pad(xz), pad(yz)]))
+    # the NRRDs' gzip (zlib releases the GIL) in threads, beside the clouds and pictures below
+    from concurrent.futures import ThreadPoolExecutor
+
+    io = ThreadPoolExecutor(3)
+    try:
+        writes = [io.submit(write_volume_nrrd, rf.volume, vol), io.submit(write_mask_nrrd, rf.volume_mask, vol, vol.filled)]
+        writes.append(io.submit(write_mask_nrrd, rf.volume_labels, vol,
+                                label_volume(labs, vol, rec.frame_T_B_F, rec.T_F_U, imgs, image)))
+        pts, val, sp, sc, source, examples = _clouds_and_pictures(rf, rec, phantom, image, imgs, labs, seg, vol,
+                                                                  cloud_stride, ply, step)
+        for w in writes:
+            w.result()
+    finally:
+        io.shutdown(wait=True)
     main = results[name]
     summary = {
         "setting": name, "iou_jugular": main["iou_jugular"], "iou_jugular_improved": main["iou_jugular_improved"],

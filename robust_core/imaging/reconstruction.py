@@ -44,6 +44,11 @@ VOXEL_SPACING_M = 3e-4
 CLOUD_STRIDE = 4
 """Default: every 4th row and column of the images goes into the PLY clouds (~40 MB for 440 frames)."""
 
+NRRD_GZIP_LEVEL = 6
+"""zlib level of the NRRDs' gzip encoding: zlib's own default. Measured on the default run's
+volume (269 x 439 x 306 voxels): 0.56 s and 13.56 MB at 6, 1.61 s and 13.50 MB at pynrrd's
+default 9; the voxels read back are the same at any level."""
+
 BYTES_PER_VOXEL = 32
 """Peak working memory per voxel: float32 sum, count and mean, four float32 buffers of the
 hole filling, masks and the uint8 output."""
@@ -308,7 +313,8 @@ def write_mask_nrrd(path: str | os.PathLike, vol: Volume, data: np.ndarray) -> P
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     try:
-        nrrd.write(str(tmp), data.astype(np.uint8), nrrd_header(vol), index_order="F")
+        nrrd.write(str(tmp), data.astype(np.uint8), nrrd_header(vol), index_order="F",
+                   compression_level=NRRD_GZIP_LEVEL)
         os.replace(tmp, path)
     finally:
         tmp.unlink(missing_ok=True)
