@@ -19,7 +19,7 @@ import numpy as np
 
 from .loop import LoopModel, discrete_closed_loop, loop_broken_at_force
 
-__all__ = ["Margins", "loop_margins", "margins_of", "frequency_grid", "smallest_margins"]
+__all__ = ["Margins", "loop_margins", "margins_of", "frequency_grid", "smallest_margins", "loop_frd"]
 
 
 @dataclass(frozen=True)
@@ -53,10 +53,31 @@ def frequency_grid(dt: float, n: int = 3000, w_min: float = 1e-2) -> np.ndarray:
     return np.logspace(np.log10(w_min), np.log10(np.pi / dt) - 1e-6, n)
 
 
+def loop_frd(L: control.StateSpace, w: np.ndarray) -> control.FrequencyResponseData:
+    """``control.frd(L, w)`` of a discrete state-space L, its response computed as python-control
+    0.10 computes it without Slycot (StateSpace.horner: per z = exp(j w dt), C (zI - A)^-1 B + D by
+    numpy.linalg.solve) but with all frequencies in one batched solve: the same LAPACK call per
+    matrix, so the same numbers, without the Python loop over 3000 frequencies. Falls back to
+    ``control.frd`` where that loop would take its singular-matrix branch."""
+    omega = np.sort(np.asarray(w, dtype=float))
+    z = np.atleast_1d(np.exp(1j * omega * L.dt)).astype(complex, copy=False)
+    A, B, C, D = (np.asarray(m) for m in (L.A, L.B, L.C, L.D))
+    if L.isctime() or A.shape[0] < 2:
+        return control.frd(L, w)
+    try:
+        xr = np.linalg.solve(z[:, None, None] * np.eye(A.shape[0]) - A, np.broadcast_to(B, (z.size, *B.shape)))
+    except np.linalg.LinAlgError:
+        return control.frd(L, w)
+    resp = np.empty((C.shape[0], B.shape[1], z.size), dtype=complex)
+    for i in range(z.size):
+        resp[:, :, i] = C @ xr[i] + D
+    return control.FrequencyResponseData(resp, omega, dt=L.dt)
+
+
 def loop_margins(L: control.StateSpace, closed_loop_stable: bool, n: int = 3000) -> Margins:
     """Margins of the SISO discrete loop L (negative feedback)."""
     w = frequency_grid(L.dt, n)
-    frd = control.frd(L, w)
+    frd = loop_frd(L, w)
     # one search for the crossings: control.margin(frd) is stability_margins(frd) without
     # returnall, the same search with a selection after it (most of the analysis stage's time)
     ret = control.stability_margins(frd, returnall=True)

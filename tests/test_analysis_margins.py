@@ -110,3 +110,18 @@ def test_one_crossing_search_picks_what_control_margin_picks(neck, contact):
     want = control.margin(frd)
     got = smallest_margins(control.stability_margins(frd, returnall=True))
     np.testing.assert_array_equal(np.array(got, dtype=float), np.array(want, dtype=float))
+
+
+@pytest.mark.parametrize("contact", [False, True])
+def test_batched_frequency_response_is_control_frd_to_the_bit(neck, contact):
+    """loop_frd solves all frequencies at once: the same response as control.frd's loop."""
+    import control
+
+    from analysis.margins import frequency_grid, loop_frd
+    lm = build_loop(neck.q_rad, Kc=KC_STATIC, contact=contact, delta_z_m=0.04)
+    L = loop_broken_at_force(lm)
+    w = frequency_grid(L.dt)
+    want, got = control.frd(L, w), loop_frd(L, w)
+    np.testing.assert_array_equal(got.frdata, want.frdata)
+    np.testing.assert_array_equal(got.omega, want.omega)
+    assert got.dt == want.dt
