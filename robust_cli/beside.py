@@ -106,6 +106,8 @@ def _child(conn, stages, snapshot, outputs) -> None:
                     raise KeyboardInterrupt
             except BaseException as exc:
                 signal.signal(signal.SIGINT, signal.SIG_IGN)   # a second Ctrl-C must not cut the report
+                if SIGINT_SEEN and not isinstance(exc, KeyboardInterrupt):   # a library's own error for it
+                    exc = KeyboardInterrupt()
                 what = "interrupted" if isinstance(exc, KeyboardInterrupt) else f"{type(exc).__name__}: {exc}"
                 conn.send(("failed", s.name, {"error": what, "exception": _picklable(exc)}))
                 return

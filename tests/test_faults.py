@@ -294,6 +294,38 @@ def test_ctrl_c_inside_a_run_stage_exits_130(tmp_path, fmus):
     assert rec["records"]["report"]["status"] == "pending" and not (out / "report.html").exists()
 
 
+def test_ctrl_c_while_the_analysis_runs_beside_the_reconstruction(tmp_path, fmus):
+    """The analysis runs in a forked process beside the reconstruction: a Ctrl-C to the run
+    reaches both, each records its stage as interrupted, nothing is left running."""
+    out = tmp_path / "run"
+    p = _robust("run", "--scenario", "static-neck", "--no-paper-experiments", "--no-accuracy", "--no-ply",
+                "--out", str(out))
+    seen = []
+    for line in p.stderr:
+        seen.append(line)
+        if "stage 4/5: analysis (beside the reconstruction)" in line:
+            break
+    time.sleep(3)  # inside the analysis and the reconstruction's images
+    p.send_signal(signal.SIGINT)
+    _, rest = p.communicate(timeout=120)
+    assert p.returncode == 130, "".join(seen) + rest
+    assert "Traceback" not in rest and "interrupted" in rest
+    rec = json.loads((out / "stages.json").read_text())["records"]
+    assert rec["scan"]["status"] == "ok" and rec["path picture"]["status"] == "ok"
+    assert rec["reconstruction"] == {"status": "failed", "error": "interrupted", "key": rec["reconstruction"]["key"]}
+    assert rec["analysis"]["status"] == "failed" and rec["analysis"]["error"] == "interrupted"
+    assert rec["report"]["status"] == "pending" and not (out / "report.html").exists()
+    assert not (out / "analysis" / "analysis.json").exists()
+    left = []   # the run's forked processes carry its command line
+    for cmd in Path("/proc").glob("[0-9]*/cmdline"):
+        try:
+            if str(out).encode() in cmd.read_bytes():
+                left.append(cmd.parent.name)
+        except OSError:
+            pass
+    assert not left, f"processes of the run still alive: {left}"
+
+
 def test_run_resume_skips_up_to_date_stages_and_redoes_changed_ones(tmp_path, capsys, fmus):
     out = tmp_path / "run"
     base = ["run", "--scenario", "flat-press", "--no-paper-experiments", "--no-accuracy", "--no-analysis",
