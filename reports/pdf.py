@@ -66,7 +66,15 @@ def render_pdf(doc: Document) -> bytes:
                                            RLParagraph(escape(block.caption), caption), Spacer(1, 3 * mm)]))
             else:
                 raise TypeError(f"unknown report block {type(block).__name__}")
-    page.build(story)
+    from reportlab import rl_config
+
+    # the images as binary streams, not ASCII85 text: ReportLab's pure-Python encoder (its C
+    # accelerator is a separate package) took half the report's time; the PDF shows the same
+    a85, rl_config.useA85 = rl_config.useA85, 0
+    try:
+        page.build(story)
+    finally:
+        rl_config.useA85 = a85
     return buf.getvalue()
 
 
