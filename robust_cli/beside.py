@@ -1,8 +1,10 @@
-"""Stages of ``robust run`` run beside another one, in one forked process, one after the other.
+"""Stages of ``robust run`` run beside the others, in one forked process, one after the other.
 
-The machine's second core is idle while the run's longest stage (the reconstruction) keeps one
-busy for most of its time; the stages that read nothing of the scan and write only into their
-own sub-folder (paper experiments, accuracy, analysis) can use it. The child reports each
+The stages that read nothing of the scan and write only into their own sub-folder (paper
+experiments, accuracy, analysis) need not wait for the scan and the reconstruction: the
+single-threaded scan leaves a core idle, and the reconstruction's two processes leave gaps.
+(Measured: at a lower priority, nice 10, the child got next to nothing on a machine shared
+with other jobs and ran alone after the reconstruction; at the same priority it does not.) The child reports each
 stage's start, outcome, wall time and outputs (that sub-folder's new or changed files ->
 SHA-256) through a pipe; the parent writes them into stages.json as they arrive (``on_report``),
 so a stage's record is written when it completes, as for the stages run in turn.

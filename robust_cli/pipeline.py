@@ -17,11 +17,12 @@ that fails half way never leaves an earlier run's results looking current. ``res
 skips every stage whose record is ok, whose key is the same and whose outputs are all there
 unchanged.
 
-Concurrency: the stages that read nothing of the scan and write only into their own sub-folder
-(paper experiments, accuracy, analysis: ``_Stage.folder``) run beside the reconstruction, in
-one forked process (robust_cli.beside), while this one reconstructs; their records arrive as
-each completes. Their wall times then overlap the reconstruction's, so the stages' wall times
-add up to more than the run's. Without a reconstruction to redo they run in turn as before.
+Concurrency: when the reconstruction is to be redone, the stages that read nothing of the scan
+and write only into their own sub-folder (paper experiments, accuracy, analysis:
+``_Stage.folder``) run in one forked process (robust_cli.beside) while
+this one scans and reconstructs; their records arrive as each completes. Their wall times then
+overlap the others', so the stages' wall times add up to more than the run's. Without a
+reconstruction to redo they run in turn as before.
 """
 
 from __future__ import annotations
@@ -67,7 +68,7 @@ class _Stage:
     """Stages whose outputs this one reads (their digests are part of its key)."""
     folder: str | None = None
     """The run folder's sub-folder this stage writes in, if it needs nothing and writes nowhere
-    else: it may then run beside the reconstruction (module doc)."""
+    else: it may then run beside the scan and the reconstruction (module doc)."""
 
 
 def check_pipeline_args(out_dir: str | os.PathLike, scenario: str, setting: str,
@@ -176,7 +177,7 @@ def run_pipeline(out_dir: str | Path, scenario: str = "static-neck", *, setting:
 
     def heard(kind: str, name: str, info: dict) -> None:   # a report of a stage run beside
         if kind == "start":
-            note(f"stage {number[name]}/{len(stages)}: {name} (beside the reconstruction)")
+            note(f"stage {number[name]}/{len(stages)}: {name} (beside the others)")
             return
         with lock:
             if kind == "ok":
@@ -191,20 +192,18 @@ def run_pipeline(out_dir: str | Path, scenario: str = "static-neck", *, setting:
     aside: set[str] = set()   # the folders of the stages run beside, while they run
     apart: set[str] = set()   # their names
     try:
+        group = [t for t in stages if t.folder and t.name in redo] if "reconstruction" in redo else []
+        if group:
+            from .beside import Beside
+
+            beside = Beside(group, lambda f: _snapshot(out, only=f), lambda f, b: _outputs(out, b, only=f), heard)
+            aside, apart = {t.folder for t in group}, {t.name for t in group}
         for i, s in enumerate(stages, 1):
             if s.name not in redo:
                 note(f"stage {i}/{len(stages)}: {s.name} (up to date, skipped)")
                 continue
             if s.name in apart:
                 continue
-            if s.name == "reconstruction":
-                group = [t for t in stages[i:] if t.folder and t.name in redo]
-                if group:
-                    from .beside import Beside
-
-                    beside = Beside(group, lambda f: _snapshot(out, only=f),
-                                    lambda f, b: _outputs(out, b, only=f), heard)
-                    aside, apart = {t.folder for t in group}, {t.name for t in group}
             if s.name == "report" and beside is not None:
                 beside.wait()
                 aside = set()

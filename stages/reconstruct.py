@@ -197,6 +197,31 @@ def _clouds_and_pictures(rf, rec, phantom, image, imgs, labs, seg, vol, cloud_st
     return pts, val, sp, sc, source, examples
 
 
+def _volume_and_files(rf, rec, phantom, image, imgs, labs, seg, spacing_m, cloud_stride, ply, step):
+    """The volume of the first setting's images and every file of the stage but
+    segmentation.json; returns what the summary reports of them."""
+    zc = zero_columns(imgs)
+    t0 = time.perf_counter()
+    step("volume")
+    vol = reconstruct_volume(imgs, rec.frame_T_B_F, rec.T_F_U, spacing_m=spacing_m, image=image)
+    t_volume = time.perf_counter() - t0
+    # the NRRDs' gzip (zlib releases the GIL) in threads, beside the clouds and pictures below
+    from concurrent.futures import ThreadPoolExecutor
+
+    io = ThreadPoolExecutor(3)
+    try:
+        writes = [io.submit(write_volume_nrrd, rf.volume, vol), io.submit(write_mask_nrrd, rf.volume_mask, vol, vol.filled)]
+        writes.append(io.submit(write_mask_nrrd, rf.volume_labels, vol,
+                                label_volume(labs, vol, rec.frame_T_B_F, rec.T_F_U, imgs, image)))
+        pts, val, sp, sc, source, examples = _clouds_and_pictures(rf, rec, phantom, image, imgs, labs, seg, vol,
+                                                                  cloud_stride, ply, step)
+        for w in writes:
+            w.result()
+    finally:
+        io.shutdown(wait=True)
+    return vol, zc, pts, sp, source, examples, t_volume
+
+
 def reconstruct_run(run_dir: str | os.PathLike, setting: str = "setting1", spacing_m: float = VOXEL_SPACING_M,
                     cloud_stride: int = CLOUD_STRIDE, image: ImageParams = ImageParams(), *,
                     ply: bool = True, progress: bool = False, rigid_all_settings: bool = False,
@@ -262,6 +287,9 @@ def reconstruct_run(run_dir: str | os.PathLike, setting: str = "setting1", spaci
         imgs, labs, seg, res, t = _images_and_segmentation(rec, phantom, image, name, compress_jugular,
                                                            improved=True, bar=progress)
         done[(name, compress_jugular)] = (res, t)
+        # the volume and the files need only these images: made while the workers go on
+        vol, zc, pts, sp, source, examples, t_volume = _volume_and_files(
+            rf, rec, phantom, image, imgs, labs, seg, spacing_m, cloud_stride, ply, step)
         for n, c, i in jobs[1:]:
             what = f"{n}" + ("" if c == compress_jugular else f", {other} the jugular's compression")
             if pool is not None:
@@ -288,25 +316,7 @@ def reconstruct_run(run_dir: str | os.PathLike, setting: str = "setting1", spaci
             res_o, t_o = done[(n, not compress_jugular)]
             results[n][f"iou_jugular_{other}_compression"] = res_o["iou_jugular"]
             timings[f"{other}_compression_{n}_s"] = t_o["images_s"] + t_o["segmentation_s"]
-    zc = zero_columns(imgs)
-    t0 = time.perf_counter()
-    step("volume")
-    vol = reconstruct_volume(imgs, rec.frame_T_B_F, rec.T_F_U, spacing_m=spacing_m, image=image)
-    timings["volume_s"] = time.perf_counter() - t0
-    # the NRRDs' gzip (zlib releases the GIL) in threads, beside the clouds and pictures below
-    from concurrent.futures import ThreadPoolExecutor
-
-    io = ThreadPoolExecutor(3)
-    try:
-        writes = [io.submit(write_volume_nrrd, rf.volume, vol), io.submit(write_mask_nrrd, rf.volume_mask, vol, vol.filled)]
-        writes.append(io.submit(write_mask_nrrd, rf.volume_labels, vol,
-                                label_volume(labs, vol, rec.frame_T_B_F, rec.T_F_U, imgs, image)))
-        pts, val, sp, sc, source, examples = _clouds_and_pictures(rf, rec, phantom, image, imgs, labs, seg, vol,
-                                                                  cloud_stride, ply, step)
-        for w in writes:
-            w.result()
-    finally:
-        io.shutdown(wait=True)
+    timings["volume_s"] = t_volume
     main = results[name]
     summary = {
         "setting": name, "iou_jugular": main["iou_jugular"], "iou_jugular_improved": main["iou_jugular_improved"],

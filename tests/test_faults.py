@@ -295,23 +295,23 @@ def test_ctrl_c_inside_a_run_stage_exits_130(tmp_path, fmus):
 
 
 def test_ctrl_c_while_the_analysis_runs_beside_the_reconstruction(tmp_path, fmus):
-    """The analysis runs in a forked process beside the reconstruction: a Ctrl-C to the run
-    reaches both, each records its stage as interrupted, nothing is left running."""
+    """The accuracy and the analysis run in a forked process beside the scan and the
+    reconstruction: a Ctrl-C to the run reaches both processes, each records its running stage
+    as interrupted, nothing is left running."""
     out = tmp_path / "run"
-    p = _robust("run", "--scenario", "static-neck", "--no-paper-experiments", "--no-accuracy", "--no-ply",
-                "--out", str(out))
+    p = _robust("run", "--scenario", "static-neck", "--no-paper-experiments", "--no-ply", "--out", str(out))
     seen = []
     for line in p.stderr:
         seen.append(line)
-        if "stage 4/5: analysis (beside the reconstruction)" in line:
+        if "stage 5/6: analysis (beside the others)" in line and any("stage 3/6: reconstruction" in s for s in seen):
             break
-    time.sleep(3)  # inside the analysis and the reconstruction's images
+    time.sleep(2)  # inside the analysis and the reconstruction's images
     p.send_signal(signal.SIGINT)
     _, rest = p.communicate(timeout=120)
     assert p.returncode == 130, "".join(seen) + rest
     assert "Traceback" not in rest and "interrupted" in rest
     rec = json.loads((out / "stages.json").read_text())["records"]
-    assert rec["scan"]["status"] == "ok" and rec["path picture"]["status"] == "ok"
+    assert rec["scan"]["status"] == "ok" and rec["path picture"]["status"] == "ok" and rec["accuracy"]["status"] == "ok"
     assert rec["reconstruction"] == {"status": "failed", "error": "interrupted", "key": rec["reconstruction"]["key"]}
     assert rec["analysis"]["status"] == "failed" and rec["analysis"]["error"] == "interrupted"
     assert rec["report"]["status"] == "pending" and not (out / "report.html").exists()
