@@ -99,7 +99,7 @@ def _worker_count(workers: int, n_jobs: int) -> int:
 
 
 def _images_and_segmentation(rec, phantom, image: ImageParams, name: str, compress_jugular: bool, *,
-                             improved: bool, bar: bool = False):
+                             improved: bool, bar: bool = False, step=None):
     """One image job: the images of ``name`` (jugular compressed or not), the paper's
     segmentation, with ``improved`` the improved one too; returns (images, labels, paper
     segmentation, result dict, timings)."""
@@ -116,6 +116,8 @@ def _images_and_segmentation(rec, phantom, image: ImageParams, name: str, compre
         if pbar is not None:
             pbar.close()
     t_img = time.perf_counter() - t0
+    if step is not None:
+        step(f"segmentation, {name}")
     t0 = time.perf_counter()
     seg = segment_paper(imgs, rec.frame_T_B_F, rec.T_F_U, image, keep_filtered=improved)
     t_seg = time.perf_counter() - t0
@@ -285,7 +287,7 @@ def reconstruct_run(run_dir: str | os.PathLike, setting: str = "setting1", spaci
         name = names[0]
         step(f"B-mode images of {rec.n_frames} frames, {name}")
         imgs, labs, seg, res, t = _images_and_segmentation(rec, phantom, image, name, compress_jugular,
-                                                           improved=True, bar=progress)
+                                                           improved=True, bar=progress, step=step)
         done[(name, compress_jugular)] = (res, t)
         # the volume and the files need only these images: made while the workers go on
         vol, zc, pts, sp, source, examples, t_volume = _volume_and_files(
