@@ -5,8 +5,12 @@ of the process tree (resource.getrusage of the children) and each stage's wall t
 run folder's stages.json.
 
 The reference tree comes from ``git archive <base>`` (its FMUs built by its own build before it
-is timed, so neither run pays for compiling). The machine is shared: compare the two columns,
-measured minutes apart, and the CPU figures.
+is timed, so neither run pays for compiling); the default, BASE, is the main this work started
+from, whose run has every stage this one has (0641a29, the FMU benchmarks' reference, formed
+the images once: no jugular-compression pass). The machine is shared: compare the two columns,
+measured minutes apart, the CPU figures and the load averages printed beside them. In this
+tree the paper experiments, accuracy and analysis run beside the scan and the reconstruction
+(robust_cli.pipeline), so its stage times overlap and add up to more than its wall time.
 
     PYTHONPATH=. python benchmarks/bench_pipeline.py [--base COMMIT]
 """
@@ -28,17 +32,20 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from benchmarks.bench_fmu_speed import (  # noqa: E402
-    BASE,
     print_ratio,
     print_rows,
     reference_tree,
 )
+
+BASE = "348ead1"
+"""main when the issue-14 pipeline work started: the same stages, run one after the other."""
 
 
 def _run(tree: Path, out: Path) -> dict:
     env = dict(os.environ, PYTHONPATH=str(tree))
     subprocess.run([sys.executable, "-c", "from models.build import build_fmus; build_fmus()"], cwd=tree, env=env,
                    check=True, capture_output=True)
+    load = os.getloadavg()[0]
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t = time.perf_counter()
     proc = subprocess.run([sys.executable, "-m", "robust_cli", "run", "--out", str(out)], cwd=tree, env=env,
@@ -50,7 +57,7 @@ def _run(tree: Path, out: Path) -> dict:
     stages = json.loads((out / "stages.json").read_text())
     stages = {k: v for k, v in stages.items() if isinstance(v, (int, float)) and not isinstance(v, bool)}
     return {"wall_s": wall, "cpu_s": (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime),
-            "stages": stages}
+            "stages": stages, "load_before": load, "load_after": os.getloadavg()[0]}
 
 
 def main() -> int:
@@ -64,6 +71,8 @@ def main() -> int:
               f"{os.cpu_count()} CPUs, shared")
         print(f"{'':28s} {'old':>9s} {'new':>9s} {'old/new':>8s}")
         print_rows(res, (("wall_s", "wall s (target <= 60)"), ("cpu_s", "CPU s (all processes)")), width=28, fmt="9.1f")
+        print(f"{'1-min load average before':28s} {res['old']['load_before']:9.2f} {res['new']['load_before']:9.2f}")
+        print(f"{'1-min load average after':28s} {res['old']['load_after']:9.2f} {res['new']['load_after']:9.2f}")
         print("stage wall s (stages.json):")
         for name in res["old"]["stages"]:
             new = res["new"]["stages"].get(name, float("nan"))
