@@ -19,7 +19,8 @@ import numpy as np
 
 from .loop import LoopModel, discrete_closed_loop, loop_broken_at_force
 
-__all__ = ["Margins", "loop_margins", "margins_of", "frequency_grid", "smallest_margins", "loop_frd"]
+__all__ = ["Margins", "loop_margins", "margins_of", "frequency_grid", "smallest_margins", "loop_frd",
+           "crossings"]
 
 
 @dataclass(frozen=True)
@@ -68,10 +69,40 @@ def loop_frd(L: control.StateSpace, w: np.ndarray) -> control.FrequencyResponseD
         xr = np.linalg.solve(z[:, None, None] * np.eye(A.shape[0]) - A, np.broadcast_to(B, (z.size, *B.shape)))
     except np.linalg.LinAlgError:
         return control.frd(L, w)
-    resp = np.empty((C.shape[0], B.shape[1], z.size), dtype=complex)
-    for i in range(z.size):
-        resp[:, :, i] = C @ xr[i] + D
-    return control.FrequencyResponseData(resp, omega, dt=L.dt)
+    resp = np.moveaxis(C @ xr + D, 0, -1)
+    return control.FrequencyResponseData(np.ascontiguousarray(resp), omega, dt=L.dt)
+
+
+def crossings(frd: control.FrequencyResponseData):
+    """(GM, PM, w_180, wc): the gain and phase margins at every phase and gain crossover of a
+    SISO FRD, as ``control.stability_margins(frd, returnall=True)`` finds them (python-control
+    0.10, margins.py, its FRD branch: the interpolating cubic spline of the response, sign
+    changes of angle(-L) and |L| - 1 over the grid, brentq between the grid points), without
+    the stability-margin search that is not used here, and with the spline evaluated over the
+    whole grid in one scipy call instead of point by point (the same fitpack evaluation)."""
+    from scipy.interpolate import splev, splprep
+    from scipy.optimize import brentq
+
+    omega, fr = frd.omega, frd.frdata[0, 0, :]
+    tck, _ = splprep(u=omega, x=[np.real(fr), np.imag(fr)], w=1.0 / (np.absolute(fr) + 0.001), s=0.0,
+                     k=3 if omega.size > 3 else omega.size - 1)
+
+    def resp(w):
+        r = splev(w, tck, der=0)
+        return r[0] + 1.0j * r[1]
+
+    mod = lambda w: np.abs(resp(w)) - 1
+    arg = lambda w: np.angle(-resp(w))
+    widx = np.where(np.diff(np.sign(arg(omega))))[0]
+    if widx.size:
+        widx = widx[np.real(resp(omega[widx])) <= 0]
+    w_180 = np.array([brentq(arg, omega[i], omega[i + 1]) for i in widx])
+    widx = np.where(np.diff(np.sign(mod(omega))))[0]
+    wc = np.array([brentq(mod, omega[i], omega[i + 1]) for i in widx])
+    with np.errstate(all="ignore"):
+        GM = 1.0 / np.abs(resp(w_180)) if w_180.size else np.zeros(0)
+    PM = np.remainder(np.angle(resp(wc), deg=True), 360.0) - 180.0 if wc.size else np.zeros(0)
+    return GM, PM, w_180, wc
 
 
 def loop_margins(L: control.StateSpace, closed_loop_stable: bool, n: int = 3000) -> Margins:
@@ -80,9 +111,9 @@ def loop_margins(L: control.StateSpace, closed_loop_stable: bool, n: int = 3000)
     frd = loop_frd(L, w)
     # one search for the crossings: control.margin(frd) is stability_margins(frd) without
     # returnall, the same search with a selection after it (most of the analysis stage's time)
-    ret = control.stability_margins(frd, returnall=True)
-    gm, pm, wpc, wgc = smallest_margins(ret)
-    pms, wgcs = np.atleast_1d(ret[1]), np.atleast_1d(ret[4])
+    GM, PM, w_180, wc = crossings(frd)
+    gm, pm, wpc, wgc = smallest_margins((GM, PM, None, w_180, wc, None))
+    pms, wgcs = PM, wc
     dm = np.inf
     for p, wc in zip(pms, wgcs):
         if np.isfinite(p) and wc > 0:
@@ -101,7 +132,7 @@ def smallest_margins(all_margins) -> tuple[float, float, float, float]:
     returnall=True)``'s arrays (python-control 0.10, margins.py): the gain margin of smallest
     |log GM| (inf when none is finite) and its phase crossover, the phase margin of smallest
     |PM| and its gain crossover (inf / nan when there is none)."""
-    GM, PM, _, w_180, wc, _ = (np.atleast_1d(a) for a in all_margins)
+    GM, PM, w_180, wc = (np.atleast_1d(all_margins[i]) for i in (0, 1, 3, 4))
     gm, wpc = np.inf, np.nan
     if GM.shape[0] and not np.isinf(GM).all():
         with np.errstate(all="ignore"):

@@ -125,3 +125,21 @@ def test_batched_frequency_response_is_control_frd_to_the_bit(neck, contact):
     np.testing.assert_array_equal(got.frdata, want.frdata)
     np.testing.assert_array_equal(got.omega, want.omega)
     assert got.dt == want.dt
+
+
+@pytest.mark.parametrize("kc, contact", [(KC_STATIC, False), (KC_STATIC, True), (KC_MOVING, True)])
+def test_crossing_search_is_control_stability_margins_to_the_bit(neck, kc, contact):
+    """crossings evaluates the spline over the grid at once: the same crossings and margins as
+    control.stability_margins' point-by-point search."""
+    import control
+
+    from analysis.margins import crossings, frequency_grid, loop_frd
+    Lam = build_loop(neck.q_rad, Kc=kc, contact=False).Lambda
+    lm = build_loop(neck.q_rad, Kc=kc, Kd=kd_critical(kc, Lam), contact=contact, delta_z_m=0.04)
+    L = loop_broken_at_force(lm)
+    frd = loop_frd(L, frequency_grid(L.dt))
+    want = control.stability_margins(frd, returnall=True)
+    got = crossings(frd)
+    assert got[0].size + got[3].size > 0
+    for g, w in zip(got, (want[0], want[1], want[3], want[4])):
+        np.testing.assert_array_equal(g, np.atleast_1d(w))
