@@ -139,6 +139,11 @@ def _images_and_segmentation(rec, phantom, image: ImageParams, name: str, compre
     return imgs, labs, seg, res, {"images_s": t_img, "segmentation_s": t_seg}
 
 
+def _push_job() -> dict:
+    """_push_summary in a forked worker, after its image jobs."""
+    return _push_summary(_SHARED["rec"], _SHARED["phantom"], _SHARED["image"])
+
+
 def _job(name: str, compress_jugular: bool, improved: bool):
     """An image job in a forked worker: only the small results travel back."""
     _, _, _, res, t = _images_and_segmentation(_SHARED["rec"], _SHARED["phantom"], _SHARED["image"], name,
@@ -283,6 +288,7 @@ def reconstruct_run(run_dir: str | os.PathLike, setting: str = "setting1", spaci
             _SHARED.update(rec=rec, phantom=phantom, image=image)
             pool = ProcessPoolExecutor(n_workers, mp_context=multiprocessing.get_context("fork"))
             futures = {(n, c): pool.submit(_job, n, c, i) for n, c, i in jobs[1:]}
+            push = pool.submit(_push_job)
             step(f"{len(futures)} more image job(s) in {n_workers} worker process(es)")
         name = names[0]
         step(f"B-mode images of {rec.n_frames} frames, {name}")
@@ -300,6 +306,7 @@ def reconstruct_run(run_dir: str | os.PathLike, setting: str = "setting1", spaci
             else:
                 step(f"images and segmentation, {what}")
                 done[(n, c)] = _images_and_segmentation(rec, phantom, image, n, c, improved=i)[3:]
+        push = push.result() if pool is not None else _push_summary(rec, phantom, image)
     except BaseException:
         if pool is not None:   # the workers' jobs are of no use now: stop the processes started here
             for proc in list(getattr(pool, "_processes", {}).values()):
@@ -333,7 +340,7 @@ def reconstruct_run(run_dir: str | os.PathLike, setting: str = "setting1", spaci
         "surface_cloud_points": int(len(sp)), "surface_cloud_source": source,
         "phantom": rec.phantom, "timings_s": timings,
         "volume_mask": rf.volume_mask.name, "volume_labels": rf.volume_labels.name,
-        **_push_summary(rec, phantom, image),
+        **push,
         "push_note": "volume.nrrd and volume_labels.nrrd show the tissue where the probe pushed it: "
                      "tissue_push_mm_median below the phantom's rest anatomy (robust_core.scene.phantom)",
         "jugular_compressed": bool(compress_jugular and would_collapse),
