@@ -229,6 +229,8 @@ def run_pipeline(out_dir: str | Path, scenario: str = "static-neck", *, setting:
                 records[s.name] = {"status": "ok", "key": keys[s.name], "wall_s": wall,
                                    "outputs": _outputs(out, before, skip=aside)}
             save(False)
+            if beside is not None and beside.error is not None:
+                beside.wait()   # a stage beside failed: its error ends the run now, as in turn
         if beside is not None:
             beside.wait()
     except BaseException as exc:

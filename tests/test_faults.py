@@ -326,6 +326,25 @@ def test_ctrl_c_while_the_analysis_runs_beside_the_reconstruction(tmp_path, fmus
     assert not left, f"processes of the run still alive: {left}"
 
 
+def test_a_stage_failing_beside_the_others_ends_the_run_with_its_error(tmp_path, capsys, fmus):
+    """The paper experiments (run beside the scan) cannot write their folder: the run stops
+    after the stage it is in, with that error once, the experiments failed, nothing after
+    them done."""
+    out = tmp_path / "run"
+    out.mkdir()
+    (out / "paper").write_text("a file where the paper experiments' folder goes")
+    assert main(["run", "--scenario", "static-neck", "--no-accuracy", "--no-analysis", "--no-ply",
+                 "--out", str(out)]) == 1
+    _one_error(capsys, "paper")
+    rec = json.loads((out / "stages.json").read_text())
+    assert rec["complete"] is False
+    r = rec["records"]
+    assert r["paper experiments"]["status"] == "failed" and "paper" in r["paper experiments"]["error"]
+    assert r["scan"]["status"] == "ok" and r["report"]["status"] == "pending"
+    assert "failed" not in {r[n]["status"] for n in ("scan", "path picture", "reconstruction")}
+    assert not (out / "report.html").exists()
+
+
 def test_run_resume_skips_up_to_date_stages_and_redoes_changed_ones(tmp_path, capsys, fmus):
     out = tmp_path / "run"
     base = ["run", "--scenario", "flat-press", "--no-paper-experiments", "--no-accuracy", "--no-analysis",
