@@ -82,7 +82,7 @@ class Beside:
     def stop(self, interrupt: bool) -> None:
         """End the child: with ``interrupt`` pass it the Ctrl-C first, so it records its running
         stage as interrupted; otherwise (or if it does not end in STOP_WAIT_S) terminate it."""
-        if self._proc.is_alive() and interrupt:
+        if self._proc.is_alive() and interrupt and not self._reported_end:
             try:
                 os.kill(self._proc.pid, signal.SIGINT)
             except ProcessLookupError:
@@ -97,8 +97,10 @@ class Beside:
 def _child(conn, stages, snapshot, outputs) -> None:
     from .options import SIGINT_SEEN
 
+    current = None   # the stage under way, if a Ctrl-C comes between its report and its run
     try:
         for s in stages:
+            current = s.name
             conn.send(("start", s.name, {}))
             before = snapshot(s.folder)
             ts = time.perf_counter()
@@ -108,14 +110,24 @@ def _child(conn, stages, snapshot, outputs) -> None:
                     raise KeyboardInterrupt
             except BaseException as exc:
                 signal.signal(signal.SIGINT, signal.SIG_IGN)   # a second Ctrl-C must not cut the report
+                current = None
                 if SIGINT_SEEN and not isinstance(exc, KeyboardInterrupt):   # a library's own error for it
                     exc = KeyboardInterrupt()
                 what = "interrupted" if isinstance(exc, KeyboardInterrupt) else f"{type(exc).__name__}: {exc}"
                 conn.send(("failed", s.name, {"error": what, "exception": _picklable(exc)}))
                 return
             conn.send(("ok", s.name, {"wall_s": time.perf_counter() - ts, "outputs": outputs(s.folder, before)}))
+            current = None
         conn.send(("done", "", {}))
+    except BaseException:   # a Ctrl-C outside a stage's run (its bookkeeping, the reports)
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        if current is not None:
+            try:
+                conn.send(("failed", current, {"error": "interrupted", "exception": KeyboardInterrupt()}))
+            except OSError:
+                pass
     finally:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)   # nothing left to interrupt: exit quietly
         conn.close()
 
 

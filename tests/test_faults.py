@@ -286,7 +286,7 @@ def test_ctrl_c_inside_a_run_stage_exits_130(tmp_path, fmus):
     time.sleep(4)  # inside the analysis (CasADi, python-control)
     p.send_signal(signal.SIGINT)
     _, rest = p.communicate(timeout=120)
-    assert p.returncode == 130, "".join(seen) + rest
+    assert p.returncode == 130, seen + rest
     assert "Traceback" not in rest and "interrupted" in rest
     rec = json.loads((out / "stages.json").read_text())
     assert rec["complete"] is False
@@ -300,15 +300,15 @@ def test_ctrl_c_while_the_analysis_runs_beside_the_reconstruction(tmp_path, fmus
     as interrupted, nothing is left running."""
     out = tmp_path / "run"
     p = _robust("run", "--scenario", "static-neck", "--no-paper-experiments", "--no-ply", "--out", str(out))
-    seen = []
-    for line in p.stderr:
-        seen.append(line)
-        if "stage 5/6: analysis (beside the others)" in line and any("stage 3/6: reconstruction" in s for s in seen):
+    seen = ""
+    for line in p.stderr:   # both under way: the reconstruction's images, the analysis (seconds long)
+        seen += line
+        if "] B-mode images of" in seen and "analysis (beside the others)" in seen:
             break
-    time.sleep(2)  # inside the analysis and the reconstruction's images
+    assert "plots written" not in seen, "the analysis ended before the reconstruction began"
     p.send_signal(signal.SIGINT)
     _, rest = p.communicate(timeout=120)
-    assert p.returncode == 130, "".join(seen) + rest
+    assert p.returncode == 130, seen + rest
     assert "Traceback" not in rest and "interrupted" in rest
     rec = json.loads((out / "stages.json").read_text())["records"]
     assert rec["scan"]["status"] == "ok" and rec["path picture"]["status"] == "ok" and rec["accuracy"]["status"] == "ok"
