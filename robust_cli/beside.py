@@ -3,8 +3,8 @@
 The stages that read nothing of the scan and write only into their own sub-folder (paper
 experiments, accuracy, analysis) need not wait for the scan and the reconstruction: the
 single-threaded scan leaves a core idle, and the reconstruction's two processes leave gaps.
-(Measured: at a lower priority, nice 10, the child got next to nothing on a machine shared
-with other jobs and ran alone after the reconstruction; at the same priority it does not.) The child reports each
+The child runs at the parent's priority (measured: at nice 10 it got next to nothing on the
+machine shared with other jobs, and ran alone after the reconstruction). It reports each
 stage's start, outcome, wall time and outputs (that sub-folder's new or changed files ->
 SHA-256) through a pipe; the parent writes them into stages.json as they arrive (``on_report``),
 so a stage's record is written when it completes, as for the stages run in turn.
@@ -35,8 +35,8 @@ within milliseconds, a stage's files are written atomically)."""
 class Beside:
     """Run ``stages`` (objects with ``name``, ``run()``, ``folder``) in a forked child.
 
-    ``outputs(before)`` and ``snapshot(folder)``: the pipeline's output bookkeeping, restricted to
-    a stage's folder; ``on_report(kind, name, info)`` is called in a thread of the parent for
+    ``snapshot(folder)`` and ``outputs(folder, before)``: the pipeline's output bookkeeping,
+    restricted to a stage's folder; ``on_report(kind, name, info)`` is called in a thread of the parent for
     kind "start", "ok" (info: wall_s, outputs) and "failed" (info: error)."""
 
     def __init__(self, stages: list, snapshot: Callable[[str], Any], outputs: Callable[[str, Any], dict],
