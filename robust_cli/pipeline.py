@@ -19,9 +19,10 @@ unchanged.
 
 Concurrency: when the reconstruction is to be redone, the stages that read nothing of the scan
 and write only into their own sub-folder (paper experiments, accuracy, analysis:
-``_Stage.folder``) run in one forked process (robust_cli.beside) while
-this one scans and reconstructs; their records arrive as each completes. Their wall times then
-overlap the others', so the stages' wall times add up to more than the run's. Without a
+``_Stage.folder``) run in one forked process (robust_cli.beside) while this one scans and
+reconstructs (itself with a forked worker per further image job); their records arrive as each
+completes, and a failure there ends the run after the stage under way here. Their wall times
+then overlap the others', so the stages' wall times add up to more than the run's. Without a
 reconstruction to redo they run in turn as before.
 """
 
