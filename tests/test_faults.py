@@ -281,12 +281,12 @@ def test_ctrl_c_inside_a_run_stage_exits_130(tmp_path, fmus):
     seen = []
     for line in p.stderr:
         seen.append(line)
-        if "stage 3/4: analysis" in line:
+        if "margins at the static settings" in line:   # the analysis stage's own progress
             break
-    time.sleep(4)  # inside the analysis (CasADi, python-control)
+    time.sleep(0.5)  # inside its margins table (CasADi, python-control: seconds of it)
     p.send_signal(signal.SIGINT)
     _, rest = p.communicate(timeout=120)
-    assert p.returncode == 130, seen + rest
+    assert p.returncode == 130, "".join(seen) + rest
     assert "Traceback" not in rest and "interrupted" in rest
     rec = json.loads((out / "stages.json").read_text())
     assert rec["complete"] is False
