@@ -121,7 +121,7 @@ def run_pipeline(out_dir: str | Path, scenario: str = "static-neck", *, setting:
 
     def note(msg: str) -> None:
         line = f"[robust run {time.perf_counter() - t0:6.1f} s] {msg}"
-        (say or (lambda s: print(s, file=sys.stderr, flush=True)))(line)
+        (say or _to_stderr)(line)
 
     result = PipelineResult(out)
     rf = RunFolder(out)
@@ -245,6 +245,13 @@ def run_pipeline(out_dir: str | Path, scenario: str = "static-neck", *, setting:
         result.warnings = list(json.loads(rf.metrics.read_text()).get("warnings") or [])
     note(f"done in {time.perf_counter() - t0:.1f} s: {result.report_html}")
     return result
+
+
+def _to_stderr(line: str) -> None:
+    # one write per line: the thread reporting the stages beside prints too, and print() writes
+    # the text and its newline apart
+    sys.stderr.write(line + "\n")
+    sys.stderr.flush()
 
 
 def _load_state(path: Path) -> dict[str, Any]:
