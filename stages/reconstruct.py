@@ -83,100 +83,78 @@ def _push_summary(rec, phantom, image: ImageParams) -> dict:
     return {"tissue_push_mm_median": float(np.median(per)) * 1e3, "tissue_push_mm_max": float(np.max(per)) * 1e3}
 
 
-def reconstruct_run(run_dir: str | os.PathLike, setting: str = "setting1", spacing_m: float = VOXEL_SPACING_M,
-                    cloud_stride: int = CLOUD_STRIDE, image: ImageParams = ImageParams(), *,
-                    ply: bool = True, progress: bool = False, rigid_all_settings: bool = False,
-                    compress_jugular: bool = False) -> dict:
-    """The imaging stage of a run folder (what ``robust reconstruct`` does): read
-    ``run_dir/record.npz``; form the images with ``setting`` ('setting1'..'setting3', or 'all' for
-    the three of Fig. 10, volume and clouds then from setting1); write volume.nrrd,
-    volume_mask.nrrd, volume_labels.nrrd, us_cloud.ply, multimodal.ply, segmentation.ply,
-    segmentation.json, images/*.png and two segmentation_frame_*.png; return the
-    segmentation.json summary. ``ply=False`` skips the three
-    PLY clouds (most of a run folder's disk); ``progress`` shows a bar per setting's images and
-    a line per step on stderr.
+_SHARED: dict = {}
+"""The record, phantom and image parameters of the running reconstruct_run: its forked workers
+inherit them instead of receiving them pickled."""
 
-    ``compress_jugular``: whether the images show the jugular collapsed under the recorded contact
-    force (robust_core.imaging.ultrasound.frame_phantoms, Shapiro's tube law with a living vein's
-    pressure). Off by default because the paper's experiments scanned an anthropomorphic US
-    phantom, whose vessels are fluid channels in gel that stay open at scan forces; on, the
-    images are those of a living neck. Whichever is chosen, when a living vein would collapse
-    under this record the IoU of the other case is computed as well (the images formed again)
-    for the first setting, or for every setting with ``rigid_all_settings``."""
-    out = Path(run_dir)
-    rf = RunFolder(out)
-    if not (np.isfinite(spacing_m) and spacing_m > 0):
-        raise ReconstructionError(f"voxel spacing must be > 0, got {spacing_m!r} m")
-    if int(cloud_stride) < 1:
-        raise ReconstructionError(f"cloud stride must be >= 1, got {cloud_stride}")
-    names = list(PRESETS) if setting == "all" else [setting]
-    for n in names:
-        get_settings(n)
-    rec = ScanRecord.load(out)
-    phantom = phantom_by_name(rec.phantom)
-    t_start = time.perf_counter()
 
-    def step(msg: str) -> None:
-        if progress:
-            print(f"[reconstruct {time.perf_counter() - t_start:6.1f} s] {msg}", file=sys.stderr, flush=True)
-    timings: dict[str, float] = {}
-    results: dict[str, dict] = {}
-    first = None
-    _, alpha = frame_phantoms(rec, phantom, image, compress_jugular=True)
-    would_collapse = bool((alpha < 1.0).any())   # a living vein, under this record's forces
-    for name in names:
-        t0 = time.perf_counter()
-        step(f"B-mode images of {rec.n_frames} frames, {name}")
-        bar = None
-        if progress:
-            from tqdm import tqdm
+def _worker_count(workers: int, n_jobs: int) -> int:
+    """Forked workers for ``n_jobs`` image jobs: none in a daemonic process (a sweep's worker
+    may not have children) or when asked for at most one process."""
+    import multiprocessing
 
-            bar = tqdm(total=rec.n_frames, unit="frame", leave=False, desc=name)
-        try:
-            imgs, labs = simulate_record(rec, name, phantom, image, with_labels=True,
-                                         compress_jugular=compress_jugular, progress=None if bar is None else (lambda k: bar.update(k + 1 - bar.n)))  # noqa: B023 (called in this iteration)
-        finally:
-            if bar is not None:
-                bar.close()
+    if int(workers) <= 1 or n_jobs == 0 or multiprocessing.current_process().daemon:
+        return 0
+    return min(int(workers), n_jobs)
+
+
+def _images_and_segmentation(rec, phantom, image: ImageParams, name: str, compress_jugular: bool, *,
+                             improved: bool, bar: bool = False, step=None):
+    """One image job: the images of ``name`` (jugular compressed or not), the paper's
+    segmentation, with ``improved`` the improved one too; returns (images, labels, paper
+    segmentation, result dict, timings)."""
+    t0 = time.perf_counter()
+    pbar = None
+    if bar:
+        from tqdm import tqdm
+
+        pbar = tqdm(total=rec.n_frames, unit="frame", leave=False, desc=name)
+    try:
+        imgs, labs = simulate_record(rec, name, phantom, image, with_labels=True, compress_jugular=compress_jugular,
+                                     progress=None if pbar is None else (lambda k: pbar.update(k + 1 - pbar.n)))
+    finally:
+        if pbar is not None:
+            pbar.close()
+    t_img = time.perf_counter() - t0
+    if step is not None:
         step(f"segmentation, {name}")
-        timings[f"images_{name}_s"] = time.perf_counter() - t0
-        s = get_settings(name)
-        t0 = time.perf_counter()
-        seg = segment_paper(imgs, rec.frame_T_B_F, rec.T_F_U, image, keep_filtered=True)
-        timings[f"segmentation_{name}_s"] = time.perf_counter() - t0
-        improved = segment_improved(imgs, rec.frame_T_B_F, rec.T_F_U, image, dynamic_range_dB=s.dynamic_range_dB)
-        has_jugular = bool((labs == LABELS["jugular_lumen"]).any())
-        r_paper = jugular_iou(seg.classes, labs) if has_jugular else None
-        r_impr = jugular_iou(improved.classes, labs) if has_jugular else None
-        results[name] = {
-            "frequency_MHz": s.frequency_MHz, "dynamic_range_dB": s.dynamic_range_dB, "gain_dB": s.gain_dB,
-            "iou_jugular": r_paper["iou"] if r_paper else None,
+    t0 = time.perf_counter()
+    seg = segment_paper(imgs, rec.frame_T_B_F, rec.T_F_U, image, keep_filtered=improved)
+    t_seg = time.perf_counter() - t0
+    s = get_settings(name)
+    has_jugular = bool((labs == LABELS["jugular_lumen"]).any())
+    r_paper = jugular_iou(seg.classes, labs) if has_jugular else None
+    res = {"frequency_MHz": s.frequency_MHz, "dynamic_range_dB": s.dynamic_range_dB, "gain_dB": s.gain_dB,
+           "iou_jugular": r_paper["iou"] if r_paper else None}
+    if improved:
+        impr = segment_improved(imgs, rec.frame_T_B_F, rec.T_F_U, image, dynamic_range_dB=s.dynamic_range_dB,
+                                paper=seg)
+        r_impr = jugular_iou(impr.classes, labs) if has_jugular else None
+        res.update({
             "iou_jugular_mean_per_frame": r_paper["iou_mean_per_frame"] if r_paper else None,
             "iou_jugular_improved": r_impr["iou"] if r_impr else None,
             "n_frames_evaluated": r_paper["n_frames_evaluated"] if r_paper else 0,
             "centroid_grey": (seg.centroids[:, 3:].mean(axis=1) * 255).round(1).tolist(),
-        }
-        if would_collapse and (first is None or rigid_all_settings):
-            t0 = time.perf_counter()
-            other = "without" if compress_jugular else "with"
-            step(f"images and segmentation {other} the jugular's compression, {name}")
-            imgs_r, labs_r = simulate_record(rec, name, phantom, image, with_labels=True,
-                                             compress_jugular=not compress_jugular)
-            seg_r = segment_paper(imgs_r, rec.frame_T_B_F, rec.T_F_U, image)
-            r_other = jugular_iou(seg_r.classes, labs_r) if (labs_r == LABELS["jugular_lumen"]).any() else None
-            results[name][f"iou_jugular_{other}_compression"] = r_other["iou"] if r_other else None
-            timings[f"{other}_compression_{name}_s"] = time.perf_counter() - t0
-        if first is None:
-            first = (name, imgs, labs, seg)
-    name, imgs, labs, seg = first
+        })
+    return imgs, labs, seg, res, {"images_s": t_img, "segmentation_s": t_seg}
+
+
+def _push_job() -> dict:
+    """_push_summary in a forked worker, after its image jobs."""
+    return _push_summary(_SHARED["rec"], _SHARED["phantom"], _SHARED["image"])
+
+
+def _job(name: str, compress_jugular: bool, improved: bool):
+    """An image job in a forked worker: only the small results travel back."""
+    _, _, _, res, t = _images_and_segmentation(_SHARED["rec"], _SHARED["phantom"], _SHARED["image"], name,
+                                               compress_jugular, improved=improved)
+    return res, t
+
+
+def _clouds_and_pictures(rf, rec, phantom, image, imgs, labs, seg, vol, cloud_stride, ply, step):
+    """The point clouds (PLY unless not ``ply``) and the PNGs of the imaging stage; returns the US
+    cloud, the surface cloud and its source, and the example frames."""
     zc = zero_columns(imgs)
-    t0 = time.perf_counter()
-    step("volume")
-    vol = reconstruct_volume(imgs, rec.frame_T_B_F, rec.T_F_U, spacing_m=spacing_m, image=image)
-    timings["volume_s"] = time.perf_counter() - t0
-    write_volume_nrrd(rf.volume, vol)
-    write_mask_nrrd(rf.volume_mask, vol, vol.filled)
-    write_mask_nrrd(rf.volume_labels, vol, label_volume(labs, vol, rec.frame_T_B_F, rec.T_F_U, imgs, image))
     pts, val = us_point_cloud(imgs, rec.frame_T_B_F, rec.T_F_U, image, stride=cloud_stride)
     step("point clouds" if ply else "point clouds (not written: no PLY)")
     if ply:
@@ -223,6 +201,131 @@ def reconstruct_run(run_dir: str | os.PathLike, setting: str = "setting1", spaci
     h = max(xz.shape[0], yz.shape[0])
     pad = lambda a: np.pad(a, ((0, h - a.shape[0]), (0, 4)), constant_values=255)
     _png(rf.volume_slices_png, np.hstack([pad(xz), pad(yz)]))
+    return pts, val, sp, sc, source, examples
+
+
+def _volume_and_files(rf, rec, phantom, image, imgs, labs, seg, spacing_m, cloud_stride, ply, step):
+    """The volume of the first setting's images and every file of the stage but
+    segmentation.json; returns what the summary reports of them."""
+    zc = zero_columns(imgs)
+    t0 = time.perf_counter()
+    step("volume")
+    vol = reconstruct_volume(imgs, rec.frame_T_B_F, rec.T_F_U, spacing_m=spacing_m, image=image)
+    t_volume = time.perf_counter() - t0
+    # the NRRDs' gzip (zlib releases the GIL) in threads, beside the clouds and pictures below
+    from concurrent.futures import ThreadPoolExecutor
+
+    io = ThreadPoolExecutor(3)
+    try:
+        writes = [io.submit(write_volume_nrrd, rf.volume, vol), io.submit(write_mask_nrrd, rf.volume_mask, vol, vol.filled)]
+        writes.append(io.submit(write_mask_nrrd, rf.volume_labels, vol,
+                                label_volume(labs, vol, rec.frame_T_B_F, rec.T_F_U, imgs, image)))
+        pts, val, sp, sc, source, examples = _clouds_and_pictures(rf, rec, phantom, image, imgs, labs, seg, vol,
+                                                                  cloud_stride, ply, step)
+        for w in writes:
+            w.result()
+    finally:
+        io.shutdown(wait=True)
+    return vol, zc, pts, sp, source, examples, t_volume
+
+
+def reconstruct_run(run_dir: str | os.PathLike, setting: str = "setting1", spacing_m: float = VOXEL_SPACING_M,
+                    cloud_stride: int = CLOUD_STRIDE, image: ImageParams = ImageParams(), *,
+                    ply: bool = True, progress: bool = False, rigid_all_settings: bool = False,
+                    compress_jugular: bool = False, workers: int = 1) -> dict:
+    """The imaging stage of a run folder (what ``robust reconstruct`` does): read
+    ``run_dir/record.npz``; form the images with ``setting`` ('setting1'..'setting3', or 'all' for
+    the three of Fig. 10, volume and clouds then from setting1); write volume.nrrd,
+    volume_mask.nrrd, volume_labels.nrrd, us_cloud.ply, multimodal.ply, segmentation.ply,
+    segmentation.json, images/*.png and two segmentation_frame_*.png; return the
+    segmentation.json summary. ``ply=False`` skips the three
+    PLY clouds (most of a run folder's disk); ``progress`` shows a bar per setting's images and
+    a line per step on stderr.
+
+    ``compress_jugular``: whether the images show the jugular collapsed under the recorded contact
+    force (robust_core.imaging.ultrasound.frame_phantoms, Shapiro's tube law with a living vein's
+    pressure). Off by default because the paper's experiments scanned an anthropomorphic US
+    phantom, whose vessels are fluid channels in gel that stay open at scan forces; on, the
+    images are those of a living neck. Whichever is chosen, when a living vein would collapse
+    under this record the IoU of the other case is computed as well (the images formed again)
+    for the first setting, or for every setting with ``rigid_all_settings``.
+
+    ``workers``: processes forming the other image jobs (the other settings, the other jugular
+    case) while this one forms the first setting's (forked; 1 = all here, one after the other).
+    The results are the same either way: each job is deterministic."""
+    out = Path(run_dir)
+    rf = RunFolder(out)
+    if not (np.isfinite(spacing_m) and spacing_m > 0):
+        raise ReconstructionError(f"voxel spacing must be > 0, got {spacing_m!r} m")
+    if int(cloud_stride) < 1:
+        raise ReconstructionError(f"cloud stride must be >= 1, got {cloud_stride}")
+    names = list(PRESETS) if setting == "all" else [setting]
+    for n in names:
+        get_settings(n)
+    rec = ScanRecord.load(out)
+    phantom = phantom_by_name(rec.phantom)
+    t_start = time.perf_counter()
+
+    def step(msg: str) -> None:
+        if progress:
+            print(f"[reconstruct {time.perf_counter() - t_start:6.1f} s] {msg}", file=sys.stderr, flush=True)
+    timings: dict[str, float] = {}
+    _, alpha = frame_phantoms(rec, phantom, image, compress_jugular=True)
+    would_collapse = bool((alpha < 1.0).any())   # a living vein, under this record's forces
+    other = "without" if compress_jugular else "with"
+    # (setting, jugular compressed, improved segmentation too): the first is formed here, since
+    # its images go on to the volume; the others in forked workers meanwhile
+    jobs = [(n, compress_jugular, True) for n in names]
+    jobs += [(n, not compress_jugular, False) for n in (names if rigid_all_settings else names[:1]) if would_collapse]
+    n_workers = _worker_count(workers, len(jobs) - 1)
+    done: dict[tuple[str, bool], tuple[dict, dict]] = {}
+    pool = None
+    try:
+        if n_workers:
+            import multiprocessing
+            from concurrent.futures import ProcessPoolExecutor
+
+            _SHARED.update(rec=rec, phantom=phantom, image=image)
+            pool = ProcessPoolExecutor(n_workers, mp_context=multiprocessing.get_context("fork"))
+            futures = {(n, c): pool.submit(_job, n, c, i) for n, c, i in jobs[1:]}
+            push = pool.submit(_push_job)
+            step(f"{len(futures)} more image job(s) in {n_workers} worker process(es)")
+        name = names[0]
+        step(f"B-mode images of {rec.n_frames} frames, {name}")
+        imgs, labs, seg, res, t = _images_and_segmentation(rec, phantom, image, name, compress_jugular,
+                                                           improved=True, bar=progress, step=step)
+        done[(name, compress_jugular)] = (res, t)
+        # the volume and the files need only these images: made while the workers go on
+        vol, zc, pts, sp, source, examples, t_volume = _volume_and_files(
+            rf, rec, phantom, image, imgs, labs, seg, spacing_m, cloud_stride, ply, step)
+        for n, c, i in jobs[1:]:
+            what = f"{n}" + ("" if c == compress_jugular else f", {other} the jugular's compression")
+            if pool is not None:
+                step(f"waiting for the images and segmentation, {what}")
+                done[(n, c)] = futures[(n, c)].result()
+            else:
+                step(f"images and segmentation, {what}")
+                done[(n, c)] = _images_and_segmentation(rec, phantom, image, n, c, improved=i)[3:]
+        push = push.result() if pool is not None else _push_summary(rec, phantom, image)
+    except BaseException:
+        if pool is not None:   # the workers' jobs are of no use now: stop the processes started here
+            for proc in list(getattr(pool, "_processes", {}).values()):
+                proc.terminate()
+        raise
+    finally:
+        if pool is not None:
+            pool.shutdown(wait=True, cancel_futures=True)
+        _SHARED.clear()
+    results: dict[str, dict] = {}
+    for n in names:
+        res, t = done[(n, compress_jugular)]
+        timings[f"images_{n}_s"], timings[f"segmentation_{n}_s"] = t["images_s"], t["segmentation_s"]
+        results[n] = dict(res)
+        if (n, not compress_jugular) in done:
+            res_o, t_o = done[(n, not compress_jugular)]
+            results[n][f"iou_jugular_{other}_compression"] = res_o["iou_jugular"]
+            timings[f"{other}_compression_{n}_s"] = t_o["images_s"] + t_o["segmentation_s"]
+    timings["volume_s"] = t_volume
     main = results[name]
     summary = {
         "setting": name, "iou_jugular": main["iou_jugular"], "iou_jugular_improved": main["iou_jugular_improved"],
@@ -237,7 +340,7 @@ def reconstruct_run(run_dir: str | os.PathLike, setting: str = "setting1", spaci
         "surface_cloud_points": int(len(sp)), "surface_cloud_source": source,
         "phantom": rec.phantom, "timings_s": timings,
         "volume_mask": rf.volume_mask.name, "volume_labels": rf.volume_labels.name,
-        **_push_summary(rec, phantom, image),
+        **push,
         "push_note": "volume.nrrd and volume_labels.nrrd show the tissue where the probe pushed it: "
                      "tissue_push_mm_median below the phantom's rest anatomy (robust_core.scene.phantom)",
         "jugular_compressed": bool(compress_jugular and would_collapse),

@@ -94,3 +94,52 @@ def test_torque_lowpass_costs_phase(neck):
     assert fast.phase_margin_deg == pytest.approx(base.phase_margin_deg, abs=0.5)
     lag = np.degrees(np.arctan(base.gain_crossover_rad_s / (2 * np.pi * 20.0)))
     assert base.phase_margin_deg - slow.phase_margin_deg > 0.5 * lag
+
+
+@pytest.mark.parametrize("contact", [False, True])
+def test_one_crossing_search_picks_what_control_margin_picks(neck, contact):
+    """loop_margins searches the crossings once (stability_margins, returnall) and picks the
+    smallest margins itself: the same four numbers as python-control's own control.margin."""
+    import control
+
+    from analysis.margins import frequency_grid, smallest_margins
+    Lam = build_loop(neck.q_rad, Kc=KC_MOVING, contact=False).Lambda
+    lm = build_loop(neck.q_rad, Kc=KC_MOVING, Kd=kd_critical(KC_MOVING, Lam), contact=contact, delta_z_m=0.04)
+    L = loop_broken_at_force(lm)
+    frd = control.frd(L, frequency_grid(L.dt))
+    want = control.margin(frd)
+    got = smallest_margins(control.stability_margins(frd, returnall=True))
+    np.testing.assert_array_equal(np.array(got, dtype=float), np.array(want, dtype=float))
+
+
+@pytest.mark.parametrize("contact", [False, True])
+def test_batched_frequency_response_is_control_frd_to_the_bit(neck, contact):
+    """loop_frd solves all frequencies at once: the same response as control.frd's loop."""
+    import control
+
+    from analysis.margins import frequency_grid, loop_frd
+    lm = build_loop(neck.q_rad, Kc=KC_STATIC, contact=contact, delta_z_m=0.04)
+    L = loop_broken_at_force(lm)
+    w = frequency_grid(L.dt)
+    want, got = control.frd(L, w), loop_frd(L, w)
+    np.testing.assert_array_equal(got.frdata, want.frdata)
+    np.testing.assert_array_equal(got.omega, want.omega)
+    assert got.dt == want.dt
+
+
+@pytest.mark.parametrize("kc, contact", [(KC_STATIC, False), (KC_STATIC, True), (KC_MOVING, True)])
+def test_crossing_search_is_control_stability_margins_to_the_bit(neck, kc, contact):
+    """crossings evaluates the spline over the grid at once: the same crossings and margins as
+    control.stability_margins' point-by-point search."""
+    import control
+
+    from analysis.margins import crossings, frequency_grid, loop_frd
+    Lam = build_loop(neck.q_rad, Kc=kc, contact=False).Lambda
+    lm = build_loop(neck.q_rad, Kc=kc, Kd=kd_critical(kc, Lam), contact=contact, delta_z_m=0.04)
+    L = loop_broken_at_force(lm)
+    frd = loop_frd(L, frequency_grid(L.dt))
+    want = control.stability_margins(frd, returnall=True)
+    got = crossings(frd)
+    assert got[0].size + got[3].size > 0
+    for g, w in zip(got, (want[0], want[1], want[3], want[4])):
+        np.testing.assert_array_equal(g, np.atleast_1d(w))

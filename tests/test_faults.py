@@ -281,9 +281,9 @@ def test_ctrl_c_inside_a_run_stage_exits_130(tmp_path, fmus):
     seen = []
     for line in p.stderr:
         seen.append(line)
-        if "stage 3/4: analysis" in line:
+        if "margins at the static settings" in line:   # the analysis stage's own progress
             break
-    time.sleep(4)  # inside the analysis (CasADi, python-control)
+    time.sleep(0.5)  # inside its margins table (CasADi, python-control: seconds of it)
     p.send_signal(signal.SIGINT)
     _, rest = p.communicate(timeout=120)
     assert p.returncode == 130, "".join(seen) + rest
@@ -292,6 +292,57 @@ def test_ctrl_c_inside_a_run_stage_exits_130(tmp_path, fmus):
     assert rec["complete"] is False
     assert rec["records"]["scan"]["status"] == "ok" and rec["records"]["analysis"]["status"] == "failed"
     assert rec["records"]["report"]["status"] == "pending" and not (out / "report.html").exists()
+
+
+def test_ctrl_c_while_the_analysis_runs_beside_the_reconstruction(tmp_path, fmus):
+    """The accuracy and the analysis run in a forked process beside the scan and the
+    reconstruction: a Ctrl-C to the run reaches both processes, each records its running stage
+    as interrupted, nothing is left running."""
+    out = tmp_path / "run"
+    p = _robust("run", "--scenario", "static-neck", "--no-paper-experiments", "--no-ply", "--out", str(out))
+    seen = ""
+    for line in p.stderr:   # both under way: the reconstruction's images, the analysis (seconds long)
+        seen += line
+        if "] B-mode images of" in seen and "analysis (beside the others)" in seen:
+            break
+    assert "plots written" not in seen, "the analysis ended before the reconstruction began"
+    p.send_signal(signal.SIGINT)
+    _, rest = p.communicate(timeout=120)
+    assert p.returncode == 130, seen + rest
+    assert "Traceback" not in rest and "interrupted" in rest
+    rec = json.loads((out / "stages.json").read_text())["records"]
+    assert rec["scan"]["status"] == "ok" and rec["path picture"]["status"] == "ok" and rec["accuracy"]["status"] == "ok"
+    assert rec["reconstruction"] == {"status": "failed", "error": "interrupted", "key": rec["reconstruction"]["key"]}
+    assert rec["analysis"]["status"] == "failed" and rec["analysis"]["error"] == "interrupted"
+    assert rec["report"]["status"] == "pending" and not (out / "report.html").exists()
+    assert not (out / "analysis" / "analysis.json").exists()
+    left = []   # the run's forked processes carry its command line
+    for cmd in Path("/proc").glob("[0-9]*/cmdline"):
+        try:
+            if str(out).encode() in cmd.read_bytes():
+                left.append(cmd.parent.name)
+        except OSError:
+            pass
+    assert not left, f"processes of the run still alive: {left}"
+
+
+def test_a_stage_failing_beside_the_others_ends_the_run_with_its_error(tmp_path, capsys, fmus):
+    """The paper experiments (run beside the scan) cannot write their folder: the run stops
+    after the stage it is in, with that error once, the experiments failed, nothing after
+    them done."""
+    out = tmp_path / "run"
+    out.mkdir()
+    (out / "paper").write_text("a file where the paper experiments' folder goes")
+    assert main(["run", "--scenario", "static-neck", "--no-accuracy", "--no-analysis", "--no-ply",
+                 "--out", str(out)]) == 1
+    _one_error(capsys, "paper")
+    rec = json.loads((out / "stages.json").read_text())
+    assert rec["complete"] is False
+    r = rec["records"]
+    assert r["paper experiments"]["status"] == "failed" and "paper" in r["paper experiments"]["error"]
+    assert r["scan"]["status"] == "ok" and r["report"]["status"] == "pending"
+    assert "failed" not in {r[n]["status"] for n in ("scan", "path picture", "reconstruction")}
+    assert not (out / "report.html").exists()
 
 
 def test_run_resume_skips_up_to_date_stages_and_redoes_changed_ones(tmp_path, capsys, fmus):
