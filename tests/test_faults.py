@@ -12,6 +12,7 @@ import re
 import signal
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -39,6 +40,23 @@ def _robust(*args: str, **kw) -> subprocess.Popen:
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     return subprocess.Popen([sys.executable, "-m", "robust_cli", *args], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, env=env, preexec_fn=_default_sigint, **kw)
+
+
+def _read_until(p: subprocess.Popen, done, timeout_s: float = 300.0) -> str:
+    """p's stderr until ``done(text so far)``; a process that hangs is killed after timeout_s, so
+    the test fails with what it printed instead of hanging the suite."""
+    timer = threading.Timer(timeout_s, p.kill)
+    timer.start()
+    seen = ""
+    try:
+        for line in p.stderr:
+            seen += line
+            if done(seen):
+                return seen
+    finally:
+        timer.cancel()
+    raise AssertionError(f"the process ended (or hung for {timeout_s:g} s and was killed) before the line "
+                         f"awaited; its stderr:\n{seen[-3000:]}")
 
 
 def _one_error(capsys, *words: str) -> str:
@@ -227,14 +245,10 @@ def test_ctrl_c_on_a_local_sweep_stops_queued_points_and_rewrites_the_table(tmp_
                 "--workers", "1", "--duration", "1", "--no-report", "--out", str(out))
     # 40 points of ~0.2 s: the queued ones take several seconds, far longer than the signal
     # takes to arrive even on a loaded machine (with 8 points the sweep sometimes ended first)
-    lines = []
-    for line in p.stderr:
-        lines.append(line)
-        if line.startswith("[sweep] 1/40"):
-            break
+    seen = _read_until(p, lambda text: "\n[sweep] 1/40" in "\n" + text)
     p.send_signal(signal.SIGINT)
     _, rest = p.communicate(timeout=60)
-    assert p.returncode == 130, "".join(lines) + rest
+    assert p.returncode == 130, seen + rest
     assert "Traceback" not in rest
     rows = read_table(out / "sweep.csv")
     statuses = [r["status"] for r in rows]
@@ -278,15 +292,11 @@ def test_ctrl_c_inside_a_run_stage_exits_130(tmp_path, fmus):
     out = tmp_path / "run"
     p = _robust("run", "--scenario", "flat-press", "--no-paper-experiments", "--no-accuracy", "--no-ply",
                 "--out", str(out))
-    seen = []
-    for line in p.stderr:
-        seen.append(line)
-        if "margins at the static settings" in line:   # the analysis stage's own progress
-            break
+    seen = _read_until(p, lambda text: "margins at the static settings" in text)  # the analysis's own progress
     time.sleep(0.5)  # inside its margins table (CasADi, python-control: seconds of it)
     p.send_signal(signal.SIGINT)
     _, rest = p.communicate(timeout=120)
-    assert p.returncode == 130, "".join(seen) + rest
+    assert p.returncode == 130, seen + rest
     assert "Traceback" not in rest and "interrupted" in rest
     rec = json.loads((out / "stages.json").read_text())
     assert rec["complete"] is False
@@ -300,11 +310,8 @@ def test_ctrl_c_while_the_analysis_runs_beside_the_reconstruction(tmp_path, fmus
     as interrupted, nothing is left running."""
     out = tmp_path / "run"
     p = _robust("run", "--scenario", "static-neck", "--no-paper-experiments", "--no-ply", "--out", str(out))
-    seen = ""
-    for line in p.stderr:   # both under way: the reconstruction's images, the analysis (seconds long)
-        seen += line
-        if "] B-mode images of" in seen and "analysis (beside the others)" in seen:
-            break
+    # both under way: the reconstruction's images, the analysis (seconds long)
+    seen = _read_until(p, lambda text: "] B-mode images of" in text and "analysis (beside the others)" in text)
     assert "plots written" not in seen, "the analysis ended before the reconstruction began"
     p.send_signal(signal.SIGINT)
     _, rest = p.communicate(timeout=120)
