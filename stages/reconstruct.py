@@ -49,15 +49,24 @@ def _png(path: Path, img: np.ndarray) -> None:
     atomic_write_bytes(path, buf.tobytes())
 
 
-def _surface_for(rec, phantom, us_points):
-    """Skin cloud for Fig. 5(c): the foundation's camera capture for the default phantom, cropped
-    to the US data's footprint + 20 mm; a height-field sampling for the gelatin block."""
+def _camera_seed(rf: RunFolder) -> int:
+    """The run's camera.noise_seed (params.json), 0 for a folder written before it existed."""
+    try:
+        return int(json.loads(rf.params.read_text()).get("camera", {}).get("noise_seed", 0))
+    except (OSError, ValueError, TypeError, AttributeError):
+        return 0
+
+
+def _surface_for(rec, phantom, us_points, camera_seed: int = 0):
+    """Skin cloud for Fig. 5(c): the camera capture the path was planned on (camera.noise_seed)
+    for the default phantom, cropped to the US data's footprint + 20 mm; a height-field sampling
+    for the gelatin block."""
     lo = us_points[:, :2].min(axis=0) - 0.02
     hi = us_points[:, :2].max(axis=0) + 0.02
     if rec.phantom == "default":
         from robust_core.scene.camera import default_capture
 
-        cap = default_capture(seed=0)   # the capture the path was planned on (cached per process)
+        cap = default_capture(seed=camera_seed)   # cached per process and seed
         keep = np.all((cap.points_B[:, :2] >= lo) & (cap.points_B[:, :2] <= hi), axis=1)
         if keep.any():
             return cap.points_B[keep], cap.colors[keep], "camera"
@@ -160,7 +169,7 @@ def _clouds_and_pictures(rf, rec, phantom, image, imgs, labs, seg, vol, cloud_st
     if ply:
         write_us_cloud(rf.us_cloud, pts, val)
     if len(pts):
-        sp, sc, source = _surface_for(rec, phantom, pts)
+        sp, sc, source = _surface_for(rec, phantom, pts, _camera_seed(rf))
     else:
         sp, sc, source = np.zeros((0, 3)), np.zeros((0, 3), np.uint8), "none"
     if ply:

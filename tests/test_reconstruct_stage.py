@@ -105,3 +105,24 @@ def test_compress_jugular_switch_on_a_contact_record(contact_record, tmp_path):
     np.testing.assert_array_equal(lab_none, lab_off)
     vol, _ = read_volume_nrrd(tmp_path / "off" / "volume.nrrd")
     assert vol[lab_off == lumen].mean() + 20 < vol[lab_off == LABELS["tissue"]].mean()
+
+
+def test_the_skin_cloud_is_the_capture_the_run_planned_on(tmp_path):
+    """Fig. 5(c)'s skin cloud comes from the camera frame of the run's own camera.noise_seed
+    (params.json), not always from seed 0's; a folder without the key (written before it
+    existed) gets seed 0's, the frame every run was planned on then."""
+    from robust_core.io.run_folder import RunFolder
+    from robust_core.scene.camera import default_capture
+    from stages.reconstruct import _camera_seed, _surface_for
+
+    rf = RunFolder(tmp_path)
+    rec = type("Rec", (), {"phantom": "default", "frame_body_offset_z_m": np.zeros(1)})()
+    footprint = default_capture(seed=0).points_B[::5000]   # any patch of the skin
+    rf.params.write_text(json.dumps({"camera": {"noise_seed": 7}}))
+    pts7, _, source = _surface_for(rec, default_phantom(), footprint, _camera_seed(rf))
+    assert source == "camera"
+    of = lambda seed: set(map(tuple, default_capture(seed=seed).points_B))
+    assert set(map(tuple, pts7)) <= of(7)
+    assert not set(map(tuple, pts7)) & of(0)   # another noise draw: no point in common
+    rf.params.write_text(json.dumps({"impedance": {}}))
+    assert _camera_seed(rf) == 0
