@@ -197,19 +197,6 @@ def pymust_psf(depths_m, focus_m: float, f_number_rx: float, n_lateral: int = 25
     return out
 
 
-class _Slab:
-    """A homogeneous half-space of soft tissue, top at z_B = 0.12 m (for the speckle grain)."""
-    top = 0.12
-
-    def height(self, x, y):
-        return np.full(np.shape(x), self.top)
-
-    def labels(self, p, off=0.0):
-        from robust_core.scene.phantom import LABELS
-        p = np.asarray(p)
-        return np.where(p[..., 2] - off <= self.top, LABELS["tissue"], LABELS["air"]).astype(np.uint8)
-
-
 def image_grain(depths_m, frequency_MHz: float = 7.6, n_frames: int = 6, half_band_m: float = 2.5e-3, **settings):
     """-6 dB full widths (m), lateral and axial, of the speckle's intensity autocovariance in this
     tree's simulated envelope of homogeneous tissue, in a band of rows around each depth (the
@@ -218,7 +205,8 @@ def image_grain(depths_m, frequency_MHz: float = 7.6, n_frames: int = 6, half_ba
     -6 dB width as the PSF's amplitude: the number to set beside PyMUST's PSF widths."""
     from robust_core.geometry.frames import make_T
     from robust_core.imaging.ultrasound import BModeSimulator, ImagingSettings
-    ph = _Slab()
+    from robust_core.scene.phantom import TissueSlab
+    ph = TissueSlab()
     sim = BModeSimulator(ph, ImagingSettings(frequency_MHz=frequency_MHz, noise_dB=-300.0, **settings),
                          push_tissue=False)
     im = sim.image
@@ -249,7 +237,8 @@ def envelope_snr(preset: str, ys=(-0.05, -0.03)) -> float:
 
     from robust_core.geometry.frames import make_T
     from robust_core.imaging.ultrasound import PRESETS, BModeSimulator
-    ph = _Slab()
+    from robust_core.scene.phantom import TissueSlab
+    ph = TissueSlab()
     sim = BModeSimulator(ph, replace(PRESETS[preset], noise_dB=-300.0), push_tissue=False)
     out = []
     for y in ys:

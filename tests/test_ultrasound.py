@@ -17,7 +17,7 @@ from robust_core.imaging.ultrasound import (
 )
 from robust_core.io.record import record_from_poses, sweep_flange_poses, sweep_record
 from robust_core.params import ImageParams, ToolParams
-from robust_core.scene.phantom import LABELS, default_phantom, gelatin_phantom
+from robust_core.scene.phantom import LABELS, TissueSlab, default_phantom, gelatin_phantom
 
 T_F_U = ToolParams().T_F_U
 IM = ImageParams()
@@ -92,18 +92,6 @@ def test_lumen_darker_than_tissue_wall_brighter(neck):
     assert wall > tissue + 10
 
 
-class _Slab:
-    """A homogeneous half-space of soft tissue (independent of the phantoms' anatomy)."""
-    top = 0.12
-
-    def height(self, x, y):
-        return np.full(np.shape(x), self.top)
-
-    def labels(self, p, off=0.0):
-        p = np.asarray(p)
-        return np.where(p[..., 2] - off <= self.top, LABELS["tissue"], LABELS["air"]).astype(np.uint8)
-
-
 R_DOWN = np.diag([1.0, -1.0, -1.0])   # z_U down, x_U = +x_B
 
 
@@ -123,7 +111,7 @@ def test_decorrelation_with_lateral_shift_follows_the_psf(shift_m):
     field: circular Gaussian speckle through a Gaussian PSF of lateral sigma s decorrelates as
     rho = exp(-shift^2 / 4 s^2) (complex), envelope correlation from rho (Goodman)."""
     from robust_core.imaging.ultrasound import rayleigh_envelope_correlation
-    ph = _Slab()
+    ph = TissueSlab()
     sim = BModeSimulator(ph, ImagingSettings(noise_dB=-300.0), push_tissue=False)
     rows, cols = slice(150, 300), slice(20, 236)
     sig = sim.sigma_lat_m[rows].mean()
@@ -141,7 +129,7 @@ def test_envelope_snr_is_rayleigh_at_every_preset(name):
     """Fully developed speckle: envelope mean / std = sqrt(pi / (4 - pi)) = 1.91 (Rayleigh),
     per row normalised for the depth trend (residual loss, TGC)."""
     from dataclasses import replace
-    ph = _Slab()
+    ph = TissueSlab()
     sim = BModeSimulator(ph, replace(PRESETS[name], noise_dB=-300.0), push_tissue=False)
     snr = []
     for y in (-0.05, -0.03):
@@ -241,7 +229,7 @@ def test_shadow_under_bone():
 def test_frequency_changes_speckle_size():
     """Lateral grain scales with the wavelength: the 2-px lateral autocorrelation of the grey
     speckle of homogeneous tissue is larger at 6 than at 13 MHz."""
-    g = _Slab()
+    g = TissueSlab()
     T = make_T(R_DOWN, [0.48, -0.05, g.top])
 
     def grain(f):

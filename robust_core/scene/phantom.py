@@ -41,7 +41,7 @@ from ..params import ContactParams
 
 __all__ = [
     "LABELS", "MIDLINE_X_M", "BED_Z_M", "Tube", "AnthropomorphicPhantom", "GelatinPhantom",
-    "ScanRegion", "SCAN_REGIONS", "default_phantom", "gelatin_phantom",
+    "ScanRegion", "SCAN_REGIONS", "TissueSlab", "default_phantom", "gelatin_phantom",
     "write_surface_file", "read_surface_file", "SurfaceFileError", "HeightField",
     "JugularCompliance", "jugular_area_fraction", "boussinesq_rect_stress", "collapsed_ellipse",
 ]
@@ -475,6 +475,23 @@ class GelatinPhantom:
         ys = np.arange(self.y_range_m[0] - 0.01, self.y_range_m[1] + 0.01 + spacing_m / 2, spacing_m)
         X, Y = np.meshgrid(xs, ys)
         return HeightField(xs[0], ys[0], spacing_m, spacing_m, self.height(X, Y))
+
+
+@dataclass(frozen=True)
+class TissueSlab:
+    """A homogeneous half-space of soft tissue under a flat skin at z_B = ``top_m`` (m), no
+    anatomy: the target on which speckle statistics (envelope SNR, grain, decorrelation) are
+    measured, as a scanner is checked on a uniform phantom. 0.12 m: the default phantom's skin
+    height, so a probe pose of it serves here too."""
+
+    top_m: float = 0.12
+
+    def height(self, x, y):
+        return np.full(np.shape(x), self.top_m)
+
+    def labels(self, p_B, body_offset_z_m: float = 0.0):
+        p = np.asarray(p_B)
+        return np.where(p[..., 2] - body_offset_z_m <= self.top_m, LABELS["tissue"], LABELS["air"]).astype(np.uint8)
 
 
 def default_phantom() -> AnthropomorphicPhantom:
