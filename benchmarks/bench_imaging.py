@@ -211,7 +211,7 @@ def image_grain(depths_m, frequency_MHz: float = 7.6, n_frames: int = 6, half_ba
                          push_tissue=False)
     im = sim.image
     R = np.diag([1.0, -1.0, -1.0])
-    frames = [sim.envelope(make_T(R, [0.48, y, ph.top])) ** 2 for y in np.linspace(-0.06, -0.02, n_frames)]
+    frames = [sim.envelope(make_T(R, [0.48, y, ph.top_m])) ** 2 for y in np.linspace(-0.06, -0.02, n_frames)]
     out = []
     lags = np.arange(8)
     for z in depths_m:
@@ -242,7 +242,7 @@ def envelope_snr(preset: str, ys=(-0.05, -0.03)) -> float:
     sim = BModeSimulator(ph, replace(PRESETS[preset], noise_dB=-300.0), push_tissue=False)
     out = []
     for y in ys:
-        A = sim.envelope(make_T(np.diag([1.0, -1.0, -1.0]), [0.48, y, ph.top]))[60:400, 20:236]
+        A = sim.envelope(make_T(np.diag([1.0, -1.0, -1.0]), [0.48, y, ph.top_m]))[60:400, 20:236]
         A = A / np.sqrt(np.mean(A ** 2, axis=1, keepdims=True))
         out.append(A.mean() / A.std())
     return float(np.mean(out))

@@ -117,8 +117,8 @@ def test_decorrelation_with_lateral_shift_follows_the_psf(shift_m):
     sig = sim.sigma_lat_m[rows].mean()
     got = []
     for y in (-0.05, -0.03):
-        a = sim.envelope(make_T(R_DOWN, [0.48, y, ph.top]))[rows, cols]
-        b = sim.envelope(make_T(R_DOWN, [0.48 + shift_m, y, ph.top]))[rows, cols]
+        a = sim.envelope(make_T(R_DOWN, [0.48, y, ph.top_m]))[rows, cols]
+        b = sim.envelope(make_T(R_DOWN, [0.48 + shift_m, y, ph.top_m]))[rows, cols]
         got.append(np.corrcoef(a.ravel(), b.ravel())[0, 1])
     theory = float(rayleigh_envelope_correlation(np.exp(-shift_m ** 2 / (4 * sig ** 2))))
     assert abs(np.mean(got) - theory) < 0.1, (np.mean(got), theory)
@@ -133,7 +133,7 @@ def test_envelope_snr_is_rayleigh_at_every_preset(name):
     sim = BModeSimulator(ph, replace(PRESETS[name], noise_dB=-300.0), push_tissue=False)
     snr = []
     for y in (-0.05, -0.03):
-        A = sim.envelope(make_T(R_DOWN, [0.48, y, ph.top]))[60:400, 20:236]
+        A = sim.envelope(make_T(R_DOWN, [0.48, y, ph.top_m]))[60:400, 20:236]
         A = A / np.sqrt(np.mean(A ** 2, axis=1, keepdims=True))
         snr.append(A.mean() / A.std())
     assert np.mean(snr) == pytest.approx(np.sqrt(np.pi / (4 - np.pi)), abs=0.08)
@@ -230,7 +230,7 @@ def test_frequency_changes_speckle_size():
     """Lateral grain scales with the wavelength: the 2-px lateral autocorrelation of the grey
     speckle of homogeneous tissue is larger at 6 than at 13 MHz."""
     g = TissueSlab()
-    T = make_T(R_DOWN, [0.48, -0.05, g.top])
+    T = make_T(R_DOWN, [0.48, -0.05, g.top_m])
 
     def grain(f):
         img = BModeSimulator(g, ImagingSettings(frequency_MHz=f, noise_dB=-300), push_tissue=False).frame(T).astype(float)
