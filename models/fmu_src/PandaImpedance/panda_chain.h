@@ -15,7 +15,6 @@
 #include "panda_dynamics.h"
 #include "panda_math.h"
 
-
 /* ---- reproducible noise: splitmix64 (Steele, Lea, Flood 2014) + Box-Muller ---------------- */
 
 typedef struct {
