@@ -36,6 +36,7 @@ eq. (1) (what ``geometry.frames.camera_to_base`` computes, here per point in the
 from __future__ import annotations
 
 import functools
+import threading
 from dataclasses import dataclass
 
 import numpy as np
@@ -178,6 +179,9 @@ class DepthCamera:
         intrinsics = (float(self.fx_px), float(self.fy_px), float(self.cx_px), float(self.cy_px))
         d_B, hf = scene.rays_B, scene.grid
         grid = (hf.z_m, float(hf.x0_m), float(hf.y0_m), float(hf.dx_m), float(hf.dy_m))
+        # the frame's random draws, in their fixed order, in a second thread while the rays are
+        # cast (numpy's generator and the C kernels both release the GIL): same numbers, less wall
+        draws = _Draws(rng, H * W, noise)
         hit_t, coarse = zbuffer(*grid, scene.cell_error_m, float(self.refine_above_m), R, o, *intrinsics, d_B, W, H,
                                 1e-4, 1e-3)
         # where the 1 mm grid bends too much to stand for the surface, one secant step on the
@@ -187,14 +191,14 @@ class DepthCamera:
         cos_all = incidence(*grid, scene.grad_x, scene.grad_y, o, d_B, hit_t)
         # one dropout draw and one noise draw per pixel: which pixels are kept (a grazing ray
         # more or less) does not shift the noise of the others
-        u = rng.random(H * W)
+        u, normal = draws.result()
         cos_max = float(np.cos(np.radians(self.max_incidence_deg)))
         idx, t, cos_inc, counts = select(hit_t, cos_all, u, float(self.min_range_m), float(self.max_range_m), cos_max,
                                          float(self.dropout_fraction))
         missing = dict(zip(("no_hit", "range", "grazing", "dropout"), map(int, counts)))
         if noise:
             dt = self.depth_noise_sigma_m(t)
-            dt *= rng.standard_normal(H * W)[idx]
+            dt *= normal[idx]
             t += dt
         depth, points_C, points_B, pixels, colors = emit(idx, t, cos_inc, R, o, *intrinsics, W, H, _SKIN_RGB)
         return Capture(depth_m=depth, points_C=points_C, points_B=points_B, colors=colors,
@@ -240,6 +244,30 @@ class DepthCamera:
             ts = t0 - f0 * (t1 - t0) / denom
         good = np.isfinite(ts) & (np.abs(denom) > 1e-12)
         return np.where(good, np.clip(ts, t - 5 * delta, t + 5 * delta), t)
+
+
+class _Draws(threading.Thread):
+    """A frame's random numbers drawn in their own thread: ``n`` uniforms (dropouts), then, with
+    ``noise``, ``n`` standard normals (depth noise), from ``rng``; :meth:`result` waits for them."""
+
+    def __init__(self, rng: np.random.Generator, n: int, noise: bool):
+        super().__init__(name="camera-draws", daemon=True)
+        self._rng, self._n, self._noise = rng, n, noise
+        self._out: tuple | BaseException | None = None
+        self.start()
+
+    def run(self) -> None:
+        try:
+            u = self._rng.random(self._n)
+            self._out = (u, self._rng.standard_normal(self._n) if self._noise else None)
+        except BaseException as exc:  # handed to the caller's thread by result()
+            self._out = exc
+
+    def result(self) -> tuple[np.ndarray, np.ndarray | None]:
+        self.join()
+        if isinstance(self._out, BaseException):
+            raise self._out
+        return self._out
 
 
 def slab_grid(surface, o: np.ndarray, d_B: np.ndarray, ends_B: np.ndarray, max_range_m: float,
