@@ -121,14 +121,17 @@ static bool settable(ModelInstance *inst, const char *fn, const VariableInfo *v)
     return true;
 }
 
-/* The one range check: Reals finite and within [min, max] (min exclusive if min_open),
-   Integers within [min, max]; one wording for every model. */
-static bool in_range(ModelInstance *inst, const VariableInfo *v, double x) {
+#if defined(__GNUC__)
+#define COLD __attribute__((cold, noinline))
+#else
+#define COLD
+#endif
+
+/* The message of a failed range check, out of line: a master sets inputs every step, and the
+   formatting buffer would otherwise cost every set a stack frame and a canary. */
+static COLD void range_error(ModelInstance *inst, const VariableInfo *v, double x) {
     const char *kind = v->causality == C_INPUT ? "input" : "parameter";
-    bool lo = isinf(v->min) || (v->min_open ? x > v->min : x >= v->min);
-    bool hi = isinf(v->max) || x <= v->max;
     char need[96];
-    if ((v->type != T_REAL || isfinite(x)) && lo && hi) return true;
     if (v->type == T_INTEGER && !isinf(v->min) && !isinf(v->max))
         snprintf(need, sizeof need, "an integer in [%g, %g]", v->min, v->max);
     else if (v->type == T_INTEGER)
@@ -142,6 +145,15 @@ static bool in_range(ModelInstance *inst, const VariableInfo *v, double x) {
     else
         snprintf(need, sizeof need, "finite");
     logError(inst, "%s %s = %g is invalid: must be %s", kind, v->name, x, need);
+}
+
+/* The one range check: Reals finite and within [min, max] (min exclusive if min_open),
+   Integers within [min, max]; one wording for every model. */
+static inline bool in_range(ModelInstance *inst, const VariableInfo *v, double x) {
+    bool lo = isinf(v->min) || (v->min_open ? x > v->min : x >= v->min);
+    bool hi = isinf(v->max) || x <= v->max;
+    if ((v->type != T_REAL || isfinite(x)) && lo && hi) return true;
+    range_error(inst, v, x);
     return false;
 }
 
