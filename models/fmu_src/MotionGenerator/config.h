@@ -35,6 +35,9 @@ typedef struct {
     double theta[NJ];       /* θm */
     double c_p[3], c_q[4];  /* the rate-limited pose the model tracks */
     bool approaching;       /* still moving to pose 0 lifted by approach_height */
+    /* the kinematics at kin_theta (model.c, kinematics()): probe position, R, quaternion, J_W */
+    double kin_theta[NJ], kin_p[3], kin_R[9], kin_q[4], kin_J[6 * NJ];
+    bool kin_valid;
     bool initialized;
 } ModelData;
 

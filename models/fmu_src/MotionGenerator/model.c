@@ -60,19 +60,28 @@ static void joint_limits(double *lo, double *hi) {
     panda_limits(NULL, res, iw, w, 0);
 }
 
-/* Pose error (in B) from θm's probe pose to (p, q): [p - p(θ); R(θ) 2 vec(q(θ)^-1 ⊗ q)];
-   also returns that pose (pt, qt) and the Jacobian J_W(θ), from one kinematics evaluation. */
-static double pose_error(const double *theta, const double *p, const double *q, double *e, double *pt,
-                         double *qt, double *J_W) {
-    double R[9], el[3], n = 0.0;
+/* FK, its quaternion and J_W at θm, kept with the θm they belong to: each step's first IK
+   iteration is at the θm the previous step's last one left (the carrot moved, θm did not), so
+   it needs no kinematics; the cached values are those a new evaluation would give, bit for bit. */
+static void kinematics(ModelData *d) {
+    if (d->kin_valid && memcmp(d->kin_theta, d->theta, sizeof d->theta) == 0) return;
+    fk_jac(d->theta, d->kin_p, d->kin_R, d->kin_J);
+    pm_quat_from_R(d->kin_R, d->kin_q);
+    memcpy(d->kin_theta, d->theta, sizeof d->theta);
+    d->kin_valid = true;
+}
+
+/* Pose error (in B) from θm's probe pose to (p, q): [p - p(θ); R(θ) 2 vec(q(θ)^-1 ⊗ q)], from
+   the kinematics at θm (d->kin_*). */
+static double pose_error(ModelData *d, const double *p, const double *q, double *e) {
+    double el[3], n = 0.0;
     int i, j;
-    fk_jac(theta, pt, R, J_W);
-    pm_quat_from_R(R, qt);
-    pm_quat_error(qt, q, el);
+    kinematics(d);
+    pm_quat_error(d->kin_q, q, el);
     for (i = 0; i < 3; i++) {
         double s = 0.0;
-        for (j = 0; j < 3; j++) s += R[i + 3 * j] * el[j];
-        e[i] = p[i] - pt[i];
+        for (j = 0; j < 3; j++) s += d->kin_R[i + 3 * j] * el[j];
+        e[i] = p[i] - d->kin_p[i];
         e[3 + i] = s;
     }
     for (i = 0; i < 6; i++) n += e[i] * e[i];
@@ -81,13 +90,15 @@ static double pose_error(const double *theta, const double *p, const double *q, 
 
 /* Eq. (5): θm follows the carrot (c_p, c_q); returns the remaining pose error (m, rad). */
 static double ik_follow(ModelData *d) {
-    double lo[NJ], hi[NJ], e[6], J[6 * NJ], A[36], q[4], residual;
+    double lo[NJ], hi[NJ], e[6], A[36], q[4], residual;
+    const double *J = d->kin_J;
     int it, i, j, k;
     joint_limits(lo, hi);
     /* Every exit from this loop leaves θm as the last pose_error saw it, so that evaluation's
-       pose is the output FK(θm) and its error the residual: the kinematics once per iteration. */
+       pose is the output FK(θm) and its error the residual: the kinematics once per iteration, and
+       not for the first one, at the θm the previous step left. */
     for (it = 0;; it++) {
-        residual = pose_error(d->theta, d->c_p, d->c_q, e, d->p_ref, q, J);
+        residual = pose_error(d, d->c_p, d->c_q, e);
         if (residual < IK_TOL || it == IK_MAX_ITER - 1) break;
         for (j = 0; j < 6; j++) /* the lower triangle: all pm_cholesky reads */
             for (i = j; i < 6; i++) {
@@ -103,6 +114,8 @@ static double ik_follow(ModelData *d) {
             d->theta[k] = pm_clamp(d->theta[k] + s, lo[k], hi[k]);
         }
     }
+    memcpy(d->p_ref, d->kin_p, sizeof d->p_ref);
+    memcpy(q, d->kin_q, sizeof q);
     pm_quat_follow(d->q_ref, q); /* no sign flips: a master may interpolate it */
     memcpy(d->q_ref, q, sizeof q);
     return residual;
@@ -355,6 +368,7 @@ fmi2Status model_exit_initialization(ModelInstance *inst) {
     double R[9];
     if (load_path(inst) != fmi2OK) return fmi2Error;
     memcpy(d->theta, d->q0, sizeof d->theta);
+    d->kin_valid = false;
     fk(d->theta, d->c_p, R);
     pm_quat_from_R(R, d->c_q);
     memcpy(d->p_ref, d->c_p, sizeof d->p_ref);
