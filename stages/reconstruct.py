@@ -160,10 +160,10 @@ def _job(name: str, compress_jugular: bool, improved: bool):
     return res, t
 
 
-def _clouds_and_pictures(rf, rec, phantom, image, imgs, labs, seg, vol, cloud_stride, ply, step):
-    """The point clouds (PLY unless not ``ply``) and the PNGs of the imaging stage; returns the US
-    cloud, the surface cloud and its source, and the example frames."""
-    zc = zero_columns(imgs)
+def _clouds_and_pictures(rf, rec, phantom, image, imgs, zc, labs, seg, vol, cloud_stride, ply, step):
+    """The point clouds (PLY unless not ``ply``) and the PNGs of the imaging stage (``zc``: the
+    images' zero columns); returns the US cloud, the surface cloud, its source and the example
+    frames."""
     pts, val = us_point_cloud(imgs, rec.frame_T_B_F, rec.T_F_U, image, stride=cloud_stride)
     step("point clouds" if ply else "point clouds (not written: no PLY)")
     if ply:
@@ -210,7 +210,7 @@ def _clouds_and_pictures(rf, rec, phantom, image, imgs, labs, seg, vol, cloud_st
     h = max(xz.shape[0], yz.shape[0])
     pad = lambda a: np.pad(a, ((0, h - a.shape[0]), (0, 4)), constant_values=255)
     _png(rf.volume_slices_png, np.hstack([pad(xz), pad(yz)]))
-    return pts, val, sp, sc, source, examples
+    return pts, sp, source, examples
 
 
 def _volume_and_files(rf, rec, phantom, image, imgs, labs, seg, spacing_m, cloud_stride, ply, step):
@@ -229,8 +229,8 @@ def _volume_and_files(rf, rec, phantom, image, imgs, labs, seg, spacing_m, cloud
         writes = [io.submit(write_volume_nrrd, rf.volume, vol), io.submit(write_mask_nrrd, rf.volume_mask, vol, vol.filled)]
         writes.append(io.submit(write_mask_nrrd, rf.volume_labels, vol,
                                 label_volume(labs, vol, rec.frame_T_B_F, rec.T_F_U, imgs, image)))
-        pts, val, sp, sc, source, examples = _clouds_and_pictures(rf, rec, phantom, image, imgs, labs, seg, vol,
-                                                                  cloud_stride, ply, step)
+        pts, sp, source, examples = _clouds_and_pictures(rf, rec, phantom, image, imgs, zc, labs, seg, vol,
+                                                         cloud_stride, ply, step)
         for w in writes:
             w.result()
     finally:

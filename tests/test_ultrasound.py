@@ -1,5 +1,9 @@
 """B-mode image formation: geometry, zero columns, body-fixed speckle, tissue contrast."""
 
+import functools
+import importlib.util
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -95,6 +99,16 @@ def test_lumen_darker_than_tissue_wall_brighter(neck):
 R_DOWN = np.diag([1.0, -1.0, -1.0])   # z_U down, x_U = +x_B
 
 
+@functools.cache
+def _bench():
+    """benchmarks/bench_imaging.py, whose speckle and PSF measurements these tests assert on."""
+    spec = importlib.util.spec_from_file_location(
+        "bench_imaging", Path(__file__).resolve().parents[1] / "benchmarks" / "bench_imaging.py")
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    return bench
+
+
 def test_speckle_is_fixed_to_the_body():
     """Same body point seen from two frames: probe and body both raised by d -> same image."""
     g = gelatin_phantom()
@@ -127,16 +141,9 @@ def test_decorrelation_with_lateral_shift_follows_the_psf(shift_m):
 @pytest.mark.parametrize("name", sorted(PRESETS))
 def test_envelope_snr_is_rayleigh_at_every_preset(name):
     """Fully developed speckle: envelope mean / std = sqrt(pi / (4 - pi)) = 1.91 (Rayleigh),
-    per row normalised for the depth trend (residual loss, TGC)."""
-    from dataclasses import replace
-    ph = TissueSlab()
-    sim = BModeSimulator(ph, replace(PRESETS[name], noise_dB=-300.0), push_tissue=False)
-    snr = []
-    for y in (-0.05, -0.03):
-        A = sim.envelope(make_T(R_DOWN, [0.48, y, ph.top_m]))[60:400, 20:236]
-        A = A / np.sqrt(np.mean(A ** 2, axis=1, keepdims=True))
-        snr.append(A.mean() / A.std())
-    assert np.mean(snr) == pytest.approx(np.sqrt(np.pi / (4 - np.pi)), abs=0.08)
+    per row normalised for the depth trend (residual loss, TGC): measured as
+    benchmarks/bench_imaging.py --pymust prints it."""
+    assert _bench().envelope_snr(name) == pytest.approx(np.sqrt(np.pi / (4 - np.pi)), abs=0.08)
 
 
 def test_presets_brightness_ordered_as_their_gains(neck):
@@ -255,16 +262,11 @@ def test_psf_within_25_percent_of_pymust_for_the_l11_5v(focused):
     the default transmit focus 20 mm at F# 2; receive F# 1.75) at 10, 20 and 35 mm (before, at
     and beyond the focus), -6 dB widths of a point's envelope, lateral and axial. Small: 9
     lateral positions per depth (~3 s per transmit)."""
-    import importlib.util
     from dataclasses import replace
-    from pathlib import Path
 
     from robust_core.imaging.ultrasound import Probe
     pytest.importorskip("pymust")
-    spec = importlib.util.spec_from_file_location(
-        "bench_imaging", Path(__file__).resolve().parents[1] / "benchmarks" / "bench_imaging.py")
-    bench = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(bench)
+    bench = _bench()
     pr = Probe() if focused else replace(Probe(), transmit_focus_m=np.inf)
     assert not focused or pr.transmit_focus_m == 0.020
     depths = (0.010, 0.020, 0.035)

@@ -17,7 +17,11 @@ import math
 import numpy as np
 from numba import njit
 
-__all__ = ["height_exact", "labels_exact"]
+__all__ = ["CODE_ORDER", "height_exact", "labels_exact"]
+
+CODE_ORDER = ("air", "tissue", "skin", "fat", "muscle", "thyroid", "bone")
+"""The labels the kernels write besides the tubes', in the order of their ``codes`` argument (the
+codes themselves are phantom.LABELS', passed in, so they live in one place)."""
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -25,6 +29,18 @@ def _ss(t):
     """_smoothstep of one value: np.clip(t, 0, 1) then t t (3 - 2 t)."""
     t = min(max(t, 0.0), 1.0)
     return t * t * (3.0 - 2.0 * t)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _plan(x, y, midline):
+    """(u, |u|, s, r) of a point: the terms both passes of the height share (u across the
+    midline, s the neck weight, r the distance across the body's half width)."""
+    u = x - midline
+    au = abs(u)
+    s = _ss((y - 0.0) / 0.05)
+    half_width = 0.175 * (1 - s) + 0.075 * s
+    r = min(max(au / half_width, 0.0), 1.0)
+    return u, au, s, r
 
 
 @njit(cache=True, error_model="numpy")
@@ -41,12 +57,8 @@ def _height_args(x, y, midline, args):
         n_chest += s != 1.0
         n_neck += s != 0.0
     for i in range(x.size):
-        u = x[i] - midline
         yy = y[i]
-        au = abs(u)
-        s = _ss((yy - 0.0) / 0.05)
-        half_width = 0.175 * (1 - s) + 0.075 * s
-        r = min(max(au / half_width, 0.0), 1.0)
+        u, au, s, r = _plan(x[i], yy, midline)
         args[7, i] = 1.0 - r * r
         v = u / 0.014
         args[0, i] = -v * v
@@ -73,13 +85,9 @@ def _height_combine(x, y, midline, bed_z, y_lo, y_hi, f, out):
     """phantom.height from the transcendentals f (exp of args[:7], pow, cos), term by term in
     numpy's order (each ``z +=`` a separate rounding)."""
     for i in range(x.size):
-        u = x[i] - midline
         yy = y[i]
-        au = abs(u)
-        s = _ss((yy - 0.0) / 0.05)
-        half_width = 0.175 * (1 - s) + 0.075 * s
+        u, au, s, r = _plan(x[i], yy, midline)
         top = 0.115 * (1 - s) + 0.088 * s + 0.008 * (1 - s) * _ss(-yy / 0.2)
-        r = min(max(au / half_width, 0.0), 1.0)
         z = top * f[7, i]
         chest = 1.0 - s
         if chest != 0.0:            # (else f[0..2], f[8] may not have been taken)
@@ -122,26 +130,27 @@ def _round_half_even(v):
 
 
 @njit(cache=True, error_model="numpy")
-def _layers(x, y, z, h, midline, bed_z, skin_m, fat_m, muscle_m, tubes, lab, near, cx):
-    """Labels up to the tubes (air/tissue, muscle, fat, skin, thyroid) and, per tube t, which
-    points are within its reach (near[t]) with the centre's x (cx[t]) for the height lookup."""
+def _layers(x, y, z, h, midline, bed_z, skin_m, fat_m, muscle_m, tubes, codes, lab, near, cx):
+    """Labels up to the tubes (air/tissue, muscle, fat, skin, thyroid; their codes ``codes``, in
+    the order of CODE_ORDER) and, per tube t, which points are within its reach (near[t]) with the
+    centre's x (cx[t]) for the height lookup."""
     for i in range(x.size):
         xi, yi, zi, hi = x[i], y[i], z[i], h[i]
         inside = zi <= hi
         body = inside and (hi > bed_z)
         d = hi - zi
-        lab[i] = 1 if inside else 0
+        lab[i] = codes[1] if inside else codes[0]
         u = xi - midline
         au = abs(u)
         if body:
             scm = (yi > 0.03) and (au > 0.010) and (au < 0.048)
             pec = (yi < -0.01) and (au > 0.022) and (au < 0.16)
             if (scm or pec) and d > fat_m and d <= muscle_m:
-                lab[i] = 11
+                lab[i] = codes[4]
             if d > skin_m and d <= fat_m:
-                lab[i] = 10
+                lab[i] = codes[3]
             if d <= skin_m:
-                lab[i] = 2
+                lab[i] = codes[2]
             if au <= 0.011 and abs(yi - 0.105) <= 0.022 and abs(d - 0.014) <= 0.0055:
                 q = (yi - 0.105) / 0.022
                 w = (d - 0.0140) / 0.0055
@@ -149,7 +158,7 @@ def _layers(x, y, z, h, midline, bed_z, skin_m, fat_m, muscle_m, tubes, lab, nea
                 a = (u + 0.0055) / 0.0055
                 b = (u - 0.0055) / 0.0055
                 if a * a + rest <= 1.0 or b * b + rest <= 1.0:
-                    lab[i] = 12
+                    lab[i] = codes[5]
         for t in range(tubes.shape[0]):
             xc0 = tubes[t, 0] + tubes[t, 1] * yi
             near[t, i] = inside and yi >= tubes[t, 7] and yi <= tubes[t, 8] and \
@@ -158,9 +167,9 @@ def _layers(x, y, z, h, midline, bed_z, skin_m, fat_m, muscle_m, tubes, lab, nea
 
 
 @njit(cache=True, error_model="numpy")
-def _tubes_bones(x, y, z, h, midline, tubes, near, hc, lab):
+def _tubes_bones(x, y, z, h, midline, tubes, codes, near, hc, lab):
     """The tubes' walls and lumens (hc[t]: the skin height over tube t's centre at the point's
-    y), then the ribs and the clavicles, in phantom.labels' order."""
+    y), then the ribs and the clavicles (codes[6]), in phantom.labels' order."""
     for i in range(x.size):
         xi, yi, zi, hi = x[i], y[i], z[i], h[i]
         for t in range(tubes.shape[0]):
@@ -183,30 +192,30 @@ def _tubes_bones(x, y, z, h, midline, tubes, near, hc, lab):
             p = (yi - rib_y) / 0.006
             q = (zi - (hi - 0.014)) / 0.004
             if p * p + q * q <= 1.0:
-                lab[i] = 7
+                lab[i] = codes[6]
         if au > 0.025 and au < 0.16 and abs(zi - (hi - 0.010)) <= 0.006:
             clav_y = 0.004 + 0.12 * max(au - 0.025, 0.0)
             p = (yi - clav_y) / 0.007
             q = (zi - (hi - 0.010)) / 0.006
             if p * p + q * q <= 1.0:
-                lab[i] = 7
+                lab[i] = codes[6]
 
 
-def labels_exact(x, y, z, midline, bed_z, y_range, skin_m, fat_m, muscle_m, tubes) -> np.ndarray:
+def labels_exact(x, y, z, midline, bed_z, y_range, skin_m, fat_m, muscle_m, tubes, codes) -> np.ndarray:
     """AnthropomorphicPhantom.labels of 1-D float64 x, y, z (z with the body offset taken off),
     bit for bit. ``tubes`` (n, 10): x_at_y0, x_slope, depth, a, b, wall, wall_label, y_min,
-    y_max, lumen_label (the labels' numeric codes, phantom.LABELS)."""
+    y_max, lumen_label; ``codes``: phantom.LABELS of the names in CODE_ORDER (int64)."""
     n = x.size
     h = height_exact(x, y, midline, bed_z, y_range)
     lab = np.empty(n, dtype=np.uint8)
     nt = tubes.shape[0]
     near = np.empty((nt, n), dtype=np.bool_)
     cx = np.empty((nt, n))
-    _layers(x, y, z, h, midline, bed_z, skin_m, fat_m, muscle_m, tubes, lab, near, cx)
+    _layers(x, y, z, h, midline, bed_z, skin_m, fat_m, muscle_m, tubes, codes, lab, near, cx)
     hc = np.zeros((nt, n))
     for t in range(nt):
         idx = np.flatnonzero(near[t])
         if idx.size:
             hc[t, idx] = height_exact(cx[t, idx], y[idx], midline, bed_z, y_range)
-    _tubes_bones(x, y, z, h, midline, tubes, near, hc, lab)
+    _tubes_bones(x, y, z, h, midline, tubes, codes, near, hc, lab)
     return lab

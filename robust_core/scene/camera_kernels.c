@@ -1,7 +1,7 @@
 /*
  * The depth camera's ray caster in C (robust_core/scene/camera.py loads it through
- * robust_core/native.py and documents the model). A line-for-line port of the numba kernels it
- * replaced (kept as robust_core/scene/_camera_numba.py, the fallback without a C compiler and
+ * robust_core/native.py and documents the model). A port of the numba kernels it
+ * replaced (kept as robust_core/scene/camera_numba.py, the fallback without a C compiler and
  * the reference tests/test_camera_kernels.py compares against): the same operations in the
  * same order, compiled without fast-math or FMA contraction (-ffp-contract=off), so both give
  * the same bits. Arrays are C-contiguous doubles unless said otherwise; the caller allocates.
@@ -15,6 +15,19 @@ static inline double dmin4(double a, double b, double c, double d) { return dmin
 static inline double dmax4(double a, double b, double c, double d) { return dmax(dmax(dmax(a, b), c), d); }
 static inline long lmax(long a, long b) { return a > b ? a : b; }
 static inline long lmin(long a, long b) { return a < b ? a : b; }
+
+/* Cut the ray's t-interval [*te, *tx] to one axis's slab lo <= t r <= lo + w (lo: the cell's
+   lower edge relative to the ray's origin; inv = 1/r). False when the ray runs parallel to the
+   slab outside it. */
+static inline int slab(double r, double lo, double w, double inv, double *te, double *tx) {
+    if (r != 0.0) {
+        double ta = lo * inv, tb = (lo + w) * inv;
+        *te = dmax(*te, dmin(ta, tb));
+        *tx = dmin(*tx, dmax(ta, tb));
+        return 1;
+    }
+    return !(lo > 0.0 || lo + w < 0.0);
+}
 
 /* d (H W, 5): every pixel's ray direction in B scaled to unit depth z_C, and 1/d_x, 1/d_y. */
 void camera_pixel_rays(const double *R, double fx, double fy, double cx, double cy, long W, long H, double *d) {
@@ -86,21 +99,7 @@ void camera_zbuffer(const double *z, long ny, long nx, double x0, double y0, dou
                     double rx = dk[0], ry = dk[1], rz = dk[2];
                     /* the ray's t-interval over the cell, cut at the best hit so far */
                     double te = t_min, tx = t[k];
-                    if (rx != 0.0) {
-                        double ta = X0 * dk[3], tb = (X0 + dx) * dk[3];
-                        te = dmax(te, dmin(ta, tb));
-                        tx = dmin(tx, dmax(ta, tb));
-                    } else if (X0 > 0.0 || X0 + dx < 0.0) {
-                        continue;
-                    }
-                    if (ry != 0.0) {
-                        double ta = Y0 * dk[4], tb = (Y0 + dy) * dk[4];
-                        te = dmax(te, dmin(ta, tb));
-                        tx = dmin(tx, dmax(ta, tb));
-                    } else if (Y0 > 0.0 || Y0 + dy < 0.0) {
-                        continue;
-                    }
-                    if (te > tx)
+                    if (!slab(rx, X0, dx, dk[3], &te, &tx) || !slab(ry, Y0, dy, dk[4], &te, &tx) || te > tx)
                         continue;
                     double A = c_ * rx * ry;
                     double B = rz - a_ * rx - b_ * ry;

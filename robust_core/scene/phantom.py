@@ -174,7 +174,7 @@ class AnthropomorphicPhantom:
         Compiled (robust_core.scene._phantom_kernels: the same arithmetic in the same order, and
         numpy's own exp/pow/cos), bit for bit :meth:`labels_numpy`, the definition, ~5x faster:
         the B-mode simulator labels ~10^4 points a frame."""
-        from ._phantom_kernels import labels_exact
+        from ._phantom_kernels import CODE_ORDER, labels_exact
         p = np.asarray(p_B, dtype=float)
         if p.shape[-1:] != (3,):
             raise UserError(f"phantom labels: points must have shape (..., 3), got {p.shape}")
@@ -185,7 +185,7 @@ class AnthropomorphicPhantom:
         tubes = np.array([[t.x_at_y0_m, t.x_slope, t.depth_m, t.a_m, t.b_m, t.wall_m, t.wall_label,
                            t.y_min_m, t.y_max_m, t.lumen_label] for t in self.tubes], dtype=float).reshape(-1, 10)
         lab = labels_exact(x, y, z, MIDLINE_X_M, BED_Z_M, self.y_range_m, SKIN_THICKNESS_M, FAT_BOTTOM_M,
-                           MUSCLE_BOTTOM_M, tubes)
+                           MUSCLE_BOTTOM_M, tubes, np.array([LABELS[n] for n in CODE_ORDER], dtype=np.int64))
         return lab.reshape(p.shape[:-1])
 
     def labels_numpy(self, p_B: np.ndarray, body_offset_z_m: float = 0.0) -> np.ndarray:
