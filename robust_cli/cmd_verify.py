@@ -1,21 +1,36 @@
 """``robust verify SPEC.toml --out DIR``: requirements-based verification (verify/).
 
-Exit codes: 0 every requirement holds, 1 one does not, 2 a bad requirements file or option
-(one line per mistake, nothing written). ``robust verify --list-signals`` lists the signals an STL
-formula may name, with their units, and the analysis quantities.
+Exit codes (a CI can branch on them): 0 every requirement holds, 1 one is violated, 2 a bad
+requirements file or option (one line per mistake, nothing written), 3 one is inconclusive and none
+violated (more samples would decide it: the verdict says how many), 4 the tool itself failed (its
+traceback in DIR/error.txt), 130 interrupted. ``robust verify --list-signals`` lists the signals an
+STL formula may name, with their units, and the analysis quantities.
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 import sys
+import traceback
 from pathlib import Path
+
+EXIT_INCONCLUSIVE, EXIT_TOOL_FAILED = 3, 4
+
+EPILOG = """exit codes: 0 every requirement holds; 1 some requirement is violated; 2 a bad spec or usage;
+3 some requirement is inconclusive and none is violated; 4 the tool itself failed; 130 interrupted"""
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.epilog = EPILOG
+    p.formatter_class = argparse.RawDescriptionHelpFormatter
     p.add_argument("spec", nargs="?", type=Path, help="requirements file (TOML; see verify/spec.py)")
-    p.add_argument("--out", type=Path, metavar="DIR", help="output folder (a rerun resumes)")
-    p.add_argument("--samples", type=int, default=None, metavar="N", help="Monte Carlo samples (default: the spec's)")
+    p.add_argument("--out", type=Path, metavar="DIR", help="output folder (a rerun resumes; an earlier verdict's "
+                                                           "counterexamples and report are removed first)")
+    p.add_argument("--samples", type=_samples, default=None, metavar="N|auto",
+                   help="Monte Carlo samples, or 'auto': sample until every requirement is decided (default: the spec's)")
+    p.add_argument("--max-samples", type=int, default=None, metavar="N",
+                   help="with --samples auto: the most samples drawn (default: the spec's max_samples, 1000)")
     p.add_argument("--seed", type=int, default=None, metavar="S", help="seed of the samples and the optimiser")
     p.add_argument("--budget", type=int, default=None, metavar="B",
                    help="falsification runs per requirement (default: the spec's; 0: off)")
@@ -29,7 +44,17 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--quiet", action="store_true", help="no progress lines")
 
 
+def _samples(text: str) -> int | str:
+    if text == "auto":
+        return "auto"
+    try:
+        return int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a whole number or 'auto', got {text!r}") from None
+
+
 def run(args: argparse.Namespace) -> int:
+    from robust_core.errors import UserError
     from verify.spec import SpecError
 
     if args.list_signals:
@@ -46,25 +71,69 @@ def run(args: argparse.Namespace) -> int:
             raise SpecError(["a requirements file SPEC.toml is required (or --list-signals)"])
         if args.out is None:
             raise SpecError(["--out DIR is required"])
+        from robust_core.io.outdir import check_out_dir
         from verify.engine import override
         from verify.spec import load_spec
 
-        spec = override(load_spec(args.spec), samples=args.samples, seed=args.seed, budget=args.budget,
-                        sobol_n=args.sobol_n, workers=args.workers)
+        spec = override(load_spec(args.spec), samples=args.samples, max_samples=args.max_samples, seed=args.seed,
+                        budget=args.budget, sobol_n=args.sobol_n, workers=args.workers)
+        check_out_dir(args.out)
     except SpecError as exc:
         for line in exc.errors:
             print(f"robust verify: error: {line}", file=sys.stderr)
         return 2
+    except (UserError, OSError) as exc:
+        print(f"robust verify: error: {exc}", file=sys.stderr)
+        return 2
     from verify.engine import run_verify
 
-    verdict = run_verify(spec, args.out, scheduler=args.scheduler, progress=not args.quiet)
-    if not args.no_report:
-        from reports.verdict_report import write_verdict_report
+    try:
+        verdict = run_verify(spec, args.out, scheduler=args.scheduler, progress=not args.quiet)
+        if not args.no_report:
+            from reports.verdict_report import write_verdict_report
 
-        for path in write_verdict_report(args.out):
-            print(path)
-    for name, r in verdict["requirements"].items():
-        print(f"{'PASS' if r['holds'] else 'FAIL'} {name}: rho nominal {r['rho_nominal']} {r['unit']}, "
-              f"P(violation) {r['p_violation']} [{r['ci_low']}, {r['ci_high']}], worst rho {r['worst_rho']}")
+            for path in write_verdict_report(args.out):
+                print(path)
+    except KeyboardInterrupt:
+        raise
+    except UserError as exc:  # a bad input found on the way (an unreachable scheduler): named, not a crash
+        print(f"robust verify: error: {exc}", file=sys.stderr)
+        return 2
+    except Exception as exc:  # the tool failed: one line here, the traceback in the folder
+        log = Path(args.out) / "error.txt"
+        try:
+            log.write_text(traceback.format_exc())
+        except OSError:
+            log = None
+        print(f"robust verify: error: the tool failed: {type(exc).__name__}: {exc}"
+              + (f" (traceback in {log})" if log else ""), file=sys.stderr)
+        return EXIT_TOOL_FAILED
+    print_verdict(verdict)
     print(args.out / "verdict.json")
     return int(verdict["exit_code"])
+
+
+def _num(x, digits: int = 3) -> str:
+    """A number for people: ``digits`` significant digits, inf, or "no data"."""
+    if x is None:
+        return "no data"
+    x = float(x)
+    if not math.isfinite(x):
+        return "inf" if x > 0 else ("-inf" if x < 0 else "no data")
+    return f"{x:.{digits}g}"
+
+
+def print_verdict(verdict: dict) -> None:
+    """One line per requirement: verdict, bounds against the threshold, and every smallest ρ."""
+    for name, r in verdict["requirements"].items():
+        unit = r["unit"]
+        rhos = [f"nominal {_num(r['rho_nominal'])} {unit}", f"worst sample {_num(r['worst_rho'])} {unit}"]
+        if r.get("falsification_min_rho") is not None:
+            rhos.append(f"falsifier {_num(r['falsification_min_rho'])} {unit}")
+        need = r.get("samples_needed")
+        print(f"{r['verdict'].upper()} {name} ({r['quantifier']}): P(violation) in [{_num(r['p_lower'], 2)}, "
+              f"{_num(r['p_upper'], 2)}] (one-sided {_num(100 * r['confidence'], 3)} %) vs {_num(r['probability_threshold'], 2)}"
+              f"; rho {', '.join(rhos)}" + (f"; about {need} samples would decide it" if need else "")
+              + f"; {len(r.get('counterexamples') or [])} counterexample(s)")
+    if verdict.get("warnings"):
+        print("warnings (runs): " + ", ".join(f"{k} {v}" for k, v in sorted(verdict["warnings"].items())))

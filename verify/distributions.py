@@ -1,5 +1,6 @@
 """Uncertain parameters: bounded distributions (scipy.stats), sampled through their quantile
-function, and the Clopper-Pearson interval of a violation probability.
+function, epistemic intervals (a fixed value nobody knows: no distribution), and the exact
+(Clopper-Pearson) bounds of a violation probability.
 
 Every distribution lives on its bounds [low, high]: ``uniform``; ``normal`` (mean, std) and
 ``lognormal`` (mu, sigma of ln x) truncated to the bounds; ``triangular`` (mode). Samples are
@@ -17,7 +18,11 @@ from scipy import stats
 
 from robust_core.errors import UserError
 
-__all__ = ["Parameter", "DISTRIBUTIONS", "clopper_pearson", "sample_unit", "to_points"]
+__all__ = ["Parameter", "DISTRIBUTIONS", "NATURES", "clopper_pearson", "one_sided_bounds", "sample_unit", "to_points"]
+
+NATURES = ("aleatory", "epistemic")
+"""aleatory: varies run to run, drawn from its distribution; epistemic: one fixed value inside an
+interval that nobody knows, never drawn: the verdict is taken at the worst of the interval's corners."""
 
 DISTRIBUTIONS = {
     "uniform": (),
@@ -37,6 +42,12 @@ class Parameter:
     high: float
     shape: dict[str, float] = field(default_factory=dict)
     nominal: float | None = None
+    nature: str = "aleatory"
+    """'aleatory' (``distribution`` holds) or 'epistemic' (an interval: ``distribution`` is 'interval')."""
+
+    @property
+    def epistemic(self) -> bool:
+        return self.nature == "epistemic"
 
     def check(self) -> None:
         """UserError naming the key for a distribution that does not fit its bounds."""
@@ -44,6 +55,8 @@ class Parameter:
         if not (np.isfinite(lo) and np.isfinite(hi)) or not lo < hi:
             raise UserError(f"parameter {k!r}: need finite low < high, got low = {lo!r}, high = {hi!r}")
         s = self.shape
+        if self.epistemic:
+            return
         if self.distribution == "normal":
             if not s["std"] > 0:
                 raise UserError(f"parameter {k!r}: std must be > 0, got {s['std']!r}")
@@ -91,8 +104,11 @@ def sample_unit(n: int, dim: int, seed: int) -> np.ndarray:
 
 
 def to_points(params: list[Parameter], u: np.ndarray) -> list[dict[str, float]]:
-    """Parameter points (key -> value) from unit-cube rows u (n, len(params))."""
-    cols = [p.ppf(u[:, i]) for i, p in enumerate(params)]
+    """Parameter points (key -> value) from unit-cube rows u (n, len(params)); an epistemic
+    parameter maps u linearly onto its interval (used only by the box searches and the Sobol
+    design, which state that they treat an interval as uniform)."""
+    cols = [p.low + np.asarray(u[:, i], dtype=float) * (p.high - p.low) if p.epistemic else p.ppf(u[:, i])
+            for i, p in enumerate(params)]
     return [{p.key: float(c[j]) for p, c in zip(params, cols)} for j in range(u.shape[0])]
 
 
@@ -102,3 +118,19 @@ def clopper_pearson(k: int, n: int, confidence: float = 0.95) -> tuple[float, fl
         return (0.0, 1.0)
     ci = stats.binomtest(int(k), int(n)).proportion_ci(confidence_level=confidence, method="exact")
     return float(ci.low), float(ci.high)
+
+
+def one_sided_bounds(k: int, n: int, confidence: float = 0.95) -> tuple[float, float]:
+    """Exact one-sided bounds (lower, upper) of a binomial proportion from k events in n trials,
+    each at ``confidence``: P(p >= lower) >= confidence and P(p <= upper) >= confidence
+    (Clopper & Pearson, Biometrika 1934: the beta quantiles; lower = 0 when k = 0, upper = 1
+    when k = n). With k = 0 the upper bound is 1 - (1 - confidence)^(1/n): the "rule of three"
+    3/n at 95 %."""
+    from scipy.special import betaincinv
+
+    if n <= 0:
+        return 0.0, 1.0
+    a = 1.0 - confidence
+    lower = 0.0 if k <= 0 else float(betaincinv(k, n - k + 1, a))
+    upper = 1.0 if k >= n else float(betaincinv(k + 1, n - k, confidence))
+    return lower, upper

@@ -17,14 +17,14 @@ import functools
 import json
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from robust_core.errors import atomic_write_text
 
 __all__ = ["Sample", "CosimEvaluator", "FunctionEvaluator", "evaluate_point", "write_params_file",
-           "read_params_file", "analysis_region", "BULKY_FILES"]
+           "read_params_file", "analysis_region", "BULKY_FILES", "encode_rho", "decode_rho"]
 
 BULKY_FILES = ("system_ssp", "surface_bin", "results_npz", "record")
 """RunFolder files of a point removed after its evaluation unless traces are kept (~2.8 MB a point)."""
@@ -37,6 +37,11 @@ class Sample:
     """Requirement name -> ρ; None when the point failed."""
     dir: Path | None = None
     error: str = ""
+    warnings: tuple[str, ...] = ()
+    """The kinds of the run's metrics.json warnings (``warning_kinds``), one per warning."""
+    flags: dict[str, list[str]] = field(default_factory=dict)
+    """Requirement name -> the monitor's flags on this run (``verify.stl.FLAGS``; analysis
+    requirements: 'no-crossover' for a margin without crossover, ρ = +inf)."""
 
 
 def analysis_region(scenario: str) -> str:
@@ -63,24 +68,29 @@ def evaluate_point(point_dir: str, metrics: dict[str, Any], *, requirements: tup
 
     from .analysis_req import analysis_rho, analysis_values, parse_analysis
     from .signals import load_trace
-    from .stl import parse_stl, robustness
+    from .stl import monitor, parse_stl
 
     out = Path(point_dir)
     rho: dict[str, float] = {}
+    flags: dict[str, list[str]] = {}
     values = None
     stl = {name: parse_stl(text) for name, kind, text in requirements if kind == "stl"}
     if stl:
         trace = load_trace(out, sorted({sig for r in stl.values() for sig in r.signals}))
     for name, kind, text in requirements:
         if kind == "stl":
-            rho[name] = robustness(stl[name], trace)
+            rho[name], flags[name] = monitor(stl[name], trace)
         else:
             if values is None:
                 params = SimParams.from_dict(json.loads(RunFolder(out).params.read_text()))
                 values = analysis_values(params, region)
             rho[name] = analysis_rho(parse_analysis(text), values)
-    atomic_write_text(out / rho_file(requirements), json.dumps({"requirements": requirements, "rho": rho,
-                                                                "analysis": values}, indent=2))
+            flags[name] = ["no-crossover"] if rho[name] == math.inf else []
+    warnings = list(metrics.get("warnings") or [])
+    kinds = list(metrics.get("warning_kinds") or ["unclassified"] * len(warnings))
+    doc = {"requirements": requirements, "rho": {k: encode_rho(v) for k, v in rho.items()}, "analysis": values,
+           "flags": flags, "warning_kinds": kinds, "warnings": warnings}
+    atomic_write_text(out / rho_file(requirements), json.dumps(doc, indent=2))
     if not keep_traces:
         for f in BULKY_FILES:
             getattr(RunFolder(out), f).unlink(missing_ok=True)
@@ -147,8 +157,9 @@ class CosimEvaluator:
         for p, row in zip(points, res.rows):
             d = Path(folder) / "points" / row["point"]
             if row["status"] == "ok":
-                rho = json.loads((d / rho_file(reqs)).read_text())["rho"]
-                out.append(Sample(p, {k: float(v) for k, v in rho.items()}, d))
+                doc = json.loads((d / rho_file(reqs)).read_text())
+                out.append(Sample(p, {k: decode_rho(v) for k, v in doc["rho"].items()}, d,
+                                  warnings=tuple(doc.get("warning_kinds", ())), flags=doc.get("flags", {})))
             else:
                 out.append(Sample(p, None, d, str(row.get("error", "")) or "not run"))
         return out
@@ -173,6 +184,22 @@ class FunctionEvaluator:
         return out
 
 
+def encode_rho(x: float | None) -> float | str | None:
+    """ρ for JSON: a finite float as is, ±inf as the strings "inf" / "-inf", NaN as "nan"; None
+    (not computed) stays null."""
+    if x is None:
+        return None
+    x = float(x)
+    if math.isfinite(x):
+        return x
+    return "nan" if math.isnan(x) else ("inf" if x > 0 else "-inf")
+
+
+def decode_rho(x: float | str | None) -> float | None:
+    """The inverse of :func:`encode_rho`."""
+    return None if x is None else float(x)
+
+
 def violated(sample: Sample, name: str) -> bool:
     """A failed point counts as a violation (it did not show the requirement holds)."""
     return sample.rho is None or not (sample.rho[name] >= 0)
@@ -183,15 +210,19 @@ def rho_or_nan(sample: Sample, name: str) -> float:
 
 
 def write_params_file(path: Path, scenario: str, duration_s: float | None, point_dir: Path,
-                      extra: dict[str, Any] | None = None) -> Path:
+                      extra: dict[str, Any] | None = None, point: dict[str, Any] | None = None) -> Path:
     """A replayable parameter file of the co-simulated point in ``point_dir``: the scenario, its
     run length and every parameter of the run as it was (params.json); ``robust scan --params
     FILE`` reruns it bit for bit."""
     from cosim.run import DEFAULT_STEP_S
     from robust_core.io.run_folder import RunFolder
 
-    params = json.loads(RunFolder(point_dir).params.read_text())
-    values = {f"{g}.{k}": v for g, d in params.items() for k, v in d.items()}
+    params_json = RunFolder(point_dir).params if point_dir is not None else None
+    if params_json is not None and params_json.is_file():
+        params = json.loads(params_json.read_text())
+        values = {f"{g}.{k}": v for g, d in params.items() for k, v in d.items()}
+    else:  # the run failed before it wrote its parameters: its scenario's changes replay it
+        values = dict(point or {})
     doc = {"scenario": scenario, "duration_s": duration_s, "step_size_s": DEFAULT_STEP_S, "values": values,
            **(extra or {})}
     return atomic_write_text(path, json.dumps(doc, indent=2))

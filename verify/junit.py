@@ -1,4 +1,8 @@
-"""The verdict as JUnit XML (one test case per requirement), for CI dashboards."""
+"""The verdict as JUnit XML (one test case per requirement), for CI dashboards.
+
+A violated requirement is a ``<failure>``, an inconclusive one ``<skipped>`` with the samples
+that would decide it, one that holds a plain test case; each carries the verdict's reason.
+"""
 
 from __future__ import annotations
 
@@ -13,24 +17,28 @@ def _fmt(x: Any) -> str:
 
 
 def junit_xml(verdict: dict[str, Any]) -> str:
-    """``<testsuite name="robust verify">`` with a ``<testcase>`` per requirement; a requirement
-    that does not hold carries a ``<failure>`` saying why (ρ nominal, P(violation) and its bound)."""
+    """``<testsuite name="robust verify">`` with a ``<testcase>`` per requirement."""
     reqs = verdict["requirements"]
-    failures = sum(not r["holds"] for r in reqs.values())
+    failures = sum(r.get("verdict") == "violated" for r in reqs.values())
+    skipped = sum(r.get("verdict") == "inconclusive" for r in reqs.values())
     suite = ET.Element("testsuite", name="robust verify", tests=str(len(reqs)), failures=str(failures),
-                       errors="0", time=f"{verdict['timings'].get('total_s', 0.0):.3f}")
+                       errors="0", skipped=str(skipped), time=f"{verdict['timings'].get('total_s', 0.0):.3f}")
     props = ET.SubElement(suite, "properties")
-    for k in ("spec", "spec_sha256", "scenario", "samples", "seed", "probability_threshold"):
+    for k in ("spec", "spec_sha256", "scenario", "samples", "seed", "probability_threshold", "confidence"):
         ET.SubElement(props, "property", name=k, value=_fmt(verdict.get(k)))
     for name, r in reqs.items():
         case = ET.SubElement(suite, "testcase", classname=f"verify.{verdict['scenario']}", name=name)
-        text = (f"{r['kind']}: {r['formula']}; rho nominal {_fmt(r['rho_nominal'])} {r['unit']}; "
-                f"P(violation) {_fmt(r['p_violation'])} [{_fmt(r['ci_low'])}, {_fmt(r['ci_high'])}]; "
-                f"worst rho {_fmt(r['worst_rho'])}")
-        if not r["holds"]:
-            why = ("nominal run violates it" if not r["holds_nominal"] else
-                   f"P(violation) upper bound {_fmt(r['ci_high'])} > threshold {verdict['probability_threshold']}")
-            ET.SubElement(case, "failure", message=why, type="RequirementViolated").text = text
+        text = (f"{r['kind']} ({r.get('quantifier')}): {r['formula']}; verdict {r.get('verdict')}: {r.get('reason')}; "
+                f"rho nominal {_fmt(r['rho_nominal'])} {r['unit']}; P(violation) {_fmt(r['p_violation'])}, one-sided "
+                f"{_fmt(r.get('confidence'))} bounds [{_fmt(r.get('p_lower'))}, {_fmt(r.get('p_upper'))}] against "
+                f"{_fmt(r.get('probability_threshold'))}; worst rho {_fmt(r['worst_rho'])}; falsification min rho "
+                f"{_fmt(r.get('falsification_min_rho'))}")
+        if r.get("verdict") == "violated":
+            ET.SubElement(case, "failure", message=str(r.get("reason")), type="RequirementViolated").text = text
+        elif r.get("verdict") == "inconclusive":
+            need = r.get("samples_needed")
+            msg = f"inconclusive: {r.get('reason')}" + ("" if need is None else f" (samples needed: {need})")
+            ET.SubElement(case, "skipped", message=msg).text = text
         else:
             ET.SubElement(case, "system-out").text = text
     ET.indent(suite)

@@ -1,7 +1,8 @@
 """pytest support: ``pytest_plugins = ["verify.pytest_plugin"]`` in a conftest.py gives the
 fixture ``verify_spec``, a cached :func:`verify.verify` whose runs go into one folder per test
 session (``pytest``'s cache dir, so they survive between sessions too; a session folder when
-the cache plugin is off)::
+the cache plugin is off), keyed on the spec, the options, the code's version and the FMUs'
+checksums (``verify.api.cache_key``)::
 
     def test_force_band(verify_spec):
         result = verify_spec("examples/verify_moving_chest.toml", samples=200)
@@ -24,16 +25,12 @@ def verify_spec(request, tmp_path_factory):
     root = cache.mkdir("robust_verify") if cache is not None else tmp_path_factory.mktemp("robust_verify")
 
     def run(spec_path, **options):
-        import hashlib
-        import json
-
+        from .api import cache_key
         from .engine import override
         from .spec import load_spec
 
         spec = override(load_spec(spec_path), **{k: options[k] for k in ("samples", "seed", "budget", "sobol_n",
                                                                             "workers") if k in options})
-        tag = hashlib.sha256((spec.sha256 + json.dumps(
-            [spec.samples, spec.seed, spec.falsification_budget, spec.sobol_n])).encode()).hexdigest()[:16]
-        return verify(spec_path, root / tag, **options)
+        return verify(spec_path, root / cache_key(spec), **options)
 
     return run

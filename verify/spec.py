@@ -3,10 +3,13 @@
 Form (every key but ``scenario`` and one requirement optional; SI units as the keys say)::
 
     scenario = "moving-chest"          # robust scan --list
-    samples = 200                      # Monte Carlo samples N > 0 (default 100)
+    samples = 200                      # Monte Carlo samples N > 0 (default 100), or "auto" (sequential)
+    max_samples = 2000                 # with samples = "auto": the most it may draw (default 1000)
     seed = 0                           # seed of the samples and of the optimiser
     duration_s = 22.0                  # run length override (s); default the scenario's
-    probability_threshold = 0.05       # a requirement holds if its P(violation) upper 95 % bound <= this
+    probability_threshold = 0.05       # default of every requirement's threshold p, in (0, 1)
+    confidence = 0.95                  # default of every requirement's one-sided bounds, in (0, 1)
+    sample_failures = "violation"      # a sample whose set-up or simulation fails: "violation" | "exclude"
     workers = 2                        # local worker processes
 
     [set]                              # fixed overrides of every run (any SimParams key)
@@ -18,17 +21,43 @@ Form (every key but ``scenario`` and one requirement optional; SI units as the k
     high = 1200.0
     nominal = 700.0                    # the nominal run's value (default: scenario/[set] value)
 
+    [parameters."contact.friction_coefficient"]
+    nature = "epistemic"               # a fixed value nobody knows: an interval, no distribution;
+    low = 0.02                         #   Monte Carlo runs at each corner of the epistemic box
+    high = 0.30                        #   and the verdict is the worst (the upper probability)
+
     [requirements.force_band]
     stl = "always[scan] (F_zU >= 3.0 and F_zU <= 10.0)"   # robust verify --list-signals
+    quantifier = "probabilistic"       # P(violation) <= p (default) | "worst-case": for every
+                                       #   admissible parameter (any counterexample violates it)
+    probability_threshold = 0.01       # this requirement's p (default: the spec's)
+    confidence = 0.95                  # of its one-sided bounds (default: the spec's)
     [requirements.phase_margin]
     analysis = "phase_margin_deg >= 45"
     description = "..."                # optional text for the report
 
     [falsification]
-    budget = 40                        # co-simulations per requirement (0: off; default 0)
-    optimizer = "CMA"                  # a nevergrad optimizer name (see DEFAULT_OPTIMIZER)
+    budget = 40                        # co-simulations per requirement and restart (0: off; default 0)
+    optimizer = "CMA"                  # CMA (CMA-ES), DE, TwoPointsDE, PSO, OnePlusOne, RandomSearch
+    restarts = 1                       # independent searches, each its own seed and budget
+    max_wall_s = 600.0                 # stop a search after this wall time (default: none)
+    seed_from_montecarlo = 3           # start from the worst Monte Carlo samples too (default 3)
     stop_at_violation = true
     requirements = ["force_band"]      # default: every requirement
+
+    [rare_event]                       # P(violation) far below 1/samples: subset simulation
+    requirements = ["no_reflex"]       #   (OpenTURNS SubsetSampling, Au & Beck 2001)
+    samples_per_level = 1000           #   default 1000; conditional_probability 0.1 by default
+    max_levels = 8
+
+    [synthesis]                        # for which values of a design parameter does it hold?
+    parameter = "impedance.Kz"
+    low = 100.0
+    high = 400.0
+    requirement = "force_band"
+    points = 5                         # the first grid (default 5), then bisection of each
+    refine = 3                         #   holds/not-holds boundary (default 3 halvings)
+    samples = 100                      # Monte Carlo samples per value (default: the spec's)
 
     [sensitivity]
     sobol_n = 64                       # Sobol base N (power of 2; 0: off, the default);
@@ -52,7 +81,8 @@ from robust_core.errors import UserError
 from robust_core.params import SimParams
 
 from .analysis_req import AnalysisRequirement, parse_analysis
-from .distributions import DISTRIBUTIONS, Parameter
+from .decide import QUANTIFIERS
+from .distributions import DISTRIBUTIONS, NATURES, Parameter
 from .stl import StlRequirement, parse_stl
 
 __all__ = ["Spec", "Requirement", "SpecError", "load_spec", "spec_from_text"]
@@ -65,6 +95,16 @@ class SpecError(UserError):
         self.errors = list(errors)
         super().__init__("\n".join(self.errors))
 
+
+OPTIMIZERS = {"CMA": "CMA-ES (Hansen)", "DE": "differential evolution", "TwoPointsDE": "DE, two-point crossover",
+              "PSO": "particle swarm", "OnePlusOne": "(1+1) evolution strategy",
+              "RandomSearch": "uniform random search (the baseline)"}
+"""The nevergrad optimisers a spec may name: the ones that run with the installed nevergrad/numpy
+(NGOpt hangs, the scipy-based ones fail to start; see DEFAULT_OPTIMIZER)."""
+
+SAMPLE_FAILURES = ("violation", "exclude")
+"""How a sample whose set-up or simulation failed counts: as a violation (the default: it did not
+show the requirement holds) or excluded from n (reported as failed beside the verdict)."""
 
 DEFAULT_OPTIMIZER = "CMA"
 """nevergrad's CMA-ES: it found the corner violations of the acceptance tests most often at a 40-run
@@ -81,6 +121,10 @@ class Requirement:
     text: str
     check: StlRequirement | AnalysisRequirement
     description: str = ""
+    quantifier: str = "probabilistic"
+    """'probabilistic' (P(violation) <= probability_threshold) or 'worst-case'."""
+    probability_threshold: float = 0.05
+    confidence: float = 0.95
 
     @property
     def unit(self) -> str:
@@ -107,15 +151,41 @@ class Spec:
     sobol_n: int = 0
     nominal: dict[str, float] = field(default_factory=dict)
     """The nominal run's values of the uncertain parameters."""
+    confidence: float = 0.95
+    sequential: bool = False
+    """samples = "auto": draw in looks until every requirement is decided or max_samples is reached."""
+    max_samples: int = 1000
+    sample_failures: str = "violation"
+    restarts: int = 1
+    max_wall_s: float | None = None
+    seed_from_montecarlo: int = 3
+    rare_event: dict[str, Any] = field(default_factory=dict)
+    """requirements, samples_per_level, conditional_probability, max_levels (empty: off)."""
+    synthesis: dict[str, Any] = field(default_factory=dict)
+    """parameter, low, high, requirement, points, refine, samples (empty: off)."""
+
+    @property
+    def aleatory(self) -> list[Parameter]:
+        return [p for p in self.parameters if not p.epistemic]
+
+    @property
+    def epistemic(self) -> list[Parameter]:
+        return [p for p in self.parameters if p.epistemic]
 
 
 _BROKEN = {"NGOpt", "NelderMead", "Powell", "Cobyla", "SQP", "MetaModel"}
 
-_TOP = {"scenario", "samples", "seed", "duration_s", "probability_threshold", "workers", "set", "parameters",
-        "requirements", "falsification", "sensitivity"}
-_REQ = {"stl", "analysis", "description"}
-_FALS = {"budget", "optimizer", "stop_at_violation", "requirements"}
+_TOP = {"scenario", "samples", "max_samples", "seed", "duration_s", "probability_threshold", "confidence",
+        "sample_failures", "workers", "set", "parameters", "requirements", "falsification", "sensitivity",
+        "rare_event", "synthesis"}
+_REQ = {"stl", "analysis", "description", "quantifier", "probability_threshold", "confidence"}
+_FALS = {"budget", "optimizer", "stop_at_violation", "requirements", "restarts", "max_wall_s",
+         "seed_from_montecarlo"}
 _SENS = {"sobol_n"}
+_RARE = {"requirements", "samples_per_level", "conditional_probability", "max_levels"}
+_SYNTH = {"parameter", "low", "high", "requirement", "points", "refine", "samples"}
+MAX_EPISTEMIC_CORNERS = 16
+"""At most 2^4 corners of the epistemic box are run (each a whole Monte Carlo)."""
 
 
 class _Locator:
@@ -171,180 +241,315 @@ def spec_from_text(text: str, name: str = "<spec>") -> Spec:
         doc = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise SpecError([f"{name}: not valid TOML: {exc}"]) from None
-    loc = _Locator(text)
-    errors: list[str] = []
-
-    def err(path: tuple[str, ...], message: str) -> None:
-        line = loc.line(*path)
-        where = f"{name}:{line}" if line else name
-        key = ".".join(f'"{k}"' if "." in k else k for k in path)
-        errors.append(f"{where}: {key}: {message}" if key else f"{where}: {message}")
-
+    c = _Checker(doc, _Locator(text), name)
     for k in doc:
         if k not in _TOP:
-            err((k,), f"unknown key; known: {', '.join(sorted(_TOP))}")
+            c.err((k,), f"unknown key; known: {', '.join(sorted(_TOP))}")
+    top = _top_level(c)
+    fixed, base, flat = _fixed(c, top["scenario"])
+    params, nominal = _parameters(c, fixed, base, flat)
+    reqs = _requirements(c, top, flat)
+    names = list(doc.get("requirements", {}) if isinstance(doc.get("requirements"), dict) else {})
+    fals = _falsification(c, names, params)
+    sens = _table(doc, "sensitivity", _SENS, c.err)
+    sobol_n = c.number(("sensitivity", "sobol_n"), sens.get("sobol_n"), integer=True, default=0, minimum=0)
+    if sobol_n and (sobol_n & (sobol_n - 1)):
+        c.err(("sensitivity", "sobol_n"), f"must be a power of 2 (Sobol' sequence balance), got {sobol_n}")
+    if sobol_n and not params:
+        c.err(("sensitivity", "sobol_n"), "Sobol indices need at least one [parameters.\"KEY\"]")
+    rare = _rare_event(c, names, params)
+    synth = _synthesis(c, names, base, fixed, top)
+    n_epi = sum(p.epistemic for p in params)
+    if 2 ** n_epi > MAX_EPISTEMIC_CORNERS:
+        c.err(("parameters",), f"{n_epi} epistemic parameters make {2 ** n_epi} corners, above the limit of "
+                               f"{MAX_EPISTEMIC_CORNERS} (each corner is a whole Monte Carlo): keep the ones that "
+                               "matter by the Sobol indices and fix the rest")
+    if c.errors:
+        raise SpecError(c.errors)
+    return Spec(path=name, sha256=hashlib.sha256(text.encode()).hexdigest(), scenario=top["scenario"],
+                samples=top["samples"], seed=top["seed"], duration_s=top["duration_s"],
+                probability_threshold=top["threshold"], workers=top["workers"], fixed=dict(fixed), parameters=params,
+                requirements=reqs, falsification_budget=fals["budget"], optimizer=fals["optimizer"],
+                stop_at_violation=fals["stop"], falsify=tuple(fals["which"]), sobol_n=sobol_n, nominal=nominal,
+                confidence=top["confidence"], sequential=top["sequential"], max_samples=top["max_samples"],
+                sample_failures=top["failures"], restarts=fals["restarts"], max_wall_s=fals["max_wall_s"],
+                seed_from_montecarlo=fals["seed_mc"], rare_event=rare, synthesis=synth)
 
-    def number(path, value, *, integer=False, default=None, minimum=None, strict=False):
+
+class _Checker:
+    """Collects the spec's mistakes, each ``FILE:LINE: key: problem``."""
+
+    def __init__(self, doc: dict, loc: _Locator, name: str) -> None:
+        self.doc, self.loc, self.name = doc, loc, name
+        self.errors: list[str] = []
+
+    def err(self, path: tuple[str, ...], message: str) -> None:
+        line = self.loc.line(*path)
+        where = f"{self.name}:{line}" if line else self.name
+        key = ".".join(f'"{k}"' if "." in k else k for k in path)
+        self.errors.append(f"{where}: {key}: {message}" if key else f"{where}: {message}")
+
+    def number(self, path, value, *, integer=False, default=None, minimum=None, strict=False):
         if value is None:
             return default
         ok = isinstance(value, int) if integer else isinstance(value, (int, float))
         if isinstance(value, bool) or not ok or not math.isfinite(value):
-            err(path, f"must be {'an integer' if integer else 'a number'}, got {value!r}")
+            self.err(path, f"must be {'an integer' if integer else 'a number'}, got {value!r}")
             return default
         if minimum is not None and (value <= minimum if strict else value < minimum):
-            err(path, f"must be {'>' if strict else '>='} {minimum}, got {value!r}")
+            self.err(path, f"must be {'>' if strict else '>='} {minimum}, got {value!r}")
             return default
         return value
 
+    def fraction(self, path, value, default):
+        """A number strictly inside (0, 1): a probability threshold or a confidence."""
+        v = self.number(path, value, default=None)
+        if v is None:
+            return default if value is None else None
+        if not 0.0 < v < 1.0:
+            self.err(path, f"must lie strictly between 0 and 1, got {v!r}")
+            return None
+        return float(v)
+
+    def choice(self, path, value, allowed, default):
+        if value is None:
+            return default
+        if value not in allowed:
+            self.err(path, f"must be one of {', '.join(map(repr, allowed))}, got {value!r}")
+            return default
+        return value
+
+
+def _top_level(c: _Checker) -> dict[str, Any]:
     from cosim.scenarios import SCENARIOS
 
+    doc = c.doc
     scenario = doc.get("scenario")
     if scenario is None:
-        err((), "missing key 'scenario' (robust scan --list)")
+        c.err((), "missing key 'scenario' (robust scan --list)")
     elif scenario not in SCENARIOS:
-        err(("scenario",), f"unknown scenario {scenario!r}; known: {', '.join(SCENARIOS)}")
-    samples = number(("samples",), doc.get("samples"), integer=True, default=100, minimum=1)
-    seed = number(("seed",), doc.get("seed"), integer=True, default=0, minimum=0)
-    duration = number(("duration_s",), doc.get("duration_s"), minimum=0, strict=True)
-    threshold = number(("probability_threshold",), doc.get("probability_threshold"), default=0.05, minimum=0)
-    if threshold is not None and threshold > 1:
-        err(("probability_threshold",), f"must be <= 1, got {threshold!r}")
-    workers = number(("workers",), doc.get("workers"), integer=True, default=2, minimum=1)
+        c.err(("scenario",), f"unknown scenario {scenario!r}; known: {', '.join(SCENARIOS)}")
+        scenario = None
+    sequential = doc.get("samples") == "auto"
+    samples = 0 if sequential else c.number(("samples",), doc.get("samples"), integer=True, default=100, minimum=1)
+    max_samples = c.number(("max_samples",), doc.get("max_samples"), integer=True, default=1000, minimum=1)
+    if "max_samples" in doc and not sequential:
+        c.err(("max_samples",), 'is only read with samples = "auto" (sequential sampling)')
+    duration = c.number(("duration_s",), doc.get("duration_s"), minimum=0, strict=True)
+    run_length = duration if duration is not None else (SCENARIOS[scenario].duration_s if scenario else None)
+    return {"scenario": scenario, "sequential": sequential, "samples": samples, "max_samples": max_samples,
+            "seed": c.number(("seed",), doc.get("seed"), integer=True, default=0, minimum=0),
+            "duration_s": None if duration is None else float(duration), "run_length_s": run_length,
+            "threshold": c.fraction(("probability_threshold",), doc.get("probability_threshold"), 0.05),
+            "confidence": c.fraction(("confidence",), doc.get("confidence"), 0.95),
+            "failures": c.choice(("sample_failures",), doc.get("sample_failures"), SAMPLE_FAILURES, "violation"),
+            "workers": c.number(("workers",), doc.get("workers"), integer=True, default=2, minimum=1)}
 
-    fixed = doc.get("set", {})
+
+def _fixed(c: _Checker, scenario: str | None):
+    """[set] checked against SimParams; the defaults and the scenario's flat values."""
+    from cosim.scenarios import SCENARIOS
+
+    fixed = c.doc.get("set", {})
     if not isinstance(fixed, dict):
-        err(("set",), "must be a table of KEY = VALUE")
+        c.err(("set",), "must be a table of KEY = VALUE")
         fixed = {}
     base = SimParams()
     for k, v in fixed.items():
         try:
             base.with_values({k: v})
         except UserError as exc:
-            err(("set", k), str(exc))
+            c.err(("set", k), str(exc))
     try:
-        scen_values = SCENARIOS[scenario].values if scenario in SCENARIOS else {}
-        start = SimParams().with_values({**scen_values, **fixed})
+        start = SimParams().with_values({**(SCENARIOS[scenario].values if scenario else {}), **fixed})
     except UserError:
         start = None
-    flat = start.flat() if start is not None else {}
+    return fixed, base, (start.flat() if start is not None else {})
 
+
+def _parameters(c: _Checker, fixed, base, flat) -> tuple[list[Parameter], dict[str, float]]:
     params: list[Parameter] = []
     nominal: dict[str, float] = {}
-    table = _section(doc, "parameters", err, 'must hold tables [parameters."KEY"]')
-    for key, path, d in _entries(table, "parameters", err, "must be a table with distribution, low, high"):
-        current = _current_value(flat, key)
-        try:
-            base.with_values({key: 1.0})
-        except UserError as exc:
-            if "unknown parameter" in str(exc):
-                err(path, str(exc))
-                continue
-        if current is not None and not isinstance(current, (int, float)) or isinstance(current, bool):
-            err(path, f"is not a scalar number (its value is {current!r}); only scalar keys can be uncertain")
-            continue
-        if isinstance(current, int):
-            err(path, f"is an integer parameter (value {current!r}); only real-valued keys can be uncertain")
-            continue
+    table = _section(c.doc, "parameters", c.err, 'must hold tables [parameters."KEY"]')
+    for key, path, d in _entries(table, "parameters", c.err, "must be a table with distribution, low, high"):
+        par = _parameter(c, key, path, d, fixed, base, flat)
+        if par is not None:
+            params.append(par)
+            nominal[key] = par.nominal
+    return params, nominal
+
+
+def _parameter(c: _Checker, key, path, d, fixed, base, flat) -> Parameter | None:
+    current = _current_value(flat, key)
+    try:
+        base.with_values({key: 1.0})
+    except UserError as exc:
+        if "unknown parameter" in str(exc):
+            c.err(path, str(exc))
+            return None
+    if current is not None and not isinstance(current, (int, float)) or isinstance(current, bool):
+        c.err(path, f"is not a scalar number (its value is {current!r}); only scalar keys can be uncertain")
+        return None
+    if isinstance(current, int):
+        c.err(path, f"is an integer parameter (value {current!r}); only real-valued keys can be uncertain")
+        return None
+    nature = c.choice(path + ("nature",), d.get("nature"), NATURES, "aleatory")
+    if nature == "epistemic":
+        dist, shape_keys = "interval", ()
+        for k in d:
+            if k not in ("nature", "low", "high", "nominal"):
+                c.err(path + (k,), "an epistemic parameter is an interval: low, high (and nominal) only, "
+                                   "no distribution (a fixed value nobody knows is never drawn at random)")
+                return None
+    else:
         dist = d.get("distribution")
         if dist not in DISTRIBUTIONS:
-            err(path + ("distribution",), f"must be one of {', '.join(DISTRIBUTIONS)}, got {dist!r}")
-            continue
-        allowed = {"distribution", "low", "high", "nominal", *DISTRIBUTIONS[dist]}
+            c.err(path + ("distribution",), f"must be one of {', '.join(DISTRIBUTIONS)}, got {dist!r}")
+            return None
+        shape_keys = DISTRIBUTIONS[dist]
+        allowed = {"distribution", "low", "high", "nominal", "nature", *shape_keys}
         bad = [k for k in d if k not in allowed]
         for k in bad:
-            err(path + (k,), f"unknown key for a {dist} distribution; allowed: {', '.join(sorted(allowed))}")
-        missing = [k for k in ("low", "high", *DISTRIBUTIONS[dist]) if k not in d]
-        for k in missing:
-            err(path, f"missing key {k!r} (a {dist} distribution needs low, high"
-                      + "".join(f", {s}" for s in DISTRIBUTIONS[dist]) + ")")
-        vals = {k: number(path + (k,), d[k]) for k in ("low", "high", *DISTRIBUTIONS[dist]) if k in d}
-        if bad or missing or any(v is None for v in vals.values()):
-            continue
-        par = Parameter(key, dist, float(vals["low"]), float(vals["high"]),
-                        {k: float(vals[k]) for k in DISTRIBUTIONS[dist]})
+            c.err(path + (k,), f"unknown key for a {dist} distribution; allowed: {', '.join(sorted(allowed))}")
+        if bad:
+            return None
+    missing = [k for k in ("low", "high", *shape_keys) if k not in d]
+    for k in missing:
+        c.err(path, f"missing key {k!r} (a{'n' if dist == 'interval' else ''} {dist} needs low, high"
+                    + "".join(f", {s}" for s in shape_keys) + ")")
+    vals = {k: c.number(path + (k,), d[k]) for k in ("low", "high", *shape_keys) if k in d}
+    if missing or any(v is None for v in vals.values()):
+        return None
+    par = Parameter(key, dist, float(vals["low"]), float(vals["high"]), {k: float(vals[k]) for k in shape_keys},
+                    nature=nature)
+    try:
+        par.check()
+    except UserError as exc:
+        c.err(path, str(exc).split(": ", 1)[-1] if str(exc).startswith("parameter") else str(exc))
+        return None
+    bad_bound = False
+    for end in ("low", "high"):
         try:
-            par.check()
+            base.with_values({**fixed, key: vals[end]})
         except UserError as exc:
-            err(path, str(exc).split(": ", 1)[-1] if str(exc).startswith("parameter") else str(exc))
-            continue
-        bad_bound = False
-        for end in ("low", "high"):
-            try:
-                base.with_values({**fixed, key: vals[end]})
-            except UserError as exc:
-                err(path + (end,), str(exc))
-                bad_bound = True
-        if bad_bound:
-            continue
-        nom = d.get("nominal", current)
-        nom = number(path + ("nominal",), nom)
-        if nom is None:
-            continue
-        if not par.low <= nom <= par.high:
-            err(path + (("nominal",) if "nominal" in d else ()),
-                f"nominal value {nom!r} is outside the bounds [{par.low!r}, {par.high!r}]"
-                + ("" if "nominal" in d else " (it is the scenario's value; set 'nominal' or widen the bounds)"))
-            continue
-        params.append(Parameter(key, dist, par.low, par.high, par.shape, float(nom)))
-        nominal[key] = float(nom)
+            c.err(path + (end,), str(exc))
+            bad_bound = True
+    if bad_bound:
+        return None
+    nom = c.number(path + ("nominal",), d.get("nominal", current))
+    if nom is None:
+        return None
+    if not par.low <= nom <= par.high:
+        c.err(path + (("nominal",) if "nominal" in d else ()),
+              f"nominal value {nom!r} is outside the bounds [{par.low!r}, {par.high!r}]"
+              + ("" if "nominal" in d else " (it is the scenario's value; set 'nominal' or widen the bounds)"))
+        return None
+    return Parameter(key, dist, par.low, par.high, par.shape, float(nom), nature)
 
+
+def _requirements(c: _Checker, top: dict[str, Any], flat) -> dict[str, Requirement]:
     reqs: dict[str, Requirement] = {}
-    rtable = _section(doc, "requirements", err,
+    rtable = _section(c.doc, "requirements", c.err,
                       "at least one [requirements.NAME] with stl = \"...\" or analysis = \"...\" is needed",
                       required=True)
-    for rname, path, r in _entries(rtable, "requirements", err,
+    for rname, path, r in _entries(rtable, "requirements", c.err,
                                    "must be a table with stl = \"...\" or analysis = \"...\""):
         for k in r:
             if k not in _REQ:
-                err(path + (k,), f"unknown key; allowed: {', '.join(sorted(_REQ))}")
+                c.err(path + (k,), f"unknown key; allowed: {', '.join(sorted(_REQ))}")
         kinds = [k for k in ("stl", "analysis") if k in r]
         if len(kinds) != 1:
-            err(path, "needs exactly one of stl = \"...\" or analysis = \"...\"")
+            c.err(path, "needs exactly one of stl = \"...\" or analysis = \"...\"")
             continue
         kind = kinds[0]
+        quantifier = c.choice(path + ("quantifier",), r.get("quantifier"), QUANTIFIERS, "probabilistic")
+        threshold = c.fraction(path + ("probability_threshold",), r.get("probability_threshold"), top["threshold"])
+        confidence = c.fraction(path + ("confidence",), r.get("confidence"), top["confidence"])
         try:
-            check = parse_stl(r[kind]) if kind == "stl" else parse_analysis(r[kind])
+            check = parse_stl(r[kind], top["run_length_s"]) if kind == "stl" else parse_analysis(r[kind])
         except UserError as exc:
-            err(path + (kind,), str(exc))
+            c.err(path + (kind,), str(exc))
             continue
-        reqs[rname] = Requirement(rname, kind, r[kind], check, str(r.get("description", "")))
+        if threshold is None or confidence is None:
+            continue
+        reqs[rname] = Requirement(rname, kind, r[kind], check, str(r.get("description", "")), quantifier,
+                                  threshold, confidence)
+    return reqs
 
-    fals = _table(doc, "falsification", _FALS, err)
-    budget = number(("falsification", "budget"), fals.get("budget"), integer=True, default=0, minimum=0)
+
+def _falsification(c: _Checker, names: list[str], params: list[Parameter]) -> dict[str, Any]:
+    fals = _table(c.doc, "falsification", _FALS, c.err)
+    p = ("falsification",)
+    budget = c.number(p + ("budget",), fals.get("budget"), integer=True, default=0, minimum=0)
     optimizer = fals.get("optimizer", DEFAULT_OPTIMIZER)
-    import nevergrad as ng
-
-    if not isinstance(optimizer, str) or optimizer not in ng.optimizers.registry:
-        err(("falsification", "optimizer"), f"unknown nevergrad optimizer {optimizer!r} (e.g. CMA, DE, PSO, "
-                                            "TwoPointsDE, OnePlusOne, RandomSearch)")
-    elif optimizer in _BROKEN:
-        err(("falsification", "optimizer"), f"{optimizer!r} does not run with the installed nevergrad/numpy/scipy "
-                                            "(see verify.spec.DEFAULT_OPTIMIZER); use CMA, DE, PSO or OnePlusOne")
+    if optimizer not in OPTIMIZERS:
+        known = "; ".join(f"{k} ({v})" for k, v in OPTIMIZERS.items())
+        why = " (it does not run with the installed nevergrad/numpy/scipy)" if optimizer in _BROKEN else ""
+        c.err(p + ("optimizer",), f"unknown optimizer {optimizer!r}{why}; known: {known}")
+        optimizer = DEFAULT_OPTIMIZER
     stop = fals.get("stop_at_violation", True)
     if not isinstance(stop, bool):
-        err(("falsification", "stop_at_violation"), f"must be true or false, got {stop!r}")
-    which = fals.get("requirements", list(rtable))
-    if not isinstance(which, list) or any(w not in rtable for w in which):
-        err(("falsification", "requirements"), f"must list requirement names of this file ({', '.join(rtable)}), "
-                                               f"got {which!r}")
+        c.err(p + ("stop_at_violation",), f"must be true or false, got {stop!r}")
+    which = fals.get("requirements", names)
+    if not isinstance(which, list) or any(w not in names for w in which):
+        c.err(p + ("requirements",), f"must list requirement names of this file ({', '.join(names)}), got {which!r}")
         which = []
     if budget and not params:
-        err(("falsification", "budget"), "falsification needs at least one [parameters.\"KEY\"] to search over")
+        c.err(p + ("budget",), "falsification needs at least one [parameters.\"KEY\"] to search over")
+    wall = c.number(p + ("max_wall_s",), fals.get("max_wall_s"), minimum=0, strict=True)
+    return {"budget": budget, "optimizer": optimizer, "stop": stop, "which": which,
+            "restarts": c.number(p + ("restarts",), fals.get("restarts"), integer=True, default=1, minimum=1),
+            "max_wall_s": None if wall is None else float(wall),
+            "seed_mc": c.number(p + ("seed_from_montecarlo",), fals.get("seed_from_montecarlo"), integer=True,
+                                default=3, minimum=0)}
 
-    sens = _table(doc, "sensitivity", _SENS, err)
-    sobol_n = number(("sensitivity", "sobol_n"), sens.get("sobol_n"), integer=True, default=0, minimum=0)
-    if sobol_n and (sobol_n & (sobol_n - 1)):
-        err(("sensitivity", "sobol_n"), f"must be a power of 2 (Sobol' sequence balance), got {sobol_n}")
-    if sobol_n and not params:
-        err(("sensitivity", "sobol_n"), "Sobol indices need at least one [parameters.\"KEY\"]")
 
-    if errors:
-        raise SpecError(errors)
-    return Spec(path=name, sha256=hashlib.sha256(text.encode()).hexdigest(), scenario=scenario, samples=samples,
-                seed=seed, duration_s=None if duration is None else float(duration),
-                probability_threshold=float(threshold), workers=workers, fixed=dict(fixed), parameters=params,
-                requirements=reqs, falsification_budget=budget, optimizer=optimizer, stop_at_violation=stop,
-                falsify=tuple(which), sobol_n=sobol_n, nominal=nominal)
+def _rare_event(c: _Checker, names: list[str], params: list[Parameter]) -> dict[str, Any]:
+    if "rare_event" not in c.doc:
+        return {}
+    t = _table(c.doc, "rare_event", _RARE, c.err)
+    p = ("rare_event",)
+    which = t.get("requirements", names)
+    if not isinstance(which, list) or not which or any(w not in names for w in which):
+        c.err(p + ("requirements",), f"must list requirement names of this file ({', '.join(names)}), got {which!r}")
+    if not any(not q.epistemic for q in params):
+        c.err(p, "a rare-event estimate needs at least one aleatory [parameters.\"KEY\"] with a distribution")
+    cond = c.fraction(p + ("conditional_probability",), t.get("conditional_probability"), 0.1)
+    return {"requirements": list(which) if isinstance(which, list) else [],
+            "samples_per_level": c.number(p + ("samples_per_level",), t.get("samples_per_level"), integer=True,
+                                          default=1000, minimum=10),
+            "conditional_probability": cond,
+            "max_levels": c.number(p + ("max_levels",), t.get("max_levels"), integer=True, default=8, minimum=1)}
+
+
+def _synthesis(c: _Checker, names: list[str], base, fixed, top) -> dict[str, Any]:
+    if "synthesis" not in c.doc:
+        return {}
+    t = _table(c.doc, "synthesis", _SYNTH, c.err)
+    p = ("synthesis",)
+    key, req = t.get("parameter"), t.get("requirement", names[0] if len(names) == 1 else None)
+    if req not in names:
+        c.err(p + ("requirement",), f"must name one requirement of this file ({', '.join(names)}), got {req!r}")
+    lo = c.number(p + ("low",), t.get("low"))
+    hi = c.number(p + ("high",), t.get("high"))
+    if lo is None or hi is None:
+        c.err(p, "needs low and high, the interval of the design parameter to search")
+    elif not lo < hi:
+        c.err(p + ("low",), f"needs low < high, got low = {lo!r}, high = {hi!r}")
+    elif not isinstance(key, str):
+        c.err(p + ("parameter",), f"must be a parameter key (robust scan --set KEY), got {key!r}")
+    else:
+        for v in (lo, hi):
+            try:
+                base.with_values({**fixed, key: v})
+            except UserError as exc:
+                c.err(p + ("parameter",), str(exc))
+                break
+    return {"parameter": key, "requirement": req, "low": lo, "high": hi,
+            "points": c.number(p + ("points",), t.get("points"), integer=True, default=5, minimum=2),
+            "refine": c.number(p + ("refine",), t.get("refine"), integer=True, default=3, minimum=0),
+            "samples": c.number(p + ("samples",), t.get("samples"), integer=True,
+                                default=top["samples"] or 100, minimum=1)}
 
 
 def _section(doc: dict, name: str, err, message: str, required: bool = False) -> dict:

@@ -11,6 +11,15 @@ iff the formula holds on the samples.
 The monitor runs on the sample index (the 20 Hz record, period 1 unit): every window is converted
 from seconds to whole samples here, so a window's ends never depend on float rounding in the
 monitor. ``[a:b]`` in seconds covers the samples whose time lies in [a, b] (to 1e-9 s).
+
+Checked when the spec is read: the formula is boolean (a comparison, a boolean signal such as
+``contact``, or temporal and boolean operators over them; ``always (F_zU + 3.0)`` is refused), and
+no bounded window reaches past the run's length (the scenario's duration, the cap of a run that
+stops when its path is done). Flagged on each run (:func:`monitor`), never silently satisfied:
+``empty-window`` (the scanning window holds no sample: the formula is judged on the last sample),
+``window-past-end`` (a run that stopped early, before a window's end: RTAMT's semantics, the
+window's samples within the run, an always over none being +inf), ``vacuous`` (an implication's
+antecedent is never true where it is evaluated).
 """
 
 from __future__ import annotations
@@ -26,7 +35,10 @@ from robust_core.errors import UserError
 
 from .signals import SIGNALS, Trace
 
-__all__ = ["StlRequirement", "parse_stl", "robustness", "FormulaError"]
+__all__ = ["StlRequirement", "parse_stl", "robustness", "monitor", "FormulaError", "FLAGS"]
+
+FLAGS = ("empty-window", "window-past-end", "vacuous")
+"""The flags :func:`monitor` may raise on a run (see the module doc)."""
 
 _WINDOW = re.compile(r"\[\s*([^\]:]*?)\s*(?::\s*([^\]]*?)\s*)?\]")
 _IDENT = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
@@ -44,11 +56,25 @@ class StlRequirement:
     formula: str
     signals: tuple[str, ...]
     """The signals the formula names."""
+    window_end_s: float = 0.0
+    """The latest end of its bounded windows (s after the start); 0 without any."""
 
     @property
     def unit(self) -> str:
         units = sorted({SIGNALS[s].unit for s in self.signals})
         return units[0] if len(units) == 1 else "mixed (" + ", ".join(units) + ")"
+
+
+def _window_ends(formula: str) -> list[float]:
+    """The end b (s) of every bounded window [a:b] of ``formula``."""
+    ends = []
+    for m in _WINDOW.finditer(formula):
+        if m.group(2) is not None:
+            try:
+                ends.append(float(m.group(2)))
+            except ValueError:
+                pass
+    return ends
 
 
 def _windows_to_samples(formula: str, dt: float, scan: tuple[int, int] | None) -> str:
@@ -82,8 +108,9 @@ def _spec(formula_samples: str, names):
     return spec
 
 
-def parse_stl(formula: str) -> StlRequirement:
-    """Check ``formula`` now (syntax, signals, windows); FormulaError naming the problem."""
+def parse_stl(formula: str, run_length_s: float | None = None) -> StlRequirement:
+    """Check ``formula`` now (syntax, signals, windows, a boolean formula; with ``run_length_s``,
+    no window past the run's end); FormulaError naming the problem."""
     if not isinstance(formula, str) or not formula.strip():
         raise FormulaError("the formula is empty")
     stripped = _WINDOW.sub(" ", formula)
@@ -99,7 +126,40 @@ def parse_stl(formula: str) -> StlRequirement:
         _quiet_parse(spec)
     except Exception as exc:  # RTAMT raises its own exception type with the parser's message
         raise FormulaError(f"malformed formula {formula!r}: {_short(exc)}") from None
-    return StlRequirement(formula, tuple(dict.fromkeys(names)))
+    _check_boolean(spec.ast.specs[0], formula)
+    ends = _window_ends(formula)
+    end = max(ends, default=0.0)
+    if run_length_s is not None and end > run_length_s + 1e-9:
+        raise FormulaError(f"{formula!r}: a window ends at {end:g} s, past the run's end at {run_length_s:g} s "
+                           "(the scenario's duration or duration_s); it would be judged on no sample")
+    return StlRequirement(formula, tuple(dict.fromkeys(names)), end)
+
+
+def _kind(node) -> str:
+    """'arith' for arithmetic nodes and constants, 'var' for a signal, 'bool' for the rest."""
+    mod, name = type(node).__module__, type(node).__name__
+    if ".arithmetic." in mod or name == "Constant":
+        return "arith"
+    return "var" if name == "Variable" else "bool"
+
+
+def _check_boolean(node, formula: str, want_bool: bool = True) -> None:
+    """FormulaError unless ``node`` is boolean where a truth value is needed (a boolean signal
+    counts) and arithmetic where a number is (a comparison's operands)."""
+    kind = _kind(node)
+    if kind == "var":
+        if want_bool and SIGNALS[node.name].unit != "bool":
+            raise FormulaError(f"{formula!r}: {node.name!r} is a number ({SIGNALS[node.name].unit}) where a truth "
+                               f"value is needed; compare it, e.g. {node.name} >= 0")
+        return
+    if want_bool and kind == "arith":
+        raise FormulaError(f"{formula!r} is not a boolean formula: {node.name!r} is a number; a requirement "
+                           "needs comparisons (e.g. F_zU <= 10.0) joined by and/or/implies under always/eventually")
+    if not want_bool and kind == "bool":
+        raise FormulaError(f"{formula!r}: {node.name!r} is a truth value used as a number")
+    child_bool = want_bool and type(node).__name__ != "Predicate"
+    for c in dict.fromkeys(getattr(node, "children", [])):
+        _check_boolean(c, formula, child_bool)
 
 
 def _short(exc: Exception) -> str:
@@ -117,13 +177,22 @@ def _quiet_parse(spec) -> None:
 
 
 def robustness(req: StlRequirement, trace: Trace) -> float:
-    """ρ of ``req`` on ``trace`` at the start of the run (in the signal's unit).
+    """ρ of ``req`` on ``trace`` at the start of the run (in the signal's unit)."""
+    return monitor(req, trace)[0]
 
-    An empty scanning window (the probe never reached the scan) is taken as the last sample only,
-    so the formula is still judged, on where the run ended."""
+
+def monitor(req: StlRequirement, trace: Trace) -> tuple[float, list[str]]:
+    """ρ of ``req`` on ``trace`` at the start of the run (in the signal's unit) and the run's flags
+    (FLAGS). An empty scanning window (the probe never reached the scan) is taken as the last
+    sample only, so the formula is still judged, on where the run ended, and flagged."""
     n = len(trace.t)
     if n == 0:
         raise UserError("the run has no samples")
+    flags = []
+    if "[scan]" in req.formula.replace(" ", "") and trace.scan_first >= n:
+        flags.append("empty-window")
+    if req.window_end_s and req.window_end_s > float(trace.t[-1] - trace.t[0]) + 1e-9:
+        flags.append("window-past-end")
     first = min(trace.scan_first, n - 1)
     text = _windows_to_samples(req.formula, trace.dt, (first, n - 1))
     spec = _spec(text, req.signals)
@@ -131,5 +200,33 @@ def robustness(req: StlRequirement, trace: Trace) -> float:
     data = {"time": list(range(n))}
     for s in req.signals:
         data[s] = [float(v) for v in np.asarray(trace.values[s], dtype=float)]
-    out = spec.evaluate(data)
-    return float(out[0][1])
+    rho = float(spec.evaluate(data)[0][1])
+    if _vacuous(spec.ast.specs[0], req.signals, data):
+        flags.append("vacuous")
+    return rho, flags
+
+
+_TEMPORAL = {"Always": "always", "TimedAlways": "always", "Eventually": "eventually",
+             "TimedEventually": "eventually"}
+
+
+def _vacuous(root, names, data) -> bool:
+    """True if some implication's antecedent is never true where the formula evaluates it: the
+    antecedent under ``eventually`` with the interval of every temporal operator above it has
+    ρ < 0 at the start."""
+    def walk(node, wraps):
+        if type(node).__name__ == "Implies":
+            ante = node.children[0].name
+            for begin, end in reversed(wraps):
+                ante = f"eventually{'' if begin is None else f'[{begin}:{end}]'} ({ante})"
+            spec = _spec(ante, names)
+            _quiet_parse(spec)
+            if float(spec.evaluate(data)[0][1]) < 0:
+                return True
+        if type(node).__name__ in _TEMPORAL:
+            wraps = [*wraps, (getattr(node, "begin", None), getattr(node, "end", None))]
+        elif type(node).__name__ not in ("Conjunction", "Disjunction", "Implies", "Negation", "Iff", "Xor"):
+            return False  # below until/since/next the evaluation times are not one window: not judged
+        return any(walk(c, wraps) for c in dict.fromkeys(node.children))
+
+    return walk(root, [])
