@@ -289,8 +289,7 @@ class _Verification:
             r = subset_simulation(spec.parameters, ev, n, self.out / "rare_event" / n, seed=spec.seed,
                                   samples_per_level=cfg["samples_per_level"],
                                   conditional_probability=cfg["conditional_probability"],
-                                  max_levels=cfg["max_levels"], confidence=req.confidence,
-                                  batch=100 if self.cosim else 1000)
+                                  max_levels=cfg["max_levels"], confidence=req.confidence)
             self.rare[n] = {**dataclasses.asdict(r), "epistemic_at": epi_nominal,
                             "plain_mc_runs_for_same_upper_bound": plain_mc_runs_for_bound(max(r.p_upper, 1e-12),
                                                                                            req.confidence)}

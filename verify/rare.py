@@ -12,9 +12,14 @@ each parameter's truncated quantile function (``Parameter.ppf``), so the estimat
 distributions. A failed run counts as a violation (ρ = -SURROGATE_BIG), an infinite ρ is clipped
 to ±SURROGATE_BIG (``methods.surrogate``).
 
-The interval is OpenTURNS' coefficient of variation of the estimate (which accounts for the
-correlation along each level's chains, its γ factors) under a normal approximation: approximate,
-unlike the exact binomial bounds of plain Monte Carlo; it says so in ``interval``.
+The interval comes from OpenTURNS' coefficient of variation δ of the estimate (which accounts
+for the correlation along each level's chains, its γ factors), taken as lognormal (the estimate is
+positive and right-skewed): p exp(±z sqrt(ln(1 + δ²))). It is approximate, unlike the exact
+binomial bounds of plain Monte Carlo, and says so in ``interval``: measured here on the 1e-4
+Gaussian tail of tests/test_verify_verdicts.py over 100 seeds at N = 1000 per level, each
+one-sided 95 % bound held in 90 % of the runs (a normal interval: upper 84 %, lower 95 %); the
+estimate's spread was δ = 0.32 where OpenTURNS reported 0.29. Chains run in blocks of 100: with
+one block of 1000 the reported δ (0.31) was less than half the measured spread (0.75).
 """
 
 from __future__ import annotations
@@ -43,7 +48,8 @@ class RareEventResult:
     levels: int
     thresholds: list[float]
     """ρ threshold of each level (the last is 0)."""
-    interval: str = "normal approximation from OpenTURNS' coefficient of variation (approximate)"
+    interval: str = ("lognormal approximation from OpenTURNS' coefficient of variation (approximate: "
+                     "one-sided coverage measured 0.90 at a nominal 0.95)")
 
 
 def plain_mc_runs_for_bound(p: float, confidence: float = 0.95) -> int:
@@ -66,7 +72,8 @@ def subset_simulation(params: list[Parameter], evaluate, name: str, folder: Path
     def g(z) -> np.ndarray:
         nonlocal n_eval, calls
         u = stats.norm.cdf(np.asarray(z, dtype=float))
-        new = [{p.key: float(p.ppf(u[i, j])) for j, p in enumerate(aleatory)} for i in range(u.shape[0])]
+        cols = [p.ppf(u[:, j]) for j, p in enumerate(aleatory)]
+        new = [{p.key: float(c[i]) for p, c in zip(aleatory, cols)} for i in range(u.shape[0])]
         # one folder per block: a rerun with the same seed draws the same blocks and skips them
         samples = evaluate(new, None if folder is None else folder / f"block{calls:05d}")
         calls += 1
@@ -74,7 +81,7 @@ def subset_simulation(params: list[Parameter], evaluate, name: str, folder: Path
         rho = [surrogate(-np.inf if s.rho is None else s.rho[name]) for s in samples]
         return np.asarray(rho, dtype=float).reshape(-1, 1)
 
-    block = max(1, min(batch, samples_per_level))
+    block = max(1, min(batch, 100, samples_per_level))  # see the module doc: longer blocks misreport δ
     fn = ot.PythonFunction(dim, 1, func_sample=g)
     event = ot.ThresholdEvent(ot.CompositeRandomVector(fn, ot.RandomVector(ot.Normal(dim))), ot.Less(), 0.0)
     ot.RandomGenerator.SetSeed(int(seed))
@@ -88,7 +95,8 @@ def subset_simulation(params: list[Parameter], evaluate, name: str, folder: Path
     p = float(res.getProbabilityEstimate())
     cov = float(res.getCoefficientOfVariation()) if p > 0 else float("inf")
     z = float(stats.norm.ppf(confidence))
-    lower = max(0.0, p * (1.0 - z * cov)) if np.isfinite(cov) else 0.0
-    upper = min(1.0, p * (1.0 + z * cov)) if np.isfinite(cov) else 1.0
+    s_log = float(np.sqrt(np.log1p(cov ** 2))) if np.isfinite(cov) else np.inf
+    lower = p * float(np.exp(-z * s_log)) if np.isfinite(s_log) else 0.0
+    upper = min(1.0, p * float(np.exp(z * s_log))) if np.isfinite(s_log) else 1.0
     thresholds = [float(t) for t in algo.getThresholdPerStep()]
     return RareEventResult(name, p, lower, upper, confidence, cov, n_eval, int(algo.getStepsNumber()), thresholds)
