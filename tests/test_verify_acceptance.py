@@ -1,0 +1,189 @@
+"""The verdict contract of issue 20 through ``robust verify`` on real co-simulations of the flat
+press (6 s each, ~0.2 s of CPU): a corner-only violation makes a worst-case requirement violated
+(exit 1), 16 clean samples cannot show 1 % (exit 3, with the samples needed), a sample whose set-up
+fails is recorded and counted while the run goes on, bad specs are refused with one line each
+(exit 2), a reused --out keeps no earlier counterexample, vacuity is flagged."""
+
+import json
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import pytest
+
+from cosim.metrics import expected_flat_force
+from cosim.scenarios import get_scenario
+from robust_cli.main import main
+
+_FLAT = dict(get_scenario("flat-press").overrides)
+KZ, DZ = _FLAT["impedance.Kc"][2], _FLAT["motion.delta_z_m"]
+
+CORNER = """scenario = "flat-press"
+samples = 2
+[parameters."contact.tissue_stiffness_N_per_m"]
+distribution = "uniform"
+low = 400.0
+high = 1200.0
+[parameters."motion.delta_z_m"]
+distribution = "uniform"
+low = 0.02
+high = 0.06
+[requirements.corner]
+stl = "always[5.0:6.0] (F_true <= 9.8)"
+quantifier = "worst-case"
+[requirements.vacuous]
+stl = "always[scan] ((F_zU > 100.0) implies (F_zU <= 200.0))"
+[falsification]
+budget = 10
+requirements = ["corner"]
+"""
+
+
+def _verify(tmp_path: Path, text: str, *extra: str, name: str = "spec.toml") -> tuple[int, dict | None, Path]:
+    spec = tmp_path / name
+    spec.write_text(text)
+    out = tmp_path / (name + ".out")
+    code = main(["verify", str(spec), "--out", str(out), "--quiet", "--no-report", *extra])
+    v = json.loads((out / "verdict.json").read_text()) if (out / "verdict.json").is_file() else None
+    return code, v, out
+
+
+def test_a_corner_only_violation_makes_the_worst_case_requirement_violated(tmp_path, capsys):
+    # F = Kz k δz / (Kz + k) > 9.8 N only for k > 891 N/m and δz > 57 mm: about 2 % of the box, one corner;
+    # two Monte Carlo samples miss it, the falsifier (seeded at the corners) finds it
+    code, v, out = _verify(tmp_path, CORNER)
+    r = v["requirements"]["corner"]
+    assert code == 1 and v["exit_code"] == 1 and r["verdict"] == "violated" and r["holds"] is False
+    assert r["quantifier"] == "worst-case" and r["falsification_min_rho"] < 0
+    cex = [Path(p) for p in r["counterexamples"]]
+    assert cex and all(p.is_file() for p in cex)
+    vals = json.loads(Path(r["counterexample"]).read_text())["values"]
+    assert expected_flat_force(KZ, vals["contact.tissue_stiffness_N_per_m"], vals["motion.delta_z_m"], 0.0) > 9.8
+    # the antecedent F_zU > 100 N is never true: the implication holds vacuously, and it says so
+    vac = v["requirements"]["vacuous"]
+    assert vac["flags"].get("vacuous") == vac["n_samples"] == 2 and "vacuous" in vac["nominal_flags"]
+    text = capsys.readouterr().out
+    assert "VIOLATED corner (worst-case)" in text and "falsifier" in text
+    case = ET.parse(out / "junit.xml").getroot().find("testcase[@name='corner']")
+    assert case.find("failure") is not None
+
+
+def test_sixteen_clean_samples_against_one_percent_are_inconclusive_exit_3(tmp_path):
+    code, v, out = _verify(tmp_path, """scenario = "flat-press"
+samples = 16
+[parameters."contact.tissue_stiffness_N_per_m"]
+distribution = "uniform"
+low = 400.0
+high = 1200.0
+[requirements.touching]
+stl = "always[scan] (F_zU >= 0.5)"
+probability_threshold = 0.01
+""")
+    r = v["requirements"]["touching"]
+    assert r["n_violations"] == 0 and r["n_samples"] == 16
+    assert code == 3 and r["verdict"] == "inconclusive" and r["samples_needed"] == 299 and r["samples_more"] == 283
+    assert r["p_upper"] == pytest.approx(1 - 0.05 ** (1 / 16), rel=1e-12)
+    skipped = ET.parse(out / "junit.xml").getroot().find("testcase[@name='touching']/skipped")
+    assert skipped is not None and "299" in skipped.get("message")
+
+
+def test_a_sample_whose_set_up_fails_is_recorded_counted_and_the_verdict_given(tmp_path):
+    # an approach height above 0.55 m puts the start pose out of the Panda's reach: the posture's IK
+    # fails in set-up; with seed 2, exactly one of the 20 triangular draws (0.574 m) lies above it
+    text = """scenario = "flat-press"
+samples = 20
+seed = 2
+[parameters."motion.approach_height_m"]
+distribution = "triangular"
+mode = 0.0
+low = 0.0
+high = 0.7
+nominal = 0.02
+[requirements.bounded]
+stl = "always (F_true <= 50.0)"
+probability_threshold = 0.5
+"""
+    code, v, out = _verify(tmp_path, text)
+    r = v["requirements"]["bounded"]
+    assert r["n_failed"] == 1 and r["n_violations"] == 1 and r["n_samples"] == 20
+    assert "unreachable" in r["worst_error"]
+    assert code == 0 and r["verdict"] == "holds"  # 1/20 against 0.5: decided, the failure counted
+    failed = [p for p in (out / "montecarlo" / "points").iterdir() if (p / "error.txt").is_file()]
+    assert len(failed) == 1 and "unreachable" in (failed[0] / "error.txt").read_text()
+    doc = json.loads(Path(r["worst_params_files"][0]).read_text())  # replayable though it wrote no params.json
+    assert doc["values"]["motion.approach_height_m"] > 0.55
+    # declared policy "exclude": the failed sample leaves n
+    code, v, _ = _verify(tmp_path, text.replace("samples = 20", 'samples = 20\nsample_failures = "exclude"'),
+                         name="exclude.toml")
+    r = v["requirements"]["bounded"]
+    assert r["n_samples"] == 19 and r["n_violations"] == 0 and r["n_failed"] == 1
+
+
+@pytest.mark.parametrize("old, new, message", [
+    ('budget = 10', 'budget = 10\noptimizer = "Simplex"', "unknown optimizer 'Simplex'"),
+    ('quantifier = "worst-case"', 'quantifier = "always"', "quantifier: must be one of"),
+    ('distribution = "uniform"\nlow = 0.02\nhigh = 0.06', 'nature = "epistemic"\nlow = 0.06\nhigh = 0.02',
+     "need finite low < high"),
+    ('always[5.0:6.0] (F_true <= 9.8)', 'always[5.0:30.0] (F_true <= 9.8)', "past the run's end"),
+    ('always[5.0:6.0] (F_true <= 9.8)', 'always[scan] (F_zU + 3.0)', "not a boolean formula"),
+    ('quantifier = "worst-case"', 'probability_threshold = 1.0', "strictly between 0 and 1"),
+    ('quantifier = "worst-case"', 'probability_threshold = 0', "strictly between 0 and 1"),
+    ('distribution = "uniform"\nlow = 0.02\nhigh = 0.06', 'nature = "epistemic"\ndistribution = "uniform"\n'
+                                                          'low = 0.02\nhigh = 0.06', "an epistemic parameter is an interval"),
+])
+def test_bad_specs_give_one_error_naming_the_line_and_exit_2(tmp_path, capsys, old, new, message):
+    assert old in CORNER
+    code, v, out = _verify(tmp_path, CORNER.replace(old, new))
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and v is None and not out.exists()
+    assert len(err) == 1 and message in err[0] and "Traceback" not in err[0], err
+    import re
+
+    m = re.search(r"spec\.toml:(\d+): ", err[0])  # robust verify: error: FILE:LINE: key: problem
+    assert m and 1 <= int(m.group(1)) <= len(CORNER.replace(old, new).splitlines()), err[0]
+
+
+def test_a_reused_out_keeps_no_counterexample_of_an_earlier_run(tmp_path):
+    code, v, out = _verify(tmp_path, CORNER)
+    assert code == 1 and any((out / "counterexamples").iterdir())
+    fixed = CORNER.replace("F_true <= 9.8", "F_true <= 12.0")
+    (tmp_path / "spec.toml").write_text(fixed)
+    code = main(["verify", str(tmp_path / "spec.toml"), "--out", str(out), "--quiet", "--no-report"])
+    v = json.loads((out / "verdict.json").read_text())
+    # the corner now holds (worst-case, searched); two samples cannot decide the probabilistic one: exit 3
+    assert code == 3 and v["requirements"]["corner"]["verdict"] == "holds"
+    assert v["requirements"]["vacuous"]["verdict"] == "inconclusive"
+    assert not (out / "counterexamples").exists()
+
+
+def test_sequential_sampling_stops_at_the_first_look_that_decides(tmp_path):
+    # the flat press keeps contact for every stiffness in the box: 0 violations; p = 0.2 is decided at the
+    # first look of 32 samples (upper bound 1 - (0.05 / 6)^(1/32) = 0.139 < 0.2), long before max_samples
+    code, v, out = _verify(tmp_path, """scenario = "flat-press"
+duration_s = 3.0
+samples = "auto"
+max_samples = 1000
+[parameters."contact.tissue_stiffness_N_per_m"]
+distribution = "uniform"
+low = 400.0
+high = 1200.0
+[requirements.touching]
+stl = "always[scan] (F_zU >= 0.5)"
+probability_threshold = 0.2
+""")
+    r = v["requirements"]["touching"]
+    assert code == 0 and r["verdict"] == "holds" and r["n_samples"] == 32
+    assert v["looks"] == [32, 64, 128, 256, 512, 1000]
+    assert r["p_upper"] == pytest.approx(1 - (0.05 / 6) ** (1 / 32), rel=1e-12)
+
+
+def test_the_cache_key_follows_the_code_and_the_fmus(monkeypatch):
+    from verify import api
+    from verify.spec import spec_from_text
+
+    spec = spec_from_text(CORNER)
+    key = api.cache_key(spec)
+    monkeypatch.setattr(api, "code_version", lambda: "another checkout")
+    assert api.cache_key(spec) != key
+    monkeypatch.undo()
+    monkeypatch.setattr(api, "fmu_checksums", lambda: {"PandaImpedance": "0" * 64})
+    assert api.cache_key(spec) != key
