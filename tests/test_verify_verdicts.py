@@ -64,7 +64,7 @@ def _bernoulli_error_rates(p_true, threshold, reps, seed, max_n=1000):
     for _ in range(reps):
         draws = rng.random(max_n) < p_true
         cum = np.concatenate([[0], np.cumsum(draws)])
-        d, _ = sequential_decision(lambda n: int(cum[n]), threshold, 0.95, max_n)
+        d, _ = sequential_decision(lambda n, cum=cum: int(cum[n]), threshold, 0.95, max_n)
         wrong_holds += d.verdict == "holds" and p_true >= threshold
         wrong_violated += d.verdict == "violated" and p_true <= threshold
     return wrong_holds / reps, wrong_violated / reps
