@@ -261,3 +261,35 @@ def test_infinite_rho_is_written_as_a_string_and_failures_are_counted(tmp_path):
     assert r["rho_nominal"] == "inf" and r["n_failed"] >= 1 and r["n_violations"] == r["n_failed"]
     assert r["worst_rho"] is None  # the worst sample is a failed one: rho not computed
     assert v["requirements"]["r"]["verdict"] in ("violated", "inconclusive")
+
+
+def test_falsification_restarts_wall_time_and_the_random_baseline():
+    from verify.methods import falsify
+
+    ps = [Parameter("x", "uniform", 0.0, 1.0), Parameter("y", "uniform", 0.0, 1.0)]
+    ev = FunctionEvaluator(lambda p: {"r": 1.0 + p["x"] + p["y"]})  # never violated: every budget is spent
+    r = falsify(ps, ev, "r", 8, None, restarts=3, stop_at_violation=True)
+    assert r.n_evaluations == 24 and r.restarts == 3 and r.stopped_by == "budget"
+    assert r.min_rho == pytest.approx(1.0)  # the (0, 0) corner is among the seeds: the minimum, exactly
+    r = falsify(ps, ev, "r", 50, None, restarts=4, max_wall_s=1e-9)
+    assert r.stopped_by == "wall time" and r.n_evaluations == 2  # one batch of 2, then the clock
+    # the random baseline runs on the same code path and finds a half-box violation
+    r = falsify(ps, FunctionEvaluator(lambda p: {"r": p["x"] - 0.5}), "r", 20, None, optimizer="RandomSearch",
+                start={"x": 0.9, "y": 0.5})
+    assert r.falsified and r.best.values["x"] < 0.5
+
+
+def test_sobol_is_reproducible_at_seed_zero_and_flags_what_a_small_design_cannot_resolve():
+    from verify.methods import sobol, sobol_points
+
+    a, b = 7.0, 0.1
+    ps = [Parameter(f"x{i}", "uniform", -math.pi, math.pi) for i in (1, 2, 3)]
+    f = lambda p: {"y": math.sin(p["x1"]) + a * math.sin(p["x2"]) ** 2 + b * p["x3"] ** 4 * math.sin(p["x1"])}
+    problem, pts = sobol_points(ps, 16, seed=0)
+    ys = FunctionEvaluator(f)(pts)
+    one, two = (sobol(problem, ys, ["y"], 16, seed=0)["y"] for _ in range(2))
+    assert one.first_conf == two.first_conf and one.total_conf == two.total_conf  # seed 0 seeds the bootstrap
+    assert one.unresolved and one.n_base_needed is not None and one.n_base_needed > 16
+    problem, pts = sobol_points(ps, 4096, seed=0)
+    big = sobol(problem, FunctionEvaluator(f)(pts), ["y"], 4096, seed=0)["y"]
+    assert not big.unresolved  # at N = 4096 every interval is under 0.1 and consistent
