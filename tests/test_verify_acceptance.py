@@ -187,3 +187,18 @@ def test_the_cache_key_follows_the_code_and_the_fmus(monkeypatch):
     monkeypatch.undo()
     monkeypatch.setattr(api, "fmu_checksums", lambda: {"PandaImpedance": "0" * 64})
     assert api.cache_key(spec) != key
+
+
+def test_a_failure_of_the_tool_itself_is_exit_4_with_its_traceback_in_the_folder(tmp_path, capsys, monkeypatch):
+    # the engine breaking mid-run (here: the verdict writer) is not a verdict: exit 4, one line, the traceback kept
+    import verify.engine
+
+    def broken(*a, **k):
+        raise RuntimeError("the verdict writer broke")
+
+    monkeypatch.setattr(verify.engine._Verification, "_write", broken)
+    code, v, out = _verify(tmp_path, CORNER.replace("budget = 10", "budget = 0"))
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 4 and v is None
+    assert err[-1].startswith("robust verify: error: the tool failed: RuntimeError: the verdict writer broke")
+    assert "Traceback" in (out / "error.txt").read_text() and not any("Traceback" in e for e in err)
