@@ -394,25 +394,10 @@ def _parameter(c: _Checker, key, path, d, fixed, base, flat) -> Parameter | None
         c.err(path, f"is an integer parameter (value {current!r}); only real-valued keys can be uncertain")
         return None
     nature = c.choice(path + ("nature",), d.get("nature"), NATURES, "aleatory")
-    if nature == "epistemic":
-        dist, shape_keys = "interval", ()
-        for k in d:
-            if k not in ("nature", "low", "high", "nominal"):
-                c.err(path + (k,), "an epistemic parameter is an interval: low, high (and nominal) only, "
-                                   "no distribution (a fixed value nobody knows is never drawn at random)")
-                return None
-    else:
-        dist = d.get("distribution")
-        if dist not in DISTRIBUTIONS:
-            c.err(path + ("distribution",), f"must be one of {', '.join(DISTRIBUTIONS)}, got {dist!r}")
-            return None
-        shape_keys = DISTRIBUTIONS[dist]
-        allowed = {"distribution", "low", "high", "nominal", "nature", *shape_keys}
-        bad = [k for k in d if k not in allowed]
-        for k in bad:
-            c.err(path + (k,), f"unknown key for a {dist} distribution; allowed: {', '.join(sorted(allowed))}")
-        if bad:
-            return None
+    form = _form(c, path, d, nature)
+    if form is None:
+        return None
+    dist, shape_keys = form
     missing = [k for k in ("low", "high", *shape_keys) if k not in d]
     for k in missing:
         c.err(path, f"missing key {k!r} (a{'n' if dist == 'interval' else ''} {dist} needs low, high"
@@ -445,6 +430,27 @@ def _parameter(c: _Checker, key, path, d, fixed, base, flat) -> Parameter | None
               + ("" if "nominal" in d else " (it is the scenario's value; set 'nominal' or widen the bounds)"))
         return None
     return Parameter(key, dist, par.low, par.high, par.shape, float(nom), nature)
+
+
+def _form(c: _Checker, path, d: dict, nature: str) -> tuple[str, tuple[str, ...]] | None:
+    """(distribution, its shape keys) of a parameter's table, or None after naming what is wrong:
+    an epistemic one is an interval ('interval', no shape), an aleatory one a distribution."""
+    if nature == "epistemic":
+        for k in d:
+            if k not in ("nature", "low", "high", "nominal"):
+                c.err(path + (k,), "an epistemic parameter is an interval: low, high (and nominal) only, "
+                                   "no distribution (a fixed value nobody knows is never drawn at random)")
+                return None
+        return "interval", ()
+    dist = d.get("distribution")
+    if dist not in DISTRIBUTIONS:
+        c.err(path + ("distribution",), f"must be one of {', '.join(DISTRIBUTIONS)}, got {dist!r}")
+        return None
+    allowed = {"distribution", "low", "high", "nominal", "nature", *DISTRIBUTIONS[dist]}
+    bad = [k for k in d if k not in allowed]
+    for k in bad:
+        c.err(path + (k,), f"unknown key for a {dist} distribution; allowed: {', '.join(sorted(allowed))}")
+    return None if bad else (dist, DISTRIBUTIONS[dist])
 
 
 def _requirements(c: _Checker, top: dict[str, Any], flat) -> dict[str, Requirement]:
