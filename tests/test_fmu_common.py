@@ -123,7 +123,8 @@ def test_call_sequence_violations(fmu_sets, version, name, open_slave):
     out_vr = next(v.valueReference for v in s.md.modelVariables if v.causality == "output" and v.type == "Real")
     _fails(s, f.doStep, 0.0, 1e-3, expect=f"{fn(version, 'DoStep')}: illegal call in state Instantiated")
     _fails(s, f.exitInitializationMode, expect="illegal call in state Instantiated")
-    _fails(s, f.getReal, [out_vr], expect=f"{fn(version, 'GetReal')}: illegal call in state Instantiated")
+    if version == 2:  # FMI 3.0 gets the start values in Instantiated (2.3.2)
+        _fails(s, f.getReal, [out_vr], expect=f"{fn(version, 'GetReal')}: illegal call in state Instantiated")
     _fails(s, f.terminate, expect=f"{fn(version, 'Terminate')}: illegal call")
     f.setupExperiment(startTime=0.0)
     f.enterInitializationMode()
@@ -132,7 +133,8 @@ def test_call_sequence_violations(fmu_sets, version, name, open_slave):
         _fails(s, f.setupExperiment, None, 0.0, None, expect="fmi2SetupExperiment: illegal call")
     _fails(s, f.doStep, 0.0, 1e-3, expect="illegal call in state InitializationMode")
     f.exitInitializationMode()
-    _fails(s, f.exitInitializationMode, expect="illegal call in state StepComplete")
+    _fails(s, f.exitInitializationMode,
+           expect=f"illegal call in state {'StepComplete' if version == 2 else 'StepMode'}")
     f.doStep(0.0, 1e-3)
     f.terminate()
     _fails(s, f.doStep, 1e-3, 1e-3, expect="illegal call in state Terminated")
@@ -230,7 +232,7 @@ def test_unsupported_and_bad_arguments(fmu_sets, version, name, open_slave):
     s = _initialised(open_slave, fmu_sets[version][name])
     f = s.fmu
     if version == 2:
-        _fails(s, f.cancelStep, expect="fmi2CancelStep: not supported")
+        _fails(s, f.cancelStep, expect="fmi2CancelStep: illegal call in state StepComplete")
         _fails(s, f.fmi2GetDirectionalDerivative, f.component, None, 0, None, 0, None, None,
                expect="fmi2GetDirectionalDerivative: not supported")
         # NULL arrays with nvr > 0, through the raw C entry points

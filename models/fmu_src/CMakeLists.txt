@@ -52,10 +52,13 @@ foreach(FMU IN LISTS FMUS)
     endif()
     target_include_directories(${TARGET} PRIVATE "${DIR}" "${VARS_DIR}/${FMU}" "${CMAKE_CURRENT_SOURCE_DIR}/common"
       "${FMI_INCLUDE_DIR}")
-    target_compile_options(${TARGET} PRIVATE -Wall -Wextra -Werror -O3 -fno-math-errno -fvisibility=hidden)
+    # strict ISO C99 (C_EXTENSIONS OFF: -std=c99, not gnu99) with -pedantic: the sources are
+    # portable C99 that any FMI importer's compiler builds (fmpy compile, the source FMU)
+    target_compile_options(${TARGET} PRIVATE -pedantic -Wall -Wextra -Werror -O3 -fno-math-errno -fvisibility=hidden)
     target_link_libraries(${TARGET} PRIVATE m)
     # <MODEL_IDENTIFIER>.so: no "lib" prefix; -z defs catches unresolved symbols at link time
     set_target_properties(${TARGET} PROPERTIES PREFIX "" OUTPUT_NAME ${FMU} C_STANDARD 99 C_STANDARD_REQUIRED ON
+      C_EXTENSIONS OFF
       C_VISIBILITY_PRESET hidden LIBRARY_OUTPUT_DIRECTORY "${OUT_DIR}")
     target_link_options(${TARGET} PRIVATE "-Wl,-z,defs")
   endforeach()

@@ -24,11 +24,16 @@ static const char *state_name(ModelState s) {
     switch (s) {
     case Instantiated: return "Instantiated";
     case InitializationMode: return "InitializationMode";
-    case StepComplete: return "StepComplete";
+    case StepComplete: return glue_masks.name_step;
     case Error: return "Error";
     case Terminated: return "Terminated";
+    case StepFailed: return "StepFailed";
     }
     return "unknown";
+}
+
+void model_request_termination(ModelInstance *inst) {
+    inst->terminateRequested = true;
 }
 
 double model_time(const ModelInstance *inst) {
@@ -47,6 +52,13 @@ void logError(ModelInstance *inst, const char *fmt, ...) {
     va_list ap;
     va_start(ap, fmt);
     vlog(inst, fmi2Error, "logStatusError", fmt, ap);
+    va_end(ap);
+}
+
+void logStatus(ModelInstance *inst, fmi2Status status, const char *fmt, ...) {
+    va_list ap;
+    va_start(ap, fmt);
+    vlog(inst, status, status >= fmi2Discard ? "logStatusError" : "logAll", fmt, ap);
     va_end(ap);
 }
 
@@ -113,6 +125,12 @@ static bool settable(ModelInstance *inst, const char *fn, const VariableInfo *v)
         logError(inst, "%s: value reference %u (%s) is an output and cannot be set", fn, (unsigned)v->vr, v->name);
         return false;
     }
+    if (inst->state == Instantiated && v->causality == C_INPUT && !glue_masks.set_inputs_instantiated) {
+        logError(inst, "%s: value reference %u (%s) is an input and cannot be set in state Instantiated "
+                 "(FMI 2.0 4.2.4: only variables with initial = exact or approx; set it in "
+                 "InitializationMode)", fn, (unsigned)v->vr, v->name);
+        return false;
+    }
     if (inst->state == StepComplete && v->fixed) {
         logError(inst, "%s: value reference %u (%s) is a fixed parameter and cannot be set after "
                  "exitInitializationMode", fn, (unsigned)v->vr, v->name);
@@ -175,6 +193,7 @@ static void start(ModelInstance *inst) {
     inst->startTime = 0.0;
     inst->stepSize = 0.0;
     inst->nSteps = 0;
+    inst->terminateRequested = false;
     model_start_values(&inst->data);
 }
 
@@ -248,7 +267,7 @@ fmi2Status glue_set_debug_logging(ModelInstance *inst, const char *fn, bool logg
 }
 
 fmi2Status glue_setup(ModelInstance *inst, const char *fn, double startTime) {
-    if (!glue_allowed(inst, fn, S_INST)) return fmi2Error;
+    if (!glue_allowed(inst, fn, glue_masks.setup)) return fmi2Error;
     if (!isfinite(startTime)) {
         logError(inst, "%s: startTime = %g is not finite", fn, startTime);
         return fmi2Error;
@@ -258,14 +277,14 @@ fmi2Status glue_setup(ModelInstance *inst, const char *fn, double startTime) {
 }
 
 fmi2Status glue_enter_init(ModelInstance *inst, const char *fn) {
-    if (!glue_allowed(inst, fn, S_INST)) return fmi2Error;
+    if (!glue_allowed(inst, fn, glue_masks.enter_init)) return fmi2Error;
     inst->state = InitializationMode; /* the models do their work at exitInitializationMode */
     return fmi2OK;
 }
 
 fmi2Status glue_exit_init(ModelInstance *inst, const char *fn) {
     fmi2Status s;
-    if (!glue_allowed(inst, fn, S_INIT)) return fmi2Error;
+    if (!glue_allowed(inst, fn, glue_masks.exit_init)) return fmi2Error;
     /* On failure the instance stays in InitializationMode: the caller may correct the
        offending parameter and try again, or free/reset. */
     s = model_exit_initialization(inst);
@@ -274,13 +293,13 @@ fmi2Status glue_exit_init(ModelInstance *inst, const char *fn) {
 }
 
 fmi2Status glue_terminate(ModelInstance *inst, const char *fn) {
-    if (!glue_allowed(inst, fn, S_STEP)) return fmi2Error;
+    if (!glue_allowed(inst, fn, glue_masks.terminate)) return fmi2Error;
     inst->state = Terminated;
     return fmi2OK;
 }
 
 fmi2Status glue_reset(ModelInstance *inst, const char *fn) {
-    if (!glue_allowed(inst, fn, S_INST | S_INIT | S_STEP | S_ERR | S_TERM)) return fmi2Error;
+    if (!glue_allowed(inst, fn, glue_masks.reset)) return fmi2Error;
     model_free(inst);
     free_strings(inst);
     start(inst);
@@ -294,14 +313,15 @@ static const size_t type_size[] = {sizeof(double), sizeof(int), sizeof(bool), si
 fmi2Status glue_get(ModelInstance *inst, const char *fn, const fmi2ValueReference vr[], size_t nvr,
                     VariableType type, void *value) {
     size_t i;
-    if (!glue_allowed(inst, fn, S_INIT | S_STEP | S_ERR | S_TERM)) return fmi2Error;
+    if (!glue_allowed(inst, fn, glue_masks.get)) return fmi2Error;
     if (!arrays_ok(inst, fn, vr, nvr, value)) return fmi2Error;
     for (i = 0; i < nvr; i++) {
         const VariableInfo *v = lookup(inst, fn, vr[i], type);
         char *out = (char *)value + i * type_size[type];
         fmi2Status s;
         if (!v) return fmi2Error;
-        s = model_before_get(inst, v);
+        /* Instantiated (FMI 3.0 only): the start values as declared, nothing computed */
+        s = inst->state == Instantiated ? fmi2OK : model_before_get(inst, v);
         if (s > fmi2Warning) return s;
         switch (type) {
         case T_REAL: *(double *)out = *FIELD(inst, v, double); break;
@@ -362,7 +382,7 @@ static fmi2Status set_one(ModelInstance *inst, const char *fn, fmi2ValueReferenc
 fmi2Status glue_set(ModelInstance *inst, const char *fn, const fmi2ValueReference vr[], size_t nvr,
                     VariableType type, const void *value) {
     size_t i;
-    if (!glue_allowed(inst, fn, S_INST | S_INIT | S_STEP)) return fmi2Error;
+    if (!glue_allowed(inst, fn, glue_masks.set)) return fmi2Error;
     if (!arrays_ok(inst, fn, vr, nvr, value)) return fmi2Error;
     for (i = 0; i < nvr; i++)
         if (set_one(inst, fn, vr[i], type, (const char *)value + i * type_size[type]) != fmi2OK) return fmi2Error;
@@ -379,7 +399,7 @@ static fmi2Status step_error(ModelInstance *inst) {
 fmi2Status glue_do_step(ModelInstance *inst, const char *fn, double t_c, double h) {
     double t, tol;
     fmi2Status s;
-    if (!glue_allowed(inst, fn, S_STEP)) return fmi2Error;
+    if (!glue_allowed(inst, fn, glue_masks.do_step)) return fmi2Error;
     if (!(h > 0.0) || !isfinite(h)) {
         logError(inst, "%s: communicationStepSize h = %g must be finite and > 0", fn, h);
         return step_error(inst);
@@ -416,6 +436,7 @@ typedef struct {
     uint64_t size;              /* whole blob, bytes */
     uint64_t data_size;         /* sizeof(ModelData) */
     int32_t state;
+    int32_t terminateRequested;
     double startTime, stepSize;
     long long nSteps;
 } StateHeader;
@@ -447,7 +468,7 @@ fmi2Status glue_get_state(ModelInstance *inst, const char *fn, void **state) {
     unsigned char *blob, *w;
     const ModelData *d;
     size_t n, i;
-    if (!glue_allowed(inst, fn, S_INIT | S_STEP | S_TERM)) return fmi2Error;
+    if (!glue_allowed(inst, fn, glue_masks.get_state)) return fmi2Error;
     if (!state) {
         logError(inst, "%s: FMUstate pointer is NULL", fn);
         return fmi2Error;
@@ -465,6 +486,7 @@ fmi2Status glue_get_state(ModelInstance *inst, const char *fn, void **state) {
     hd.size = n;
     hd.data_size = sizeof(ModelData);
     hd.state = (int32_t)inst->state;
+    hd.terminateRequested = inst->terminateRequested;
     hd.startTime = inst->startTime;
     hd.stepSize = inst->stepSize;
     hd.nSteps = inst->nSteps;
@@ -494,7 +516,7 @@ static bool blob_ok(ModelInstance *inst, const char *fn, const unsigned char *bl
     memcpy(&hd, blob, sizeof hd);
     if (memcmp(hd.magic, STATE_MAGIC, 8) != 0 || strncmp(hd.token, INSTANTIATION_TOKEN, sizeof hd.token) != 0 ||
         hd.data_size != sizeof(ModelData) || (size_known && hd.size != size) || hd.state < Instantiated ||
-        hd.state > Terminated) {
+        hd.state > StepFailed) {
         logError(inst, "%s: not a state of this FMU (" MODEL_IDENTIFIER " " INSTANTIATION_TOKEN "), or truncated", fn);
         return false;
     }
@@ -527,7 +549,7 @@ fmi2Status glue_set_state(ModelInstance *inst, const char *fn, const void *state
     ModelData saved;
     size_t i;
     bool ok = true;
-    if (!glue_allowed(inst, fn, S_INIT | S_STEP | S_ERR | S_TERM)) return fmi2Error;
+    if (!glue_allowed(inst, fn, glue_masks.set_state)) return fmi2Error;
     if (!blob_ok(inst, fn, blob, 0, false)) return fmi2Error;
     memcpy(&hd, blob, sizeof hd);
     memcpy(&saved, blob + sizeof hd, sizeof saved);
@@ -566,6 +588,7 @@ fmi2Status glue_set_state(ModelInstance *inst, const char *fn, const void *state
     free_strings(inst);
     inst->data = saved;
     inst->state = (ModelState)hd.state;
+    inst->terminateRequested = hd.terminateRequested != 0;
     inst->startTime = hd.startTime;
     inst->stepSize = hd.stepSize;
     inst->nSteps = hd.nSteps;

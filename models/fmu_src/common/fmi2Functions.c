@@ -14,6 +14,34 @@
 
 #define CAST(c) ((ModelInstance *)(c))
 
+/* The FMI 2.0 Co-Simulation state table (FMI 2.0.4, 4.2.4, "allowed function calls"), over
+   the states this FMU can be in: instantiated, Initialization Mode, stepComplete, stepFailed
+   (doStep returned fmi2Discard: the model asked to end the simulation), terminated and error
+   (a doStep returned fmi2Error). stepInProgress and stepCanceled never occur: doStep is
+   synchronous and never returns fmi2Pending. tests/test_fmu_state_table.py holds the table
+   as the standard prints it and calls every cell. */
+#define MASK_Get       (S_INIT | S_STEP | S_FAIL | S_TERM | S_ERR) /* conditions 2, 8, 7 */
+#define MASK_Set       (S_INST | S_INIT | S_STEP)                  /* conditions 1, 3, 6 */
+#define MASK_Status    (S_STEP | S_FAIL | S_TERM)                  /* fmi2Get*Status */
+#define MASK_DirDer    (S_INIT | S_STEP | S_FAIL | S_TERM | S_ERR) /* fmi2GetDirectionalDerivative */
+#define MASK_InDer     (S_INST | S_INIT | S_STEP)                  /* fmi2SetRealInputDerivatives */
+#define MASK_OutDer    (S_STEP | S_FAIL | S_TERM | S_ERR)          /* fmi2GetRealOutputDerivatives */
+
+const GlueMasks glue_masks = {
+    S_INST,          /* fmi2SetupExperiment */
+    S_INST,          /* fmi2EnterInitializationMode */
+    S_INIT,          /* fmi2ExitInitializationMode */
+    S_STEP | S_FAIL, /* fmi2Terminate */
+    S_ALL,           /* fmi2Reset (as fmi2FreeInstance) */
+    MASK_Get,
+    MASK_Set,
+    S_STEP,          /* fmi2DoStep */
+    S_ALL,           /* fmi2GetFMUstate: all but stepInProgress (8, 7: for debugging only) */
+    S_ALL,           /* fmi2SetFMUstate, and Free/SerializedSize/Serialize/DeSerialize */
+    false,           /* inputs: not in instantiated (condition 1) */
+    "StepComplete",
+};
+
 static void logger2(const ModelInstance *inst, fmi2Status status, const char *category, const char *message) {
     fmi2CallbackLogger fn = (fmi2CallbackLogger)inst->logFn;
     /* the message as the format, as the Reference-FMUs do: loggers without varargs (ctypes)
@@ -154,66 +182,81 @@ fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t
 
 fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2Real communicationStepSize,
                       fmi2Boolean noSetFMUStatePriorToCurrentPoint) {
+    ModelInstance *inst = CAST(c);
+    fmi2Status s;
     (void)noSetFMUStatePriorToCurrentPoint; /* states are self-contained blobs: nothing to drop */
-    return glue_do_step(CAST(c), "fmi2DoStep", currentCommunicationPoint, communicationStepSize);
-}
-
-/* A call the FMUs refuse on any instance: one logged reason. */
-static fmi2Status refuse(fmi2Component c, const char *message) {
-    if (!c) return fmi2Error;
-    logError(CAST(c), "%s", message);
-    return fmi2Error;
+    s = glue_do_step(inst, "fmi2DoStep", currentCommunicationPoint, communicationStepSize);
+    if (s <= fmi2Warning && inst->terminateRequested) {
+        /* FMI 2.0 has no other way for a slave to end the run: the step is complete, doStep
+           returns fmi2Discard, fmi2GetBooleanStatus(fmi2Terminated) is true and
+           fmi2LastSuccessfulTime the end of this step (4.2.3); the state is stepFailed. */
+        inst->state = StepFailed;
+        logStatus(inst, fmi2Discard, "fmi2DoStep: " MODEL_IDENTIFIER " ends the simulation at t = %.17g s "
+                  "(fmi2GetBooleanStatus(fmi2Terminated) is fmi2True)", model_time(inst));
+        return fmi2Discard;
+    }
+    return s;
 }
 
 fmi2Status fmi2CancelStep(fmi2Component c) {
-    return refuse(c, "fmi2CancelStep: not supported (doStep is synchronous and never returns fmi2Pending)");
+    /* legal in stepInProgress only, which never occurs (doStep never returns fmi2Pending) */
+    return glue_allowed(CAST(c), "fmi2CancelStep", 0) ? fmi2OK : fmi2Error;
 }
 
-fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status *value) {
-    (void)s; (void)value;
-    return refuse(c, "fmi2GetStatus: not supported (doStep never returns fmi2Pending)");
-}
-
-#define MASK_Status (S_STEP | S_ERR | S_TERM)
-
-/* The checks of a status query answered for one kind only: the state, value, the kind. */
+/* The checks of a status query: the state (fmi2Error) and value (fmi2Error); a kind other than
+   `only` is information the slave cannot give: fmi2Discard (4.2.3), with its reason. NULL and
+   *status set when the query is not answered. */
 static ModelInstance *status_query(fmi2Component c, const char *fn, fmi2StatusKind s, const void *value,
-                                   fmi2StatusKind only, const char *onlyName) {
+                                   int only, const char *onlyName, fmi2Status *status) {
     ModelInstance *inst = CAST(c);
+    *status = fmi2Error;
     if (!glue_allowed(inst, fn, MASK_Status)) return NULL;
     if (!value) {
         logError(inst, "%s: value is NULL", fn);
         return NULL;
     }
-    if (s != only) {
-        logError(inst, "%s: status kind %d not supported (only %s)", fn, (int)s, onlyName);
+    if ((int)s != only) {
+        logStatus(inst, fmi2Discard, "%s: status kind %d is not available (%s; doStep is synchronous and "
+                  "never returns fmi2Pending)", fn, (int)s, onlyName);
+        *status = fmi2Discard;
         return NULL;
     }
+    *status = fmi2OK;
     return inst;
 }
 
+fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status *value) {
+    fmi2Status st;
+    status_query(c, "fmi2GetStatus", s, value, -1, "no fmi2Status kind is available", &st);
+    return st;
+}
+
 fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *value) {
+    fmi2Status st;
     ModelInstance *inst = status_query(c, "fmi2GetRealStatus", s, value, fmi2LastSuccessfulTime,
-                                       "fmi2LastSuccessfulTime");
-    if (!inst) return fmi2Error;
-    *value = model_time(inst);
-    return fmi2OK;
+                                       "only fmi2LastSuccessfulTime", &st);
+    if (inst) *value = model_time(inst);
+    return st;
 }
 
 fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s, fmi2Integer *value) {
-    (void)s; (void)value;
-    return refuse(c, "fmi2GetIntegerStatus: not supported (no integer status is defined in FMI 2.0)");
+    fmi2Status st;
+    status_query(c, "fmi2GetIntegerStatus", s, value, -1, "FMI 2.0 defines no integer status", &st);
+    return st;
 }
 
 fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boolean *value) {
-    if (!status_query(c, "fmi2GetBooleanStatus", s, value, fmi2Terminated, "fmi2Terminated")) return fmi2Error;
-    *value = fmi2False; /* the models never ask the master to stop */
-    return fmi2OK;
+    fmi2Status st;
+    ModelInstance *inst = status_query(c, "fmi2GetBooleanStatus", s, value, fmi2Terminated, "only fmi2Terminated",
+                                       &st);
+    if (inst) *value = inst->terminateRequested ? fmi2True : fmi2False;
+    return st;
 }
 
 fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2String *value) {
-    (void)s; (void)value;
-    return refuse(c, "fmi2GetStringStatus: not supported (doStep never returns fmi2Pending)");
+    fmi2Status st;
+    status_query(c, "fmi2GetStringStatus", s, value, -1, "no string status is available", &st);
+    return st;
 }
 
 /* ---- FMU state --------------------------------------------------------------------------- */
@@ -253,14 +296,17 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedSta
 fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference vUnknown_ref[], size_t nUnknown,
                                         const fmi2ValueReference vKnown_ref[], size_t nKnown,
                                         const fmi2Real dvKnown[], fmi2Real dvUnknown[]) {
+    if (!glue_allowed(CAST(c), "fmi2GetDirectionalDerivative", MASK_DirDer)) return fmi2Error;
     return glue_unsupported(CAST(c), "fmi2GetDirectionalDerivative");
 }
 fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                                        const fmi2Integer order[], const fmi2Real value[]) {
+    if (!glue_allowed(CAST(c), "fmi2SetRealInputDerivatives", MASK_InDer)) return fmi2Error;
     return glue_unsupported(CAST(c), "fmi2SetRealInputDerivatives");
 }
 fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                                         const fmi2Integer order[], fmi2Real value[]) {
+    if (!glue_allowed(CAST(c), "fmi2GetRealOutputDerivatives", MASK_OutDer)) return fmi2Error;
     return glue_unsupported(CAST(c), "fmi2GetRealOutputDerivatives");
 }
 #if defined(__GNUC__)

@@ -19,6 +19,29 @@
 #define CAST(c) ((ModelInstance *)(c))
 #define S3(s) ((fmi3Status)(s)) /* fmi2OK..fmi2Fatal = fmi3OK..fmi3Fatal */
 
+/* The FMI 3.0 Co-Simulation state table (FMI 3.0, 2.3 "State Machine and Semantics" and 4.2.1
+   "State: Step Mode"; Instantiated, Initialization Mode, Step Mode, Terminated; no event,
+   configuration or intermediate update mode), over the states this FMU can be in. After
+   fmi3Error the standard's state is Terminated (2.3.1): the core's Error state has exactly
+   Terminated's calls here. tests/test_fmu_state_table.py holds the table as the standard's
+   text gives it and calls every cell. */
+#define S_TERMINATED (S_TERM | S_ERR)
+
+const GlueMasks glue_masks = {
+    S_INST,                                 /* the startTime of fmi3EnterInitializationMode */
+    S_INST,                                 /* fmi3EnterInitializationMode */
+    S_INIT,                                 /* fmi3ExitInitializationMode */
+    S_STEP,                                 /* fmi3Terminate: super state Initialized */
+    S_ALL,                                  /* fmi3Reset: super state FMU State Settable */
+    S_INST | S_INIT | S_STEP | S_TERMINATED, /* fmi3Get{VariableType} (Instantiated: start values) */
+    S_INST | S_INIT | S_STEP,               /* fmi3Set{VariableType}: not in Terminated */
+    S_STEP,                                 /* fmi3DoStep */
+    S_ALL,                                  /* fmi3GetFMUState: super state FMU State Settable */
+    S_ALL,                                  /* fmi3SetFMUState, Free/SerializedSize/Serialize/Deserialize */
+    true,                                   /* inputs in Instantiated (2.3.2: "Inputs u ... are included") */
+    "StepMode",
+};
+
 static void logger3(const ModelInstance *inst, fmi2Status status, const char *category, const char *message) {
     fmi3LogMessageCallback fn = (fmi3LogMessageCallback)inst->logFn;
     if (fn) fn((fmi3InstanceEnvironment)inst->logEnv, S3(status), category, message);
@@ -109,7 +132,7 @@ fmi3Status fmi3GetFloat64(fmi3Instance instance, const fmi3ValueReference vr[], 
     for (i = 0; i < nvr; i++) {
         fmi2Status s;
         if (vr[i] == VR_TIME) {
-            if (!glue_allowed(inst, "fmi3GetFloat64", S_INIT | S_STEP | S_ERR | S_TERM)) return fmi3Error;
+            if (!glue_allowed(inst, "fmi3GetFloat64", glue_masks.get)) return fmi3Error;
             values[i] = model_time(inst);
             continue;
         }
@@ -144,7 +167,8 @@ fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentCommunicationPoi
     }
     s = glue_do_step(inst, "fmi3DoStep", currentCommunicationPoint, communicationStepSize);
     *eventHandlingNeeded = fmi3False;
-    *terminateSimulation = fmi3False;
+    /* the model asked to end the simulation: the importer must call fmi3Terminate (4.2.1) */
+    *terminateSimulation = s <= fmi2Warning && inst->terminateRequested ? fmi3True : fmi3False;
     *earlyReturn = fmi3False;
     *lastSuccessfulTime = model_time(inst);
     return S3(s);
@@ -210,16 +234,20 @@ fmi3Instance fmi3InstantiateScheduledExecution(fmi3String instanceName, fmi3Stri
                               "fmi3InstantiateScheduledExecution: " MODEL_IDENTIFIER " supports Co-Simulation only");
 }
 
+/* NO0: a function of the instance alone; NO: with more arguments (C99 needs at least one
+   argument for a macro's "...") */
+#define NO0(FN) \
+    fmi3Status FN(fmi3Instance instance) { return S3(glue_unsupported(CAST(instance), #FN)); }
 #define NO(FN, ...) \
-    fmi3Status FN(fmi3Instance instance, ##__VA_ARGS__) { return S3(glue_unsupported(CAST(instance), #FN)); }
+    fmi3Status FN(fmi3Instance instance, __VA_ARGS__) { return S3(glue_unsupported(CAST(instance), #FN)); }
 #define NO_ARRAY(FN, T) NO(FN, const fmi3ValueReference vr[], size_t nvr, T values[], size_t nValues)
 
-NO(fmi3EnterEventMode)
-NO(fmi3EnterConfigurationMode)
-NO(fmi3ExitConfigurationMode)
-NO(fmi3EnterStepMode)
-NO(fmi3EnterContinuousTimeMode)
-NO(fmi3EvaluateDiscreteStates)
+NO0(fmi3EnterEventMode)
+NO0(fmi3EnterConfigurationMode)
+NO0(fmi3ExitConfigurationMode)
+NO0(fmi3EnterStepMode)
+NO0(fmi3EnterContinuousTimeMode)
+NO0(fmi3EvaluateDiscreteStates)
 NO_ARRAY(fmi3GetFloat32, fmi3Float32)
 NO_ARRAY(fmi3GetInt8, fmi3Int8)
 NO_ARRAY(fmi3GetUInt8, fmi3UInt8)

@@ -33,8 +33,14 @@
 #ifndef ROBUST_MODEL_H
 #define ROBUST_MODEL_H
 
+#include <math.h>
 #include <stdbool.h>
 #include <stddef.h>
+
+/* Strict C99 (-std=c99 -pedantic) has no M_PI: <math.h> defines it only as an extension. */
+#ifndef M_PI
+#define M_PI 3.14159265358979323846
+#endif
 
 #include "fmi2FunctionTypes.h"
 #include "config.h"
@@ -63,8 +69,13 @@ typedef enum {
     InitializationMode, /* between enter- and exitInitializationMode */
     StepComplete,       /* ready for doStep (FMI 3.0: Step Mode) */
     Error,              /* a doStep returned an error: only getters (diagnostics), reset, free,
-                           or restoring an FMU state taken before (FMI 2.0 2.1.3, FMI 3.0 2.3.1) */
-    Terminated          /* after terminate: getters, reset, free */
+                           or restoring an FMU state taken before (FMI 2.0 2.1.3 and its "error"
+                           column of 4.2.4; FMI 3.0 2.3.1: the state Terminated, entered by an
+                           error, whose calls its table allows) */
+    Terminated,         /* after terminate: getters, reset, free */
+    StepFailed          /* FMI 2.0 only: doStep returned fmi2Discard because the model asked to
+                           end the simulation (fmi2Terminated status true); terminate, getters,
+                           status queries, reset, free, FMU state */
 } ModelState;
 
 struct ModelInstance;
@@ -84,8 +95,27 @@ typedef struct ModelInstance {
                                    (from a parameter) before the first doStep */
     long long nSteps;           /* completed communication steps */
     bool loggingOn;             /* setDebugLogging; errors are logged regardless */
+    bool terminateRequested;    /* the model asked the master to end the simulation at the end of
+                                   the last step (model_request_termination): FMI 3.0
+                                   terminateSimulation, FMI 2.0 fmi2Discard + fmi2Terminated */
     ModelData data;
 } ModelInstance;
+
+/* Called by model_do_step: the simulation should end at the end of this step (the step
+   itself completes). The glue reports it the way the FMI version says (see terminateRequested). */
+void model_request_termination(ModelInstance *inst);
+
+/* The calls each state allows, as bit masks of S_* below: the FMI version's state table,
+   defined by its API file (fmi2Functions.c: FMI 2.0 4.2.4; fmi3Functions.c: FMI 3.0 2.3 and
+   4.2), read by the core's checks. */
+typedef struct {
+    unsigned setup, enter_init, exit_init, terminate, reset, get, set, do_step;
+    unsigned get_state, set_state;  /* fmi*GetFMUstate, fmi*SetFMUstate */
+    bool set_inputs_instantiated;   /* FMI 2.0: no (condition 1 of 4.2.4: inputs have no
+                                       initial attribute); FMI 3.0: yes (2.3.2) */
+    const char *name_step;          /* the state StepComplete's name in this version */
+} GlueMasks;
+extern const GlueMasks glue_masks;
 
 /* startTime + nSteps * stepSize (s). */
 double model_time(const ModelInstance *inst);
@@ -94,6 +124,12 @@ double model_time(const ModelInstance *inst);
 void logError(ModelInstance *inst, const char *fmt, ...)
 #if defined(__GNUC__)
     __attribute__((format(printf, 2, 3)))
+#endif
+    ;
+/* A message with the given status (a Discard's reason), whatever the logging setting. */
+void logStatus(ModelInstance *inst, fmi2Status status, const char *fmt, ...)
+#if defined(__GNUC__)
+    __attribute__((format(printf, 3, 4)))
 #endif
     ;
 void logInfo(ModelInstance *inst, const char *fmt, ...)
@@ -145,6 +181,8 @@ fmi2Status glue_deserialize_state(ModelInstance *inst, const char *fn, const uns
 #define S_STEP  (1u << StepComplete)
 #define S_ERR   (1u << Error)
 #define S_TERM  (1u << Terminated)
+#define S_FAIL  (1u << StepFailed)
+#define S_ALL   (S_INST | S_INIT | S_STEP | S_ERR | S_TERM | S_FAIL)
 
 /* ---- implemented by each FMU's model.c ------------------------------------------------ */
 
