@@ -25,6 +25,11 @@ order (the Panda first: its outputs depend only on q0), the inputs of the later 
 from the earlier ones' outputs while still in initialisation mode, and after every FMU has left
 it, all outputs are read and all inputs set once more.
 
+An FMU may end the run itself, the standard way (the MotionGenerator after the scan's stop delay):
+FMI 3.0 ``terminateSimulation`` from fmi3DoStep, FMI 2.0 fmi2Discard from fmi2DoStep with
+fmi2GetBooleanStatus(fmi2Terminated) true. The master then completes that step for the other
+FMUs and stops after it (status 'stopped'), as fmpy's simulate_fmu does.
+
 An FMU error mid-run stops the run: the master keeps what was recorded up to the last good
 step and raises :class:`CosimError` naming the FMU, the time and the FMU's logged message
 (collected by the FMI logger callback; FMUs never print).
@@ -49,6 +54,22 @@ from .system import _type as _ssp_type
 __all__ = ["CosimError", "Master", "MasterOptions", "MasterState", "RunResult"]
 
 _STATUS = ["OK", "Warning", "Discard", "Error", "Fatal", "Pending"]
+_TERMINATE = 8
+"""Added to an FMI 3.0 doStep's status when it succeeded with terminateSimulation (both kernels;
+TERMINATE_BIT in cosim/step_kernel.c): the stage stops the run like a failure, and the master
+tells the two apart by asking the FMU (:meth:`_Component.wants_to_terminate`)."""
+
+
+class _Step3:
+    """fmi3DoStep for the Python kernel: its terminateSimulation folded into the status as the
+    C kernel does (``raw`` is the C function the C kernel calls instead)."""
+
+    def __init__(self, raw, terminate: c_bool) -> None:
+        self.raw, self.terminate = raw, terminate
+
+    def __call__(self, *args) -> int:
+        st = self.raw(*args)
+        return st | _TERMINATE if st <= 1 and self.terminate.value else st
 
 
 class CosimError(UserError):
@@ -156,8 +177,10 @@ class _Component:
                                  instanceName=spec.name)
             self.fmu.instantiate(loggingOn=False, logMessage=lambda env, st, cat, msg: log(env, name, st, cat, msg))
             names = ("fmi3GetFloat64", "fmi3SetFloat64", "fmi3GetInt32", "fmi3GetBoolean", "fmi3DoStep")
-            # doStep's out-arguments, written by every step and never read (no events, no early return)
-            self._out = (byref(c_bool()), byref(c_bool()), byref(c_bool()), byref(c_double()))
+            # doStep's out-arguments, written by every step; only terminateSimulation is read (no
+            # events, no early return)
+            self._terminate = c_bool()
+            self._out = (byref(c_bool()), byref(self._terminate), byref(c_bool()), byref(c_double()))
         else:
             from fmpy.fmi2 import FMU2Slave
 
@@ -180,8 +203,21 @@ class _Component:
 
     def step_call(self, t: c_double, h: c_double) -> "_Call":
         if self.fmi3:
-            return _Call(self.doStep, (self.c, t, h, c_bool(True)) + self._out)
+            return _Call(_Step3(self.doStep, self._terminate), (self.c, t, h, c_bool(True)) + self._out)
         return _Call(self.doStep, (self.c, t, h, c_int(1)))
+
+    def wants_to_terminate(self) -> bool:
+        """After a doStep stage stopped the run: did this FMU ask to end the simulation (FMI 3.0
+        terminateSimulation; FMI 2.0 fmi2Discard and fmi2Terminated)? Ask only after its message
+        was taken: in FMI 2.0's error state the query itself is refused, and logged."""
+        if self.fmi3:
+            return bool(self._terminate.value)
+        from fmpy.fmi2 import fmi2Terminated
+
+        try:
+            return bool(self.fmu.getBooleanStatus(fmi2Terminated))
+        except Exception:  # the doStep failed (error state): not a request to terminate
+            return False
 
     def boolean_buffer(self, n: int):
         return (c_bool if self.fmi3 else c_int) * n
@@ -324,6 +360,12 @@ def _run_stages(stages: tuple[_Stage, ...], t: float, h: float) -> None:
             st |= f(*args)
         if st > 1:
             raise _Fail(name, t + h if after_step else t, what)
+
+
+def _remaining(stages: tuple, fail: "_Fail") -> tuple:
+    """The stages of a step after the one that stopped it (names and actions identify a stage)."""
+    i = next(i for i, s in enumerate(stages) if s[0] == fail.name and s[1] == fail.what)
+    return stages[i + 1:]
 
 
 def _compiled(stages) -> tuple:
@@ -614,7 +656,16 @@ class Master:
                         status, k_done = "stopped", k + 1
                         break
         except _Fail as fail:
-            status, k_done, error = "failed", k if fail.k is None else fail.k - base, self._message(fail)
+            k_fail = k if fail.k is None else fail.k - base
+            status, k_done, error = "failed", k_fail, self._message(fail)
+            if fail.what == "do a step" and self.comps[fail.name].wants_to_terminate():
+                try:  # the other FMUs complete the step too, then the run ends after it
+                    t = self.t0 + (base + k_fail) * h
+                    tc.value = t
+                    _run_stages(_remaining(stages, fail), t, h)
+                    status, k_done, error = "stopped", k_fail + 1, None
+                except _Fail as fail2:
+                    error = self._message(fail2)
         finally:
             if bar is not None:
                 bar.close()
@@ -660,7 +711,7 @@ class Master:
         flat = [(f, args) for _, _, _, calls in stages for f, args in calls]
         calls = (KernelCall * max(1, len(flat)))()
         for x, (f, args) in zip(calls, flat):
-            x.f, x.c = ctypes.cast(f, c_void_p).value, args[0].value
+            x.f, x.c = ctypes.cast(getattr(f, "raw", f), c_void_p).value, args[0].value
             if args[1] is self._t:  # fmi2DoStep(c, t, h, noSet...) or fmi3DoStep(c, t, h, noSet..., 4 outs)
                 x.kind, x.no_set_prior = (KIND_STEP3 if len(args) > 4 else KIND_STEP2), int(args[3].value)
             else:  # get/set(c, vr, n, buf) and, FMI 3.0, the count again

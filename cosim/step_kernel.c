@@ -6,10 +6,11 @@
  * order with the same arguments: fmi2GetReal/SetReal/GetInteger/GetBoolean(c, vr, n, buf),
  * their FMI 3.0 counterparts (c, vr, n, buf, n), fmi2DoStep(c, t, h, noSetPrior) and
  * fmi3DoStep(c, t, h, noSetPrior, &event, &terminate, &early, &lastTime) (out-arguments never
- * read, as in the Python kernel), with t = t0 + k h computed as Python does, so a run gives the
- * same numbers through either kernel. Status codes (the same values in FMI 2.0 and 3.0: OK 0,
- * Warning 1, Discard 2, ...) are OR-ed per stage and a stage worse than Warning stops the run:
- * the return value is its index and *k_fail the step.
+ * read but terminateSimulation, as in the Python kernel), with t = t0 + k h computed as Python
+ * does, so a run gives the same numbers through either kernel. Status codes (the same values in
+ * FMI 2.0 and 3.0: OK 0, Warning 1, Discard 2, ...) are OR-ed per stage, an FMI 3.0 step that
+ * succeeded with terminateSimulation adds TERMINATE_BIT, and a stage worse than Warning stops
+ * the run: the return value is its index and *k_fail the step.
  */
 #include <stdbool.h>
 #include <stddef.h>
@@ -19,6 +20,9 @@ typedef int (*values3_fn)(void *c, const unsigned int *vr, size_t n, void *buf, 
 typedef int (*step2_fn)(void *c, double t, double h, int no_set_prior);
 typedef int (*step3_fn)(void *c, double t, double h, bool no_set_prior, bool *event, bool *terminate,
                         bool *early_return, double *last_time);
+
+/* fmi3DoStep returned OK or Warning with terminateSimulation = true (cosim/master.py: _TERMINATE) */
+#define TERMINATE_BIT 8
 
 enum { KIND_VALUES2 = 0, KIND_VALUES3 = 1, KIND_STEP2 = 2, KIND_STEP3 = 3 };
 
@@ -50,9 +54,10 @@ int robust_run_steps(const KernelCall *calls, const int *stage_end, int n_stages
                 case KIND_VALUES3: st |= ((values3_fn)x->f)(x->c, x->vr, x->n, x->buf, x->n); break;
                 case KIND_STEP2: st |= ((step2_fn)x->f)(x->c, t, h, x->no_set_prior); break;
                 default: {
-                    bool event, terminate, early;
+                    bool event, terminate = false, early;
                     double last;
-                    st |= ((step3_fn)x->f)(x->c, t, h, x->no_set_prior != 0, &event, &terminate, &early, &last);
+                    int r = ((step3_fn)x->f)(x->c, t, h, x->no_set_prior != 0, &event, &terminate, &early, &last);
+                    st |= r <= 1 && terminate ? r | TERMINATE_BIT : r;
                 }
                 }
             }

@@ -325,6 +325,12 @@ def _fmu_without(fmu_key: tuple, names: frozenset[str]) -> bytes:
     return buf.getvalue()
 
 
+STOP_DELAY = "stop_delay"
+"""The parameter of the stop rule's component (MotionGenerator) that makes the FMU itself end the
+simulation after the rule's delay (FMI 3.0 terminateSimulation, FMI 2.0 fmi2Discard +
+fmi2Terminated), set from the StopRule by :func:`write_ssp`."""
+
+
 def write_ssp(path: str | os.PathLike, fmus: dict[str, Path], parameters: dict[str, dict[str, Any]],
               files: dict[str, dict[str, Path]], *, step_size: float = 1e-3, start_time: float = 0.0,
               stop_time: float = 10.0, algorithm: str = "gauss-seidel", name: str = "robust",
@@ -356,6 +362,8 @@ def write_ssp(path: str | os.PathLike, fmus: dict[str, Path], parameters: dict[s
         comp, _, var = stop_rule[0].partition(".")
         if comp not in variables or var not in variables[comp] or _type(variables[comp][var]) != "Boolean":
             raise SystemError_(f"stop rule {stop_rule[0]!r}: not a Boolean variable Component.name of the system")
+        if STOP_DELAY in variables[comp]:  # the FMU ends the run itself, the standard way, for any master
+            parameters = {**parameters, comp: {**parameters.get(comp, {}), STOP_DELAY: float(stop_rule[1])}}
     ssd = _ssd(name, variables, step_size, start_time, stop_time, algorithm, parameters, stop_rule)
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)

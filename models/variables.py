@@ -143,6 +143,12 @@ def _local_variables() -> dict[str, tuple[list[Variable], list[Variable]]]:
             Variable("done", B, "output", "discrete", "the last pose was reached", depends_on=()),
             Variable("e_xy", R, "output", "continuous", "actual probe's xy error in the frame of the current "
                      "path pose", unit="m", depends_on=(), initial_depends_on=("p",)),
+            # the scan's stop rule through the standard (cosim.system sets it from the scenario's
+            # StopRule delay): FMI 3.0 terminateSimulation from fmi3DoStep, FMI 2.0 fmi2Discard
+            # with fmi2Terminated; after the vectors, so the value references before stay
+            Variable("stop_delay", R, "parameter", "fixed", "end the simulation this long after done "
+                     "became true, on the step it elapses (rounded to whole steps); negative: never",
+                     unit="s", start=-1.0),
         ]),
         "PandaImpedance": ([], [
             Variable("q0", R, "parameter", "fixed", "initial joint angle and nullspace posture target", 7,

@@ -39,6 +39,7 @@ typedef struct {
     double kin_theta[NJ], kin_p[3], kin_R[9], kin_q[4], kin_J[6 * NJ];
     bool kin_valid;
     bool initialized;
+    long long done_steps;   /* completed communication steps when done became true; -1 before */
 } ModelData;
 
 /* No HAS_AFTER_SET: the actual pose is read at the next doStep. */

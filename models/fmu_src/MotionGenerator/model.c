@@ -376,12 +376,30 @@ fmi2Status model_exit_initialization(ModelInstance *inst) {
     d->index = 0;
     d->approaching = true;
     d->done = d->n_poses == 0;
+    d->done_steps = d->done ? 0 : -1;
     d->e_xy = d->n_poses ? xy_error(d) : 0.0;
     d->initialized = true;
     return fmi2OK;
 }
 
+/* The stop rule: done for stop_delay (whole steps of h) at the end of this step, the step that
+   completes count inst->nSteps + 1. Rounded as the project's master counts the delay's steps. */
+static fmi2Status after_step(ModelInstance *inst, double h) {
+    ModelData *d = &inst->data;
+    if (d->done && d->done_steps < 0) d->done_steps = inst->nSteps + 1;
+    if (d->done && d->stop_delay >= 0.0 && inst->nSteps + 1 - d->done_steps >= llround(d->stop_delay / h))
+        model_request_termination(inst);
+    return fmi2OK;
+}
+
+static fmi2Status step(ModelInstance *inst, double h);
+
 fmi2Status model_do_step(ModelInstance *inst, double h) {
+    fmi2Status s = step(inst, h);
+    return s > fmi2Warning ? s : after_step(inst, h);
+}
+
+static fmi2Status step(ModelInstance *inst, double h) {
     ModelData *d = &inst->data;
     double tp[3], tq[4], residual;
     bool arrived;
