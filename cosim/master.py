@@ -207,11 +207,12 @@ class _Component:
         return _Call(self.doStep, (self.c, t, h, c_int(1)))
 
     def wants_to_terminate(self) -> bool:
-        """After a doStep stage stopped the run: did this FMU ask to end the simulation (FMI 3.0
-        terminateSimulation; FMI 2.0 fmi2Discard and fmi2Terminated)? Ask only after its message
-        was taken: in FMI 2.0's error state the query itself is refused, and logged."""
+        """After a doStep stage failed: did this FMU ask to end the simulation by FMI 2.0's
+        fmi2Discard with fmi2Terminated? (FMI 3.0's terminateSimulation comes with the status:
+        _Fail.terminate.) Ask only after its message was taken: in FMI 2.0's error state the
+        query itself is refused, and logged."""
         if self.fmi3:
-            return bool(self._terminate.value)
+            return False
         from fmpy.fmi2 import fmi2Terminated
 
         try:
@@ -359,7 +360,7 @@ def _run_stages(stages: tuple[_Stage, ...], t: float, h: float) -> None:
         for f, args in calls:
             st |= f(*args)
         if st > 1:
-            raise _Fail(name, t + h if after_step else t, what)
+            raise _Fail(name, t + h if after_step else t, what, terminate=(st & ~_TERMINATE) <= 1)
 
 
 def _remaining(stages: tuple, fail: "_Fail") -> tuple:
@@ -658,7 +659,7 @@ class Master:
         except _Fail as fail:
             k_fail = k if fail.k is None else fail.k - base
             status, k_done, error = "failed", k_fail, self._message(fail)
-            if fail.what == "do a step" and self.comps[fail.name].wants_to_terminate():
+            if fail.what == "do a step" and (fail.terminate or self.comps[fail.name].wants_to_terminate()):
                 try:  # the other FMUs complete the step too, then the run ends after it
                     t = self.t0 + (base + k_fail) * h
                     tc.value = t
@@ -727,9 +728,9 @@ class Master:
         def batch(t0: float, h: float, k0: int, n: int) -> None:
             s = run_steps(keep[0], keep[1], n_stages, t0, h, k0, n, byref(k_fail))
             if s >= 0:
-                name, what, after_step, _ = stages[s]
+                name, what, after_step, _ = stages[s % n_stages]
                 t = t0 + k_fail.value * h
-                raise _Fail(name, t + h if after_step else t, what, k=k_fail.value)
+                raise _Fail(name, t + h if after_step else t, what, k=k_fail.value, terminate=s >= n_stages)
 
         return batch
 
@@ -854,11 +855,13 @@ class MasterState:
 
 
 class _Fail(Exception):
-    """A stage's status was worse than fmi2Warning: which FMU, when, doing what (and, from the C
-    kernel, in which step)."""
+    """A stage's status was worse than fmi2Warning, or an FMI 3.0 step asked to terminate: which
+    FMU, when, doing what (and, from the C kernel, in which step)."""
 
-    def __init__(self, name: str, t: float, what: str, k: int | None = None) -> None:
+    def __init__(self, name: str, t: float, what: str, k: int | None = None, terminate: bool = False) -> None:
         self.name, self.t, self.what, self.k = name, t, what, k
+        self.terminate = terminate
+        """Only an FMI 3.0 terminateSimulation stopped the stage (no status worse than Warning)."""
 
 
 def _step_indices(n_steps: int, decim: int, batched: bool):

@@ -37,7 +37,8 @@ typedef struct {
 } KernelCall;
 
 /* Steps k0 .. k0 + n - 1; stage_end[s] is one past stage s's last call. Returns -1 when all
-   steps succeeded, else the failing stage (and its step in *k_fail). */
+   steps succeeded, else the failing stage (and its step in *k_fail), or n_stages + that stage
+   when it failed only by an FMI 3.0 step's terminateSimulation. */
 int robust_run_steps(const KernelCall *calls, const int *stage_end, int n_stages, double t0, double h,
                      long long k0, long long n, long long *k_fail) {
     long long k;
@@ -63,7 +64,7 @@ int robust_run_steps(const KernelCall *calls, const int *stage_end, int n_stages
             }
             if (st > 1) {
                 *k_fail = k;
-                return s;
+                return (st & ~TERMINATE_BIT) <= 1 ? n_stages + s : s;
             }
         }
     }
