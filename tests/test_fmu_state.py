@@ -147,3 +147,53 @@ def test_a_corrupt_state_is_refused_not_used(fmu_sets, version, open_slave):
     s.fmu.setFMUstate(state)  # the good one still works
     s.fmu.doStep(H, H)
     s.fmu.freeFMUstate(state)
+
+
+@pytest.mark.parametrize("version,name", BOTH)
+def test_a_state_restored_right_after_instantiation_continues_bit_for_bit(fmu_sets, version, name, open_slave):
+    """As ``fmusim --initial-fmu-state-file`` does (FMI 3.0: fmi3SetFMUState in Instantiated,
+    super state FMU State Settable, 2.3.1) and FMI 2.0 allows (fmi2SetFMUstate in instantiated,
+    4.2.4): a fresh instance that was never initialised takes a serialised state and steps on
+    from it, no setupExperiment, no initialisation, the trajectory of the original run."""
+    path = fmu_sets[version][name]
+    a = open_slave(path, instance_name="a")
+    _init(a, _files(a, name))
+    for n in range(20):
+        a.fmu.doStep(n * H, H)
+    state = a.fmu.getFMUstate()
+    blob = a.fmu.serializeFMUstate(state)
+    a.fmu.freeFMUstate(state)
+    want = _outputs_over(a, range(20, 50))
+    b = open_slave(path, instance_name="b")  # Instantiated, and nothing else
+    restored = b.fmu.deSerializeFMUstate(blob)
+    b.fmu.setFMUstate(restored)
+    b.fmu.freeFMUstate(restored)
+    assert np.array_equal(_outputs_over(b, range(20, 50)), want)
+    assert np.ptp(want, axis=0).max() > 0 or np.abs(want).max() > 0.5  # not a run of zeros
+
+
+def test_fmusim_restores_a_serialised_state_into_a_fresh_instance(fmu_sets, tmp_path, open_slave):
+    """Reference-FMUs' fmusim restores the state right after instantiation and skips
+    initialisation; it then steps the PandaImpedance on as fmpy does here."""
+    import shutil
+    import subprocess
+
+    exe = shutil.which("fmusim")
+    if exe is None:
+        pytest.skip("fmusim (modelica/Reference-FMUs) is not installed: it is on no package registry; "
+                    "build it from Reference-FMUs and put it on PATH to run this test")
+    path = fmu_sets[3]["PandaImpedance"]
+    a = open_slave(path, instance_name="a")
+    _init(a)
+    for n in range(20):
+        a.fmu.doStep(n * H, H)
+    state = a.fmu.getFMUstate()
+    (tmp_path / "state.bin").write_bytes(a.fmu.serializeFMUstate(state))
+    want = _outputs_over(a, range(20, 50))
+    out = tmp_path / "out.csv"
+    subprocess.run([exe, "--interface-type", "cs", "--initial-fmu-state-file", str(tmp_path / "state.bin"),
+                    "--start-time", repr(20 * H), "--stop-time", repr(50 * H), "--output-interval", repr(H),
+                    "--output-file", str(out), str(path)], check=True, capture_output=True, timeout=120)
+    got = np.genfromtxt(out, delimiter=",", names=True)  # columns time, q[1] (read as "q1"), ...
+    col = [v.name for v in a.md.modelVariables if v.causality == "output" and v.type == "Real"].index("q[1]")
+    assert np.array_equal(got["q1"][-30:], want[:, col])
