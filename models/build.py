@@ -177,6 +177,20 @@ def _generate_variables() -> None:
         raise BuildError(f"models.generate failed to generate the FMU variables:\n{log}")
 
 
+ZIP_DATE_TIME = (1980, 1, 1, 0, 0, 0)
+"""Every archive member's timestamp (the earliest a zip can hold): with the members in a fixed
+order and fixed attributes, two builds of the same sources give byte-identical ``.fmu`` files,
+so an FMU can be pinned by its SHA-256."""
+
+
+def _member(z: zipfile.ZipFile, arcname: str, data: bytes) -> None:
+    info = zipfile.ZipInfo(arcname, date_time=ZIP_DATE_TIME)
+    info.compress_type = zipfile.ZIP_DEFLATED
+    info.external_attr = (0o100755 if arcname.endswith(".so") else 0o100644) << 16
+    info.create_system = 3  # Unix, whatever the building machine
+    z.writestr(info, data)
+
+
 def _zip_fmu(name: str, so_path: Path, out: Path, fmi_version: int) -> Path:
     from models.generate import build_description_fmi3, with_source_files
 
@@ -189,20 +203,21 @@ def _zip_fmu(name: str, so_path: Path, out: Path, fmi_version: int) -> Path:
     with zipfile.ZipFile(buf, "w", zipfile.ZIP_DEFLATED) as z:
         if fmi_version == 2:
             xml = (VARS_DIR / name / "modelDescription.xml").read_text()
-            z.writestr("modelDescription.xml", with_source_files(xml, compiled))
-            z.write(so_path, f"binaries/linux64/{name}.so")
+            _member(z, "modelDescription.xml", with_source_files(xml, compiled).encode())
+            _member(z, f"binaries/linux64/{name}.so", so_path.read_bytes())
         else:
-            z.write(VARS_DIR / name / "modelDescription3.xml", "modelDescription.xml")
-            z.write(so_path, f"binaries/x86_64-linux/{name}.so")
-            z.writestr("sources/buildDescription.xml", build_description_fmi3(name, compiled))
+            _member(z, "modelDescription.xml", (VARS_DIR / name / "modelDescription3.xml").read_bytes())
+            _member(z, f"binaries/x86_64-linux/{name}.so", so_path.read_bytes())
+            _member(z, "sources/buildDescription.xml", build_description_fmi3(name, compiled).encode())
         # the C it was compiled from, generated code included, so the archive is complete
-        for p in sources:
-            z.write(p, f"sources/{p.name}")
+        for p in sorted(sources, key=lambda p: p.name):
+            _member(z, f"sources/{p.name}", p.read_bytes())
     return atomic_write_bytes(out / f"{name}.fmu", buf.getvalue())
 
 
 def build_fmus(out_dir: str | os.PathLike | None = None, force: bool = False,
-               names: Iterable[str] | None = None, strict: bool = True, fmi_version: int = 2) -> dict[str, Path]:
+               names: Iterable[str] | None = None, strict: bool = True, fmi_version: int = 2,
+               clean: bool = False) -> dict[str, Path]:
     """Build the FMI ``fmi_version`` (2 or 3) FMUs that are missing or stale into
     :func:`fmu_dir` (``out_dir``, default models/build/fmus/; FMI 3.0: its ``fmi3/`` subfolder).
 
@@ -210,6 +225,8 @@ def build_fmus(out_dir: str | os.PathLike | None = None, force: bool = False,
     ``names`` restricts the set (default: :func:`available_fmus`). With ``strict`` (default)
     a failing FMU raises :class:`BuildError` with its compiler log; otherwise the failure is
     reported on stderr, recorded in ``build_fmus.failures`` (name -> log) and the name left out.
+    ``clean`` (implies ``force``) removes the CMake build folder and the generated Panda code
+    first: a build from nothing but the sources.
     """
     if fmi_version not in FMI_VERSIONS:
         raise BuildError(f"fmi_version must be one of {', '.join(map(str, FMI_VERSIONS))}, got {fmi_version!r}")
@@ -223,7 +240,11 @@ def build_fmus(out_dir: str | os.PathLike | None = None, force: bool = False,
     result: dict[str, Path] = {}
     failures: dict[str, str] = {}
     build_fmus.failures = failures
+    force = force or clean
     with _locked():
+        if clean:
+            shutil.rmtree(CMAKE_DIR, ignore_errors=True)
+            shutil.rmtree(GEN_DIR, ignore_errors=True)
         todo = [n for n in wanted if force or _stale(out / f"{n}.fmu", _sources(n))]
         snapshot = {n: _newest(_sources(n)) for n in todo}  # before anything reads the sources
         for n in wanted:
