@@ -434,14 +434,15 @@ def test_model_start_values_equal_the_model_description(fmu_sets, version, name,
 def test_parameters_start_at_the_parameter_set_defaults(fmus, name, open_slave):
     """Every FMU parameter fed from SimParams (the mapping is the declaration, read here, not a
     copy) starts, as the built FMU reports it, at the SimParams default; and every parameter
-    the FMU declares is either fed from SimParams or set by the run (q0, the files)."""
+    the FMU declares is either fed from SimParams or set by the run (q0, the files, the stop
+    delay of the scenario's StopRule)."""
     fed = parameter_values(SimParams())[name]
     s = open_slave(fmus[name])
     f = s.fmu
     f.setupExperiment(startTime=0.0)
     f.enterInitializationMode()
     params = {v.name: v for v in s.md.modelVariables if v.causality == "parameter"}
-    assert set(params) - set(fed) <= {f"q0[{i}]" for i in range(1, 8)} | {"path_file", "surface_file"}
+    assert set(params) - set(fed) <= {f"q0[{i}]" for i in range(1, 8)} | {"path_file", "surface_file", "stop_delay"}
     for pname, want in fed.items():
         v = params[pname]
         if v.type == "Boolean":  # parameter_values gives 0.0 / 1.0, the description "true" / "false"

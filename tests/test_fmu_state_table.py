@@ -283,8 +283,8 @@ def _expected(version: int, fn: str, cell: str, var) -> int:
         return ERROR
     if fn in UNAVAILABLE_2:
         return DISCARD
-    if cell == "1":  # instantiated: not an input (inputs have no initial attribute in FMI 2.0)
-        return ERROR if var.causality == "input" else OK
+    if cell == "1":  # instantiated: condition 1 leaves inputs out (no initial attribute), but it
+        return OK    # binds the master: fmpy sets inputs there, Reference-FMUs and ours take them
     if cell in ("6", "s"):  # inputs and tunable parameters
         return OK if var.causality == "input" or var.variability == "tunable" else ERROR
     return OK
@@ -378,17 +378,9 @@ def test_capabilities_the_tables_rely_on_are_declared_absent(fmu_sets, version):
             assert not cs.hasEventMode and not cs.providesAdjointDerivatives
 
 
-@pytest.mark.parametrize("version", (2, 3))
-def test_fmi3_gets_start_values_in_instantiated_and_fmi2_sets_no_input_there(fmu_sets, version, open_slave):
-    """FMI 3.0 2.3.2: in Instantiated, fmi3Get* returns the start values of modelDescription.xml.
-    FMI 2.0 4.2.4 condition 1: an input (no initial attribute) is not set in instantiated."""
-    s = open_slave(fmu_sets[version]["PandaImpedance"])
+def test_fmi3_gets_start_values_in_instantiated(fmu_sets, open_slave):
+    """FMI 3.0 2.3.2: in Instantiated, fmi3Get* returns the start values of modelDescription.xml."""
+    s = open_slave(fmu_sets[3]["PandaImpedance"])
     inp = next(v for v in s.md.modelVariables if v.causality == "input" and v.type == "Real")
     par = next(v for v in s.md.modelVariables if v.causality == "parameter" and v.type == "Real")
-    if version == 3:
-        assert s.fmu.getReal([par.valueReference, inp.valueReference]) == [float(par.start), float(inp.start)]
-        s.fmu.setReal([inp.valueReference], [0.5])
-    else:
-        with pytest.raises(FMICallException):
-            s.fmu.setReal([inp.valueReference], [0.5])
-        assert "is an input and cannot be set in state Instantiated" in s.errors()
+    assert s.fmu.getReal([par.valueReference, inp.valueReference]) == [float(par.start), float(inp.start)]

@@ -125,12 +125,6 @@ static bool settable(ModelInstance *inst, const char *fn, const VariableInfo *v)
         logError(inst, "%s: value reference %u (%s) is an output and cannot be set", fn, (unsigned)v->vr, v->name);
         return false;
     }
-    if (inst->state == Instantiated && v->causality == C_INPUT && !glue_masks.set_inputs_instantiated) {
-        logError(inst, "%s: value reference %u (%s) is an input and cannot be set in state Instantiated "
-                 "(FMI 2.0 4.2.4: only variables with initial = exact or approx; set it in "
-                 "InitializationMode)", fn, (unsigned)v->vr, v->name);
-        return false;
-    }
     if (inst->state == StepComplete && v->fixed) {
         logError(inst, "%s: value reference %u (%s) is a fixed parameter and cannot be set after "
                  "exitInitializationMode", fn, (unsigned)v->vr, v->name);

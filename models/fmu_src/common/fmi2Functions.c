@@ -21,7 +21,10 @@
    synchronous and never returns fmi2Pending. tests/test_fmu_state_table.py holds the table
    as the standard prints it and calls every cell. */
 #define MASK_Get       (S_INIT | S_STEP | S_FAIL | S_TERM | S_ERR) /* conditions 2, 8, 7 */
-#define MASK_Set       (S_INST | S_INIT | S_STEP)                  /* conditions 1, 3, 6 */
+/* conditions 1, 3, 6; condition 1 leaves inputs out in instantiated (no initial attribute), but
+   it binds the master: fmpy's simulate_fmu sets inputs' start values there and Reference-FMUs
+   take them, so inputs are taken there too, not refused */
+#define MASK_Set       (S_INST | S_INIT | S_STEP)
 #define MASK_Status    (S_STEP | S_FAIL | S_TERM)                  /* fmi2Get*Status */
 #define MASK_DirDer    (S_INIT | S_STEP | S_FAIL | S_TERM | S_ERR) /* fmi2GetDirectionalDerivative */
 #define MASK_InDer     (S_INST | S_INIT | S_STEP)                  /* fmi2SetRealInputDerivatives */
@@ -38,7 +41,6 @@ const GlueMasks glue_masks = {
     S_STEP,          /* fmi2DoStep */
     S_ALL,           /* fmi2GetFMUstate: all but stepInProgress (8, 7: for debugging only) */
     S_ALL,           /* fmi2SetFMUstate, and Free/SerializedSize/Serialize/DeSerialize */
-    false,           /* inputs: not in instantiated (condition 1) */
     "StepComplete",
 };
 

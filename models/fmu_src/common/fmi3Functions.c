@@ -38,7 +38,6 @@ const GlueMasks glue_masks = {
     S_STEP,                                 /* fmi3DoStep */
     S_ALL,                                  /* fmi3GetFMUState: super state FMU State Settable */
     S_ALL,                                  /* fmi3SetFMUState, Free/SerializedSize/Serialize/Deserialize */
-    true,                                   /* inputs in Instantiated (2.3.2: "Inputs u ... are included") */
     "StepMode",
 };
 

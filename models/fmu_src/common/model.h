@@ -111,8 +111,6 @@ void model_request_termination(ModelInstance *inst);
 typedef struct {
     unsigned setup, enter_init, exit_init, terminate, reset, get, set, do_step;
     unsigned get_state, set_state;  /* fmi*GetFMUstate, fmi*SetFMUstate */
-    bool set_inputs_instantiated;   /* FMI 2.0: no (condition 1 of 4.2.4: inputs have no
-                                       initial attribute); FMI 3.0: yes (2.3.2) */
     const char *name_step;          /* the state StepComplete's name in this version */
 } GlueMasks;
 extern const GlueMasks glue_masks;
