@@ -1,7 +1,13 @@
 """A cross-check folder in the manner of the FMI Cross-Check rules (modelica/fmi-cross-check):
 per FMU and FMI version, ``<Model>.fmu``, the reference input ``<Model>_in.csv``, the reference
 result ``<Model>_ref.csv``, the options ``<Model>_ref.opt`` (StartTime, StopTime, StepSize,
-RelTol) and a ``ReadMe.md``, under ``<out>/<fmi version>/cs/<platform>/RobUSt-sim/<version>/<Model>/``.
+RelTol) and a ``README.md``, under ``<out>/fmus/<fmi version>/cs/<platform>/RobUSt-sim/<version>/<Model>/``
+(rules 4.1, 9.1.4-9.1.5 and the repository's README: ``out`` is a vendor repository's root,
+which ``python -m fmpy.cross_check.validate_vendor_repo out`` validates; every CSV at most
+1 MB, rule 10). Two things the rules cannot hold: the tool ID ``RobUSt-sim`` is not in
+fmi-standard.org's tools.csv (a tool is added there by its vendor), and FMI 3.0 has no place in
+them yet (FMI versions 1.0 and 2.0 only): its folders follow the same layout with FMI 3.0's
+platform name ``x86_64-linux``, as Reference-FMUs name it.
 
 The references are simulated by fmpy's ``simulate_fmu`` (inputs applied at each communication
 point, outputs read after each step) from the FMU's defaults plus the input file; nothing else
@@ -41,10 +47,13 @@ CASES = {
     "MotionGenerator": (0.2, ["p_ref[1]", "p_ref[2]", "p_ref[3]", "q_ref[1]", "q_ref[2]", "q_ref[3]", "q_ref[4]"]),
 }
 PLATFORM = {2: "linux64", 3: "x86_64-linux"}
+TOOL_ID = "RobUSt-sim"
+MAX_CSV_BYTES = 1_000_000
+"""Rule 10 of the FMI Cross-Check rules: "A CSV file must not be larger than 1 Megabyte"."""
 
 
 def case_dir(out: str | Path, fmi_version: int, model: str) -> Path:
-    return Path(out) / f"{fmi_version}.0" / "cs" / PLATFORM[fmi_version] / "RobUSt-sim" / VERSION / model
+    return Path(out) / "fmus" / f"{fmi_version}.0" / "cs" / PLATFORM[fmi_version] / TOOL_ID / VERSION / model
 
 
 def _inputs(model: str, stop: float, fmu: Path) -> np.ndarray:
@@ -114,7 +123,11 @@ def write_crosscheck(out: str | Path, fmus: dict[int, dict[str, Path]]) -> list[
             write_csv(str(d / f"{model}_ref.csv"), res)
             (d / f"{model}_ref.opt").write_text(
                 f"StartTime, 0.0\nStopTime, {stop!r}\nStepSize, {STEP_S!r}\nRelTol, 1e-06\n")
-            (d / "ReadMe.md").write_text(README.format(model=model, v=v, version=VERSION, step=STEP_S,
+            for csv in (d / f"{model}_in.csv", d / f"{model}_ref.csv"):
+                if csv.stat().st_size > MAX_CSV_BYTES:  # the case's stop time or outputs must shrink
+                    raise ValueError(f"cross-check case {model}: {csv} is {csv.stat().st_size} bytes, "
+                                     f"more than the rules' {MAX_CSV_BYTES}")
+            (d / "README.md").write_text(README.format(model=model, v=v, version=VERSION, step=STEP_S,
                                                        check=CHECKS[model]))
             written.append(d)
     return written

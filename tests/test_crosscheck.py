@@ -36,7 +36,7 @@ def test_every_case_has_the_cross_check_files(folder, v, model):
 
     inp, ref, d = _case(folder, v, model)
     assert {p.name for p in d.iterdir()} == {f"{model}.fmu", f"{model}_in.csv", f"{model}_ref.csv",
-                                             f"{model}_ref.opt", "ReadMe.md"}
+                                             f"{model}_ref.opt", "README.md"}
     opt = read_ref_opt_file(str(d / f"{model}_ref.opt"))
     assert opt["StopTime"] == CASES[model][0] and opt["StepSize"] == 1e-3
     assert len(ref) == len(inp) == int(round(opt["StopTime"] / opt["StepSize"])) + 1
@@ -89,3 +89,18 @@ def test_fmi2_and_fmi3_references_agree(folder, model):
     _, b, _ = _case(folder, 3, model)
     for col in a.dtype.names:
         assert np.abs(a[col] - b[col]).max() <= 1e-12, col
+
+
+def test_the_folder_passes_the_cross_check_repository_validator(folder):
+    """fmpy's validate_vendor_repo (what the fmi-cross-check repository runs on a submission)
+    finds every case under fmus/ and no problem in the FMI 2.0 ones (it skips FMI versions the
+    rules do not name); its per-FMU check passes the FMI 3.0 ones too; every CSV is at most
+    1 MB (rule 10)."""
+    from fmpy.cross_check.validate_vendor_repo import validate_repo, validate_test_fmu
+
+    n_fmus, n_results, problems = validate_repo(str(folder))
+    assert problems == [] and n_fmus == 2 * len(CASES) and n_results == 0
+    for model in CASES:
+        assert validate_test_fmu(str(case_dir(folder, 3, model))) == []
+    sizes = [p.stat().st_size for p in folder.rglob("*.csv")]
+    assert len(sizes) == 4 * len(CASES) and max(sizes) <= 1_000_000
