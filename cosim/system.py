@@ -7,7 +7,10 @@ write, so that any SSP tool can open the system:
 - ``resources/<FMU>.fmu``: the three FMUs (components ``Motion``, ``Panda``, ``Contact``), FMI 2.0
   or FMI 3.0 (whichever was built; the variables, and so the .ssd, are the same);
 - ``resources/<component>.ssv``: one SSP parameter set per component, generated from
-  :class:`robust_core.params.SimParams` (the one parameter set) plus the run's start posture q0;
+  :class:`robust_core.params.SimParams` (the one parameter set) plus the run's start posture q0,
+  every one named :data:`PARAMETER_SET_NAME`: Ecos applies the one set a run names to every
+  component that has a set of that name, libcosim each component's first set (and each name
+  on request), so one shared name runs in both;
 - the files the String parameters ``path_file`` / ``surface_file`` name travel INSIDE the FMU
   that reads them, in its own ``resources/`` folder (``resources/MotionGenerator.fmu`` holds
   ``resources/path.csv``), and the .ssv names them relative to it (``path.csv``): an FMU opens a
@@ -325,6 +328,9 @@ def _fmu_without(fmu_key: tuple, names: frozenset[str]) -> bytes:
     return buf.getvalue()
 
 
+PARAMETER_SET_NAME = "default"
+"""The name of every component's parameter set (ssv:ParameterSet name)."""
+
 STOP_DELAY = "stop_delay"
 """The parameter of the stop rule's component (MotionGenerator) that makes the FMU itself end the
 simulation after the rule's delay (FMI 3.0 terminateSimulation, FMI 2.0 fmi2Discard +
@@ -379,7 +385,8 @@ def write_ssp(path: str | os.PathLike, fmus: dict[str, Path], parameters: dict[s
                                 compress_type=zipfile.ZIP_STORED)
                 else:
                     zf.write(fmus[model], f"resources/{model}.fmu", compress_type=zipfile.ZIP_STORED)
-                zf.writestr(f"resources/{comp}.ssv", _ssv(comp, parameters[comp], variables[comp], comp))
+                zf.writestr(f"resources/{comp}.ssv",
+                            _ssv(PARAMETER_SET_NAME, parameters[comp], variables[comp], comp))
         os.chmod(tmp, default_file_mode())  # mkstemp makes 0600
         os.replace(tmp, path)
     except BaseException:

@@ -2,11 +2,13 @@
 ``system.ssp`` through its own SSP importer, unchanged and from an unrelated working directory,
 and gives the forces of our master under Jacobi ordering (libcosim's fixed-step algorithm steps
 every FMU from the same outputs, as Jacobi does); the FMI 3.0 builds of the same model.c give
-the forces of the FMI 2.0 ones. Acceptance of issue 13: within 1e-9 N on the flat press."""
+the forces of the FMI 2.0 ones. Acceptance of issue 13: within 1e-9 N on the flat press. Ecos
+(another SSP/FMU engine, ecospy) runs the same archive with its one named parameter set."""
 
 from __future__ import annotations
 
 import os
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -91,3 +93,52 @@ def test_fmi3_builds_give_the_forces_of_the_fmi2_builds(presses):
     two, three = _ours(presses[2]), _ours(presses[3])
     assert two.shape == three.shape and np.abs(two[:, 2]).max() > 1.0
     assert np.abs(three - two).max() <= TOL_N
+
+
+def _ecos():
+    """ecospy (Ecos' Python binding), its libtbb.so.12 from the pip tbb wheel loaded first: the
+    wheel puts it in the environment's lib/, which the dynamic loader does not search."""
+    import ctypes
+    import sys
+
+    tbb = Path(sys.prefix) / "lib" / "libtbb.so.12"
+    if tbb.is_file():
+        ctypes.CDLL(str(tbb), mode=ctypes.RTLD_GLOBAL)
+    try:
+        from ecospy import EcosSimulation
+    except (ImportError, OSError) as exc:
+        pytest.skip(f"ecospy does not load here: {exc}")
+    return EcosSimulation
+
+
+def test_ecos_runs_the_ssp_with_its_one_named_parameter_set(presses, tmp_path, monkeypatch):
+    """Ecos applies the parameter set a run names to every component holding a set of that name:
+    every .ssv is named PARAMETER_SET_NAME, so one name applies all three (q0 and the surface
+    file among them; with none applied the press never touches). Ecos reads the contact force
+    after it has set the new pose into PhantomContact (outputs recomputed on read: direct
+    feedthrough), so its F at t_k is ours at t_(k+1); the pose, read from the Panda, is ours at t_k."""
+    from cosim.system import PARAMETER_SET_NAME
+
+    EcosSimulation = _ecos()
+    monkeypatch.chdir(tmp_path)
+    spec = read_system(presses[2])
+    try:
+        with Master(spec, MasterOptions(record=[("Contact", "F"), ("Panda", "p")])) as m:
+            ours = m.run()
+    finally:
+        spec.cleanup()
+    n = int(round(T_END / H))
+    rows = []
+    for parameter_set in (PARAMETER_SET_NAME, None):
+        sim = EcosSimulation(step_size=H, ssp_path=str(presses[2]))
+        assert sim.init(parameter_set=parameter_set)
+        f, z = [sim.get_real("Contact::F[3]")], [sim.get_real("Panda::p[3]")]
+        for _ in range(n):
+            sim.step()
+            f.append(sim.get_real("Contact::F[3]"))
+            z.append(sim.get_real("Panda::p[3]"))
+        rows.append((np.array(f), np.array(z)))
+    (f, z), (f_none, _) = rows
+    assert np.abs(ours.data["Contact.F"][:, 2]).max() > 1.0 and np.abs(f_none).max() == 0.0
+    assert np.abs(z - ours.data["Panda.p"][:, 2]).max() <= 1e-12
+    assert np.abs(f[:-1] - ours.data["Contact.F"][1:, 2]).max() <= TOL_N
