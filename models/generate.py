@@ -81,19 +81,25 @@ def _units(decl: FmuDeclaration) -> list[str]:
                    if u and v.type == "Real"})
 
 
-def _dependencies(decl: FmuDeclaration, v: Variable, ref: dict[str, int], initial: bool = False) -> str:
+def _dependencies(decl: FmuDeclaration, v: Variable, ref: dict[str, int], initial: bool = False,
+                  time_ref: int | None = None) -> str:
     """The dependencies/dependenciesKind attributes of output ``v`` (``ref``: scalar name -> the
-    number the version's description refers to it by; ``initial``: as an initial unknown, whose
-    value at exitInitializationMode may read inputs the stepped output does not); "" when it
-    depends on every input."""
+    number the version's description refers to it by); "" when it depends on every known.
+
+    As an output (communication points) its knowns are the inputs (``depends_on``). As an initial
+    unknown (``initial``) they are the inputs, the parameters (initial = "exact") and the
+    independent variable (``initial_depends_on``, else ``depends_on``: then no parameter enters;
+    "time" is ``time_ref``, FMI 3.0's declared time, and implied in FMI 2.0, which declares none:
+    FMI 2.0 2.2.8); numbers in ascending order, as FMI 2.0 asks."""
     deps = v.initial_depends_on if initial and v.initial_depends_on is not None else v.depends_on
     if deps is None:
         return ""
-    inputs = {x.name: x for x in decl.variables if x.causality == "input"}
-    scalars = [x for name in deps for x in inputs[name].scalars()]
-    deps = " ".join(str(ref[x]) for x in scalars)
-    kinds = " ".join("dependent" for _ in scalars)
-    return f' dependencies="{deps}"' + (f' dependenciesKind="{kinds}"' if deps else "")
+    known = {x.name: x for x in decl.variables if x.causality == "input" or (initial and x.causality == "parameter")}
+    refs = sorted({ref[s] for name in deps if name != "time" for s in known[name].scalars()}
+                  | ({time_ref} if initial and "time" in deps and time_ref is not None else set()))
+    text = " ".join(str(r) for r in refs)
+    kinds = " ".join("dependent" for _ in refs)
+    return f' dependencies="{text}"' + (f' dependenciesKind="{kinds}"' if refs else "")
 
 
 def _token(decl: FmuDeclaration) -> str:
@@ -208,7 +214,7 @@ def _fmi3_body(decl: FmuDeclaration) -> str:
                 outputs.append((s, v))
     lines += ["  </ModelVariables>", "  <ModelStructure>"]
     lines += [f'    <Output valueReference="{vrs[s]}"{_dependencies(decl, v, vrs)}/>' for s, v in outputs]
-    lines += [f'    <InitialUnknown valueReference="{vrs[s]}"{_dependencies(decl, v, vrs, True)}/>'
+    lines += [f'    <InitialUnknown valueReference="{vrs[s]}"{_dependencies(decl, v, vrs, True, len(vrs))}/>'
               for s, v in outputs]
     lines += ["  </ModelStructure>", "</fmiModelDescription>", ""]
     return "\n".join(lines)

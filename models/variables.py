@@ -61,7 +61,11 @@ class Variable:
     key: str | None = None         # SimParams key ("contact.tissue_stiffness_N_per_m")
     choices: tuple[str, ...] | None = None  # str parameter: FMU Integer = index in choices
     depends_on: tuple[str, ...] | None = None  # outputs: the inputs they depend on (None = all)
-    initial_depends_on: tuple[str, ...] | None = None  # at exitInitializationMode, if not depends_on
+    # the initial unknown's knowns in Initialization Mode: inputs, parameters (initial exact) and
+    # "time" (startTime; FMI 2.0 declares no independent variable, so it is implied there);
+    # None: those of depends_on (no parameter enters); depends_on None too: every known (FMI 2.0
+    # 2.2.8 "InitialUnknowns", FMI 3.0 2.4.8)
+    initial_depends_on: tuple[str, ...] | None = None
 
     def scalars(self) -> list[str]:
         return [self.name] if self.size == 1 else [f"{self.name}[{i}]" for i in range(1, self.size + 1)]
@@ -94,6 +98,17 @@ P_READY = (0.3068905856748122, 0.0, 0.4252822047705315)
 QUAT_READY = (0.0, 0.8660253629350738, 0.5000000707531689, 0.0)
 
 
+_GEOMETRY = ("p", "quat", "surface_file", "n_samples", "face_width", "face_thickness", "e_reg", "amp", "period",
+             "phase", "time")
+"""PhantomContact's knowns of the face's geometry on the skin at startTime (initial unknowns)."""
+_FK = ("q0",)
+"""The knowns of a pose at rest at q0 (the tool's geometry is compiled in)."""
+_F_MEAS = ("F_ext", "q0", "force_estimate", "force_resolution", "force_offset_removed", "tau_sensor_bias",
+           "tau_sensor_resolution", "tool_mass_error", "tool_com_error")
+"""The knowns of the reported wrench at rest (dq = ddq = 0, sensor noise 0 before the first step;
+joint friction at rest is zero, so friction_scale does not enter)."""
+
+
 def _local_variables() -> dict[str, tuple[list[Variable], list[Variable]]]:
     """Per FMU: (variables before, variables after) the SimParams parameters."""
     R, Int, B, S = "Real", "Integer", "Boolean", "String"
@@ -113,16 +128,18 @@ def _local_variables() -> dict[str, tuple[list[Variable], list[Variable]]]:
             # four inputs, the geometry of the pose alone; the body's offset of time alone)
             Variable("F", R, "output", "continuous", "wrench on the probe in B about the probe origin "
                      "(force, torque)", 6, ("N",) * 3 + ("N.m",) * 3),
+            # initially (F, F_normal: every known) the geometry of the face on the skin, which
+            # moves with the body's offset o(startTime)
             Variable("penetration", R, "output", "continuous", "largest penetration over the face samples "
-                     "(negative: gap to the skin)", unit="m", depends_on=("p", "quat")),
+                     "(negative: gap to the skin)", unit="m", depends_on=("p", "quat"), initial_depends_on=_GEOMETRY),
             Variable("contact_fraction", R, "output", "continuous", "fraction of the face columns touching "
-                     "the skin", depends_on=("p", "quat")),
+                     "the skin", depends_on=("p", "quat"), initial_depends_on=_GEOMETRY),
             Variable("contact_first", Int, "output", "discrete", "first touching column (0-based along +x_U), "
-                     "-1 if none", start=-1, depends_on=("p", "quat")),
+                     "-1 if none", start=-1, depends_on=("p", "quat"), initial_depends_on=_GEOMETRY),
             Variable("contact_last", Int, "output", "discrete", "last touching column, -1 if none", start=-1,
-                     depends_on=("p", "quat")),
+                     depends_on=("p", "quat"), initial_depends_on=_GEOMETRY),
             Variable("surface_offset", R, "output", "continuous", "vertical displacement of the body",
-                     unit="m", depends_on=()),
+                     unit="m", depends_on=(), initial_depends_on=("amp", "period", "phase", "time")),
             Variable("F_normal", R, "output", "continuous", "contact force pushing the probe back along "
                      "-z_U", unit="N"),
         ]),
@@ -136,13 +153,14 @@ def _local_variables() -> dict[str, tuple[list[Variable], list[Variable]]]:
                      "(w, x, y, z)", 4, None, QUAT_READY),
             # computed at doStep: no direct feedthrough
             Variable("p_ref", R, "output", "continuous", "reference probe position in B", 3, "m", P_READY,
-                     depends_on=()),
+                     depends_on=(), initial_depends_on=_FK),
             Variable("q_ref", R, "output", "continuous", "reference probe orientation, quaternion "
-                     "(w, x, y, z)", 4, None, QUAT_READY, depends_on=()),
+                     "(w, x, y, z)", 4, None, QUAT_READY, depends_on=(), initial_depends_on=_FK),
             Variable("index", Int, "output", "discrete", "current path pose (0-based)", depends_on=()),
-            Variable("done", B, "output", "discrete", "the last pose was reached", depends_on=()),
+            Variable("done", B, "output", "discrete", "the last pose was reached", depends_on=(),
+                     initial_depends_on=("path_file",)),
             Variable("e_xy", R, "output", "continuous", "actual probe's xy error in the frame of the current "
-                     "path pose", unit="m", depends_on=(), initial_depends_on=("p",)),
+                     "path pose", unit="m", depends_on=(), initial_depends_on=("p", "path_file")),
             # the scan's stop rule through the standard (cosim.system sets it from the scenario's
             # StopRule delay): FMI 3.0 terminateSimulation from fmi3DoStep, FMI 2.0 fmi2Discard
             # with fmi2Terminated; after the vectors, so the value references before stay
@@ -160,24 +178,27 @@ def _local_variables() -> dict[str, tuple[list[Variable], list[Variable]]]:
                      "origin (force, torque)", 6, ("N",) * 3 + ("N.m",) * 3, 0.0),
             # computed at doStep from the state (F_meas: from the F_ext held over the step), so
             # none feeds an input set after the step straight through
-            Variable("q", R, "output", "continuous", "joint angle", 7, "rad", depends_on=()),
+            Variable("q", R, "output", "continuous", "joint angle", 7, "rad", depends_on=(), initial_depends_on=_FK),
             Variable("dq", R, "output", "continuous", "joint velocity", 7, "rad/s", depends_on=()),
             Variable("tau", R, "output", "continuous", "applied joint torque (tau_r + g, saturated)", 7, "N.m",
-                     depends_on=()),
-            Variable("p", R, "output", "continuous", "probe position in B", 3, "m", depends_on=()),
+                     depends_on=(), initial_depends_on=("q0", "tool_mass_error", "tool_com_error")),
+            Variable("p", R, "output", "continuous", "probe position in B", 3, "m", depends_on=(),
+                     initial_depends_on=_FK),
             Variable("quat", R, "output", "continuous", "probe orientation R_B_U, quaternion (w, x, y, z), "
-                     "sign continuous (the hemisphere of the previous output)", 4, depends_on=()),
+                     "sign continuous (the hemisphere of the previous output)", 4, depends_on=(),
+                     initial_depends_on=_FK),
             Variable("v", R, "output", "continuous", "velocity of the probe origin in B", 3, "m/s",
                      depends_on=()),
             Variable("w", R, "output", "continuous", "angular velocity of the probe in B", 3, "rad/s",
                      depends_on=()),
             Variable("F_meas", R, "output", "continuous", "reported wrench the probe exerts on the "
                      "environment, in U, quantised: the robot's estimate (force_estimate) (force, "
-                     "torque)", 6, ("N",) * 3 + ("N.m",) * 3, depends_on=(), initial_depends_on=("F_ext",)),
-            Variable("T_B_F", R, "output", "continuous", "flange pose T_B_F, row-major", 16, depends_on=()),
+                     "torque)", 6, ("N",) * 3 + ("N.m",) * 3, depends_on=(), initial_depends_on=_F_MEAS),
+            Variable("T_B_F", R, "output", "continuous", "flange pose T_B_F, row-major", 16, depends_on=(),
+                     initial_depends_on=_FK),
             Variable("F_true", R, "output", "continuous", "true wrench the probe exerts on the "
                      "environment, in U (ground truth beside F_meas; force, torque)", 6,
-                     ("N",) * 3 + ("N.m",) * 3, depends_on=(), initial_depends_on=("F_ext",)),
+                     ("N",) * 3 + ("N.m",) * 3, depends_on=(), initial_depends_on=("F_ext", "q0")),
         ]),
     }
 

@@ -40,9 +40,12 @@ typedef struct {
     bool kin_valid;
     bool initialized;
     long long done_steps;   /* completed communication steps when done became true; -1 before */
+    bool init_path_loaded;  /* Initialization Mode: the path of path_file as set is loaded */
 } ModelData;
 
-/* No HAS_AFTER_SET: the actual pose is read at the next doStep. */
+/* model_after_set: a path_file set in Initialization Mode is read again for the initial
+   outputs (the actual pose is read at the next doStep or get). */
+#define HAS_AFTER_SET
 
 /* Heap buffers copied with the FMU state (model.h): the path poses. */
 #define MODEL_OWNED_BUFFERS X(poses, (size_t)d->n_poses * sizeof(PathPose))

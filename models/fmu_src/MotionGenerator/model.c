@@ -360,7 +360,23 @@ fmi2Status model_before_get(ModelInstance *inst, const VariableInfo *v) {
         fk(d->q0, d->p_ref, R);
         pm_quat_from_R(R, d->q_ref);
     }
+    if (!d->initialized && inst->state == InitializationMode &&
+        (v->vr == vr_index || v->vr == vr_done || v->vr == vr_e_xy)) {
+        /* the initial unknowns from the path and the actual pose set so far, as
+           exitInitializationMode makes them (FMI 2.0 4.2.4, FMI 3.0 2.3.3) */
+        if (!d->init_path_loaded) {
+            if (load_path(inst) != fmi2OK) return fmi2Error;
+            d->init_path_loaded = true;
+        }
+        d->index = 0;
+        d->done = d->n_poses == 0;
+        d->e_xy = d->n_poses ? xy_error(d) : 0.0;
+    }
     return fmi2OK;
+}
+
+void model_after_set(ModelInstance *inst, const VariableInfo *v) {
+    if (v->vr == vr_path_file) inst->data.init_path_loaded = false; /* read again when needed */
 }
 
 fmi2Status model_exit_initialization(ModelInstance *inst) {

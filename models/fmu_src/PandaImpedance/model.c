@@ -400,33 +400,18 @@ static fmi2Status check_all(ModelInstance *inst) {
     return fmi2OK;
 }
 
-fmi2Status model_before_get(ModelInstance *inst, const VariableInfo *v) {
-    ModelData *d = &inst->data;
-    if (v->causality != C_OUTPUT) return fmi2OK;
-    if (!d->initialized) { /* before exitInitializationMode: the start state at q0 */
-        memcpy(d->q, d->q0, sizeof d->q);
-        memset(d->dq, 0, sizeof d->dq);
-        eval_ctrl(d);
-        memcpy(d->tau, d->g, sizeof d->tau);
-        update_outputs(d);
-    }
-    if (v->vr >= vr_T_B_F && !d->T_B_F_valid) update_T_B_F(d);
-    return fmi2OK;
-}
-
-fmi2Status model_exit_initialization(ModelInstance *inst) {
-    ModelData *d = &inst->data;
+/* The start state and its outputs, from q0 and the inputs and parameters as set: at rest at q0,
+   the robot holding itself up with its own model ĝ, the wrench estimate zeroed if asked. What
+   exitInitializationMode fixes, and what Initialization Mode's getters return (FMI 2.0 4.2.4,
+   FMI 3.0 2.3.3: the initial unknowns computed from the current knowns). */
+static void start_state(ModelData *d) {
     int i;
-    if (check_all(inst) != fmi2OK) return fmi2Error;
     memcpy(d->q, d->q0, sizeof d->q);
     memset(d->dq, 0, sizeof d->dq);
     memset(d->tau_r_prev, 0, sizeof d->tau_r_prev);
     memset(d->tau_r_pending, 0, sizeof d->tau_r_pending);
     memset(d->ddq, 0, sizeof d->ddq);
     memset(d->tau_noise, 0, sizeof d->tau_noise);
-    pc_rng_seed(&d->rng, (uint64_t)d->noise_seed);
-    memset(d->W_modes, 0, sizeof d->W_modes);
-    for (i = 0; i < 6; i++) d->W_modes[i + 6 * i] = 1.0;
     eval_ctrl(d);
     { /* at rest: the robot holds itself up with its own model ĝ */
         double dg[NJ];
@@ -439,6 +424,24 @@ fmi2Status model_exit_initialization(ModelInstance *inst) {
         memcpy(d->F_offset_U, d->F_est_U, sizeof d->F_offset_U);
         update_outputs(d);
     }
+}
+
+fmi2Status model_before_get(ModelInstance *inst, const VariableInfo *v) {
+    ModelData *d = &inst->data;
+    if (v->causality != C_OUTPUT) return fmi2OK;
+    if (!d->initialized) start_state(d); /* Initialization Mode: the start state as set so far */
+    if (v->vr >= vr_T_B_F && !d->T_B_F_valid) update_T_B_F(d);
+    return fmi2OK;
+}
+
+fmi2Status model_exit_initialization(ModelInstance *inst) {
+    ModelData *d = &inst->data;
+    int i;
+    if (check_all(inst) != fmi2OK) return fmi2Error;
+    pc_rng_seed(&d->rng, (uint64_t)d->noise_seed);
+    memset(d->W_modes, 0, sizeof d->W_modes);
+    for (i = 0; i < 6; i++) d->W_modes[i + 6 * i] = 1.0;
+    start_state(d);
     d->initialized = true;
     return fmi2OK;
 }

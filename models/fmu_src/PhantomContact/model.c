@@ -276,12 +276,21 @@ static fmi2Status compute(ModelInstance *inst, double t) {
 /* ---- variables: outputs follow the inputs ------------------------------------------- */
 
 fmi2Status model_before_get(ModelInstance *inst, const VariableInfo *v) {
-    if (v->causality == C_OUTPUT && D->initialized && D->dirty) return compute(inst, model_time(inst));
+    if (v->causality != C_OUTPUT) return fmi2OK;
+    if (!D->initialized && inst->state == InitializationMode) {
+        /* the initial unknowns from the inputs and parameters set so far, at startTime (FMI 2.0
+           4.2.4, FMI 3.0 2.3.3); exitInitializationMode loads the surface again */
+        fmi2Status s = load_surface(inst);
+        if (s != fmi2OK) return s;
+        D->initialized = D->dirty = true;
+    }
+    if (D->initialized && D->dirty) return compute(inst, model_time(inst));
     return fmi2OK;
 }
 
 void model_after_set(ModelInstance *inst, const VariableInfo *v) {
     if (v->causality != C_OUTPUT) D->dirty = true; /* an input, or a tunable parameter (k, c, mu) */
+    if (v->vr == vr_surface_file && inst->state != StepComplete) D->initialized = false; /* reload */
 }
 
 /* ---- life cycle ----------------------------------------------------------------------- */
