@@ -94,8 +94,10 @@ def _dependencies(decl: FmuDeclaration, v: Variable, ref: dict[str, int], initia
     deps = v.initial_depends_on if initial and v.initial_depends_on is not None else v.depends_on
     if deps is None:
         return ""
-    known = {x.name: x for x in decl.variables if x.causality == "input" or (initial and x.causality == "parameter")}
-    refs = sorted({ref[s] for name in deps if name != "time" for s in known[name].scalars()}
+    known = {x.name: x.scalars() for x in decl.variables
+             if x.causality == "input" or (initial and x.causality == "parameter")}
+    known.update({s: [s] for scalars in list(known.values()) for s in scalars})  # "q0[2]": one element
+    refs = sorted({ref[s] for name in deps if name != "time" for s in known[name]}
                   | ({time_ref} if initial and "time" in deps and time_ref is not None else set()))
     text = " ".join(str(r) for r in refs)
     kinds = " ".join("dependent" for _ in refs)

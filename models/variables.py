@@ -103,6 +103,11 @@ _GEOMETRY = ("p", "quat", "surface_file", "n_samples", "face_width", "face_thick
 """PhantomContact's knowns of the face's geometry on the skin at startTime (initial unknowns)."""
 _FK = ("q0",)
 """The knowns of a pose at rest at q0 (the tool's geometry is compiled in)."""
+_ON_AXIS = SimParams().tool.p_F_U_m[:2] == (0.0, 0.0)
+_FK_POSITION = tuple(f"q0[{i}]" for i in range(1, 7)) if _ON_AXIS else _FK
+"""The knowns of the probe's position at rest: q0, but its last joint when the probe lies on that
+joint's axis z_F (the tool's p_F_U_m, compiled in by models.codegen_panda from the defaults;
+tests/test_fmu_initial_unknowns.py sees q0[7] leave the position where it is)."""
 _F_MEAS = ("F_ext", "q0", "force_estimate", "force_resolution", "force_offset_removed", "tau_sensor_bias",
            "tau_sensor_resolution", "tool_mass_error", "tool_com_error")
 """The knowns of the reported wrench at rest (dq = ddq = 0, sensor noise 0 before the first step;
@@ -153,7 +158,7 @@ def _local_variables() -> dict[str, tuple[list[Variable], list[Variable]]]:
                      "(w, x, y, z)", 4, None, QUAT_READY),
             # computed at doStep: no direct feedthrough
             Variable("p_ref", R, "output", "continuous", "reference probe position in B", 3, "m", P_READY,
-                     depends_on=(), initial_depends_on=_FK),
+                     depends_on=(), initial_depends_on=_FK_POSITION),
             Variable("q_ref", R, "output", "continuous", "reference probe orientation, quaternion "
                      "(w, x, y, z)", 4, None, QUAT_READY, depends_on=(), initial_depends_on=_FK),
             Variable("index", Int, "output", "discrete", "current path pose (0-based)", depends_on=()),
@@ -183,7 +188,7 @@ def _local_variables() -> dict[str, tuple[list[Variable], list[Variable]]]:
             Variable("tau", R, "output", "continuous", "applied joint torque (tau_r + g, saturated)", 7, "N.m",
                      depends_on=(), initial_depends_on=("q0", "tool_mass_error", "tool_com_error")),
             Variable("p", R, "output", "continuous", "probe position in B", 3, "m", depends_on=(),
-                     initial_depends_on=_FK),
+                     initial_depends_on=_FK_POSITION),
             Variable("quat", R, "output", "continuous", "probe orientation R_B_U, quaternion (w, x, y, z), "
                      "sign continuous (the hemisphere of the previous output)", 4, depends_on=(),
                      initial_depends_on=_FK),
