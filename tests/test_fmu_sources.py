@@ -48,3 +48,27 @@ def test_fmpy_compile_rebuilds_the_binary_from_the_sources(fmu_sets, version, na
         assert np.allclose(a[col].astype(float), b[col].astype(float), rtol=1e-12, atol=1e-15), col
     if name == "PhantomContact":
         assert abs(a["F_normal"][-1]) > 0.1
+
+
+@pytest.mark.skipif(shutil.which("gcc") is None, reason="no gcc")
+@pytest.mark.parametrize("version", (2, 3))
+def test_every_source_is_strict_c99(fmu_sets, version):
+    """Issue 23: each C file of every FMU compiles as ISO C99 with -pedantic and every warning an
+    error, checked here by gcc itself, apart from the CMake build that uses the same flags."""
+    import subprocess
+
+    import fmpy
+
+    from models.build import GEN_DIR, SRC_DIR, VARS_DIR
+
+    for name in fmu_sets[version]:
+        folder = SRC_DIR / name
+        sources = sorted(folder.glob("*.c")) + [SRC_DIR / "common" / "cosimulation.c",
+                                                SRC_DIR / "common" / f"fmi{version}Functions.c",
+                                                VARS_DIR / name / "model_variables.c"]
+        includes = [folder, VARS_DIR / name, SRC_DIR / "common", GEN_DIR, Path(fmpy.__file__).parent / "c-code"]
+        for src in sources:
+            cmd = ["gcc", "-std=c99", "-pedantic", "-Wall", "-Wextra", "-Werror", "-fsyntax-only",
+                   *(f"-I{d}" for d in includes), str(src)]
+            proc = subprocess.run(cmd, capture_output=True, text=True)
+            assert proc.returncode == 0, f"{src}:\n{proc.stderr}"
