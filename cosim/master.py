@@ -665,6 +665,8 @@ class Master:
                     tc.value = t
                     _run_stages(_remaining(stages, fail), t, h)
                     status, k_done, error = "stopped", k_fail + 1, None
+                    if sig_log is not None:
+                        sig_log[k_done] = sig
                 except _Fail as fail2:
                     error = self._message(fail2)
         finally:

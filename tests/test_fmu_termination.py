@@ -71,7 +71,12 @@ def test_our_master_stops_the_stop_delay_after_done(neck, version, kernel):
     assert end == pytest.approx(t_done + delay, abs=0.5 * H)
 
 
-def test_libcosim_stops_within_one_step_of_our_master(neck, tmp_path):
+STATIC = ("static-neck", "static-chest", "static-clavicle", "static-sternum")
+"""The scenarios that end when the path is done (until_done)."""
+
+
+@pytest.mark.parametrize("scenario", STATIC)
+def test_libcosim_stops_within_one_step_of_our_master(fmu_sets, scenario, tmp_path):
     """libcosim (FMI 2.0; its binding loads no FMI 3.0 FMU) runs the SSP through its own
     importer with a stop time far past the scan; the MotionGenerator's fmi2Discard with
     fmi2Terminated ends it. libcosim reports the end as a failed step (simulate_until returns
@@ -80,7 +85,9 @@ def test_libcosim_stops_within_one_step_of_our_master(neck, tmp_path):
     from libcosimpy.CosimExecution import CosimExecution
     from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
 
-    ssp = neck[2].ssp
+    prepared = prepare_scenario(scenario, tmp_path / "scan", algorithm="jacobi", fmus=fmu_sets[2])
+    assert prepared.scenario.until_done
+    ssp = prepared.ssp
     ours, _ = _ours(ssp)
     log_output_level(CosimLogLevel.FATAL)
     here = os.getcwd()
@@ -93,3 +100,15 @@ def test_libcosim_stops_within_one_step_of_our_master(neck, tmp_path):
         os.chdir(here)
     assert not finished  # it did not run to the 200 s it was asked for
     assert abs(theirs - ours) <= H + 1e-9, (theirs, ours)
+
+
+def test_the_last_step_is_in_the_signal_record(neck):
+    """record_signals keeps every step's signals, the one that ended the run included."""
+    spec = read_system(neck[2].ssp)
+    try:
+        with Master(spec, MasterOptions(record=[("Motion", "done")], record_signals=True)) as m:
+            r = m.run(stop_time=200.0)
+    finally:
+        spec.cleanup()
+    assert r.status == "stopped" and r.signals.shape[0] == r.n_steps + 1
+    assert np.abs(r.signals[-1]).max() > 0 and not np.array_equal(r.signals[-1], r.signals[-2])
