@@ -25,6 +25,11 @@ order (the Panda first: its outputs depend only on q0), the inputs of the later 
 from the earlier ones' outputs while still in initialisation mode, and after every FMU has left
 it, all outputs are read and all inputs set once more.
 
+An FMU may end the run itself, the standard way (the MotionGenerator after the scan's stop delay):
+FMI 3.0 ``terminateSimulation`` from fmi3DoStep, FMI 2.0 fmi2Discard from fmi2DoStep with
+fmi2GetBooleanStatus(fmi2Terminated) true. The master then completes that step for the other
+FMUs and stops after it (status 'stopped'), as fmpy's simulate_fmu does.
+
 An FMU error mid-run stops the run: the master keeps what was recorded up to the last good
 step and raises :class:`CosimError` naming the FMU, the time and the FMU's logged message
 (collected by the FMI logger callback; FMUs never print).
@@ -49,6 +54,22 @@ from .system import _type as _ssp_type
 __all__ = ["CosimError", "Master", "MasterOptions", "MasterState", "RunResult"]
 
 _STATUS = ["OK", "Warning", "Discard", "Error", "Fatal", "Pending"]
+_TERMINATE = 8
+"""Added to an FMI 3.0 doStep's status when it succeeded with terminateSimulation (both kernels;
+TERMINATE_BIT in cosim/step_kernel.c): the stage stops the run like a failure, and the master
+tells the two apart by asking the FMU (:meth:`_Component.wants_to_terminate`)."""
+
+
+class _Step3:
+    """fmi3DoStep for the Python kernel: its terminateSimulation folded into the status as the
+    C kernel does (``raw`` is the C function the C kernel calls instead)."""
+
+    def __init__(self, raw, terminate: c_bool) -> None:
+        self.raw, self.terminate = raw, terminate
+
+    def __call__(self, *args) -> int:
+        st = self.raw(*args)
+        return st | _TERMINATE if st <= 1 and self.terminate.value else st
 
 
 class CosimError(UserError):
@@ -156,8 +177,10 @@ class _Component:
                                  instanceName=spec.name)
             self.fmu.instantiate(loggingOn=False, logMessage=lambda env, st, cat, msg: log(env, name, st, cat, msg))
             names = ("fmi3GetFloat64", "fmi3SetFloat64", "fmi3GetInt32", "fmi3GetBoolean", "fmi3DoStep")
-            # doStep's out-arguments, written by every step and never read (no events, no early return)
-            self._out = (byref(c_bool()), byref(c_bool()), byref(c_bool()), byref(c_double()))
+            # doStep's out-arguments, written by every step; only terminateSimulation is read (no
+            # events, no early return)
+            self._terminate = c_bool()
+            self._out = (byref(c_bool()), byref(self._terminate), byref(c_bool()), byref(c_double()))
         else:
             from fmpy.fmi2 import FMU2Slave
 
@@ -180,8 +203,22 @@ class _Component:
 
     def step_call(self, t: c_double, h: c_double) -> "_Call":
         if self.fmi3:
-            return _Call(self.doStep, (self.c, t, h, c_bool(True)) + self._out)
+            return _Call(_Step3(self.doStep, self._terminate), (self.c, t, h, c_bool(True)) + self._out)
         return _Call(self.doStep, (self.c, t, h, c_int(1)))
+
+    def wants_to_terminate(self) -> bool:
+        """After a doStep stage failed: did this FMU ask to end the simulation by FMI 2.0's
+        fmi2Discard with fmi2Terminated? (FMI 3.0's terminateSimulation comes with the status:
+        _Fail.terminate.) Ask only after its message was taken: in FMI 2.0's error state the
+        query itself is refused, and logged."""
+        if self.fmi3:
+            return False
+        from fmpy.fmi2 import fmi2Terminated
+
+        try:
+            return bool(self.fmu.getBooleanStatus(fmi2Terminated))
+        except Exception:  # the doStep failed (error state): not a request to terminate
+            return False
 
     def boolean_buffer(self, n: int):
         return (c_bool if self.fmi3 else c_int) * n
@@ -323,7 +360,13 @@ def _run_stages(stages: tuple[_Stage, ...], t: float, h: float) -> None:
         for f, args in calls:
             st |= f(*args)
         if st > 1:
-            raise _Fail(name, t + h if after_step else t, what)
+            raise _Fail(name, t + h if after_step else t, what, terminate=(st & ~_TERMINATE) <= 1)
+
+
+def _remaining(stages: tuple, fail: "_Fail") -> tuple:
+    """The stages of a step after the one that stopped it (names and actions identify a stage)."""
+    i = next(i for i, s in enumerate(stages) if s[0] == fail.name and s[1] == fail.what)
+    return stages[i + 1:]
 
 
 def _compiled(stages) -> tuple:
@@ -614,7 +657,18 @@ class Master:
                         status, k_done = "stopped", k + 1
                         break
         except _Fail as fail:
-            status, k_done, error = "failed", k if fail.k is None else fail.k - base, self._message(fail)
+            k_fail = k if fail.k is None else fail.k - base
+            status, k_done, error = "failed", k_fail, self._message(fail)
+            if fail.what == "do a step" and (fail.terminate or self.comps[fail.name].wants_to_terminate()):
+                try:  # the other FMUs complete the step too, then the run ends after it
+                    t = self.t0 + (base + k_fail) * h
+                    tc.value = t
+                    _run_stages(_remaining(stages, fail), t, h)
+                    status, k_done, error = "stopped", k_fail + 1, None
+                    if sig_log is not None:
+                        sig_log[k_done] = sig
+                except _Fail as fail2:
+                    error = self._message(fail2)
         finally:
             if bar is not None:
                 bar.close()
@@ -660,7 +714,7 @@ class Master:
         flat = [(f, args) for _, _, _, calls in stages for f, args in calls]
         calls = (KernelCall * max(1, len(flat)))()
         for x, (f, args) in zip(calls, flat):
-            x.f, x.c = ctypes.cast(f, c_void_p).value, args[0].value
+            x.f, x.c = ctypes.cast(getattr(f, "raw", f), c_void_p).value, args[0].value
             if args[1] is self._t:  # fmi2DoStep(c, t, h, noSet...) or fmi3DoStep(c, t, h, noSet..., 4 outs)
                 x.kind, x.no_set_prior = (KIND_STEP3 if len(args) > 4 else KIND_STEP2), int(args[3].value)
             else:  # get/set(c, vr, n, buf) and, FMI 3.0, the count again
@@ -676,9 +730,9 @@ class Master:
         def batch(t0: float, h: float, k0: int, n: int) -> None:
             s = run_steps(keep[0], keep[1], n_stages, t0, h, k0, n, byref(k_fail))
             if s >= 0:
-                name, what, after_step, _ = stages[s]
+                name, what, after_step, _ = stages[s % n_stages]
                 t = t0 + k_fail.value * h
-                raise _Fail(name, t + h if after_step else t, what, k=k_fail.value)
+                raise _Fail(name, t + h if after_step else t, what, k=k_fail.value, terminate=s >= n_stages)
 
         return batch
 
@@ -803,11 +857,13 @@ class MasterState:
 
 
 class _Fail(Exception):
-    """A stage's status was worse than fmi2Warning: which FMU, when, doing what (and, from the C
-    kernel, in which step)."""
+    """A stage's status was worse than fmi2Warning, or an FMI 3.0 step asked to terminate: which
+    FMU, when, doing what (and, from the C kernel, in which step)."""
 
-    def __init__(self, name: str, t: float, what: str, k: int | None = None) -> None:
+    def __init__(self, name: str, t: float, what: str, k: int | None = None, terminate: bool = False) -> None:
         self.name, self.t, self.what, self.k = name, t, what, k
+        self.terminate = terminate
+        """Only an FMI 3.0 terminateSimulation stopped the stage (no status worse than Warning)."""
 
 
 def _step_indices(n_steps: int, decim: int, batched: bool):

@@ -7,7 +7,10 @@ write, so that any SSP tool can open the system:
 - ``resources/<FMU>.fmu``: the three FMUs (components ``Motion``, ``Panda``, ``Contact``), FMI 2.0
   or FMI 3.0 (whichever was built; the variables, and so the .ssd, are the same);
 - ``resources/<component>.ssv``: one SSP parameter set per component, generated from
-  :class:`robust_core.params.SimParams` (the one parameter set) plus the run's start posture q0;
+  :class:`robust_core.params.SimParams` (the one parameter set) plus the run's start posture q0,
+  every one named :data:`PARAMETER_SET_NAME`: Ecos applies the one set a run names to every
+  component that has a set of that name, libcosim each component's first set (and each name
+  on request), so one shared name runs in both;
 - the files the String parameters ``path_file`` / ``surface_file`` name travel INSIDE the FMU
   that reads them, in its own ``resources/`` folder (``resources/MotionGenerator.fmu`` holds
   ``resources/path.csv``), and the .ssv names them relative to it (``path.csv``): an FMU opens a
@@ -325,6 +328,15 @@ def _fmu_without(fmu_key: tuple, names: frozenset[str]) -> bytes:
     return buf.getvalue()
 
 
+PARAMETER_SET_NAME = "default"
+"""The name of every component's parameter set (ssv:ParameterSet name)."""
+
+STOP_DELAY = "stop_delay"
+"""The parameter of the stop rule's component (MotionGenerator) that makes the FMU itself end the
+simulation after the rule's delay (FMI 3.0 terminateSimulation, FMI 2.0 fmi2Discard +
+fmi2Terminated), set from the StopRule by :func:`write_ssp`."""
+
+
 def write_ssp(path: str | os.PathLike, fmus: dict[str, Path], parameters: dict[str, dict[str, Any]],
               files: dict[str, dict[str, Path]], *, step_size: float = 1e-3, start_time: float = 0.0,
               stop_time: float = 10.0, algorithm: str = "gauss-seidel", name: str = "robust",
@@ -356,6 +368,8 @@ def write_ssp(path: str | os.PathLike, fmus: dict[str, Path], parameters: dict[s
         comp, _, var = stop_rule[0].partition(".")
         if comp not in variables or var not in variables[comp] or _type(variables[comp][var]) != "Boolean":
             raise SystemError_(f"stop rule {stop_rule[0]!r}: not a Boolean variable Component.name of the system")
+        if STOP_DELAY in variables[comp]:  # the FMU ends the run itself, the standard way, for any master
+            parameters = {**parameters, comp: {**parameters.get(comp, {}), STOP_DELAY: float(stop_rule[1])}}
     ssd = _ssd(name, variables, step_size, start_time, stop_time, algorithm, parameters, stop_rule)
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -371,7 +385,8 @@ def write_ssp(path: str | os.PathLike, fmus: dict[str, Path], parameters: dict[s
                                 compress_type=zipfile.ZIP_STORED)
                 else:
                     zf.write(fmus[model], f"resources/{model}.fmu", compress_type=zipfile.ZIP_STORED)
-                zf.writestr(f"resources/{comp}.ssv", _ssv(comp, parameters[comp], variables[comp], comp))
+                zf.writestr(f"resources/{comp}.ssv",
+                            _ssv(PARAMETER_SET_NAME, parameters[comp], variables[comp], comp))
         os.chmod(tmp, default_file_mode())  # mkstemp makes 0600
         os.replace(tmp, path)
     except BaseException:

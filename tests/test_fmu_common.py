@@ -123,7 +123,8 @@ def test_call_sequence_violations(fmu_sets, version, name, open_slave):
     out_vr = next(v.valueReference for v in s.md.modelVariables if v.causality == "output" and v.type == "Real")
     _fails(s, f.doStep, 0.0, 1e-3, expect=f"{fn(version, 'DoStep')}: illegal call in state Instantiated")
     _fails(s, f.exitInitializationMode, expect="illegal call in state Instantiated")
-    _fails(s, f.getReal, [out_vr], expect=f"{fn(version, 'GetReal')}: illegal call in state Instantiated")
+    if version == 2:  # FMI 3.0 gets the start values in Instantiated (2.3.2)
+        _fails(s, f.getReal, [out_vr], expect=f"{fn(version, 'GetReal')}: illegal call in state Instantiated")
     _fails(s, f.terminate, expect=f"{fn(version, 'Terminate')}: illegal call")
     f.setupExperiment(startTime=0.0)
     f.enterInitializationMode()
@@ -132,7 +133,8 @@ def test_call_sequence_violations(fmu_sets, version, name, open_slave):
         _fails(s, f.setupExperiment, None, 0.0, None, expect="fmi2SetupExperiment: illegal call")
     _fails(s, f.doStep, 0.0, 1e-3, expect="illegal call in state InitializationMode")
     f.exitInitializationMode()
-    _fails(s, f.exitInitializationMode, expect="illegal call in state StepComplete")
+    _fails(s, f.exitInitializationMode,
+           expect=f"illegal call in state {'StepComplete' if version == 2 else 'StepMode'}")
     f.doStep(0.0, 1e-3)
     f.terminate()
     _fails(s, f.doStep, 1e-3, 1e-3, expect="illegal call in state Terminated")
@@ -230,7 +232,7 @@ def test_unsupported_and_bad_arguments(fmu_sets, version, name, open_slave):
     s = _initialised(open_slave, fmu_sets[version][name])
     f = s.fmu
     if version == 2:
-        _fails(s, f.cancelStep, expect="fmi2CancelStep: not supported")
+        _fails(s, f.cancelStep, expect="fmi2CancelStep: illegal call in state StepComplete")
         _fails(s, f.fmi2GetDirectionalDerivative, f.component, None, 0, None, 0, None, None,
                expect="fmi2GetDirectionalDerivative: not supported")
         # NULL arrays with nvr > 0, through the raw C entry points
@@ -432,14 +434,15 @@ def test_model_start_values_equal_the_model_description(fmu_sets, version, name,
 def test_parameters_start_at_the_parameter_set_defaults(fmus, name, open_slave):
     """Every FMU parameter fed from SimParams (the mapping is the declaration, read here, not a
     copy) starts, as the built FMU reports it, at the SimParams default; and every parameter
-    the FMU declares is either fed from SimParams or set by the run (q0, the files)."""
+    the FMU declares is either fed from SimParams or set by the run (q0, the files, the stop
+    delay of the scenario's StopRule)."""
     fed = parameter_values(SimParams())[name]
     s = open_slave(fmus[name])
     f = s.fmu
     f.setupExperiment(startTime=0.0)
     f.enterInitializationMode()
     params = {v.name: v for v in s.md.modelVariables if v.causality == "parameter"}
-    assert set(params) - set(fed) <= {f"q0[{i}]" for i in range(1, 8)} | {"path_file", "surface_file"}
+    assert set(params) - set(fed) <= {f"q0[{i}]" for i in range(1, 8)} | {"path_file", "surface_file", "stop_delay"}
     for pname, want in fed.items():
         v = params[pname]
         if v.type == "Boolean":  # parameter_values gives 0.0 / 1.0, the description "true" / "false"
