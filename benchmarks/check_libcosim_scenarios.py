@@ -42,7 +42,9 @@ def _libcosim(ssp: Path, n: int, h: float, vrs: list[int]) -> np.ndarray:
     idx = ex.slave_index_from_instance_name("Contact")
     for vr in vrs:
         obs.start_time_series(idx, vr, CosimVariableType.REAL)
-    assert ex.simulate_until(int(round(n * h * 1e9)))
+    # False when an FMU ends the run (MotionGenerator's terminateSimulation after the scan's stop
+    # delay): the samples up to there are compared
+    ex.simulate_until(int(round(n * h * 1e9)))
     return np.array([obs.time_series_real_samples(idx, vr, 0, n + 2)[2] for vr in vrs]).T
 
 
