@@ -2,9 +2,12 @@
 
 ``run_scenario(name, out_dir, ...)`` writes into ``out_dir``:
 ``system.ssp`` (the SSP archive of the run, with the FMUs and the parameter sets),
-``path.csv`` (the planned path), ``params.json`` (the SimParams of the run),
-``results.npz`` + ``results.json`` (recorder), ``record.npz`` (imaging's ScanRecord, scans of
-the default phantom only) and ``metrics.json``.
+``path.csv`` (the planned path), ``surface.bin`` (the contact FMU's skin), ``motion.csv`` (its
+body-motion profile, when the scenario's is a table), ``params.json`` (the SimParams of the
+run), ``results.npz`` + ``results.json`` (recorder), ``record.npz`` (imaging's ScanRecord; not
+for a press) and ``metrics.json``. ``name`` is a built-in scenario's name, a scenario file's
+path or a :class:`cosim.scenarios.Scenario` (cosim.scenarios.resolve_scenario); nothing here
+depends on which: the scenario's data (its surface, region, motion) says what is run.
 
 Every argument is checked before anything is written. The run writes into a temporary folder
 inside ``out_dir`` and moves its files in only at the end, ``metrics.json`` last: an earlier
@@ -32,6 +35,7 @@ from robust_core.errors import UserError, atomic_write_text
 from robust_core.io.outdir import check_out_dir, dumps_json
 from robust_core.io.run_folder import (
     METRICS_JSON,
+    MOTION_CSV,
     PARAMS_JSON,
     PATH_CSV,
     RECORD_NPZ,
@@ -46,13 +50,13 @@ from robust_core.params import SimParams
 from .master import CosimError, Master, MasterOptions, RunResult
 from .metrics import flat_press_metrics, safety_warnings, scan_metrics
 from .recorder import save_results, write_scan_record
-from .scenarios import Scenario, flat_pose, flat_surface, get_scenario
+from .scenarios import Scenario, resolve_scenario, scenario_cloud, scenario_world
 from .system import COMPONENTS, component_parameters, read_system, sha256, write_ssp
 
 __all__ = ["run_scenario", "prepare_scenario", "check_run_args", "RECORD_VARS",
            "initial_posture", "Prepared", "SCAN_FILES", "PREVIOUS_DIR", "ERROR_TXT"]
 
-SCAN_FILES = (PARAMS_JSON, PATH_CSV, SURFACE_BIN, SYSTEM_SSP, RESULTS_NPZ, RESULTS_JSON, RECORD_NPZ, METRICS_JSON)
+SCAN_FILES = (PARAMS_JSON, PATH_CSV, SURFACE_BIN, MOTION_CSV, SYSTEM_SSP, RESULTS_NPZ, RESULTS_JSON, RECORD_NPZ, METRICS_JSON)
 """The files of a run folder the scan writes (RunFolder names), metrics.json last."""
 PREVIOUS_DIR = "previous"
 """Where a failed scan moves the earlier scan's files (``out_dir/previous/``)."""
@@ -73,25 +77,24 @@ RECORD_VARS: list[tuple[str, str]] = [
 
 
 @functools.lru_cache(maxsize=16)
-def _planned_path(region: str, g_m: float, min_neighbours: int, camera_seed: int = 0):
-    """The path over ``region`` planned on the default capture drawn with ``camera_seed``
-    (camera.noise_seed), computed once per process and arguments."""
-    from robust_core.scene.camera import (
-        capture_default_cloud,
-        default_scan_region_limits,
-    )
+def _planned_path(scenario: Scenario, g_m: float, min_neighbours: int, camera_seed: int = 0):
+    """The path over the scenario's region planned on its camera cloud drawn with
+    ``camera_seed`` (camera.noise_seed), computed once per process and arguments."""
     from robust_core.scene.planning import plan_path
 
-    points, viewpoint = capture_default_cloud(seed=camera_seed)
-    return plan_path(points, default_scan_region_limits(region), g_m, viewpoint=viewpoint,
-                     min_neighbours=min_neighbours)
+    points, viewpoint = scenario_cloud(scenario, seed=camera_seed)
+    return plan_path(points, scenario_world(scenario).limits_B_m, g_m, viewpoint=viewpoint,
+                     min_neighbours=min_neighbours, source=f"the camera cloud of scenario {scenario.name}")
 
 
-@functools.lru_cache(maxsize=2)
-def _default_surface():
-    from robust_core.scene.phantom import default_phantom
+def _held_path(T: np.ndarray):
+    """A press's path: its one pose."""
+    from robust_core.geometry.frames import quat_from_R
+    from robust_core.scene.planning import ScanPath
 
-    return default_phantom().surface_grid(0.001)
+    T = np.asarray(T, dtype=float)[None]
+    return ScanPath(positions=T[:, :3, 3].copy(), T=T, quat=np.array([quat_from_R(T[0, :3, :3])]),
+                    row=np.zeros(1, dtype=int))
 
 
 def initial_posture(params: SimParams, path_T: np.ndarray, n_seeds: int = 40) -> np.ndarray:
@@ -119,16 +122,20 @@ def _check_tool_is_compiled_in(params: SimParams) -> None:
                             "robust_core/params.py and run `robust build` instead")
 
 
-def check_run_args(name: str, values: dict[str, Any] | None = None, *, h: float = DEFAULT_STEP_S,
+def check_run_args(name: str | Scenario, values: dict[str, Any] | None = None, *, h: float = DEFAULT_STEP_S,
                    duration: float | None = None, algorithm: str = "gauss-seidel") -> tuple[Scenario, SimParams]:
     """Every argument of a scan checked, nothing written: the scenario, the parameters, the step
     (a multiple or a divisor of the torque loop's period), the run length and the algorithm.
     Returns the scenario and its parameters; UserError naming the bad one."""
-    scenario = get_scenario(name)
+    scenario = resolve_scenario(name)
     merged = scenario.values
     merged.update(values or {})
     params = SimParams().with_values(merged)
     _check_tool_is_compiled_in(params)
+    scenario_world(scenario)   # the surface and region checked (on the surface, a height field, in reach)
+    if scenario.motion is not None and params.contact.motion_amplitude_m != 0.0:
+        raise UserError(f"scenario {scenario.name}: its body motion is a profile ({scenario.motion.table.source}), "
+                        "which replaces the built-in sine: contact.motion_amplitude_m must stay 0")
     if algorithm not in ("gauss-seidel", "jacobi"):
         raise UserError(f"algorithm must be 'gauss-seidel' or 'jacobi', got {algorithm!r}")
     if not (isinstance(h, (int, float)) and math.isfinite(h) and h > 0):
@@ -191,31 +198,30 @@ def expected_duration_s(params: SimParams, path_T: np.ndarray, q0: np.ndarray) -
     return float(EXPECTED_DURATION_FACTOR * total + EXPECTED_DURATION_MARGIN_S)
 
 
-def prepare_scenario(name: str, out_dir: str | Path, values: dict[str, Any] | None = None, *,
+def prepare_scenario(name: str | Scenario, out_dir: str | Path, values: dict[str, Any] | None = None, *,
                      h: float = DEFAULT_STEP_S, duration: float | None = None, algorithm: str = "gauss-seidel",
                      fmus: dict[str, Path] | None = None, fmi_version: int = 2) -> Prepared:
     """Parameters, path, q0 and the .ssp of a scenario in ``out_dir`` (created); ``fmus`` (model
     -> .fmu) default to the FMI ``fmi_version`` (2 or 3) builds, built if missing or stale."""
+    from robust_core.scene.body_motion import write_motion_file
     from robust_core.scene.phantom import write_surface_file
-    from robust_core.scene.planning import ScanPath
 
     scenario, params = check_run_args(name, values, h=h, duration=duration, algorithm=algorithm)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    if scenario.surface == "flat":
-        T = flat_pose()[None]
-        from robust_core.geometry.frames import quat_from_R
-
-        path = ScanPath(positions=T[:, :3, 3].copy(), T=T, quat=np.array([quat_from_R(T[0, :3, :3])]),
-                        row=np.zeros(1, dtype=int))
-        surface = flat_surface()
+    world = scenario_world(scenario)
+    if scenario.press:
+        path = _held_path(world.press_T)
     else:
-        path = _planned_path(scenario.surface, params.planning.g_m, params.planning.min_normal_neighbours,
+        path = _planned_path(scenario, params.planning.g_m, params.planning.min_normal_neighbours,
                              params.camera.noise_seed)
-        surface = _default_surface()
     run = RunFolder(out)
     path.to_csv(run.path_csv)
-    write_surface_file(run.surface_bin, surface)
+    write_surface_file(run.surface_bin, world.contact)
+    contact_files = {"surface.bin": run.surface_bin}
+    if scenario.motion is not None:
+        write_motion_file(run.motion_csv, scenario.motion.table)
+        contact_files[MOTION_CSV] = run.motion_csv
     q0 = initial_posture(params, path.T)
     if fmus is None:
         from models.build import build_fmus
@@ -229,15 +235,18 @@ def prepare_scenario(name: str, out_dir: str | Path, values: dict[str, Any] | No
     if scenario.until_done:  # the cap stays the master's; a generic tool runs to the expected end
         stop_rule = ("Motion.done", scenario.stop_delay_s)
         stop = min(stop, expected_duration_s(params, path.T, q0) + scenario.stop_delay_s)
-    ssp = write_ssp(run.system_ssp, fmus, component_parameters(params, q0),
-                    {"Motion": {"path.csv": run.path_csv}, "Contact": {"surface.bin": run.surface_bin}},
+    fmu_params = component_parameters(params, q0)
+    if scenario.motion is not None:   # the FMU reads it from its resources, as the surface
+        fmu_params["Contact"]["motion_file"] = MOTION_CSV
+    ssp = write_ssp(run.system_ssp, fmus, fmu_params,
+                    {"Motion": {"path.csv": run.path_csv}, "Contact": contact_files},
                     step_size=h, stop_time=stop, algorithm=algorithm, name=f"robust-{scenario.name}",
                     stop_rule=stop_rule)
     atomic_write_text(run.params, params.to_json())
     return Prepared(scenario, params, path, q0, ssp, fmus)
 
 
-def run_scenario(name: str, out_dir: str | Path, values: dict[str, Any] | None = None, *,
+def run_scenario(name: str | Scenario, out_dir: str | Path, values: dict[str, Any] | None = None, *,
                  h: float = DEFAULT_STEP_S, duration: float | None = None, algorithm: str = "gauss-seidel",
                  progress: bool = False, record_signals: bool = False, record_interval_s: float | None = None,
                  fmus: dict[str, Path] | None = None, fmi_version: int = 2) -> dict[str, Any]:
@@ -268,7 +277,7 @@ def run_scenario(name: str, out_dir: str | Path, values: dict[str, Any] | None =
 
 def _commit(tmp: Path, out: Path) -> None:
     """Move the scan's files from ``tmp`` into ``out``, metrics.json last; remove the earlier
-    scan's files this one did not write (a flat press has no record.npz) and error.txt."""
+    scan's files this one did not write (a press has no record.npz) and error.txt."""
     for name in SCAN_FILES:
         if not (tmp / name).exists():
             (out / name).unlink(missing_ok=True)
@@ -301,7 +310,7 @@ def _commit_failed(tmp: Path, out: Path, exc: BaseException) -> None:
         pass  # the failure being reported matters more than this note (a full disk, say)
 
 
-def _run_into(out: Path, name: str, values: dict[str, Any] | None, *, h: float, duration: float | None,
+def _run_into(out: Path, name: str | Scenario, values: dict[str, Any] | None, *, h: float, duration: float | None,
               algorithm: str, progress: bool, record_signals: bool, record_interval_s: float | None,
               fmus: dict[str, Path] | None, fmi_version: int) -> dict[str, Any]:
     t_wall = time.perf_counter()
@@ -314,7 +323,7 @@ def _run_into(out: Path, name: str, values: dict[str, Any] | None, *, h: float, 
                          record_interval_s=record_interval_s or frame_dt, record_signals=record_signals,
                          stop_when=spec.stop_when, stop_delay_s=spec.stop_delay_s)
     meta: dict[str, Any] = {
-        "scenario": sc.name, "params": params.to_dict(),
+        "scenario": sc.name, "scenario_source": sc.source, "params": params.to_dict(),
         "fmu_sha256": {m: sha256(p) for m, p in prep.fmus.items() if m in COMPONENTS.values()},
         "q0_rad": prep.q0.tolist(), "ssp": RunFolder(out).system_ssp.name,
     }
@@ -342,9 +351,11 @@ def _metrics(prep: Prepared, result: RunResult, frame_dt: float) -> dict[str, An
     sc, params = prep.scenario, prep.params
     t, data = result.t, result.data
     m = scan_metrics(t, data, prep.path.T, result.wall_time_s, result.sim_time_s)
-    m.update({"scenario": sc.name, "status": result.status, "step_size_s": result.step_size,
-              "algorithm": result.algorithm})
-    if sc.surface == "flat":
+    m.update({"scenario": sc.name, "scenario_source": sc.source, "status": result.status,
+              "step_size_s": result.step_size, "algorithm": result.algorithm, "press": sc.press,
+              "body_moving": sc.moving, "path_until_done": sc.until_done,
+              "surface_deviation_m": scenario_world(sc).deviation_m})
+    if sc.press:
         m.update(flat_press_metrics(t, data, Kz=params.impedance.Kc[2], k_t=params.contact.tissue_stiffness_N_per_m,
                                     delta_z=params.motion.delta_z_m, e=params.contact.registration_error_m))
     else:

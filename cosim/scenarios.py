@@ -1,53 +1,139 @@
-"""The paper's scan experiments as named scenarios (Section III, Figs. 8-9) plus the flat press.
+"""Scenarios as data: TOML files that name a surface, a scan region, a body motion, the probe and
+parameter overrides. The paper's seven experiments are such files shipped in
+``cosim/scenario_files/`` (``robust scenarios list``, ``robust scenarios show NAME``);
+:func:`resolve_scenario` takes a built-in name or a file path.
 
-A scenario is a set of parameter overrides on :class:`robust_core.params.SimParams` (applied
-before the user's ``--set`` values), a surface (one of ``phantom.SCAN_REGIONS`` of the default
-phantom, or the flat phantom), a duration and whether the run ends when the path is done.
+File format (every key checked; one error per mistake, naming the file's line)::
 
-- ``static-<surface>`` (Fig. 8): Kc = KC_STATIC, δz = 40 mm, g = 30 mm, switch radius 3 mm,
-  the path planned by robust_core.scene.planning from the simulated camera cloud; runs until the
-  MotionGenerator reports the path done (capped at ``duration_s``).
-- ``moving-chest``, ``moving-neck`` (Fig. 9): Kc = KC_MOVING, δz = 80 mm, the body moving
-  vertically 25 mm (amplitude) at a 3 s period; 22 s runs.
-- ``flat-press``: one path pose on a flat phantom, static settings, held; the check of the
-  steady force F = Kz k_t (δz - e)/(Kz + k_t).
+    name = "my-torso"               # letters, digits, '.', '_', '-'
+    description = "half-cylinder torso"
+    stop = "path-done"              # or "duration": run exactly duration_s (default: path-done for a
+                                    # scan, duration for a press)
+    duration_s = 120.0              # with stop = "path-done": the cap (default 120 s)
+    stop_delay_s = 0.5              # kept running after the path is done (default 0.5 s)
+    [surface]                       # exactly one of mesh, builtin, plane_z_m
+    mesh = "torso.stl"              # STL, PLY or OBJ, path relative to this file
+    units = "mm"                    # mm or m (required with mesh)
+    origin_B_m = [0.45, -0.05, 0.0] # where the mesh's origin lands in the robot base frame B
+    rpy_deg = [0.0, 0.0, 0.0]       # fixed-axis roll, pitch, yaw (x, then y, then z)
+    grid_mm = 1.0                   # height-field spacing the mesh is sampled at (default 1 mm)
+    # builtin = "neck"              # a region of the built-in phantom (neck, chest, clavicle, sternum)
+    # plane_z_m = 0.10              # a level plane at this height;
+    # extent_B_m = [[0.35, 0.65], [-0.20, 0.10]]   # its x and y ranges (default FLAT_EXTENT_M)
+    [region]                        # one of (optional with builtin: the named region's corners):
+    corners_B_m = [[0.42, -0.12], [0.42, -0.02], [0.48, -0.02], [0.48, -0.12]]  # z from the surface,
+                                    # in the order `robust plan --limits` takes
+    # press_B_m = [0.50, -0.05]     # one pose on the surface, pressed and held (no planning)
+    [body_motion]                   # optional; omitted = the body is still. One of:
+    profile_csv = "breath.csv"      # header t_s,dz_m; t = 0 at the run's start (relative to this file)
+    periodic = true                 # repeats the profile over the run (default false)
+    # model = "sine"                # amplitude_m, period_s, phase_rad (the paper's moving body)
+    # model = "lujan"               # b_m, n, tau_s, phase_rad, z0_m: z(t) = z0 - b cos^{2n}(pi t/tau - phi)
+    [probe]                         # shorthand for contact.face_width_m / face_thickness_m;
+    face_width_mm = 38.0            # giving both forms is an error
+    [overrides]                     # any SimParams key, as --set takes
+    "impedance.Kz" = 300.0
+
+A table profile (a CSV, or a Lujan model sampled) travels to the contact FMU as a motion file
+(robust_core.scene.body_motion); the sine is the FMU's built-in motion (contact.motion_*).
+:func:`scenario_world` turns the surface and region into what a run needs (the camera's
+surface, the contact FMU's height field, the planner's limits or the press pose), with every
+check of the region (on the surface, a height field there, within the Panda's reach).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import functools
+import math
+import os
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
+import tomllib
 
 from robust_core.errors import UserError
-from robust_core.paper_values import PAPER
-from robust_core.params import DELTA_Z_MOVING_M, KC_MOVING, KC_STATIC
+from robust_core.params import SimParams
+from robust_core.scene.body_motion import MotionTable, lujan_table, read_profile_csv
 from robust_core.scene.phantom import SCAN_REGIONS, HeightField
 
-__all__ = ["Scenario", "SCENARIOS", "get_scenario", "FLAT_TOP_Z_M", "flat_surface", "flat_pose"]
+__all__ = ["Scenario", "SurfaceSpec", "BodyMotion", "World", "SCENARIOS", "BUILTIN_DIR", "ScenarioError",
+           "resolve_scenario", "get_scenario", "load_scenario", "scenario_from_text", "scenario_world",
+           "scenario_cloud", "builtin_path", "FLAT_TOP_Z_M", "FLAT_EXTENT_M", "flat_surface", "flat_pose",
+           "press_pose", "CAMERA_HEIGHT_M"]
 
+BUILTIN_DIR = Path(__file__).with_name("scenario_files")
+"""The built-in scenario files (package data)."""
 FLAT_TOP_Z_M = 0.10
 """Height of the flat phantom's top face in B (m): within the Panda's comfortable reach and
-the height range of the default phantom."""
-FLAT_PRESS_POINT_B_M = (0.50, -0.05)
-"""(x, y) in B of the flat press (m), above the centre of the flat phantom."""
+the height range of the default phantom (flat-press.toml's plane_z_m)."""
 FLAT_EXTENT_M = ((0.35, 0.65), (-0.20, 0.10))
-"""x and y ranges of the flat phantom's top face (m)."""
+"""x and y ranges of a plane's top face (m) unless its file gives extent_B_m."""
+PLANE_SPACING_M = 0.005
+"""Grid spacing of a plane's height field (m): a plane is exact at any spacing."""
+GRID_MARGIN_M = 0.05
+"""The contact and camera height field of a mesh extends this far beyond the checked area (m)."""
+CAMERA_HEIGHT_M = 0.40
+"""A user surface is captured from this far above the region's highest point (m), looking down:
+the default capture's working distance (0.39-0.42 m, robust_core.scene.camera)."""
+_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]{0,63}$")
+
+
+class ScenarioError(UserError):
+    """A scenario file with mistakes; ``errors`` holds one line per mistake."""
+
+    def __init__(self, errors: list[str]) -> None:
+        self.errors = list(errors)
+        super().__init__("\n".join(self.errors))
+
+
+@dataclass(frozen=True)
+class SurfaceSpec:
+    """What the skin is: a built-in phantom region, a level plane or a user mesh."""
+
+    kind: str
+    """'builtin', 'plane' or 'mesh'."""
+    builtin: str = ""
+    plane_z_m: float = 0.0
+    extent_B_m: tuple[tuple[float, float], tuple[float, float]] = FLAT_EXTENT_M
+    mesh: str = ""
+    """Absolute path of the mesh file."""
+    units: str = "m"
+    origin_B_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    rpy_deg: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    grid_m: float = 0.001
+
+
+@dataclass(frozen=True)
+class BodyMotion:
+    """A body motion that is a table (a CSV or a sampled model); the sine is overrides."""
+
+    table: MotionTable
 
 
 @dataclass(frozen=True)
 class Scenario:
     name: str
     description: str
-    surface: str
-    """A key of phantom.SCAN_REGIONS, or 'flat'."""
+    surface: SurfaceSpec
     overrides: tuple[tuple[str, Any], ...]
     duration_s: float
     """Run length (s); for ``until_done`` scenarios the cap."""
     until_done: bool
     stop_delay_s: float = 0.5
     """After the path is done keep running this long (s), so the last pose is logged in contact."""
+    corners_xy_B_m: tuple[tuple[float, float], ...] | None = None
+    """Four (x, y) limits in B (m), the planner's order; None: the built-in region's, or a press."""
+    press_xy_B_m: tuple[float, float] | None = None
+    """(x, y) in B (m) of a press: one pose, held."""
+    motion: BodyMotion | None = None
+    source: str = ""
+    """What :func:`resolve_scenario` takes to find this scenario again: a built-in's name, or
+    the absolute path of its file."""
+    file: str = field(default="", compare=False)
+    """The TOML file it was read from."""
 
     @property
     def values(self) -> dict[str, Any]:
@@ -55,54 +141,486 @@ class Scenario:
 
     @property
     def moving(self) -> bool:
-        return dict(self.overrides).get("contact.motion_amplitude_m", 0.0) > 0
+        """The body moves: a motion table, or the built-in sine with an amplitude."""
+        return self.motion is not None or dict(self.overrides).get("contact.motion_amplitude_m", 0.0) > 0
+
+    @property
+    def press(self) -> bool:
+        """One pose pressed and held (no planned path)."""
+        return self.press_xy_B_m is not None
+
+    @property
+    def anatomy(self) -> bool:
+        """The surface has the built-in phantom's anatomy under it (imaging can run)."""
+        return self.surface.kind == "builtin"
 
 
-_STATIC = (("impedance.Kc", KC_STATIC), ("motion.delta_z_m", 0.040), ("planning.g_m", 0.030),
-           ("motion.switch_radius_m", 0.003), ("contact.motion_amplitude_m", 0.0))
-_MOVING = (("impedance.Kc", KC_MOVING), ("motion.delta_z_m", DELTA_Z_MOVING_M), ("planning.g_m", 0.030),
-           ("motion.switch_radius_m", 0.003), ("contact.motion_amplitude_m", PAPER["moving_amplitude_m"].value),
-           ("contact.motion_period_s", PAPER["moving_period_s"].value))
+# -- reading ---------------------------------------------------------------------------------------
+_TOP = {"name", "description", "stop", "duration_s", "stop_delay_s", "surface", "region", "body_motion", "probe",
+        "overrides"}
+_SURFACE = {"mesh": {"mesh", "units", "origin_B_m", "rpy_deg", "grid_mm"}, "builtin": {"builtin"},
+            "plane_z_m": {"plane_z_m", "extent_B_m"}}
+_MOTION = {"sine": {"model", "amplitude_m", "period_s", "phase_rad"},
+           "lujan": {"model", "b_m", "n", "tau_s", "phase_rad", "z0_m"},
+           "csv": {"profile_csv", "periodic"}}
+_PROBE = {"face_width_mm": "contact.face_width_m", "face_thickness_mm": "contact.face_thickness_m"}
 
 
-def _make() -> dict[str, Scenario]:
-    out = {}
-    for name in ("neck", "chest", "clavicle", "sternum"):
-        out[f"static-{name}"] = Scenario(
-            f"static-{name}", f"Fig. 8 static scan: {SCAN_REGIONS[name].description}", name, _STATIC,
-            duration_s=120.0, until_done=True)
-    for name in ("chest", "neck"):
-        out[f"moving-{name}"] = Scenario(
-            f"moving-{name}", f"Fig. 9 moving-body scan (25 mm, 3 s cycle): {SCAN_REGIONS[name].description}",
-            name, _MOVING, duration_s=PAPER["moving_duration_s"].value, until_done=False)
-    out["flat-press"] = Scenario(
-        "flat-press", "probe pressing a flat phantom at the static settings (closed-form check of eq. 9 "
-        "with tissue compliance)", "flat", _STATIC, duration_s=6.0, until_done=False)
+def _num(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
+def _vec(v, n: int) -> bool:
+    return isinstance(v, list) and len(v) == n and all(_num(x) for x in v)
+
+
+def load_scenario(path: str | os.PathLike, source: str | None = None) -> Scenario:
+    """Read and check the scenario file at ``path`` (relative paths in it against its folder)."""
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ScenarioError([f"scenario file {p}: cannot read it ({getattr(exc, 'strerror', None) or exc})"]) from None
+    return scenario_from_text(text, str(p), base_dir=p.resolve().parent,
+                              source=source if source is not None else str(p.resolve()))
+
+
+def scenario_from_text(text: str, name: str = "<scenario>", *, base_dir: str | os.PathLike = ".",
+                       source: str = "") -> Scenario:
+    """Check a scenario file's text; ScenarioError with one line per mistake, each naming the line."""
+    from robust_core.io.toml_lines import TomlLines
+
+    try:
+        doc = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError([f"{name}: not valid TOML: {exc}"]) from None
+    loc = TomlLines(text)
+    errors: list[str] = []
+    base = Path(base_dir)
+
+    def err(path: tuple[str, ...], message: str) -> None:
+        line = loc.line(*path)
+        where = f"{name}:{line}" if line else name
+        key = ".".join(f'"{k}"' if "." in k else k for k in path)
+        errors.append(f"{where}: {key}: {message}" if key else f"{where}: {message}")
+
+    def table(key: str, required: bool = False) -> dict:
+        v = doc.get(key)
+        if v is None:
+            if required:
+                err((), f"a [{key}] table is required")
+            return {}
+        if not isinstance(v, dict):
+            err((key,), "must be a table")
+            return {}
+        return v
+
+    for k in doc:
+        if k not in _TOP:
+            err((k,), f"unknown key; known: {', '.join(sorted(_TOP))}")
+    sc_name = doc.get("name")
+    if not (isinstance(sc_name, str) and _NAME.match(sc_name)):
+        err(("name",) if "name" in doc else (), "name is required: 1-64 letters, digits, '.', '_' or '-'")
+        sc_name = "?"
+    description = doc.get("description", "")
+    if not isinstance(description, str):
+        err(("description",), "must be a string")
+        description = ""
+
+    surface = _read_surface(table("surface", required=True), base, err)
+    corners, press = _read_region(table("region"), surface, err)
+    motion, motion_over = _read_motion(table("body_motion"), base, err)
+    overrides = _read_overrides(table("overrides"), err)
+    probe = table("probe")
+    for k, v in probe.items():
+        if k not in _PROBE:
+            err(("probe", k), f"unknown key; known: {', '.join(_PROBE)}")
+        elif not (_num(v) and v > 0):
+            err(("probe", k), f"must be a number > 0 (mm), got {v!r}")
+        elif _PROBE[k] in overrides:
+            err(("probe", k), f"given twice: here and as overrides.\"{_PROBE[k]}\" (line "
+                              f"{loc.line('overrides', _PROBE[k])}); keep one")
+        else:
+            overrides[_PROBE[k]] = float(v) * 1e-3
+    for k, v in motion_over.items():
+        if k in overrides:
+            err(("overrides", k), "also set by [body_motion]; keep one")
+        overrides[k] = v
+    if motion is not None and overrides.get("contact.motion_amplitude_m", 0.0) != 0.0:
+        err(("overrides", "contact.motion_amplitude_m"), "a profile body motion replaces the built-in sine; "
+                                                         "its amplitude must stay 0")
+
+    stop = doc.get("stop", "duration" if press is not None else "path-done")
+    if stop not in ("path-done", "duration"):
+        err(("stop",), f"must be 'path-done' or 'duration', got {stop!r}")
+        stop = "path-done"
+    if "duration_s" in doc:
+        duration = doc["duration_s"]
+        if not (_num(duration) and duration > 0):
+            err(("duration_s",), f"must be a number > 0 (s), got {duration!r}")
+            duration = 1.0
+    elif stop == "duration":
+        err(("stop",), "stop = \"duration\" needs duration_s")
+        duration = 1.0
+    else:
+        duration = 120.0
+    delay = doc.get("stop_delay_s", 0.5)
+    if not (_num(delay) and delay >= 0):
+        err(("stop_delay_s",), f"must be a number >= 0 (s), got {delay!r}")
+        delay = 0.5
+    if errors:
+        raise ScenarioError(errors)
+    return Scenario(sc_name, description, surface, tuple(overrides.items()), float(duration), stop == "path-done",
+                    float(delay), corners, press, motion, source, name)
+
+
+def _read_surface(s: dict, base: Path, err) -> SurfaceSpec:
+    kinds = [k for k in _SURFACE if k in s]
+    if len(kinds) != 1:
+        err(("surface",), "give exactly one of mesh, builtin, plane_z_m" + (f" (got {', '.join(kinds)})" if kinds else ""))
+        return SurfaceSpec("plane", plane_z_m=FLAT_TOP_Z_M)
+    kind = kinds[0]
+    for k in s:
+        if k not in _SURFACE[kind]:
+            err(("surface", k), f"unknown key for a {kind} surface; known: {', '.join(sorted(_SURFACE[kind]))}")
+    if kind == "builtin":
+        if s["builtin"] not in SCAN_REGIONS:
+            err(("surface", "builtin"), f"unknown built-in region {s['builtin']!r}; known: {', '.join(SCAN_REGIONS)}")
+            return SurfaceSpec("builtin", builtin="neck")
+        return SurfaceSpec("builtin", builtin=s["builtin"])
+    if kind == "plane_z_m":
+        z = s["plane_z_m"]
+        if not _num(z):
+            err(("surface", "plane_z_m"), f"must be a number (m), got {z!r}")
+            z = FLAT_TOP_Z_M
+        ext = s.get("extent_B_m", [list(r) for r in FLAT_EXTENT_M])
+        if not (isinstance(ext, list) and len(ext) == 2 and all(_vec(r, 2) and r[1] > r[0] for r in ext)):
+            err(("surface", "extent_B_m"), f"must be [[x_min, x_max], [y_min, y_max]] (m) with min < max, got {ext!r}")
+            ext = [list(r) for r in FLAT_EXTENT_M]
+        return SurfaceSpec("plane", plane_z_m=float(z), extent_B_m=tuple(tuple(map(float, r)) for r in ext))
+    mesh = s["mesh"]
+    path = ""
+    if not (isinstance(mesh, str) and mesh):
+        err(("surface", "mesh"), f"must be a file name, got {mesh!r}")
+    else:
+        p = (base / mesh).resolve()
+        if not p.is_file():
+            err(("surface", "mesh"), f"mesh file {p} does not exist")
+        elif p.suffix.lower() not in (".stl", ".ply", ".obj"):
+            err(("surface", "mesh"), f"mesh file {p}: must be .stl, .ply or .obj")
+        path = str(p)
+    units = s.get("units")
+    if units not in ("mm", "m"):
+        err(("surface", "units") if "units" in s else ("surface",), f"units = \"mm\" or \"m\" is required with a mesh, "
+                                                                     f"got {units!r}")
+        units = "m"
+    origin = s.get("origin_B_m", [0.0, 0.0, 0.0])
+    if not _vec(origin, 3):
+        err(("surface", "origin_B_m"), f"must be [x, y, z] (m), got {origin!r}")
+        origin = [0.0, 0.0, 0.0]
+    rpy = s.get("rpy_deg", [0.0, 0.0, 0.0])
+    if not _vec(rpy, 3):
+        err(("surface", "rpy_deg"), f"must be [roll, pitch, yaw] (deg), got {rpy!r}")
+        rpy = [0.0, 0.0, 0.0]
+    grid = s.get("grid_mm", 1.0)
+    if not (_num(grid) and 0.1 <= grid <= 10):
+        err(("surface", "grid_mm"), f"must be a number 0.1..10 (mm), got {grid!r}")
+        grid = 1.0
+    return SurfaceSpec("mesh", mesh=path, units=units, origin_B_m=tuple(map(float, origin)),
+                       rpy_deg=tuple(map(float, rpy)), grid_m=float(grid) * 1e-3)
+
+
+def _read_region(r: dict, surface: SurfaceSpec, err):
+    for k in r:
+        if k not in ("corners_B_m", "press_B_m"):
+            err(("region", k), "unknown key; known: corners_B_m, press_B_m")
+    given = [k for k in ("corners_B_m", "press_B_m") if k in r]
+    if len(given) > 1:
+        err(("region", "press_B_m"), "give corners_B_m (a scan) or press_B_m (a press), not both")
+        return None, None
+    if not given:
+        if surface.kind != "builtin":
+            err(("region",) if r else (), "a [region] with corners_B_m or press_B_m is required (only a builtin "
+                                          "surface has its own)")
+        return None, None
+    v = r[given[0]]
+    if given[0] == "press_B_m":
+        if not _vec(v, 2):
+            err(("region", "press_B_m"), f"must be [x, y] (m), got {v!r}")
+            return None, None
+        return None, (float(v[0]), float(v[1]))
+    if not (isinstance(v, list) and len(v) == 4 and all(_vec(c, 2) for c in v)):
+        err(("region", "corners_B_m"), f"must be four [x, y] corners (m), got {v!r}")
+        return None, None
+    return tuple((float(a), float(b)) for a, b in v), None
+
+
+def _read_motion(m: dict, base: Path, err) -> tuple[BodyMotion | None, dict[str, Any]]:
+    if not m:
+        return None, {}
+    kind = "csv" if "profile_csv" in m else m.get("model")
+    if kind not in _MOTION or (kind == "csv" and "model" in m):
+        err(("body_motion",), "give profile_csv = \"FILE\", or model = \"sine\" or \"lujan\"")
+        return None, {}
+    for k in m:
+        if k not in _MOTION[kind]:
+            err(("body_motion", k), f"unknown key for this body motion; known: {', '.join(sorted(_MOTION[kind]))}")
+    if kind == "csv":
+        periodic = m.get("periodic", False)
+        if not isinstance(periodic, bool):
+            err(("body_motion", "periodic"), f"must be true or false, got {periodic!r}")
+            return None, {}
+        f = m["profile_csv"]
+        if not (isinstance(f, str) and f):
+            err(("body_motion", "profile_csv"), f"must be a file name, got {f!r}")
+            return None, {}
+        try:
+            return BodyMotion(read_profile_csv((base / f).resolve(), periodic)), {}
+        except UserError as exc:
+            err(("body_motion", "profile_csv"), str(exc))
+            return None, {}
+    if kind == "sine":
+        out = {}
+        for k, key, cond in (("amplitude_m", "contact.motion_amplitude_m", lambda v: v >= 0),
+                             ("period_s", "contact.motion_period_s", lambda v: v > 0),
+                             ("phase_rad", "contact.motion_phase_rad", lambda v: True)):
+            if k in m:
+                if not (_num(m[k]) and cond(m[k])):
+                    err(("body_motion", k), f"must be a number{' > 0' if k == 'period_s' else ''}, got {m[k]!r}")
+                else:
+                    out[key] = float(m[k])
+            elif k != "phase_rad":
+                err(("body_motion",), f"model = \"sine\" needs {k}")
+        return None, out
+    missing = [k for k in ("b_m", "n", "tau_s") if k not in m]
+    if missing:
+        err(("body_motion",), f"model = \"lujan\" needs {', '.join(missing)}")
+        return None, {}
+    try:
+        return BodyMotion(lujan_table(m["b_m"], m["n"], m["tau_s"], m.get("phase_rad", 0.0), m.get("z0_m", 0.0))), {}
+    except UserError as exc:
+        err(("body_motion",), str(exc))
+        return None, {}
+
+
+def _read_overrides(o: dict, err) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    base = SimParams()
+    for k, v in o.items():
+        try:
+            base.with_values({k: v})
+        except UserError as exc:
+            err(("overrides", k), str(exc))
+            continue
+        out[k] = tuple(v) if isinstance(v, list) else v   # hashable: a Scenario keys the caches
     return out
 
 
-SCENARIOS: dict[str, Scenario] = _make()
+# -- the built-ins and resolving -------------------------------------------------------------------
+def builtin_path(name: str) -> Path:
+    return BUILTIN_DIR / f"{name}.toml"
 
 
-def get_scenario(name: str) -> Scenario:
-    try:
-        return SCENARIOS[name]
-    except KeyError:
-        raise UserError(f"unknown scenario {name!r}; available: {', '.join(SCENARIOS)}") from None
+def _load_builtins() -> dict[str, Scenario]:
+    out = {}
+    for p in sorted(BUILTIN_DIR.glob("*.toml"), key=lambda q: _BUILTIN_ORDER.get(q.stem, 99)):
+        sc = load_scenario(p, source=p.stem)
+        if sc.name != p.stem:
+            raise ScenarioError([f"{p}: name {sc.name!r} is not the file's name"])
+        out[sc.name] = sc
+    return out
 
 
-def flat_surface(spacing_m: float = 0.005) -> HeightField:
-    """The flat phantom's top face as a height field (for the contact FMU's surface file)."""
-    (x0, x1), (y0, y1) = FLAT_EXTENT_M
+_BUILTIN_ORDER = {n: i for i, n in enumerate(("static-neck", "static-chest", "static-clavicle", "static-sternum",
+                                              "moving-chest", "moving-neck", "flat-press"))}
+SCENARIOS: dict[str, Scenario] = _load_builtins()
+"""The built-in scenarios by name (cosim/scenario_files/NAME.toml)."""
+
+
+@functools.lru_cache(maxsize=64)
+def _load_cached(path: str, mtime_ns: int, size: int) -> Scenario:
+    return load_scenario(path)
+
+
+def resolve_scenario(name_or_path: str | os.PathLike | Scenario) -> Scenario:
+    """A built-in scenario by name, or the scenario file at a path (relative to the current
+    folder); a Scenario is returned as it is. UserError naming the input when it is neither."""
+    if isinstance(name_or_path, Scenario):
+        return name_or_path
+    s = os.fspath(name_or_path)
+    if s in SCENARIOS:
+        return SCENARIOS[s]
+    p = Path(s)
+    if p.is_file():
+        st = p.stat()
+        return _load_cached(str(p.resolve()), st.st_mtime_ns, st.st_size)
+    if p.suffix.lower() == ".toml" or os.sep in s:
+        raise UserError(f"scenario file {s}: no such file")
+    raise UserError(f"unknown scenario {s!r}: neither a built-in ({', '.join(SCENARIOS)}) nor a scenario file")
+
+
+get_scenario = resolve_scenario
+"""The name it had when only built-in names existed."""
+
+
+# -- the world a scenario describes ----------------------------------------------------------------
+@dataclass(frozen=True, eq=False)
+class World:
+    """What a run of a scenario needs from its surface and region."""
+
+    surface: Any
+    """What the camera renders: anything with ``height(x, y)`` in B (m)."""
+    contact: HeightField
+    """The contact FMU's skin (its surface file)."""
+    limits_B_m: np.ndarray | None
+    """(4, 3) the planner's limits; None for a press."""
+    press_T: np.ndarray | None
+    """(4, 4) the press's one pose; None for a scan."""
+    capture_T_B_F: np.ndarray | None
+    """Flange pose the camera captures the surface from; None: the default capture."""
+    deviation_m: float
+    """Largest difference between the contact's height field and the surface it stands for (m)."""
+
+
+def flat_surface(spacing_m: float = PLANE_SPACING_M, z_m: float = FLAT_TOP_Z_M,
+                 extent_B_m=FLAT_EXTENT_M) -> HeightField:
+    """A level plane at ``z_m`` over ``extent_B_m`` as a height field (m)."""
+    (x0, x1), (y0, y1) = extent_B_m
     nx = int(round((x1 - x0) / spacing_m)) + 1
     ny = int(round((y1 - y0) / spacing_m)) + 1
-    return HeightField(x0, y0, spacing_m, spacing_m, np.full((ny, nx), FLAT_TOP_Z_M))
+    return HeightField(x0, y0, spacing_m, spacing_m, np.full((ny, nx), float(z_m)))
+
+
+def press_pose(surface, x: float, y: float, eps: float = 1e-4) -> np.ndarray:
+    """The pose of U on ``surface`` at (x, y): z_U into the body along the inward normal, x_U
+    along x_B made orthogonal to it, y_U = z_U x x_U (on a level skin: x_U = x_B, y_U = -y_B)."""
+    h = lambda a, b: float(np.asarray(surface.height(np.array([a]), np.array([b])))[0])
+    z = h(x, y)
+    hx = (h(x + eps, y) - h(x - eps, y)) / (2 * eps)
+    hy = (h(x, y + eps) - h(x, y - eps)) / (2 * eps)
+    # a level skin's differences are rounding (~1e-13): exactly level, as the pose of a plane is
+    hx, hy = (0.0 if abs(hx) < 1e-9 else hx), (0.0 if abs(hy) < 1e-9 else hy)
+    n = np.array([-hx, -hy, 1.0]) / math.sqrt(hx * hx + hy * hy + 1.0)
+    zU = -n
+    xU = np.array([1.0, 0.0, 0.0]) - zU[0] * zU
+    xU /= np.linalg.norm(xU)
+    T = np.eye(4)
+    T[:3, :3] = np.column_stack([xU, np.cross(zU, xU), zU])
+    T[:3, 3] = (x, y, z)
+    return T
 
 
 def flat_pose() -> np.ndarray:
-    """The one path pose of the flat press: U on the top face, z_U pointing down into it,
-    x_U along x_B, y_U = z_U x x_U = -y_B."""
-    T = np.eye(4)
-    T[:3, :3] = np.array([[1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, -1.0]])
-    T[:3, 3] = (*FLAT_PRESS_POINT_B_M, FLAT_TOP_Z_M)
-    return T
+    """The flat press's one pose (flat-press.toml): U on the plane at its press_B_m."""
+    sc = SCENARIOS["flat-press"]
+    return press_pose(flat_surface(), *sc.press_xy_B_m)
+
+
+@functools.lru_cache(maxsize=2)
+def _default_contact() -> HeightField:
+    from robust_core.scene.phantom import default_phantom
+
+    return default_phantom().surface_grid(0.001)
+
+
+def _half_face_m(sc: Scenario) -> float:
+    c = SimParams().with_values(sc.values).contact
+    return 0.5 * max(c.face_width_m, c.face_thickness_m)
+
+
+def _builtin_world(sc: Scenario):
+    from robust_core.scene.phantom import BED_Z_M, default_phantom
+
+    ph = default_phantom()
+    if sc.corners_xy_B_m is None and sc.press_xy_B_m is None:
+        return ph, _default_contact(), np.array(SCAN_REGIONS[sc.surface.builtin].limits_B_m), 0.0
+    pts = sc.corners_xy_B_m or (sc.press_xy_B_m,)
+    for x, y in pts:
+        if not (ph.x_range_m[0] <= x <= ph.x_range_m[1] and ph.y_range_m[0] <= y <= ph.y_range_m[1]) \
+                or float(ph.height(x, y)) <= BED_Z_M + 1e-4:
+            raise UserError(f"scenario {sc.name}: region point ({x * 1e3:.1f}, {y * 1e3:.1f}) mm is off the "
+                            "built-in phantom's body")
+    return ph, _default_contact(), None, 0.0
+
+
+def _plane_world(sc: Scenario):
+    s = sc.surface
+    hf = flat_surface(PLANE_SPACING_M, s.plane_z_m, s.extent_B_m)
+    (x0, x1), (y0, y1) = s.extent_B_m
+    for x, y in sc.corners_xy_B_m or (sc.press_xy_B_m,):
+        if not (x0 <= x <= x1 and y0 <= y <= y1):
+            raise UserError(f"scenario {sc.name}: region point ({x * 1e3:.1f}, {y * 1e3:.1f}) mm is off the plane "
+                            f"(x {x0 * 1e3:g}..{x1 * 1e3:g} mm, y {y0 * 1e3:g}..{y1 * 1e3:g} mm)")
+    return hf, hf, None, 0.0
+
+
+def _mesh_world(sc: Scenario):
+    from robust_core.scene.mesh_surface import load_mesh, mesh_height_field
+
+    s = sc.surface
+    mesh = load_mesh(s.mesh, s.units, s.origin_B_m, s.rpy_deg)
+    xy = np.array(sc.corners_xy_B_m or (sc.press_xy_B_m,))
+    half = _half_face_m(sc)
+    mh = mesh_height_field(mesh, xy.min(axis=0) - half, xy.max(axis=0) + half, GRID_MARGIN_M, s.grid_m,
+                           name=f"scenario {sc.name}: surface mesh {s.mesh}")
+    return mh, mh.grid, None, mh.deviation_m
+
+
+_WORLDS = {"builtin": _builtin_world, "plane": _plane_world, "mesh": _mesh_world}
+
+
+def _check_reach(sc: Scenario, points_B: np.ndarray) -> None:
+    """Each region point reachable by the probe pointing straight down (IK of eq. 5)."""
+    from robust_core.robot.panda import IKError, load_panda
+
+    robot = load_panda()
+    for p in points_B:
+        T = press_pose(HeightField(p[0] - 1, p[1] - 1, 2.0, 2.0, np.full((2, 2), p[2])), p[0], p[1])
+        try:
+            robot.ik(T)
+        except IKError:
+            raise UserError(f"scenario {sc.name}: region point ({p[0] * 1e3:.1f}, {p[1] * 1e3:.1f}, "
+                            f"{p[2] * 1e3:.1f}) mm in B is out of the Panda's reach (no joint angles put the "
+                            "probe there pointing down)") from None
+
+
+def _capture_pose(limits_B: np.ndarray) -> np.ndarray:
+    """Flange pose of a capture of a user surface: the camera CAMERA_HEIGHT_M above the region's
+    centre and highest point, looking down as the default capture does."""
+    from robust_core.geometry.frames import inv_T, make_T
+    from robust_core.params import ToolParams
+
+    R_B_C = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
+    c = limits_B.mean(axis=0)
+    T_B_C = make_T(R_B_C, (c[0], c[1], float(limits_B[:, 2].max()) + CAMERA_HEIGHT_M))
+    return T_B_C @ inv_T(ToolParams().T_F_C)
+
+
+@functools.lru_cache(maxsize=16)
+def scenario_world(sc: Scenario) -> World:
+    """The surface, the contact height field, the limits or press pose and the capture pose of
+    ``sc``; UserError (naming the scenario) for a region off the surface, a surface that is no
+    height field there, or a region out of the Panda's reach."""
+    surface, contact, limits, dev = _WORLDS[sc.surface.kind](sc)
+    if sc.press:
+        T = press_pose(surface, *sc.press_xy_B_m)
+        _check_reach(sc, T[None, :3, 3])
+        return World(surface, contact, None, T, None, dev)
+    if limits is None:
+        xy = np.array(sc.corners_xy_B_m)
+        limits = np.column_stack([xy, np.asarray(surface.height(xy[:, 0], xy[:, 1]), dtype=float)])
+    _check_reach(sc, limits)
+    # the built-in phantom: its one default capture covers all its regions
+    return World(surface, contact, limits, None, None if sc.anatomy else _capture_pose(limits), dev)
+
+
+def scenario_cloud(sc: Scenario, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """The camera cloud (B, m) of ``sc``'s surface and its viewpoint: the default capture for a
+    built-in region, otherwise a capture from above the region (:data:`CAMERA_HEIGHT_M`)."""
+    from robust_core.scene.camera import DepthCamera, capture_default_cloud
+
+    w = scenario_world(sc)
+    if w.capture_T_B_F is None:
+        return capture_default_cloud(seed=seed)
+    cap = DepthCamera().capture(w.surface, w.capture_T_B_F, seed=seed)
+    return cap.points_B, cap.viewpoint_B

@@ -102,6 +102,9 @@ def _local_variables() -> dict[str, tuple[list[Variable], list[Variable]]]:
         "PhantomContact": ([
             Variable("surface_file", S, "parameter", "fixed", "surface file (robust_core/phantom.py "
                      "format); empty = built-in flat skin z = 0", start=""),
+            Variable("motion_file", S, "parameter", "fixed", "body-motion profile (robust_core/scene/"
+                     "body_motion.py format: t_s,dz_m rows, linear between them); empty = the sine "
+                     "motion_amplitude sin(2 pi t / motion_period + motion_phase)", start=""),
         ], [
             Variable("p", R, "input", "continuous", "probe frame origin (face centre) in B", 3, "m", 0.0),
             # probe straight down (z_U = -z_B) at the origin: a half turn about x_B

@@ -49,6 +49,7 @@ from typing import Any
 import tomllib
 
 from robust_core.errors import UserError
+from robust_core.io.toml_lines import TomlLines as _Locator
 from robust_core.params import SimParams
 
 from .analysis_req import AnalysisRequirement, parse_analysis
@@ -116,44 +117,6 @@ _TOP = {"scenario", "samples", "seed", "duration_s", "probability_threshold", "w
 _REQ = {"stl", "analysis", "description"}
 _FALS = {"budget", "optimizer", "stop_at_violation", "requirements"}
 _SENS = {"sobol_n"}
-
-
-class _Locator:
-    """Line numbers of keys in the TOML text (tomllib keeps none)."""
-
-    def __init__(self, text: str) -> None:
-        self.lines: dict[tuple[str, ...], int] = {}
-        table: tuple[str, ...] = ()
-        for no, raw in enumerate(text.splitlines(), start=1):
-            line = raw.strip()
-            if not line or line.startswith("#"):
-                continue
-            if line.startswith("["):
-                head = line.split("]]" if line.startswith("[[") else "]")[0].lstrip("[") if "]" in line else ""
-                table = self._key_path(head) or table
-                self.lines.setdefault(table, no)
-            elif "=" in line:
-                path = self._key_path(line.split("=", 1)[0])
-                if path:
-                    self.lines.setdefault(table + path, no)
-
-    @staticmethod
-    def _key_path(key: str) -> tuple[str, ...]:
-        try:
-            d = tomllib.loads(f"{key.strip()} = 0")
-        except tomllib.TOMLDecodeError:
-            return ()
-        out = []
-        while isinstance(d, dict) and len(d) == 1:
-            k, d = next(iter(d.items()))
-            out.append(k)
-        return tuple(out)
-
-    def line(self, *path: str) -> int | None:
-        for n in range(len(path), 0, -1):
-            if path[:n] in self.lines:
-                return self.lines[path[:n]]
-        return None
 
 
 def load_spec(path: str | Path) -> Spec:

@@ -15,7 +15,7 @@ from pathlib import Path
 
 __all__ = [
     "RunFolder", "METRICS_JSON", "PARAMS_JSON", "RESULTS_NPZ", "RESULTS_JSON", "RECORD_NPZ", "PATH_CSV",
-    "SYSTEM_SSP", "SURFACE_BIN", "SURFACE_CLOUD_PLY", "PATH_PNG", "IMAGES_DIR", "VOLUME_SLICES_PNG", "VOLUME_NRRD",
+    "SYSTEM_SSP", "SURFACE_BIN", "MOTION_CSV", "SURFACE_CLOUD_PLY", "PATH_PNG", "IMAGES_DIR", "VOLUME_SLICES_PNG", "VOLUME_NRRD",
     "US_CLOUD_PLY", "MULTIMODAL_PLY", "SEGMENTATION_PLY", "SEGMENTATION_JSON", "PAPER_DIR",
     "PAPER_EXPERIMENTS_JSON", "CALIBRATION_JSON", "ACCURACY_DIR", "ACCURACY_JSON", "ACCURACY_IMAGES_PNG",
     "ANALYSIS_DIR", "ANALYSIS_JSON", "REPORT_HTML", "REPORT_PDF", "STAGES_JSON",
@@ -40,6 +40,9 @@ SYSTEM_SSP = "system.ssp"
 """The co-simulated system (SSP archive, cosim.system.write_ssp)."""
 SURFACE_BIN = "surface.bin"
 """The contact FMU's surface height field (robust_core.scene.phantom.write_surface_file)."""
+MOTION_CSV = "motion.csv"
+"""The contact FMU's body-motion profile, when the scenario's is a table
+(robust_core.scene.body_motion.write_motion_file); absent for a still body or the built-in sine."""
 # the path picture (stages.path_picture)
 SURFACE_CLOUD_PLY = "surface_cloud.ply"
 """The camera cloud the path was planned on (PLY, B, metres)."""
@@ -113,6 +116,7 @@ class RunFolder:
     path_csv = property(lambda self: self._p(PATH_CSV))
     system_ssp = property(lambda self: self._p(SYSTEM_SSP))
     surface_bin = property(lambda self: self._p(SURFACE_BIN))
+    motion_csv = property(lambda self: self._p(MOTION_CSV))
     surface_cloud = property(lambda self: self._p(SURFACE_CLOUD_PLY))
     path_png = property(lambda self: self._p(PATH_PNG))
     images_dir = property(lambda self: self._p(IMAGES_DIR))

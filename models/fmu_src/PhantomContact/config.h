@@ -21,6 +21,11 @@ typedef struct {
     int nx, ny;
     double x0, y0, dx, dy;
     double *z;           /* nx*ny heights, x fastest; NULL = flat z = 0 */
+    /* body-motion profile (loaded at exitInitializationMode): mt[0..mn-1] times, mt[mn..2mn-1]
+       displacements; NULL = the built-in sine */
+    int mn;
+    bool mperiodic;
+    double *mt;
     bool initialized;    /* outputs can be computed */
     bool dirty;          /* an input changed since the outputs were computed */
 } ModelData;
@@ -28,7 +33,10 @@ typedef struct {
 /* A set input or tunable parameter (k, c, mu) marks the outputs stale (model.h). */
 #define HAS_AFTER_SET
 
-/* Heap buffers copied with the FMU state (model.h): the surface grid. */
-#define MODEL_OWNED_BUFFERS X(z, d->z ? (size_t)d->nx * (size_t)d->ny * sizeof(double) : 0)
+/* Refuse motion files beyond this many rows (robust_core/scene/body_motion.py MAX_MOTION_ROWS). */
+#define MAX_MOTION_ROWS 1000000
+/* Heap buffers copied with the FMU state (model.h): the surface grid and the motion profile. */
+#define MODEL_OWNED_BUFFERS X(z, d->z ? (size_t)d->nx * (size_t)d->ny * sizeof(double) : 0) \
+                            X(mt, d->mt ? 2 * (size_t)d->mn * sizeof(double) : 0)
 
 #endif

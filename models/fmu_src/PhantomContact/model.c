@@ -8,7 +8,10 @@
  *     the heights; outside the grid the height is clamped to the border value and the gradient
  *     along the clamped direction is zero). surface_file = "" means a built-in flat skin z = 0,
  *     unbounded, so the FMU runs with its defaults alone.
- *   - The body moves vertically: o(t) = amp sin(2 pi t / period + phase) (surface_offset).
+ *   - The body moves vertically: o(t) = amp sin(2 pi t / period + phase) (surface_offset), or,
+ *     when motion_file names a profile (robust_core/scene/body_motion.py), o(t) linear between
+ *     its rows (t_i, dz_i), do/dt the segment's slope; before the first row dz_0 holds, after
+ *     the last dz_n holds (do/dt = 0) or, periodic, the table repeats with period t_n - t_0.
  *   - Registration error e (eq. 9): the TRUE skin, which the probe meets, lies e below the
  *     registered one along -z_B: H(x, y, t) = h(x, y) + o(t) - e. (On a level skin this is the
  *     shift along the inward normal of params.py; on a slope it is the vertical shift.)
@@ -53,6 +56,8 @@
 void model_free(ModelInstance *inst) {
     free(D->z);
     D->z = NULL;
+    free(D->mt);
+    D->mt = NULL;
 }
 
 /* ---- surface ------------------------------------------------------------------------- */
@@ -152,6 +157,117 @@ static fmi2Status read_surface(ModelInstance *inst, const char *path) {
     return fmi2OK;
 }
 
+/* ---- body motion ---------------------------------------------------------------------- */
+
+#define MOTION_MAGIC "ROBUST-MOTION 1 periodic="
+#define MOTION_LINE 512
+
+static fmi2Status read_motion(ModelInstance *inst, const char *path);
+
+static fmi2Status load_motion(ModelInstance *inst) {
+    const char *name = D->motion_file;
+    char *path;
+    fmi2Status s;
+
+    free(D->mt);
+    D->mt = NULL;
+    D->mn = 0;
+    if (!name || !name[0]) return fmi2OK; /* the built-in sine */
+    path = model_resolve_file(inst, name);
+    if (!path) {
+        logError(inst, "motion_file '%s': out of memory", name);
+        return fmi2Error;
+    }
+    s = read_motion(inst, path);
+    free(path);
+    return s;
+}
+
+/* Rows "t,dz" after the two header lines; two passes: count, then read. */
+static fmi2Status read_motion(ModelInstance *inst, const char *path) {
+    char line[MOTION_LINE];
+    FILE *f = fopen(path, "r");
+    long rows = 0, i, no;
+    int periodic;
+    double *mt;
+
+    if (!f) {
+        logError(inst, "motion_file '%s': cannot open for reading", path);
+        return fmi2Error;
+    }
+    if (!fgets(line, sizeof line, f) || strncmp(line, MOTION_MAGIC, strlen(MOTION_MAGIC)) != 0 ||
+        (line[strlen(MOTION_MAGIC)] != '0' && line[strlen(MOTION_MAGIC)] != '1') ||
+        !fgets(line, sizeof line, f) || strncmp(line, "t_s,dz_m", 8) != 0) {
+        fclose(f);
+        logError(inst, "motion_file '%s': not a RobUSt motion profile (bad header)", path);
+        return fmi2Error;
+    }
+    periodic = 0;
+    rewind(f);
+    if (fgets(line, sizeof line, f)) periodic = line[strlen(MOTION_MAGIC)] == '1';
+    if (!fgets(line, sizeof line, f)) rows = -1;
+    while (fgets(line, sizeof line, f))
+        if (line[0] != '\n' && line[0] != '\0') rows++;
+    if (rows < 2 || rows > MAX_MOTION_ROWS) {
+        fclose(f);
+        logError(inst, "motion_file '%s': %ld rows (need 2..%d)", path, rows, MAX_MOTION_ROWS);
+        return fmi2Error;
+    }
+    mt = (double *)malloc(2 * (size_t)rows * sizeof *mt);
+    if (!mt) {
+        fclose(f);
+        logError(inst, "motion_file '%s': out of memory for %ld rows", path, rows);
+        return fmi2Error;
+    }
+    rewind(f);
+    if (!fgets(line, sizeof line, f) || !fgets(line, sizeof line, f)) rows = -1; /* read above: cannot fail */
+    for (i = 0, no = 3; i < rows && fgets(line, sizeof line, f); no++) {
+        char *end, *end2;
+        if (line[0] == '\n' || line[0] == '\0') continue;
+        mt[i] = strtod(line, &end);
+        if (end == line || *end != ',') break;
+        mt[rows + i] = strtod(end + 1, &end2);
+        if (end2 == end + 1 || (*end2 != '\n' && *end2 != '\r' && *end2 != '\0')) break;
+        if (!isfinite(mt[i]) || !isfinite(mt[rows + i]) || (i > 0 && !(mt[i] > mt[i - 1]))) {
+            fclose(f);
+            free(mt);
+            logError(inst, "motion_file '%s': line %ld: time not increasing, or NaN or infinity", path, no);
+            return fmi2Error;
+        }
+        i++;
+    }
+    fclose(f);
+    if (i != rows) {
+        free(mt);
+        logError(inst, "motion_file '%s': line %ld: expected 't,dz' (two numbers)", path, no);
+        return fmi2Error;
+    }
+    D->mt = mt;
+    D->mn = (int)rows;
+    D->mperiodic = periodic != 0;
+    logInfo(inst, "motion_file '%s': %ld rows loaded%s", path, rows, periodic ? ", periodic" : "");
+    return fmi2OK;
+}
+
+/* Body offset o(t) and its rate (m, m/s) from the profile, linear between rows. */
+static void motion_profile(const ModelData *m, double t, double *off, double *doff) {
+    const double *ts = m->mt, *dz = m->mt + m->mn;
+    int n = m->mn, lo = 0, hi = n - 1;
+    if (m->mperiodic) {
+        double T = ts[n - 1] - ts[0];
+        t = ts[0] + fmod(t - ts[0], T);
+        if (t < ts[0]) t += T;
+    }
+    if (t <= ts[0]) { *off = dz[0]; *doff = 0.0; return; }
+    if (t >= ts[n - 1]) { *off = dz[n - 1]; *doff = 0.0; return; }
+    while (hi - lo > 1) { /* ts[lo] <= t < ts[hi] */
+        int mid = lo + (hi - lo) / 2;
+        if (ts[mid] <= t) lo = mid; else hi = mid;
+    }
+    *doff = (dz[hi] - dz[lo]) / (ts[hi] - ts[lo]);
+    *off = dz[lo] + *doff * (t - ts[lo]);
+}
+
 /* Registered height h(x, y) and its gradient (hx, hy), bilinear in the grid cell. */
 static void surface(const ModelData *m, double x, double y, double *h, double *hx, double *hy) {
     double fx, fy, tx, ty, z00, z10, z01, z11;
@@ -204,9 +320,13 @@ static fmi2Status compute(ModelInstance *inst, double t) {
     R[1][0] = 2 * (qx * qy + qw * qz); R[1][1] = 1 - 2 * (qx * qx + qz * qz); R[1][2] = 2 * (qy * qz - qw * qx);
     R[2][0] = 2 * (qx * qz - qw * qy); R[2][1] = 2 * (qy * qz + qw * qx); R[2][2] = 1 - 2 * (qx * qx + qy * qy);
 
-    phase = 2.0 * M_PI * t / m->period + m->phase;
-    off = m->amp * sin(phase);
-    doff = m->amp * 2.0 * M_PI / m->period * cos(phase);
+    if (m->mt) {
+        motion_profile(m, t, &off, &doff);
+    } else {
+        phase = 2.0 * M_PI * t / m->period + m->phase;
+        off = m->amp * sin(phase);
+        doff = m->amp * 2.0 * M_PI / m->period * cos(phase);
+    }
     inv_m = 1.0 / (double)(N * N_ROWS);
     /* Once per step instead of per sample, in the same floating-point operations: each row's
        offset R[:,1] y_u, each column's R[:,0] x_u, the samples' shares k/M and c/M. */
@@ -288,6 +408,8 @@ void model_after_set(ModelInstance *inst, const VariableInfo *v) {
 
 fmi2Status model_exit_initialization(ModelInstance *inst) {
     fmi2Status s = load_surface(inst);
+    if (s != fmi2OK) return s;
+    s = load_motion(inst);
     if (s != fmi2OK) return s;
     D->initialized = true;
     return compute(inst, model_time(inst));
