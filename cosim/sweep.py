@@ -114,6 +114,14 @@ FORK = multiprocessing.get_context("fork")
 """Workers are forked so they inherit the parent's warm caches (see warm_caches)."""
 
 
+def _scenario_arg(sc) -> str:
+    """What the workers resolve the scenario from: a built-in's name, or its file's absolute path
+    (a worker's current folder, or a Dask worker's, need not be the caller's)."""
+    if not sc.source:
+        raise UserError(f"scenario {sc.name}: not read from a file; a sweep's workers need its name or file")
+    return sc.source
+
+
 def warm_caches(scenario: str, fixed: dict[str, Any], first: dict[str, Any] | None = None) -> None:
     """Prepare the scenario once here, before the workers fork: the camera capture, the planned
     path and the start posture are cached per process, so forked workers inherit them instead
@@ -282,10 +290,9 @@ def run_points(scenario: str, points: list[dict[str, Any]], out_dir: str | os.Pa
     caller keeps across calls (an optimiser's batches), forked after :func:`warm_caches`;
     default, one per call.
     """
-    from cosim.scenarios import SCENARIOS  # names a bad scenario before any work starts
+    from cosim.scenarios import resolve_scenario  # names a bad scenario before any work starts
 
-    if scenario not in SCENARIOS:
-        raise UserError(f"unknown scenario {scenario!r}; known: {', '.join(SCENARIOS)}")
+    scenario = _scenario_arg(resolve_scenario(scenario))
     if workers < 1:
         raise UserError(f"workers must be >= 1, got {workers}")
     if imaging and imaging_stage is None:

@@ -1,6 +1,7 @@
-"""``robust scan``: co-simulate one of the paper's scan experiments (Figs. 8-9) or the flat press.
+"""``robust scan``: co-simulate a scenario: one of the paper's scan experiments (Figs. 8-9), the
+flat press, or a scenario file of the user's (cosim/scenarios.py has the format).
 
-``robust scan --list`` lists the scenarios; ``robust scan --scenario NAME --out DIR
+``robust scan --list`` lists the built-in scenarios; ``robust scan --scenario NAME|FILE --out DIR
 [--set KEY=VALUE ...] [--h MS] [--duration S]`` runs one and writes DIR/metrics.json (and the
 results, the .ssp, the scan record). Millimetres and milliseconds only here, at the edge.
 """
@@ -18,8 +19,10 @@ from .options import add_set_option, add_strict_option, parse_sets, report_warni
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--list", action="store_true", help="list the scenarios and exit")
-    p.add_argument("--scenario", metavar="NAME", help="scenario to run (see --list)")
+    p.add_argument("--list", action="store_true", help="list the built-in scenarios and exit")
+    p.add_argument("--scenario", metavar="NAME|FILE",
+                   help="a built-in scenario (see --list, robust scenarios list) or a scenario file (TOML; "
+                        "robust scenarios show NAME prints one to start from)")
     p.add_argument("--out", type=Path, metavar="DIR", help="output folder")
     p.add_argument("--params", type=Path, metavar="FILE", default=None,
                    help="replay a parameter file robust verify wrote (worst samples, counterexamples): its "
@@ -54,15 +57,15 @@ def run(args: argparse.Namespace) -> int:
         from verify.evaluate import read_params_file
 
         doc = read_params_file(args.params)
-        if args.scenario and args.scenario != doc["scenario"]:
+        if args.scenario and args.scenario not in (doc["scenario"], doc.get("scenario_source")):
             raise UserError(f"--scenario {args.scenario} differs from the scenario {doc['scenario']!r} of "
                             f"--params {args.params}")
-        args.scenario = doc["scenario"]
+        args.scenario = doc.get("scenario_source") or doc["scenario"]
         values = dict(doc["values"])
         duration = doc.get("duration_s") if duration is None else duration
         h_default = doc.get("step_size_s") or DEFAULT_STEP_S
     if not args.scenario:
-        raise UserError("--scenario NAME is required (or --list)")
+        raise UserError("--scenario NAME|FILE is required (or --list)")
     if args.out is None:
         raise UserError("--out DIR is required")
 

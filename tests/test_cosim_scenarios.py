@@ -138,7 +138,7 @@ def test_start_posture_keeps_the_moving_chest_reference_inside_the_joint_limits(
     from robust_core.robot.posture import POSTURE_MARGIN_RAD, reference_chain, start_posture
 
     p = SimParams().with_values(get_scenario("moving-chest").values)
-    path = _planned_path("chest", p.planning.g_m, p.planning.min_normal_neighbours)
+    path = _planned_path(get_scenario("moving-chest"), p.planning.g_m, p.planning.min_normal_neighbours)
     q0 = initial_posture(p, path.T)
     assert np.array_equal(q0, start_posture(p, path.T).q0_rad)
     robot = load_panda(p.tool)

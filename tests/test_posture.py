@@ -20,7 +20,7 @@ def _scenario(name):
 
     sc = get_scenario(name)
     p = SimParams().with_values(sc.values)
-    return p, _planned_path(sc.surface, p.planning.g_m, p.planning.min_normal_neighbours).T
+    return p, _planned_path(sc, p.planning.g_m, p.planning.min_normal_neighbours).T
 
 
 @pytest.mark.parametrize("name", SCANS)

@@ -149,7 +149,7 @@ def test_warm_caches_prepares_the_first_point_and_falls_back_to_the_fixed_values
     from cosim.sweep import warm_caches
 
     p = SimParams().with_values(get_scenario("moving-chest").values)
-    args = ("chest", p.planning.g_m, p.planning.min_normal_neighbours)
+    args = (get_scenario("moving-chest"), p.planning.g_m, p.planning.min_normal_neighbours)
 
     def cached(seed: int) -> bool:
         hits = _planned_path.cache_info().hits
