@@ -260,7 +260,7 @@ def scenario_from_text(text: str, name: str = "<scenario>", *, base_dir: str | o
             err(("duration_s",), f"must be a number > 0 (s), got {duration!r}")
             duration = 1.0
     elif stop == "duration":
-        err(("stop",), "stop = \"duration\" needs duration_s")
+        err(("stop",) if "stop" in doc else (), "stop = \"duration\" (a press's default) needs duration_s")
         duration = 1.0
     else:
         duration = 120.0

@@ -130,10 +130,10 @@ def test_a_bad_motion_file_is_an_error_with_its_name(fmus, open_slave, surface, 
 def test_profile_csv_errors_name_the_file_and_row(tmp_path):
     p = tmp_path / "b.csv"
     p.write_text("t_s,dz_m\n0,0\n1,0.01\n1,0\n")
-    with pytest.raises(UserError, match=r"b\.csv: time is not increasing at row 3"):
+    with pytest.raises(UserError, match=r"b\.csv: time is not increasing at line 4"):
         read_profile_csv(p, False)
     p.write_text("t_s,dz_m\n0,0\n1,nan\n")
-    with pytest.raises(UserError, match="row 2 holds NaN"):
+    with pytest.raises(UserError, match="line 3 holds NaN"):
         read_profile_csv(p, False)
     p.write_text("time,dz\n0,0\n")
     with pytest.raises(UserError, match="header 't_s,dz_m'"):

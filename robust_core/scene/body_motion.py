@@ -62,18 +62,21 @@ class MotionTable:
         return np.interp(t, ts, dz)
 
 
-def _check(t: np.ndarray, dz: np.ndarray, periodic: bool, what: str) -> None:
+def _check(t: np.ndarray, dz: np.ndarray, periodic: bool, what: str, lines: list[int] | None = None) -> None:
+    """UserError naming ``what`` and the row (``lines``: each row's line in its file) of the first
+    problem: too few or too many rows, NaN, time not increasing, a periodic cycle not closed."""
+    at = (lambda k: f"line {lines[k]}") if lines else (lambda k: f"row {k + 1}")
     if len(t) < 2:
         raise UserError(f"{what}: needs at least 2 rows, has {len(t)}")
     if len(t) > MAX_MOTION_ROWS:
         raise UserError(f"{what}: {len(t)} rows, more than {MAX_MOTION_ROWS} (MAX_MOTION_ROWS)")
     bad = np.flatnonzero(~(np.isfinite(t) & np.isfinite(dz)))
     if bad.size:
-        raise UserError(f"{what}: row {bad[0] + 1} holds NaN or infinity")
+        raise UserError(f"{what}: {at(bad[0])} holds NaN or infinity")
     step = np.flatnonzero(np.diff(t) <= 0)
     if step.size:
         k = step[0]
-        raise UserError(f"{what}: time is not increasing at row {k + 2} (t = {t[k + 1]:g} s after {t[k]:g} s)")
+        raise UserError(f"{what}: time is not increasing at {at(k + 1)} (t = {t[k + 1]:g} s after {t[k]:g} s)")
     if periodic and abs(dz[-1] - dz[0]) > PERIODIC_CLOSE_M:
         raise UserError(f"{what}: periodic, but its last dz ({dz[-1]:g} m) is not its first ({dz[0]:g} m); "
                         "end the cycle with a row at t_first + period holding the first dz")
@@ -89,7 +92,7 @@ def read_profile_csv(path: str | os.PathLike, periodic: bool) -> MotionTable:
     rows = [(no, ln) for no, ln in enumerate(lines, start=1) if ln.strip() and not ln.lstrip().startswith("#")]
     if not rows or [c.strip() for c in rows[0][1].split(",")] != ["t_s", "dz_m"]:
         raise UserError(f"body motion profile {p}: the first line must be the header 't_s,dz_m'")
-    t, dz = [], []
+    t, dz, where = [], [], []
     for no, ln in rows[1:]:
         cells = ln.split(",")
         try:
@@ -97,10 +100,11 @@ def read_profile_csv(path: str | os.PathLike, periodic: bool) -> MotionTable:
                 raise ValueError
             t.append(float(cells[0]))
             dz.append(float(cells[1]))
+            where.append(no)
         except ValueError:
             raise UserError(f"body motion profile {p}:{no}: expected two numbers 't_s,dz_m', got {ln.strip()!r}") from None
     t_a, dz_a = np.array(t), np.array(dz)
-    _check(t_a, dz_a, periodic, f"body motion profile {p}")
+    _check(t_a, dz_a, periodic, f"body motion profile {p}", where)
     return MotionTable(tuple(t_a.tolist()), tuple(dz_a.tolist()), periodic, str(p))
 
 
