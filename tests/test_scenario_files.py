@@ -9,7 +9,7 @@ import textwrap
 import numpy as np
 import pytest
 
-from cosim.scenarios import SCENARIOS, BUILTIN_DIR, ScenarioError, resolve_scenario, scenario_from_text
+from cosim.scenarios import BUILTIN_DIR, SCENARIOS, ScenarioError, resolve_scenario, scenario_from_text
 from robust_cli.main import main
 from robust_core.errors import UserError
 from robust_core.paper_values import PAPER
