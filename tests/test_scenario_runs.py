@@ -75,7 +75,8 @@ def test_a_half_cylinder_scans_to_the_end_in_contact(fmus, flat, tmp_path):
     assert m["path_completed"] and m["contact_fraction"] == 1.0, m
     assert abs(m["mean_force_N"] - flat["steady_force_N"]) <= 0.15 * flat["steady_force_N"], (m["mean_force_N"],
                                                                                              flat["steady_force_N"])
-    assert (tmp_path / "out" / "record.npz").exists() and m["warnings"] == []
+    # no anatomy under a user's mesh: no imaging record
+    assert not (tmp_path / "out" / "record.npz").exists() and m["warnings"] == []
 
 
 def test_a_csv_of_the_sine_reproduces_the_moving_chest(fmus, tmp_path):
