@@ -36,7 +36,10 @@ eq. (1) (what ``geometry.frames.camera_to_base`` computes, here per point in the
 from __future__ import annotations
 
 import functools
+import hashlib
 import threading
+import weakref
+from collections import OrderedDict
 from dataclasses import dataclass
 
 import numpy as np
@@ -48,7 +51,7 @@ from .phantom import SCAN_REGIONS, HeightField, default_phantom
 
 __all__ = [
     "DepthCamera", "Capture", "Scene", "default_capture", "default_capture_pose", "default_capture_joints",
-    "capture_default_cloud", "DEFAULT_CAMERA_B_M", "default_scan_region_limits",
+    "capture_default_cloud", "DEFAULT_CAMERA_B_M", "default_scan_region_limits", "cached_scene", "SCENE_CACHE_SIZE",
 ]
 
 _SKIN_RGB = np.array([224.0, 172.0, 150.0])
@@ -165,11 +168,12 @@ class DepthCamera:
         """Ray-cast ``surface`` (anything with ``height(x, y)`` in B) from the camera on the
         flange at T_B_F; T_F_C defaults to ToolParams().T_F_C. ``seed`` fixes noise and dropouts.
         ``scene``: ``sample_scene(surface, T_B_F @ T_F_C)``, when the caller keeps it for several
-        captures from this pose (None: made here, which costs more than the capture itself)."""
+        captures from this pose (None: the camera's own, made on the first capture of this
+        surface from this pose and kept: :func:`cached_scene`)."""
         T_F_C = ToolParams().T_F_C if T_F_C is None else np.asarray(T_F_C, float)
         T_B_C = np.asarray(T_B_F, float) @ T_F_C
         if scene is None:
-            scene = self.sample_scene(surface, T_B_C)
+            scene = cached_scene(self, surface, T_B_C)
         elif not np.allclose(scene.T_B_C, T_B_C, rtol=0, atol=1e-12):
             raise UserError("DepthCamera.capture: the scene was sampled for another camera pose than T_B_F T_F_C")
         rng = np.random.default_rng(seed)
@@ -244,6 +248,58 @@ class DepthCamera:
             ts = t0 - f0 * (t1 - t0) / denom
         good = np.isfinite(ts) & (np.abs(denom) > 1e-12)
         return np.where(good, np.clip(ts, t - 5 * delta, t + 5 * delta), t)
+
+
+SCENE_CACHE_SIZE = 4
+"""Scenes the camera keeps (each ~15 MB: every pixel's ray and the surface's 1 mm grid): a few
+surfaces and poses, the most recently used."""
+_scenes: OrderedDict = OrderedDict()
+_scenes_lock = threading.Lock()
+
+
+def _surface_key(surface) -> tuple:
+    """What identifies a surface for the cache: its ``scene_key`` if it has one (a value naming
+    its skin: every instance with that key has the same height function); otherwise the object
+    (entries go when it is collected) and, for a height field (or a surface holding one as
+    ``grid``), its grid's bytes, so a grid changed in place is a new surface."""
+    value = getattr(surface, "scene_key", None)
+    if value is not None:
+        return ("value", value)
+    hf = surface if isinstance(surface, HeightField) else getattr(surface, "grid", None)
+    if isinstance(hf, HeightField):
+        z = np.ascontiguousarray(hf.z_m)
+        digest = hashlib.blake2b(z.view(np.uint8), digest_size=16).hexdigest()
+        return (id(surface), float(hf.x0_m), float(hf.y0_m), float(hf.dx_m), float(hf.dy_m), z.shape, digest)
+    return (id(surface),)
+
+
+def _forget(sid: int) -> None:
+    with _scenes_lock:
+        for k in [k for k in _scenes if k[1][0] == sid]:
+            del _scenes[k]
+
+
+def cached_scene(camera: DepthCamera, surface, T_B_C: np.ndarray) -> Scene:
+    """``camera.sample_scene(surface, T_B_C)``, made once per camera, surface and pose and kept
+    (the :data:`SCENE_CACHE_SIZE` most recent): the capture's default when no scene is given."""
+    T_B_C = np.ascontiguousarray(T_B_C, dtype=float)
+    key = (camera, _surface_key(surface), T_B_C.tobytes())
+    with _scenes_lock:
+        scene = _scenes.get(key)
+        if scene is not None:
+            _scenes.move_to_end(key)
+            return scene
+    scene = camera.sample_scene(surface, T_B_C)
+    if key[1][0] != "value":
+        try:   # an entry keyed by the object lives no longer than it (another object may reuse its id)
+            weakref.finalize(surface, _forget, id(surface))
+        except TypeError:   # not weak-referenceable: not kept
+            return scene
+    with _scenes_lock:
+        _scenes[key] = scene
+        while len(_scenes) > SCENE_CACHE_SIZE:
+            _scenes.popitem(last=False)
+    return scene
 
 
 class _Draws(threading.Thread):

@@ -108,6 +108,9 @@ class AnthropomorphicPhantom:
 
     x_range_m = (0.28, 0.72)
     y_range_m = (-0.25, 0.22)
+    scene_key = ("AnthropomorphicPhantom.height", x_range_m, y_range_m)
+    """The skin as the camera's scene cache knows it (camera.cached_scene): ``height`` is a
+    function of the class alone, so every instance shares one cached scene per pose."""
 
     def __init__(self) -> None:
         x0 = MIDLINE_X_M
