@@ -439,7 +439,7 @@ def test_parameters_start_at_the_parameter_set_defaults(fmus, name, open_slave):
     f.setupExperiment(startTime=0.0)
     f.enterInitializationMode()
     params = {v.name: v for v in s.md.modelVariables if v.causality == "parameter"}
-    assert set(params) - set(fed) <= {f"q0[{i}]" for i in range(1, 8)} | {"path_file", "surface_file"}
+    assert set(params) - set(fed) <= {f"q0[{i}]" for i in range(1, 8)} | {"path_file", "surface_file", "motion_file"}
     for pname, want in fed.items():
         v = params[pname]
         if v.type == "Boolean":  # parameter_values gives 0.0 / 1.0, the description "true" / "false"
