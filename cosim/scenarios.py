@@ -117,7 +117,7 @@ class BodyMotion:
 class Scenario:
     name: str
     description: str
-    surface: SurfaceSpec
+    surface_spec: SurfaceSpec
     overrides: tuple[tuple[str, Any], ...]
     duration_s: float
     """Run length (s); for ``until_done`` scenarios the cap."""
@@ -150,9 +150,24 @@ class Scenario:
         return self.press_xy_B_m is not None
 
     @property
+    def surface(self) -> str:
+        """The old string of this field (a built-in region's name, 'flat' for a plane, 'mesh'),
+        kept for callers not yet moved to the data: use :attr:`anatomy`, :attr:`press`,
+        :attr:`analysis_region` or :func:`scenario_world` instead of comparing it."""
+        s = self.surface_spec
+        return {"builtin": s.builtin, "plane": "flat", "mesh": "mesh"}[s.kind]
+
+    @property
+    def analysis_region(self) -> str:
+        """The built-in region whose first pose the loop analysis is evaluated at: this
+        scenario's for a built-in surface, otherwise 'neck' (the analysis's default pose)."""
+        s = self.surface_spec
+        return s.builtin if s.kind == "builtin" else "neck"
+
+    @property
     def anatomy(self) -> bool:
         """The surface has the built-in phantom's anatomy under it (imaging can run)."""
-        return self.surface.kind == "builtin"
+        return self.surface_spec.kind == "builtin"
 
 
 # -- reading ---------------------------------------------------------------------------------------
@@ -533,7 +548,7 @@ def _builtin_world(sc: Scenario):
 
     ph = default_phantom()
     if sc.corners_xy_B_m is None and sc.press_xy_B_m is None:
-        return ph, _default_contact(), np.array(SCAN_REGIONS[sc.surface.builtin].limits_B_m), 0.0
+        return ph, _default_contact(), np.array(SCAN_REGIONS[sc.surface_spec.builtin].limits_B_m), 0.0
     pts = sc.corners_xy_B_m or (sc.press_xy_B_m,)
     for x, y in pts:
         if not (ph.x_range_m[0] <= x <= ph.x_range_m[1] and ph.y_range_m[0] <= y <= ph.y_range_m[1]) \
@@ -544,7 +559,7 @@ def _builtin_world(sc: Scenario):
 
 
 def _plane_world(sc: Scenario):
-    s = sc.surface
+    s = sc.surface_spec
     hf = flat_surface(PLANE_SPACING_M, s.plane_z_m, s.extent_B_m)
     (x0, x1), (y0, y1) = s.extent_B_m
     for x, y in sc.corners_xy_B_m or (sc.press_xy_B_m,):
@@ -557,7 +572,7 @@ def _plane_world(sc: Scenario):
 def _mesh_world(sc: Scenario):
     from robust_core.scene.mesh_surface import load_mesh, mesh_height_field
 
-    s = sc.surface
+    s = sc.surface_spec
     mesh = load_mesh(s.mesh, s.units, s.origin_B_m, s.rpy_deg)
     xy = np.array(sc.corners_xy_B_m or (sc.press_xy_B_m,))
     half = _half_face_m(sc)
@@ -601,7 +616,7 @@ def scenario_world(sc: Scenario) -> World:
     """The surface, the contact height field, the limits or press pose and the capture pose of
     ``sc``; UserError (naming the scenario) for a region off the surface, a surface that is no
     height field there, or a region out of the Panda's reach."""
-    surface, contact, limits, dev = _WORLDS[sc.surface.kind](sc)
+    surface, contact, limits, dev = _WORLDS[sc.surface_spec.kind](sc)
     if sc.press:
         T = press_pose(surface, *sc.press_xy_B_m)
         _check_reach(sc, T[None, :3, 3])

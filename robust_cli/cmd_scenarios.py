@@ -19,7 +19,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def _surface_text(sc) -> str:
-    s = sc.surface
+    s = sc.surface_spec
     what = {"builtin": f"phantom {s.builtin}", "plane": f"plane z={s.plane_z_m * 1e3:g} mm", "mesh": "mesh"}[s.kind]
     return what + (", press" if sc.press else "") + (", moving" if sc.moving else "")
 

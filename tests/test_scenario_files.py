@@ -72,7 +72,7 @@ def test_builtins_are_files_with_the_papers_settings():
     for name in ("static-neck", "static-chest", "static-clavicle", "static-sternum"):
         p = SimParams().with_values(SCENARIOS[name].values)
         assert p.impedance.Kc == KC_STATIC and SCENARIOS[name].until_done
-        assert SCENARIOS[name].surface.builtin == name.split("-")[1]
+        assert SCENARIOS[name].surface_spec.builtin == name.split("-")[1]
     for name in ("moving-chest", "moving-neck"):
         sc = SCENARIOS[name]
         p = SimParams().with_values(sc.values)
@@ -81,14 +81,14 @@ def test_builtins_are_files_with_the_papers_settings():
         assert p.contact.motion_period_s == PAPER["moving_period_s"].value
         assert sc.duration_s == PAPER["moving_duration_s"].value and not sc.until_done and sc.moving
     fp = SCENARIOS["flat-press"]
-    assert fp.surface.kind == "plane" and fp.press and not fp.anatomy
+    assert fp.surface_spec.kind == "plane" and fp.press and not fp.anatomy
 
 
 def test_the_issues_form_is_read_with_paths_relative_to_the_file(torso_dir, monkeypatch, tmp_path_factory):
     monkeypatch.chdir(tmp_path_factory.mktemp("elsewhere"))
     sc = resolve_scenario(torso_dir / "s.toml")
     assert sc.name == "my-torso" and sc.until_done and sc.duration_s == 120.0 and sc.stop_delay_s == 0.5
-    assert sc.surface.mesh == str((torso_dir / "torso.stl").resolve()) and sc.surface.units == "mm"
+    assert sc.surface_spec.mesh == str((torso_dir / "torso.stl").resolve()) and sc.surface_spec.units == "mm"
     assert sc.motion.table.periodic and sc.motion.table.t_s[-1] == 3.0
     p = SimParams().with_values(sc.values)
     assert p.impedance.Kc[2] == 300.0 and p.contact.face_width_m == pytest.approx(0.038)
@@ -100,7 +100,7 @@ def test_show_prints_a_builtin_that_scan_accepts_unchanged(capsys, tmp_path):
     text = capsys.readouterr().out
     (tmp_path / "fp.toml").write_text(text)
     a, b = resolve_scenario(tmp_path / "fp.toml"), SCENARIOS["flat-press"]
-    assert (a.name, a.surface, a.overrides, a.press_xy_B_m, a.duration_s) == (b.name, b.surface, b.overrides,
+    assert (a.name, a.surface_spec, a.overrides, a.press_xy_B_m, a.duration_s) == (b.name, b.surface_spec, b.overrides,
                                                                              b.press_xy_B_m, b.duration_s)
     assert main(["scenarios", "list"]) == 0
     out = capsys.readouterr().out.splitlines()
