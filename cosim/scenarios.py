@@ -62,7 +62,7 @@ from robust_core.scene.phantom import SCAN_REGIONS, HeightField
 __all__ = ["Scenario", "SurfaceSpec", "BodyMotion", "World", "SCENARIOS", "BUILTIN_DIR", "ScenarioError",
            "resolve_scenario", "get_scenario", "load_scenario", "scenario_from_text", "scenario_world",
            "scenario_cloud", "builtin_path", "FLAT_TOP_Z_M", "FLAT_EXTENT_M", "flat_surface", "flat_pose",
-           "press_pose", "CAMERA_HEIGHT_M"]
+           "press_pose", "CAMERA_HEIGHT_M", "scenario_to_toml", "write_motion_variant"]
 
 BUILTIN_DIR = Path(__file__).with_name("scenario_files")
 """The built-in scenario files (package data)."""
@@ -639,3 +639,69 @@ def scenario_cloud(sc: Scenario, seed: int = 0) -> tuple[np.ndarray, np.ndarray]
         return capture_default_cloud(seed=seed)
     cap = DepthCamera().capture(w.surface, w.capture_T_B_F, seed=seed)
     return cap.points_B, cap.viewpoint_B
+
+
+# -- writing ---------------------------------------------------------------------------------------
+def _toml_value(v) -> str:
+    import json
+
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, (int, float)):
+        return repr(float(v)) if isinstance(v, float) else str(v)
+    if isinstance(v, str):
+        return json.dumps(v)   # a TOML basic string: JSON's escapes are TOML's
+    return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+
+
+def scenario_to_toml(sc: Scenario, profile_csv: str | None = None) -> str:
+    """``sc`` as a scenario file's text (every value explicit, a mesh by its absolute path; the
+    probe shorthand folded into the overrides). A table body motion needs ``profile_csv``, the
+    name of the CSV (relative to where the text is saved) that holds it."""
+    v = _toml_value
+    s = sc.surface_spec
+    out = [f"name = {v(sc.name)}", f"description = {v(sc.description)}",
+           f"stop = {v('path-done' if sc.until_done else 'duration')}", f"duration_s = {v(sc.duration_s)}",
+           f"stop_delay_s = {v(sc.stop_delay_s)}", "[surface]"]
+    if s.kind == "builtin":
+        out.append(f"builtin = {v(s.builtin)}")
+    elif s.kind == "plane":
+        out += [f"plane_z_m = {v(s.plane_z_m)}", f"extent_B_m = {v(s.extent_B_m)}"]
+    else:
+        out += [f"mesh = {v(s.mesh)}", f"units = {v(s.units)}", f"origin_B_m = {v(s.origin_B_m)}",
+                f"rpy_deg = {v(s.rpy_deg)}", f"grid_mm = {v(s.grid_m * 1e3)}"]
+    if sc.corners_xy_B_m is not None:
+        out += ["[region]", f"corners_B_m = {v(sc.corners_xy_B_m)}"]
+    elif sc.press_xy_B_m is not None:
+        out += ["[region]", f"press_B_m = {v(sc.press_xy_B_m)}"]
+    if sc.motion is not None:
+        if profile_csv is None:
+            raise UserError(f"scenario {sc.name}: its body motion is a table; name the CSV to write it to")
+        out += ["[body_motion]", f"profile_csv = {v(profile_csv)}", f"periodic = {v(sc.motion.table.periodic)}"]
+    if sc.overrides:
+        out.append("[overrides]")
+        out += [f"{v(k)} = {v(x)}" for k, x in sc.overrides]
+    return "\n".join(out) + "\n"
+
+
+def write_motion_variant(base: str | os.PathLike | Scenario, table: MotionTable, path: str | os.PathLike,
+                         name: str | None = None) -> Path:
+    """A scenario file at ``path`` (and its profile, ``path`` with the suffix ``.csv``): ``base``
+    with ``table`` as its body motion, the built-in sine switched off. What a falsification over
+    the body motion writes for each candidate and its counterexample: ``robust scan --scenario
+    PATH`` replays it. Returns ``path``."""
+    from robust_core.io.atomic import atomic_write_text
+    from robust_core.scene.body_motion import write_profile_csv
+
+    sc = resolve_scenario(base)
+    p = Path(path)
+    csv = write_profile_csv(p.with_suffix(".csv"), table)
+    over = tuple((k, x) for k, x in sc.overrides if k not in ("contact.motion_amplitude_m", "contact.motion_period_s",
+                                                              "contact.motion_phase_rad"))
+    from dataclasses import replace
+
+    variant = replace(sc, name=name or sc.name, overrides=over, motion=BodyMotion(table))
+    text = scenario_to_toml(variant, profile_csv=csv.name)
+    scenario_from_text(text, str(p), base_dir=p.resolve().parent)   # it reads back, or this is a bug here
+    atomic_write_text(p, text)
+    return p

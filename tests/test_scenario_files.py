@@ -195,3 +195,17 @@ def test_a_region_out_of_reach_or_off_the_plane_is_named(tmp_path):
     off = scenario_from_text('name = "off"\nduration_s = 6.0\n[surface]\nplane_z_m = 0.1\n[region]\npress_B_m = [0.7, 0.0]\n')
     with pytest.raises(UserError, match=r"\(700\.0, 0\.0\) mm is off the plane"):
         scenario_world(off)
+
+
+def test_a_motion_variant_reads_back_as_its_base_with_the_profile(tmp_path):
+    from cosim.scenarios import write_motion_variant
+    from robust_core.scene.body_motion import piecewise_linear_table
+
+    table = piecewise_linear_table([0.0, 1.0, 2.5, 4.0], [0.0, 0.012, -0.004, 0.0], max_abs_m=0.025, periodic=True)
+    p = write_motion_variant("moving-chest", table, tmp_path / "cand.toml", name="cand-1")
+    sc, base = resolve_scenario(p), SCENARIOS["moving-chest"]
+    assert sc.name == "cand-1" and sc.motion.table.t_s == table.t_s and sc.motion.table.dz_m == table.dz_m
+    assert sc.surface_spec == base.surface_spec and sc.duration_s == base.duration_s
+    merged = SimParams().with_values(sc.values)
+    assert merged.contact.motion_amplitude_m == 0.0 and merged.impedance.Kc == KC_MOVING
+    assert merged.motion.delta_z_m == DELTA_Z_MOVING_M

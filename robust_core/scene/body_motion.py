@@ -16,7 +16,7 @@ table: it stays the FMU's built-in motion (contact.motion_amplitude_m, _period_s
 
 Motion file (text, what :func:`write_motion_file` writes and models/fmu_src/PhantomContact reads):
 the line ``ROBUST-MOTION 1 periodic=0`` (or ``=1``), the header ``t_s,dz_m``, then one row
-``t,dz`` per sample with 17 significant digits (a double read back bit for bit).
+``t,dz`` per sample in Python's shortest round-trip form (a double read back bit for bit).
 """
 
 from __future__ import annotations
@@ -31,7 +31,7 @@ import numpy as np
 from ..errors import UserError, atomic_write_text
 
 __all__ = ["MotionTable", "read_profile_csv", "lujan_table", "piecewise_linear_table", "sine_table",
-           "write_motion_file", "MOTION_MAGIC", "MAX_MOTION_ROWS", "LUJAN_SAMPLE_S"]
+           "write_motion_file", "write_profile_csv", "MOTION_MAGIC", "MAX_MOTION_ROWS", "LUJAN_SAMPLE_S"]
 
 MOTION_MAGIC = "ROBUST-MOTION 1"
 MAX_MOTION_ROWS = 1_000_000
@@ -165,4 +165,14 @@ def write_motion_file(path: str | os.PathLike, table: MotionTable) -> Path:
     text = f"{MOTION_MAGIC} periodic={int(bool(table.periodic))}\nt_s,dz_m\n{body}\n"
     p = Path(path)
     atomic_write_text(p, text)
+    return p
+
+
+def write_profile_csv(path: str | os.PathLike, table: MotionTable) -> Path:
+    """Write ``table`` as a scenario's ``profile_csv`` (header ``t_s,dz_m``, :func:`read_profile_csv`
+    reads it back bit for bit); atomically."""
+    t, dz = np.asarray(table.t_s, float), np.asarray(table.dz_m, float)
+    _check(t, dz, table.periodic, f"profile {path}")
+    p = Path(path)
+    atomic_write_text(p, "t_s,dz_m\n" + "".join(f"{a!r},{b!r}\n" for a, b in zip(t.tolist(), dz.tolist())))
     return p
