@@ -62,7 +62,7 @@ from robust_core.scene.phantom import SCAN_REGIONS, HeightField
 __all__ = ["Scenario", "SurfaceSpec", "BodyMotion", "World", "SCENARIOS", "BUILTIN_DIR", "ScenarioError",
            "resolve_scenario", "get_scenario", "load_scenario", "scenario_from_text", "scenario_world",
            "scenario_cloud", "builtin_path", "FLAT_TOP_Z_M", "FLAT_EXTENT_M", "flat_surface", "flat_pose",
-           "press_pose", "CAMERA_HEIGHT_M", "scenario_to_toml", "write_motion_variant"]
+           "press_pose", "CAMERA_HEIGHT_M", "scenario_to_toml", "write_motion_variant", "scenario_digest"]
 
 BUILTIN_DIR = Path(__file__).with_name("scenario_files")
 """The built-in scenario files (package data)."""
@@ -476,6 +476,25 @@ def resolve_scenario(name_or_path: str | os.PathLike | Scenario) -> Scenario:
 
 get_scenario = resolve_scenario
 """The name it had when only built-in names existed."""
+
+
+def scenario_digest(sc: Scenario) -> str:
+    """SHA-256 of everything a run of ``sc`` reads: the scenario's values (its motion table's
+    rows included) and its mesh file's bytes. Equal digests, equal runs: what a resumed sweep or
+    ``robust run --resume`` compares, since a file's path says nothing of its content."""
+    import hashlib
+    import json
+
+    h = hashlib.sha256()
+    t = sc.motion.table if sc.motion is not None else None
+    h.update(json.dumps([sc.name, sc.description, repr(sc.surface_spec), sc.overrides, sc.duration_s, sc.until_done,
+                         sc.stop_delay_s, sc.corners_xy_B_m, sc.press_xy_B_m,
+                         None if t is None else [t.t_s, t.dz_m, t.periodic]], default=repr).encode())
+    if sc.surface_spec.kind == "mesh":
+        with open(sc.surface_spec.mesh, "rb") as f:
+            for chunk in iter(lambda: f.read(1 << 20), b""):
+                h.update(chunk)
+    return h.hexdigest()
 
 
 # -- the world a scenario describes ----------------------------------------------------------------

@@ -290,9 +290,12 @@ def run_points(scenario: str, points: list[dict[str, Any]], out_dir: str | os.Pa
     caller keeps across calls (an optimiser's batches), forked after :func:`warm_caches`;
     default, one per call.
     """
-    from cosim.scenarios import resolve_scenario  # names a bad scenario before any work starts
+    from cosim.scenarios import SCENARIOS, resolve_scenario, scenario_digest  # a bad scenario named before any work
 
-    scenario = _scenario_arg(resolve_scenario(scenario))
+    sc = resolve_scenario(scenario)
+    scenario = _scenario_arg(sc)
+    # a file's content can change under its path: a rerun resumes only the same scenario
+    same = {} if sc.source in SCENARIOS else {"scenario_sha256": scenario_digest(sc)}
     if workers < 1:
         raise UserError(f"workers must be >= 1, got {workers}")
     if imaging and imaging_stage is None:
@@ -309,11 +312,12 @@ def run_points(scenario: str, points: list[dict[str, Any]], out_dir: str | os.Pa
     from robust_core.io.outdir import check_out_dir
 
     out = check_out_dir(out_dir)  # absolute: the workers have other working folders
-    _check_same_settings(out, {"scenario": scenario, "fixed": fixed, "imaging": imaging, "duration_s": duration_s})
+    _check_same_settings(out, {"scenario": scenario, **same, "fixed": fixed, "imaging": imaging,
+                               "duration_s": duration_s})
     (out / "points").mkdir(parents=True, exist_ok=True)
     ids = [_point_id(i, p) for i, p in enumerate(points)]
     atomic_write_text(out / "sweep.json", json.dumps({
-        "scenario": scenario, **(manifest or {}),
+        "scenario": scenario, **same, **(manifest or {}),
         "fixed": fixed, "imaging": imaging, "duration_s": duration_s, "points": dict(zip(ids, points))}, indent=2, default=float))
     todo = [(pid, p) for pid, p in zip(ids, points)
             if not (out / "points" / pid / done_file if done_file else RunFolder(out / "points" / pid).metrics).exists()]

@@ -128,7 +128,10 @@ def run_pipeline(out_dir: str | Path, scenario: str = "static-neck", *, setting:
     from models.build import build_fmus
 
     fmu_sha = {m: sha256(p) for m, p in sorted(build_fmus().items())}
-    scan_params = {"scenario": scenario, "values": values, "fmus": fmu_sha}
+    from cosim.scenarios import scenario_digest
+
+    # the scenario's content too: a scenario file (and its mesh) can change under its path
+    scan_params = {"scenario": scenario, "scenario_sha256": scenario_digest(sc), "values": values, "fmus": fmu_sha}
     stages = [_Stage("scan", lambda: run_scenario(scenario, out, values, progress=True), scan_params),
               _Stage("path picture", lambda: path_picture(out, ply=ply), {"ply": ply}, ("scan",))]
     if sc.anatomy:   # images need the built-in phantom's anatomy under the surface

@@ -96,3 +96,21 @@ def test_a_csv_of_the_sine_reproduces_the_moving_chest(fmus, tmp_path):
         assert m[k] == pytest.approx(built_in[k], rel=0.02), (k, m[k], built_in[k])
     params = json.loads((tmp_path / "csv" / "params.json").read_text())
     assert params["contact"]["motion_amplitude_m"] == 0.0
+
+
+def test_a_sweep_resumes_a_scenario_file_only_while_its_content_is_the_same(fmus, tmp_path):
+    from cosim.sweep import run_points
+    from robust_core.errors import UserError
+
+    text = ('name = "press"\nstop = "duration"\nduration_s = 1.0\n[surface]\nplane_z_m = 0.10\n[region]\n'
+            'press_B_m = [0.50, -0.05]\n')
+    f = tmp_path / "s.toml"
+    f.write_text(text)
+    points = [{"contact.tissue_stiffness_N_per_m": 600.0}]
+    first = run_points(str(f), points, tmp_path / "sw", workers=1, progress=False)
+    assert first.n_run == 1 and first.n_failed == 0
+    again = run_points(str(f), points, tmp_path / "sw", workers=1, progress=False)   # a resume: nothing to run
+    assert again.n_skipped == 1
+    f.write_text(text.replace("plane_z_m = 0.10", "plane_z_m = 0.11"))
+    with pytest.raises(UserError, match="holds a sweep with scenario_sha256"):
+        run_points(str(f), points, tmp_path / "sw", workers=1, progress=False)
