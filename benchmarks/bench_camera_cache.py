@@ -5,7 +5,10 @@ camera kept its scenes (issue 22, item 6), for the default phantom and a user me
 (``scene=cam.sample_scene(surface, T_B_C)``, the same function). "new" is today's call without
 ``scene=``: the first call samples and keeps it (camera.cached_scene), the later ones reuse it.
 Each capture draws its own seed, as a sweep's points do. Prints the median and best wall of
-``--repeat`` captures after the first, and the first call's wall; target: new median <= 30 ms.
+``--repeat`` captures after the first, and the first call's wall; and, as the floor the cache
+can reach, the median of captures given a kept scene (``scene=``, what a caller that kept its
+own got before). Target: new median <= 30 ms. The captures of each surface are interleaved
+(old, kept, new in turn), so a change in the machine's load hits all three alike.
 
 The mesh is examples/my_torso's torso (make_torso.py, written into a temporary folder) placed
 as in examples/my_torso/my_torso.toml, seen from above its scan region
@@ -69,18 +72,21 @@ def main() -> None:
         cam.capture(*cases["default phantom"], seed=0, scene=cam.sample_scene(cases["default phantom"][0],
                                                                              default_capture_pose() @ T_F_C))  # C kernels
         print(f"{'surface':<22} {'old median':>11} {'old best':>9} {'new first':>10} {'new median':>11} "
-              f"{'new best':>9} {'old/new':>8}")
+              f"{'new best':>9} {'kept median':>12} {'old/new':>8}")
         for name, (surface, pose) in cases.items():
             T_B_C = np.asarray(pose) @ T_F_C
-            old = _walls(lambda k, s=surface, p=pose, T=T_B_C: cam.capture(s, p, seed=k, scene=cam.sample_scene(s, T)),
-                         args.repeat)
             t0 = time.perf_counter()
             cam.capture(surface, pose, seed=1000)
             first = time.perf_counter() - t0
-            new = _walls(lambda k, s=surface, p=pose: cam.capture(s, p, seed=k), args.repeat)
-            om, nm = statistics.median(old), statistics.median(new)
+            kept_scene = cam.sample_scene(surface, T_B_C)
+            old, kept, new = [], [], []
+            for k in range(args.repeat):
+                old += _walls(lambda i, s=surface, p=pose, T=T_B_C, k=k: cam.capture(s, p, seed=k, scene=cam.sample_scene(s, T)), 1)
+                kept += _walls(lambda i, s=surface, p=pose, sc=kept_scene, k=k: cam.capture(s, p, seed=k, scene=sc), 1)
+                new += _walls(lambda i, s=surface, p=pose, k=k: cam.capture(s, p, seed=k), 1)
+            om, nm, km = statistics.median(old), statistics.median(new), statistics.median(kept)
             print(f"{name:<22} {om * 1e3:9.1f}ms {min(old) * 1e3:7.1f}ms {first * 1e3:8.1f}ms {nm * 1e3:9.1f}ms "
-                  f"{min(new) * 1e3:7.1f}ms {om / nm:8.2f}")
+                  f"{min(new) * 1e3:7.1f}ms {km * 1e3:10.1f}ms {om / nm:8.2f}")
     print("target: new median <= 30 ms")
 
 
