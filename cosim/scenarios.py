@@ -421,12 +421,18 @@ def _read_motion(m: dict, base: Path, err) -> tuple[BodyMotion | None, dict[str,
 def _read_overrides(o: dict, err) -> dict[str, Any]:
     out: dict[str, Any] = {}
     base = SimParams()
+    try:   # all at once (a parameter set's check costs ~1 ms); one by one only to name the bad ones
+        base.with_values(dict(o))
+        bad = False
+    except UserError:
+        bad = True
     for k, v in o.items():
-        try:
-            base.with_values({k: v})
-        except UserError as exc:
-            err(("overrides", k), str(exc))
-            continue
+        if bad:
+            try:
+                base.with_values({k: v})
+            except UserError as exc:
+                err(("overrides", k), str(exc))
+                continue
         out[k] = tuple(v) if isinstance(v, list) else v   # hashable: a Scenario keys the caches
     return out
 
