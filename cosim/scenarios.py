@@ -74,7 +74,10 @@ FLAT_EXTENT_M = ((0.35, 0.65), (-0.20, 0.10))
 PLANE_SPACING_M = 0.005
 """Grid spacing of a plane's height field (m): a plane is exact at any spacing."""
 GRID_MARGIN_M = 0.05
-"""The contact and camera height field of a mesh extends this far beyond the checked area (m)."""
+"""The contact and camera height field of a mesh extends this far beyond the checked area (m).
+Assumption: more than the probe reaches beyond it (the scans' tracking errors stay under 6 mm,
+a tilted face a few mm more), and enough skin around the region for the camera's cloud to give
+the planner's normals their g-neighbourhoods at the region's border."""
 CAMERA_HEIGHT_M = 0.40
 """A user surface is captured from this far above the region's highest point (m), looking down:
 the default capture's working distance (0.39-0.42 m, robust_core.scene.camera)."""

@@ -9,8 +9,9 @@
 - with ``--breath``, ``breath.csv`` (committed: the example's input, as a respiratory belt would
   give it): a breathing profile (t_s,dz_m), one 4 s cycle sampled every 20 ms, of the Lujan et
   al. (Med. Phys. 1999) shape z(t) = -b cos^4(pi t / tau - pi / 2) with b = -10 mm: the body
-  starts where the camera saw it and the chest rises 10 mm at inhale. Assumption: 10 mm, within
-  the 4-12 mm anterior chest-wall excursion of quiet breathing (Wade, J. Physiol. 124 (1954) 193).
+  starts where the camera saw it and the chest rises 10 mm at inhale. Assumption: 10 mm and 4 s,
+  round figures for a quiet breath (not measured here; the paper's moving phantom moves 25 mm
+  in amplitude every 3 s): replace breath.csv by the user's own belt or tracker data.
 
 The sizes are an adult's (chest width 340 mm, depth 220 mm: assumption, round figures of an adult
 torso), so the scenario's region lies on its anterior surface within the Panda's reach.

@@ -40,7 +40,9 @@ LUJAN_SAMPLE_S = 1e-3
 """Sampling step of a parametric profile (s): the master's 1 ms step, so the FMU's linear
 interpolation error is below b (2 n pi / tau)^2 dt^2 / 8, 4e-8 m for b = 25 mm, n = 3, tau = 3 s."""
 PERIODIC_CLOSE_M = 1e-6
-"""A periodic table's last dz must equal its first within this (m): the cycle closes."""
+"""A periodic table's last dz must equal its first within this (m): the cycle closes. Assumption:
+1 µm, a thousandth of the camera's depth noise, so a closed cycle written with rounding passes
+and a cycle that jumps (the skin teleporting at each repeat) does not."""
 
 
 @dataclass(frozen=True)
