@@ -5,7 +5,7 @@
 ``path.csv`` (the planned path), ``surface.bin`` (the contact FMU's skin), ``motion.csv`` (its
 body-motion profile, when the scenario's is a table), ``params.json`` (the SimParams of the
 run), ``results.npz`` + ``results.json`` (recorder), ``record.npz`` (imaging's ScanRecord; a
-scan of the built-in phantom only, the one with an anatomy to image) and ``metrics.json``. ``name`` is a built-in scenario's name, a scenario file's
+scan over an anatomy only: the built-in phantom's or a scenario's label volume) and ``metrics.json``. ``name`` is a built-in scenario's name, a scenario file's
 path or a :class:`cosim.scenarios.Scenario` (cosim.scenarios.resolve_scenario); nothing here
 depends on which: the scenario's data (its surface, region, motion) says what is run.
 
@@ -358,7 +358,7 @@ def _metrics(prep: Prepared, result: RunResult, frame_dt: float) -> dict[str, An
     if sc.press:
         m.update(flat_press_metrics(t, data, Kz=params.impedance.Kc[2], k_t=params.contact.tissue_stiffness_N_per_m,
                                     delta_z=params.motion.delta_z_m, e=params.contact.registration_error_m))
-    elif sc.anatomy:   # imaging's record: only a surface with the built-in anatomy under it has images
+    elif sc.anatomy:   # imaging's record: only a surface with an anatomy under it has images
         step = max(1, int(round(frame_dt / (t[1] - t[0])))) if len(t) > 1 else 1
         write_scan_record(Path(prep.ssp).parent, {k: v[::step] for k, v in data.items()}, t[::step],
                           params.tool.T_F_U, params.contact.n_face_samples,

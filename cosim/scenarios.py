@@ -33,6 +33,14 @@ File format (every key checked; one error per mistake, naming the file's line)::
     face_width_mm = 38.0            # giving both forms is an error
     [overrides]                     # any SimParams key, as --set takes
     "impedance.Kz" = 300.0
+    [anatomy]                       # optional: a label volume under the skin, for imaging
+    labels_nrrd = "labels.nrrd"     # NRRD, relative to this file (robust_core.scene.label_volume)
+    units = "mm"                    # of its space (default: its header's space units, else mm)
+    origin_B_m = [0.45, -0.05, 0.0] # its placement (default: the mesh's; zeros for other surfaces)
+    rpy_deg = [0.0, 0.0, 0.0]
+    [anatomy.tissues]               # label value -> tissue (robust_core.scene.phantom.LABELS names);
+    "1" = "fat"                     # 0, if not given, is soft tissue
+    "2" = "muscle"
 
 A table profile (a CSV, or a Lujan model sampled) travels to the contact FMU as a motion file
 (robust_core.scene.body_motion); the sine is the FMU's built-in motion (contact.motion_*).
@@ -62,7 +70,8 @@ from robust_core.scene.phantom import SCAN_REGIONS, HeightField
 __all__ = ["Scenario", "SurfaceSpec", "BodyMotion", "World", "SCENARIOS", "BUILTIN_DIR", "ScenarioError",
            "resolve_scenario", "get_scenario", "load_scenario", "scenario_from_text", "scenario_world",
            "scenario_cloud", "builtin_path", "FLAT_TOP_Z_M", "FLAT_EXTENT_M", "flat_surface", "flat_pose",
-           "press_pose", "CAMERA_HEIGHT_M", "scenario_to_toml", "write_motion_variant", "scenario_digest"]
+           "press_pose", "CAMERA_HEIGHT_M", "scenario_to_toml", "write_motion_variant", "scenario_digest",
+           "AnatomySpec", "scenario_phantom"]
 
 BUILTIN_DIR = Path(__file__).with_name("scenario_files")
 """The built-in scenario files (package data)."""
@@ -110,6 +119,18 @@ class SurfaceSpec:
 
 
 @dataclass(frozen=True)
+class AnatomySpec:
+    """A label volume under the skin (robust_core.scene.label_volume)."""
+
+    labels_nrrd: str
+    """Absolute path of the NRRD file."""
+    tissues: tuple[tuple[int, str], ...]
+    units: str | None
+    origin_B_m: tuple[float, float, float]
+    rpy_deg: tuple[float, float, float]
+
+
+@dataclass(frozen=True)
 class BodyMotion:
     """A body motion that is a table (a CSV or a sampled model); the sine is overrides."""
 
@@ -132,6 +153,8 @@ class Scenario:
     press_xy_B_m: tuple[float, float] | None = None
     """(x, y) in B (m) of a press: one pose, held."""
     motion: BodyMotion | None = None
+    anatomy_spec: AnatomySpec | None = None
+    """A label volume under the skin; None: the built-in phantom's anatomy or none."""
     source: str = ""
     """What :func:`resolve_scenario` takes to find this scenario again: a built-in's name, or
     the absolute path of its file."""
@@ -169,13 +192,15 @@ class Scenario:
 
     @property
     def anatomy(self) -> bool:
-        """The surface has the built-in phantom's anatomy under it (imaging can run)."""
-        return self.surface_spec.kind == "builtin"
+        """The surface has an anatomy under it (imaging can run): the built-in phantom's, or a
+        label volume's."""
+        return self.surface_spec.kind == "builtin" or self.anatomy_spec is not None
 
 
 # -- reading ---------------------------------------------------------------------------------------
 _TOP = {"name", "description", "stop", "duration_s", "stop_delay_s", "surface", "region", "body_motion", "probe",
-        "overrides"}
+        "overrides", "anatomy"}
+_ANATOMY = {"labels_nrrd", "units", "origin_B_m", "rpy_deg", "tissues"}
 _SURFACE = {"mesh": {"mesh", "units", "origin_B_m", "rpy_deg", "grid_mm"}, "builtin": {"builtin"},
             "plane_z_m": {"plane_z_m", "extent_B_m"}}
 _MOTION = {"sine": {"model", "amplitude_m", "period_s", "phase_rad"},
@@ -249,6 +274,7 @@ def scenario_from_text(text: str, name: str = "<scenario>", *, base_dir: str | o
     corners, press = _read_region(table("region"), surface, err)
     motion, motion_over = _read_motion(table("body_motion"), base, err)
     overrides = _read_overrides(table("overrides"), err)
+    anatomy = _read_anatomy(table("anatomy"), surface, base, err)
     probe = table("probe")
     for k, v in probe.items():
         if k not in _PROBE:
@@ -289,7 +315,7 @@ def scenario_from_text(text: str, name: str = "<scenario>", *, base_dir: str | o
     if errors:
         raise ScenarioError(errors)
     return Scenario(sc_name, description, surface, tuple(overrides.items()), float(duration), stop == "path-done",
-                    float(delay), corners, press, motion, source, name)
+                    float(delay), corners, press, motion, anatomy, source, name)
 
 
 def _read_surface(s: dict, base: Path, err) -> SurfaceSpec:
@@ -371,6 +397,53 @@ def _read_region(r: dict, surface: SurfaceSpec, err):
         err(("region", "corners_B_m"), f"must be four [x, y] corners (m), got {v!r}")
         return None, None
     return tuple((float(a), float(b)) for a, b in v), None
+
+
+def _read_anatomy(a: dict, surface: SurfaceSpec, base: Path, err) -> AnatomySpec | None:
+    from robust_core.scene.phantom import LABELS
+
+    if not a:
+        return None
+    for k in a:
+        if k not in _ANATOMY:
+            err(("anatomy", k), f"unknown key; known: {', '.join(sorted(_ANATOMY))}")
+    if surface.kind == "builtin":
+        err(("anatomy",), "a builtin surface has the built-in anatomy; a label volume needs a mesh or a plane")
+    f = a.get("labels_nrrd")
+    path = ""
+    if not (isinstance(f, str) and f):
+        err(("anatomy", "labels_nrrd") if "labels_nrrd" in a else ("anatomy",), "labels_nrrd = \"FILE.nrrd\" is required")
+    else:
+        q = (base / f).resolve()
+        if not q.is_file():
+            err(("anatomy", "labels_nrrd"), f"label volume {q} does not exist")
+        path = str(q)
+    units = a.get("units")
+    if units is not None and units not in ("mm", "m"):
+        err(("anatomy", "units"), f"must be \"mm\" or \"m\", got {units!r}")
+    mesh = surface.kind == "mesh"
+    origin = a.get("origin_B_m", list(surface.origin_B_m) if mesh else [0.0, 0.0, 0.0])
+    if not _vec(origin, 3):
+        err(("anatomy", "origin_B_m"), f"must be [x, y, z] (m), got {origin!r}")
+        origin = [0.0, 0.0, 0.0]
+    rpy = a.get("rpy_deg", list(surface.rpy_deg) if mesh else [0.0, 0.0, 0.0])
+    if not _vec(rpy, 3):
+        err(("anatomy", "rpy_deg"), f"must be [roll, pitch, yaw] (deg), got {rpy!r}")
+        rpy = [0.0, 0.0, 0.0]
+    tissues = []
+    t = a.get("tissues", {})
+    if not (isinstance(t, dict) and t):
+        err(("anatomy", "tissues") if "tissues" in a else ("anatomy",), "an [anatomy.tissues] table (label value -> "
+                                                                         "tissue) is required")
+    else:
+        for k, name in t.items():
+            if not (k.isdigit() and 0 <= int(k) <= 65535):
+                err(("anatomy", "tissues", k), "label values are whole numbers 0..65535")
+            elif name not in LABELS:
+                err(("anatomy", "tissues", k), f"unknown tissue {name!r}; known: {', '.join(LABELS)}")
+            else:
+                tissues.append((int(k), name))
+    return AnatomySpec(path, tuple(tissues), units, tuple(map(float, origin)), tuple(map(float, rpy)))
 
 
 def _read_motion(m: dict, base: Path, err) -> tuple[BodyMotion | None, dict[str, Any]]:
@@ -499,9 +572,12 @@ def scenario_digest(sc: Scenario) -> str:
     h.update(json.dumps([sc.name, sc.description, repr(sc.surface_spec), sc.overrides, sc.duration_s, sc.until_done,
                          sc.stop_delay_s, sc.corners_xy_B_m, sc.press_xy_B_m,
                          None if t is None else [t.t_s, t.dz_m, t.periodic]], default=repr).encode())
-    if sc.surface_spec.kind == "mesh":
-        with open(sc.surface_spec.mesh, "rb") as f:
-            for chunk in iter(lambda: f.read(1 << 20), b""):
+    h.update(repr(sc.anatomy_spec).encode())
+    files = ([sc.surface_spec.mesh] if sc.surface_spec.kind == "mesh" else []) + \
+        ([sc.anatomy_spec.labels_nrrd] if sc.anatomy_spec is not None else [])
+    for name in files:
+        with open(name, "rb") as f:
+            for chunk in iter(lambda f=f: f.read(1 << 20), b""):
                 h.update(chunk)
     return h.hexdigest()
 
@@ -654,7 +730,26 @@ def scenario_world(sc: Scenario) -> World:
         limits = np.column_stack([xy, np.asarray(surface.height(xy[:, 0], xy[:, 1]), dtype=float)])
     _check_reach(sc, limits)
     # the built-in phantom: its one default capture covers all its regions
-    return World(surface, contact, limits, None, None if sc.anatomy else _capture_pose(limits), dev)
+    capture = None if sc.surface_spec.kind == "builtin" else _capture_pose(limits)
+    return World(surface, contact, limits, None, capture, dev)
+
+
+@functools.lru_cache(maxsize=4)
+def scenario_phantom(sc: Scenario):
+    """The phantom imaging uses for ``sc``: the built-in one for a built-in surface, a
+    :class:`robust_core.scene.label_volume.LabelVolumePhantom` for a label volume under the
+    scenario's skin; None when the scenario has no anatomy."""
+    if sc.surface_spec.kind == "builtin":
+        from robust_core.scene.phantom import default_phantom
+
+        return default_phantom()
+    if sc.anatomy_spec is None:
+        return None
+    from robust_core.scene.label_volume import LabelVolumePhantom, load_label_volume
+
+    a = sc.anatomy_spec
+    vol = load_label_volume(a.labels_nrrd, dict(a.tissues), units=a.units, origin_B_m=a.origin_B_m, rpy_deg=a.rpy_deg)
+    return LabelVolumePhantom(scenario_world(sc).surface, vol)
 
 
 def scenario_cloud(sc: Scenario, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
@@ -709,6 +804,11 @@ def scenario_to_toml(sc: Scenario, profile_csv: str | None = None) -> str:
     if sc.overrides:
         out.append("[overrides]")
         out += [f"{v(k)} = {v(x)}" for k, x in sc.overrides]
+    a = sc.anatomy_spec
+    if a is not None:
+        out += ["[anatomy]", f"labels_nrrd = {v(a.labels_nrrd)}"] + ([f"units = {v(a.units)}"] if a.units else []) + \
+            [f"origin_B_m = {v(a.origin_B_m)}", f"rpy_deg = {v(a.rpy_deg)}", "[anatomy.tissues]"] + \
+            [f"{v(str(k))} = {v(n)}" for k, n in a.tissues]
     return "\n".join(out) + "\n"
 
 

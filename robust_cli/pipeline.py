@@ -134,7 +134,7 @@ def run_pipeline(out_dir: str | Path, scenario: str = "static-neck", *, setting:
     scan_params = {"scenario": scenario, "scenario_sha256": scenario_digest(sc), "values": values, "fmus": fmu_sha}
     stages = [_Stage("scan", lambda: run_scenario(scenario, out, values, progress=True), scan_params),
               _Stage("path picture", lambda: path_picture(out, ply=ply), {"ply": ply}, ("scan",))]
-    if sc.anatomy:   # images need the built-in phantom's anatomy under the surface
+    if sc.anatomy:   # images need an anatomy under the surface (built-in or a label volume)
         stages.append(_Stage("reconstruction", lambda: reconstruct_run(out, setting, ply=ply, progress=True,
                                                                        workers=os.cpu_count() or 1),
                              {"setting": setting, "ply": ply}, ("scan",)))

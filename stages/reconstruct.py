@@ -57,13 +57,37 @@ def _camera_seed(rf: RunFolder) -> int:
         return 0
 
 
-def _surface_for(rec, phantom, us_points, camera_seed: int = 0):
+def _run_scenario(rf: RunFolder):
+    """The scenario of the scan in this folder when it has a label-volume anatomy (metrics.json's
+    ``scenario_source``, cosim.scenarios), else None: the record's phantom is the anatomy."""
+    from cosim.scenarios import resolve_scenario
+
+    try:
+        source = json.loads(rf.metrics.read_text()).get("scenario_source")
+    except (OSError, ValueError, AttributeError):
+        return None
+    if not source:
+        return None
+    sc = resolve_scenario(source)
+    return sc if sc.anatomy_spec is not None else None
+
+
+def _surface_for(rec, phantom, us_points, camera_seed: int = 0, scenario=None):
     """Skin cloud for Fig. 5(c): the camera capture the path was planned on (camera.noise_seed)
-    for the default phantom, cropped to the US data's footprint + 20 mm; a height-field sampling
-    for the gelatin block."""
+    for the default phantom or a scenario's own surface, cropped to the US data's footprint +
+    20 mm; a height-field sampling for the gelatin block."""
     lo = us_points[:, :2].min(axis=0) - 0.02
     hi = us_points[:, :2].max(axis=0) + 0.02
-    if rec.phantom == "default":
+    if scenario is not None:
+        from cosim.scenarios import scenario_cloud
+
+        pts, _ = scenario_cloud(scenario, seed=camera_seed)
+        keep = np.all((pts[:, :2] >= lo) & (pts[:, :2] <= hi), axis=1)
+        if keep.any():
+            from robust_core.scene.camera import _SKIN_RGB
+
+            return pts[keep], np.tile(_SKIN_RGB.astype(np.uint8), (int(keep.sum()), 1)), "camera"
+    elif rec.phantom == "default":
         from robust_core.scene.camera import default_capture
 
         cap = default_capture(seed=camera_seed)   # cached per process and seed
@@ -169,7 +193,7 @@ def _clouds_and_pictures(rf, rec, phantom, image, imgs, zc, labs, seg, vol, clou
     if ply:
         write_us_cloud(rf.us_cloud, pts, val)
     if len(pts):
-        sp, sc, source = _surface_for(rec, phantom, pts, _camera_seed(rf))
+        sp, sc, source = _surface_for(rec, phantom, pts, _camera_seed(rf), _run_scenario(rf))
     else:
         sp, sc, source = np.zeros((0, 3)), np.zeros((0, 3), np.uint8), "none"
     if ply:
@@ -272,7 +296,13 @@ def reconstruct_run(run_dir: str | os.PathLike, setting: str = "setting1", spaci
     for n in names:
         get_settings(n)
     rec = ScanRecord.load(out)
-    phantom = phantom_by_name(rec.phantom)
+    scenario = _run_scenario(rf)   # a scan over a user's label volume images that anatomy
+    if scenario is not None:
+        from cosim.scenarios import scenario_phantom
+
+        phantom = scenario_phantom(scenario)
+    else:
+        phantom = phantom_by_name(rec.phantom)
     t_start = time.perf_counter()
 
     def step(msg: str) -> None:
