@@ -209,3 +209,35 @@ def test_a_motion_variant_reads_back_as_its_base_with_the_profile(tmp_path):
     merged = SimParams().with_values(sc.values)
     assert merged.contact.motion_amplitude_m == 0.0 and merged.impedance.Kc == KC_MOVING
     assert merged.motion.delta_z_m == DELTA_Z_MOVING_M
+
+
+def test_the_my_torso_example_resolves_with_its_generated_mesh_and_anatomy(tmp_path):
+    """examples/my_torso: the scenario, its breathing CSV and the files make_torso.py writes,
+    copied to a temporary folder; the mesh's height field against the script's own skin formula."""
+    import shutil
+    import sys
+    from pathlib import Path
+
+    from cosim.scenarios import scenario_phantom, scenario_world
+    from robust_core.scene.phantom import LABELS
+
+    ex = Path(__file__).resolve().parents[1] / "examples" / "my_torso"
+    sys.path.insert(0, str(ex))
+    try:
+        import make_torso
+    finally:
+        sys.path.remove(str(ex))
+    for f in ("my_torso.toml", "breath.csv"):
+        shutil.copy(ex / f, tmp_path / f)
+    make_torso.write_torso(tmp_path / "torso.stl")
+    make_torso.write_labels(tmp_path / "torso_labels.nrrd")
+    sc = resolve_scenario(tmp_path / "my_torso.toml")
+    assert dict(sc.anatomy_spec.tissues) == make_torso.LABEL_TABLE and sc.motion.table.periodic
+    w = scenario_world(sc)
+    x = np.linspace(0.43, 0.46, 7)
+    y = np.full_like(x, -0.02)
+    exact = 0.03 + 1e-3 * make_torso.skin_height_mm((x - 0.50) * 1e3, (y + 0.05) * 1e3)
+    assert np.max(np.abs(w.contact.height(x, y) - exact)) < 1e-4 and w.deviation_m < 1e-4
+    ph = scenario_phantom(sc)
+    below = np.column_stack([x, y, exact - 0.004])     # 4 mm under the skin: fat (1.5-6 mm)
+    assert set(ph.labels(below).tolist()) == {LABELS["fat"]}
