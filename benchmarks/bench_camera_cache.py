@@ -53,7 +53,8 @@ def _mesh_case(tmp: Path):
 
     write_torso(tmp / "torso.stl")
     text = (ROOT / "examples" / "my_torso" / "my_torso.toml").read_text()
-    text = text.split("[body_motion]")[0] + "[probe]" + text.split("[probe]")[1]
+    # the surface and region only: the camera needs neither the breathing nor the anatomy
+    text = text.split("[body_motion]")[0] + "[probe]" + text.split("[probe]")[1].split("[anatomy]")[0]
     (tmp / "s.toml").write_text(text)
     sc = cs.resolve_scenario(tmp / "s.toml")
     w = cs.scenario_world(sc)
