@@ -2,10 +2,10 @@
 # 1000 instantiate / set parameters / initialise / doStep / FMU state round trip (get, serialise,
 # deserialise, set) / terminate / free cycles of every built FMU under valgrind
 # --leak-check=full, from the C driver benchmarks/fmu_driver.c.
-# PhantomContact and MotionGenerator load a real file every cycle (surface file, path CSV of
-# 150 poses, so the pose array grows by realloc) and also run their error path: a truncated
-# surface file / a malformed CSV row after 120 good ones fails exitInitializationMode, then the
-# instance is freed. Prints valgrind's leak and error summary
+# PhantomContact and MotionGenerator load a real file every cycle (surface file and a 3000-row
+# motion profile, path CSV of 150 poses, so the pose array grows by realloc) and also run their
+# error path: a truncated surface file / a motion profile whose time goes back at row 2001 / a
+# malformed CSV row after 120 good ones fails exitInitializationMode, then the instance is freed. Prints valgrind's leak and error summary
 # per run; exits 1 if any run leaks or errs.
 #   benchmarks/valgrind_fmus.sh [CYCLES]      (default 1000)
 set -euo pipefail
@@ -30,6 +30,15 @@ from robust_core.scene.phantom import HeightField, write_surface_file
 write_surface_file(sys.argv[1], HeightField(-0.2, -0.2, 0.01, 0.01, np.full((41, 41), 0.05)))
 data = open(sys.argv[1], "rb").read()
 open(sys.argv[1] + ".truncated", "wb").write(data[:-8])
+PYEOF
+# A body-motion profile (3000 rows, periodic) and one whose time goes back at row 2001.
+"$PY" - "$TMP/motion.csv" <<'PYEOF'
+import sys
+from robust_core.scene.body_motion import lujan_table, write_motion_file
+write_motion_file(sys.argv[1], lujan_table(-0.01, 2, 3.0))
+rows = open(sys.argv[1]).read().splitlines()
+rows[2002] = "0.5,0.0"
+open(sys.argv[1] + ".backwards", "w").write("\n".join(rows) + "\n")
 PYEOF
 # A path of reachable poses near the ready posture (1 mm apart along y_B), and a broken copy.
 "$PY" - "$TMP/path.csv" <<'PYEOF'
@@ -68,8 +77,10 @@ for fmu in "${FMUS[@]}"; do
   guid="$("$PY" -c 'import sys; from fmpy import read_model_description as r; print(r(sys.argv[1]).guid)' "$fmu")"
   so="$dir/binaries/linux64/$name.so"
   if [ "$name" = PhantomContact ]; then
-    run "$name" "$so" "$guid" cycles "S:0=$TMP/flat.hf"
+    motion_vr="$("$PY" -c 'import sys; from fmpy import read_model_description as r; print(next(v.valueReference for v in r(sys.argv[1]).modelVariables if v.name == "motion_file"))' "$fmu")"
+    run "$name" "$so" "$guid" cycles "S:0=$TMP/flat.hf" "S:$motion_vr=$TMP/motion.csv"
     run "$name (bad surface file)" "$so" "$guid" failinit "S:0=$TMP/flat.hf.truncated"
+    run "$name (motion time going back)" "$so" "$guid" failinit "S:0=$TMP/flat.hf" "S:$motion_vr=$TMP/motion.csv.backwards"
   elif [ "$name" = MotionGenerator ]; then
     run "$name" "$so" "$guid" cycles "S:0=$TMP/path.csv"
     run "$name (malformed path row)" "$so" "$guid" failinit "S:0=$TMP/path.csv.malformed"
