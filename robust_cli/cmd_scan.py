@@ -1,5 +1,5 @@
 """``robust scan``: co-simulate a scenario: one of the paper's scan experiments (Figs. 8-9), the
-flat press, or a scenario file of the user's (cosim/scenarios.py has the format).
+flat press, or a scenario file of the user's (cosim/scenario_file.py has the format).
 
 ``robust scan --list`` lists the built-in scenarios; ``robust scan --scenario NAME|FILE --out DIR
 [--set KEY=VALUE ...] [--h MS] [--duration S]`` runs one and writes DIR/metrics.json (and the

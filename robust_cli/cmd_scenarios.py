@@ -2,7 +2,7 @@
 
 ``robust scenarios list`` prints each built-in's name, surface and description; ``robust scenarios
 show NAME`` prints its TOML, which ``robust scan --scenario FILE`` accepts unchanged once saved
-(cosim/scenarios.py documents the format). ``show`` also takes a scenario file's path: it is
+(cosim/scenario_file.py documents the format). ``show`` also takes a scenario file's path: it is
 checked and printed, so a user file can be validated without running it.
 """
 
