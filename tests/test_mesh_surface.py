@@ -77,3 +77,20 @@ def test_a_coarse_grid_beyond_the_deviation_bound_is_refused():
     m = _grid_mesh(ridge, -0.025, 0.025, -0.05, 0.05, n=201)
     with pytest.raises(UserError, match=r"deviates from the mesh by .* more than 0.1 mm"):
         mesh_height_field(m, (-0.015, -0.02), (0.015, 0.02), 0.005, 0.005)
+
+
+@pytest.mark.parametrize("ext", ["stl", "ply", "obj"])
+def test_stl_ply_and_obj_give_the_same_skin(tmp_path, ext):
+    cap = lambda x, y: 100.0 + 0.2 * x - 0.1 * y + 0.002 * x * y   # mm
+    _grid_mesh(cap, -50, 50, -50, 50, n=21).export(tmp_path / f"m.{ext}")
+    hf = mesh_height_field(load_mesh(tmp_path / f"m.{ext}", "mm"), (-0.03, -0.03), (0.03, 0.03), 0.01, 0.001)
+    x, y = np.meshgrid(np.linspace(-0.03, 0.03, 13), np.linspace(-0.03, 0.03, 13))
+    # at the mesh's own vertices (5 mm apart) the height is the formula's
+    assert np.allclose(hf.height(x, y), 1e-3 * cap(x * 1e3, y * 1e3), atol=2e-6)
+
+
+def test_a_mesh_in_m_declared_as_mm_is_named(tmp_path):
+    box = trimesh.creation.box((0.3, 0.2, 0.1))
+    box.export(tmp_path / "m.stl")
+    with pytest.raises(UserError, match=r"spans 0.3 mm in mm; is it in m"):
+        load_mesh(tmp_path / "m.stl", "mm")
