@@ -98,8 +98,8 @@ P_READY = (0.3068905856748122, 0.0, 0.4252822047705315)
 QUAT_READY = (0.0, 0.8660253629350738, 0.5000000707531689, 0.0)
 
 
-_GEOMETRY = ("p", "quat", "surface_file", "n_samples", "face_width", "face_thickness", "e_reg", "amp", "period",
-             "phase", "time")
+_GEOMETRY = ("p", "quat", "surface_file", "motion_file", "n_samples", "face_width", "face_thickness", "e_reg", "amp",
+             "period", "phase", "time")
 """PhantomContact's knowns of the face's geometry on the skin at startTime (initial unknowns)."""
 _FK = ("q0",)
 """The knowns of a pose at rest at q0 (the tool's geometry is compiled in)."""
@@ -147,7 +147,7 @@ def _local_variables() -> dict[str, tuple[list[Variable], list[Variable]]]:
             Variable("contact_last", Int, "output", "discrete", "last touching column, -1 if none", start=-1,
                      depends_on=("p", "quat"), initial_depends_on=_GEOMETRY),
             Variable("surface_offset", R, "output", "continuous", "vertical displacement of the body",
-                     unit="m", depends_on=(), initial_depends_on=("amp", "period", "phase", "time")),
+                     unit="m", depends_on=(), initial_depends_on=("motion_file", "amp", "period", "phase", "time")),
             Variable("F_normal", R, "output", "continuous", "contact force pushing the probe back along "
                      "-z_U", unit="N"),
         ]),

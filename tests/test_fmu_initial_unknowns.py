@@ -67,6 +67,13 @@ def _path(path, dx=0.0):
     return str(path)
 
 
+def _motion(tmp_path) -> str:
+    """A body-motion profile that lifts the skin 2 mm by START_S (the built-in sine's amplitude is off)."""
+    from robust_core.scene.body_motion import MotionTable, write_motion_file
+
+    return str(write_motion_file(tmp_path / "motion.csv", MotionTable((0.0, 1.0), (0.0, 0.01), False)))
+
+
 def _base(name, tmp_path) -> tuple[dict, dict]:
     """(base values of the knowns that differ from their starts, perturbed values of those a
     generic step would not move: strings, quantised or thresholded ones)."""
@@ -75,7 +82,8 @@ def _base(name, tmp_path) -> tuple[dict, dict]:
                 "v[1]": 0.01, "v[2]": 0.005, "v[3]": -0.003, "w[1]": 0.05, "w[2]": 0.03, "w[3]": 0.02,
                 "amp": 0.004, "phase": 0.3, "period": 2.0, "e_reg": 0.0005,
                 **{f"quat[{i + 1}]": x for i, x in enumerate(_tilted(0.2, 0.1))}}
-        steps = {"surface_file": _skin(tmp_path / "skin2.bin", shift=0.001), "p[1]": 0.013, "p[2]": 0.0,
+        steps = {"surface_file": _skin(tmp_path / "skin2.bin", shift=0.001), "motion_file": _motion(tmp_path),
+                 "p[1]": 0.013, "p[2]": 0.0,
                  "p[3]": CONTACT_Z_M - 0.0005, "face_width": 0.05, "face_thickness": 0.03, "e_reg": 0.0015,
                  "amp": 0.005, "phase": 0.5, "period": 3.0}
         return base, steps

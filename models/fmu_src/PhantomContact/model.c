@@ -402,6 +402,8 @@ fmi2Status model_before_get(ModelInstance *inst, const VariableInfo *v) {
            4.2.4, FMI 3.0 2.3.3); exitInitializationMode loads the surface again */
         fmi2Status s = load_surface(inst);
         if (s != fmi2OK) return s;
+        s = load_motion(inst); /* the body's offset at startTime follows its profile */
+        if (s != fmi2OK) return s;
         D->initialized = D->dirty = true;
     }
     if (D->initialized && D->dirty) return compute(inst, model_time(inst));
@@ -410,7 +412,8 @@ fmi2Status model_before_get(ModelInstance *inst, const VariableInfo *v) {
 
 void model_after_set(ModelInstance *inst, const VariableInfo *v) {
     if (v->causality != C_OUTPUT) D->dirty = true; /* an input, or a tunable parameter (k, c, mu) */
-    if (v->vr == vr_surface_file && inst->state != StepComplete) D->initialized = false; /* reload */
+    if ((v->vr == vr_surface_file || v->vr == vr_motion_file) && inst->state != StepComplete)
+        D->initialized = false; /* reload */
 }
 
 /* ---- life cycle ----------------------------------------------------------------------- */
