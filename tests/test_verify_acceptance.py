@@ -202,3 +202,50 @@ def test_a_failure_of_the_tool_itself_is_exit_4_with_its_traceback_in_the_folder
     assert code == 4 and v is None
     assert err[-1].startswith("robust verify: error: the tool failed: RuntimeError: the verdict writer broke")
     assert "Traceback" in (out / "error.txt").read_text() and not any("Traceback" in e for e in err)
+
+
+USER_PLANE = """name = "user-plane"
+description = "a user's plane, lower than the built-in flat press's"
+stop = "duration"
+duration_s = 6.0
+[surface]
+plane_z_m = 0.09
+extent_B_m = [[0.35, 0.65], [-0.20, 0.10]]
+[region]
+press_B_m = [0.50, -0.05]
+[overrides]
+"impedance.Kc" = [3000.0, 3000.0, 200.0, 150.0, 10.0, 150.0]
+"motion.delta_z_m" = 0.040
+"""
+
+
+def test_a_spec_on_a_user_scenario_file_runs_locally_and_on_a_dask_scheduler(tmp_path):
+    # the scenario is a file beside the spec (a relative path is the spec's folder's), run by the
+    # workers from its absolute path; the same rho locally and on a Dask cluster
+    import distributed
+
+    (tmp_path / "plane.toml").write_text(USER_PLANE)
+    text = """scenario = "plane.toml"
+samples = 2
+[parameters."contact.tissue_stiffness_N_per_m"]
+distribution = "uniform"
+low = 400.0
+high = 1200.0
+[requirements.late]
+stl = "always[5.0:6.0] (F_true <= 9.0)"
+quantifier = "worst-case"
+[falsification]
+budget = 2
+"""
+    code, local, _ = _verify(tmp_path, text)
+    assert local["scenario"] == str((tmp_path / "plane.toml").resolve())
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True,
+                                  dashboard_address=None, host="127.0.0.1") as cluster:
+        code2, remote, _ = _verify(tmp_path, text, "--scheduler", cluster.scheduler_address, name="dask.toml")
+    a, b = local["requirements"]["late"], remote["requirements"]["late"]
+    assert code == code2 == 0 and a["verdict"] == b["verdict"] == "holds"
+    for key in ("rho_nominal", "worst_rho", "falsification_min_rho"):
+        assert a[key] == b[key], key
+    # the late force is the series springs' steady force F = Kz k dz / (Kz + k) at the nominal stiffness
+    k = local["nominal"]["contact.tissue_stiffness_N_per_m"]
+    assert a["rho_nominal"] == pytest.approx(9.0 - expected_flat_force(200.0, k, 0.04, 0.0), abs=0.05)

@@ -110,10 +110,14 @@ def fmu_checksums() -> dict[str, str]:
 
 
 def cache_key(spec) -> str:
-    """The key of a verdict: spec content, the options that change it, code version, FMU checksums."""
+    """The key of a verdict: spec content, the options that change it, code version, FMU checksums
+    and the scenario's content."""
+    from cosim.scenarios import resolve_scenario, scenario_digest
+
     opts = {"samples": spec.samples, "sequential": spec.sequential, "max_samples": spec.max_samples,
             "seed": spec.seed, "budget": spec.falsification_budget, "sobol_n": spec.sobol_n,
-            "code": code_version(), "fmus": fmu_checksums()}
+            "code": code_version(), "fmus": fmu_checksums(),
+            "scenario": scenario_digest(resolve_scenario(spec.scenario))}  # a file can change under its path
     return hashlib.sha256((spec.sha256 + json.dumps(opts, sort_keys=True)).encode()).hexdigest()[:16]
 
 

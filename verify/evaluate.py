@@ -45,12 +45,11 @@ class Sample:
 
 
 def analysis_region(scenario: str) -> str:
-    """The surface whose first pose the analysis requirements are evaluated at (the flat press has
-    no scan surface of the phantom: the neck, the analysis's default pose)."""
-    from cosim.scenarios import get_scenario
+    """The built-in region whose first pose the analysis requirements are evaluated at (the
+    scenario's own for a built-in surface; the neck, the analysis's default pose, otherwise)."""
+    from cosim.scenarios import resolve_scenario
 
-    surface = get_scenario(scenario).surface
-    return "neck" if surface == "flat" else surface
+    return resolve_scenario(scenario).analysis_region
 
 
 def rho_file(requirements: tuple[tuple[str, str, str], ...]) -> str:

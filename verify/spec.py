@@ -2,7 +2,8 @@
 
 Form (every key but ``scenario`` and one requirement optional; SI units as the keys say)::
 
-    scenario = "moving-chest"          # robust scan --list
+    scenario = "moving-chest"          # a built-in (robust scenarios list) or a scenario file,
+                                       #   relative to this file's folder
     samples = 200                      # Monte Carlo samples N > 0 (default 100), or "auto" (sequential)
     max_samples = 2000                 # with samples = "auto": the most it may draw (default 1000)
     seed = 0                           # seed of the samples and of the optimiser
@@ -209,7 +210,7 @@ def spec_from_text(text: str, name: str = "<spec>") -> Spec:
         if k not in _TOP:
             c.err((k,), f"unknown key; known: {', '.join(sorted(_TOP))}")
     top = _top_level(c)
-    fixed, base, flat = _fixed(c, top["scenario"])
+    fixed, base, flat = _fixed(c, top["scenario_obj"])
     params, nominal = _parameters(c, fixed, base, flat)
     reqs = _requirements(c, top, flat)
     names = list(doc.get("requirements", {}) if isinstance(doc.get("requirements"), dict) else {})
@@ -284,23 +285,22 @@ class _Checker:
 
 
 def _top_level(c: _Checker) -> dict[str, Any]:
-    from cosim.scenarios import SCENARIOS
-
     doc = c.doc
-    scenario = doc.get("scenario")
+    scenario, sc = doc.get("scenario"), None
     if scenario is None:
-        c.err((), "missing key 'scenario' (robust scan --list)")
-    elif scenario not in SCENARIOS:
-        c.err(("scenario",), f"unknown scenario {scenario!r}; known: {', '.join(SCENARIOS)}")
-        scenario = None
+        c.err((), "missing key 'scenario' (robust scenarios list, or a scenario file)")
+    else:
+        sc = _scenario(c, scenario)
+        scenario = sc.source if sc is not None else None
     sequential = doc.get("samples") == "auto"
     samples = 0 if sequential else c.number(("samples",), doc.get("samples"), integer=True, default=100, minimum=1)
     max_samples = c.number(("max_samples",), doc.get("max_samples"), integer=True, default=1000, minimum=1)
     if "max_samples" in doc and not sequential:
         c.err(("max_samples",), 'is only read with samples = "auto" (sequential sampling)')
     duration = c.number(("duration_s",), doc.get("duration_s"), minimum=0, strict=True)
-    run_length = duration if duration is not None else (SCENARIOS[scenario].duration_s if scenario else None)
-    return {"scenario": scenario, "sequential": sequential, "samples": samples, "max_samples": max_samples,
+    run_length = duration if duration is not None else (sc.duration_s if sc is not None else None)
+    return {"scenario": scenario, "scenario_obj": sc, "sequential": sequential, "samples": samples,
+            "max_samples": max_samples,
             "seed": c.number(("seed",), doc.get("seed"), integer=True, default=0, minimum=0),
             "duration_s": None if duration is None else float(duration), "run_length_s": run_length,
             "threshold": c.fraction(("probability_threshold",), doc.get("probability_threshold"), 0.05),
@@ -309,10 +309,25 @@ def _top_level(c: _Checker) -> dict[str, Any]:
             "workers": c.number(("workers",), doc.get("workers"), integer=True, default=2, minimum=1)}
 
 
-def _fixed(c: _Checker, scenario: str | None):
-    """[set] checked against SimParams; the defaults and the scenario's flat values."""
-    from cosim.scenarios import SCENARIOS
+def _scenario(c: _Checker, scenario):
+    """The spec's scenario: a built-in name, or a scenario file (a relative path is the spec file's
+    folder's); None after naming the problem."""
+    from cosim.scenarios import SCENARIOS, resolve_scenario
 
+    if not isinstance(scenario, str):
+        c.err(("scenario",), f"must be a built-in name or a scenario file's path, got {scenario!r}")
+        return None
+    here = Path(c.name).parent if c.name and not c.name.startswith("<") else Path(".")
+    target = scenario if scenario in SCENARIOS or Path(scenario).is_absolute() else str(here / scenario)
+    try:
+        return resolve_scenario(target)
+    except UserError as exc:
+        c.err(("scenario",), f"{exc} (built-ins: robust scenarios list)")
+        return None
+
+
+def _fixed(c: _Checker, sc):
+    """[set] checked against SimParams; the defaults and the scenario's flat values."""
     fixed = c.doc.get("set", {})
     if not isinstance(fixed, dict):
         c.err(("set",), "must be a table of KEY = VALUE")
@@ -324,7 +339,7 @@ def _fixed(c: _Checker, scenario: str | None):
         except UserError as exc:
             c.err(("set", k), str(exc))
     try:
-        start = SimParams().with_values({**(SCENARIOS[scenario].values if scenario else {}), **fixed})
+        start = SimParams().with_values({**(sc.values if sc is not None else {}), **fixed})
     except UserError:
         start = None
     return fixed, base, (start.flat() if start is not None else {})
