@@ -249,3 +249,56 @@ budget = 2
     # the late force is the series springs' steady force F = Kz k dz / (Kz + k) at the nominal stiffness
     k = local["nominal"]["contact.tissue_stiffness_N_per_m"]
     assert a["rho_nominal"] == pytest.approx(9.0 - expected_flat_force(200.0, k, 0.04, 0.0), abs=0.05)
+
+
+BREATHING = """name = "breathing-plane"
+description = "a press on a plane moving 10 mm at a 2 s period"
+stop = "duration"
+duration_s = 6.0
+[surface]
+plane_z_m = 0.10
+[region]
+press_B_m = [0.50, -0.05]
+[body_motion]
+model = "sine"
+amplitude_m = 0.010
+period_s = 2.0
+[overrides]
+"motion.delta_z_m" = 0.040
+"""
+
+
+def test_a_motion_search_finds_a_profile_that_violates_a_band_the_sine_of_the_same_bounds_keeps(tmp_path):
+    # the sine (10 mm, 2 s) keeps the late true force in [3.5, 9] N (measured 4.29..7.75 N); a profile
+    # within the same bounds, |dz| <= 10 mm and |d dz/dt| <= 2 pi A / T = 31.4 mm/s, reverses at full
+    # rate, and the impedance loop's lag makes the force dip below 3.5 N (a full-rate triangle: 1.1 N)
+    import math
+
+    (tmp_path / "breathing.toml").write_text(BREATHING)
+    rate = 2 * math.pi * 0.010 / 2.0
+    text = f"""scenario = "breathing.toml"
+samples = 1
+[requirements.band]
+stl = "always[2.0:6.0] (F_true >= 3.5 and F_true <= 9.0)"
+quantifier = "worst-case"
+[motion_search]
+control_points = 13
+max_abs_m = 0.010
+max_rate_m_per_s = {rate!r}
+budget = 8
+"""
+    code, v, out = _verify(tmp_path, text)
+    r = v["requirements"]["band"]
+    assert r["rho_nominal"] > 0 and r["n_violations"] == 0  # the sine itself holds
+    m = r["motion_search"]
+    assert m["falsified"] and m["min_rho"] < 0 and code == 1 and r["verdict"] == "violated"
+    dz, t = m["knots_dz_m"], m["knots_t_s"]
+    assert max(map(abs, dz)) <= 0.010 * (1 + 1e-9)
+    assert max(abs(b - a) / (tb - ta) for a, b, ta, tb in zip(dz, dz[1:], t, t[1:])) <= rate * (1 + 1e-9)
+    # the counterexample replays with robust scan: the same violation
+    assert main(["scan", "--scenario", m["scenario_file"], "--out", str(tmp_path / "replay"), "--no-progress"]) == 0
+    from verify.signals import load_trace
+    from verify.stl import parse_stl, robustness
+
+    rho = robustness(parse_stl("always[2.0:6.0] (F_true >= 3.5 and F_true <= 9.0)"), load_trace(tmp_path / "replay"))
+    assert rho == pytest.approx(m["min_rho"], abs=1e-9)

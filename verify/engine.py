@@ -141,8 +141,9 @@ class _Verification:
         self.synthesis: dict[str, Any] | None = None
 
     # -- evaluation ---------------------------------------------------------------------------
-    def evaluate(self, points: list[dict[str, Any]], folder: Path, keep: bool = False) -> list[Sample]:
-        samples = self.ev(points, folder, keep)
+    def evaluate(self, points: list[dict[str, Any]], folder: Path, keep: bool = False,
+                 scenario: str | None = None) -> list[Sample]:
+        samples = self.ev(points, folder, keep) if scenario is None else self.ev(points, folder, keep, scenario=scenario)
         for s in samples:
             self.seen[str(s.dir) if s.dir is not None else id(s)] = s
         return samples
@@ -165,6 +166,8 @@ class _Verification:
             self.timed("sobol_s", self._sobol)
         if spec.synthesis:
             self.timed("synthesis_s", self._synthesis)
+        if spec.motion_search:
+            self.timed("motion_search_s", self._motion_search)
         self._decide()
         self.timings["total_s"] = time.perf_counter() - t_start
         return self._write()
@@ -334,6 +337,27 @@ class _Verification:
                             + (", ".join(f"[{_g(i['inner'][0])}, {_g(i['inner'][1])}]" for i in res.intervals)
                                or "no value searched"))
 
+    def _motion_search(self) -> None:
+        from .motion import falsify_motion
+
+        spec, cfg = self.spec, self.spec.motion_search
+        for n in cfg["requirements"]:
+            evaluate = lambda pts, folder, keep=True, scenario=None: self.evaluate(pts, folder, keep, scenario)
+            r = falsify_motion(evaluate, spec.scenario, n, self.out / "motion_search" / n,
+                               duration_s=cfg["duration_s"], control_points=cfg["control_points"],
+                               max_abs_m=cfg["max_abs_m"], max_rate_m_per_s=cfg["max_rate_m_per_s"],
+                               budget=cfg["budget"], optimizer=cfg["optimizer"], seed=spec.seed,
+                               batch=getattr(self.ev, "workers", 2), point=spec.nominal)
+            entry = {"n_evaluations": r.n_evaluations, "min_rho": r.min_rho, "falsified": r.falsified,
+                     "scenario_file": r.scenario_file, "knots_t_s": r.knots_t_s, "knots_dz_m": r.knots_dz_m,
+                     "bounds": {k: cfg[k] for k in ("control_points", "max_abs_m", "max_rate_m_per_s")},
+                     "replay": f"robust scan --scenario {r.scenario_file} --out DIR" if r.scenario_file else None}
+            self.reqs[n]["motion_search"] = entry
+            if r.falsified:
+                self.reqs[n]["counterexamples"].append(r.scenario_file)
+            _say(self.progress, f"{n}: motion search {'FOUND' if r.falsified else 'found no'} violation; smallest "
+                                f"rho {_g(r.min_rho)} in {r.n_evaluations} runs")
+
     # -- verdicts -----------------------------------------------------------------------------
     def _decide(self) -> None:
         spec = self.spec
@@ -344,7 +368,8 @@ class _Verification:
                 found = len(r["counterexamples"])
                 searched = (n in spec.falsify and spec.falsification_budget > 0) or not spec.parameters
                 what = f"nominal, {len(self.samples)} Monte Carlo samples" + (
-                    f", falsification of {r['falsification']['n_evaluations']} runs" if "falsification" in r else "")
+                    f", falsification of {r['falsification']['n_evaluations']} runs" if "falsification" in r else "") + (
+                    f", a motion search of {r['motion_search']['n_evaluations']} runs" if "motion_search" in r else "")
                 d = decide_worst_case(found, searched, what, (mc.p_lower, mc.p_upper))
             else:
                 d = mc

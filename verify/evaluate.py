@@ -141,13 +141,16 @@ class CosimEvaluator:
     def __exit__(self, *exc) -> None:
         self.close()
 
-    def __call__(self, points: list[dict[str, Any]], folder: Path, keep_traces: bool = False) -> list[Sample]:
+    def __call__(self, points: list[dict[str, Any]], folder: Path, keep_traces: bool = False,
+                 scenario: str | None = None) -> list[Sample]:
+        """One Sample per point; ``scenario``: another scenario file than the spec's (a body-motion
+        candidate of verify.motion)."""
         from cosim.sweep import run_points
 
         spec = self.spec
         reqs = tuple((r.name, r.kind, r.text) for r in spec.requirements.values())
         post = functools.partial(evaluate_point, requirements=reqs, region=self.region, keep_traces=keep_traces)
-        res = run_points(spec.scenario, points, folder, workers=self.workers, scheduler=self.scheduler,
+        res = run_points(scenario or spec.scenario, points, folder, workers=self.workers, scheduler=self.scheduler,
                          fixed=spec.fixed, duration_s=spec.duration_s, progress=self.progress, post_point=post,
                          done_file=rho_file(reqs), manifest={"verify_spec": spec.path}, pool=self._ensure_pool())
         self.n_run += res.n_run

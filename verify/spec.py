@@ -60,6 +60,13 @@ Form (every key but ``scenario`` and one requirement optional; SI units as the k
     refine = 3                         #   holds/not-holds boundary (default 3 halvings)
     samples = 100                      # Monte Carlo samples per value (default: the spec's)
 
+    [motion_search]                    # falsification over the body's motion (verify.motion):
+    requirements = ["force_band"]      #   a piecewise-linear profile through control_points knots,
+    control_points = 13                #   |dz| <= max_abs_m, |d dz/dt| <= max_rate_m_per_s
+    max_abs_m = 0.010
+    max_rate_m_per_s = 0.031
+    budget = 20
+
     [sensitivity]
     sobol_n = 64                       # Sobol base N (power of 2; 0: off, the default);
                                        # costs N (D + 2) co-simulations for D parameters
@@ -165,6 +172,8 @@ class Spec:
     """requirements, samples_per_level, conditional_probability, max_levels (empty: off)."""
     synthesis: dict[str, Any] = field(default_factory=dict)
     """parameter, low, high, requirement, points, refine, samples (empty: off)."""
+    motion_search: dict[str, Any] = field(default_factory=dict)
+    """requirements, control_points, max_abs_m, max_rate_m_per_s, budget, optimizer (empty: off)."""
 
     @property
     def aleatory(self) -> list[Parameter]:
@@ -179,13 +188,14 @@ _BROKEN = {"NGOpt", "NelderMead", "Powell", "Cobyla", "SQP", "MetaModel"}
 
 _TOP = {"scenario", "samples", "max_samples", "seed", "duration_s", "probability_threshold", "confidence",
         "sample_failures", "workers", "set", "parameters", "requirements", "falsification", "sensitivity",
-        "rare_event", "synthesis"}
+        "rare_event", "synthesis", "motion_search"}
 _REQ = {"stl", "analysis", "description", "quantifier", "probability_threshold", "confidence"}
 _FALS = {"budget", "optimizer", "stop_at_violation", "requirements", "restarts", "max_wall_s",
          "seed_from_montecarlo"}
 _SENS = {"sobol_n"}
 _RARE = {"requirements", "samples_per_level", "conditional_probability", "max_levels"}
 _SYNTH = {"parameter", "low", "high", "requirement", "points", "refine", "samples"}
+_MOTION = {"requirements", "control_points", "max_abs_m", "max_rate_m_per_s", "budget", "optimizer"}
 MAX_EPISTEMIC_CORNERS = 16
 """At most 2^4 corners of the epistemic box are run (each a whole Monte Carlo)."""
 
@@ -223,6 +233,7 @@ def spec_from_text(text: str, name: str = "<spec>") -> Spec:
         c.err(("sensitivity", "sobol_n"), "Sobol indices need at least one [parameters.\"KEY\"]")
     rare = _rare_event(c, names, params)
     synth = _synthesis(c, names, base, fixed, top)
+    motion = _motion_search(c, names, top)
     n_epi = sum(p.epistemic for p in params)
     if 2 ** n_epi > MAX_EPISTEMIC_CORNERS:
         c.err(("parameters",), f"{n_epi} epistemic parameters make {2 ** n_epi} corners, above the limit of "
@@ -237,7 +248,7 @@ def spec_from_text(text: str, name: str = "<spec>") -> Spec:
                 stop_at_violation=fals["stop"], falsify=tuple(fals["which"]), sobol_n=sobol_n, nominal=nominal,
                 confidence=top["confidence"], sequential=top["sequential"], max_samples=top["max_samples"],
                 sample_failures=top["failures"], restarts=fals["restarts"], max_wall_s=fals["max_wall_s"],
-                seed_from_montecarlo=fals["seed_mc"], rare_event=rare, synthesis=synth)
+                seed_from_montecarlo=fals["seed_mc"], rare_event=rare, synthesis=synth, motion_search=motion)
 
 
 class _Checker:
@@ -504,6 +515,30 @@ def _rare_event(c: _Checker, names: list[str], params: list[Parameter]) -> dict[
                                           default=1000, minimum=10),
             "conditional_probability": cond,
             "max_levels": c.number(p + ("max_levels",), t.get("max_levels"), integer=True, default=8, minimum=1)}
+
+
+def _motion_search(c: _Checker, names: list[str], top) -> dict[str, Any]:
+    if "motion_search" not in c.doc:
+        return {}
+    t = _table(c.doc, "motion_search", _MOTION, c.err)
+    p = ("motion_search",)
+    which = t.get("requirements", names)
+    if not isinstance(which, list) or not which or any(w not in names for w in which):
+        c.err(p + ("requirements",), f"must list requirement names of this file ({', '.join(names)}), got {which!r}")
+    for k in ("max_abs_m", "max_rate_m_per_s"):
+        if k not in t:
+            c.err(p, f"needs {k}, a bound of the motion signal (|dz| in m, |d dz/dt| in m/s)")
+    optimizer = t.get("optimizer", DEFAULT_OPTIMIZER)
+    if optimizer not in OPTIMIZERS:
+        c.err(p + ("optimizer",), f"unknown optimizer {optimizer!r}; known: {', '.join(OPTIMIZERS)}")
+    return {"requirements": list(which) if isinstance(which, list) else [],
+            "control_points": c.number(p + ("control_points",), t.get("control_points"), integer=True, default=9,
+                                       minimum=2),
+            "max_abs_m": c.number(p + ("max_abs_m",), t.get("max_abs_m"), minimum=0, strict=True),
+            "max_rate_m_per_s": c.number(p + ("max_rate_m_per_s",), t.get("max_rate_m_per_s"), minimum=0,
+                                         strict=True),
+            "budget": c.number(p + ("budget",), t.get("budget"), integer=True, default=20, minimum=1),
+            "optimizer": optimizer, "duration_s": top["run_length_s"]}
 
 
 def _synthesis(c: _Checker, names: list[str], base, fixed, top) -> dict[str, Any]:
