@@ -9,7 +9,7 @@ from .options import add_set_option, parse_sets
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--scenario", required=True, help="scenario name (robust scan --list)")
+    p.add_argument("--scenario", required=True, help="a built-in scenario (robust scenarios list) or a scenario file")
     p.add_argument("--param", action="append", default=[], metavar="KEY=START:STOP:N",
                    help="a swept parameter (dotted key of the parameter set, SI units as its name "
                         "says), N values from START to STOP; or KEY=V1,V2,...; repeatable")
