@@ -32,9 +32,11 @@ from typing import Any
 
 import numpy as np
 
+from robust_core.params import PANDA_REFLEX_FORCE_N
+
 from .recorder import force_in_U, probe_poses
 
-__all__ = ["safety_warnings", "scan_metrics", "scan_window_start", "scan_force_samples", "normal_forces", "tangent_tracking_error", "flat_press_metrics", "expected_flat_force",
+__all__ = ["safety_warnings", "classified_warnings", "WARNING_KINDS", "scan_metrics", "scan_window_start", "scan_force_samples", "normal_forces", "tangent_tracking_error", "flat_press_metrics", "expected_flat_force",
            "DEFINITIONS"]
 
 DEFINITIONS = {
@@ -152,22 +154,47 @@ def scan_metrics(t: np.ndarray, data: dict[str, np.ndarray], path_T: np.ndarray,
     return out
 
 
-def safety_warnings(m: dict[str, Any], max_force_N: float, *, path_must_complete: bool) -> list[str]:
-    """The ``warnings`` of metrics.json: one sentence per problem of the run (empty when all is
-    well): a normal force above ``max_force_N`` (params.SafetyParams; the Panda's reflex would
-    have stopped the real scan), no contact in the scanning window, a path not completed by the
-    end of the run (``path_must_complete``: scenarios that end when the path is done)."""
+WARNING_KINDS = {
+    "reflex": "the normal force exceeded safety.max_force_N and the Panda's collision reflex threshold "
+              "(params.PANDA_REFLEX_FORCE_N): the real robot would have stopped the scan",
+    "force-limit": "the normal force exceeded safety.max_force_N, a limit set below the Panda's reflex threshold",
+    "contact-loss": "the probe never touched the surface during the scanning window",
+    "path-incomplete": "a scenario that ends when its path is done ended before the last pose",
+}
+"""The machine-readable kind of each warning sentence (metrics.json ``warning_kinds``, one per
+entry of ``warnings``, same order); tools count these, people read the sentences."""
+
+
+def classified_warnings(m: dict[str, Any], max_force_N: float, *, path_must_complete: bool) -> list[tuple[str, str]]:
+    """(kind, sentence) per problem of the run (empty when all is well), kinds of WARNING_KINDS:
+    a normal force above ``max_force_N`` (params.SafetyParams), ``reflex`` if it is above the
+    Panda's reflex threshold too, else ``force-limit``; no contact in the scanning window; a path
+    not completed by the end of the run (``path_must_complete``: scenarios that end when the path
+    is done; a fixed-duration run that ends first is not a problem of the run)."""
     out = []
     peaks = [v for v in (m.get("max_force_N"), m.get("true_max_force_N")) if v is not None and np.isfinite(v)]
     if peaks and max(peaks) > max_force_N:
-        out.append(f"force above the limit: the normal force reached {max(peaks):.1f} N, above "
-                   f"safety.max_force_N = {max_force_N:g} N (the Panda's collision reflex would stop the scan)")
+        peak = max(peaks)
+        if peak > PANDA_REFLEX_FORCE_N:
+            out.append(("reflex", f"force above the limit: the normal force reached {peak:.1f} N, above "
+                                  f"safety.max_force_N = {max_force_N:g} N (the Panda's collision reflex would "
+                                  "stop the scan)"))
+        else:
+            out.append(("force-limit", f"force above the limit: the normal force reached {peak:.1f} N, above "
+                                       f"safety.max_force_N = {max_force_N:g} N (below the Panda's "
+                                       f"{PANDA_REFLEX_FORCE_N:g} N collision reflex)"))
     if m.get("n_force_samples", 0) == 0:
-        out.append("no contact: the probe never touched the surface during the scanning window")
+        out.append(("contact-loss", "no contact: the probe never touched the surface during the scanning window"))
     if path_must_complete and not m.get("path_completed", False):
-        out.append(f"path not completed: {m.get('path_poses_reached', 0)} of {m.get('path_poses', 0)} poses "
-                   f"reached when the run ended at {m.get('sim_time_s', 0.0):.1f} s")
+        out.append(("path-incomplete", f"path not completed: {m.get('path_poses_reached', 0)} of "
+                                       f"{m.get('path_poses', 0)} poses reached when the run ended at "
+                                       f"{m.get('sim_time_s', 0.0):.1f} s"))
     return out
+
+
+def safety_warnings(m: dict[str, Any], max_force_N: float, *, path_must_complete: bool) -> list[str]:
+    """The ``warnings`` of metrics.json: the sentences of :func:`classified_warnings`."""
+    return [text for _, text in classified_warnings(m, max_force_N, path_must_complete=path_must_complete)]
 
 
 def expected_flat_force(Kz: float, k_t: float, delta_z: float, e: float) -> float:

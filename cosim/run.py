@@ -12,7 +12,8 @@ scan's files are replaced as a set, never mixed with this one's. If the run fail
 failure raises :class:`cosim.master.CosimError`, an interruption KeyboardInterrupt) the
 earlier scan's files are moved into ``out_dir/previous/``, the partial results of this run take
 their place and ``out_dir/error.txt`` says what failed, so nothing of an earlier run looks
-current. ``metrics.json`` carries ``warnings`` (cosim.metrics.safety_warnings).
+current. ``metrics.json`` carries ``warnings`` and, one per sentence, ``warning_kinds``
+(cosim.metrics.classified_warnings).
 """
 
 from __future__ import annotations
@@ -44,7 +45,7 @@ from robust_core.io.run_folder import (
 from robust_core.params import SimParams
 
 from .master import CosimError, Master, MasterOptions, RunResult
-from .metrics import flat_press_metrics, safety_warnings, scan_metrics
+from .metrics import classified_warnings, flat_press_metrics, scan_metrics
 from .recorder import save_results, write_scan_record
 from .scenarios import Scenario, flat_pose, flat_surface, get_scenario
 from .system import COMPONENTS, component_parameters, read_system, sha256, write_ssp
@@ -352,5 +353,7 @@ def _metrics(prep: Prepared, result: RunResult, frame_dt: float) -> dict[str, An
         write_scan_record(Path(prep.ssp).parent, {k: v[::step] for k, v in data.items()}, t[::step],
                           params.tool.T_F_U, params.contact.n_face_samples,
                           registration_error_m=params.contact.registration_error_m)
-    m["warnings"] = safety_warnings(m, params.safety.max_force_N, path_must_complete=sc.until_done)
+    found = classified_warnings(m, params.safety.max_force_N, path_must_complete=sc.until_done)
+    m["warnings"] = [text for _, text in found]
+    m["warning_kinds"] = [kind for kind, _ in found]  # one per sentence (cosim.metrics.WARNING_KINDS)
     return m

@@ -56,6 +56,8 @@ class PipelineResult:
     report_pdf: Path | None = None
     warnings: list[str] = field(default_factory=list)
     """The scan's safety warnings (metrics.json ``warnings``)."""
+    warning_kinds: list[str] = field(default_factory=list)
+    """One kind per warning (metrics.json ``warning_kinds``; cosim.metrics.WARNING_KINDS)."""
     skipped: list[str] = field(default_factory=list)
     """Stages not redone (``resume``: up to date)."""
 
@@ -242,7 +244,9 @@ def run_pipeline(out_dir: str | Path, scenario: str = "static-neck", *, setting:
     save(True)
     result.report_html, result.report_pdf = rf.report_html, rf.report_pdf
     if rf.metrics.is_file():
-        result.warnings = list(json.loads(rf.metrics.read_text()).get("warnings") or [])
+        m = json.loads(rf.metrics.read_text())
+        result.warnings = list(m.get("warnings") or [])
+        result.warning_kinds = list(m.get("warning_kinds") or [])
     note(f"done in {time.perf_counter() - t0:.1f} s: {result.report_html}")
     return result
 
