@@ -26,6 +26,11 @@ def render_pdf(doc: Document) -> bytes:
     from reportlab.platypus import Table as RLTable
 
     styles = getSampleStyleSheet()
+    regular, bold = _fonts()
+    for st in styles.byName.values():
+        if not hasattr(st, "fontName"):
+            continue  # list styles take their paragraphs' font
+        st.fontName = bold if "Bold" in st.fontName or st.name.startswith(("Heading", "Title")) else regular
     cell = styles["BodyText"].clone("cell", fontSize=7.5, leading=9)
     small = styles["BodyText"].clone("small", fontSize=6, leading=7.2)
     caption = styles["BodyText"].clone("caption", fontSize=8, leading=10, textColor=colors.grey)
@@ -76,6 +81,25 @@ def render_pdf(doc: Document) -> bytes:
     finally:
         rl_config.useA85 = a85
     return buf.getvalue()
+
+
+def _fonts() -> tuple[str, str]:
+    """DejaVu Sans (regular, bold), the TTF matplotlib ships in mpl-data, registered once: the
+    PDF's 14 standard fonts have no ρ, ζ, ∞ or ≤ (WinAnsi encoding), which the reports write."""
+    from pathlib import Path
+
+    import matplotlib
+    from reportlab.pdfbase import pdfmetrics
+    from reportlab.pdfbase.ttfonts import TTFont
+
+    names = ("DejaVuSans", "DejaVuSans-Bold")
+    registered = pdfmetrics.getRegisteredFontNames()
+    folder = Path(matplotlib.get_data_path()) / "fonts" / "ttf"
+    for name in names:
+        if name not in registered:
+            pdfmetrics.registerFont(TTFont(name, str(folder / f"{name}.ttf")))
+    pdfmetrics.registerFontFamily(names[0], normal=names[0], bold=names[1], italic=names[0], boldItalic=names[1])
+    return names
 
 
 def _column_widths(table: Table, width: float) -> list[float]:
