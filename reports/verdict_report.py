@@ -1,127 +1,258 @@
-"""The verdict report of ``robust verify``: one table first (requirement, ρ nominal, P(violation)
-[95 % CI], worst ρ, most sensitive parameter), then the spec, the per-requirement details, the
-ρ distributions of the Monte Carlo samples and the Sobol indices. Reads DIR/verdict.json (and
-DIR/montecarlo/rho.csv) only."""
+"""The verdict report of ``robust verify``, built from its output folder.
+
+First screen: the verdict table (requirement, verdict, ρ nominal, P(violation) with its interval,
+worst ρ, most sensitive parameter) and the warnings the runs raised (verdict.json ``warnings``,
+kind -> number of samples; counted here from the Monte Carlo points' metrics.json when an older
+verdict.json has none). Then per requirement: the signal over time with its bounds and ρ(t)
+beneath for the nominal run, the worst Monte Carlo sample and the counterexample (their trace
+folders ``nominal/``, ``worst/<req>/``, the falsification's trace), the distribution of ρ
+(``montecarlo/rho.csv``), the Sobol indices with their intervals and the replay command of each
+counterexample. A stage whose output is missing is named in the report; the rest still renders.
+Fields of verdict.json are read with ``.get``: folders of older versions render too.
+"""
 
 from __future__ import annotations
 
 import csv
 import json
+import math
 import os
 from pathlib import Path
+from typing import Any
 
-from .document import Document, Paragraph, Table, figure_from_matplotlib
+from . import fmt
+from .document import Document, Paragraph, Section, Table
 from .html import write_html
 from .pdf import write_pdf
 from .provenance import provenance_table
+from .verdict_figures import rho_histogram, sobol_figure, trace_figure
+from .verdict_traces import local_path, requirement_trace
+from .warnings_summary import count_sample_warnings, warnings_paragraphs
 
-__all__ = ["verdict_document", "write_verdict_report", "verdict_table"]
-
-
-def _g(x, unit: str = "") -> str:
-    if x is None:
-        return "n/a"
-    if isinstance(x, bool):
-        return "yes" if x else "no"
-    if isinstance(x, float):
-        return f"{x:.4g}" + (f" {unit}" if unit else "")
-    return str(x)
+__all__ = ["verdict_document", "write_verdict_report", "verdict_table", "requirement_verdict", "replay_command"]
 
 
-def _p(r: dict) -> str:
+def requirement_verdict(r: dict[str, Any]) -> str:
+    """"holds", "violated" or "inconclusive": the engine's ``verdict``, else from ``holds``."""
+    v = r.get("verdict")
+    if v in ("holds", "violated", "inconclusive"):
+        return v
+    return "holds" if r.get("holds") else "violated"
+
+
+def _worst(r: dict[str, Any]) -> float | None:
+    fals = r.get("falsification") or {}
+    vals = [fmt.as_number(x) for x in (r.get("worst_rho"), fals.get("min_rho"), r.get("falsification_min_rho"))]
+    vals = [x for x in vals if x is not None and not math.isnan(x)]
+    return min(vals) if vals else None
+
+
+def _p_cell(r: dict[str, Any], confidence: Any) -> str:
     if r.get("p_violation") is None:
-        return "n/a"
-    return f"{r['p_violation']:.3g} [{r['ci_low']:.3g}, {r['ci_high']:.3g}]"
+        return "not run"
+    text = fmt.prob_interval(r["p_violation"], r.get("ci_low"), r.get("ci_high"))
+    if r.get("p_upper") is not None:
+        conf = fmt.as_number(r.get("confidence", confidence))
+        level = f"{100 * conf:.0f} % " if conf is not None else ""
+        text += f"; {level}one-sided: ≥ {fmt.prob(r.get('p_lower'))}, ≤ {fmt.prob(r['p_upper'])}"
+    return text
 
 
-def verdict_table(verdict: dict) -> Table:
+def verdict_table(verdict: dict[str, Any]) -> Table:
     """The leading table: one row per requirement."""
     rows = []
-    for name, r in verdict["requirements"].items():
-        fals = r.get("falsification") or {}
-        worst = [v for v in (r.get("worst_rho"), fals.get("min_rho")) if v is not None]
-        rows.append([name, "holds" if r["holds"] else "VIOLATED", _g(r["rho_nominal"], r["unit"]), _p(r),
-                     _g(min(worst) if worst else None, r["unit"]), r.get("most_sensitive") or "n/a"])
-    return Table(["requirement", "verdict", "ρ nominal", "P(violation) [95 % CI]", "worst ρ found",
-                  "most sensitive parameter"], rows,
-                 f"P(violation): {verdict['samples']} Monte Carlo samples, exact Clopper-Pearson interval; "
-                 f"a requirement holds if ρ nominal >= 0 and the upper bound <= {verdict['probability_threshold']}; "
-                 "worst ρ: the smaller of the Monte Carlo worst and the falsification's minimum; most sensitive: "
-                 "largest total Sobol index")
+    for name, r in (verdict.get("requirements") or {}).items():
+        unit = r.get("unit", "")
+        v = requirement_verdict(r)
+        cell = v.upper() if v == "violated" else v
+        if v == "inconclusive" and r.get("samples_needed"):
+            cell += f" (about {r['samples_needed']} samples would decide)"
+        rows.append([name, cell, r.get("quantifier") or "probabilistic", fmt.quantity(r.get("rho_nominal"), unit),
+                     _p_cell(r, verdict.get("confidence")), fmt.quantity(_worst(r), unit),
+                     r.get("most_sensitive") or "none"])
+    conf = fmt.as_number(verdict.get("confidence")) or 0.95
+    return Table(["requirement", "verdict", "quantifier", "ρ nominal", f"P(violation) [{100 * conf:.0f} % CI]",
+                  "worst ρ found", "most sensitive parameter"], rows,
+                 f"P(violation): {verdict.get('samples', 'no data')} Monte Carlo samples, "
+                 f"{verdict.get('interval', 'Clopper-Pearson')} interval; threshold "
+                 f"{fmt.prob(verdict.get('probability_threshold'))}; worst ρ: the smaller of the Monte Carlo "
+                 "worst and the falsification's minimum; most sensitive: largest total Sobol index; "
+                 "lengths in mm")
 
 
-def _rho_figure(out: Path, verdict: dict):
+def replay_command(params_file: str, out_dir: str) -> str:
+    return f"robust scan --params {params_file} --out {out_dir}"
+
+
+def _missing(section: Section, what: str, where: str) -> None:
+    section.add(Paragraph(f"MISSING: {what} ({where} not found in this folder); the rest of the report is "
+                          "unaffected."))
+
+
+def _rho_table(out: Path) -> list[dict[str, str]] | None:
     path = out / "montecarlo" / "rho.csv"
     if not path.is_file():
         return None
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     with open(path, newline="") as f:
-        rows = list(csv.DictReader(f))
-    names = list(verdict["requirements"])
-    fig, axes = plt.subplots(1, len(names), figsize=(3.2 * len(names), 2.8), squeeze=False)
-    for ax, n in zip(axes[0], names):
-        vals = [float(r[f"rho_{n}"]) for r in rows if r.get(f"rho_{n}") not in (None, "")]
-        vals = [v for v in vals if abs(v) != float("inf")]
-        if vals:
-            ax.hist(vals, bins=min(30, max(5, len(vals) // 5)), color="tab:blue")
-        ax.axvline(0.0, color="tab:red", lw=1)
-        ax.set_title(n, fontsize=9)
-        ax.set_xlabel(f"ρ ({verdict['requirements'][n]['unit']})", fontsize=8)
-    fig.tight_layout()
-    return figure_from_matplotlib(fig, "ρ over the Monte Carlo samples (left of the red line: violated)")
+        return list(csv.DictReader(f))
+
+
+def _traces(out: Path, v: dict[str, Any], name: str, r: dict[str, Any]) -> list[tuple[str, str | None, str]]:
+    """(label, recorded trace path, where it should be) of the runs to plot."""
+    fals = r.get("falsification") or {}
+    runs = [("nominal run", v.get("nominal_trace"), "nominal/"),
+            ("worst Monte Carlo sample", r.get("worst_trace"), f"worst/{name}/")]
+    if r.get("counterexample") or r.get("counterexamples") or fals.get("trace"):
+        runs.append(("counterexample (falsification)", fals.get("trace"), f"falsification/{name}/"))
+    return runs
+
+
+def _requirement_section(doc: Document, out: Path, v: dict[str, Any], name: str, r: dict[str, Any],
+                         rho_rows: list[dict[str, str]] | None) -> None:
+    unit = r.get("unit", "")
+    s = doc.section(f"Requirement {name}")
+    verdict = requirement_verdict(r)
+    s.add(Paragraph(f"{r.get('kind', 'stl')}: {r.get('formula', 'no formula')}"
+                    + (f" — {r['description']}" if r.get("description") else "")))
+    n_v, n = r.get("n_violations"), r.get("n_samples")
+    s.add(Paragraph(f"Verdict: {verdict}. ρ nominal {fmt.quantity(r.get('rho_nominal'), unit)}; "
+                    f"P(violation) {_p_cell(r, v.get('confidence'))}"
+                    + (f" ({n_v} of {n} samples violated, {r.get('n_failed', 0)} failed)" if n is not None else "")
+                    + f"; worst ρ found {fmt.quantity(_worst(r), unit)}."))
+    if r.get("kind", "stl") == "stl":
+        _trace_block(s, out, v, name, r)
+    else:
+        s.add(Paragraph("An analysis requirement: evaluated on the loop analysis at each sample's parameters "
+                        "(no signal over time)."))
+    _distribution_block(s, out, name, r, rho_rows, v)
+    _sobol_block(s, name, r, v)
+    _replay_block(s, out, name, r)
+
+
+def _trace_block(s: Section, out: Path, v: dict[str, Any], name: str, r: dict[str, Any]) -> None:
+    runs = []
+    for label, recorded, where in _traces(out, v, name, r):
+        folder = local_path(out, recorded)
+        if folder is None:
+            _missing(s, f"the trace of the {label}", where)
+            continue
+        try:
+            runs.append((label, requirement_trace(r["formula"], folder)))
+        except Exception as exc:  # a damaged trace is reported, the others still drawn
+            s.add(Paragraph(f"The trace of the {label} ({where}) could not be read: {exc}."))
+    if runs:
+        s.add(trace_figure(name, r["formula"], r.get("unit", ""), runs))
+
+
+def _distribution_block(s: Section, out: Path, name: str, r: dict[str, Any], rows, v: dict[str, Any]) -> None:
+    if not v.get("samples"):
+        s.add(Paragraph("Monte Carlo: not run (samples = 0)."))
+        return
+    if rows is None:
+        _missing(s, "the Monte Carlo samples' ρ", "montecarlo/rho.csv")
+        return
+    key = f"rho_{name}"
+    finite, n_inf, n_failed = [], 0, 0
+    for row in rows:
+        x = fmt.as_number(row.get(key))
+        if x is None or math.isnan(x):
+            n_failed += 1
+        elif math.isinf(x):
+            n_inf += 1
+        else:
+            finite.append(x)
+    s.add(rho_histogram(name, finite, r.get("unit", ""), r.get("rho_nominal"), n_inf, n_failed))
+
+
+def _sobol_block(s: Section, name: str, r: dict[str, Any], v: dict[str, Any]) -> None:
+    total = r.get("sobol_total")
+    if not total:
+        if (v.get("sensitivity") or {}).get("sobol_n"):
+            s.add(Paragraph("Sobol indices: not computed for this requirement."))
+        return
+    fig = sobol_figure(name, r)
+    if fig:
+        s.add(fig)
+    first, fc, tc = r.get("sobol_first") or {}, r.get("sobol_first_conf") or {}, r.get("sobol_total_conf") or {}
+    unresolved = set(r.get("sobol_unresolved") or [])
+    rows = [[k, f"{fmt.sig(first.get(k), 2)} ± {fmt.sig(fc.get(k), 2)}",
+             f"{fmt.sig(total.get(k), 2)} ± {fmt.sig(tc.get(k), 2)}", "yes" if k in unresolved else "no"]
+            for k in total]
+    sens = v.get("sensitivity") or {}
+    s.add(Table(["parameter", "first order S1 ± 95 %", "total ST ± 95 %", "unresolved"], rows,
+                f"SALib Saltelli design, base N = {sens.get('sobol_n', 'no data')} "
+                f"({sens.get('cost_runs', 'no data')} runs); unresolved: the interval is too wide to rank "
+                "the parameter (more samples needed)"))
+
+
+def _replay_block(s: Section, out: Path, name: str, r: dict[str, Any]) -> None:
+    cexs = list(r.get("counterexamples") or ([r["counterexample"]] if r.get("counterexample") else []))
+    rows = [["counterexample", c, replay_command(c, f"out/replay_{name}_cex{i}")] for i, c in enumerate(cexs)]
+    for i, w in enumerate(r.get("worst_params_files") or []):
+        rows.append([f"worst Monte Carlo sample {i + 1}", w, replay_command(w, f"out/replay_{name}_worst{i}")])
+    if rows:
+        s.add(Table(["run", "parameter file", "replay command"], rows,
+                    "each parameter file replays its run bit for bit"))
+    elif (r.get("falsification") or {}).get("n_evaluations"):
+        s.add(Paragraph(f"No counterexample: the falsification found none in "
+                        f"{r['falsification']['n_evaluations']} runs."))
+
+
+def _spec_section(doc: Document, v: dict[str, Any]) -> None:
+    spec = doc.section("Specification")
+    duration = v.get("duration_s")
+    spec.add(Paragraph(f"Scenario {v.get('scenario', 'no data')}"
+                       + (f", run length {fmt.seconds(duration)}" if duration else "")
+                       + f"; seed {v.get('seed', 'no data')}; spec sha256 {str(v.get('spec_sha256', ''))[:16]}…"))
+    if v.get("fixed"):
+        spec.add(Paragraph("Fixed: " + ", ".join(f"{k} = {fmt.cell(val)}" for k, val in v["fixed"].items())))
+    params = v.get("parameters") or []
+    if params:
+        base = ("key", "distribution", "low", "high", "nominal")
+        spec.add(Table(["parameter", "distribution", "low", "high", "shape", "nominal"],
+                       [[p.get("key"), p.get("distribution"), fmt.cell(p.get("low")), fmt.cell(p.get("high")),
+                         ", ".join(f"{k} = {fmt.cell(p[k])}" for k in p if k not in base) or "none",
+                         fmt.cell(p.get("nominal"))] for p in params],
+                       "uncertain parameters (SI units as the keys say)"))
 
 
 def verdict_document(out_dir: str | os.PathLike) -> Document:
     out = Path(out_dir)
-    v = json.loads((out / "verdict.json").read_text())
-    doc = Document(f"RobUSt-sim verification: {v['scenario']}",
-                   f"{Path(v['spec']).name} — {'every requirement holds' if v['holds'] else 'NOT every requirement holds'}")
+    path = out / "verdict.json"
+    try:
+        v = json.loads(path.read_text())
+    except (OSError, ValueError) as exc:
+        doc = Document("RobUSt-sim verification", str(out.resolve()))
+        _missing(doc.section("Verdict"), f"the verdict ({exc.__class__.__name__})", "verdict.json")
+        return doc
+    reqs = v.get("requirements") or {}
+    n_hold = sum(requirement_verdict(r) == "holds" for r in reqs.values())
+    doc = Document(f"RobUSt-sim verification: {v.get('scenario', 'no data')}",
+                   f"{Path(str(v.get('spec', 'spec'))).name} — {n_hold} of {len(reqs)} requirements hold")
     s = doc.section("Verdict")
     s.add(verdict_table(v))
-    s.add(Paragraph(v["rule"] + "."))
-    spec = doc.section("Specification")
-    spec.add(Paragraph(f"Scenario {v['scenario']}" + (f", run length {v['duration_s']} s" if v["duration_s"] else "")
-                       + f"; seed {v['seed']}; spec sha256 {v['spec_sha256'][:16]}…"))
-    if v["fixed"]:
-        spec.add(Paragraph("Fixed: " + ", ".join(f"{k} = {val}" for k, val in v["fixed"].items())))
-    if v["parameters"]:
-        spec.add(Table(["parameter", "distribution", "low", "high", "shape", "nominal"],
-                       [[p["key"], p["distribution"], _g(p["low"]), _g(p["high"]),
-                         ", ".join(f"{k} = {_g(p[k])}" for k in p if k not in
-                                   ("key", "distribution", "low", "high", "nominal")) or "-", _g(p["nominal"])]
-                        for p in v["parameters"]], "uncertain parameters (SI units as the keys say)"))
-    det = doc.section("Requirements")
-    rows = []
-    for n, r in v["requirements"].items():
-        f = r.get("falsification") or {}
-        rows.append([n, f"{r['kind']}: {r['formula']}", _g(r.get("n_violations")), _g(r.get("n_failed")),
-                     (f"{'found' if f['falsified'] else 'none'}, min ρ {_g(f['min_rho'])} in {f['n_evaluations']} runs"
-                      if f else "not run"), r.get("counterexample") or "-"])
-    det.add(Table(["requirement", "formula", "violations", "failed runs", "falsification", "counterexample"], rows,
-                  "failed runs count as violations; counterexample: a parameter file `robust scan --params` replays"))
-    fig = _rho_figure(out, v)
-    if fig:
-        det.add(fig)
-    sob = [(n, r) for n, r in v["requirements"].items() if r.get("sobol_total")]
-    if sob:
-        sec = doc.section("Sensitivity (Sobol indices of ρ)")
-        keys = list(sob[0][1]["sobol_total"])
-        sec.add(Table(["requirement", *[f"{k} S1 / ST" for k in keys]],
-                      [[n, *[f"{_g(r['sobol_first'][k])} / {_g(r['sobol_total'][k])}" for k in keys]] for n, r in sob],
-                      f"SALib, Saltelli design, base N = {v['sensitivity']['sobol_n']} "
-                      f"({v['sensitivity']['cost_runs']} runs)"))
+    counts, source = v.get("warnings"), "verdict.json"
+    if counts is None:
+        counts, source = count_sample_warnings(out / "montecarlo" / "points"), "montecarlo/points/*/metrics.json"
+    for p in warnings_paragraphs(counts, v.get("samples"), source):
+        s.add(p)
+    if v.get("rule"):
+        s.add(Paragraph(f"Rule: {v['rule']}."))
+    if v.get("exit_code") is not None:
+        s.add(Paragraph(f"Exit code of robust verify: {v['exit_code']}."))
+    rho_rows = _rho_table(out)
+    for name, r in reqs.items():
+        _requirement_section(doc, out, v, name, r, rho_rows)
+    _spec_section(doc, v)
     prov = doc.section("Reproducibility")
-    prov.add(Paragraph("Timings (s): " + ", ".join(f"{k} {_g(t)}" for k, t in v["timings"].items())))
+    prov.add(Paragraph("Timings: " + (", ".join(f"{k} {fmt.sig(t)}" for k, t in (v.get("timings") or {}).items())
+                                      or "no data")))
     prov.add(provenance_table(None))
     return doc
 
 
 def write_verdict_report(out_dir: str | os.PathLike) -> tuple[Path, Path]:
-    """DIR/verdict.html and DIR/verdict.pdf from DIR/verdict.json."""
+    """DIR/verdict.html and DIR/verdict.pdf from the verify output folder DIR."""
     doc = verdict_document(out_dir)
     out = Path(out_dir)
     return write_html(doc, out / "verdict.html"), write_pdf(doc, out / "verdict.pdf")
