@@ -30,6 +30,10 @@ class Figure:
     caption: str
     width_frac: float = 1.0
     """Width as a fraction of the text width."""
+    axes: list[dict] = field(default_factory=list)
+    """What each plot area of the picture shows: ``{"x": label, "y": label, "image": bool}``
+    (and ``"z"`` for 3-D), taken from the matplotlib figure it was drawn from (colour bars
+    left out); empty for a picture embedded from a file."""
 
 
 Block = Paragraph | Table | Figure
@@ -63,5 +67,13 @@ def figure_from_matplotlib(fig, caption: str, width_frac: float = 1.0, dpi: int 
 
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=dpi, bbox_inches="tight")
+    axes = [_axes_of(ax) for ax in fig.axes if ax.get_visible() and not hasattr(ax, "_colorbar")]
     plt.close(fig)
-    return Figure(buf.getvalue(), caption, width_frac)
+    return Figure(buf.getvalue(), caption, width_frac, axes)
+
+
+def _axes_of(ax) -> dict:
+    out = {"x": ax.get_xlabel(), "y": ax.get_ylabel(), "image": bool(ax.images)}
+    if hasattr(ax, "get_zlabel"):
+        out["z"] = ax.get_zlabel()
+    return out

@@ -47,20 +47,24 @@ def force_figure(t_s: np.ndarray, force_z_N: np.ndarray, *, probe_z_m: np.ndarra
 
 
 def volume_slices_figure(volume: np.ndarray, spacing_mm: np.ndarray, caption: str) -> Figure:
-    """Three orthogonal slices through the centre of the reconstructed volume (axes i, j, k)."""
+    """Three orthogonal slices through the centre of the reconstructed volume (axes i, j, k of
+    the NRRD grid, lengths in mm from the grid's corner), one grey scale for all three."""
     plt = _plt()
     vol = np.asarray(volume, dtype=float)
     ci, cj, ck = (np.array(vol.shape) // 2)
-    fig, axes = plt.subplots(1, 3, figsize=(10, 3.4))
+    fig, axes = plt.subplots(1, 3, figsize=(11, 3.6))
     sx, sy, sz = (float(s) for s in spacing_mm)
-    for ax, img, ext, name in (
-        (axes[0], vol[ci, :, :].T, [0, vol.shape[1] * sy, 0, vol.shape[2] * sz], f"i = {ci}"),
-        (axes[1], vol[:, cj, :].T, [0, vol.shape[0] * sx, 0, vol.shape[2] * sz], f"j = {cj}"),
-        (axes[2], vol[:, :, ck].T, [0, vol.shape[0] * sx, 0, vol.shape[1] * sy], f"k = {ck}"),
+    vmax = float(np.nanmax(vol)) if vol.size and np.isfinite(vol).any() else 1.0
+    for ax, img, ext, name, xl, yl in (
+        (axes[0], vol[ci, :, :].T, [0, vol.shape[1] * sy, 0, vol.shape[2] * sz], f"i = {ci} (j-k plane)", "j", "k"),
+        (axes[1], vol[:, cj, :].T, [0, vol.shape[0] * sx, 0, vol.shape[2] * sz], f"j = {cj} (i-k plane)", "i", "k"),
+        (axes[2], vol[:, :, ck].T, [0, vol.shape[0] * sx, 0, vol.shape[1] * sy], f"k = {ck} (i-j plane)", "i", "j"),
     ):
-        ax.imshow(img, origin="lower", cmap="gray", extent=ext, aspect="equal")
-        ax.set_title(name)
-        ax.set_xlabel("mm")
+        im = ax.imshow(img, origin="lower", cmap="gray", extent=ext, aspect="equal", vmin=0, vmax=vmax)
+        ax.set_title(name, fontsize=9)
+        ax.set_xlabel(f"{xl} (mm)")
+        ax.set_ylabel(f"{yl} (mm)")
+    fig.colorbar(im, ax=list(axes), fraction=0.02, pad=0.02).set_label("voxel grey level", fontsize=8)
     return figure_from_matplotlib(fig, caption)
 
 

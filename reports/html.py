@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import base64
 import html
+import json
 import os
 from pathlib import Path
 
@@ -37,7 +38,8 @@ def _block(block) -> str:
     if isinstance(block, Figure):
         data = base64.b64encode(block.png).decode("ascii")
         width = f"{100 * block.width_frac:.0f}%"
-        return (f'<figure><img style="width:{width}" alt="{html.escape(block.caption)}" '
+        axes = html.escape(json.dumps(block.axes), quote=True)
+        return (f'<figure data-axes="{axes}"><img style="width:{width}" alt="{html.escape(block.caption)}" '
                 f'src="data:image/png;base64,{data}"><figcaption>{html.escape(block.caption)}'
                 f"</figcaption></figure>")
     raise TypeError(f"unknown report block {type(block).__name__}")

@@ -30,6 +30,7 @@ from robust_core.params import (
     SimParams,
 )
 
+from . import fmt
 from .document import Document, Figure, Paragraph, Table
 from .figures import force_figure, volume_slices_figure
 from .html import write_html
@@ -46,16 +47,15 @@ def _json(path: Path) -> dict[str, Any] | None:
         return None
 
 
-def _png(path: Path, caption: str, width: float = 1.0) -> Figure | None:
-    return Figure(path.read_bytes(), caption, width) if path.is_file() else None
+def _png(path: Path, caption: str, width: float = 1.0, drawn_by: str = "") -> Figure | None:
+    """A stage's own PNG; ``drawn_by``: the module that drew it with labelled matplotlib axes."""
+    if not path.is_file():
+        return None
+    return Figure(path.read_bytes(), caption, width, [{"drawn_by": drawn_by}] if drawn_by else [])
 
 
 def _f(v: Any, digits: int = 3) -> str:
-    if v is None:
-        return "n/a"
-    if isinstance(v, (float, int, np.floating)):
-        return f"{float(v):.{digits}g}"
-    return str(v)
+    return fmt.cell(v, digits)
 
 
 def _is_summary_value(v: Any) -> bool:
@@ -68,9 +68,7 @@ def _is_summary_value(v: Any) -> bool:
 
 
 def _cell(v: Any) -> str:
-    if isinstance(v, list):
-        return ", ".join(_f(x, 3) for x in v)
-    return _f(v, 4)
+    return fmt.cell(v, 3)
 
 
 KINDS = ("input", "calibrated", "predicted")
@@ -261,35 +259,62 @@ def _force_section(doc: Document, rf: RunFolder, scenario: str) -> None:
 def _scan_sections(doc: Document, rf: RunFolder, m: dict[str, Any], scenario: str) -> None:
     s = doc.section("Scan metrics")
     if m:
-        s.add(Table(["metric", "value"], [[k, _f(v, 5)] for k, v in m.items() if _is_summary_value(v)]))
+        s.add(Table(["metric", "value"], [[k, _f(v, 3)] for k, v in m.items() if _is_summary_value(v)]))
     else:
         s.add(Paragraph(f"The scan did not run (no {rf.metrics.name})."))
     _force_section(doc, rf, scenario)
 
     s = doc.section("Path over the camera cloud")
-    fig = _png(rf.path_png, "planned probe poses (Fig. 3) over the simulated camera cloud")
+    fig = _png(rf.path_png, "planned probe poses (Fig. 3) over the simulated camera cloud (mm, base frame B)",
+               drawn_by="reports.figures")
     s.add(fig or Paragraph(f"No path picture ({rf.path_png.name}) in this run."))
 
 
-def _imaging_section(doc: Document, rf: RunFolder) -> None:
+def _imaging_section(doc: Document, rf: RunFolder, params: SimParams) -> None:
+    from .frame_figures import Coupling, example_frame_files, frame_panels_figure, segmentation_figure, split_panels
+
     s = doc.section("Ultrasound images, volume and segmentation")
     seg = _json(rf.segmentation)
-    run = rf.root
-    images = sorted(rf.images_dir.glob("*.png"))[:4] + sorted(run.glob("example_*.png"))[:4]
-    for p in images[:4]:
-        s.add(Figure(p.read_bytes(), f"B-mode image {p.stem}", 0.45))
+    frames = example_frame_files(rf.images_dir)
+    rec = _record(rf)
+    image = params.image
+    for i, (k, path) in enumerate(frames):
+        panels = split_panels(path.read_bytes(), image)
+        t_s = float(rec.frame_t_s[k]) if rec is not None and k < rec.n_frames else None
+        coupling = Coupling(rec.column_contact(image.n_columns)[k] if rec is not None and k < rec.n_frames else None)
+        if panels is None:
+            s.add(Paragraph(f"Frame {k} ({path.name}) is not the documented four-panel layout of "
+                            f"{image.n_columns} x {image.n_rows} px; shown as the imaging stage wrote it."))
+            s.add(Figure(path.read_bytes(), f"frame {k} as written by the imaging stage (no axes)", 0.9))
+            continue
+        s.add(frame_panels_figure(k, t_s, panels, image, coupling))
+        if 0 < i < len(frames) - 1 or len(frames) <= 2:  # the middle examples: scanning over the vessel
+            s.add(segmentation_figure(k, t_s, panels, image, coupling))
+    if not frames:
+        s.add(Paragraph(f"MISSING: no example frames ({rf.images_dir.name}/frame_*.png): the imaging stage did not "
+                        "run or wrote none."))
     if rf.volume.is_file():
         import nrrd
 
         vol, hdr = nrrd.read(str(rf.volume))
         spacing = np.linalg.norm(np.asarray(hdr.get("space directions"), dtype=float), axis=1)
-        s.add(volume_slices_figure(vol, spacing, "reconstructed volume: central slices (mm)"))
-    for p in sorted(run.glob("segmentation*.png"))[:2]:
-        s.add(Figure(p.read_bytes(), f"segmentation {p.stem}", 0.8))
+        s.add(volume_slices_figure(vol, spacing, "reconstructed volume: three central slices (axes in mm from the "
+                                                  "volume's corner)"))
+    else:
+        s.add(Paragraph(f"MISSING: no reconstructed volume ({rf.volume.name})."))
     if seg:
         s.add(Table(["segmentation", "value"], [[k, _cell(v)] for k, v in seg.items() if _is_summary_value(v)]))
     else:
-        s.add(Paragraph(f"Reconstruction and segmentation did not run (no {rf.segmentation.name})."))
+        s.add(Paragraph(f"MISSING: reconstruction and segmentation did not run (no {rf.segmentation.name})."))
+
+
+def _record(rf: RunFolder):
+    from robust_core.io.record import ScanRecord
+
+    try:
+        return ScanRecord.load(rf.root)
+    except Exception:  # no record: the figures say the coupling is unknown
+        return None
 
 
 def _analysis_section(doc: Document, rf: RunFolder) -> None:
@@ -298,7 +323,7 @@ def _analysis_section(doc: Document, rf: RunFolder) -> None:
     where = rf.analysis.relative_to(rf.root).as_posix()
     if a:
         for p in sorted(rf.analysis_dir.glob("*.png")):
-            s.add(Figure(p.read_bytes(), p.stem.replace("_", " "), 0.8))
+            s.add(_png(p, p.stem.replace("_", " "), 0.8, drawn_by="analysis.plots"))
         s.add(Table(["quantity", "value"], [[k, _cell(v)] for k, v in a.items() if _is_summary_value(v)],
                     f"the scalar entries of {where} (the file holds the full tables)"))
     else:
@@ -310,6 +335,24 @@ def _run_params(rf: RunFolder) -> SimParams:
     return SimParams.from_dict(pj["params"] if pj and "params" in pj else pj) if pj else SimParams()
 
 
+def _warnings_section(doc: Document, rf: RunFolder, m: dict[str, Any], params: SimParams) -> None:
+    from .warnings_summary import kinds_of
+
+    s = doc.section("Warnings")
+    warnings = m.get("warnings") or []
+    for kind, w in zip(kinds_of(m), warnings):
+        s.add(Paragraph(f"WARNING ({kind}): {w}."))
+    if not warnings:
+        s.add(Paragraph(f"None: the force stayed within safety.max_force_N = {params.safety.max_force_N:g} N, "
+                        "the probe was in contact and the path (if any) was completed." if m else
+                        f"Not checked: no {rf.metrics.name} (the scan did not run)."))
+    reached, planned = m.get("path_poses_reached"), m.get("path_poses")
+    if m and not m.get("path_completed", True) and "path-incomplete" not in kinds_of(m) and planned:
+        s.add(Paragraph(f"Note: this fixed-duration run ended at {fmt.seconds(m.get('sim_time_s'))} with "
+                        f"{reached} of {planned} path poses reached (the scenario runs for a set time, not to the "
+                        "end of its path; not a warning)."))
+
+
 def run_document(run_dir: str | os.PathLike) -> Document:
     rf = RunFolder(run_dir)
     m = _json(rf.metrics) or {}
@@ -317,14 +360,7 @@ def run_document(run_dir: str | os.PathLike) -> Document:
     scenario = m.get("scenario", "unknown scenario")
     doc = Document("RobUSt-sim run report", f"scenario {scenario} — {rf.root.resolve()}")
 
-    s = doc.section("Warnings")
-    warnings = m.get("warnings") or []
-    for w in warnings:
-        s.add(Paragraph(f"WARNING: {w}."))
-    if not warnings:
-        s.add(Paragraph(f"None: the force stayed within safety.max_force_N = {params.safety.max_force_N:g} N, "
-                        "the probe was in contact and the path (if any) was completed." if m else
-                        f"Not checked: no {rf.metrics.name}."))
+    _warnings_section(doc, rf, m, params)
     s = doc.section("Paper vs this simulation")
     s.add(Table(["quantity", "paper", "this simulation", "difference", "kind"], paper_comparison_rows(rf.root, params),
                 "Šuligoj et al., IEEE Access 9 (2021), Section III; 'not run' = this run did not compute it; kind: "
@@ -335,7 +371,7 @@ def run_document(run_dir: str | os.PathLike) -> Document:
 
         add_validation_sections(doc, rf.validation_dir)
     _scan_sections(doc, rf, m, scenario)
-    _imaging_section(doc, rf)
+    _imaging_section(doc, rf, params)
     _analysis_section(doc, rf)
 
     s = doc.section("Parameters")
