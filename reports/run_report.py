@@ -343,7 +343,7 @@ def _warnings_section(doc: Document, rf: RunFolder, m: dict[str, Any], params: S
     for kind, w in zip(kinds_of(m), warnings):
         s.add(Paragraph(f"WARNING ({kind}): {w}."))
     if not warnings:
-        s.add(Paragraph(f"None: the force stayed within safety.max_force_N = {params.safety.max_force_N:g} N, "
+        s.add(Paragraph(f"No warnings: the force stayed within safety.max_force_N = {params.safety.max_force_N:g} N, "
                         "the probe was in contact and the path (if any) was completed." if m else
                         f"Not checked: no {rf.metrics.name} (the scan did not run)."))
     reached, planned = m.get("path_poses_reached"), m.get("path_poses")

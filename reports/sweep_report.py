@@ -12,6 +12,7 @@ import numpy as np
 from cosim.sweep import read_table
 from robust_core.io.run_folder import REPORT_HTML, REPORT_PDF, RunFolder
 
+from . import fmt
 from .document import Document, Figure, Paragraph, Table, figure_from_matplotlib
 from .html import write_html
 from .pdf import write_pdf
@@ -68,7 +69,7 @@ def _heatmap(rows: list[dict], kx: str, ky: str, metric: str, label: str) -> Fig
     ax.set_ylabel(ky)
     for (j, i), v in np.ndenumerate(grid):
         if np.isfinite(v):
-            ax.text(i, j, f"{v:.2f}", ha="center", va="center", fontsize=7, color="w")
+            ax.text(i, j, fmt.sig(v, 3), ha="center", va="center", fontsize=7, color="w")
     fig.colorbar(im, ax=ax, label=label)
     ax.set_title(label)
     return figure_from_matplotlib(fig, f"{label} over {kx} x {ky}", width_frac=0.7)
@@ -108,6 +109,8 @@ def sweep_document(sweep_dir: str | os.PathLike) -> Document:
         for metric, label in _MAPS[:2]:
             ax.plot([r[keys[0]] for r in ok], [r.get(metric, np.nan) for r in ok], "o-", label=label)
         ax.set_xlabel(keys[0])
+        ax.set_ylabel("force (N)")
+        ax.grid(alpha=0.3)
         ax.legend()
         plot.add(figure_from_matplotlib(fig, f"forces over {keys[0]}", 0.7))
     table_cols = ["point", *keys, "mean_force_N", "std_force_N", "min_force_N", "max_force_N", "steady_force_N",
@@ -138,9 +141,7 @@ def _fmu_checksums(out: Path, rows: list[dict]) -> dict[str, str] | None:
 
 
 def _fmt(v) -> str:
-    if isinstance(v, float):
-        return f"{v:.4g}"
-    return str(v)
+    return fmt.cell(v, 3) if not isinstance(v, str) or v.strip() else v
 
 
 def write_sweep_report(sweep_dir: str | os.PathLike) -> tuple[Path, Path]:

@@ -54,8 +54,9 @@ def trace_figure(name: str, formula: str, unit: str, runs: list[tuple[str, Requi
             ax.grid(alpha=0.3)
         verdict = "violated" if rt.rho < 0 else "holds"
         top.set_title(f"{label}\nρ = {fmt.quantity(rt.rho, unit)} ({verdict})", fontsize=9)
-        top.set_ylabel(f"signal ({', '.join(sorted(units))})" if j == 0 else "")
-        bottom.set_ylabel(f"ρ(t) ({fmt.display_unit(unit)})" if j == 0 else "")
+        top.set_ylabel(f"signal ({', '.join(sorted(units))})")
+        bottom.set_ylabel(f"ρ(t) ({fmt.display_unit(unit)})")
+        top.set_xlabel("time (s)", fontsize=8)
         bottom.set_xlabel("time (s)")
         top.legend(loc="best", fontsize=7)
     if any(violation_spans(rt) for _, rt in runs):
@@ -121,6 +122,7 @@ def sobol_figure(name: str, r: dict) -> Figure | None:
     ax.barh(y + 0.18, [num(total, k) for k in keys], 0.34, xerr=[num(tc, k) for k in keys], color="tab:orange",
             capsize=3, label="total ST")
     ax.set_yticks(y, keys, fontsize=8)
+    ax.set_ylabel("uncertain parameter")
     ax.axvline(0.0, color="k", lw=0.6)
     ax.set_xlabel("Sobol index of ρ (share of its variance; bars: 95 % confidence)")
     ax.set_title(f"{name}: sensitivity of ρ", fontsize=9)

@@ -39,19 +39,17 @@ class RequirementTrace:
 
 
 def local_path(out: Path, recorded: str | None) -> Path | None:
-    """A path verdict.json recorded, found again if the folder was moved: the same tail under
-    ``out`` (from its first verify sub-folder on). None if neither exists."""
+    """A path verdict.json recorded, inside ``out``: the same tail under ``out`` from its first
+    verify sub-folder on (the folder may have been moved or copied since), else the recorded
+    path if it lies outside any verify layout. None if it is not there."""
     if not recorded:
         return None
     p = Path(recorded)
-    if p.exists():
-        return p
-    parts = p.parts
-    for i, part in enumerate(parts):
+    for i, part in enumerate(p.parts):
         if part in _FOLDERS:
-            q = out.joinpath(*parts[i:])
+            q = out.joinpath(*p.parts[i:])
             return q if q.exists() else None
-    return None
+    return p if p.exists() else None
 
 
 def bounds(formula: str) -> dict[str, list[tuple[str, float]]]:

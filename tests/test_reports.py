@@ -1,0 +1,443 @@
+"""The reports as a reader gets them: rendered in headless Chromium (the Debian package
+``chromium``, which .ci/run installs), every image decoded and visible, no console error; the
+PDF's text read back with pypdf and its pages rasterised with pdftoppm (poppler-utils); every
+figure with labelled axes and no two figures the same picture; a folder missing a stage's output
+still renders and names what is missing.
+
+Folders are made for real: a small ``robust verify`` (a counterexample, every sample over a
+lowered force limit), a scan with its images (``robust reconstruct --demo`` over the neck, short),
+a two-point sweep.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import re
+import shutil
+import subprocess
+from html.parser import HTMLParser
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from robust_cli.main import main
+
+SPEC = """
+scenario = "static-neck"
+samples = 6
+seed = 2
+probability_threshold = 0.05
+
+[set]
+"safety.max_force_N" = 6.0
+
+[parameters."contact.tissue_stiffness_N_per_m"]
+distribution = "uniform"
+low = 300.0
+high = 1500.0
+
+[parameters."contact.registration_error_m"]
+distribution = "triangular"
+mode = 0.0
+low = -0.005
+high = 0.005
+
+[requirements.force_cap]
+stl = "always (F_zU < 7.0)"
+
+[requirements.tracking]
+stl = "always[scan] (tracking_error <= 0.001)"
+
+[requirements.phase_margin]
+analysis = "phase_margin_deg >= 45"
+
+[falsification]
+budget = 12
+requirements = ["force_cap"]
+
+[sensitivity]
+sobol_n = 4
+"""
+
+
+def _chromium() -> str | None:
+    return shutil.which("chromium") or shutil.which("chromium-browser") or shutil.which("google-chrome")
+
+
+@pytest.fixture(scope="module")
+def verify_dir(tmp_path_factory, fmus):
+    root = tmp_path_factory.mktemp("verify")
+    spec = root / "spec.toml"
+    spec.write_text(SPEC)
+    out = root / "out"
+    assert main(["verify", str(spec), "--out", str(out), "--quiet"]) == 1  # the spec is meant to fail
+    return out
+
+
+@pytest.fixture(scope="module")
+def run_dir(tmp_path_factory, fmus):
+    out = tmp_path_factory.mktemp("run") / "scan"
+    assert main(["scan", "--scenario", "static-neck", "--out", str(out), "--no-progress"]) == 0
+    # the images of a short sweep over the neck (the scan's own 540 frames take half a minute)
+    assert main(["reconstruct", "--run", str(out), "--demo", "--demo-frames", "60", "--no-ply",
+                 "--no-progress"]) == 0
+    from reports.run_report import write_run_report
+
+    write_run_report(out)
+    return out
+
+
+@pytest.fixture(scope="module")
+def sweep_dir(tmp_path_factory, fmus):
+    out = tmp_path_factory.mktemp("sweep") / "sw"
+    assert main(["sweep", "--scenario", "flat-press", "--param", "impedance.Kz=100:200:2", "--duration", "2",
+                 "--out", str(out), "--workers", "1"]) == 0
+    return out
+
+
+# -- reading a report's HTML ---------------------------------------------------------------------
+
+class _Figures(HTMLParser):
+    """(caption, axes, png bytes) of each <figure>, and the text before the second <h2>."""
+
+    def __init__(self):
+        super().__init__()
+        self.figures, self._cur, self._in_cap = [], None, False
+        self.h2 = 0
+        self.first_screen = []
+
+    def handle_starttag(self, tag, attrs):
+        a = dict(attrs)
+        if tag == "figure":
+            self._cur = {"axes": json.loads(a.get("data-axes") or "[]"), "png": b"", "caption": ""}
+        elif tag == "img" and self._cur is not None:
+            import base64
+
+            self._cur["png"] = base64.b64decode(a["src"].split(",", 1)[1])
+        elif tag == "figcaption":
+            self._in_cap = True
+        elif tag == "h2":
+            self.h2 += 1
+
+    def handle_endtag(self, tag):
+        if tag == "figure":
+            self.figures.append(self._cur)
+            self._cur = None
+        elif tag == "figcaption":
+            self._in_cap = False
+
+    def handle_data(self, data):
+        if self._in_cap and self._cur is not None:
+            self._cur["caption"] += data
+        if self.h2 <= 1:
+            self.first_screen.append(data)
+
+
+def _parse(html_path: Path) -> _Figures:
+    p = _Figures()
+    p.feed(html_path.read_text())
+    return p
+
+
+def _labelled(axes: dict) -> bool:
+    """Both axes labelled, or drawn by a module of ours that labels every axes it draws."""
+    if axes.get("drawn_by"):
+        src = Path(__file__).resolve().parents[1].joinpath(*axes["drawn_by"].split(".")).with_suffix(".py").read_text()
+        return "set_xlabel" in src and "set_ylabel" in src
+    return bool(axes.get("x")) and bool(axes.get("y"))
+
+
+def _check_figures(html_path: Path) -> _Figures:
+    p = _parse(html_path)
+    assert p.figures, f"{html_path.name}: no figure"
+    seen = {}
+    for f in p.figures:
+        digest = hashlib.sha256(f["png"]).hexdigest()
+        if digest in seen:
+            assert "same picture" in f["caption"], (f["caption"], seen[digest])
+        seen[digest] = f["caption"]
+        assert f["axes"], f"figure without axes or scale: {f['caption']!r}"
+        assert all(_labelled(a) for a in f["axes"]), (f["caption"], f["axes"])
+    return p
+
+
+# -- the browser and the PDF ---------------------------------------------------------------------
+
+_PROBE = """<script>
+window.__errors = [];
+window.addEventListener('error', e => window.__errors.push('error: ' + (e.message ||
+  (e.target && e.target.tagName ? 'resource ' + e.target.tagName + ' failed to load' : 'unknown'))), true);
+window.addEventListener('unhandledrejection', e => window.__errors.push('rejection: ' + e.reason));
+const __ce = console.error;
+console.error = function (...a) { window.__errors.push('console.error: ' + a.join(' ')); __ce.apply(console, a); };
+window.addEventListener('load', () => {
+  const images = [];
+  for (const img of Array.from(document.images)) {
+    // drawing into a canvas decodes every pixel now; a broken image has no size or throws
+    let decoded = img.complete && img.naturalWidth > 0, msg = '', inked = false;
+    try {
+      const c = document.createElement('canvas');
+      c.width = img.naturalWidth; c.height = img.naturalHeight;
+      const ctx = c.getContext('2d');
+      ctx.drawImage(img, 0, 0);
+      const d = ctx.getImageData(0, 0, c.width, c.height).data;
+      for (let i = 0; i < d.length; i += 4) { if (d[i + 3] > 0 && (d[i] < 200 || d[i + 1] < 200 || d[i + 2] < 200)) { inked = true; break; } }
+    } catch (e) { decoded = false; msg = String(e); }
+    const r = img.getBoundingClientRect(), st = getComputedStyle(img);
+    images.push({decoded, inked, msg, w: img.naturalWidth, h: img.naturalHeight, rw: r.width, rh: r.height,
+                 visible: st.visibility === 'visible' && st.display !== 'none' && parseFloat(st.opacity) > 0,
+                 alt: img.alt.slice(0, 60)});
+  }
+  const pre = document.createElement('pre');
+  pre.id = '__probe';
+  pre.textContent = 'PRO' + 'BE' + JSON.stringify({images, errors: window.__errors}) + 'EBO' + 'RP';
+  document.body.appendChild(pre);
+});
+</script>"""
+
+
+def _browser_check(html_path: Path, tmp_path: Path) -> dict:
+    exe = _chromium()
+    if exe is None:
+        pytest.skip("no Chromium on PATH: install the Debian package `chromium` (.ci/run does, as root)")
+    page = tmp_path / f"probe_{html_path.name}"
+    page.write_text(html_path.read_text().replace("<head>", "<head>" + _PROBE, 1))
+    proc = subprocess.run([exe, "--headless", "--no-sandbox", "--disable-gpu", "--virtual-time-budget=20000",
+                           "--enable-logging=stderr", "--v=0", "--dump-dom", page.as_uri()],
+                          capture_output=True, text=True, timeout=180)
+    m = re.search(r"PROBE(.*?)EBORP", proc.stdout, re.S)
+    assert m, f"the page's probe did not report (chromium exit {proc.returncode}):\n{proc.stderr[-2000:]}"
+    import html as html_mod
+
+    got = json.loads(html_mod.unescape(m.group(1)))
+    # uncaught exceptions reach the log even if they happen before the probe's hooks
+    console = [line for line in proc.stderr.splitlines() if "CONSOLE" in line and "Uncaught" in line]
+    got["console"] = console
+    return got
+
+
+def _assert_page_ok(html_path: Path, tmp_path: Path, n_figures: int) -> None:
+    got = _browser_check(html_path, tmp_path)
+    assert got["errors"] == [] and got["console"] == [], (got["errors"], got["console"])
+    assert len(got["images"]) == n_figures
+    for img in got["images"]:
+        assert img["decoded"] and img["inked"] and img["w"] > 0 and img["h"] > 0, img
+        assert img["visible"] and img["rw"] > 50 and img["rh"] > 20, img
+
+
+def _assert_pdf_ok(pdf_path: Path, headings: list[str], tmp_path: Path) -> None:
+    from pypdf import PdfReader
+
+    reader = PdfReader(str(pdf_path))
+    text = "\n".join(p.extract_text() for p in reader.pages)
+    for h in headings:
+        assert h in text, f"{pdf_path.name}: heading {h!r} not in the PDF's text"
+    assert "None" not in re.findall(r"\bNone\b", text), "a bare None in the PDF"
+    exe = shutil.which("pdftoppm")
+    if exe is None:
+        pytest.skip("no pdftoppm on PATH: install the Debian package `poppler-utils` (.ci/run does, as root)")
+    prefix = tmp_path / pdf_path.stem
+    subprocess.run([exe, "-r", "30", "-png", str(pdf_path), str(prefix)], check=True, capture_output=True, timeout=180)
+    pages = sorted(tmp_path.glob(f"{pdf_path.stem}-*.png"))
+    assert len(pages) == len(reader.pages)
+    import cv2
+
+    for p in pages:
+        img = cv2.imread(str(p))
+        assert img is not None and img.size and (img < 250).any(), f"{p.name}: blank or unreadable page"
+
+
+def _headings(html_path: Path) -> list[str]:
+    import html as html_mod
+
+    return [html_mod.unescape(h) for h in re.findall(r"<h2>(.*?)</h2>", html_path.read_text())]
+
+
+# -- the verdict report --------------------------------------------------------------------------
+
+def test_verdict_report_renders_in_chromium_and_its_pdf_reads_back(verify_dir, tmp_path):
+    html = verify_dir / "verdict.html"
+    p = _check_figures(html)
+    _assert_page_ok(html, tmp_path, len(p.figures))
+    heads = _headings(html)
+    assert heads[0] == "Verdict" and "Requirement force_cap" in heads and "Requirement tracking" in heads
+    _assert_pdf_ok(verify_dir / "verdict.pdf", heads, tmp_path)
+
+
+def test_verdict_first_screen_has_the_table_and_the_warnings(verify_dir):
+    p = _parse(verify_dir / "verdict.html")
+    first = " ".join(p.first_screen)
+    # every sample ran over the lowered 6 N limit (below the 20 N reflex): counted on the first screen
+    assert re.search(r"WARNING force-limit: 6 of 6 samples", first), first[-1500:]
+    assert "VIOLATED" in first and "P(violation)" in first
+    assert not re.search(r"\d\.\d{5,}", first), "a number at machine precision on the first screen"
+
+
+def test_verdict_report_counts_the_engines_warnings_when_it_writes_them(verify_dir, tmp_path):
+    """verdict.json ``warnings`` (kind -> samples), the lead's engine's field, wins over counting."""
+    from reports.verdict_report import verdict_document
+
+    folder = tmp_path / "v"
+    shutil.copytree(verify_dir, folder, ignore=shutil.ignore_patterns("points"))
+    v = json.loads((folder / "verdict.json").read_text())
+    v["warnings"] = {"reflex": 6}
+    (folder / "verdict.json").write_text(json.dumps(v))
+    texts = [getattr(b, "text", "") for b in verdict_document(folder).sections[0].blocks]
+    assert any(t.startswith("WARNING reflex: 6 of 6 samples") for t in texts), texts
+
+
+def test_verdict_signal_figure_holds_the_three_runs_and_rho_t_is_the_stl_semantics(verify_dir):
+    """ρ(t) of ``always (F_zU < 7)`` is 7 - F_zU(t) (RTAMT's quantitative semantics of a
+    comparison, Nickovic et al. 2020), computed here from results.npz with cosim.metrics;
+    its minimum is the verdict's ρ of each run."""
+    from cosim.metrics import normal_forces
+    from cosim.recorder import load_results
+    from reports.verdict_traces import local_path, requirement_trace
+
+    v = json.loads((verify_dir / "verdict.json").read_text())
+    r = v["requirements"]["force_cap"]
+    assert r["counterexample"], "the falsification should find the stiff corner"
+    runs = {"nominal": (v["nominal_trace"], r["rho_nominal"]), "worst": (r["worst_trace"], r["worst_rho"]),
+            "counterexample": (r["falsification"]["trace"], r["falsification"]["min_rho"])}
+    for label, (trace, rho) in runs.items():
+        folder = local_path(verify_dir, trace)
+        rt = requirement_trace(r["formula"], folder)
+        arrays, _ = load_results(folder)
+        f_meas, _ = normal_forces(arrays)
+        np.testing.assert_allclose(rt.rho_t, 7.0 - f_meas, rtol=0, atol=1e-12, err_msg=label)
+        assert rt.rho == pytest.approx(rho, abs=1e-12), label
+    cap = [f for f in _parse(verify_dir / "verdict.html").figures if f["caption"].startswith("force_cap: signals")]
+    assert len(cap) == 1 and "counterexample" in cap[0]["caption"] and "worst Monte Carlo" in cap[0]["caption"]
+    assert len(cap[0]["axes"]) == 6  # three runs, signal above and ρ(t) beneath
+    html = (verify_dir / "verdict.html").read_text()
+    assert f"robust scan --params {r['counterexample']} --out" in html
+
+
+def test_tracking_window_rho_is_the_minimum_inside_the_scan_window(verify_dir):
+    from reports.verdict_traces import local_path, requirement_trace
+
+    v = json.loads((verify_dir / "verdict.json").read_text())
+    r = v["requirements"]["tracking"]
+    rt = requirement_trace(r["formula"], local_path(verify_dir, v["nominal_trace"]))
+    metrics = json.loads((local_path(verify_dir, v["nominal_trace"]) / "metrics.json").read_text())
+    # the [scan] window starts at metrics.json's scan_start_s (cosim.metrics' definition)
+    assert rt.t_s[rt.window[0]] == pytest.approx(metrics["scan_start_s"], abs=1e-9)
+    assert rt.rho == pytest.approx(r["rho_nominal"], abs=1e-15)
+    # ρ(t) of tracking_error <= 1 mm is 1 mm - error(t): the largest error inside the window
+    assert rt.rho == pytest.approx(0.001 - metrics["max_tracking_error_mm"] * 1e-3, abs=1e-9)
+
+
+def test_a_verify_folder_missing_a_stage_names_it_and_renders_the_rest(verify_dir, tmp_path):
+    from reports.verdict_report import write_verdict_report
+
+    folder = tmp_path / "broken"
+    shutil.copytree(verify_dir, folder)
+    shutil.rmtree(folder / "worst" / "force_cap")
+    (folder / "montecarlo" / "rho.csv").unlink()
+    html, pdf = write_verdict_report(folder)
+    text = html.read_text()
+    assert "MISSING: the trace of the worst Monte Carlo sample (worst/force_cap/ not found" in text
+    assert "MISSING: the Monte Carlo samples&#x27; ρ (montecarlo/rho.csv not found" in text
+    p = _check_figures(html)
+    assert any(f["caption"].startswith("force_cap: signals") for f in p.figures)  # nominal + counterexample
+    assert any(f["caption"].startswith("tracking: Sobol") for f in p.figures)
+    _assert_page_ok(html, tmp_path, len(p.figures))
+
+
+def test_an_old_verdict_json_without_the_new_fields_renders(verify_dir, tmp_path):
+    from reports.verdict_report import verdict_document
+
+    folder = tmp_path / "old"
+    folder.mkdir()
+    v = json.loads((verify_dir / "verdict.json").read_text())
+    for k in ("exit_code", "warnings", "confidence", "nominal_trace"):
+        v.pop(k, None)
+    for r in v["requirements"].values():
+        for k in ("verdict", "quantifier", "p_lower", "p_upper", "counterexamples", "sobol_unresolved",
+                  "worst_trace", "falsification"):
+            r.pop(k, None)
+    (folder / "verdict.json").write_text(json.dumps(v))
+    doc = verdict_document(folder)
+    assert doc.sections[0].title == "Verdict"
+    texts = " ".join(getattr(b, "text", "") for s in doc.sections for b in s.blocks)
+    assert "MISSING: the trace of the nominal run (nominal/ not found" in texts
+    assert "Warnings of the runs: no data" in texts
+    assert "None" not in re.findall(r"\bNone\b", texts)
+
+
+# -- the run report ------------------------------------------------------------------------------
+
+def test_run_report_renders_in_chromium_and_its_pdf_reads_back(run_dir, tmp_path):
+    html = run_dir / "report.html"
+    p = _check_figures(html)
+    _assert_page_ok(html, tmp_path, len(p.figures))
+    heads = _headings(html)
+    assert heads[0] == "Warnings"
+    _assert_pdf_ok(run_dir / "report.pdf", heads, tmp_path)
+
+
+def test_run_report_frames_are_labelled_panels_and_the_segmentation_states_its_iou(run_dir):
+    from reports.frame_figures import frame_iou, split_panels
+    from robust_core.params import ImageParams
+
+    figs = _parse(run_dir / "report.html").figures
+    frames = [f for f in figs if re.match(r"frame \d+", f["caption"])]
+    segs = [f for f in figs if f["caption"].startswith("segmentation of frame")]
+    assert frames and segs
+    for f in frames:  # four image panels, each with depth and lateral axes in mm
+        imgs = [a for a in f["axes"] if a["image"]]
+        assert len(imgs) == 4 and all(a["x"] == "lateral x_U (mm)" and a["y"] == "depth (mm)" for a in imgs)
+    for f in segs:
+        k = int(re.match(r"segmentation of frame (\d+)", f["caption"]).group(1))
+        panels = split_panels((run_dir / "images" / f"frame_{k:04d}.png").read_bytes(), ImageParams())
+        iou = frame_iou(panels)
+        # the caption's IoU is the frame's: the paper's IoU recomputed here from the two masks
+        detected = np.all(panels[2] == (220, 40, 40), axis=-1)
+        truth = np.all(panels[3] == (220, 40, 40), axis=-1)
+        if truth.any():
+            rr, cc = np.nonzero(truth)
+            box = (slice(rr.min(), rr.max() + 1), slice(cc.min(), cc.max() + 1))
+            by_hand = (detected[box] & truth[box]).sum() / (detected[box] | truth[box]).sum()
+            assert iou == pytest.approx(by_hand, abs=1e-12)
+            assert f"IoU {by_hand:.2f}" in f["caption"]
+        else:
+            assert "no IoU" in f["caption"]
+
+
+def test_a_partially_coupled_frame_is_marked(tmp_path):
+    """A frame with half the face on the skin: the figure says so and hatches the free columns."""
+    from reports.frame_figures import Coupling, frame_panels_figure
+    from robust_core.params import ImageParams
+
+    image = ImageParams()
+    rng = np.random.default_rng(0)
+    panels = [np.repeat(rng.integers(0, 255, (image.n_rows, image.n_columns, 1), dtype=np.uint8), 3, axis=2)
+              for _ in range(4)]
+    cols = np.zeros(image.n_columns, dtype=bool)
+    cols[: image.n_columns // 2] = True
+    fig = frame_panels_figure(7, 0.35, panels, image, Coupling(cols))
+    assert f"PARTIALLY COUPLED: {0.5e3 * image.width_m:.0f} of {1e3 * image.width_m:.0f} mm" in fig.caption
+    assert "hatched" in fig.caption
+
+
+def test_a_run_folder_missing_the_imaging_stage_says_so_and_renders(run_dir, tmp_path):
+    from reports.run_report import write_run_report
+
+    folder = tmp_path / "noimg"
+    shutil.copytree(run_dir, folder, ignore=shutil.ignore_patterns("images", "volume*.nrrd", "segmentation.json"))
+    html, _ = write_run_report(folder)
+    text = html.read_text()
+    assert "MISSING: no example frames" in text and "MISSING: reconstruction and segmentation did not run" in text
+    p = _check_figures(html)
+    _assert_page_ok(html, tmp_path, len(p.figures))
+
+
+# -- the sweep report ----------------------------------------------------------------------------
+
+def test_sweep_report_renders_in_chromium_and_its_pdf_reads_back(sweep_dir, tmp_path):
+    html = sweep_dir / "report.html"
+    p = _check_figures(html)
+    _assert_page_ok(html, tmp_path, len(p.figures))
+    _assert_pdf_ok(sweep_dir / "report.pdf", _headings(html), tmp_path)
