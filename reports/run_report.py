@@ -341,7 +341,7 @@ def _warnings_section(doc: Document, rf: RunFolder, m: dict[str, Any], params: S
     s = doc.section("Warnings")
     warnings = m.get("warnings") or []
     for kind, w in zip(kinds_of(m), warnings):
-        s.add(Paragraph(f"WARNING ({kind}): {w}."))
+        s.add(Paragraph(f"WARNING: {w} (kind: {kind})."))
     if not warnings:
         s.add(Paragraph(f"No warnings: the force stayed within safety.max_force_N = {params.safety.max_force_N:g} N, "
                         "the probe was in contact and the path (if any) was completed." if m else

@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from cosim.sweep import SweepAxis, grid_points, parse_axis, read_table, run_sweep
+from reports import fmt
 from reports.sweep_report import write_sweep_report
 from robust_core.errors import UserError
 from robust_core.params import SimParams
@@ -83,7 +84,7 @@ def _check_sweep_report(out, rows):
     text = re.sub(r"\s+", "", " ".join(p.extract_text() for p in pypdf.PdfReader(str(pdf_path)).pages))
     for r in rows:
         assert r["point"] in text
-    assert "failed" in text and f"{rows[0]['steady_force_N']:.4g}" in text
+    assert "failed" in text and fmt.sig(rows[0]["steady_force_N"], 3) in text  # forces for people: 3 digits
     sha = json.loads((out / "points" / rows[0]["point"] / "results.json").read_text())["fmu_sha256"]
     assert sha["PandaImpedance"][:16] in text  # the FMUs the points ran with
 
