@@ -88,7 +88,7 @@ def length_mm(x_m: Any, digits: int = 3) -> str:
     """A length given in m, written in mm: 0.0012 -> "1.2 mm"."""
     v = as_number(x_m)
     s = sig(None if v is None else 1e3 * v, digits)
-    return s if s == NO_DATA else f"{s} mm"
+    return s if s in (NO_DATA, INFINITY, "-" + INFINITY) else f"{s} mm"
 
 
 def quantity(x: Any, unit: str) -> str:
@@ -97,8 +97,8 @@ def quantity(x: Any, unit: str) -> str:
     if unit == "m":
         return length_mm(x)
     s = sig(x, DIGITS.get(unit, 3))
-    if s == NO_DATA or unit in ("", "1", "bool"):
-        return s
+    if s in (NO_DATA, INFINITY, "-" + INFINITY) or unit in ("", "1", "bool"):
+        return s  # an infinite margin has no unit to speak of
     return f"{s}°" if unit == "deg" else f"{s} {unit}"
 
 

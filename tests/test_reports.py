@@ -441,3 +441,34 @@ def test_sweep_report_renders_in_chromium_and_its_pdf_reads_back(sweep_dir, tmp_
     p = _check_figures(html)
     _assert_page_ok(html, tmp_path, len(p.figures))
     _assert_pdf_ok(sweep_dir / "report.pdf", _headings(html), tmp_path)
+
+
+def test_a_fixed_duration_run_that_ends_before_its_path_gets_a_note_not_a_warning(tmp_path, fmus):
+    """The moving chest runs its 22 s (the paper's), whatever pose it has reached by then."""
+    from reports.run_report import run_document
+
+    out = tmp_path / "chest"
+    assert main(["scan", "--scenario", "moving-chest", "--out", str(out), "--no-progress", "--strict"]) == 0
+    m = json.loads((out / "metrics.json").read_text())
+    assert not m["path_completed"] and m["warnings"] == [] and m["warning_kinds"] == []
+    doc = run_document(out)
+    first = [b.text for b in doc.sections[0].blocks]
+    note = f"{m['path_poses_reached']} of {m['path_poses']} path poses reached"
+    assert any(note in t and t.startswith("Note:") for t in first), first
+    assert not any(t.startswith("WARNING") for t in first)
+    texts = " ".join(getattr(b, "text", "") for s in doc.sections for b in s.blocks)
+    assert "MISSING: no example frames" in texts  # the imaging stage did not run: said, not dropped
+
+
+def test_new_verdict_fields_are_shown_for_people(verify_dir, tmp_path):
+    """The engine's verdict, quantifier, one-sided bounds and samples_needed; an infinite ρ."""
+    from reports.verdict_report import verdict_table
+
+    v = json.loads((verify_dir / "verdict.json").read_text())
+    r = v["requirements"]["phase_margin"]
+    r.update(verdict="inconclusive", quantifier="probabilistic", p_lower=0.0, p_upper=0.3934, confidence=0.95,
+             samples_needed=59, rho_nominal="inf")
+    row = next(row for row in verdict_table(v).rows if row[0] == "phase_margin")
+    assert row[1] == "inconclusive (about 59 samples would decide)"
+    assert row[3] == "∞"
+    assert "95 % one-sided: ≥ 0, ≤ 0.39" in row[4]

@@ -35,3 +35,4 @@ def test_lengths_in_mm_at_the_edge():
     assert fmt.quantity(-4.3845647527623356e-05, "m") == "-0.0438 mm"
     assert fmt.quantity(0.005, "m") == "5.00 mm"
     assert fmt.quantity(82.48321579840206, "deg") == "82.5°"
+    assert fmt.quantity("inf", "m") == "∞" and fmt.quantity("-inf", "deg") == "-∞"
