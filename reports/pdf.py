@@ -50,7 +50,7 @@ def render_pdf(doc: Document) -> bytes:
                 style = cell if len(block.header) < 9 else small
                 data = [[RLParagraph(f"<b>{escape(h)}</b>", style) for h in block.header]]
                 data += [[RLParagraph(escape(str(c)), style) for c in row] for row in block.rows]
-                t = RLTable(data, repeatRows=1, colWidths=_column_widths(block, width))
+                t = RLTable(data, repeatRows=1, colWidths=_column_widths(block, width, regular, style.fontSize))
                 t.setStyle(TableStyle([
                     ("GRID", (0, 0), (-1, -1), 0.4, colors.lightgrey),
                     ("BACKGROUND", (0, 0), (-1, 0), colors.whitesmoke),
@@ -102,14 +102,21 @@ def _fonts() -> tuple[str, str]:
     return names
 
 
-def _column_widths(table: Table, width: float) -> list[float]:
-    """Widths proportional to the longest word in each column's cells (headers may wrap), so
-    numbers, ids and statuses stay whole; long words are capped so no column crowds the rest."""
-    longest = []
-    for i in range(len(table.header)):
-        words = [w for r in table.rows for w in str(r[i]).split()]
-        longest.append(min(max([len(w) for w in words] + [6]), 24))
-    return [n * width / sum(longest) for n in longest]
+def _column_widths(table: Table, width: float, font: str = "DejaVuSans", size: float = 7.5) -> list[float]:
+    """Widths proportional to each column's content as set in ``font``: its longest word
+    (numbers, ids and statuses stay whole) or, for short cells such as "0.5 [0.12, 0.88]", the
+    whole cell, and its header's longest word (bold); capped so no column crowds the rest."""
+    from reportlab.pdfbase.pdfmetrics import stringWidth
+
+    cap, pad = stringWidth("m" * 22, font, size), 8.0
+    weights = []
+    for i, head in enumerate(table.header):
+        cells = [str(r[i]) for r in table.rows]
+        texts = [w for c in cells for w in c.split()] + [c for c in cells if len(c) <= 18]
+        need = max([stringWidth(t, font, size) for t in texts]
+                   + [stringWidth(w, font + "-Bold", size) for w in head.split()] + [stringWidth("m" * 4, font, size)])
+        weights.append(min(need, cap) + pad)
+    return [n * width / sum(weights) for n in weights]
 
 
 def write_pdf(doc: Document, path: str | os.PathLike) -> Path:
