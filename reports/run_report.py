@@ -4,8 +4,10 @@ beside the paper's numbers.
 It reads the run folder the stages wrote (``metrics.json``, ``params.json``, ``record.npz``,
 ``path.csv``, ``segmentation.json``, ``volume.nrrd``, ``analysis/analysis.json``, their PNGs,
 optionally ``accuracy/accuracy.json``, ``paper/paper_experiments.json`` or a study's
-``calibration.json``) and embeds the stages' own
-figures. A stage that did not run is said so in the report, never silently dropped.
+``calibration.json``). It draws the ultrasound frames itself (reports.frame_figures: titled
+panels in mm, the segmentation's outlines and IoU, partial coupling marked) and embeds the
+path picture and the analysis plots the stages drew with labelled axes. Numbers go through
+reports.fmt. A stage that did not run is said so in the report, never silently dropped.
 """
 
 from __future__ import annotations
