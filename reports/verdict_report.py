@@ -29,7 +29,8 @@ from .verdict_figures import rho_histogram, sobol_figure, trace_figure
 from .verdict_traces import local_path, requirement_trace
 from .warnings_summary import count_sample_warnings, warnings_paragraphs
 
-__all__ = ["verdict_document", "write_verdict_report", "verdict_table", "requirement_verdict", "replay_command"]
+__all__ = ["verdict_document", "write_verdict_report", "verdict_table", "requirement_verdict", "replay_command",
+           "verdict_lines"]
 
 
 def requirement_verdict(r: dict[str, Any]) -> str:
@@ -249,6 +250,26 @@ def verdict_document(out_dir: str | os.PathLike) -> Document:
                                       or "no data")))
     prov.add(provenance_table(None))
     return doc
+
+
+def verdict_lines(verdict: dict[str, Any], out_dir: str | os.PathLike | None = None) -> list[str]:
+    """The verdict as text lines for a terminal (``robust verify``'s output), rounded as the
+    report rounds: one line per requirement, then one per warning kind of the runs
+    (verdict.json ``warnings``, else counted from ``out_dir``'s Monte Carlo points)."""
+    lines = []
+    for name, r in (verdict.get("requirements") or {}).items():
+        unit, v = r.get("unit", ""), requirement_verdict(r)
+        lines.append(f"{'PASS' if v == 'holds' else 'FAIL'} {name}: {v}; rho nominal "
+                     f"{fmt.quantity(r.get('rho_nominal'), unit)}, P(violation) "
+                     f"{_p_cell(r, verdict.get('confidence'))}, worst rho {fmt.quantity(_worst(r), unit)}")
+    counts = verdict.get("warnings")
+    if counts is None and out_dir is not None:
+        counts = count_sample_warnings(Path(out_dir) / "montecarlo" / "points")
+    n = verdict.get("samples")
+    of = f" of {n}" if isinstance(n, int) and n > 0 else ""
+    for kind, k in sorted((counts or {}).items(), key=lambda kv: (-kv[1], kv[0])):
+        lines.append(f"warning {kind}: {k}{of} samples")
+    return lines
 
 
 def write_verdict_report(out_dir: str | os.PathLike) -> tuple[Path, Path]:

@@ -472,3 +472,24 @@ def test_new_verdict_fields_are_shown_for_people(verify_dir, tmp_path):
     assert row[1] == "inconclusive (about 59 samples would decide)"
     assert row[3] == "∞"
     assert "95 % one-sided: ≥ 0, ≤ 0.39" in row[4]
+
+
+def test_verdict_lines_for_the_terminal_are_rounded_and_carry_the_warnings(verify_dir):
+    from reports.verdict_report import verdict_lines
+
+    v = json.loads((verify_dir / "verdict.json").read_text())
+    lines = verdict_lines(v, verify_dir)
+    r = v["requirements"]["force_cap"]
+    k, n = r["n_violations"], r["n_samples"]
+    from scipy.stats import beta  # the exact Clopper-Pearson bounds, independently of verify.distributions
+
+    lo, hi = beta.ppf(0.025, k, n - k + 1), beta.ppf(0.975, k + 1, n - k)
+    assert 0 < k < n
+    m = re.match(r"FAIL force_cap: violated; rho nominal (-?[0-9.]+) N, P\(violation\) ([0-9.]+) "
+                 r"\[([0-9.]+), ([0-9.]+)\]", lines[0])
+    assert m, lines[0]
+    assert len(m[1].lstrip("-0.").replace(".", "")) == 3  # a force: 3 significant digits
+    assert all(len(x.lstrip("0.").replace(".", "")) <= 2 for x in m.groups()[1:])  # probabilities: 2
+    assert (float(m[2]), float(m[3]), float(m[4])) == pytest.approx((k / n, lo, hi), abs=0.005)
+    assert "warning force-limit: 6 of 6 samples" in lines
+    assert not any(re.search(r"\d\.\d{5,}|None", line) for line in lines), lines
