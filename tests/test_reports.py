@@ -493,3 +493,41 @@ def test_verdict_lines_for_the_terminal_are_rounded_and_carry_the_warnings(verif
     assert (float(m[2]), float(m[3]), float(m[4])) == pytest.approx((k / n, lo, hi), abs=0.005)
     assert "warning force-limit: 6 of 6 samples" in lines
     assert not any(re.search(r"\d\.\d{5,}|None", line) for line in lines), lines
+
+
+REFLEX_SPEC = """
+scenario = "flat-press"
+samples = 4
+seed = 0
+duration_s = 6.0
+
+[set]
+"impedance.Kz" = 3000.0
+"motion.delta_z_m" = 0.15
+
+[parameters."contact.tissue_stiffness_N_per_m"]
+distribution = "uniform"
+low = 600.0
+high = 900.0
+
+[requirements.force_cap]
+stl = "always (F_true < 20.0)"
+"""
+
+
+def test_a_verify_run_whose_samples_trip_the_reflex_says_so_on_its_first_screen(tmp_path, fmus):
+    """Every sample of this press is above the Panda's 20 N reflex: the closed form
+    F = Kz k_t (δz − e)/(Kz + k_t) at the softest tissue of the range says so before it runs."""
+    from cosim.metrics import expected_flat_force
+    from robust_core.params import PANDA_REFLEX_FORCE_N
+
+    assert expected_flat_force(3000.0, 600.0, 0.15, 0.0) > PANDA_REFLEX_FORCE_N
+    spec = tmp_path / "reflex.toml"
+    spec.write_text(REFLEX_SPEC)
+    out = tmp_path / "out"
+    assert main(["verify", str(spec), "--out", str(out), "--quiet"]) == 1
+    first = " ".join(_parse(out / "verdict.html").first_screen)
+    assert "WARNING reflex: 4 of 4 samples" in first, first[-1200:]
+    v = json.loads((out / "verdict.json").read_text())
+    if "warnings" in v:  # the engine's count (verify.engine), where it writes one
+        assert v["warnings"].get("reflex", 0) >= 4, v["warnings"]
