@@ -101,8 +101,9 @@ def _rho_table(out: Path) -> list[dict[str, str]] | None:
 def _traces(out: Path, v: dict[str, Any], name: str, r: dict[str, Any]) -> list[tuple[str, str | None, str]]:
     """(label, recorded trace path, where it should be) of the runs to plot."""
     fals = r.get("falsification") or {}
-    runs = [("nominal run", v.get("nominal_trace"), "nominal/"),
-            ("worst Monte Carlo sample", r.get("worst_trace"), f"worst/{name}/")]
+    runs = [("nominal run", v.get("nominal_trace"), "nominal/")]
+    if v.get("samples"):  # a worst sample exists only if Monte Carlo ran
+        runs.append(("worst Monte Carlo sample", r.get("worst_trace"), f"worst/{name}/"))
     if r.get("counterexample") or r.get("counterexamples") or fals.get("trace"):
         runs.append(("counterexample (falsification)", fals.get("trace"), f"falsification/{name}/"))
     return runs
@@ -130,10 +131,17 @@ def _requirement_section(doc: Document, out: Path, v: dict[str, Any], name: str,
     _replay_block(s, out, name, r)
 
 
+def _only_trace(folder: Path) -> Path | None:
+    """The one kept trace under a verify stage's folder (``nominal/points/<id>/``), for a
+    verdict.json that does not record where it is; None if there is not exactly one."""
+    found = [p.parent for p in folder.glob("points/*/results.npz")]
+    return found[0] if len(found) == 1 else None
+
+
 def _trace_block(s: Section, out: Path, v: dict[str, Any], name: str, r: dict[str, Any]) -> None:
     runs = []
     for label, recorded, where in _traces(out, v, name, r):
-        folder = local_path(out, recorded)
+        folder = local_path(out, recorded) or _only_trace(out / where)
         if folder is None:
             _missing(s, f"the trace of the {label}", where)
             continue

@@ -531,3 +531,20 @@ def test_a_verify_run_whose_samples_trip_the_reflex_says_so_on_its_first_screen(
     v = json.loads((out / "verdict.json").read_text())
     if "warnings" in v:  # the engine's count (verify.engine), where it writes one
         assert v["warnings"].get("reflex", 0) >= 4, v["warnings"]
+
+
+def test_traces_are_found_in_their_stage_folders_when_verdict_json_does_not_say(verify_dir, tmp_path):
+    from reports.verdict_report import verdict_document
+
+    folder = tmp_path / "unrecorded"
+    shutil.copytree(verify_dir, folder)
+    v = json.loads((folder / "verdict.json").read_text())
+    v.pop("nominal_trace")
+    for r in v["requirements"].values():
+        r.pop("worst_trace", None)
+    (folder / "verdict.json").write_text(json.dumps(v))
+    doc = verdict_document(folder)
+    texts = " ".join(getattr(b, "text", "") for s in doc.sections for b in s.blocks)
+    assert "MISSING" not in texts
+    caps = [b.caption for s in doc.sections for b in s.blocks if hasattr(b, "caption")]
+    assert any(c.startswith("tracking: signals") and "nominal run; worst Monte Carlo sample" in c for c in caps)
