@@ -319,13 +319,26 @@ def _record(rf: RunFolder):
         return None
 
 
+_ANALYSIS_CAPTIONS = {
+    "bode_z.png": "Bode plot of the z loop broken at the z_U force command (1 kHz, zero-order hold, one-cycle "
+                  "delay): |L| in dB and phase in degrees over ω (rad/s)",
+    "poles.png": "closed-loop poles: the continuous controller (s-plane, rad/s) and the sampled loop (z-plane)",
+    "force_maps.png": "steady normal force F_zU (N) over δz, the registration error and the tissue stiffness, "
+                      "at the static setting, with the paper's band",
+    "moving_force.png": "linear prediction of the normal force F_zU (N) over time on the moving body",
+    "feasible_region.png": "feasible (Kz, δz) region: the force stays in the design band over the tissue range",
+    "margins_vs_tissue.png": "phase margin (deg) and delay margin (ms) over the tissue stiffness k_t (N/m)",
+}
+"""Captions of analysis/*.png (stages.analyse.PLOT_FILES, drawn by analysis.plots)."""
+
+
 def _analysis_section(doc: Document, rf: RunFolder) -> None:
     s = doc.section("Impedance loop analysis")
     a = _json(rf.analysis)
     where = rf.analysis.relative_to(rf.root).as_posix()
     if a:
         for p in sorted(rf.analysis_dir.glob("*.png")):
-            s.add(_png(p, p.stem.replace("_", " "), 0.8, drawn_by="analysis.plots"))
+            s.add(_png(p, _ANALYSIS_CAPTIONS.get(p.name, p.stem.replace("_", " ")), 0.8, drawn_by="analysis.plots"))
         s.add(Table(["quantity", "value"], [[k, _cell(v)] for k, v in a.items() if _is_summary_value(v)],
                     f"the scalar entries of {where} (the file holds the full tables)"))
     else:
