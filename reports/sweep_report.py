@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
+from cosim.metrics import WARNING_KINDS
 from cosim.sweep import read_table
 from robust_core.io.run_folder import REPORT_HTML, REPORT_PDF, RunFolder
 
@@ -17,6 +18,7 @@ from .document import Document, Figure, Paragraph, Table, figure_from_matplotlib
 from .html import write_html
 from .pdf import write_pdf
 from .provenance import provenance_table
+from .warnings_summary import kind_of_sentence
 
 __all__ = ["sweep_document", "write_sweep_report", "heatmap_grid"]
 
@@ -89,6 +91,13 @@ def sweep_document(sweep_dir: str | os.PathLike) -> Document:
     n_ok = sum(r["status"] == "ok" for r in rows)
     s.add(Paragraph(f"{n_ok} of {len(rows)} points finished; "
                     f"{sum(r['status'] == 'failed' for r in rows)} failed (their error is in the table)."))
+    kinds: dict[str, int] = {}
+    for r in rows:  # sweep.csv joins a point's warning sentences with "; "
+        for kind in {kind_of_sentence(w.strip()) for w in str(r.get("warnings") or "").split("; ") if w.strip()}:
+            kinds[kind] = kinds.get(kind, 0) + 1
+    for kind, n in sorted(kinds.items(), key=lambda kv: (-kv[1], kv[0])):
+        s.add(Paragraph(f"WARNING {kind}: {n} of {len(rows)} points — "
+                        f"{WARNING_KINDS.get(kind, 'a warning of another kind')} (sweep.csv, column warnings)."))
     if meta.get("fixed"):
         s.add(Paragraph("Fixed at every point: " + ", ".join(f"{k} = {v}" for k, v in meta["fixed"].items())))
     if len(keys) >= 2:

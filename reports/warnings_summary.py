@@ -18,13 +18,14 @@ from robust_core.params import PANDA_REFLEX_FORCE_N
 
 from .document import Paragraph
 
-__all__ = ["kinds_of", "count_sample_warnings", "warnings_paragraphs"]
+__all__ = ["kinds_of", "kind_of_sentence", "count_sample_warnings", "warnings_paragraphs"]
 
 _OPENINGS = (("force above the limit", "force-limit"), ("no contact", "contact-loss"),
              ("path not completed", "path-incomplete"))
 
 
-def _kind_of_sentence(text: str) -> str:
+def kind_of_sentence(text: str) -> str:
+    """The kind of one warning sentence of cosim.metrics (\"other\" if it is none of theirs)."""
     for opening, kind in _OPENINGS:
         if text.startswith(opening):
             if kind == "force-limit":  # the older sentence named the reflex whatever the limit: the peak decides
@@ -41,7 +42,7 @@ def kinds_of(metrics: dict[str, Any]) -> list[str]:
     kinds = metrics.get("warning_kinds")
     if isinstance(kinds, list) and len(kinds) == len(sentences):
         return [str(k) for k in kinds]
-    return [_kind_of_sentence(str(w)) for w in sentences]
+    return [kind_of_sentence(str(w)) for w in sentences]
 
 
 def count_sample_warnings(points_dir: Path) -> dict[str, int] | None:

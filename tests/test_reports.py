@@ -92,8 +92,9 @@ def run_dir(tmp_path_factory, fmus):
 @pytest.fixture(scope="module")
 def sweep_dir(tmp_path_factory, fmus):
     out = tmp_path_factory.mktemp("sweep") / "sw"
+    # a 0.5 N limit every press exceeds: each point warns
     assert main(["sweep", "--scenario", "flat-press", "--param", "impedance.Kz=100:200:2", "--duration", "2",
-                 "--out", str(out), "--workers", "1"]) == 0
+                 "--set", "safety.max_force_N=0.5", "--out", str(out), "--workers", "1"]) == 0
     return out
 
 
@@ -438,6 +439,7 @@ def test_a_run_folder_missing_the_imaging_stage_says_so_and_renders(run_dir, tmp
 
 def test_sweep_report_renders_in_chromium_and_its_pdf_reads_back(sweep_dir, tmp_path):
     html = sweep_dir / "report.html"
+    assert "WARNING force-limit: 2 of 2 points" in " ".join(_parse(html).first_screen)
     p = _check_figures(html)
     _assert_page_ok(html, tmp_path, len(p.figures))
     _assert_pdf_ok(sweep_dir / "report.pdf", _headings(html), tmp_path)
