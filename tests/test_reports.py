@@ -550,3 +550,30 @@ def test_traces_are_found_in_their_stage_folders_when_verdict_json_does_not_say(
     assert "MISSING" not in texts
     caps = [b.caption for s in doc.sections for b in s.blocks if hasattr(b, "caption")]
     assert any(c.startswith("tracking: signals") and "nominal run; worst Monte Carlo sample" in c for c in caps)
+
+
+def test_frame_layout_is_cut_apart_and_the_iou_is_the_papers_on_known_masks():
+    """A composite in the documented layout (four panels, 4 px white separators) with a true lumen
+    of 40 x 40 px and a detection shifted 10 px sideways: inside the truth's box they share
+    30 x 40 px of 40 x 40, IoU 0.75."""
+    import cv2
+
+    from reports.frame_figures import Coupling, frame_iou, segmentation_figure, split_panels
+    from robust_core.imaging.segmentation import CLASS_RGB
+    from robust_core.params import ImageParams
+
+    image = ImageParams()
+    h, w = image.n_rows, image.n_columns
+    panels = [np.zeros((h, w, 3), np.uint8) for _ in range(4)]
+    panels[0][:] = 90
+    panels[2][:] = CLASS_RGB[2]
+    panels[2][100:140, 110:150] = CLASS_RGB[0]
+    panels[3][100:140, 100:140] = CLASS_RGB[0]
+    sep = np.full((h, 4, 3), 255, np.uint8)
+    composite = np.hstack([panels[0], sep, panels[1], sep, panels[2], sep, panels[3]])
+    ok, png = cv2.imencode(".png", composite[..., ::-1])
+    cut = split_panels(png.tobytes(), image)
+    assert cut is not None and all(np.array_equal(a, b) for a, b in zip(cut, panels))
+    assert frame_iou(cut) == pytest.approx(0.75, abs=1e-12)
+    assert "IoU 0.75" in segmentation_figure(3, 0.15, cut, image, Coupling(None)).caption
+    assert split_panels(png.tobytes(), ImageParams(n_columns=w + 1)) is None  # another layout: not cut
