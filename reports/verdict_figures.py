@@ -39,6 +39,8 @@ def trace_figure(name: str, formula: str, unit: str, runs: list[tuple[str, Requi
             units.add(fmt.display_unit(su))
             scale = fmt.display_scale(su)
             top.plot(rt.t_s, scale * values, lw=0.9, label=s)
+            if su == "bool":  # verify.signals: +1 while the face touches, -1 otherwise
+                top.set_yticks([-1, 1], ["no contact (-1)", "contact (+1)"], fontsize=7)
             for op, c in lines.get(s, []):
                 top.axhline(scale * c, color="tab:red", ls="--", lw=0.9, label=f"{s} {op} {fmt.sig(scale * c)}")
         rscale = fmt.display_scale(unit)
