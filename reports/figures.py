@@ -138,8 +138,9 @@ def band_figure(panels: list[dict], title: str, caption: str) -> Figure:
                 for value, label, style in p.get("paper_lines", []):
                     ax.axhline(value, color="tab:red", ls=style, lw=0.9, label=label)
                 ax.set_title(p["name"], fontsize=9)
-            ax.set_ylabel(ylabel if j == 0 else "")
+            ax.set_ylabel(ylabel, fontsize=8 if j else None)
             ax.grid(alpha=0.3)
+        axes[0, j].set_xlabel("time (s)", fontsize=7)
         axes[1, j].set_xlabel("time (s)")
     handles, labels = axes[0, 0].get_legend_handles_labels()
     fig.legend(handles, labels, loc="lower center", ncol=min(len(labels), 6), fontsize=7, frameon=False)

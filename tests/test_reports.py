@@ -577,3 +577,21 @@ def test_frame_layout_is_cut_apart_and_the_iou_is_the_papers_on_known_masks():
     assert frame_iou(cut) == pytest.approx(0.75, abs=1e-12)
     assert "IoU 0.75" in segmentation_figure(3, 0.15, cut, image, Coupling(None)).caption
     assert split_panels(png.tobytes(), ImageParams(n_columns=w + 1)) is None  # another layout: not cut
+
+
+@pytest.fixture(scope="module")
+def validation_dir(tmp_path_factory, fmus):
+    from cosim.validation import validate
+    from reports.validation_report import write_validation_report
+
+    out = tmp_path_factory.mktemp("validate")
+    validate(out, samples=3, duration_s=6.0)
+    write_validation_report(out)
+    return out
+
+
+def test_validation_report_renders_in_chromium_and_its_pdf_reads_back(validation_dir, tmp_path):
+    html = validation_dir / "validation.html"
+    p = _check_figures(html)
+    _assert_page_ok(html, tmp_path, len(p.figures))
+    _assert_pdf_ok(validation_dir / "validation.pdf", _headings(html), tmp_path)
