@@ -70,7 +70,7 @@ def verdict_table(verdict: dict[str, Any]) -> Table:
             cell += f" (about {r['samples_needed']} samples would decide)"
         rows.append([name, cell, r.get("quantifier") or "probabilistic", fmt.quantity(r.get("rho_nominal"), unit),
                      _p_cell(r, verdict.get("confidence")), fmt.quantity(_worst(r), unit),
-                     r.get("most_sensitive") or "none"])
+                     r.get("most_sensitive") or ("none (ρ did not vary)" if r.get("sobol_total") else "not computed")])
     conf = fmt.as_number(verdict.get("confidence")) or 0.95
     return Table(["requirement", "verdict", "quantifier", "ρ nominal", f"P(violation) [{100 * conf:.0f} % CI]",
                   "worst ρ found", "most sensitive parameter"], rows,
