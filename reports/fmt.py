@@ -16,7 +16,7 @@ from typing import Any
 
 __all__ = ["NO_DATA", "INFINITY", "as_number", "sig", "force", "prob", "prob_interval", "quantity", "cell",
            "length_mm", "yes_no", "seconds", "DIGITS",
-           "display_unit", "display_scale"]
+           "display_unit", "display_scale", "setting"]
 
 NO_DATA = "no data"
 INFINITY = "∞"
@@ -110,6 +110,14 @@ def display_unit(unit: str) -> str:
 def display_scale(unit: str) -> float:
     """Factor from ``unit`` to ``display_unit(unit)``."""
     return 1e3 if unit == "m" else 1.0
+
+
+def setting(x: Any) -> str:
+    """An input as it was given (no rounding, no padding zeros): 20.0 -> "20", 0.05 -> "0.05"."""
+    v = as_number(x)
+    if v is None or isinstance(x, str):
+        return cell(x)
+    return sig(v) if math.isinf(v) or math.isnan(v) else f"{v:.12g}"
 
 
 def yes_no(x: Any) -> str:

@@ -80,7 +80,8 @@ without fitting to it ("predicted")."""
 
 
 def _row(quantity: str, paper: str, sim: Any, diff: str = "", unit: str = "", kind: str = "input") -> list[str]:
-    sim_s = f"{_f(sim)} {unit}".strip() if sim is not None else "not run"
+    shown = fmt.setting(sim) if kind == "input" else _f(sim)  # a setting exactly as given, a result rounded
+    sim_s = f"{shown} {unit}".strip() if sim is not None else "not run"
     return [quantity, paper, sim_s, diff, kind]
 
 
@@ -358,8 +359,9 @@ def _warnings_section(doc: Document, rf: RunFolder, m: dict[str, Any], params: S
     for kind, w in zip(kinds_of(m), warnings):
         s.add(Paragraph(f"WARNING: {w} (kind: {kind})."))
     if not warnings:
+        done = " and the path was completed" if m.get("path_completed") else ""
         s.add(Paragraph(f"No warnings: the force stayed within safety.max_force_N = {params.safety.max_force_N:g} N, "
-                        "the probe was in contact and the path (if any) was completed." if m else
+                        f"the probe touched the surface while scanning{done}." if m else
                         f"Not checked: no {rf.metrics.name} (the scan did not run)."))
     reached, planned = m.get("path_poses_reached"), m.get("path_poses")
     if m and not m.get("path_completed", True) and "path-incomplete" not in kinds_of(m) and planned:

@@ -36,3 +36,7 @@ def test_lengths_in_mm_at_the_edge():
     assert fmt.quantity(0.005, "m") == "5.00 mm"
     assert fmt.quantity(82.48321579840206, "deg") == "82.5°"
     assert fmt.quantity("inf", "m") == "∞" and fmt.quantity("-inf", "deg") == "-∞"
+
+
+def test_a_setting_is_shown_as_given():
+    assert fmt.setting(20.0) == "20" and fmt.setting(0.05) == "0.05" and fmt.setting(None) == "no data"
