@@ -183,7 +183,10 @@ def _sobol_block(s: Section, name: str, r: dict[str, Any], v: dict[str, Any]) ->
     if fig:
         s.add(fig)
     first, fc, tc = r.get("sobol_first") or {}, r.get("sobol_first_conf") or {}, r.get("sobol_total_conf") or {}
-    unresolved = set(r.get("sobol_unresolved") or [])
+    if "sobol_unresolved" in r:
+        unresolved = set(r.get("sobol_unresolved") or [])
+    else:  # an older verdict.json: unresolved where the total index's interval reaches 0
+        unresolved = {k for k in total if (fmt.as_number(tc.get(k)) or 0.0) >= abs(fmt.as_number(total[k]) or 0.0)}
     rows = [[k, f"{fmt.sig(first.get(k), 2)} ± {fmt.sig(fc.get(k), 2)}",
              f"{fmt.sig(total.get(k), 2)} ± {fmt.sig(tc.get(k), 2)}", "yes" if k in unresolved else "no"]
             for k in total]
