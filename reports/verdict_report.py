@@ -27,7 +27,7 @@ from .pdf import write_pdf
 from .provenance import provenance_table
 from .verdict_figures import rho_histogram, sobol_figure, trace_figure
 from .verdict_traces import local_path, requirement_trace
-from .warnings_summary import count_sample_warnings, warnings_paragraphs
+from .warnings_summary import warning_counts, warnings_paragraphs
 
 __all__ = ["verdict_document", "write_verdict_report", "verdict_table", "requirement_verdict", "replay_command",
            "verdict_lines"]
@@ -243,10 +243,7 @@ def verdict_document(out_dir: str | os.PathLike) -> Document:
                    f"{Path(str(v.get('spec', 'spec'))).name} — {n_hold} of {len(reqs)} requirements hold")
     s = doc.section("Verdict")
     s.add(verdict_table(v))
-    counts, source = v.get("warnings"), "verdict.json"
-    if counts is None:
-        counts, source = count_sample_warnings(out / "montecarlo" / "points"), "montecarlo/points/*/metrics.json"
-    for p in warnings_paragraphs(counts, v.get("samples"), source):
+    for p in warnings_paragraphs(*warning_counts(v, out)):
         s.add(p)
     if v.get("rule"):
         s.add(Paragraph(f"Rule: {v['rule']}."))
@@ -273,13 +270,10 @@ def verdict_lines(verdict: dict[str, Any], out_dir: str | os.PathLike | None = N
         lines.append(f"{'PASS' if v == 'holds' else 'FAIL'} {name}: {v}; rho nominal "
                      f"{fmt.quantity(r.get('rho_nominal'), unit)}, P(violation) "
                      f"{_p_cell(r, verdict.get('confidence'))}, worst rho {fmt.quantity(_worst(r), unit)}")
-    counts = verdict.get("warnings")
-    if counts is None and out_dir is not None:
-        counts = count_sample_warnings(Path(out_dir) / "montecarlo" / "points")
-    n = verdict.get("samples")
+    counts, n, noun, _ = warning_counts(verdict, None if out_dir is None else Path(out_dir))
     of = f" of {n}" if isinstance(n, int) and n > 0 else ""
     for kind, k in sorted((counts or {}).items(), key=lambda kv: (-kv[1], kv[0])):
-        lines.append(f"warning {kind}: {k}{of} samples")
+        lines.append(f"warning {kind}: {k}{of} {noun}")
     return lines
 
 

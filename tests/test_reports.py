@@ -271,7 +271,8 @@ def test_verdict_first_screen_has_the_table_and_the_warnings(verify_dir):
     p = _parse(verify_dir / "verdict.html")
     first = " ".join(p.first_screen)
     # every sample ran over the lowered 6 N limit (below the 20 N reflex): counted on the first screen
-    assert re.search(r"WARNING force-limit: 6 of 6 samples", first), first[-1500:]
+    m = re.search(r"WARNING force-limit: (\d+) of (\d+) (runs|Monte Carlo samples)", first)
+    assert m and m[1] == m[2] and int(m[1]) >= 6, first[-1500:]
     assert "VIOLATED" in first and "P(violation)" in first
     assert not re.search(r"\d\.\d{5,}", first), "a number at machine precision on the first screen"
 
@@ -283,10 +284,10 @@ def test_verdict_report_counts_the_engines_warnings_when_it_writes_them(verify_d
     folder = tmp_path / "v"
     shutil.copytree(verify_dir, folder, ignore=shutil.ignore_patterns("points"))
     v = json.loads((folder / "verdict.json").read_text())
-    v["warnings"] = {"reflex": 6}
+    v["warnings"], v["n_runs_seen"] = {"reflex": 6}, 26
     (folder / "verdict.json").write_text(json.dumps(v))
     texts = [getattr(b, "text", "") for b in verdict_document(folder).sections[0].blocks]
-    assert any(t.startswith("WARNING reflex: 6 of 6 samples") for t in texts), texts
+    assert any(t.startswith("WARNING reflex: 6 of 26 runs") for t in texts), texts
 
 
 def test_verdict_signal_figure_holds_the_three_runs_and_rho_t_is_the_stl_semantics(verify_dir):
@@ -493,7 +494,8 @@ def test_verdict_lines_for_the_terminal_are_rounded_and_carry_the_warnings(verif
     assert len(m[1].lstrip("-0.").replace(".", "")) == 3  # a force: 3 significant digits
     assert all(len(x.lstrip("0.").replace(".", "")) <= 2 for x in m.groups()[1:])  # probabilities: 2
     assert (float(m[2]), float(m[3]), float(m[4])) == pytest.approx((k / n, lo, hi), abs=0.005)
-    assert "warning force-limit: 6 of 6 samples" in lines
+    m = next(re.match(r"warning force-limit: (\d+) of (\d+) ", line) for line in lines if "force-limit" in line)
+    assert m and m[1] == m[2], lines
     assert not any(re.search(r"\d\.\d{5,}|None", line) for line in lines), lines
 
 
@@ -529,7 +531,8 @@ def test_a_verify_run_whose_samples_trip_the_reflex_says_so_on_its_first_screen(
     out = tmp_path / "out"
     assert main(["verify", str(spec), "--out", str(out), "--quiet"]) == 1
     first = " ".join(_parse(out / "verdict.html").first_screen)
-    assert "WARNING reflex: 4 of 4 samples" in first, first[-1200:]
+    m = re.search(r"WARNING reflex: (\d+) of (\d+) (runs|Monte Carlo samples)", first)
+    assert m and m[1] == m[2] and int(m[1]) >= 4, first[-1200:]  # every run
     v = json.loads((out / "verdict.json").read_text())
     if "warnings" in v:  # the engine's count (verify.engine), where it writes one
         assert v["warnings"].get("reflex", 0) >= 4, v["warnings"]
