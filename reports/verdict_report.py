@@ -104,7 +104,9 @@ def _traces(out: Path, v: dict[str, Any], name: str, r: dict[str, Any]) -> list[
     runs = [("nominal run", v.get("nominal_trace"), "nominal/")]
     if v.get("samples"):  # a worst sample exists only if Monte Carlo ran
         runs.append(("worst Monte Carlo sample", r.get("worst_trace"), f"worst/{name}/"))
-    if r.get("counterexample") or r.get("counterexamples") or fals.get("trace"):
+    # the falsification's counterexample keeps its trace; the Monte Carlo ones in ``counterexamples``
+    # are parameter files to replay (their bulky files are removed), listed with their commands
+    if fals.get("trace") or (fals and r.get("counterexample")):
         runs.append(("counterexample (falsification)", fals.get("trace"), f"falsification/{name}/"))
     return runs
 
