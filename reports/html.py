@@ -20,7 +20,8 @@ body { font-family: system-ui, sans-serif; max-width: 62rem; margin: 2rem auto; 
 h1 { font-size: 1.6rem; margin-bottom: 0.2rem; } .subtitle { color: #57606a; margin-top: 0; }
 h2 { font-size: 1.2rem; border-bottom: 1px solid #d0d7de; padding-bottom: 0.2rem; margin-top: 2rem; }
 table { border-collapse: collapse; margin: 0.8rem 0; font-size: 0.9rem; }
-th, td { border: 1px solid #d0d7de; padding: 0.25rem 0.55rem; text-align: left; vertical-align: top; }
+th, td { border: 1px solid #d0d7de; padding: 0.25rem 0.55rem; text-align: left; vertical-align: top;
+         overflow-wrap: anywhere; }
 th { background: #f6f8fa; } caption { caption-side: bottom; color: #57606a; font-size: 0.85rem; text-align: left; }
 figure { margin: 1rem 0; } figure img { max-width: 100%; } figcaption { color: #57606a; font-size: 0.85rem; }
 """

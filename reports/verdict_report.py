@@ -59,6 +59,11 @@ def _p_cell(r: dict[str, Any], confidence: Any) -> str:
     return text
 
 
+def _interval_words(text: Any) -> str:
+    text = str(text or "Clopper-Pearson")
+    return text if "interval" in text else f"{text} interval"
+
+
 def verdict_table(verdict: dict[str, Any]) -> Table:
     """The leading table: one row per requirement."""
     rows = []
@@ -75,7 +80,7 @@ def verdict_table(verdict: dict[str, Any]) -> Table:
     return Table(["requirement", "verdict", "quantifier", "ρ nominal", f"P(violation) [{100 * conf:.0f} % CI]",
                   "worst ρ found", "most sensitive parameter"], rows,
                  f"P(violation): {verdict.get('samples', 'no data')} Monte Carlo samples, "
-                 f"{verdict.get('interval', 'Clopper-Pearson')} interval; threshold "
+                 f"{_interval_words(verdict.get('interval'))}; threshold "
                  f"{fmt.prob(verdict.get('probability_threshold'))}; worst ρ: the smaller of the Monte Carlo "
                  "worst and the falsification's minimum; most sensitive: largest total Sobol index; "
                  "lengths in mm")

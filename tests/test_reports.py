@@ -193,7 +193,8 @@ window.addEventListener('load', () => {
   }
   const pre = document.createElement('pre');
   pre.id = '__probe';
-  pre.textContent = 'PRO' + 'BE' + JSON.stringify({images, errors: window.__errors}) + 'EBO' + 'RP';
+  const overflow = document.documentElement.scrollWidth - document.documentElement.clientWidth;
+  pre.textContent = 'PRO' + 'BE' + JSON.stringify({images, errors: window.__errors, overflow}) + 'EBO' + 'RP';
   document.body.appendChild(pre);
 });
 </script>"""
@@ -206,6 +207,7 @@ def _browser_check(html_path: Path, tmp_path: Path) -> dict:
     page = tmp_path / f"probe_{html_path.name}"
     page.write_text(html_path.read_text().replace("<head>", "<head>" + _PROBE, 1))
     proc = subprocess.run([exe, "--headless", "--no-sandbox", "--disable-gpu", "--virtual-time-budget=20000",
+                           "--window-size=1280,1000",
                            "--enable-logging=stderr", "--v=0", "--dump-dom", page.as_uri()],
                           capture_output=True, text=True, timeout=180)
     m = re.search(r"PROBE(.*?)EBORP", proc.stdout, re.S)
@@ -223,6 +225,7 @@ def _assert_page_ok(html_path: Path, tmp_path: Path, n_figures: int) -> None:
     got = _browser_check(html_path, tmp_path)
     assert got["errors"] == [] and got["console"] == [], (got["errors"], got["console"])
     assert len(got["images"]) == n_figures
+    assert got["overflow"] <= 1, f"the page is {got['overflow']} px wider than a 1280 px window"
     for img in got["images"]:
         assert img["decoded"] and img["inked"] and img["w"] > 0 and img["h"] > 0, img
         assert img["visible"] and img["rw"] > 50 and img["rh"] > 20, img
