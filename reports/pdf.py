@@ -26,6 +26,11 @@ def render_pdf(doc: Document) -> bytes:
     from reportlab.platypus import Table as RLTable
 
     styles = getSampleStyleSheet()
+    regular, bold = _fonts()
+    for st in styles.byName.values():
+        if not hasattr(st, "fontName"):
+            continue  # list styles take their paragraphs' font
+        st.fontName = bold if "Bold" in st.fontName or st.name.startswith(("Heading", "Title")) else regular
     cell = styles["BodyText"].clone("cell", fontSize=7.5, leading=9)
     small = styles["BodyText"].clone("small", fontSize=6, leading=7.2)
     caption = styles["BodyText"].clone("caption", fontSize=8, leading=10, textColor=colors.grey)
@@ -45,7 +50,7 @@ def render_pdf(doc: Document) -> bytes:
                 style = cell if len(block.header) < 9 else small
                 data = [[RLParagraph(f"<b>{escape(h)}</b>", style) for h in block.header]]
                 data += [[RLParagraph(escape(str(c)), style) for c in row] for row in block.rows]
-                t = RLTable(data, repeatRows=1, colWidths=_column_widths(block, width))
+                t = RLTable(data, repeatRows=1, colWidths=_column_widths(block, width, regular, style.fontSize))
                 t.setStyle(TableStyle([
                     ("GRID", (0, 0), (-1, -1), 0.4, colors.lightgrey),
                     ("BACKGROUND", (0, 0), (-1, 0), colors.whitesmoke),
@@ -78,14 +83,40 @@ def render_pdf(doc: Document) -> bytes:
     return buf.getvalue()
 
 
-def _column_widths(table: Table, width: float) -> list[float]:
-    """Widths proportional to the longest word in each column's cells (headers may wrap), so
-    numbers, ids and statuses stay whole; long words are capped so no column crowds the rest."""
-    longest = []
-    for i in range(len(table.header)):
-        words = [w for r in table.rows for w in str(r[i]).split()]
-        longest.append(min(max([len(w) for w in words] + [6]), 24))
-    return [n * width / sum(longest) for n in longest]
+def _fonts() -> tuple[str, str]:
+    """DejaVu Sans (regular, bold), the TTF matplotlib ships in mpl-data, registered once: the
+    PDF's 14 standard fonts have no ρ, ζ, ∞ or ≤ (WinAnsi encoding), which the reports write."""
+    from pathlib import Path
+
+    import matplotlib
+    from reportlab.pdfbase import pdfmetrics
+    from reportlab.pdfbase.ttfonts import TTFont
+
+    names = ("DejaVuSans", "DejaVuSans-Bold")
+    registered = pdfmetrics.getRegisteredFontNames()
+    folder = Path(matplotlib.get_data_path()) / "fonts" / "ttf"
+    for name in names:
+        if name not in registered:
+            pdfmetrics.registerFont(TTFont(name, str(folder / f"{name}.ttf")))
+    pdfmetrics.registerFontFamily(names[0], normal=names[0], bold=names[1], italic=names[0], boldItalic=names[1])
+    return names
+
+
+def _column_widths(table: Table, width: float, font: str = "DejaVuSans", size: float = 7.5) -> list[float]:
+    """Widths proportional to each column's content as set in ``font``: its longest word
+    (numbers, ids and statuses stay whole) or, for short cells such as "0.5 [0.12, 0.88]", the
+    whole cell, and its header's longest word (bold); capped so no column crowds the rest."""
+    from reportlab.pdfbase.pdfmetrics import stringWidth
+
+    cap, pad = stringWidth("m" * 22, font, size), 8.0
+    weights = []
+    for i, head in enumerate(table.header):
+        cells = [str(r[i]) for r in table.rows]
+        texts = [w for c in cells for w in c.split()] + [c for c in cells if len(c) <= 18]
+        need = max([stringWidth(t, font, size) for t in texts]
+                   + [stringWidth(w, font + "-Bold", size) for w in head.split()] + [stringWidth("m" * 4, font, size)])
+        weights.append(min(need, cap) + pad)
+    return [n * width / sum(weights) for n in weights]
 
 
 def write_pdf(doc: Document, path: str | os.PathLike) -> Path:
