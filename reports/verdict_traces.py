@@ -68,12 +68,10 @@ def bounds(formula: str) -> dict[str, list[tuple[str, float]]]:
 
 
 def _series(formula_samples: str, names, data: dict[str, list[float]], n: int) -> np.ndarray:
-    from verify.stl import _quiet_parse, _spec
+    from verify.stl import robustness_series
 
-    spec = _spec(formula_samples, names)
-    _quiet_parse(spec)
     rho = np.full(n, np.nan)
-    for t, value in spec.evaluate(data):
+    for t, value in robustness_series(formula_samples, names, data):
         if 0 <= int(t) < n:
             rho[int(t)] = float(value)
     return rho
@@ -82,7 +80,8 @@ def _series(formula_samples: str, names, data: dict[str, list[float]], n: int) -
 def requirement_trace(formula: str, run_dir: Path) -> RequirementTrace:
     """Signals, ρ(t), window and ρ of the STL ``formula`` on the run in ``run_dir``."""
     from verify.signals import load_trace
-    from verify.stl import _windows_to_samples, parse_stl
+    from verify.stl import parse_stl
+    from verify.stl import windows_to_samples as _windows_to_samples
 
     req = parse_stl(formula)
     trace = load_trace(run_dir, req.signals)

@@ -135,5 +135,6 @@ def print_verdict(verdict: dict) -> None:
               f"{_num(r['p_upper'], 2)}] (one-sided {_num(100 * r['confidence'], 3)} %) vs {_num(r['probability_threshold'], 2)}"
               f"; rho {', '.join(rhos)}" + (f"; about {need} samples would decide it" if need else "")
               + f"; {len(r.get('counterexamples') or [])} counterexample(s)")
-    if verdict.get("warnings"):
-        print("warnings (runs): " + ", ".join(f"{k} {v}" for k, v in sorted(verdict["warnings"].items())))
+    n = verdict.get("n_runs_seen")
+    for kind, k in sorted((verdict.get("warnings") or {}).items(), key=lambda kv: (-kv[1], kv[0])):
+        print(f"warning {kind}: {k}" + (f" of {n} runs" if n else " runs"))

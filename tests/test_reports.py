@@ -542,8 +542,7 @@ def test_a_verify_run_whose_samples_trip_the_reflex_says_so_on_its_first_screen(
     m = re.search(r"WARNING reflex: (\d+) of (\d+) (runs|Monte Carlo samples)", first)
     assert m and m[1] == m[2] and int(m[1]) >= 4, first[-1200:]  # every run
     v = json.loads((out / "verdict.json").read_text())
-    if "warnings" in v:  # the engine's count (verify.engine), where it writes one
-        assert v["warnings"].get("reflex", 0) >= 4, v["warnings"]
+    assert v["warnings"].get("reflex", 0) >= 4, v["warnings"]  # the engine's count of the runs (verify.engine)
 
 
 def test_traces_are_found_in_their_stage_folders_when_verdict_json_does_not_say(verify_dir, tmp_path):

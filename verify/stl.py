@@ -35,7 +35,8 @@ from robust_core.errors import UserError
 
 from .signals import SIGNALS, Trace
 
-__all__ = ["StlRequirement", "parse_stl", "robustness", "monitor", "FormulaError", "FLAGS"]
+__all__ = ["StlRequirement", "parse_stl", "robustness", "monitor", "robustness_series", "windows_to_samples",
+           "FormulaError", "FLAGS"]
 
 FLAGS = ("empty-window", "window-past-end", "vacuous")
 """The flags :func:`monitor` may raise on a run (see the module doc)."""
@@ -75,6 +76,20 @@ def _window_ends(formula: str) -> list[float]:
             except ValueError:
                 pass
     return ends
+
+
+def windows_to_samples(formula: str, dt: float, scan: tuple[int, int] | None) -> str:
+    """``formula`` with every [a:b] (s) and [scan] replaced by whole-sample bounds [i:j] (the
+    form the monitor runs on, sample period 1)."""
+    return _windows_to_samples(formula, dt, scan)
+
+
+def robustness_series(formula_samples: str, names, data: dict[str, list[float]]) -> list[tuple[float, float]]:
+    """RTAMT's ρ of ``formula_samples`` (windows in samples) at every sample index of ``data``
+    ("time" plus one list per signal in ``names``): (index, ρ) pairs, as a report plots ρ(t)."""
+    spec = _spec(formula_samples, names)
+    _quiet_parse(spec)
+    return [(float(t), float(v)) for t, v in spec.evaluate(data)]
 
 
 def _windows_to_samples(formula: str, dt: float, scan: tuple[int, int] | None) -> str:
