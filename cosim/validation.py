@@ -23,15 +23,37 @@ tick, so each sample's approach differs). Per point the big regenerable files
 (``system.ssp``, ``surface.bin``, ``record.npz``) are deleted once its metrics are in; the 20 Hz
 results stay (they give Figs. 8 and 9's bands).
 
+Unknowns kept apart (issue 21): only the *aleatory* entries of the table are drawn. Each
+evaluated combination of *branch* values (a modelling choice the sources do not settle) is a run
+set of its own ("branch"), with every *epistemic* entry at its nominal value; its rows are that
+branch's bands. The envelope is a p-box over the branches and over the corners of the epistemic
+box: ``corners`` points of a two-level design (a scrambled Sobol sequence in the epistemic box,
+each coordinate rounded to its interval's nearer end: a balanced set of corners), each run with
+``corner_samples`` aleatory samples in every evaluated branch; the envelope's band is the lowest
+5 % and the highest 95 % quantile over all of them. A row is "inside" when the paper's value is
+inside the band of every plausible evaluated branch, that branch's epistemic corners included
+(``inside_branches`` says in which). Sharpness: ``width_rel`` = band width / paper value, and the
+interval score of the 5-95 % band (alpha = 0.1) beside the baseline's, the naive baseline being
+the envelope (every uncertain input over its whole range, branches pooled).
+
+Statistics as the paper's (``Statistic.definition``): in-contact 20 Hz samples of each run's
+scanning window, pooled over the runs of a kind. A sample in which a run of a kind loses contact
+(any 20 Hz sample of its scanning window out of contact) is a contact-loss outcome of that kind:
+it is counted, with its probability and Clopper-Pearson interval, and left out of that kind's
+statistics (the paper's runs kept contact throughout, Sec. III) instead of entering as a 0 N minimum.
+
 Output, in ``out``: ``validation.json`` (rows, fitted, uncertain, budget, failures),
 ``bands.npz`` (Figs. 8-9: per-time 5/50/95 % of force and probe height), ``runs/<experiment>/``
-(the sweep folders) and ``nominal/<experiment>/`` (every parameter at its default).
+(the sweep folders of the default branch at the epistemic nominal), ``nominal/<experiment>/``
+(every parameter at its default) and ``configs/<name>/runs/<experiment>/`` (the other branches
+and the epistemic corners).
 """
 
 from __future__ import annotations
 
 import dataclasses
 import io
+import itertools
 import json
 import math
 import time
@@ -60,9 +82,13 @@ from robust_core.uncertainty import (
     Uncertain,
     active_entries,
     band,
+    branch_entries,
+    check_table,
     draw_run,
     draw_sample,
+    epistemic_entries,
     inside_band,
+    interval_score,
     pool_runs,
     variance_shares,
 )
@@ -126,6 +152,8 @@ class Statistic:
     unit: str
     hint: str
     """What would be needed if the paper's value stays outside the band (the finding)."""
+    definition: str = ""
+    """The statistic as the paper defines it: window, contact, per-run vs pooled."""
 
     @property
     def paper(self) -> float:
@@ -168,6 +196,23 @@ STATISTICS: tuple[Statistic, ...] = (
 """The statistics of the validation table, in the paper's units (the positioning error in mm,
 as the paper and ``robust_core.accuracy`` report it)."""
 
+_POOLED = ("robot-reported |F_zU| at 20 Hz (the paper's log rate, Fig. 8), in-contact samples of each run's "
+           "scanning window (from the first path pose on), pooled over the {runs}: one number per Monte Carlo "
+           "sample; samples in which a run lost contact are a contact-loss outcome, not in the statistic")
+DEFINITIONS = {
+    "static_mean": "mean of the " + _POOLED.format(runs="4 static surfaces"),
+    "static_std": "population std of the " + _POOLED.format(runs="4 static surfaces"),
+    "static_surface_low": "lowest of the 4 per-run means (each over its run's in-contact scanning window)",
+    "static_surface_high": "highest of the 4 per-run means (each over its run's in-contact scanning window)",
+    "moving_mean": "mean of the " + _POOLED.format(runs="6 moving runs (4 chest, 2 neck)"),
+    "moving_std": "population std of the " + _POOLED.format(runs="6 moving runs (4 chest, 2 neck)"),
+    "moving_min": "minimum over the 6 moving runs of the " + _POOLED.format(runs="runs"),
+    "moving_max": "maximum over the 6 moving runs of the " + _POOLED.format(runs="runs"),
+    "positioning_mean": "mean Euclidean error over 20 shafts of one accuracy experiment (Fig. 7)",
+    "positioning_std": "std of the Euclidean error over 20 shafts of one accuracy experiment (Fig. 7)",
+}
+"""Statistic.key -> its definition (validation.json's rows carry it as ``definition``)."""
+
 
 def known_keys() -> set[str]:
     """Keys an uncertain entry may have: SimParams' dotted keys and ``accuracy.<field>`` of
@@ -177,25 +222,89 @@ def known_keys() -> set[str]:
     return set(SimParams().flat()) | {f"accuracy.{f.name}" for f in dataclasses.fields(AccuracyParams)}
 
 
-def _point(entries: list[Uncertain], exp: Experiment, seed: int, index: int) -> dict[str, Any]:
+@dataclass(frozen=True)
+class Config:
+    """One run set: a combination of branch values and the epistemic values it holds fixed."""
+
+    name: str
+    """Folder name under ``configs/`` ("" = the default branch at the epistemic nominal: ``runs/``)."""
+    settings: dict[str, Any]
+    """Branch key -> value."""
+    epistemic: dict[str, Any]
+    """Epistemic key -> value (as the parameter set takes it)."""
+    role: str
+    """"branch" (epistemic at nominal) or "corner" (an epistemic corner of that branch)."""
+    plausible: bool
+    samples: int
+
+
+def _fixed(entries: list[Uncertain], config: Config, kind: str) -> dict[str, Any]:
+    vals = {**config.epistemic, **config.settings}
+    return {u.key: vals[u.key] for u in entries if u.key in vals and u.applies(kind)}
+
+
+def _point(entries: list[Uncertain], exp: Experiment, seed: int, index: int,
+           fixed: dict[str, Any] | None = None) -> dict[str, Any]:
+    """The parameter point of experiment ``exp`` in sample ``index``: the aleatory draws of the
+    sample and the run, and the branch and epistemic values ``fixed`` of its configuration."""
     q = {**draw_sample(entries, seed, index), **draw_run(entries, seed, index, exp.run)}
-    return {u.key: u.value(q[u.key]) for u in entries if u.applies(exp.kind) and u.key in q}
+    out = {u.key: u.value(q[u.key]) for u in entries if u.applies(exp.kind) and u.key in q}
+    return {**(fixed or {}), **out}
+
+
+def _num(v: Any) -> float:
+    return float(v) if isinstance(v, (int, float)) and v is not None else float("nan")
+
+
+def _kind_ok(runs: list[dict[str, Any]]) -> tuple[bool, str]:
+    """(statistics defined, reason if not) for one kind's runs of a sample."""
+    empty = [r for r in runs if not r.get("n_force_samples")]
+    if empty:
+        return False, (f"{len(empty)} of {len(runs)} runs have no in-contact sample in their scanning window "
+                       "(e.g. a run cut shorter than its approach by --duration)")
+    return True, ""
+
+
+def lost_contact(run: dict[str, Any]) -> bool:
+    """A run whose scanning window holds a 20 Hz sample out of contact (module docstring)."""
+    cf = run.get("contact_fraction")
+    return cf is not None and cf < 1.0
 
 
 def statistics_of_sample(runs: dict[str, dict[str, Any]], accuracy: dict[str, float] | None = None
                          ) -> dict[str, float]:
     """The STATISTICS of one sample from its runs' metrics (experiment name -> metrics.json
-    values; the force statistics are the robot-reported force's) and its accuracy result."""
+    values; the force statistics are the robot-reported force's) and its accuracy result. A
+    kind whose runs have no in-contact sample, or lost contact, gets NaN (:func:`no_data_reasons`
+    says why)."""
     nan = float("nan")
-    static = [runs[e.name] for e in EXPERIMENTS if e.kind == "static"]
-    moving = [runs[e.name] for e in EXPERIMENTS if e.kind == "moving"]
-    ps, pm = pool_runs(static), pool_runs(moving)
-    means = [r["mean_force_N"] for r in static]
+    out: dict[str, float] = {s.key: nan for s in STATISTICS}
+    for kind, keys in (("static", ("static_mean", "static_std", "static_surface_low", "static_surface_high")),
+                       ("moving", ("moving_mean", "moving_std", "moving_min", "moving_max"))):
+        rs = [runs[e.name] for e in EXPERIMENTS if e.kind == kind and e.name in runs]
+        if not rs or not _kind_ok(rs)[0] or any(lost_contact(r) for r in rs):
+            continue
+        p = pool_runs(rs)
+        means = [_num(r["mean_force_N"]) for r in rs]
+        vals = ((p["mean_force_N"], p["std_force_N"], min(means), max(means)) if kind == "static" else
+                (p["mean_force_N"], p["std_force_N"], p["min_force_N"], p["max_force_N"]))
+        out.update({k: float(v) for k, v in zip(keys, vals)})
     acc = accuracy or {}
-    values = [ps["mean_force_N"], ps["std_force_N"], float(min(means)), float(max(means)), pm["mean_force_N"],
-              pm["std_force_N"], pm["min_force_N"], pm["max_force_N"], acc.get("mean_error_mm", nan),
-              acc.get("std_error_mm", nan)]
-    return {s.key: float(v) for s, v in zip(STATISTICS, values)}
+    out["positioning_mean"] = float(acc.get("mean_error_mm", nan))
+    out["positioning_std"] = float(acc.get("std_error_mm", nan))
+    return out
+
+
+def no_data_reasons(runs: dict[str, dict[str, Any]]) -> dict[str, str]:
+    """Kind ("static", "moving") -> why its statistics are undefined in this sample ("" if defined)."""
+    out = {}
+    for kind in ("static", "moving"):
+        rs = [runs[e.name] for e in EXPERIMENTS if e.kind == kind and e.name in runs]
+        ok, why = _kind_ok(rs)
+        if ok and any(lost_contact(r) for r in rs):
+            why = "contact lost in a run (a contact-loss outcome)"
+        out[kind] = why
+    return out
 
 
 def paper_rows(values: dict[str, float]) -> list[dict[str, Any]]:
@@ -226,12 +335,15 @@ def paper_experiment_rows(pe: dict[str, Any]) -> list[dict[str, Any]]:
     return paper_rows({k: v for k, v in values.items() if v is not None})
 
 
-def _accuracy(entries: list[Uncertain], seed: int, index: int) -> dict[str, float]:
+def _accuracy(entries: list[Uncertain], seed: int, index: int, fixed: dict[str, Any] | None = None
+              ) -> dict[str, float]:
     from robust_core.accuracy import AccuracyParams, run_accuracy
 
     q = draw_sample(entries, seed, index)
-    values = {u.key.split(".", 1)[1]: u.value(q[u.key]) for u in entries if u.applies("accuracy")}
-    r = run_accuracy(AccuracyParams(seed=int(seed) * 100_003 + index, **values))
+    values = {u.key: u.value(q[u.key]) for u in entries if u.applies("accuracy") and u.key in q}
+    values.update({k: v for k, v in (fixed or {}).items() if k.startswith("accuracy.")})
+    r = run_accuracy(AccuracyParams(seed=int(seed) * 100_003 + index,
+                                    **{k.split(".", 1)[1]: v for k, v in values.items()}))
     return {"mean_error_mm": r.mean_error_m * 1e3, "std_error_mm": r.std_error_m * 1e3}
 
 
@@ -277,9 +389,9 @@ def _bands(traces: list[tuple[np.ndarray, np.ndarray, np.ndarray]], dt: float) -
     return out
 
 
-def _note(stat: Statistic, b: dict[str, Any], inside: bool) -> str:
+def _note(stat: Statistic, b: dict[str, Any], inside: bool, why_empty: str = "") -> str:
     if b["n"] == 0:
-        return "no finished sample"
+        return "no data: " + (why_empty or "no finished sample")
     if stat.kind == "calibrated":
         f = next(f for f in FITTED if stat.paper_key in f.calibration_set)
         return (f"calibrated: {f.key} = {f.value:g} {f.unit} was fitted to this value ({f.method.split(';')[0]}); "
@@ -315,30 +427,83 @@ def _settings_check(out: Path, settings: dict[str, Any]) -> None:
     atomic_write_text(path, json.dumps(settings, indent=2, default=float))
 
 
+def configurations(entries: list[Uncertain], samples: int, *, seed: int = 0,
+                   branches: dict[str, Any] | None = None, corners: int = 4,
+                   corner_samples: int | None = None) -> list[Config]:
+    """The run sets of a validation (module docstring): every combination of the plausible values
+    of each branch entry (or the value ``branches`` fixes for it), each at the epistemic nominal,
+    then ``corners`` epistemic corners of each. The default combination (params.py's values) is
+    first and keeps the folder ``runs/``."""
+    fixed = dict(branches or {})
+    bent = branch_entries(entries)
+    unknown = set(fixed) - {u.key for u in bent}
+    if unknown:
+        raise UserError(f"--branch {sorted(unknown)[0]}: not a branch input of this build")
+    choices = [[fixed[u.key]] if u.key in fixed else [b.value for b in u.branches if b.plausible] for u in bent]
+    plaus = {u.key: {b.value: b.plausible for b in u.branches} for u in bent}
+    default = tuple(fixed.get(u.key, u.default_branch) for u in bent)
+    combos = list(itertools.product(*choices)) if bent else [()]
+    combos.sort(key=lambda c: c != default)
+    epi = [u for u in epistemic_entries(entries) if u.high > u.low]
+    nominal = {u.key: u.expand(u.nominal) for u in epistemic_entries(entries) if u.nominal is not None}
+    design = _corner_design(epi, corners, seed)
+    n_corner = max(2, samples // 10) if corner_samples is None else int(corner_samples)
+    out = []
+    for combo in combos:
+        settings = dict(zip([u.key for u in bent], combo))
+        ok = all(plaus[k][v] for k, v in settings.items())
+        slug = ",".join(f"{k.split('.')[-1]}={str(v).lower()}" for k, v in settings.items())
+        out.append(Config("" if combo == default else slug, settings, nominal, "branch", ok, samples))
+        for j, corner in enumerate(design):
+            out.append(Config(f"{slug or 'default'},corner-{j}", settings, {**nominal, **corner}, "corner", ok,
+                              n_corner))
+    return out
+
+
+def _corner_design(epi: list[Uncertain], corners: int, seed: int) -> list[dict[str, Any]]:
+    """``corners`` corners of the epistemic box: a scrambled Sobol sequence (scipy.stats.qmc,
+    seeded) rounded to each interval's nearer end (a balanced two-level design)."""
+    if corners <= 0 or not epi:
+        return []
+    from scipy.stats import qmc
+
+    u = qmc.Sobol(len(epi), scramble=True, seed=int(seed)).random(int(corners))
+    return [{e.key: e.expand(e.high if x >= 0.5 else e.low) for e, x in zip(epi, row)} for row in u]
+
+
 def validate(out: str | Path, samples: int = 200, *, seed: int = 0, workers: int = 2, scheduler: str | None = None,
              duration_s: float | None = None, table: tuple[Uncertain, ...] = UNCERTAIN,
-             progress: Callable[[int, int], None] | None = None, accuracy: bool = True) -> dict[str, Any]:
+             progress: Callable[[int, int], None] | None = None, accuracy: bool = True,
+             branches: dict[str, Any] | None = None, corners: int = 4,
+             corner_samples: int | None = None) -> dict[str, Any]:
     """Run the Monte Carlo into ``out``; returns (and writes) ``validation.json``'s content.
 
-    ``samples``: Monte Carlo samples (each runs all ten scans); ``duration_s`` caps every run's
-    length (tests; None = the scenarios' own); ``progress(done, total)`` is called after every
-    finished run. Finished runs in ``out`` are reused (same seed: the same draws); a failed run
-    makes its sample incomplete (listed under ``failures``, left out of the bands) and is tried
-    again by the next call.
+    ``samples``: Monte Carlo samples per branch (each runs all ten scans); ``branches`` fixes
+    branch entries (key -> value; the others run every plausible value); ``corners`` /
+    ``corner_samples``: the epistemic design of the envelope (module docstring; default
+    samples // 10, at least 2); ``duration_s`` caps every run's length (tests; None = the
+    scenarios' own); ``progress(done, total)`` is called after every finished run. Finished runs
+    in ``out`` are reused (same seed: the same draws); a failed run makes its sample incomplete
+    (listed under ``failures``, left out of the bands) and is tried again by the next call.
     """
     if samples < 1:
         raise UserError(f"--samples must be >= 1, got {samples}")
     if workers < 1:
         raise UserError(f"--workers must be >= 1, got {workers}")
+    if corners < 0 or (corner_samples is not None and corner_samples < 1):
+        raise UserError(f"--corners must be >= 0 and --corner-samples >= 1, got {corners}, {corner_samples}")
     if duration_s is not None and not (duration_s > 0):
         raise UserError(f"duration must be > 0 s, got {duration_s!r}")
+    check_table(table)
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise UserError(f"--out {out}: exists and is not a folder")
     entries, inactive = active_entries(known_keys(), table)
+    configs = configurations(entries, samples, seed=seed, branches=branches, corners=corners,
+                             corner_samples=corner_samples)
     shas = _fmu_checksums()
     _settings_check(out, {"seed": int(seed), "duration_s": duration_s, "fmu_sha256": shas})
-    total = len(EXPERIMENTS) * (samples + 1) + (samples if accuracy else 0)
+    total = sum(len(EXPERIMENTS) * c.samples + (c.samples if accuracy else 0) for c in configs) + len(EXPERIMENTS)
     done = 0
 
     def tick(_pid: str, _res: dict[str, Any]) -> None:
@@ -348,13 +513,37 @@ def validate(out: str | Path, samples: int = 200, *, seed: int = 0, workers: int
             progress(done, total)
 
     t0 = time.perf_counter()
-    scans = _run_scans(out, entries, samples, seed, workers, scheduler, duration_s, tick)
+    nominal, n_nominal = _run_nominal(out, scheduler, duration_s, tick)
+    acc_cache: dict[tuple, dict[str, float] | None] = {}
+    results, timing = [], []
+    n_run_total = n_nominal
+    for cfg in configs:
+        tc = time.perf_counter()
+        folder = out / "runs" if not cfg.name else out / "configs" / cfg.name / "runs"
+        scans = _run_scans(folder, entries, cfg, seed, workers, scheduler, duration_s, tick)
+        acc = [_accuracy_cached(entries, cfg, seed, i, tick, acc_cache) for i in range(cfg.samples)] \
+            if accuracy else [None] * cfg.samples
+        per_sample, failures, reasons, loss = _per_sample(scans["rows"], acc, cfg.samples)
+        good = [i for i, x in enumerate(per_sample) if x is not None]
+        feats = _features(entries, good, seed) if cfg.role == "branch" else None
+        rows = _rows(per_sample, good, feats, reasons)
+        results.append({"config": cfg, "rows": rows, "failures": failures, "good": good, "scans": scans,
+                        "contact_loss": loss})
+        n_run_total += scans["n_run"]
+        timing.append({"config": cfg.name or "default", "role": cfg.role, "samples": cfg.samples,
+                       "runs_this_call": scans["n_run"], "wall_time_s": time.perf_counter() - tc})
     wall_scans = time.perf_counter() - t0
-    acc = [_accuracy_or_none(entries, seed, i, tick) for i in range(samples)] if accuracy else [None] * samples
-    per_sample, failures = _per_sample(scans["rows"], acc, samples)
-    good = [i for i, x in enumerate(per_sample) if x is not None]
-    rows = _rows(per_sample, good, _features(entries, good, seed))
-    _write_bands(out, scans, good)
+    default = results[0]
+    _write_bands(out / "runs", out / "nominal", default["scans"], default["good"], out)
+    envelope = _envelope(results)
+    for r in results:
+        _score(r["rows"], envelope)
+    _score(envelope, envelope)
+    branch_res = [r for r in results if r["config"].role == "branch"]
+    for r in branch_res:
+        _pbox_rows(r, [x for x in results if x["config"].settings == r["config"].settings])
+    rows = default["rows"]
+    _verdicts(rows, branch_res)
     result = {
         "rows": rows,
         "closing_note": closing_note(rows),
@@ -362,23 +551,115 @@ def validate(out: str | Path, samples: int = 200, *, seed: int = 0, workers: int
         "uncertain": [u.describe() for u in entries],
         "inactive_uncertain": [{"key": u.key, "effect": u.effect, "why": "not a parameter of this build"}
                                for u in inactive],
+        "branches": [{"settings": r["config"].settings, "plausible": r["config"].plausible,
+                      "default": r is default, "rows": r["rows"], "contact_loss": r["contact_loss"],
+                      "complete_samples": len(r["good"]), "failures": r["failures"]} for r in branch_res],
+        "corners": [{"settings": r["config"].settings, "epistemic": r["config"].epistemic,
+                     "samples": r["config"].samples, "complete_samples": len(r["good"]),
+                     "rows": [{k: x[k] for k in ("key", "median", "p05", "p95", "n_samples")} for x in r["rows"]],
+                     "contact_loss": r["contact_loss"]} for r in results if r["config"].role == "corner"],
+        "envelope": envelope,
+        "envelope_method": "p-box: lowest 5 % and highest 95 % quantile over every evaluated branch at the "
+                           f"epistemic nominal and over {corners} corners of the epistemic box per branch "
+                           "(scrambled Sobol points rounded to the intervals' ends, seeded by --seed), "
+                           f"{configs[1].samples if len(configs) > 1 and configs[1].role == 'corner' else 0} "
+                           "aleatory samples per corner",
+        "baseline": "the envelope: every uncertain input over its whole range, branches pooled (a model that "
+                    "does not know which branch or epistemic value holds)",
+        "contact_loss": default["contact_loss"],
         "budget_method": "first-order variance shares by linear regression on the Monte Carlo samples "
-                         "(standardised regression coefficients squared, grouped per effect; run-scoped "
-                         "parameters one column per run, the motion phase as cos and sin, switches as 0/1, "
-                         "seeds left out); variance_r2 is the share a linear model explains",
-        "samples": samples, "complete_samples": len(good), "failures": failures, "seed": seed,
-        "experiments": [dataclasses.asdict(e) for e in EXPERIMENTS],
-        "nominal": _nominal_stats(scans["nominal"]),
+                         "(standardised regression coefficients squared, grouped per effect; aleatory inputs "
+                         "only: epistemic and branch inputs are held fixed per run set; run-scoped "
+                         "parameters one column per run, the motion phase as cos and sin, seeds left out); "
+                         "variance_r2 is the share a linear model explains",
+        "samples": samples, "complete_samples": len(default["good"]), "failures": default["failures"],
+        "seed": seed, "experiments": [dataclasses.asdict(e) for e in EXPERIMENTS],
+        "nominal": _nominal_stats(nominal),
         "reused_across_samples": ["camera capture of the default phantom", "planned paths", "start postures",
                                   "built FMUs", "warm per-process caches of forked workers"],
         "duration_s": duration_s, "scheduler": scheduler, "workers": workers, "fmu_sha256": shas,
+        "timing": timing,
         "wall_time_scans_s": wall_scans, "wall_time_s": time.perf_counter() - t0,
-        "runs_this_call": scans["n_run"],
-        "runs_per_s": scans["n_run"] / wall_scans if wall_scans > 0 and scans["n_run"] else None,
+        "runs_this_call": n_run_total,
+        "runs_per_s": n_run_total / wall_scans if wall_scans > 0 and n_run_total else None,
     }
     result = _finite_or_null(result)
     atomic_write_text(out / VALIDATION_JSON, json.dumps(result, indent=2, allow_nan=False))
     return result
+
+
+def _accuracy_cached(entries: list[Uncertain], cfg: Config, seed: int, index: int,
+                     tick: Callable[[str, dict[str, Any]], None], cache: dict[tuple, Any]) -> dict[str, float] | None:
+    """The accuracy experiment depends on the accuracy inputs only: run once per their values."""
+    fixed = {k: v for k, v in cfg.epistemic.items() if k.startswith("accuracy.")}
+    key = (tuple(sorted(fixed.items())), index)
+    if key not in cache:
+        cache[key] = _accuracy_or_none(entries, seed, index, fixed)
+    tick("", {})
+    return cache[key]
+
+
+def _envelope(results: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """The p-box rows: per statistic the lowest p05 and the highest p95 over every run set."""
+    rows = []
+    for i, stat in enumerate(STATISTICS):
+        got = [r["rows"][i] for r in results if r["rows"][i]["n_samples"]]
+        lo = min((g["p05"] for g in got), default=float("nan"))
+        hi = max((g["p95"] for g in got), default=float("nan"))
+        inside = bool(got) and lo <= stat.paper <= hi
+        rows.append({"statistic": stat.name, "key": stat.key, "unit": stat.unit, "paper": stat.paper,
+                     "p05": lo, "p95": hi, "inside": inside, "kind": stat.kind, "n_sets": len(got),
+                     "definition": DEFINITIONS[stat.key]})
+    return rows
+
+
+def _score(rows: list[dict[str, Any]], envelope: list[dict[str, Any]]) -> None:
+    """width_rel, interval_score and the baseline's (the envelope's) on every row."""
+    for r, e in zip(rows, envelope):
+        r["width_rel"] = (r["p95"] - r["p05"]) / abs(r["paper"]) if r["paper"] else float("nan")
+        r["interval_score"] = interval_score(r["paper"], r["p05"], r["p95"])
+        r["baseline_interval_score"] = interval_score(e["paper"], e["p05"], e["p95"])
+        r["skill"] = (None if not (math.isfinite(r["interval_score"]) and math.isfinite(r["baseline_interval_score"]))
+                      else bool(r["interval_score"] < r["baseline_interval_score"]))
+
+
+def _pbox_rows(branch: dict[str, Any], sets: list[dict[str, Any]]) -> None:
+    """A branch's rows gain its own p-box over its epistemic corners (``pbox_p05``, ``pbox_p95``)
+    and ``inside_pbox``."""
+    for i, r in enumerate(branch["rows"]):
+        got = [s["rows"][i] for s in sets if s["rows"][i]["n_samples"]]
+        r["pbox_p05"] = min((g["p05"] for g in got), default=float("nan"))
+        r["pbox_p95"] = max((g["p95"] for g in got), default=float("nan"))
+        r["inside_pbox"] = bool(got) and r["pbox_p05"] <= r["paper"] <= r["pbox_p95"]
+
+
+def _verdicts(rows: list[dict[str, Any]], branches: list[dict[str, Any]]) -> None:
+    """Per row of the default branch: in which branches the paper's value lies inside (the band at
+    the epistemic nominal, and the branch's p-box), and the verdict ``inside``: inside the p-box of
+    every plausible evaluated branch (issue 21, item 3)."""
+    for i, row in enumerate(rows):
+        per = [{"settings": b["config"].settings, "plausible": b["config"].plausible,
+                "inside_nominal": b["rows"][i]["inside"], "inside_pbox": b["rows"][i]["inside_pbox"]}
+               for b in branches]
+        row["inside_branches"] = per
+        row["inside_nominal"] = row["inside"]
+        plaus = [p for p in per if p["plausible"]]
+        row["inside"] = bool(plaus) and all(p["inside_pbox"] for p in plaus)
+
+
+def _run_nominal(out: Path, scheduler: str | None, duration_s: float | None,
+                 tick: Callable[[str, dict[str, Any]], None]) -> tuple[dict[str, dict[str, Any]], int]:
+    """Every experiment once with every parameter at its default (nominal/)."""
+    from .sweep import run_points
+
+    nominal, n = {}, 0
+    for exp in EXPERIMENTS:
+        nom = {} if exp.nominal_phase_rad is None else {"contact.motion_phase_rad": exp.nominal_phase_rad}
+        r = run_points(exp.scenario, [nom], out / "nominal" / exp.name, workers=1, scheduler=scheduler,
+                       duration_s=duration_s, progress=False, on_point=tick)
+        nominal[exp.name] = r.rows[0]
+        n += r.n_run
+    return nominal, n
 
 
 def _fmu_checksums() -> dict[str, str]:
@@ -395,27 +676,23 @@ CHUNK_SAMPLES = 20
 stopped at any point leaves complete samples behind (a rerun reuses them)."""
 
 
-def _run_scans(out: Path, entries: list[Uncertain], samples: int, seed: int, workers: int, scheduler: str | None,
-               duration_s: float | None, tick: Callable[[str, dict[str, Any]], None]) -> dict[str, Any]:
-    """Every experiment's sample points and its nominal run through the sweep engine, in chunks
-    of CHUNK_SAMPLES samples; the sweep rows per experiment, the nominal rows and how many runs
-    this call co-simulated. Each call passes the points from sample 0 on, so a point's id (its
-    index and values) never depends on the chunking and finished points are skipped."""
+def _run_scans(runs_dir: Path, entries: list[Uncertain], cfg: Config, seed: int, workers: int,
+               scheduler: str | None, duration_s: float | None,
+               tick: Callable[[str, dict[str, Any]], None]) -> dict[str, Any]:
+    """Every experiment's sample points of one configuration through the sweep engine, in chunks
+    of CHUNK_SAMPLES samples; the sweep rows per experiment and how many runs this call
+    co-simulated. Each call passes the points from sample 0 on, so a point's id (its index and
+    values) never depends on the chunking and finished points are skipped."""
     from .sweep import run_points
 
     rows: dict[str, list[dict[str, Any]]] = {}
-    nominal: dict[str, dict[str, Any]] = {}
     n_run = 0
-    points = {e.name: [_point(entries, e, seed, i) for i in range(samples)] for e in EXPERIMENTS}
-    for exp in EXPERIMENTS:
-        nom = {} if exp.nominal_phase_rad is None else {"contact.motion_phase_rad": exp.nominal_phase_rad}
-        r = run_points(exp.scenario, [nom], out / "nominal" / exp.name, workers=1, scheduler=scheduler,
-                       duration_s=duration_s, progress=False, on_point=tick)
-        nominal[exp.name] = r.rows[0]
-        n_run += r.n_run
+    samples = cfg.samples
+    points = {e.name: [_point(entries, e, seed, i, _fixed(entries, cfg, e.kind)) for i in range(samples)]
+              for e in EXPERIMENTS}
     for end in range(min(CHUNK_SAMPLES, samples), samples + CHUNK_SAMPLES, CHUNK_SAMPLES):
         for exp in EXPERIMENTS:
-            folder = out / "runs" / exp.name
+            folder = runs_dir / exp.name
 
             def done(pid: str, r: dict[str, Any], f: Path = folder) -> None:
                 _prune(f / "points" / pid)
@@ -423,66 +700,106 @@ def _run_scans(out: Path, entries: list[Uncertain], samples: int, seed: int, wor
 
             res = run_points(exp.scenario, points[exp.name][:min(end, samples)], folder, workers=workers,
                              scheduler=scheduler, duration_s=duration_s, progress=False, on_point=done,
-                             manifest={"experiment": exp.name, "seed": seed})
+                             manifest={"experiment": exp.name, "seed": seed, "config": cfg.name or "default"})
             rows[exp.name] = res.rows
             n_run += res.n_run
     for exp in EXPERIMENTS:  # points finished by an earlier call that stopped before pruning
         for row in rows[exp.name]:
-            _prune(out / "runs" / exp.name / "points" / row["point"])
-    return {"rows": rows, "nominal": nominal, "n_run": n_run}
+            _prune(runs_dir / exp.name / "points" / row["point"])
+    return {"rows": rows, "n_run": n_run, "runs_dir": runs_dir}
 
 
 def _accuracy_or_none(entries: list[Uncertain], seed: int, index: int,
-                      tick: Callable[[str, dict[str, Any]], None]) -> dict[str, float] | None:
+                      fixed: dict[str, Any] | None = None) -> dict[str, float] | None:
     try:
-        return _accuracy(entries, seed, index)
+        return _accuracy(entries, seed, index, fixed)
     except UserError:  # no shaft found: the sample has no accuracy statistic
         return None
-    finally:
-        tick("", {})
+
+
+def _clopper_pearson(k: int, n: int, conf: float = 0.95) -> list[float]:
+    from scipy import stats
+
+    if n == 0:
+        return [float("nan"), float("nan")]
+    a = 1 - conf
+    lo = 0.0 if k == 0 else float(stats.beta.ppf(a / 2, k, n - k + 1))
+    hi = 1.0 if k == n else float(stats.beta.ppf(1 - a / 2, k + 1, n - k))
+    return [lo, hi]
 
 
 def _per_sample(rows: dict[str, list[dict[str, Any]]], acc: list[dict[str, float] | None], samples: int
-                ) -> tuple[list[dict[str, float] | None], list[dict[str, Any]]]:
-    """Each sample's statistics (None if one of its runs failed) and the failures."""
+                ) -> tuple[list[dict[str, float] | None], list[dict[str, Any]], dict[str, str], dict[str, Any]]:
+    """Each sample's statistics (None if one of its runs failed), the failures, why a kind has
+    no data (the first sample's reason) and the contact-loss outcome per kind."""
     per_sample: list[dict[str, float] | None] = []
     failures = []
+    reasons: dict[str, str] = {}
+    lost = {"static": [0, 0, 0], "moving": [0, 0, 0]}  # samples with a loss, samples, runs lost
     for i in range(samples):
         runs = {e: rows[e][i] for e in rows}
         bad = {e: r.get("error", "") for e, r in runs.items() if r.get("status") != "ok"}
         if bad:
             failures.append({"sample": i, "runs": bad})
-        per_sample.append(None if bad else statistics_of_sample(runs, acc[i]))
-    return per_sample, failures
+            per_sample.append(None)
+            continue
+        for kind, why in no_data_reasons(runs).items():
+            if why and kind not in reasons:
+                reasons[kind] = why
+        for kind in lost:
+            rs = [runs[e.name] for e in EXPERIMENTS if e.kind == kind]
+            n_lost = sum(lost_contact(r) for r in rs)
+            lost[kind][0] += n_lost > 0
+            lost[kind][1] += 1
+            lost[kind][2] += n_lost
+        per_sample.append(statistics_of_sample(runs, acc[i]))
+    loss = {kind: {"samples_with_loss": k, "samples": n, "runs_lost": r, "p_sample": k / n if n else None,
+                   "p_sample_ci95": _clopper_pearson(k, n),
+                   "paper": "0 lost: the paper's runs kept contact throughout (Sec. III)"}
+            for kind, (k, n, r) in lost.items()}
+    return per_sample, failures, reasons, loss
 
 
 def _rows(per_sample: list[dict[str, float] | None], good: list[int],
-          features: dict[str, dict[str, np.ndarray]]) -> list[dict[str, Any]]:
-    """validation.json's rows: each statistic's band beside the paper's value, with its budget."""
+          features: dict[str, dict[str, np.ndarray]] | None, reasons: dict[str, str] | None = None
+          ) -> list[dict[str, Any]]:
+    """Rows of one run set: each statistic's band beside the paper's value, with its budget."""
     rows = []
+    reasons = reasons or {}
     for stat in STATISTICS:
         y = [per_sample[i][stat.key] for i in good]
         b = band(y)
         inside = inside_band(b, stat.paper)
-        shares = variance_shares(y, _features_for(stat, features)) if good else {"shares": {}, "r2": None}
+        if features is not None and b["n"]:
+            shares = variance_shares(y, _features_for(stat, features))
+        else:
+            shares = {"shares": {}, "r2": None}
+        kind = _stat_kind(stat)
         rows.append({"statistic": stat.name, "key": stat.key, "unit": stat.unit, "paper": stat.paper,
                      "paper_ref": f"{stat.paper_key}.{stat.paper_field} ({PAPER[stat.paper_key].where})",
+                     "definition": DEFINITIONS[stat.key],
                      "median": b["median"], "p05": b["p05"], "p95": b["p95"], "inside": inside,
-                     "kind": stat.kind, "note": _note(stat, b, inside), "n_samples": b["n"],
+                     "kind": stat.kind, "note": _note(stat, b, inside, reasons.get(kind, "")), "n_samples": b["n"],
                      "p05_ci90": b["p05_ci"], "p95_ci90": b["p95_ci"], "variance_shares": shares["shares"],
                      "variance_r2": shares["r2"]})
     return rows
 
 
-def _write_bands(out: Path, scans: dict[str, Any], good: list[int]) -> None:
-    """bands.npz: Figs. 8-9's per-time bands over the complete samples and the nominal run."""
+def _stat_kind(stat: Statistic) -> str:
+    return ("accuracy" if stat.paper_key == "positioning_error_mm" else
+            "moving" if stat.paper_key.startswith("moving") else "static")
+
+
+def _write_bands(runs_dir: Path, nominal_dir: Path, scans: dict[str, Any], good: list[int], out: Path) -> None:
+    """bands.npz: Figs. 8-9's per-time bands over the complete samples (default branch) and the nominal run."""
     bands = {}
     for name in FIGURE_EXPERIMENTS:
-        runs = [out / "runs" / name / "points" / scans["rows"][name][i]["point"] for i in good]
+        runs = [runs_dir / name / "points" / scans["rows"][name][i]["point"] for i in good]
         traces = [tr for d in runs if (tr := _trace(d))]
         if traces:
             bands.update({f"{name}/{k}": v for k, v in _bands(traces, 0.05).items()})
-        nt = _trace(out / "nominal" / name / "points" / scans["nominal"][name]["point"])
+        pts = sorted((nominal_dir / name / "points").glob("*"))
+        nt = _trace(pts[0]) if pts else None
         if nt:
             bands[f"{name}/nominal_t_s"], bands[f"{name}/nominal_force_N"], bands[f"{name}/nominal_probe_z_m"] = nt
     buf = io.BytesIO()
@@ -494,16 +811,23 @@ def closing_note(rows: list[dict[str, Any]]) -> str:
     """The finding in words: which predicted statistics stay outside their band, by how much,
     what the sampled effects explain of them and which effect would be needed."""
     out = [r for r in rows if r["kind"] == "predicted" and not r["inside"] and r["n_samples"]]
+    empty = [r["statistic"] for r in rows if not r["n_samples"]]
+    tail = f" No data: {', '.join(empty)}." if empty else ""
     if not out:
-        return "Every predicted statistic contains the paper's value in its 5-95 % band."
+        return "Every predicted statistic with data contains the paper's value in its band." + tail
     parts = []
     for r in out:
         shares = {k: v for k, v in (r.get("variance_shares") or {}).items() if v is not None}
         top = ", ".join(f"{k} {100 * v:.0f} %" for k, v in sorted(shares.items(), key=lambda kv: -kv[1])[:2])
+        ins = [",".join(f"{k.split('.')[-1]}={str(v).lower()}" for k, v in b["settings"].items()) or "default"
+               for b in r.get("inside_branches", []) if b["inside_pbox"]]
         parts.append(f"{r['statistic']}: paper {r['paper']:.3g} {r['unit']} vs band {r['p05']:.3g}-{r['p95']:.3g} "
-                     f"(largest variance shares: {top or 'n/a'}); " + r["note"].split("): ", 1)[-1])
-    return (f"{len(out)} predicted statistic(s) stay outside the 5-95 % band with the sourced distributions; "
-            "widening a sampled effect's distribution beyond its source is not done here. " + " | ".join(parts))
+                     f"(p-box {r.get('pbox_p05', float('nan')):.3g}-{r.get('pbox_p95', float('nan')):.3g}; inside "
+                     f"in: {'; '.join(ins) or 'no branch'}; largest variance shares: {top or 'n/a'}); "
+                     + r["note"].split("): ", 1)[-1])
+    return (f"{len(out)} predicted statistic(s) stay outside the band of a plausible branch (its epistemic "
+            "corners included) with the sourced inputs; widening an input beyond its source is not done here. "
+            + " | ".join(parts) + tail)
 
 
 def _finite_or_null(v: Any) -> Any:
@@ -529,7 +853,7 @@ def _features(entries: list[Uncertain], good: list[int], seed: int) -> dict[str,
         for u in entries:
             if not u.applies(kind):
                 continue
-            if u.dist == "randint":  # a seed: aleatory, not a regressor
+            if u.nature != "aleatory" or u.dist == "randint":  # fixed per run set, or a seed
                 continue
             draws = ([[draw_sample(entries, seed, i)[u.key] for i in good]] if u.scope == "sample" else
                      [[draw_run(entries, seed, i, e.run)[u.key] for i in good] for e in exps])
@@ -551,9 +875,7 @@ def _vector(v: Any, u: Uncertain) -> list[float]:
 
 
 def _features_for(stat: Statistic, features: dict[str, dict[str, np.ndarray]]) -> dict[str, np.ndarray]:
-    kind = ("accuracy" if stat.paper_key == "positioning_error_mm" else
-            "moving" if stat.paper_key.startswith("moving") else "static")
-    return features[kind]
+    return features[_stat_kind(stat)]
 
 
 def _nominal_stats(nominal: dict[str, dict[str, Any]]) -> dict[str, Any]:
