@@ -55,14 +55,21 @@ class Posterior:
                 "method": self.method}
 
 
+SIMULATED_STATIC_MEAN_N = 6.137
+"""The co-simulated pooled static mean at params.py's k_t (N): a measurement here, the nominal
+runs of ``robust validate`` (validation.json's ``nominal.static_mean``, 2026-12-24, FMUs of the
+evidence branch: friction residual 1, link side, wrench not zeroed). It anchors the observation
+model of :func:`posterior` to the simulation, not to the paper's number."""
+
+
 def posterior(paper: Mapping[str, PaperValue] = PAPER, k0: float | None = None, Kz: float = KC_STATIC[2],
-              n_grid: int = 4001) -> Posterior:
+              n_grid: int = 4001, simulated_N: float = SIMULATED_STATIC_MEAN_N) -> Posterior:
     """Posterior of k_t (N/m) from the calibration set only, by quadrature on a log grid.
 
     Observation model: F_obs = F(k) + ε, ε ~ N(0, σ²), with F(k) the series-spring law
     F = Kz k δ/(Kz + k) (eq. 7's Kz in series with the tissue) scaled through the co-simulated
-    calibration point, F(k) = F_obs · s(k)/s(k0), s(k) = Kz k/(Kz + k) (k0: params.py's fitted
-    value, where the co-simulation reproduces F_obs). σ² = a² + r²/12: a the datasheet's relative
+    calibration point, F(k) = F_sim · s(k)/s(k0), s(k) = Kz k/(Kz + k) (k0: params.py's fitted
+    value, F_sim = SIMULATED_STATIC_MEAN_N the co-simulation's pooled mean there). σ² = a² + r²/12: a the datasheet's relative
     force accuracy (a bias common to the whole pooled mean, read as 1 sigma) and r its force
     resolution (uniform quantisation). Prior: log-uniform on K_T_PRIOR_N_PER_M. Reads only
     ``static_mean_force_N``, ``force_accuracy_N`` and ``force_resolution_N`` of ``paper``."""
@@ -71,7 +78,7 @@ def posterior(paper: Mapping[str, PaperValue] = PAPER, k0: float | None = None, 
     sigma = math.hypot(paper["force_accuracy_N"].value, paper["force_resolution_N"].value / math.sqrt(12.0))
     lnk = np.linspace(math.log(K_T_PRIOR_N_PER_M[0]), math.log(K_T_PRIOR_N_PER_M[1]), n_grid)
     k = np.exp(lnk)
-    F = F_obs * (Kz * k / (Kz + k)) / (Kz * k0 / (Kz + k0))
+    F = simulated_N * (Kz * k / (Kz + k)) / (Kz * k0 / (Kz + k0))
     logp = -0.5 * ((F - F_obs) / sigma) ** 2  # log-uniform prior: flat in ln k
     w = np.exp(logp - logp.max())
     cdf = np.cumsum(w)

@@ -515,24 +515,30 @@ class RobotParams:
     cycle; analysis/loop.py's sampled loop models the same one-cycle delay) or at once (0)."""
     friction_scale: float = field(default=1.0,
         metadata=_fmu("PandaImpedance", "friction_scale",
-                      "scale of the joint friction of Gaz et al. (IEEE RA-L 2019) in the plant (0 = "
-                      "none); not compensated by the controller", unit="1", min=0.0))
-    """Scale (dimensionless) of the Gaz et al. 2019 joint friction (GAZ_FRICTION_*) in the plant; 0 =
-    no friction. The controller does not compensate it (the paper's τ_c compensates only the model
-    dynamics). MC: robust_core.uncertainty.UNCERTAIN (friction varies with temperature and unit; Gaz
-    et al. report one robot)."""
+                      "scale of the residual of the robot's friction compensation, in units of the joint "
+                      "friction identified by Gaz et al. (IEEE RA-L 2019) (0 = fully compensated)", unit="1", min=0.0))
+    """Scale (dimensionless) of the residual r = friction_scale * τ_Gaz(dq) that the robot's own
+    friction compensation leaves (GAZ_FRICTION_* give τ_Gaz). The real Panda compensates joint
+    friction itself: libfranka's franka::Torques are "desired joint-level torques without gravity and
+    friction", and its maintainers state there is no way to send torques without the gravity and
+    friction compensation the robot adds (libfranka issue #9). What acts on the link beyond the
+    command is the residual (reported too weak at low speed: franka_ros issue #249); Gaz et al.'s
+    identified friction, small against other arms', is read as that residual (FrankaEmikaPandaDynModel
+    issue #6). Derivation: models/fmu_src/PandaImpedance/model.c. Nominal 1; epistemic interval
+    [0, 1.5] with its sources: robust_core.uncertainty.UNCERTAIN. The paper's controller (τ_c)
+    compensates only the rigid-body model."""
     friction_link_side: bool = field(default=True,
         metadata=_fmu("PandaImpedance", "friction_link_side",
-                      "1: the joint friction acts between torque sensor and link (the sensors feel it, "
+                      "1: the friction residual acts between torque sensor and link (the sensors carry it, "
                       "the wrench estimate inherits it); 0: between motor and sensor"))
-    """Where the friction sits relative to the link-side torque sensor. True: between sensor and
-    link, as Gaz et al.'s identification suggests if, as read here, they fitted τ_f to the measured
-    link-side torques τ_J (the Panda exposes no motor currents; not verified against the paper's
-    text in this session), so τ_J contains it: the robot's estimate pinv(Jᵀ)(τ_model - τ_J) then carries -τ_f and the
-    REPORTED force stays near the commanded spring force while the true force varies. False:
-    between motor and sensor (a torque loop would hide it from τ_J): the report is friction-free
-    and shows the true force's variation. The sources at hand do not settle it: MC:
-    robust_core.uncertainty.UNCERTAIN (a finding to report either way)."""
+    """Where the friction residual sits relative to the link-side torque sensors (a branch of the
+    uncertainty model, never drawn at random). True: between sensor and link (bearing side): τ_J
+    carries the torque the residual then takes away, the robot's estimate pinv(Jᵀ)(τ_model - τ_J)
+    carries -r and the REPORTED force stays near the commanded spring force while the true force
+    varies. False: between motor and sensor (the torque loop's shortfall): τ_J is what the link gets,
+    the report is friction-free and shows the true force's variation. The sources do not settle it
+    (FrankaEmikaPandaDynModel issue #6 is unanswered): both branches are plausible and evaluated
+    separately (robust_core.uncertainty.UNCERTAIN)."""
     joint_limits: bool = field(default=True,
         metadata=_fmu("PandaImpedance", "joint_limits",
                       "inelastic stops at the URDF joint position limits"))
@@ -585,8 +591,9 @@ class RobotParams:
                       "every later one"))
     """True: the reported wrench is zeroed at the start posture in free space (as a user does
     before a contact task), so a sensor offset or a tool-model error shows only through the change
-    of its map with the posture. Default False: the paper does not say it zeroed the estimate.
-    MC: robust_core.uncertainty.UNCERTAIN (assumption)."""
+    of its map with the posture. Default False: the paper does not say it zeroed the estimate. A
+    branch of robust_core.uncertainty.UNCERTAIN (both values plausible, evaluated separately, never
+    drawn at random)."""
     noise_seed: int = field(default=0,
         metadata=_fmu("PandaImpedance", "noise_seed",
                       "seed of the torque sensor noise (equal seeds: bit-identical runs)", min=0))

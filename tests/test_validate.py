@@ -18,12 +18,17 @@ from robust_core.fitted import FITTED, calibration_keys, is_calibrated
 from robust_core.paper_values import PAPER
 from robust_core.params import SimParams
 from robust_core.uncertainty import (
+    NATURES,
     UNCERTAIN,
+    Branch,
     Uncertain,
     band,
+    check_table,
     draw_run,
     draw_sample,
     inside_band,
+    interval_score,
+    parse_branch,
     pool_runs,
     variance_shares,
 )
@@ -80,39 +85,134 @@ def test_variance_shares_of_a_known_linear_model():
     assert few["r2"] is None
 
 
-def test_every_uncertain_parameter_has_a_source_and_a_valid_distribution():
+def test_every_uncertain_input_has_a_nature_a_source_and_a_valid_range():
     from cosim.validation import known_keys
 
     keys = known_keys()
     groups = {k.split(".")[0] for k in keys}
+    check_table(UNCERTAIN)
     for u in UNCERTAIN:
-        assert len(u.source) > 40, u.key
+        assert u.nature in NATURES and len(u.source) > 40, u.key
         # a group this build has must have the key (a typo is an error, not an inactive entry)
         assert u.key in keys or u.key.split(".")[0] not in groups, u.key
-        assert u.scope in ("sample", "run") and u.applies_to in ("all", "static", "moving", "accuracy")
-        d = u.frozen()
-        assert np.isfinite(d.ppf(0.05)) and np.isfinite(d.ppf(0.95)), u.key
-        if u.key in keys and not u.key.startswith("accuracy."):
-            value = u.value([0.5] * u.size if u.size > 1 else 0.5)
+        assert u.applies_to in ("all", "static", "moving", "accuracy")
+        sim = u.key in keys and not u.key.startswith("accuracy.")
+        if u.nature == "aleatory":
+            assert u.scope in ("sample", "run")
+            for q in (0.0, 0.05, 0.5, 0.95, 1.0):
+                assert u.low <= u.ppf(q) <= u.high, (u.key, q)
+            values = [u.value([0.5] * u.size if u.size > 1 else 0.5)]
+        elif u.nature == "epistemic":
+            values = [u.expand(x) for x in (u.low, u.high, u.nominal) if x is not None]
+        else:
+            assert any(b.plausible for b in u.branches) and all(b.source for b in u.branches)
+            values = [b.value for b in u.branches]
+        for value in values if sim else []:
             SimParams().with_values({u.key: value})
     assert sum(u.key in keys for u in UNCERTAIN) >= 8
     by = {u.key: u for u in UNCERTAIN}
     for key, paper in (("contact.motion_amplitude_m", "moving_amplitude_m"), ("contact.motion_period_s", "moving_period_s")):
-        d = by[key].frozen()
-        assert d.ppf(0.0) < PAPER[paper].value < d.ppf(1.0)
-    # a tuple-valued key gets the drawn scalar for every element
-    assert by["impedance.joint_armature_kg_m2"].value(0.5) == pytest.approx((0.1,) * 7, rel=1e-9)
+        assert by[key].low < PAPER[paper].value < by[key].high
+    # the switches of issue 21 are branches, never random events
+    assert by["robot.friction_link_side"].nature == "branch" and by["robot.force_offset_removed"].nature == "branch"
+    assert by["robot.friction_scale"].nature == "epistemic" and by["robot.friction_scale"].low == 0.0
+
+
+def test_truncated_distributions_match_scipy_truncnorm():
+    """ppf of a truncated normal and of a truncated lognormal (mu, sigma of ln x) against
+    scipy.stats.truncnorm written out independently."""
+    n = Uncertain("x.a", "t", "aleatory", "m", "test source", dist="normal", a=1.0, b=2.0, low=0.0, high=4.0)
+    ln = Uncertain("x.b", "t", "aleatory", "m", "test source", dist="lognormal", a=0.5, b=0.4, low=1.0, high=3.0)
+    for u in (0.01, 0.3, 0.5, 0.9, 0.999):
+        ref = stats.truncnorm((0.0 - 1.0) / 2.0, (4.0 - 1.0) / 2.0, loc=1.0, scale=2.0).ppf(u)
+        assert n.ppf(u) == pytest.approx(ref, rel=1e-9)
+        zl, zh = (np.log(1.0) - 0.5) / 0.4, (np.log(3.0) - 0.5) / 0.4
+        assert ln.ppf(u) == pytest.approx(np.exp(stats.truncnorm(zl, zh, loc=0.5, scale=0.4).ppf(u)), rel=1e-9)
+
+
+@pytest.mark.parametrize("kw, match", [
+    (dict(nature="aleatory", dist="normal", a=0.0, b=1.0, low=2.0, high=1.0), "low = 2.0 > high = 1.0"),
+    (dict(nature="epistemic", low=3.0, high=1.0), "low = 3.0 > high"),
+    (dict(nature="aleatory", dist="loguniform", a=1.0, b=2.0, low=5.0, high=6.0), "outside its support"),
+    (dict(nature="aleatory", dist="lognormal", a=0.0, b=1.0, low=-2.0, high=-1.0), "outside its support"),
+    (dict(nature="aleatory", dist="gamma", a=1.0, b=2.0, low=0.0, high=1.0), "unknown distribution"),
+    (dict(nature="random"), "nature"),
+    (dict(nature="epistemic", low=0.0, high=1.0, source=" "), "empty source"),
+    (dict(nature="epistemic", low=0.0, high=1.0, nominal=2.0), "outside its interval"),
+    (dict(nature="branch", branches=(Branch(True, False, "s"), Branch(False, False, "s")), default_branch=True),
+     "one plausible"),
+])
+def test_bad_uncertain_inputs_give_one_clear_error(kw, match):
+    args = {"key": "robot.friction_scale", "effect": "e", "unit": "1", "source": "assumption: test"} | kw
+    with pytest.raises(UserError, match=match):
+        check_table([Uncertain(**args)])
+
+
+def test_branch_arguments_are_parsed_or_refused():
+    assert parse_branch("robot.friction_link_side=false") == ("robot.friction_link_side", False)
+    assert parse_branch("robot.force_offset_removed=TRUE") == ("robot.force_offset_removed", True)
+    for text, match in (("robot.nope=true", "no uncertain input"), ("robot.friction_scale=1", "not a branch"),
+                        ("robot.friction_link_side=maybe", "not one of its branches"), ("x", "KEY=VALUE")):
+        with pytest.raises(UserError, match=match):
+            parse_branch(text)
+
+
+def test_interval_score_is_gneiting_raftery_eq_43():
+    """IS_α(l, u; x) = (u - l) + 2/α (l - x) 1{x < l} + 2/α (x - u) 1{x > u}, written out here."""
+    def ref(x, lo, hi, a):
+        return (hi - lo) + 2 / a * max(lo - x, 0.0) + 2 / a * max(x - hi, 0.0)
+
+    for x in (0.5, 1.0, 2.0, 3.5, 9.0):
+        assert interval_score(x, 1.0, 3.0) == pytest.approx(ref(x, 1.0, 3.0, 0.1), rel=1e-12)
+    assert np.isnan(interval_score(1.0, float("nan"), 2.0))
 
 
 def test_draws_do_not_depend_on_the_number_of_samples():
-    a = [draw_sample(UNCERTAIN, 7, i) for i in range(5)]
-    b = [draw_sample(UNCERTAIN, 7, i) for i in range(3)]
-    assert a[:3] == b
+    a = [draw_run(UNCERTAIN, 7, i, 0) for i in range(5)]
+    b = [draw_run(UNCERTAIN, 7, i, 0) for i in range(3)]
+    assert a[:3] == b and a[0]
     assert draw_run(UNCERTAIN, 7, 2, 0) != draw_run(UNCERTAIN, 7, 2, 1)
-    assert draw_sample(UNCERTAIN, 7, 0) != draw_sample(UNCERTAIN, 8, 0)
-    vec = Uncertain("robot.torque_sensor_bias_Nm", "bias", "normal", 0.0, 0.3, "run", "test", size=7)
+    assert draw_run(UNCERTAIN, 7, 0, 0) != draw_run(UNCERTAIN, 8, 0, 0)
+    s = Uncertain("x.s", "s", "aleatory", "1", "test", dist="uniform", a=0.0, b=1.0, low=0.0, high=1.0)
+    assert draw_sample([s], 7, 0) != draw_sample([s], 8, 0) and draw_sample([s], 7, 1) == draw_sample([s], 7, 1)
+    vec = Uncertain("robot.torque_sensor_bias_Nm", "bias", "aleatory", "N m", "test", dist="normal", a=0.0, b=0.3,
+                    low=-1.0, high=1.0, scope="run", size=7)
     v = vec.value(draw_run([vec], 7, 0, 0)[vec.key])
     assert len(v) == 7 and len(set(v)) == 7  # independent per element
+    # epistemic and branch inputs are never drawn
+    drawn = set(draw_sample(UNCERTAIN, 7, 0)) | set(draw_run(UNCERTAIN, 7, 0, 0))
+    assert drawn == {u.key for u in UNCERTAIN if u.nature == "aleatory"}
+
+
+def test_contact_loss_is_an_outcome_not_a_zero_minimum():
+    """Hand-made metrics: a moving run out of contact for part of its window takes the moving
+    statistics out of the sample (NaN, reason given) and is counted as a contact loss."""
+    from cosim.validation import EXPERIMENTS, _per_sample, no_data_reasons, statistics_of_sample
+
+    def run(m, kept=True):
+        return {"status": "ok", "n_force_samples": 100, "mean_force_N": m, "std_force_N": 0.5, "min_force_N": m - 1,
+                "max_force_N": m + 1, "contact_fraction": 1.0 if kept else 0.93}
+
+    runs = {e.name: run(6.0 + 0.1 * i) for i, e in enumerate(EXPERIMENTS)}
+    s = statistics_of_sample(runs)
+    assert s["moving_min"] == pytest.approx(min(6.0 + 0.1 * i for i in range(4, 10)) - 1)
+    lost = dict(runs, **{"moving-chest-2": run(6.0, kept=False)})
+    s2 = statistics_of_sample(lost)
+    assert np.isnan(s2["moving_min"]) and np.isnan(s2["moving_mean"]) and s2["static_mean"] == s["static_mean"]
+    assert "contact lost" in no_data_reasons(lost)["moving"] and not no_data_reasons(lost)["static"]
+    rows = {e.name: [runs[e.name], lost[e.name], runs[e.name]] for e in EXPERIMENTS}
+    _, _, _, loss = _per_sample(rows, [None] * 3, 3)
+    assert loss["moving"]["samples_with_loss"] == 1 and loss["moving"]["samples"] == 3
+    assert loss["static"]["samples_with_loss"] == 0
+    # Clopper-Pearson 95 % for 1 of 3 (scipy's binomtest, an independent implementation)
+    ci = stats.binomtest(1, 3).proportion_ci(0.95, method="exact")
+    assert loss["moving"]["p_sample_ci95"] == pytest.approx([ci.low, ci.high], rel=1e-9)
+    # no scan window at all: no data, never a TypeError
+    empty = {e.name: {"status": "ok", "n_force_samples": 0, "mean_force_N": None, "std_force_N": None,
+                      "min_force_N": None, "max_force_N": None, "contact_fraction": 0.0} for e in EXPERIMENTS}
+    s3 = statistics_of_sample(empty)
+    assert all(np.isnan(s3[k]) for k in ("static_mean", "moving_min"))
+    assert "no in-contact sample" in no_data_reasons(empty)["static"]
 
 
 def test_fitted_registry_is_what_the_parameter_set_uses():
@@ -123,6 +223,47 @@ def test_fitted_registry_is_what_the_parameter_set_uses():
         assert f.calibration_set and all(k in PAPER for k in f.calibration_set)
         assert not any(k.startswith("moving") for k in f.calibration_set), "never fit on moving data"
     assert is_calibrated("static_mean_force_N") and not is_calibrated("moving_mean_force_N")
+
+
+def test_calibration_cannot_see_the_predicted_rows():
+    """Issue 21, item 5: the paper values of every predicted row changed (the per-surface range, the
+    static std, all moving statistics, the positioning error): the k_t posterior is unchanged. The
+    calibration value changed: it moves (so the test can fail)."""
+    import dataclasses
+
+    from cosim.validation import STATISTICS
+    from robust_core.fitted import posterior
+
+    base = posterior()
+    changed = dict(PAPER)
+    for stat in STATISTICS:
+        if stat.kind == "predicted":
+            pv = changed[stat.paper_key]
+            changed[stat.paper_key] = dataclasses.replace(pv, **{stat.paper_field: 3.0 * getattr(pv, stat.paper_field)})
+    assert changed["static_surface_mean_force_range_N"].low != PAPER["static_surface_mean_force_range_N"].low
+    assert changed["static_mean_force_N"].spread != PAPER["static_mean_force_N"].spread
+    assert posterior(paper=changed) == base
+    key = next(iter(FITTED[0].calibration_set))
+    moved = dict(PAPER, **{key: dataclasses.replace(PAPER[key], value=0.8 * PAPER[key].value)})
+    assert posterior(paper=moved).median < 0.9 * base.median
+
+
+def test_calibration_posterior_against_rejection_sampling():
+    """The grid-quadrature quantiles of the k_t posterior against a different algorithm: plain
+    rejection sampling from the log-uniform prior with the Gaussian likelihood (numpy only)."""
+    from robust_core.fitted import K_T_PRIOR_N_PER_M, SIMULATED_STATIC_MEAN_N, posterior
+    from robust_core.params import KC_STATIC
+
+    post = posterior()
+    rng = np.random.default_rng(11)
+    k = np.exp(rng.uniform(*np.log(K_T_PRIOR_N_PER_M), size=400_000))
+    k0, Kz = FITTED[0].value, KC_STATIC[2]
+    F_obs = PAPER[next(iter(FITTED[0].calibration_set))].value
+    F = SIMULATED_STATIC_MEAN_N * (Kz * k / (Kz + k)) / (Kz * k0 / (Kz + k0))
+    keep = k[rng.uniform(size=k.size) < np.exp(-0.5 * ((F - F_obs) / post.sigma_obs) ** 2)]
+    assert keep.size > 20_000
+    for q, got in ((0.05, post.p05), (0.5, post.median), (0.95, post.p95)):
+        assert np.quantile(keep, q) == pytest.approx(got, rel=0.03), q
 
 
 def test_no_test_compares_a_fitted_value_with_its_calibration_data():
@@ -140,13 +281,17 @@ def test_no_test_compares_a_fitted_value_with_its_calibration_data():
     assert not offenders, offenders
 
 
+DEFAULT_BRANCH = {"robot.friction_link_side": True, "robot.force_offset_removed": False}
+
+
 @pytest.fixture(scope="module")
 def short_validation(tmp_path_factory, fmus):
     from cosim.validation import validate
 
     out = tmp_path_factory.mktemp("validate")
     calls = []
-    res = validate(out, samples=3, duration_s=6.0, progress=lambda d, t: calls.append((d, t)))
+    res = validate(out, samples=3, duration_s=6.0, progress=lambda d, t: calls.append((d, t)),
+                   branches=DEFAULT_BRANCH, corners=1, corner_samples=2)
     return out, res, calls
 
 
@@ -157,10 +302,12 @@ def test_validation_json_contract(short_validation):
     v = json.loads((out / "validation.json").read_text())
     assert len(v["rows"]) == len(STATISTICS)
     for row in v["rows"]:
-        assert {"statistic", "paper", "median", "p05", "p95", "inside", "kind", "note"} <= set(row)
+        assert {"statistic", "paper", "median", "p05", "p95", "inside", "kind", "note", "definition", "width_rel",
+                "interval_score", "baseline_interval_score", "inside_branches"} <= set(row)
         assert isinstance(row["inside"], bool) and row["kind"] in ("calibrated", "predicted")
-        assert isinstance(row["note"], str) and row["note"]
+        assert isinstance(row["note"], str) and row["note"] and row["definition"]
         assert row["p05"] <= row["median"] <= row["p95"], row["statistic"]
+        assert row["width_rel"] == pytest.approx((row["p95"] - row["p05"]) / row["paper"])
     kinds = {r["key"]: r["kind"] for r in v["rows"]}
     assert kinds["static_mean"] == "calibrated"
     assert sum(k == "calibrated" for k in kinds.values()) == 1
@@ -170,11 +317,22 @@ def test_validation_json_contract(short_validation):
     assert calls[-1][0] == calls[-1][1]  # the progress reached its total
     assert (out / "bands.npz").is_file()
     assert isinstance(v["closing_note"], str) and v["closing_note"]
+    assert all(u["nature"] in NATURES and u["source"] for u in v["uncertain"])
+    # one branch evaluated (the one fixed), its rows are the top-level rows; the envelope holds its band
+    assert len(v["branches"]) == 1 and v["branches"][0]["settings"] == DEFAULT_BRANCH
+    assert v["branches"][0]["rows"] == v["rows"] and v["branches"][0]["plausible"]
+    assert len(v["corners"]) == 1 and v["corners"][0]["samples"] == 2
+    for row, env in zip(v["rows"], v["envelope"]):
+        assert env["p05"] <= row["p05"] and row["p95"] <= env["p95"]
+        assert row["baseline_interval_score"] == pytest.approx(interval_score(env["paper"], env["p05"], env["p95"]))
+    assert v["contact_loss"]["moving"]["samples"] == 3
 
 
 def test_validation_statistics_are_the_runs_own(short_validation):
-    """The pooled static mean of a sample recomputed from its four runs' force samples."""
-    from cosim.metrics import scan_force_samples
+    """The pooled static mean and std of a sample recomputed from its four runs' raw 20 Hz
+    results, with the window written out here: from the first sample at which the motion
+    generator's pose index reaches 1, samples with Contact.contact_fraction > 0, |F_zU| of the
+    robot's report (Panda.F_meas[3], index 2 of the force)."""
     from cosim.recorder import load_results
     from cosim.sweep import read_table
     from cosim.validation import EXPERIMENTS, statistics_of_sample
@@ -187,12 +345,29 @@ def test_validation_statistics_are_the_runs_own(short_validation):
         if e.kind == "static":
             d = out / "runs" / e.name / "points" / r["point"]
             arrays, _ = load_results(d)
-            n_poses = len((d / "path.csv").read_text().strip().splitlines()) - 1
-            forces.append(scan_force_samples({k: v for k, v in arrays.items() if "." in k}, n_poses))
+            idx = np.asarray(arrays["Motion.index"])
+            start = int(np.argmax(idx >= 1))
+            touch = np.asarray(arrays["Contact.contact_fraction"])[start:] > 0
+            f = np.abs(np.asarray(arrays["Panda.F_meas"])[start:, 2])
+            forces.append(f[touch])
     s = statistics_of_sample(rows)
     allf = np.concatenate(forces)
     assert s["static_mean"] == pytest.approx(allf.mean(), rel=1e-9)
     assert s["static_std"] == pytest.approx(allf.std(), rel=1e-6)
+
+
+def test_quick_check_gives_no_data_rows_not_a_traceback(tmp_path, fmus):
+    """robust validate's documented quick check (3 s runs: no scanning window) gives every force
+    row "no data" with the reason, and the CLI exits normally."""
+    from robust_cli.main import main
+
+    out = tmp_path / "q"
+    assert main(["validate", "--out", str(out), "--samples", "1", "--duration", "3", "--no-report", "--corners", "0",
+                 "--branch", "robot.friction_link_side=true", "--branch", "robot.force_offset_removed=false"]) == 0
+    v = json.loads((out / "validation.json").read_text())
+    force = [r for r in v["rows"] if r["unit"] == "N"]
+    assert force and all(r["n_samples"] == 0 and r["note"].startswith("no data: ") for r in force)
+    assert all("scanning window" in r["note"] for r in force)
 
 
 def test_validation_report_renders(short_validation):
@@ -255,12 +430,13 @@ def _seed_with_one_bad_sample(table):
 def test_failed_samples_are_reported_and_retried_finished_runs_reused(tmp_path, fmus):
     from cosim.validation import EXPERIMENTS, validate
 
-    table = (Uncertain("contact.tissue_stiffness_N_per_m", "tissue", "uniform", -1000.0, 1600.0, "sample",
-                       "test: a negative stiffness is refused by the parameter check inside the run"),)
+    table = (Uncertain("contact.tissue_stiffness_N_per_m", "tissue", "aleatory", "N/m",
+                       "test: a negative stiffness is refused by the parameter check inside the run",
+                       dist="uniform", a=-1000.0, b=1600.0, low=-1000.0, high=1600.0),)
     seed = _seed_with_one_bad_sample(table)
     calls = []
     res = validate(tmp_path, samples=2, seed=seed, duration_s=4.0, table=table, accuracy=False,
-                   progress=lambda d, t: calls.append(d))
+                   progress=lambda d, t: calls.append(d), corners=0)
     assert res["complete_samples"] == 1 and [f["sample"] for f in res["failures"]] == [1]
     assert set(res["failures"][0]["runs"]) == {e.name for e in EXPERIMENTS}
     assert "tissue_stiffness" in next(iter(res["failures"][0]["runs"].values()))
@@ -268,7 +444,7 @@ def test_failed_samples_are_reported_and_retried_finished_runs_reused(tmp_path, 
     # rerun: the 10 finished runs of sample 0 and the nominal ones are reused, the failed ones tried again
     calls.clear()
     res2 = validate(tmp_path, samples=2, seed=seed, duration_s=4.0, table=table, accuracy=False,
-                    progress=lambda d, t: calls.append(d))
+                    progress=lambda d, t: calls.append(d), corners=0)
     assert len(calls) == len(EXPERIMENTS) and res2["complete_samples"] == 1
     with pytest.raises(UserError, match="seed"):
         validate(tmp_path, samples=2, seed=seed + 1, duration_s=4.0, table=table, accuracy=False)
@@ -281,6 +457,17 @@ def test_failed_samples_are_reported_and_retried_finished_runs_reused(tmp_path, 
         validate(tmp_path, samples=2, seed=seed, duration_s=4.0, table=table, accuracy=False)
 
 
+def test_list_uncertain_prints_every_input_with_nature_and_source(capsys):
+    from robust_cli.main import main
+
+    assert main(["validate", "--list-uncertain"]) == 0
+    text = capsys.readouterr().out
+    for u in UNCERTAIN:
+        line = next(ln for ln in text.splitlines() if ln.startswith(u.key + " "))
+        assert u.nature in line and u.source[:30] in line
+    assert "= false plausible" in text
+
+
 def test_cli_refuses_bad_input_before_any_run(tmp_path, capsys):
     from robust_cli.main import main
 
@@ -290,6 +477,14 @@ def test_cli_refuses_bad_input_before_any_run(tmp_path, capsys):
     assert "tcp://HOST:PORT" in capsys.readouterr().err
     assert main(["validate", "--out", str(tmp_path / "v"), "--duration", "-1"]) == 1
     assert "duration" in capsys.readouterr().err
+    assert main(["validate", "--out", str(tmp_path / "v"), "--branch", "robot.nope=true"]) == 1
+    assert "no uncertain input" in capsys.readouterr().err
+    assert main(["validate", "--out", str(tmp_path / "v"), "--branch", "robot.friction_link_side=maybe"]) == 1
+    assert "not one of its branches" in capsys.readouterr().err
+    assert main(["validate", "--out", str(tmp_path / "v"), "--corners", "-1"]) == 1
+    assert "--corners" in capsys.readouterr().err
+    assert main(["validate"]) == 1
+    assert "--out" in capsys.readouterr().err
     (tmp_path / "f").write_text("x")
     assert main(["validate", "--out", str(tmp_path / "f"), "--samples", "1"]) == 1
     assert "not a folder" in capsys.readouterr().err

@@ -33,8 +33,22 @@
  * - torque_delay 1: the τ_r computed from the state at tick k is applied from tick k+1 (the FCI
  *   loop's one-cycle delay, as analysis/loop.py's sampled loop); the robot adds its gravity
  *   compensation at the state it applies the torque in.
- * - friction_scale: joint friction τ_f(dq) of Gaz et al. (IEEE RA-L 2019) in the plant,
- *   (M + A) ddq + C dq + g + τ_f = tau + J_W^T F_ext; the controller does not compensate it.
+ * - friction_scale: the residual r(dq) = friction_scale * τ_Gaz(dq) of the robot's own friction
+ *   compensation, τ_Gaz the joint friction identified by Gaz et al. (IEEE RA-L 2019), in the plant
+ *   as (M + A) ddq + C dq + g + r = tau + J_W^T F_ext. Derivation (sources: robust_core.uncertainty's
+ *   robot.friction_scale entry). The real joint: motor and gear friction τ_fm before the link-side
+ *   torque sensor, τ_J = τ_motor - A ddq - τ_fm, and bearing friction τ_fl after it,
+ *   M ddq + C dq + g + τ_fl = τ_J + J_W^T F_ext. The user's torque is "desired joint-level torques
+ *   without gravity and friction" (libfranka, franka::Torques); the robot adds its gravity model and
+ *   its friction compensation τ̂_f (its own model, unpublished) and closes its torque loop on the
+ *   link-side sensors; nobody can send torques without them (libfranka issue #9, maintainer). What
+ *   the link feels beyond the commanded torque is therefore only the residual
+ *   r = (τ_fm + τ_fl - τ̂_f), the part the loop and the model leave, not the full friction: reported
+ *   as too weak compensation at low speed (franka_ros issue #249), and Gaz et al.'s τ_Gaz, identified
+ *   from a robot running this compensation, is read as that residual (FrankaEmikaPandaDynModel
+ *   issue #6: 1-2 orders below other arms' friction). Neither τ_fm, τ_fl nor τ̂_f is published, so
+ *   only r is a parameter: its scale is an epistemic interval (UNCERTAIN). Where r sits relative to
+ *   the sensors is a branch (friction_link_side, below): what the sensors see follows from it.
  * - joint_limits: inelastic stops at the URDF (datasheet) joint limits.
  * - tool_mass_error, tool_com_error: the robot's tool model (ĝ = g + Δg) differs from the real
  *   tool; it is used for the gravity compensation, tau = τ_r + ĝ(q), and for the wrench estimate.
@@ -43,10 +57,12 @@
  * expressed in U (ground truth). F_meas: what the robot reports, quantised to force_resolution;
  * pushing into the body along z_U gives F_meas[3] > 0 (the paper's F_zU of eq. 9).
  * force_estimate 0: F_meas = F_true rounded. force_estimate 1 (the Panda's estimate): the
- * link-side torque sensors read τ_J = tau - A ddq = M ddq + C dq + g + τ_f - J_W^T F_ext (if, as
- * read here, Gaz et al. identified τ_f from these link-side torques, the sensors feel it; friction_link_side 0
- * puts it on the motor side instead, τ_J = tau - A ddq - τ_f, and the estimate loses the
- * -τ_f term below), plus bias and 1 kHz
+ * link-side torque sensors read, with the residual r (τ_f below) on the link side of the sensor
+ * (friction_link_side 1: bearing side, after the sensor), τ_J = tau - A ddq = M ddq + C dq + g +
+ * τ_f - J_W^T F_ext: the sensors carry the torque that r then takes away, and the estimate inherits
+ * -τ_f; with r on the motor side (friction_link_side 0: the torque loop's shortfall, before the
+ * sensor), τ_J = tau - A ddq - τ_f is exactly what the link gets and the estimate loses the
+ * -τ_f term below, plus bias and 1 kHz
  * white noise (tau_sensor_noise, seeded by noise_seed: bit-reproducible), quantised to
  * tau_sensor_resolution; the robot subtracts its model, τ̂_ext = M ddq + C dq + ĝ - τ_J,meas =
  * J_W^T F_ext + Δg - τ_f - (τ_J,meas - τ_J) (its link model M, C equals the plant's; only the
