@@ -37,6 +37,14 @@ def _g(v: Any) -> str:
     return "n/a" if v is None or (isinstance(v, float) and not np.isfinite(v)) else f"{float(v):.3g}"
 
 
+def _describe(u: dict[str, Any]) -> str:
+    if u.get("nature") == "branch":
+        return " | ".join(f"{b['value']}{'' if b['plausible'] else ' (implausible)'}" for b in u["branches"])
+    if u.get("nature") == "epistemic":
+        return f"[{_g(u['low'])}, {_g(u['high'])}], nominal {_g(u.get('nominal'))}"
+    return f"{u['distribution']}({u['a']:.4g}, {u['b']:.4g}) on [{_g(u.get('low'))}, {_g(u.get('high'))}]"
+
+
 def _paper_lines(name: str) -> list[tuple[float, str, str]]:
     if name.startswith("static"):
         p, r = PAPER["static_mean_force_N"], PAPER["static_surface_mean_force_range_N"]
@@ -67,30 +75,54 @@ def add_validation_sections(doc: Document, directory: str | os.PathLike) -> None
     v = load_validation(vdir)
     s = doc.section("Validation against the paper (Monte Carlo)")
     s.add(Paragraph(
-        f"{v['complete_samples']} complete Monte Carlo samples of {v['samples']} (seed {v['seed']}); each runs the "
-        "paper's ten scans (4 static surfaces, 4 moving chest and 2 moving neck runs) and the 20-shaft accuracy "
-        "experiment with parameters drawn from the uncertainty table. 'calibrated' rows are reproduced by "
-        "construction (a parameter was fitted to them): they are not agreement. 'predicted' rows use no "
-        "data of their own."))
+        f"{v['complete_samples']} complete Monte Carlo samples of {v['samples']} per branch (seed {v['seed']}); each "
+        "runs the paper's ten scans (4 static surfaces, 4 moving chest and 2 moving neck runs) and the 20-shaft "
+        "accuracy experiment. Only aleatory inputs are drawn; each branch (a modelling choice the sources do "
+        "not settle) is a run set of its own with the epistemic inputs at their nominal values, and its p-box "
+        "adds the epistemic corners. 'calibrated' rows are reproduced by construction (a parameter was fitted "
+        "to them): they are not agreement. 'predicted' rows use no data of their own. Verdict 'inside': the "
+        "paper's value inside the p-box of every plausible branch."))
     rows = [[r["statistic"], r["kind"], f"{_g(r['paper'])} {r['unit']}", _g(r["median"]),
-             f"{_g(r['p05'])} - {_g(r['p95'])}", "yes" if r["inside"] else "NO", r["note"]] for r in v["rows"]]
-    s.add(Table(["statistic", "kind", "paper", "predicted median", "5-95 % band", "inside", "note"], rows,
-                "force statistics of the robot-reported |F_zU| at 20 Hz over in-contact samples of the scanning "
-                "window, pooled as the paper pools them; band = 5 % and 95 % quantiles over the samples"))
+             f"{_g(r['p05'])} - {_g(r['p95'])}", f"{_g(r.get('pbox_p05'))} - {_g(r.get('pbox_p95'))}",
+             _g(r.get("width_rel")), f"{_g(r.get('interval_score'))} / {_g(r.get('baseline_interval_score'))}",
+             "yes" if r["inside"] else "NO", r["note"]] for r in v["rows"]]
+    s.add(Table(["statistic", "kind", "paper", "median", "5-95 % band", "p-box", "width / paper",
+                 "interval score / baseline", "inside", "note"], rows,
+                "default branch: " + ", ".join(f"{k} = {x}" for b in v.get("branches", [])[:1]
+                                               for k, x in b["settings"].items())
+                + "; interval score of the 5-95 % band, alpha = 0.1 (lower is better); baseline: "
+                + str(v.get("baseline", ""))))
+    s.add(Table(["statistic", "definition (as the paper's)"], [[r["statistic"], r.get("definition", "")]
+                                                             for r in v["rows"]]))
+    for b in v.get("branches", []):
+        name = ", ".join(f"{k} = {x}" for k, x in b["settings"].items()) or "(no branch inputs)"
+        s.add(Table(["statistic", "paper", "median", "5-95 % band", "p-box", "inside (nominal / p-box)",
+                     "interval score"],
+                    [[r["statistic"], _g(r["paper"]), _g(r["median"]), f"{_g(r['p05'])} - {_g(r['p95'])}",
+                      f"{_g(r.get('pbox_p05'))} - {_g(r.get('pbox_p95'))}",
+                      f"{'yes' if r['inside'] else 'no'} / {'yes' if r.get('inside_pbox') else 'no'}",
+                      _g(r.get("interval_score"))] for r in b["rows"]],
+                    f"branch {name} ({'plausible' if b['plausible'] else 'implausible'}); contact lost in "
+                    f"{b['contact_loss']['moving']['samples_with_loss']} of {b['contact_loss']['moving']['samples']} "
+                    "samples' moving runs"))
+    if v.get("envelope"):
+        s.add(Table(["statistic", "paper", "envelope 5 % - 95 %", "inside"],
+                    [[r["statistic"], _g(r["paper"]), f"{_g(r['p05'])} - {_g(r['p95'])}",
+                      "yes" if r["inside"] else "no"] for r in v["envelope"]], v.get("envelope_method", "")))
     if v.get("closing_note"):
         s.add(Paragraph("Closing note: " + v["closing_note"]))
     if v.get("failures"):
         s.add(Paragraph(f"{len(v['failures'])} sample(s) incomplete (a run failed) and left out: "
                         + "; ".join(f"sample {f['sample']}: {', '.join(f['runs'])}" for f in v["failures"][:10])))
     s = doc.section("Fitted parameters and their calibration set")
-    s.add(Table(["parameter", "value", "calibration set", "method", "date"],
+    s.add(Table(["parameter", "value", "calibration set", "method", "posterior 5-95 %", "date"],
                 [[f["key"], f"{f['value']:g} {f['unit']}",
                   "; ".join(f"{c['paper_key']} = {c['value']} {c['unit']} ({c['where']})" for c in f["calibration_set"]),
-                  f["method"], f["date"]] for f in v["fitted"]]))
+                  f["method"], f"{_g((f.get('posterior') or {}).get('p05'))} - {_g((f.get('posterior') or {}).get('p95'))}",
+                  f["date"]] for f in v["fitted"]]))
     s = doc.section("Uncertain parameters")
-    s.add(Table(["parameter", "effect", "distribution", "5-95 %", "scope", "source"],
-                [[u["key"], u["effect"], f"{u['distribution']}({u['a']:.4g}, {u['b']:.4g})",
-                  f"{u['p05']:.4g} - {u['p95']:.4g}", f"{u['scope']} ({u['applies_to']})", u["source"]]
+    s.add(Table(["parameter", "nature", "distribution / interval / branches", "scope", "source"],
+                [[u["key"], u.get("nature", ""), _describe(u), f"{u['scope']} ({u['applies_to']})", u["source"]]
                  for u in v["uncertain"]]))
     if v.get("inactive_uncertain"):
         s.add(Paragraph("Not in this build (inactive): " + ", ".join(u["key"] for u in v["inactive_uncertain"])))

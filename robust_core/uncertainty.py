@@ -491,6 +491,8 @@ def variance_shares(y: Sequence[float], features: dict[str, np.ndarray]) -> dict
     cols = [np.asarray(features[k], dtype=float).reshape(len(y), -1) for k in names]
     n = int(ok.sum())
     n_cols = sum(c.shape[1] for c in cols)
+    if not cols:
+        return {"shares": {}, "r2": None, "n": n, "note": "no aleatory input acts on this statistic"}
     if n < n_cols + 3 or np.std(y[ok]) == 0:
         return {"shares": {k: None for k in names}, "r2": None, "n": n,
                 "note": f"too few samples ({n}) for {n_cols} regressors, or y constant"}

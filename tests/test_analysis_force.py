@@ -10,7 +10,6 @@ from analysis.moving import moving_prediction
 from analysis.poses import scan_pose
 from analysis.steady_force import dforce_de, force_eq9, force_hunt_crossley, force_kelvin_voigt
 from robust_core.errors import UserError
-from robust_core.paper_values import PAPER
 from robust_core.params import KC_MOVING, KC_STATIC, SimParams
 
 
@@ -84,11 +83,19 @@ def test_moving_amplitude_matches_time_domain_simulation(neck):
     assert np.std(F[last]) == pytest.approx(pred.amplitude_N / np.sqrt(2), rel=0.03)
 
 
-def test_moving_contact_kept_at_paper_settings():
+def test_moving_mean_is_the_series_spring_closed_form_and_contact_is_kept():
+    """The moving prediction's mean force against Kz k δz/(Kz + k) written out here (two springs in
+    series, δz the moving press-in), and a positive minimum (contact kept: the paper's finding,
+    Sec. III). Not compared with the paper's force: that is robust validate's job, with bands."""
+    from analysis.moving import DELTA_Z_MOVING_M
+
+    k = SimParams().contact.tissue_stiffness_N_per_m
+    Kz = KC_MOVING[2]
     for region in ("chest", "neck"):
         pred = moving_prediction(region)
-        assert pred.min_force_N > 0.0  # paper: contact consistent on the moving body, min 1.58 N
-        assert pred.mean_force_N == pytest.approx(PAPER["moving_mean_force_N"].value, abs=PAPER["moving_mean_force_N"].spread)
+        assert pred.mean_force_N == pytest.approx(Kz * k * DELTA_Z_MOVING_M / (Kz + k), rel=1e-9)
+        assert pred.static_gain_N_per_m == pytest.approx(Kz * k / (Kz + k), rel=1e-9)
+        assert pred.min_force_N > 0.0
 
 
 def test_bad_force_inputs():

@@ -129,6 +129,39 @@ def test_motor_side_friction_is_not_in_the_estimate(fmus, open_slave):
     np.testing.assert_allclose(r.get("F_meas", 6), r.get("F_true", 6), atol=1e-9)
 
 
+def test_residual_placement_changes_what_the_sensors_see_never_the_motion(fmus, open_slave):
+    """A sensor is a measurement: where the friction residual sits relative to the link-side torque
+    sensors (a branch of the uncertainty model) cannot change the motion or the true wrench, only
+    the report. Same reference step and load on both branches: q, dq and F_true equal to rounding,
+    F_meas differs while moving; with the residual at 0 (the vendor's full compensation) the two
+    reports are equal as well."""
+    def run(link_side, scale):
+        r = Robot(open_slave, fmus, params=_sensing(friction_scale=scale),
+                  int_params={"force_estimate": 1, "friction_link_side": link_side}, chain=True)
+        r.set("F_ext", [0.3, 0.2, 3.0, 0.0, 0.0, 0.0])
+        r.set("p_ref", r.get("p", 3) + np.array([0.03, 0.02, -0.02]))
+        r.step(120)
+        return {k: r.get(k, n) for k, n in (("q", 7), ("dq", 7), ("F_true", 6), ("F_meas", 6))}
+
+    a, b = run(True, 1.0), run(False, 1.0)
+    for k in ("q", "dq", "F_true"):
+        np.testing.assert_allclose(a[k], b[k], rtol=0, atol=1e-12)
+    assert np.abs(a["F_meas"] - b["F_meas"]).max() > 1e-3
+    c, d = run(True, 0.0), run(False, 0.0)
+    np.testing.assert_allclose(c["F_meas"], d["F_meas"], rtol=0, atol=1e-12)
+
+
+def test_published_friction_is_passive():
+    """Gaz et al.'s τ_f(q̇) = φ1/(1+e^(-φ2 (q̇+φ3))) - φ1/(1+e^(-φ2 φ3)) never adds energy: τ_f q̇ ≥ 0
+    for every joint and speed (it is increasing and zero at rest), so any residual scale ≥ 0 is a
+    dissipative plant."""
+    p1, p2, p3 = (np.array(a)[:, None] for a in (GAZ_FRICTION_PHI1_NM, GAZ_FRICTION_PHI2_S_PER_RAD,
+                                                 GAZ_FRICTION_PHI3_RAD_PER_S))
+    dq = np.linspace(-2.5, 2.5, 2001)[None, :]
+    tau = p1 / (1 + np.exp(-p2 * (dq + p3))) - p1 / (1 + np.exp(-p2 * p3))
+    assert (tau * dq >= -1e-15).all()
+
+
 def test_friction_damps_the_free_motion(fmus, open_slave):
     """The same reference step with and without friction: friction takes energy out (smaller peak
     speed), and at rest it vanishes (τ_f(0) = 0: both settle on the same pose)."""
