@@ -94,6 +94,7 @@ from robust_core.uncertainty import (
 )
 
 from .studies import MOVING_RUNS, STATIC_SCENARIOS
+from .vv import CREDIBILITY, comparison_error
 
 __all__ = [
     "EXPERIMENTS",
@@ -544,6 +545,8 @@ def validate(out: str | Path, samples: int = 200, *, seed: int = 0, workers: int
         _pbox_rows(r, [x for x in results if x["config"].settings == r["config"].settings])
     rows = default["rows"]
     _verdicts(rows, branch_res)
+    for r in rows:
+        r["vv20"] = comparison_error(r)
     result = {
         "rows": rows,
         "closing_note": closing_note(rows),
@@ -559,6 +562,9 @@ def validate(out: str | Path, samples: int = 200, *, seed: int = 0, workers: int
                      "rows": [{k: x[k] for k in ("key", "median", "p05", "p95", "n_samples")} for x in r["rows"]],
                      "contact_loss": r["contact_loss"]} for r in results if r["config"].role == "corner"],
         "envelope": envelope,
+        "credibility": list(CREDIBILITY),
+        "vv20_method": "ASME V&V 20: E = S - D (S the default branch's median, D the paper's value), u_val = "
+                       "√(u_num² + u_input² + u_D²), verdict at k = 2 (cosim/vv.py)",
         "envelope_method": "p-box: lowest 5 % and highest 95 % quantile over every evaluated branch at the "
                            f"epistemic nominal and over {corners} corners of the epistemic box per branch "
                            "(scrambled Sobol points rounded to the intervals' ends, seeded by --seed), "

@@ -114,6 +114,14 @@ def add_validation_sections(doc: Document, directory: str | os.PathLike) -> None
     if v.get("failures"):
         s.add(Paragraph(f"{len(v['failures'])} sample(s) incomplete (a run failed) and left out: "
                         + "; ".join(f"sample {f['sample']}: {', '.join(f['runs'])}" for f in v["failures"][:10])))
+    if any(r.get("vv20") for r in v["rows"]):
+        s = doc.section("Comparison error (ASME V&V 20) and credibility (ASME V&V 40)")
+        s.add(Table(["statistic", "E = S - D", "u_num", "u_input", "u_D", "u_val", "verdict"],
+                    [[r["statistic"], _g(r["vv20"].get("E")), _g(r["vv20"].get("u_num")), _g(r["vv20"].get("u_input")),
+                      _g(r["vv20"].get("u_D")), _g(r["vv20"].get("u_val")), r["vv20"].get("verdict", "")]
+                     for r in v["rows"] if r.get("vv20")], v.get("vv20_method", "")))
+        s.add(Table(["V&V 40 factor", "evidence held", "gaps"],
+                    [[c["factor"], c["evidence"], c["gaps"]] for c in v.get("credibility", [])]))
     s = doc.section("Fitted parameters and their calibration set")
     s.add(Table(["parameter", "value", "calibration set", "method", "posterior 5-95 %", "date"],
                 [[f["key"], f"{f['value']:g} {f['unit']}",

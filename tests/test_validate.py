@@ -184,6 +184,25 @@ def test_draws_do_not_depend_on_the_number_of_samples():
     assert drawn == {u.key for u in UNCERTAIN if u.nature == "aleatory"}
 
 
+def test_vv20_comparison_error_by_hand():
+    """E = S - D and u_val = √(u_num² + u_input² + u_D²) for a made-up row, each term written out:
+    u_D of the moving mean = 2.18/√6 (six runs), u_input = p-box half-width / 1.645, u_num =
+    1.2533 σ/√n (the median's asymptotic SE under a normal spread)."""
+    from cosim.vv import comparison_error, data_uncertainty
+
+    row = {"key": "moving_mean", "paper": 6.63, "median": 7.0, "p05": 6.5, "p95": 7.5, "pbox_p05": 6.0,
+           "pbox_p95": 8.0, "n_samples": 100, "kind": "predicted"}
+    got = comparison_error(row)
+    u_D = 2.18 / np.sqrt(6)
+    u_in = 2.0 / (2 * 1.645)
+    u_num = 1.2533 * (1.0 / (2 * 1.645)) / 10
+    assert got["E"] == pytest.approx(0.37) and got["u_D"] == pytest.approx(u_D)
+    assert got["u_val"] == pytest.approx(np.sqrt(u_D ** 2 + u_in ** 2 + u_num ** 2))
+    assert got["verdict"].startswith("model error not resolved")
+    assert comparison_error(dict(row, median=12.0))["verdict"].startswith("model error resolved")
+    assert data_uncertainty("static_surface_low")[0] == pytest.approx((6.93 - 5.31) / 2.059)
+
+
 def test_contact_loss_is_an_outcome_not_a_zero_minimum():
     """Hand-made metrics: a moving run out of contact for part of its window takes the moving
     statistics out of the sample (NaN, reason given) and is counted as a contact loss."""
