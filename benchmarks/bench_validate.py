@@ -1,12 +1,14 @@
-"""Throughput of the validation Monte Carlo (robust validate) on local workers: runs/s and
-samples/s of the paper's ten full-length scans per sample, from an empty folder.
+"""Throughput of the validation Monte Carlo (robust validate) on local workers: time per branch
+and per sample of the paper's ten full-length scans, from an empty folder.
 
-    python benchmarks/bench_validate.py [--samples 8] [--workers 2]
+    python benchmarks/bench_validate.py [--samples 8] [--workers 2] [--corners 0] [--one-branch]
 
-Prints the wall time of the scans, runs/s (every co-simulated run: 10 per sample and the 10
-nominal ones; the accuracy experiments are not runs), and what ``--samples 200`` would take at
-that rate. The machine is
-shared: run it when it is quiet and say how loaded it was (the load average is printed).
+Prints, per run set (each plausible branch at the epistemic nominal, and its epistemic corners),
+the wall time and the time per sample, runs/s over the call (every co-simulated run: 10 per
+sample and the 10 nominal ones; the accuracy experiments are not runs), and what ``--samples
+200`` per branch over all the branches evaluated would take at that rate beside issue 21's
+15-minute target. The machine is shared: run it when it is quiet and say how loaded it was (the
+load average is printed).
 """
 
 from __future__ import annotations
@@ -16,7 +18,7 @@ import os
 import tempfile
 import time
 
-from cosim.validation import EXPERIMENTS, validate
+from cosim.validation import validate
 from models.build import build_fmus
 
 
@@ -24,19 +26,26 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--samples", type=int, default=8)
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--corners", type=int, default=0)
+    ap.add_argument("--one-branch", action="store_true", help="the default branch only")
     args = ap.parse_args()
     build_fmus()
     load0 = os.getloadavg()
+    branches = {"robot.friction_link_side": True, "robot.force_offset_removed": False} if args.one_branch else None
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
-        res = validate(tmp, args.samples, workers=args.workers)
+        res = validate(tmp, args.samples, workers=args.workers, branches=branches, corners=args.corners)
         wall = time.perf_counter() - t0
+    for t in res["timing"]:
+        print(f"{t['config']:<60} {t['role']:<6} {t['samples']:>4} samples {t['wall_time_s']:7.1f} s "
+              f"{t['wall_time_s'] / t['samples']:6.2f} s/sample")
     rate = res["runs_per_s"]
-    print(f"{args.samples} samples x {len(EXPERIMENTS)} scans + {len(EXPERIMENTS)} nominal = {res['runs_this_call']} runs "
-          f"on {args.workers} workers: scans {res['wall_time_scans_s']:.1f} s, total {wall:.1f} s")
-    print(f"{rate:.2f} runs/s, {rate / len(EXPERIMENTS):.3f} samples/s; 200 samples would take "
-          f"{200 * len(EXPERIMENTS) / rate / 60:.1f} min; load average before {load0[0]:.2f}, "
-          f"after {os.getloadavg()[0]:.2f} ({os.cpu_count()} CPUs)")
+    n_branch = sum(1 for t in res["timing"] if t["role"] == "branch")
+    per_sample = sum(t["wall_time_s"] for t in res["timing"]) / sum(t["samples"] for t in res["timing"])
+    print(f"{res['runs_this_call']} runs on {args.workers} workers: total {wall:.1f} s, {rate:.2f} runs/s, "
+          f"{per_sample:.2f} s per sample (10 scans + accuracy)")
+    print(f"200 samples x {n_branch} branch(es) would take {200 * n_branch * per_sample / 60:.1f} min (target 15 min); "
+          f"load average before {load0[0]:.2f}, after {os.getloadavg()[0]:.2f} ({os.cpu_count()} CPUs)")
 
 
 if __name__ == "__main__":
