@@ -433,8 +433,8 @@ def configurations(entries: list[Uncertain], samples: int, *, seed: int = 0,
                    corner_samples: int | None = None) -> list[Config]:
     """The run sets of a validation (module docstring): every combination of the plausible values
     of each branch entry (or the value ``branches`` fixes for it), each at the epistemic nominal,
-    then ``corners`` epistemic corners of each. The default combination (params.py's values) is
-    first and keeps the folder ``runs/``."""
+    then ``corners`` epistemic corners of each. The default combination (params.py's values, or
+    what ``branches`` fixes) is first; params.py's own combination keeps the folder ``runs/``."""
     fixed = dict(branches or {})
     bent = branch_entries(entries)
     unknown = set(fixed) - {u.key for u in bent}
@@ -454,7 +454,8 @@ def configurations(entries: list[Uncertain], samples: int, *, seed: int = 0,
         settings = dict(zip([u.key for u in bent], combo))
         ok = all(plaus[k][v] for k, v in settings.items())
         slug = ",".join(f"{k.split('.')[-1]}={str(v).lower()}" for k, v in settings.items())
-        out.append(Config("" if combo == default else slug, settings, nominal, "branch", ok, samples))
+        home = combo == tuple(u.default_branch for u in bent)  # params.py's own branch keeps runs/
+        out.append(Config("" if home else slug, settings, nominal, "branch", ok, samples))
         for j, corner in enumerate(design):
             out.append(Config(f"{slug or 'default'},corner-{j}", settings, {**nominal, **corner}, "corner", ok,
                               n_corner))
@@ -535,7 +536,7 @@ def validate(out: str | Path, samples: int = 200, *, seed: int = 0, workers: int
                        "runs_this_call": scans["n_run"], "wall_time_s": time.perf_counter() - tc})
     wall_scans = time.perf_counter() - t0
     default = results[0]
-    _write_bands(out / "runs", out / "nominal", default["scans"], default["good"], out)
+    _write_bands(default["scans"]["runs_dir"], out / "nominal", default["scans"], default["good"], out)
     envelope = _envelope(results)
     for r in results:
         _score(r["rows"], envelope)
