@@ -375,6 +375,28 @@ def test_validation_statistics_are_the_runs_own(short_validation):
     assert s["static_std"] == pytest.approx(allf.std(), rel=1e-6)
 
 
+def test_each_branch_reports_its_own_bands(tmp_path, fmus):
+    """Both placements of the friction residual evaluated in one call: each branch's rows are
+    exactly those of a call that evaluates that branch alone (no mixing), the two differ, and
+    the top-level rows are the default branch's."""
+    from cosim.validation import validate
+
+    kw = dict(samples=2, duration_s=6.0, corners=0, accuracy=False)
+    alone = {}
+    for side in (True, False):
+        r = validate(tmp_path / f"alone-{side}", branches={"robot.friction_link_side": side,
+                                                          "robot.force_offset_removed": False}, **kw)
+        alone[side] = r["rows"]
+    both = validate(tmp_path / "both", branches={"robot.force_offset_removed": False}, **kw)
+    got = {b["settings"]["robot.friction_link_side"]: b["rows"] for b in both["branches"]}
+    assert set(got) == {True, False}
+    for side in (True, False):
+        assert [r["median"] for r in got[side]] == [r["median"] for r in alone[side]]
+        assert [r["p95"] for r in got[side]] == [r["p95"] for r in alone[side]]
+    assert [r["median"] for r in got[True]] != [r["median"] for r in got[False]]
+    assert both["rows"] == got[True]
+
+
 def test_quick_check_gives_no_data_rows_not_a_traceback(tmp_path, fmus):
     """robust validate's documented quick check (3 s runs: no scanning window) gives every force
     row "no data" with the reason, and the CLI exits normally."""
