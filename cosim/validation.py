@@ -51,6 +51,7 @@ and the epistemic corners).
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import io
 import itertools
@@ -544,7 +545,7 @@ def validate(out: str | Path, samples: int = 200, *, seed: int = 0, workers: int
     branch_res = [r for r in results if r["config"].role == "branch"]
     for r in branch_res:
         _pbox_rows(r, [x for x in results if x["config"].settings == r["config"].settings])
-    rows = default["rows"]
+    rows = copy.deepcopy(default["rows"])  # the branch keeps its own "inside"; the top level gets the verdict
     _verdicts(rows, branch_res)
     for r in rows:
         r["vv20"] = comparison_error(r)

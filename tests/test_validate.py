@@ -339,7 +339,8 @@ def test_validation_json_contract(short_validation):
     assert all(u["nature"] in NATURES and u["source"] for u in v["uncertain"])
     # one branch evaluated (the one fixed), its rows are the top-level rows; the envelope holds its band
     assert len(v["branches"]) == 1 and v["branches"][0]["settings"] == DEFAULT_BRANCH
-    assert v["branches"][0]["rows"] == v["rows"] and v["branches"][0]["plausible"]
+    assert [r["median"] for r in v["branches"][0]["rows"]] == [r["median"] for r in v["rows"]]
+    assert v["branches"][0]["plausible"]
     assert len(v["corners"]) == 1 and v["corners"][0]["samples"] == 2
     for row, env in zip(v["rows"], v["envelope"]):
         assert env["p05"] <= row["p05"] and row["p95"] <= env["p95"]
@@ -394,7 +395,10 @@ def test_each_branch_reports_its_own_bands(tmp_path, fmus):
         assert [r["median"] for r in got[side]] == [r["median"] for r in alone[side]]
         assert [r["p95"] for r in got[side]] == [r["p95"] for r in alone[side]]
     assert [r["median"] for r in got[True]] != [r["median"] for r in got[False]]
-    assert both["rows"] == got[True]
+    assert [r["median"] for r in both["rows"]] == [r["median"] for r in got[True]]
+    # the top level's "inside" is the verdict over both plausible branches' p-boxes
+    for i, row in enumerate(both["rows"]):
+        assert row["inside"] == (got[True][i]["inside_pbox"] and got[False][i]["inside_pbox"])
 
 
 def test_quick_check_gives_no_data_rows_not_a_traceback(tmp_path, fmus):
