@@ -533,8 +533,11 @@ def validate(out: str | Path, samples: int = 200, *, seed: int = 0, workers: int
         results.append({"config": cfg, "rows": rows, "failures": failures, "good": good, "scans": scans,
                         "contact_loss": loss})
         n_run_total += scans["n_run"]
+        wall = time.perf_counter() - tc
+        new = scans["n_run"] / len(EXPERIMENTS)  # samples co-simulated now (the rest reused)
         timing.append({"config": cfg.name or "default", "role": cfg.role, "samples": cfg.samples,
-                       "runs_this_call": scans["n_run"], "wall_time_s": time.perf_counter() - tc})
+                       "runs_this_call": scans["n_run"], "wall_time_s": wall,
+                       "s_per_new_sample": wall / new if new else None})
     wall_scans = time.perf_counter() - t0
     default = results[0]
     _write_bands(default["scans"]["runs_dir"], out / "nominal", default["scans"], default["good"], out)

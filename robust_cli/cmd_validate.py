@@ -127,7 +127,7 @@ def run(args: argparse.Namespace) -> int:
     for row in res["rows"]:
         print(f"  {row['statistic']:<44} {'inside' if row['inside'] else 'OUTSIDE'}")
     for t in res["timing"]:
-        per = t["wall_time_s"] / t["samples"] if t["samples"] else float("nan")
-        print(f"time {t['config']:<40} {t['role']:<6} {t['samples']:>4} samples, {t['runs_this_call']:>5} runs "
-              f"this call, {t['wall_time_s']:.1f} s ({per:.2f} s per sample)")
+        per = "reused" if t.get("s_per_new_sample") is None else f"{t['s_per_new_sample']:.2f} s per new sample"
+        print(f"time {t['config']:<60} {t['role']:<6} {t['samples']:>4} samples, {t['runs_this_call']:>5} runs "
+              f"this call, {t['wall_time_s']:.1f} s ({per})")
     return 0 if res["complete_samples"] else 1
