@@ -830,14 +830,21 @@ def closing_note(rows: list[dict[str, Any]]) -> str:
     for r in out:
         shares = {k: v for k, v in (r.get("variance_shares") or {}).items() if v is not None}
         top = ", ".join(f"{k} {100 * v:.0f} %" for k, v in sorted(shares.items(), key=lambda kv: -kv[1])[:2])
-        ins = [",".join(f"{k.split('.')[-1]}={str(v).lower()}" for k, v in b["settings"].items()) or "default"
-               for b in r.get("inside_branches", []) if b["inside_pbox"]]
-        parts.append(f"{r['statistic']}: paper {r['paper']:.3g} {r['unit']} vs band {r['p05']:.3g}-{r['p95']:.3g} "
-                     f"(p-box {r.get('pbox_p05', float('nan')):.3g}-{r.get('pbox_p95', float('nan')):.3g}; inside "
-                     f"in: {'; '.join(ins) or 'no branch'}; largest variance shares: {top or 'n/a'}); "
-                     + r["note"].split("): ", 1)[-1])
-    return (f"{len(out)} predicted statistic(s) stay outside the band of a plausible branch (its epistemic "
-            "corners included) with the sourced inputs; widening an input beyond its source is not done here. "
+        def name(b: dict[str, Any]) -> str:
+            return ",".join(f"{k.split('.')[-1]}={str(v).lower()}" for k, v in b["settings"].items()) or "default"
+
+        per = r.get("inside_branches", [])
+        ins = [name(b) for b in per if b["inside_pbox"]]
+        outs = [name(b) for b in per if b["plausible"] and not b["inside_pbox"]]
+        why = ("" if ins else " " + r["note"].split("): ", 1)[-1]) if r["note"].startswith("predicted; the paper's value is") \
+            and not r["inside_nominal"] else ""
+        parts.append(f"{r['statistic']}: paper {r['paper']:.3g} {r['unit']}, default branch's band {r['p05']:.3g}-"
+                     f"{r['p95']:.3g}, p-box {r.get('pbox_p05', float('nan')):.3g}-{r.get('pbox_p95', float('nan')):.3g}; "
+                     f"outside the p-box of {'; '.join(outs) or 'no branch'}; inside in {'; '.join(ins) or 'no branch'} "
+                     f"(largest variance shares in the default branch: {top or 'n/a'}).{why}")
+    return (f"{len(out)} predicted statistic(s) are outside the p-box (5-95 % band and epistemic corners) of at "
+            "least one plausible branch with the sourced inputs: the sources do not settle which branch holds, so "
+            "these rows are not reproduced; widening an input beyond its source is not done here. "
             + " | ".join(parts) + tail)
 
 
