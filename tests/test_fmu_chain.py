@@ -104,8 +104,11 @@ def test_offset_removed_at_the_start_leaves_only_the_maps_change(fmus, open_slav
 
 
 def test_friction_enters_the_estimate_with_the_published_formula(fmus, open_slave, panda):
-    """Moving, no sensor errors: the report differs from the truth by R^T pinv(J^T) τ_f(q̇)
-    (τ̂_ext = Jᵀ F_ext - τ_f: the link-side sensors feel the friction the model does not have), with
+    """Implementation check of the link-side branch (what it asserts is the branch's definition,
+    not evidence that the Panda's residual sits there: that is a branch of the uncertainty model,
+    and test_residual_placement_changes_what_the_sensors_see_never_the_motion holds the physics).
+    Moving, no sensor errors: the report differs from the truth by R^T pinv(J^T) r(q̇)
+    (τ̂_ext = Jᵀ F_ext - r: the link-side sensors carry the residual the model does not have), with
     Gaz et al.'s τ_f = φ1/(1+e^(-φ2 (q̇+φ3))) - φ1/(1+e^(-φ2 φ3)) written out here."""
     r = Robot(open_slave, fmus, params=_sensing(friction_scale=1.0), int_params={"force_estimate": 1}, chain=True)
     r.set("p_ref", r.get("p", 3) + np.array([0.03, 0.02, -0.02]))
