@@ -123,7 +123,9 @@ class Experiment:
 
     @property
     def kind(self) -> str:
-        return "moving" if self.scenario.startswith("moving") else "static"
+        from .scenarios import resolve_scenario
+
+        return "moving" if resolve_scenario(self.scenario).moving else "static"
 
 
 def _experiments() -> tuple[Experiment, ...]:

@@ -79,6 +79,18 @@ fitted to ("calibrated": robust_core.fitted; shown, never as agreement) or what 
 without fitting to it ("predicted")."""
 
 
+def _moving(m: dict[str, Any], scenario: str) -> bool:
+    """The scan's body moved (metrics.json's ``body_moving``; a folder from before it: the name)."""
+    return bool(m["body_moving"]) if "body_moving" in m else scenario.startswith("moving")
+
+
+def _static_scan(m: dict[str, Any], scenario: str) -> bool:
+    """A still body scanned along a path (not a press): what the paper's static rows describe."""
+    if "body_moving" in m:
+        return not m["body_moving"] and not m.get("press", False)
+    return scenario.startswith("static")
+
+
 def _row(quantity: str, paper: str, sim: Any, diff: str = "", unit: str = "", kind: str = "input") -> list[str]:
     shown = fmt.setting(sim) if kind == "input" else _f(sim)  # a setting exactly as given, a result rounded
     sim_s = f"{shown} {unit}".strip() if sim is not None else "not run"
@@ -141,7 +153,7 @@ def _force_rows(m: dict[str, Any], cal: dict[str, Any]) -> list[list[str]]:
     def inside(v: float) -> str:
         return "inside the range" if band.low <= v <= band.high else "OUTSIDE the range"
 
-    if scenario.startswith("static") and "mean_force_N" in m:
+    if _static_scan(m, scenario) and "mean_force_N" in m:
         rows.append(_row(f"mean normal force, this run ({scenario})", f"{band.low}-{band.high} N per surface",
                          m["mean_force_N"], inside(m["mean_force_N"]), "N", _stat_kind(band.key)))
     for name, s in (cal.get("static_surfaces") or {}).items():
@@ -156,7 +168,7 @@ def _force_rows(m: dict[str, Any], cal: dict[str, Any]) -> list[list[str]]:
         rows.append(_row("static std of the force (4 surfaces)", f"{p.spread} N", std,
                          _diff(std, p.spread), "N", "predicted"))
     moving = cal.get("moving") or {}
-    if scenario.startswith("moving") and not moving:
+    if _moving(m, scenario) and not moving:
         moving = m
     pv = PAPER["moving_mean_force_N"]
     if moving.get("mean_force_N") is not None:
@@ -252,7 +264,11 @@ def _force_section(doc: Document, rf: RunFolder, scenario: str) -> None:
         s.add(Paragraph(f"No scan record: {exc}"))
         return
     fz = np.abs(rec.frame_force_U_N[:, 2])
-    moving = scenario.startswith("moving")
+    try:
+        m = json.loads(rf.metrics.read_text())
+    except (OSError, ValueError):
+        m = {}
+    moving = _moving(m, scenario)
     band = PAPER["static_surface_mean_force_range_N"]
     probe_z = rec.frame_T_B_U[:, 2, 3] if moving else None
     s.add(force_figure(rec.frame_t_s, fz, probe_z_m=probe_z, title=f"normal force along z_U, {scenario}",
