@@ -47,6 +47,7 @@ __all__ = [
     "Uncertain",
     "active_entries",
     "band",
+    "base_distribution",
     "branch_entries",
     "check_table",
     "draw_run",
@@ -55,6 +56,7 @@ __all__ = [
     "inside_band",
     "interval_score",
     "parse_branch",
+    "truncated_ppf",
     "pool_runs",
     "variance_shares",
 ]
@@ -63,7 +65,36 @@ BAND_LOW, BAND_HIGH = 0.05, 0.95
 """The predicted band: 5 % and 95 % quantiles of a statistic over the Monte Carlo samples."""
 
 NATURES = ("aleatory", "epistemic", "branch")
-_DISTS = ("normal", "uniform", "lognormal", "loguniform", "randint")
+_DISTS = ("normal", "uniform", "lognormal", "loguniform", "randint", "triangular")
+
+
+def base_distribution(dist: str, a: float, b: float, low: float | None = None, high: float | None = None,
+                      key: str = "?"):
+    """The scipy distribution of ``dist`` before truncation, from its parameters (a, b):
+    "normal" (mean, sd), "uniform" (low, high), "lognormal" (mu, sigma of ln x), "loguniform"
+    (low, high), "randint" (low, high), "triangular" (mode, unused) on [low, high]. The one
+    definition robust validate's table and robust verify's specs draw from."""
+    if dist == "normal":
+        return stats.norm(a, b)
+    if dist == "uniform":
+        return stats.uniform(a, b - a)
+    if dist == "lognormal":
+        return stats.lognorm(s=b, scale=math.exp(a))
+    if dist == "loguniform":
+        return stats.loguniform(a, b)
+    if dist == "randint":
+        return stats.randint(int(a), int(b))
+    if dist == "triangular":
+        return stats.triang((a - low) / (high - low), loc=low, scale=high - low)
+    raise UserError(f"uncertain input {key}: unknown distribution {dist!r} (one of {', '.join(_DISTS)})")
+
+
+def truncated_ppf(dist: str, a: float, b: float, low: float, high: float, u: np.ndarray, key: str = "?") -> np.ndarray:
+    """Quantiles at u (array in [0, 1]) of ``dist`` (base_distribution) truncated to [low, high]:
+    F⁻¹(F(low) + u (F(high) - F(low))), clipped to the bounds against rounding."""
+    d = base_distribution(dist, a, b, low, high, key)
+    lo, hi = d.cdf(low), d.cdf(high)
+    return np.clip(d.ppf(lo + np.asarray(u, dtype=float) * (hi - lo)), low, high)
 
 
 @dataclass(frozen=True)
@@ -147,28 +178,14 @@ class Uncertain:
                             f"its {self.dist} distribution (outside its support)")
 
     def _base(self):
-        if self.dist == "normal":
-            return stats.norm(self.a, self.b)
-        if self.dist == "uniform":
-            return stats.uniform(self.a, self.b - self.a)
-        if self.dist == "lognormal":
-            return stats.lognorm(s=self.b, scale=math.exp(self.a))
-        if self.dist == "loguniform":
-            return stats.loguniform(self.a, self.b)
-        if self.dist == "randint":
-            return stats.randint(int(self.a), int(self.b))
-        raise UserError(f"uncertain input {self.key}: unknown distribution {self.dist!r}")
+        return base_distribution(self.dist, self.a, self.b, self.low, self.high, self.key)
 
     def ppf(self, u: float) -> float | int:
         """The aleatory value at quantile u in (0, 1) of the distribution truncated to [low, high]."""
         if self.nature != "aleatory":
             raise ValueError(f"{self.key} is {self.nature}: it has no distribution to draw from")
-        d = self._base()
-        lo, hi = d.cdf(self.low), d.cdf(self.high)
-        x = d.ppf(lo + float(u) * (hi - lo))
-        if self.dist == "randint":
-            return int(min(max(x, self.low), self.high))
-        return float(min(max(x, self.low), self.high))
+        x = float(truncated_ppf(self.dist, self.a, self.b, self.low, self.high, np.asarray([u]), self.key)[0])
+        return int(x) if self.dist == "randint" else x
 
     def value(self, u: float | Sequence[float]) -> Any:
         """The aleatory value at quantile u (``size`` quantiles for a vector entry)."""

@@ -293,3 +293,41 @@ def test_sobol_is_reproducible_at_seed_zero_and_flags_what_a_small_design_cannot
     problem, pts = sobol_points(ps, 4096, seed=0)
     big = sobol(problem, FunctionEvaluator(f)(pts), ["y"], 4096, seed=0)["y"]
     assert not big.unresolved  # at N = 4096 every interval is under 0.1 and consistent
+
+
+def test_verify_and_validate_draw_from_one_model_of_uncertain_inputs():
+    # a spec's parameter is a robust_core.uncertainty.Uncertain: the same truncated distributions, value for
+    # value, and "lognormal" means (mu, sigma of ln x) in both; the truncated normal against scipy's truncnorm
+    spec = _spec("""samples = 4
+    [parameters."contact.tissue_stiffness_N_per_m"]
+    distribution = "lognormal"
+    mu = 6.5
+    sigma = 0.4
+    low = 300.0
+    high = 1500.0
+    source = "analysis/design.py DesignSpec"
+    [parameters."contact.registration_error_m"]
+    distribution = "normal"
+    mean = 0.0
+    std = 0.002
+    low = -0.005
+    high = 0.005
+    [parameters."contact.friction_coefficient"]
+    nature = "epistemic"
+    low = 0.02
+    high = 0.30
+    [requirements.r]
+    stl = "always (F_zU >= 0.0)"
+    """)
+    u = np.linspace(0.01, 0.99, 7)
+    for p in spec.parameters:
+        unc = p.to_uncertain()
+        unc.check()
+        assert unc.nature == p.nature and unc.source
+        if not p.epistemic:
+            assert np.array_equal(p.ppf(u), [unc.ppf(x) for x in u]), p.key
+    reg = spec.parameters[1]
+    a, b = -0.005 / 0.002, 0.005 / 0.002
+    assert np.allclose(reg.ppf(u), stats.truncnorm(a, b, loc=0.0, scale=0.002).ppf(u), rtol=1e-12, atol=1e-15)
+    assert spec.parameters[0].to_uncertain().source == "analysis/design.py DesignSpec"
+    assert spec.parameters[1].to_uncertain().source.startswith("assumption")

@@ -1,6 +1,11 @@
-"""Uncertain parameters: bounded distributions (scipy.stats), sampled through their quantile
+"""Uncertain parameters of a verify spec: bounded distributions, sampled through their quantile
 function, epistemic intervals (a fixed value nobody knows: no distribution), and the exact
 (Clopper-Pearson) bounds of a violation probability.
+
+One model of uncertain inputs serves ``robust validate`` and ``robust verify``: a Parameter is the
+spec's spelling of a ``robust_core.uncertainty.Uncertain`` (:meth:`Parameter.to_uncertain`: the
+same natures, a source, and the same truncated distributions, ``uncertainty.truncated_ppf``, so
+"lognormal" means (mu, sigma of ln x) truncated to [low, high] in both).
 
 Every distribution lives on its bounds [low, high]: ``uniform``; ``normal`` (mean, std) and
 ``lognormal`` (mu, sigma of ln x) truncated to the bounds; ``triangular`` (mode). Samples are
@@ -17,6 +22,7 @@ import numpy as np
 from scipy import stats
 
 from robust_core.errors import UserError
+from robust_core.uncertainty import Uncertain, base_distribution, truncated_ppf
 
 __all__ = ["Parameter", "DISTRIBUTIONS", "NATURES", "clopper_pearson", "one_sided_bounds", "sample_unit", "to_points"]
 
@@ -44,6 +50,9 @@ class Parameter:
     nominal: float | None = None
     nature: str = "aleatory"
     """'aleatory' (``distribution`` holds) or 'epistemic' (an interval: ``distribution`` is 'interval')."""
+    source: str = ""
+    """Where the range comes from (the spec's ``source`` key: a citation, a measurement, or
+    "assumption: reason"); empty when the spec gives none (reported as such)."""
 
     @property
     def epistemic(self) -> bool:
@@ -77,25 +86,32 @@ class Parameter:
         if not mass > 1e-12:
             raise UserError(f"parameter {k!r}: the {self.distribution} distribution has no mass inside its bounds")
 
-    def _dist(self):
+    def _args(self) -> tuple[float, float]:
+        """(a, b) of ``uncertainty.base_distribution`` for this distribution."""
         s = self.shape
-        if self.distribution == "uniform":
-            return stats.uniform(loc=self.low, scale=self.high - self.low)
-        if self.distribution == "normal":
-            return stats.norm(loc=s["mean"], scale=s["std"])
-        if self.distribution == "lognormal":
-            return stats.lognorm(s=s["sigma"], scale=np.exp(s["mu"]))
-        c = (s["mode"] - self.low) / (self.high - self.low)
-        return stats.triang(c, loc=self.low, scale=self.high - self.low)
+        return {"uniform": (self.low, self.high), "normal": (s.get("mean", 0.0), s.get("std", 1.0)),
+                "lognormal": (s.get("mu", 0.0), s.get("sigma", 1.0)),
+                "triangular": (s.get("mode", self.low), 0.0)}[self.distribution]
+
+    def _dist(self):
+        return base_distribution(self.distribution, *self._args(), self.low, self.high, self.key)
 
     def _cdf(self, x: float) -> float:
         return float(self._dist().cdf(x))
 
     def ppf(self, u: np.ndarray) -> np.ndarray:
         """Quantiles of the distribution truncated to [low, high] at u in [0, 1]."""
-        d = self._dist()
-        a, b = d.cdf(self.low), d.cdf(self.high)
-        return np.clip(d.ppf(a + np.asarray(u, dtype=float) * (b - a)), self.low, self.high)
+        return truncated_ppf(self.distribution, *self._args(), self.low, self.high, u, self.key)
+
+    def to_uncertain(self) -> Uncertain:
+        """This parameter in the one model of uncertain inputs (robust_core.uncertainty)."""
+        source = self.source or "assumption: the verify spec gives no source for this range"
+        if self.epistemic:
+            return Uncertain(self.key, self.key, "epistemic", "", source, low=self.low, high=self.high,
+                             nominal=self.nominal)
+        a, b = self._args()
+        return Uncertain(self.key, self.key, "aleatory", "", source, dist=self.distribution, a=a, b=b, low=self.low,
+                         high=self.high, nominal=self.nominal)
 
 
 def sample_unit(n: int, dim: int, seed: int) -> np.ndarray:

@@ -408,7 +408,8 @@ class _Verification:
             "fixed": spec.fixed, "nominal": spec.nominal,
             "nominal_trace": str(self.nominal.dir) if self.nominal is not None and self.nominal.dir else None,
             "parameters": [{"key": p.key, "nature": p.nature, "distribution": p.distribution, "low": p.low,
-                            "high": p.high, **p.shape, "nominal": p.nominal} for p in spec.parameters],
+                            "high": p.high, **p.shape, "nominal": p.nominal, "source": p.to_uncertain().source}
+                           for p in spec.parameters],
             "epistemic": {"design": "corners", "points": self.outer},
             "falsification": {"budget": spec.falsification_budget, "optimizer": spec.optimizer,
                               "restarts": spec.restarts, "max_wall_s": spec.max_wall_s,

@@ -21,6 +21,7 @@ Form (every key but ``scenario`` and one requirement optional; SI units as the k
     low = 400.0                        #   | triangular (mode); all truncated to [low, high]
     high = 1200.0
     nominal = 700.0                    # the nominal run's value (default: scenario/[set] value)
+    source = "analysis/design.py DesignSpec"   # a citation, a measurement, or "assumption: reason"
 
     [parameters."contact.friction_coefficient"]
     nature = "epistemic"               # a fixed value nobody knows: an interval, no distribution;
@@ -418,7 +419,11 @@ def _parameter(c: _Checker, key, path, d, fixed, base, flat) -> Parameter | None
               f"nominal value {nom!r} is outside the bounds [{par.low!r}, {par.high!r}]"
               + ("" if "nominal" in d else " (it is the scenario's value; set 'nominal' or widen the bounds)"))
         return None
-    return Parameter(key, dist, par.low, par.high, par.shape, float(nom), nature)
+    source = d.get("source", "")
+    if not isinstance(source, str):
+        c.err(path + ("source",), f"must be a text (a citation, a measurement, or 'assumption: reason'), got {source!r}")
+        return None
+    return Parameter(key, dist, par.low, par.high, par.shape, float(nom), nature, source.strip())
 
 
 def _form(c: _Checker, path, d: dict, nature: str) -> tuple[str, tuple[str, ...]] | None:
@@ -426,7 +431,7 @@ def _form(c: _Checker, path, d: dict, nature: str) -> tuple[str, tuple[str, ...]
     an epistemic one is an interval ('interval', no shape), an aleatory one a distribution."""
     if nature == "epistemic":
         for k in d:
-            if k not in ("nature", "low", "high", "nominal"):
+            if k not in ("nature", "low", "high", "nominal", "source"):
                 c.err(path + (k,), "an epistemic parameter is an interval: low, high (and nominal) only, "
                                    "no distribution (a fixed value nobody knows is never drawn at random)")
                 return None
@@ -435,7 +440,7 @@ def _form(c: _Checker, path, d: dict, nature: str) -> tuple[str, tuple[str, ...]
     if dist not in DISTRIBUTIONS:
         c.err(path + ("distribution",), f"must be one of {', '.join(DISTRIBUTIONS)}, got {dist!r}")
         return None
-    allowed = {"distribution", "low", "high", "nominal", "nature", *DISTRIBUTIONS[dist]}
+    allowed = {"distribution", "low", "high", "nominal", "nature", "source", *DISTRIBUTIONS[dist]}
     bad = [k for k in d if k not in allowed]
     for k in bad:
         c.err(path + (k,), f"unknown key for a {dist} distribution; allowed: {', '.join(sorted(allowed))}")
