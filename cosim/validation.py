@@ -731,14 +731,10 @@ def _accuracy_or_none(entries: list[Uncertain], seed: int, index: int,
 
 
 def _clopper_pearson(k: int, n: int, conf: float = 0.95) -> list[float]:
-    from scipy import stats
+    """The two-sided exact interval (robust_core.binomial); NaN for no sample."""
+    from robust_core.binomial import clopper_pearson
 
-    if n == 0:
-        return [float("nan"), float("nan")]
-    a = 1 - conf
-    lo = 0.0 if k == 0 else float(stats.beta.ppf(a / 2, k, n - k + 1))
-    hi = 1.0 if k == n else float(stats.beta.ppf(1 - a / 2, k + 1, n - k))
-    return [lo, hi]
+    return [float("nan"), float("nan")] if n == 0 else list(clopper_pearson(k, n, conf))
 
 
 def _per_sample(rows: dict[str, list[dict[str, Any]]], acc: list[dict[str, float] | None], samples: int

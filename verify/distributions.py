@@ -19,8 +19,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy import stats
 
+from robust_core.binomial import clopper_pearson, one_sided_bounds
 from robust_core.errors import UserError
 from robust_core.uncertainty import Uncertain, base_distribution, truncated_ppf
 
@@ -126,27 +126,3 @@ def to_points(params: list[Parameter], u: np.ndarray) -> list[dict[str, float]]:
     cols = [p.low + np.asarray(u[:, i], dtype=float) * (p.high - p.low) if p.epistemic else p.ppf(u[:, i])
             for i, p in enumerate(params)]
     return [{p.key: float(c[j]) for p, c in zip(params, cols)} for j in range(u.shape[0])]
-
-
-def clopper_pearson(k: int, n: int, confidence: float = 0.95) -> tuple[float, float]:
-    """Exact (Clopper-Pearson) interval of a binomial proportion k/n (scipy.stats.binomtest)."""
-    if n <= 0:
-        return (0.0, 1.0)
-    ci = stats.binomtest(int(k), int(n)).proportion_ci(confidence_level=confidence, method="exact")
-    return float(ci.low), float(ci.high)
-
-
-def one_sided_bounds(k: int, n: int, confidence: float = 0.95) -> tuple[float, float]:
-    """Exact one-sided bounds (lower, upper) of a binomial proportion from k events in n trials,
-    each at ``confidence``: P(p >= lower) >= confidence and P(p <= upper) >= confidence
-    (Clopper & Pearson, Biometrika 1934: the beta quantiles; lower = 0 when k = 0, upper = 1
-    when k = n). With k = 0 the upper bound is 1 - (1 - confidence)^(1/n): the "rule of three"
-    3/n at 95 %."""
-    from scipy.special import betaincinv
-
-    if n <= 0:
-        return 0.0, 1.0
-    a = 1.0 - confidence
-    lower = 0.0 if k <= 0 else float(betaincinv(k, n - k + 1, a))
-    upper = 1.0 if k >= n else float(betaincinv(k + 1, n - k, confidence))
-    return lower, upper
