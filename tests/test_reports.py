@@ -236,8 +236,9 @@ def _assert_pdf_ok(pdf_path: Path, headings: list[str], tmp_path: Path) -> None:
 
     reader = PdfReader(str(pdf_path))
     text = "\n".join(p.extract_text() for p in reader.pages)
+    flat = " ".join(text.split())  # a long heading wraps onto two lines of the page
     for h in headings:
-        assert h in text, f"{pdf_path.name}: heading {h!r} not in the PDF's text"
+        assert " ".join(h.split()) in flat, f"{pdf_path.name}: heading {h!r} not in the PDF's text"
     assert "None" not in re.findall(r"\bNone\b", text), "a bare None in the PDF"
     exe = shutil.which("pdftoppm")
     if exe is None:
