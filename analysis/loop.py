@@ -1,16 +1,16 @@
 """Linear models of the impedance loop of eq. (6) at a scan pose, from a CasADi model of the Panda.
 
-What is symbolic and why. The pip wheel of Pinocchio has no CasADi bindings, so the forward
-kinematics of the probe frame U is rebuilt here as a CasADi expression from Pinocchio's numeric
-model data (joint placements; every Panda joint is a revolute about its local z), and the
-geometric Jacobian in U follows from it. The control law (eq. 6 with eqs. 7-8 and a nullspace
-posture term), the tissue contact along the surface normal and the pose error are symbolic in
-q and q̇; ``casadi.jacobian`` linearises them. The joint-space inertia M enters numerically
-(Pinocchio's CRBA at the pose): in M(q) q̈ its derivative multiplies q̈, which is zero at an
-equilibrium, so a numeric M is exact to first order; gravity and Coriolis terms are cancelled
-by τ_c of eq. (6) (Coriolis is quadratic in q̇ anyway). What the symbolic route adds over
-"Λ with springs" is the geometric stiffness of the preload: in contact the pose error is not
-zero, and dJᵀ/dq · Kc e couples rotations into the translational axes.
+What is symbolic and why. The Panda's kinematics, dynamics and impedance law are those of
+``models.panda_symbolic``, the one CasADi model whose generated C the FMUs compile in and whose
+control law PandaImpedance's C is tested against (tests/test_fmu_control_law.py): the analysis
+cannot drift from the FMU. The control law (eq. 6 with eqs. 7-8 and a nullspace posture term),
+the tissue contact along the surface normal and the pose error are symbolic in q and q̇;
+``casadi.jacobian`` linearises them. The joint-space inertia M (the shared CRBA plus the
+rotor inertia) enters at the linearisation point: in M(q) q̈ its derivative multiplies q̈,
+which is zero at an equilibrium, so a constant M is exact to first order; gravity and Coriolis
+terms are cancelled by τ_c of eq. (6) (Coriolis is quadratic in q̇ anyway). What the symbolic
+route adds over "Λ with springs" is the geometric stiffness of the preload: in contact the pose
+error is not zero, and dJᵀ/dq · Kc e couples rotations into the translational axes.
 
 The plant is M0 δq̈ = τ + τ_contact(q, q̇, s) - D_f δq̇; the controller τ = τ_ctrl(q, q̇) is sampled
 at 1 kHz, held (ZOH) and applied one cycle late (``robot.torque_delay_ticks`` = 1, as the
@@ -31,6 +31,7 @@ import control
 import numpy as np
 import scipy.linalg
 
+from models.panda_symbolic import impedance_torque, panda_expressions, pose_error
 from robust_core.errors import UserError
 from robust_core.params import SimParams, ToolParams, gaz_friction_slope_Nm_s_per_rad
 from robust_core.robot.panda import load_panda
@@ -100,77 +101,44 @@ class SymbolicPanda:
     d_contact: ca.Function
     """Jacobians of tau_contact w.r.t. q, dq, s, sdot (same inputs)."""
     d_cforce: ca.Function
+    mass: ca.Function
+    """q -> M (7x7, kg m^2) without the rotor inertia (the FMU's generated CRBA)."""
 
 
-def _rz(qi):
-    c, s = ca.cos(qi), ca.sin(qi)
-    return ca.vertcat(ca.horzcat(c, -s, 0), ca.horzcat(s, c, 0), ca.horzcat(0, 0, 1))
-
-
-def _vee_skew(S):
-    return ca.vertcat(S[2, 1] - S[1, 2], S[0, 2] - S[2, 0], S[1, 0] - S[0, 1]) / 2.0
+def _contact_torque(x, J, q, dq):
+    """The tissue's push along the inward normal n (the analysis's model of PhantomContact's
+    Kelvin-Voigt contact, linear in the penetration): inputs, τ (7) and the normal force (N)."""
+    p_s, n = ca.SX.sym("p_s", 3), ca.SX.sym("n", 3)
+    k, c, s, sdot = ca.SX.sym("k"), ca.SX.sym("c"), ca.SX.sym("s"), ca.SX.sym("sdot")
+    v_B = x.R_B_U @ (J[:3, :] @ dq)
+    # n is the inward normal (z_U on the skin); the surface moved out by s deepens the penetration
+    pen = ca.dot(n, x.p_B_U - p_s) + s
+    Fn = k * pen + c * (ca.dot(n, v_B) + sdot)
+    tau_c = J.T @ ca.vertcat(x.R_B_U.T @ (-Fn * n), ca.SX.zeros(3))
+    return [q, dq, p_s, n, k, c, s, sdot], tau_c, Fn
 
 
 @functools.lru_cache(maxsize=4)
 def symbolic_panda(tool: ToolParams = ToolParams()) -> SymbolicPanda:
-    panda = load_panda(tool)
-    model = panda.model
-    q = ca.SX.sym("q", 7)
-    dq = ca.SX.sym("dq", 7)
-    R, p = ca.SX.eye(3), ca.SX.zeros(3)
-    axes, origins = [], []
-    for i in range(1, 8):
-        if model.joints[i].shortname() != "JointModelRZ":
-            raise RuntimeError(f"joint {i} is {model.joints[i].shortname()}, expected a revolute about z")
-        pl = model.jointPlacements[i]
-        p = p + R @ ca.DM(pl.translation)
-        R = R @ ca.DM(pl.rotation) @ _rz(q[i - 1])
-        axes.append(R[:, 2])
-        origins.append(p)
-    fr = model.frames[panda.probe_id].placement
-    p_U = p + R @ ca.DM(fr.translation)
-    R_U = R @ ca.DM(fr.rotation)
-    cols = []
-    for a, o in zip(axes, origins):
-        cols.append(ca.vertcat(R_U.T @ ca.cross(a, p_U - o), R_U.T @ a))
-    J = ca.horzcat(*cols)
-    T = ca.vertcat(ca.horzcat(R_U, p_U), ca.DM([[0, 0, 0, 1]]))
-
+    """The loop's torques on the one symbolic Panda of ``models.panda_symbolic`` (the
+    expressions the FMUs' generated C comes from) and its impedance law (PandaImpedance's
+    controller); the Coriolis compensation is left out (it cancels the plant's C q̇ exactly)."""
+    x = panda_expressions(tool)
+    q, dq, J = x.q, x.dq, x.J_U
+    T = ca.vertcat(ca.horzcat(x.R_B_U, x.p_B_U), ca.DM([[0, 0, 0, 1]]))
     p_ref = ca.SX.sym("p_ref", 3)
     R_ref = ca.reshape(ca.SX.sym("R_ref", 9), 3, 3)
-    Kc = ca.SX.sym("Kc", 6)
-    Kd = ca.reshape(ca.SX.sym("Kd", 36), 6, 6)
-    q_ns = ca.SX.sym("q_ns", 7)
-    k_ns = ca.SX.sym("k_ns")
-    # pose error towards the reference, in U; the rotation part is first-order equal to
-    # 2 vec(q^-1 ⊗ q_ref) of frames.quat_error_vec
-    e = ca.vertcat(R_U.T @ (p_ref - p_U), _vee_skew(R_U.T @ R_ref))
-    f = ca.diag(Kc) @ e - Kd @ (J @ dq)
-    # franka_ros-style nullspace posture term through the pseudo-inverse of Jᵀ
-    Jt_pinv = ca.solve(J @ J.T, J)
-    N = ca.SX.eye(7) - J.T @ Jt_pinv
-    tau_ns = N @ (k_ns * (q_ns - q) - 2.0 * ca.sqrt(k_ns) * dq)
-    tau = J.T @ f + tau_ns
-
-    p_s = ca.SX.sym("p_s", 3)
-    n = ca.SX.sym("n", 3)
-    k = ca.SX.sym("k")
-    c = ca.SX.sym("c")
-    s = ca.SX.sym("s")
-    sdot = ca.SX.sym("sdot")
-    v_B = R_U @ (J[:3, :] @ dq)
-    # n is the inward normal (z_U on the skin); the surface moved out by s deepens the penetration
-    pen = ca.dot(n, p_U - p_s) + s
-    pen_dot = ca.dot(n, v_B) + sdot
-    Fn = k * pen + c * pen_dot
-    w_U = ca.vertcat(R_U.T @ (-Fn * n), ca.SX.zeros(3))
-    tau_c = J.T @ w_U
-
+    Kc, Kd = ca.SX.sym("Kc", 6), ca.reshape(ca.SX.sym("Kd", 36), 6, 6)
+    q_ns, k_ns = ca.SX.sym("q_ns", 7), ca.SX.sym("k_ns")
+    e = pose_error(x.p_B_U, x.R_B_U, p_ref, R_ref)
+    tau, f = impedance_torque(J, e, q, dq, Kc, Kd, q_ns, k_ns, ca.SX.zeros(7))
+    cont_in, tau_c, Fn = _contact_torque(x, J, q, dq)
+    s, sdot = cont_in[6], cont_in[7]
     ctrl_in = [q, dq, p_ref, ca.reshape(R_ref, 9, 1), Kc, ca.reshape(Kd, 36, 1), q_ns, k_ns]
     force_in = ctrl_in[:6]
-    cont_in = [q, dq, p_s, n, k, c, s, sdot]
     return SymbolicPanda(
         fk=ca.Function("fk", [q], [T]),
+        mass=ca.Function("M", [q], [x.M]),
         jac=ca.Function("jacobian_probe", [q], [J]),
         tau_ctrl=ca.Function("tau_ctrl", ctrl_in, [tau]),
         force_ctrl=ca.Function("force_ctrl", force_in, [f]),
@@ -178,10 +146,8 @@ def symbolic_panda(tool: ToolParams = ToolParams()) -> SymbolicPanda:
         contact_force=ca.Function("contact_force", cont_in, [Fn]),
         d_ctrl=ca.Function("d_ctrl", ctrl_in, [ca.jacobian(tau, q), ca.jacobian(tau, dq)]),
         d_force=ca.Function("d_force", force_in, [ca.jacobian(f, q), ca.jacobian(f, dq)]),
-        d_contact=ca.Function("d_contact", cont_in, [ca.jacobian(tau_c, q), ca.jacobian(tau_c, dq),
-                                                     ca.jacobian(tau_c, s), ca.jacobian(tau_c, sdot)]),
-        d_cforce=ca.Function("d_cforce", cont_in, [ca.jacobian(Fn, q), ca.jacobian(Fn, dq),
-                                                   ca.jacobian(Fn, s), ca.jacobian(Fn, sdot)]),
+        d_contact=ca.Function("d_contact", cont_in, [ca.jacobian(tau_c, v) for v in (q, dq, s, sdot)]),
+        d_cforce=ca.Function("d_cforce", cont_in, [ca.jacobian(Fn, v) for v in (q, dq, s, sdot)]),
     )
 
 
@@ -313,8 +279,8 @@ def build_loop(q_surface: np.ndarray, *, Kc, Kd=None, contact: bool = True, k_t:
         q = _equilibrium(sym, q, ctrl, cont)
     ctrl[0] = q
     cont[0] = q
-    M = panda.mass_matrix(q)  # rotor inertia included, as the FMU's plant has it
-    J = panda.jacobian_probe_local(q)
+    M = np.asarray(sym.mass(q)) + np.diag(arm)  # rotor inertia included, as the FMU's plant has it
+    J = np.asarray(sym.jac(q))
     Lambda = np.linalg.inv(J @ np.linalg.solve(M, J.T))
     Minv = np.linalg.inv(M)
     dtq, dtdq = (np.asarray(a) for a in sym.d_ctrl(*ctrl))

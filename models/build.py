@@ -53,8 +53,8 @@ VARIABLE_INPUTS = (MODELS_DIR / "variables.py", MODELS_DIR / "generate.py", REPO
 
 CODEGEN_FMUS = ("PandaImpedance", "MotionGenerator")
 """FMUs that compile in the C written by ``models.codegen_panda.generate``."""
-CODEGEN_INPUTS = (MODELS_DIR / "codegen_panda.py", REPO_DIR / "robust_core" / "params.py",
-                  REPO_DIR / "robust_core" / "panda.py")
+CODEGEN_INPUTS = (MODELS_DIR / "codegen_panda.py", MODELS_DIR / "panda_symbolic.py",
+                  REPO_DIR / "robust_core" / "params.py", REPO_DIR / "robust_core" / "panda.py")
 SOURCE_SUFFIXES = (".c", ".h")
 FMI_VERSIONS = (2, 3)
 GLUE = {2: "fmi2Functions.c", 3: "fmi3Functions.c"}

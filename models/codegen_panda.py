@@ -1,15 +1,9 @@
 """C code of the Panda's kinematics and dynamics, generated at build time with CasADi.
 
-The pip wheel of Pinocchio has no CasADi bindings, so the rigid-body algorithms are written
-here once more, on CasADi SX scalars, from Pinocchio's NUMERIC model data of
-``robust_core.robot.panda.load_panda(tool)``: joint placements, joint axes (every Panda joint is
-revolute about its local z, checked below) and the link inertias (with the tool lumped into
-link 7). CasADi's CodeGenerator then writes plain C (no derivatives), which the PandaImpedance
-and MotionGenerator FMUs compile in. ``tests/test_codegen_panda.py`` compares the compiled C
-with Pinocchio.
-
-Spatial algebra follows Pinocchio: motion vectors [v; ω], force vectors [f; n], body-fixed
-(LOCAL) quantities, the joint motion subspace S = [0 0 0 0 0 1]^T.
+The expressions are those of ``models.panda_symbolic`` (the one symbolic Panda, which the
+analysis linearises too); CasADi's CodeGenerator writes them as plain C (no derivatives), which
+the PandaImpedance and MotionGenerator FMUs compile in. ``tests/test_codegen_panda.py`` compares
+the compiled C with Pinocchio.
 
 Generated C functions (CasADi calling convention ``int NAME(const double **arg, double **res,
 long long *iw, double *w, int mem)``; all matrices column-major):
@@ -43,284 +37,35 @@ import casadi as ca
 import numpy as np
 
 from robust_core.errors import atomic_write_text
-from robust_core.params import (
-    GAZ_FRICTION_PHI1_NM,
-    GAZ_FRICTION_PHI2_S_PER_RAD,
-    GAZ_FRICTION_PHI3_RAD_PER_S,
-    ToolParams,
-)
+from robust_core.params import ToolParams
+
+from .panda_symbolic import GRAVITY_M_PER_S2, NULLSPACE_REGULARISATION, panda_expressions
 
 __all__ = ["generate", "build_functions", "C_SOURCE_NAME", "C_HEADER_NAME"]
 
 C_SOURCE_NAME = "panda_dynamics.c"
 C_HEADER_NAME = "panda_dynamics.h"
-GRAVITY_M_PER_S2 = 9.81
-"""Standard gravity along -z_B (m/s^2): checked against the Pinocchio model's, and written into
-the generated header as ``PANDA_GRAVITY_M_PER_S2`` for the C that must use the same value (the
-tool-model gravity torque in ``PandaImpedance/panda_chain.h``)."""
-
-_ZERO = 1e-14
-"""Placement entries smaller than this (URDF's cos(pi/2) = 2.2e-16) are snapped to 0, so the
-generated code does not multiply by them; the change is far below the 1e-9 check."""
-
-
-def _snap(a: np.ndarray) -> np.ndarray:
-    a = np.array(a, dtype=float)
-    a[np.abs(a) < _ZERO] = 0.0
-    return a
-
-
-def _skew(p: np.ndarray) -> np.ndarray:
-    return np.array([[0.0, -p[2], p[1]], [p[2], 0.0, -p[0]], [-p[1], p[0], 0.0]])
-
-
-class _SE3:
-    """Rigid transform (R, p) on SX, as Pinocchio's liMi: maps child coordinates to parent."""
-
-    def __init__(self, R, p):
-        self.R = R
-        self.p = p
-
-    def __mul__(self, other: "_SE3") -> "_SE3":
-        return _SE3(ca.mtimes(self.R, other.R), self.p + ca.mtimes(self.R, other.p))
-
-    def act_motion(self, m):
-        w = ca.mtimes(self.R, m[3:])
-        return ca.vertcat(ca.mtimes(self.R, m[:3]) + ca.cross(self.p, w), w)
-
-    def act_inv_motion(self, m):
-        Rt = self.R.T
-        return ca.vertcat(ca.mtimes(Rt, m[:3] - ca.cross(self.p, m[3:])), ca.mtimes(Rt, m[3:]))
-
-    def act_force(self, f):
-        lin = ca.mtimes(self.R, f[:3])
-        return ca.vertcat(lin, ca.mtimes(self.R, f[3:]) + ca.cross(self.p, lin))
-
-    def act_inertia(self, I6):
-        """X* I X^-1: a 6x6 spatial inertia (or articulated inertia) from child to parent."""
-        R = self.R
-        P = ca.SX(3, 3)
-        P[0, 1], P[0, 2], P[1, 0] = -self.p[2], self.p[1], self.p[2]
-        P[1, 2], P[2, 0], P[2, 1] = -self.p[0], -self.p[1], self.p[0]
-        Z = ca.SX(3, 3)
-        Xf = ca.vertcat(ca.horzcat(R, Z), ca.horzcat(ca.mtimes(P, R), R))  # force transform
-        return ca.mtimes(ca.mtimes(Xf, I6), Xf.T)  # X^-1 (motion) = Xf^T for rigid transforms
-
-
-def _motion_cross(a, b):
-    return ca.vertcat(ca.cross(a[3:], b[:3]) + ca.cross(a[:3], b[3:]), ca.cross(a[3:], b[3:]))
-
-
-def _force_cross(a, f):
-    return ca.vertcat(ca.cross(a[3:], f[:3]), ca.cross(a[3:], f[3:]) + ca.cross(a[:3], f[:3]))
-
-
-def _inertia6(m: float, c: np.ndarray, Ic: np.ndarray) -> np.ndarray:
-    """6x6 spatial inertia matrix (Pinocchio's Inertia.matrix()) from mass, COM and rotational
-    inertia about the COM: f = m (v - c×ω), n = Ic ω + c × f."""
-    C = _skew(c)
-    out = np.zeros((6, 6))
-    out[:3, :3] = m * np.eye(3)
-    out[:3, 3:] = -m * C
-    out[3:, :3] = m * C
-    out[3:, 3:] = Ic - m * C @ C
-    return out
-
-
-class _Chain:
-    """Numeric data of the 7-joint serial chain, read from the Pinocchio model."""
-
-    def __init__(self, tool: ToolParams):
-        from robust_core.robot.panda import load_panda
-
-        panda = load_panda(tool)
-        model = panda.model
-        self.n = model.nq
-        if model.nq != 7 or model.nv != 7:
-            raise ValueError(f"expected the 7-joint Panda, got nq={model.nq}, nv={model.nv}")
-        g = np.asarray(model.gravity.linear)
-        if not np.allclose(g, [0.0, 0.0, -GRAVITY_M_PER_S2]):
-            raise ValueError(f"unexpected model gravity {g}")
-        self.placements, self.inertias = [], []
-        for j in range(1, model.njoints):
-            if model.joints[j].shortname() != "JointModelRZ":
-                raise ValueError(f"joint {model.names[j]} is {model.joints[j].shortname()}, "
-                                 "the code generator handles revolute-z joints only")
-            if model.parents[j] != j - 1:
-                raise ValueError(f"joint {model.names[j]}: not a serial chain")
-            M = model.jointPlacements[j]
-            self.placements.append((_snap(M.rotation), _snap(M.translation)))
-            I = model.inertias[j]
-            self.inertias.append(_inertia6(I.mass, np.asarray(I.lever), np.asarray(I.inertia)))
-        self.armature = np.asarray(model.armature, dtype=float)
-        if np.any(self.armature != 0.0):
-            # The FMUs add impedance.joint_armature_kg_m2 at run time; a model armature as well
-            # would count the rotor inertia twice.
-            raise ValueError(f"the Pinocchio model has armature {self.armature}; the FMUs take it "
-                             "from the joint_armature parameter instead")
-        self.q_min = np.asarray(model.lowerPositionLimit, dtype=float)
-        self.q_max = np.asarray(model.upperPositionLimit, dtype=float)
-        self.gravity = g
-        last = model.joints[model.njoints - 1].id
-        for fid, name in ((panda.probe_id, "probe"), (panda.flange_id, "flange")):
-            fr = model.frames[fid]
-            if fr.parentJoint != last:
-                raise ValueError(f"frame {name} is not attached to joint 7")
-        self.T_7_U = panda.model.frames[panda.probe_id].placement.homogeneous
-        self.T_7_F = panda.model.frames[panda.flange_id].placement.homogeneous
-
-    def joint(self, i: int, qi) -> _SE3:
-        """liMi(q_i) = placement_i * Rz(q_i)."""
-        Rp, pp = self.placements[i]
-        c, s = ca.cos(qi), ca.sin(qi)
-        Rz = ca.SX.eye(3)
-        Rz[0, 0], Rz[0, 1], Rz[1, 0], Rz[1, 1] = c, -s, s, c
-        return _SE3(ca.mtimes(ca.SX(Rp), Rz), ca.SX(pp))
-
-
-def _fixed(T: np.ndarray) -> _SE3:
-    return _SE3(ca.SX(_snap(T[:3, :3])), ca.SX(_snap(T[:3, 3])))
-
-
-def _forward(chain: _Chain, q):
-    """liMi and oMi for all joints."""
-    li = [chain.joint(i, q[i]) for i in range(chain.n)]
-    o = [li[0]]
-    for i in range(1, chain.n):
-        o.append(o[-1] * li[i])
-    return li, o
-
-
-def _rnea(chain: _Chain, li, dq, ddq, gravity: bool):
-    """τ = M ddq + C dq (+ g): recursive Newton-Euler in body frames."""
-    n = chain.n
-    a0 = ca.SX(np.concatenate([-chain.gravity, np.zeros(3)])) if gravity else ca.SX.zeros(6)
-    v, a, f = [], [], []
-    for i in range(n):
-        S_dq = ca.vertcat(0, 0, 0, 0, 0, dq[i])
-        vp = v[i - 1] if i else ca.SX.zeros(6)
-        ap = a[i - 1] if i else a0
-        vi = li[i].act_inv_motion(vp) + S_dq
-        ai = li[i].act_inv_motion(ap) + ca.vertcat(0, 0, 0, 0, 0, ddq[i]) + _motion_cross(vi, S_dq)
-        I = ca.SX(chain.inertias[i])
-        f.append(ca.mtimes(I, ai) + _force_cross(vi, ca.mtimes(I, vi)))
-        v.append(vi)
-        a.append(ai)
-    tau = [None] * n
-    for i in reversed(range(n)):
-        tau[i] = f[i][5] + chain.armature[i] * ddq[i]
-        if i:
-            f[i - 1] = f[i - 1] + li[i].act_force(f[i])
-    return ca.vertcat(*tau)
-
-
-def _crba(chain: _Chain, li):
-    n = chain.n
-    Ic = [ca.SX(I) for I in chain.inertias]
-    M = ca.SX.zeros(n, n)
-    for i in reversed(range(n)):
-        F = Ic[i][:, 5]
-        M[i, i] = F[5] + chain.armature[i]
-        for j in reversed(range(i)):
-            F = li[j + 1].act_force(F)
-            M[j, i] = F[5]
-            M[i, j] = F[5]
-        if i:
-            Ic[i - 1] = Ic[i - 1] + li[i].act_inertia(Ic[i])
-    return M
-
-
-def _aba(chain: _Chain, li, dq, tau):
-    """Articulated-body algorithm with gravity (Featherstone), S = e_6."""
-    n = chain.n
-    v, c, IA, pA = [], [], [], []
-    for i in range(n):
-        S_dq = ca.vertcat(0, 0, 0, 0, 0, dq[i])
-        vp = v[i - 1] if i else ca.SX.zeros(6)
-        vi = li[i].act_inv_motion(vp) + S_dq
-        I = ca.SX(chain.inertias[i])
-        v.append(vi)
-        c.append(_motion_cross(vi, S_dq))
-        IA.append(I)
-        pA.append(_force_cross(vi, ca.mtimes(I, vi)))
-    U, D, u = [None] * n, [None] * n, [None] * n
-    for i in reversed(range(n)):
-        U[i] = IA[i][:, 5]
-        D[i] = U[i][5] + chain.armature[i]
-        u[i] = tau[i] - pA[i][5]
-        if i:
-            Ia = IA[i] - ca.mtimes(U[i], U[i].T) / D[i]
-            pa = pA[i] + ca.mtimes(Ia, c[i]) + U[i] * (u[i] / D[i])
-            IA[i - 1] = IA[i - 1] + li[i].act_inertia(Ia)
-            pA[i - 1] = pA[i - 1] + li[i].act_force(pa)
-    a = ca.SX(np.concatenate([-chain.gravity, np.zeros(3)]))
-    ddq = [None] * n
-    for i in range(n):
-        ai = li[i].act_inv_motion(a) + c[i]
-        ddq[i] = (u[i] - ca.dot(U[i], ai)) / D[i]
-        a = ai + ca.vertcat(0, 0, 0, 0, 0, ddq[i])
-    return ca.vertcat(*ddq)
-
-
-def _probe(chain: _Chain, o):
-    T_B_U = o[-1] * _fixed(chain.T_7_U)
-    T_B_F = o[-1] * _fixed(chain.T_7_F)
-    return T_B_U, T_B_F
-
-
-def _jacobians(chain: _Chain, o, T_B_U: _SE3):
-    cols = []
-    for i in range(chain.n):
-        z = o[i].R[:, 2]
-        cols.append(ca.vertcat(ca.cross(z, T_B_U.p - o[i].p), z))
-    J_W = ca.horzcat(*cols)
-    Rt = T_B_U.R.T
-    J_U = ca.vertcat(ca.mtimes(Rt, J_W[:3, :]), ca.mtimes(Rt, J_W[3:, :]))
-    return J_U, J_W
-
-
-def _T44(X: _SE3):
-    return ca.vertcat(ca.horzcat(X.R, X.p), ca.SX(np.array([[0.0, 0.0, 0.0, 1.0]])))
-
-
-def _friction(dq):
-    """Gaz et al. 2019 joint friction (see robust_core.params.gaz_friction_Nm), on SX."""
-    p1, p2, p3 = (np.asarray(a, dtype=float) for a in (GAZ_FRICTION_PHI1_NM, GAZ_FRICTION_PHI2_S_PER_RAD,
-                                                        GAZ_FRICTION_PHI3_RAD_PER_S))
-    off = p1 / (1.0 + np.exp(-p2 * p3))
-    return ca.vertcat(*[p1[i] / (1.0 + ca.exp(-p2[i] * (dq[i] + p3[i]))) - off[i] for i in range(len(p1))])
-
-
 def build_functions(tool: ToolParams | None = None) -> list[ca.Function]:
-    """The CasADi Functions (SX) that ``generate`` writes as C; see the module docstring."""
+    """The CasADi Functions (SX) that ``generate`` writes as C, on the one symbolic Panda of
+    ``models.panda_symbolic`` (see the module docstring)."""
     tool = tool or ToolParams()
-    chain = _Chain(tool)
-    n = chain.n
-    q, dq, tau = ca.SX.sym("q", n), ca.SX.sym("dq", n), ca.SX.sym("tau", n)
-    li, o = _forward(chain, q)
-    T_B_U, T_B_F = _probe(chain, o)
-    J_U, J_W = _jacobians(chain, o, T_B_U)
-    M = _crba(chain, li)
-    zero = ca.SX.zeros(n)
-    cor = _rnea(chain, li, dq, zero, gravity=False)
-    grav = _rnea(chain, li, zero, zero, gravity=True)
-    ddq = _aba(chain, li, dq, tau)
-    f = [
-        ca.Function("panda_fk", [q], [T_B_U.p, T_B_U.R, _T44(T_B_F)], ["q"], ["p_B_U", "R_B_U", "T_B_F"]),
-        ca.Function("panda_jac", [q], [J_U, J_W], ["q"], ["J_U", "J_W"]),
-        ca.Function("panda_fkjac", [q], [T_B_U.p, T_B_U.R, J_W], ["q"], ["p_B_U", "R_B_U", "J_W"]),
-        ca.Function("panda_M", [q], [M], ["q"], ["M"]),
-        ca.Function("panda_coriolis", [q, dq], [cor], ["q", "dq"], ["Cdq"]),
-        ca.Function("panda_g", [q], [grav], ["q"], ["g"]),
-        ca.Function("panda_aba", [q, dq, tau], [ddq], ["q", "dq", "tau"], ["ddq"]),
-        ca.Function("panda_ctrl", [q, dq], [T_B_U.p, T_B_U.R, J_U, J_W, M, cor, grav],
+    x = panda_expressions(tool)
+    q, dq, tau = x.q, x.dq, x.tau
+    return [
+        ca.Function("panda_fk", [q], [x.p_B_U, x.R_B_U, x.T_B_F], ["q"], ["p_B_U", "R_B_U", "T_B_F"]),
+        ca.Function("panda_jac", [q], [x.J_U, x.J_W], ["q"], ["J_U", "J_W"]),
+        ca.Function("panda_fkjac", [q], [x.p_B_U, x.R_B_U, x.J_W], ["q"], ["p_B_U", "R_B_U", "J_W"]),
+        ca.Function("panda_M", [q], [x.M], ["q"], ["M"]),
+        ca.Function("panda_coriolis", [q, dq], [x.Cdq], ["q", "dq"], ["Cdq"]),
+        ca.Function("panda_g", [q], [x.g], ["q"], ["g"]),
+        ca.Function("panda_aba", [q, dq, tau], [x.ddq], ["q", "dq", "tau"], ["ddq"]),
+        ca.Function("panda_ctrl", [q, dq], [x.p_B_U, x.R_B_U, x.J_U, x.J_W, x.M, x.Cdq, x.g],
                     ["q", "dq"], ["p_B_U", "R_B_U", "J_U", "J_W", "M", "Cdq", "g"]),
-        ca.Function("panda_limits", [], [ca.SX(chain.q_min), ca.SX(chain.q_max)], [], ["q_min", "q_max"]),
-        ca.Function("panda_friction", [dq], [_friction(dq)], ["dq"], ["tau_f"]),
+        ca.Function("panda_limits", [], [ca.SX(x.q_min), ca.SX(x.q_max)], [], ["q_min", "q_max"]),
+        ca.Function("panda_friction", [dq], [x.tau_f], ["dq"], ["tau_f"]),
         ca.Function("panda_tool", [], [ca.SX(tool.mass_kg), ca.SX(np.asarray(tool.com_F_m, dtype=float))], [],
                     ["mass", "com_F"]),
     ]
-    return f
 
 
 def generate(out_dir: str | Path, tool: ToolParams | None = None) -> list[Path]:
@@ -344,8 +89,10 @@ def generate(out_dir: str | Path, tool: ToolParams | None = None) -> list[Path]:
             text = ("#if defined(__GNUC__)\n#pragma GCC diagnostic ignored \"-Wunused-parameter\"\n"
                     "#pragma GCC diagnostic ignored \"-Wunused-function\"\n#endif\n") + text
         else:
-            text += (f"\n/* gravity the model was generated with (m/s^2), models/codegen_panda.py */\n"
-                     f"#define PANDA_GRAVITY_M_PER_S2 {GRAVITY_M_PER_S2!r}\n")
+            text += (f"\n/* gravity the model was generated with (m/s^2), models/panda_symbolic.py */\n"
+                     f"#define PANDA_GRAVITY_M_PER_S2 {GRAVITY_M_PER_S2!r}\n"
+                     f"/* diagonal floor of J_U J_U^T in the nullspace projector, models/panda_symbolic.py */\n"
+                     f"#define PANDA_NULLSPACE_REGULARISATION {NULLSPACE_REGULARISATION!r}\n")
         paths.append(atomic_write_text(out_dir / name, text))
         (tmp / name).unlink()
     tmp.rmdir()

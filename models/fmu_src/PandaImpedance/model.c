@@ -298,7 +298,7 @@ static void control(ModelData *d, const double *Lm) {
             for (i = 0; i < 6; i++) {
                 double s = 0.0;
                 for (k = 0; k < NJ; k++) s += d->J_U[i + 6 * k] * d->J_U[j + 6 * k];
-                JJt[i + 6 * j] = s + (i == j ? 1e-9 : 0.0);
+                JJt[i + 6 * j] = s + (i == j ? PANDA_NULLSPACE_REGULARISATION : 0.0);
             }
         for (i = 0; i < NJ; i++) y[i] = ks * (d->q0[i] - d->q[i]) - 2.0 * sqrt(ks) * d->dq[i];
         if (pm_cholesky(JJt, 6)) {
