@@ -2,9 +2,19 @@
 call from Python, so a step costs the FMUs' time and not the Python interpreter's.
 
 The shared library is compiled on first use by ``robust_core.native`` (system C compiler,
-``models/build/kernel/``, named by the hash of its source). Without a C compiler
-:func:`load_kernel` returns None and the master keeps its Python kernel, which makes the same
-calls in the same order.
+``models/build/kernel/``, named by the hash of its source).
+
+One kernel runs the steps (issue 26): this one, whenever it compiles, which cosim.master's
+``MasterOptions(kernel="auto")`` (the default) then always uses, the whole-signal log
+included. Measured by ``python benchmarks/bench_step_kernel.py`` (the same samples bit for bit):
+4.0 us a step against 6.8 us for the Python kernel on flat-press, 5.8 against 8.7 us on
+static-neck. The Python kernel (``cosim.master._run_stages``, the same FMI calls in the same
+order) stays for two reasons: it is the fallback on a machine without a C compiler, where the
+master still runs FMUs built elsewhere (an .ssp with its .fmu archives needs no compiler); and
+it makes the one-off calls outside the stepping loop (the initial exchange, the recording
+getters, publishing after a tunable parameter, the profiler's timed phases), where one C call
+per stage would gain nothing. ``kernel="python"`` selects it explicitly (tests and the
+benchmark compare the two).
 """
 
 from __future__ import annotations

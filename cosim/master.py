@@ -16,9 +16,12 @@ straight from it (no copies, no per-step dictionaries). ctypes pointers into the
 once. Every call the master makes on an FMU is a C function and a tuple of prebuilt arguments
 (fmi2GetReal(c, vr, n, values) or fmi3GetFloat64(c, vr, n, values, n), ...), so a step is
 a tuple of stages (each FMU's calls whose status codes are OR-ed and checked together; any code
-> fmi2Warning is a failure) and one kernel, :func:`_run_stages`, runs it: both algorithms are
-only different stage schedules (:func:`_schedule`), and the recording, the initial exchange and
-the profiler run through the same kernel.
+> fmi2Warning is a failure): both algorithms are only different stage schedules
+(:func:`_schedule`). The stepping loop (:meth:`Master._step_loop`) runs them through a stepper
+(the C kernel of cosim/step_kernel.c, or :func:`_run_stages` without a compiler; each call
+states its C form, :class:`_CForm`) and shows the steps to an observer (:class:`_Recording`:
+the recorded samples, the signal log, the stop rule, the progress bar); the initial exchange,
+the recording getters and the profiler run single stages through :func:`_run_stages`.
 
 Before the first step (no FMU starts on zeros): FMUs leave initialisation in the system's init
 order (the Panda first: its outputs depend only on q0), the inputs of the later ones are set
@@ -48,6 +51,7 @@ import numpy as np
 
 from robust_core.errors import UserError
 
+from .kernel import KIND_STEP2, KIND_STEP3, KIND_VALUES2, KIND_VALUES3, KernelCall, load_kernel
 from .system import SystemSpec
 from .system import _type as _ssp_type
 
@@ -104,8 +108,8 @@ class MasterOptions:
     start_time: float | None = None
     kernel: str = "auto"
     """Step kernel: 'c' (cosim/step_kernel.c, many steps per call from Python), 'python'
-    (:func:`_run_stages` per step) or 'auto' (C when it compiles, else Python). Both make the
-    same FMI calls in the same order; the Python one also runs when record_signals is set."""
+    (:func:`_run_stages` per step) or 'auto' (C when it compiles, else Python: cosim/kernel.py
+    says why the Python one stays). Both make the same FMI calls in the same order."""
 
 
 @dataclass
@@ -199,12 +203,16 @@ class _Component:
     def values_call(self, f, vrs, n: int, buf) -> "_Call":
         """A get/set call of ``n`` values: FMI 3.0 passes the number of values again."""
         args = (self.c, vrs, c_size_t(n), buf) + ((c_size_t(n),) if self.fmi3 else ())
-        return _Call(f, args)
+        form = _CForm(KIND_VALUES3 if self.fmi3 else KIND_VALUES2, f, self.c, vrs, n, buf)
+        return _Call(f, args, form)
 
     def step_call(self, t: c_double, h: c_double) -> "_Call":
+        """doStep at the shared t and h (the caller sets t.value), noSetFMUStatePriorToCurrentPoint
+        true: the master never rolls a step back."""
         if self.fmi3:
-            return _Call(_Step3(self.doStep, self._terminate), (self.c, t, h, c_bool(True)) + self._out)
-        return _Call(self.doStep, (self.c, t, h, c_int(1)))
+            return _Call(_Step3(self.doStep, self._terminate), (self.c, t, h, c_bool(True)) + self._out,
+                         _CForm(KIND_STEP3, self.doStep, self.c, no_set_prior=1))
+        return _Call(self.doStep, (self.c, t, h, c_int(1)), _CForm(KIND_STEP2, self.doStep, self.c, no_set_prior=1))
 
     def wants_to_terminate(self) -> bool:
         """After a doStep stage failed: did this FMU ask to end the simulation by FMI 2.0's
@@ -278,14 +286,29 @@ def _vr_array(vrs: list[int]):
     return (c_uint * len(vrs))(*vrs)
 
 
+class _CForm(NamedTuple):
+    """How cosim/step_kernel.c makes a call (its KernelCall): which FMI signature (``kind``, a
+    ``kernel.KIND_*``), the C function and its arguments, stated where the call is built."""
+
+    kind: int
+    fn: Any
+    c: Any
+    vr: Any = None
+    n: int = 0
+    buf: Any = None
+    no_set_prior: int = 0
+
+
 class _Call(NamedTuple):
     """One FMI call ``f(*args)`` with prebuilt ctypes arguments: fmi2GetReal/SetReal/GetInteger/
     GetBoolean (component, value references, count, buffer or pointer into the signal array),
     their FMI 3.0 counterparts (the count again), fmi2DoStep (component, t, h,
-    noSetFMUStatePriorToCurrentPoint) or fmi3DoStep (and its four out-arguments)."""
+    noSetFMUStatePriorToCurrentPoint) or fmi3DoStep (and its four out-arguments); ``form`` is
+    the same call for the C step kernel."""
 
     f: Any
     args: tuple
+    form: _CForm
 
 
 class _Stage(NamedTuple):
@@ -372,7 +395,7 @@ def _remaining(stages: tuple, fail: "_Fail") -> tuple:
 def _compiled(stages) -> tuple:
     """The same stages as plain nested tuples: unpacking a tuple subclass (NamedTuple) in a
     for-loop takes CPython's slow path, about 35 ns per unpack here, 12 of them per step."""
-    return tuple((s.name, s.what, s.after_step, tuple(tuple(c) for c in s.calls)) for s in stages)
+    return tuple((s.name, s.what, s.after_step, tuple((c.f, c.args) for c in s.calls)) for s in stages)
 
 
 def _schedule(plan: tuple[_FmuCalls, ...], algorithm: str, split: bool = False) -> tuple[_Stage, ...]:
@@ -575,166 +598,95 @@ class Master:
                 # only the inputs whose source has left initialisation; the others keep their start values
                 rows = [r for s in p.sets for r in s.rows if r.source in done]
                 sets = tuple(s.call for s in _set_runs(c, self.sig, rows))
-                _run_stages((_Stage(name, "set inputs in initialization mode", False, sets),), t0, 0.0)
+                _run_stages(_compiled((_Stage(name, "set inputs in initialization mode", False, sets),)), t0, 0.0)
                 self._fmi("exit initialization mode", lambda x: x.fmu.exitInitializationMode(), [c])
-                _run_stages((_Stage(name, "get initial outputs", False, p.gets),), t0, 0.0)
+                _run_stages(_compiled((_Stage(name, "get initial outputs", False, p.gets),)), t0, 0.0)
                 done.add(name)
-            _run_stages(tuple(_Stage(p.name, "exchange initial outputs", False, p.gets) for p in self._plan)
-                        + tuple(_Stage(p.name, "exchange initial outputs", False, tuple(s.call for s in p.sets))
-                                for p in self._plan), t0, 0.0)
+            _run_stages(_compiled(tuple(_Stage(p.name, "exchange initial outputs", False, p.gets) for p in self._plan)
+                                  + tuple(_Stage(p.name, "exchange initial outputs", False,
+                                                 tuple(s.call for s in p.sets)) for p in self._plan)), t0, 0.0)
         except _Fail as fail:
             raise CosimError(self._message(fail)) from None
 
     # -- the run -----------------------------------------------------------------------------
     def run(self, stop_time: float | None = None) -> RunResult:
         """Step from where the FMUs are (the start time, or the time of a restored state) to
-        ``stop_time`` (s; None: the .ssp's), or until stop_when; the result records from there."""
-        stop = float(self.spec.stop_time if stop_time is None else stop_time)
+        ``stop_time`` (s; None: the .ssp's), or until stop_when; the result records from there.
+        The stepping loop (:meth:`_step_loop`) calls a stepper (:meth:`_stepper`: the C kernel
+        or the Python one) between the visits of an observer (:class:`_Recording`)."""
         h, base = self.h, self.k
-        t0 = self.t0 + base * h  # the FMUs' time: t0 + k h, never an accumulated sum
+        t_start = self.t0 + base * h  # the FMUs' time: t0 + k h, never an accumulated sum
+        stop = float(self.spec.stop_time if stop_time is None else stop_time)
         n_steps = int(round((stop - self.t0) / h)) - base
         if n_steps < 1:
-            raise UserError(f"stop time {stop} s must be at least one step ({h} s) after the current time {t0} s")
-        decim = 1 if self.opt.record_interval_s is None else max(1, int(round(self.opt.record_interval_s / h)))
-        n_rec = n_steps // decim + 1
-        rec_arrays = [np.zeros((n_rec, len(s.names)), dtype=float if s.kind == "Real" else np.int32)
-                      for s in self._slots]
-        rec_views = [np.ctypeslib.as_array(s.buf) for s in self._slots]
-        t_rec = np.zeros(n_rec)
-        sig_log = np.zeros((n_steps + 1, self.sig.size)) if self.opt.record_signals else None
-        record_stages, stop_column = self._record_stages, self._stop_column
-        stop_k: int | None = None
-        delay_steps = int(round(self.opt.stop_delay_s / h))
-
-        def record(row: int, t: float) -> None:
-            _run_stages(record_stages, t, 0.0)
-            for arr, view in zip(rec_arrays, rec_views):
-                arr[row] = view
-            t_rec[row] = t
-
-        bar = None
+            raise UserError(f"stop time {stop} s must be at least one step ({h} s) after the current time {t_start} s")
+        rec = _Recording(self, n_steps, t_start)
         if self.opt.progress:
-            from tqdm import tqdm
-            bar = tqdm(total=round(stop - t0, 6), unit="s sim", file=None, leave=False,
-                       bar_format="{l_bar}{bar}| {n:.2f}/{total:.2f} s sim [{elapsed}<{remaining}{postfix}]")
+            rec.start_progress(stop)
+        stages = _schedule(self._plan, self.algorithm)
+        advance = self._stepper(stages)
         try:
-            record(0, t0)
+            rec.sample(0, t_start)
         except _Fail as fail:
+            rec.close()
             raise CosimError(self._message(fail)) from None
-        if sig_log is not None:
-            sig_log[0] = self.sig
-        row, status, error, k_done = 1, "complete", None, n_steps
-        stages, sig, tc = _compiled(_schedule(self._plan, self.algorithm)), self.sig, self._t
-        batch = self._c_kernel(stages) if sig_log is None else None
         wall0 = time.perf_counter()
-        countdown = decim
-        k = k_next = 0
         try:
-            for k in _step_indices(n_steps, decim, batch is not None):
-                t = self.t0 + (base + k) * h
-                if batch is not None:  # steps k_next .. k in C (up to a recording step)
-                    batch(self.t0, h, base + k_next, k + 1 - k_next)
-                    countdown -= k - k_next
-                    k_next = k + 1
-                else:
-                    tc.value = t
-                    _run_stages(stages, t, h)
-                if sig_log is not None:
-                    sig_log[k + 1] = sig
-                countdown -= 1
-                if countdown == 0:
-                    countdown = decim
-                    record(row, t + h)
-                    row += 1
-                    if bar is not None:
-                        bar.update(h * decim)
-                        if row % 20 == 0:
-                            el = time.perf_counter() - wall0
-                            bar.set_postfix_str(f"{(t + h - t0) / el:.1f}x real time", refresh=False)
-                    if stop_column is not None and stop_k is None and rec_views[stop_column.slot][stop_column.j]:
-                        stop_k = k
-                    if stop_k is not None and k - stop_k >= delay_steps:
-                        status, k_done = "stopped", k + 1
-                        break
-        except _Fail as fail:
-            k_fail = k if fail.k is None else fail.k - base
-            status, k_done, error = "failed", k_fail, self._message(fail)
-            if fail.what == "do a step" and (fail.terminate or self.comps[fail.name].wants_to_terminate()):
-                try:  # the other FMUs complete the step too, then the run ends after it
-                    t = self.t0 + (base + k_fail) * h
-                    tc.value = t
-                    _run_stages(_remaining(stages, fail), t, h)
-                    status, k_done, error = "stopped", k_fail + 1, None
-                    if sig_log is not None:
-                        sig_log[k_done] = sig
-                except _Fail as fail2:
-                    error = self._message(fail2)
+            status, k_done, error = self._step_loop(advance, _compiled(stages), rec, n_steps)
         finally:
-            if bar is not None:
-                bar.close()
+            rec.close()
         wall = time.perf_counter() - wall0
         self.k = base + k_done
-        data: dict[str, np.ndarray] = {}
-        for rec in self._recorded:
-            cols = [self._columns[f"{rec.component}.{n}"] for n in rec.names]
-            arr = np.column_stack([rec_arrays[col.slot][:row, col.j] for col in cols])
-            if rec.kind == "Boolean":
-                arr = arr.astype(bool)
-            scalar = len(rec.names) == 1 and rec.names[0] == rec.key.split(".", 1)[1]
-            data[rec.key] = arr[:, 0] if scalar else arr
-        result = RunResult(
-            t=t_rec[:row].copy(), data=data, signal_names=list(self.signal_names),
-            signals=None if sig_log is None else sig_log[:k_done + 1].copy(),
-            step_size=h, algorithm=self.algorithm, status=status, error=error,
-            sim_time_s=k_done * h, wall_time_s=wall, init_time_s=self.init_time_s, n_steps=k_done)
+        data, t_rec, signals = rec.results(k_done)
+        result = RunResult(t=t_rec, data=data, signal_names=list(self.signal_names), signals=signals,
+                           step_size=h, algorithm=self.algorithm, status=status, error=error,
+                           sim_time_s=k_done * h, wall_time_s=wall, init_time_s=self.init_time_s, n_steps=k_done)
         if error is not None:
             raise CosimError(error, result)
         return result
 
-    def _c_kernel(self, stages):
-        """``batch(t0, h, k0, n)``: steps k0 .. k0 + n - 1 of ``stages`` in the compiled kernel
-        (raises :class:`_Fail` as the Python kernel does), or None when the options ask for the
-        Python kernel or the C one is not available."""
-        if self.opt.kernel == "python":
-            return None
-        from .kernel import (
-            KIND_STEP2,
-            KIND_STEP3,
-            KIND_VALUES2,
-            KIND_VALUES3,
-            KernelCall,
-            load_kernel,
-        )
+    def _step_loop(self, advance, stages: tuple, rec: "_Recording", n_steps: int) -> tuple[str, int, str | None]:
+        """Steps 0 .. n_steps - 1 of this run (k counted from its start): the stepper runs the
+        steps up to each step the observer wants to see, then the observer looks. Returns
+        (status, steps done, error message or None)."""
+        h, base, k_next = self.h, self.k, 0
+        try:
+            for k in _step_indices(n_steps, rec.decim, batched=not rec.every_step):
+                advance(base + k_next, k + 1 - k_next)
+                k_next = k + 1
+                if rec.after_step(k, self.t0 + (base + k) * h + h):
+                    return "stopped", k + 1, None
+        except _Fail as fail:
+            return self._after_failure(fail, stages, rec)
+        return "complete", n_steps, None
 
-        run_steps = load_kernel()
+    def _after_failure(self, fail: "_Fail", stages: tuple, rec: "_Recording") -> tuple[str, int, str | None]:
+        """A stage of step ``fail.k`` failed. If an FMU only asked to end the run (FMI 3.0
+        terminateSimulation, FMI 2.0 fmi2Discard + fmi2Terminated), the other FMUs complete that
+        step and the run is 'stopped' after it; else it 'failed' before it."""
+        k_fail = fail.k - self.k
+        error = self._message(fail)
+        if fail.what != "do a step" or not (fail.terminate or self.comps[fail.name].wants_to_terminate()):
+            return "failed", k_fail, error
+        try:
+            t = self.t0 + fail.k * self.h
+            self._t.value = t
+            _run_stages(_remaining(stages, fail), t, self.h)
+        except _Fail as fail2:
+            return "failed", k_fail, self._message(fail2)
+        rec.signals_now(k_fail + 1)
+        return "stopped", k_fail + 1, None
+
+    def _stepper(self, stages: tuple[_Stage, ...]):
+        """``advance(k0, n)``: steps k0 .. k0 + n - 1 (counted from t0) of ``stages``, raising
+        :class:`_Fail` with the failing step. The C kernel (cosim/step_kernel.c) unless the
+        options ask for the Python one or it did not compile ('auto' falls back, 'c' refuses)."""
+        run_steps = None if self.opt.kernel == "python" else load_kernel()
+        if run_steps is None and self.opt.kernel == "c":
+            raise UserError("master kernel 'c': cosim/step_kernel.c did not compile (no C compiler?)")
         if run_steps is None:
-            if self.opt.kernel == "c":
-                raise UserError("master kernel 'c': cosim/step_kernel.c did not compile (no C compiler?)")
-            return None
-        flat = [(f, args) for _, _, _, calls in stages for f, args in calls]
-        calls = (KernelCall * max(1, len(flat)))()
-        for x, (f, args) in zip(calls, flat):
-            x.f, x.c = ctypes.cast(getattr(f, "raw", f), c_void_p).value, args[0].value
-            if args[1] is self._t:  # fmi2DoStep(c, t, h, noSet...) or fmi3DoStep(c, t, h, noSet..., 4 outs)
-                x.kind, x.no_set_prior = (KIND_STEP3 if len(args) > 4 else KIND_STEP2), int(args[3].value)
-            else:  # get/set(c, vr, n, buf) and, FMI 3.0, the count again
-                x.kind = KIND_VALUES3 if len(args) > 4 else KIND_VALUES2
-                x.vr, x.n, x.buf = ctypes.cast(args[1], POINTER(c_uint)), args[2].value, ctypes.cast(args[3], c_void_p).value
-        ends, total = (c_int * max(1, len(stages)))(), 0
-        for i, (_, _, _, stage_calls) in enumerate(stages):
-            total += len(stage_calls)
-            ends[i] = total
-        n_stages, k_fail = len(stages), ctypes.c_longlong(0)
-        keep = (calls, ends)  # the arrays live as long as the closure
-
-        def batch(t0: float, h: float, k0: int, n: int) -> None:
-            s = run_steps(keep[0], keep[1], n_stages, t0, h, k0, n, byref(k_fail))
-            if s >= 0:
-                name, what, after_step, _ = stages[s % n_stages]
-                t = t0 + k_fail.value * h
-                raise _Fail(name, t + h if after_step else t, what, k=k_fail.value, terminate=s >= n_stages)
-
-        return batch
+            return _python_stepper(_compiled(stages), self.t0, self.h, self._t)
+        return _c_stepper(stages, self.t0, self.h, run_steps)
 
     def profile_steps(self, n_steps: int) -> dict[str, float]:
         """Run ``n_steps`` Gauss-Seidel steps through the step kernel, timing each FMU's set,
@@ -819,7 +771,7 @@ class Master:
         self._fmi("set tunable parameters", lambda x: x.set_parameters(typed), [c])
         plan = next(p for p in self._plan if p.name == component)
         try:
-            _run_stages((_Stage(component, "get outputs after a parameter change", False, plan.gets),),
+            _run_stages(_compiled((_Stage(component, "get outputs after a parameter change", False, plan.gets),)),
                         self.t0 + self.k * self.h, 0.0)
         except _Fail as fail:
             raise CosimError(self._message(fail)) from None
@@ -867,10 +819,137 @@ class _Fail(Exception):
 
 
 def _step_indices(n_steps: int, decim: int, batched: bool):
-    """Step indices the run loop visits: every step (Python kernel), or only each recording
-    step and the last one (C kernel: the steps in between run inside the kernel call)."""
+    """Step indices the run loop visits: every step (the observer logs every step's signals), or
+    only each recording step and the last one (the steps in between run inside one stepper call)."""
     if not batched:
         return range(n_steps)
     last = list(range(decim - 1, n_steps, decim))
     return last + [n_steps - 1] if not last or last[-1] != n_steps - 1 else last
 
+
+def _python_stepper(stages: tuple, t0: float, h: float, t_arg: c_double):
+    """The Python step kernel as a stepper: :func:`_run_stages` once per step at t = t0 + k h
+    (``t_arg`` is the doStep argument every step call shares); a failure names its step."""
+
+    def advance(k0: int, n: int) -> None:
+        for k in range(k0, k0 + n):
+            t = t0 + k * h
+            t_arg.value = t
+            try:
+                _run_stages(stages, t, h)
+            except _Fail as fail:
+                fail.k = k
+                raise
+
+    return advance
+
+
+def _c_stepper(stages: tuple[_Stage, ...], t0: float, h: float, run_steps):
+    """The C step kernel as a stepper: the stages' calls as one KernelCall array (each call's
+    signature and arguments from its :class:`_CForm`), many steps per call from Python."""
+    forms = [c.form for s in stages for c in s.calls]
+    calls = (KernelCall * max(1, len(forms)))()
+    for x, f in zip(calls, forms):
+        x.f, x.c, x.kind, x.no_set_prior = ctypes.cast(f.fn, c_void_p).value, f.c.value, f.kind, f.no_set_prior
+        if f.vr is not None:
+            x.vr, x.n, x.buf = ctypes.cast(f.vr, POINTER(c_uint)), f.n, ctypes.cast(f.buf, c_void_p).value
+    ends = (c_int * max(1, len(stages)))(*itertools.accumulate(len(s.calls) for s in stages))
+    n_stages, k_fail = len(stages), ctypes.c_longlong(0)
+
+    def advance(k0: int, n: int) -> None:
+        s = run_steps(calls, ends, n_stages, t0, h, k0, n, byref(k_fail))
+        if s >= 0:
+            stage = stages[s % n_stages]
+            t = t0 + k_fail.value * h
+            raise _Fail(stage.name, t + h if stage.after_step else t, stage.what, k=k_fail.value,
+                        terminate=s >= n_stages)
+
+    return advance
+
+
+class _Recording:
+    """The observer of one run: the recorded variables every ``decim`` steps (one getter stage
+    per component), the whole signal array after every step if the options ask for it
+    (``every_step``), the stop_when rule with its delay, and the progress bar. The stepping loop
+    shows it each step it visits, after the step ran (:meth:`after_step`)."""
+
+    def __init__(self, master: Master, n_steps: int, t_start: float) -> None:
+        opt, h = master.opt, master.h
+        self.decim = 1 if opt.record_interval_s is None else max(1, int(round(opt.record_interval_s / h)))
+        self.every_step = opt.record_signals
+        n_rec = n_steps // self.decim + 1
+        self._slots, self._stages = master._slots, master._record_stages
+        self._recorded, self._columns = master._recorded, master._columns
+        self._arrays = [np.zeros((n_rec, len(s.names)), dtype=float if s.kind == "Real" else np.int32)
+                        for s in self._slots]
+        self._views = [np.ctypeslib.as_array(s.buf) for s in self._slots]
+        self._t = np.zeros(n_rec)
+        self._sig = master.sig
+        self._sig_log = np.zeros((n_steps + 1, master.sig.size)) if opt.record_signals else None
+        self._stop_column, self._stop_k = master._stop_column, None
+        self._delay_steps = int(round(opt.stop_delay_s / h))
+        self._h, self._t_start, self.row = h, t_start, 0
+        self._bar = None
+        self._wall0 = time.perf_counter()
+
+    def sample(self, row: int, t: float) -> None:
+        """Read the recorded variables into ``row`` at time t (s); row 0 also logs the signals."""
+        _run_stages(self._stages, t, 0.0)
+        for arr, view in zip(self._arrays, self._views):
+            arr[row] = view
+        self._t[row] = t
+        if row == 0:
+            if self._sig_log is not None:
+                self._sig_log[0] = self._sig
+            self.row = 1
+
+    def after_step(self, k: int, t_end: float) -> bool:
+        """Step k (of this run) ended at ``t_end``; True when the stop rule ends the run here."""
+        if self._sig_log is not None:
+            self._sig_log[k + 1] = self._sig
+        if (k + 1) % self.decim:
+            return False
+        self.sample(self.row, t_end)
+        self.row += 1
+        self._progress(t_end)
+        col = self._stop_column
+        if col is not None and self._stop_k is None and self._views[col.slot][col.j]:
+            self._stop_k = k
+        return self._stop_k is not None and k - self._stop_k >= self._delay_steps
+
+    def signals_now(self, k_done: int) -> None:
+        """The signal array after the step that completed a run an FMU ended."""
+        if self._sig_log is not None:
+            self._sig_log[k_done] = self._sig
+
+    def start_progress(self, stop: float) -> None:
+        from tqdm import tqdm
+
+        self._bar = tqdm(total=round(stop - self._t_start, 6), unit="s sim", file=None, leave=False,
+                         bar_format="{l_bar}{bar}| {n:.2f}/{total:.2f} s sim [{elapsed}<{remaining}{postfix}]")
+
+    def _progress(self, t_end: float) -> None:
+        if self._bar is None:
+            return
+        self._bar.update(self._h * self.decim)
+        if self.row % 20 == 0:
+            el = time.perf_counter() - self._wall0
+            self._bar.set_postfix_str(f"{(t_end - self._t_start) / el:.1f}x real time", refresh=False)
+
+    def close(self) -> None:
+        if self._bar is not None:
+            self._bar.close()
+
+    def results(self, k_done: int) -> tuple[dict[str, np.ndarray], np.ndarray, np.ndarray | None]:
+        """(recorded data by 'Component.variable', their times, the signal log or None)."""
+        row = self.row
+        data: dict[str, np.ndarray] = {}
+        for rec in self._recorded:
+            cols = [self._columns[f"{rec.component}.{n}"] for n in rec.names]
+            arr = np.column_stack([self._arrays[col.slot][:row, col.j] for col in cols])
+            if rec.kind == "Boolean":
+                arr = arr.astype(bool)
+            scalar = len(rec.names) == 1 and rec.names[0] == rec.key.split(".", 1)[1]
+            data[rec.key] = arr[:, 0] if scalar else arr
+        signals = None if self._sig_log is None else self._sig_log[:k_done + 1].copy()
+        return data, self._t[:row].copy(), signals

@@ -93,6 +93,43 @@ def test_compiled_step_kernel_gives_the_python_kernels_run(fmus, tmp_path, fmi_v
     assert np.any(a.data["Contact.F"] != 0.0)  # the probe got into contact: the forces are compared
 
 
+@pytest.mark.parametrize("fmi_version", [2, 3])
+def test_the_signal_log_runs_through_the_c_kernel_and_equals_the_python_kernels(fmus, tmp_path, fmi_version):
+    """record_signals (the whole signal array after every step) used to force the Python kernel;
+    the C kernel now runs it one step per call: the same log bit for bit, and a log that moves."""
+    prep = prepare_scenario("flat-press", tmp_path, duration=0.3, fmus=fmus if fmi_version == 2 else None,
+                            fmi_version=fmi_version)
+    spec = read_system(prep.ssp)
+    runs = {}
+    try:
+        for kernel in ("python", "c"):
+            with Master(spec, MasterOptions(record=[("Panda", "p")], record_signals=True, kernel=kernel)) as m:
+                runs[kernel] = m.run()
+    finally:
+        spec.cleanup()
+    a, b = runs["python"].signals, runs["c"].signals
+    assert a.shape == b.shape == (301, len(runs["c"].signal_names)) and np.array_equal(a, b)
+    assert np.any(a[-1] != a[0])
+
+
+def test_every_call_states_its_c_form(fmus, tmp_path):
+    """The C kernel takes each call's FMI signature from the call (no guessing from the number of
+    arguments): get/set calls carry their value references, count and buffer, steps noSetPrior."""
+    from cosim.kernel import KIND_STEP2, KIND_VALUES2
+
+    prep = prepare_scenario("flat-press", tmp_path, duration=0.1, fmus=fmus)
+    spec = read_system(prep.ssp)
+    try:
+        with Master(spec, MasterOptions()) as m:
+            for plan in m._plan:
+                assert plan.step.form.kind == KIND_STEP2 and plan.step.form.no_set_prior == 1
+                for call in [s.call for s in plan.sets] + list(plan.gets):
+                    assert call.form.kind == KIND_VALUES2 and call.form.vr is call.args[1]
+                    assert call.form.n == call.args[2].value and call.form.buf is call.args[3]
+    finally:
+        spec.cleanup()
+
+
 @pytest.mark.parametrize("kernel", ["python", "c"])
 def test_an_fmu_failing_mid_run_stops_the_run_and_keeps_the_record(fmus, tmp_path, kernel):
     # Without armature, torque limits or rate limit, a stiff rotation about z_U makes the 1 kHz
