@@ -24,8 +24,8 @@ __all__ = ["BUILD_DIR", "CFLAGS", "load_library", "library_path"]
 BUILD_DIR = Path(__file__).resolve().parents[1] / "models" / "build" / "kernel"
 CFLAGS = ("-O2", "-ffp-contract=off", "-Wall", "-Wextra", "-Werror", "-shared", "-fPIC")
 """Optimised, but without fused multiply-adds (``-ffp-contract=off``) or fast-math, so a kernel
-computes the same IEEE operations in the order its source writes them (the camera's C port
-gives the same bits as the numba kernels it replaced)."""
+computes the same IEEE operations in the order its source writes them (which made the camera's
+C port give the same bits as the numba kernels it replaced)."""
 
 
 def library_path(source: Path, flags: tuple[str, ...] = CFLAGS) -> Path:

@@ -26,8 +26,7 @@ of its projected corners, with the ray/bilinear-patch intersection in closed for
 in t along the ray), so every pixel gets the first crossing of its ray with the grid's bilinear
 surface. Where a cell's interpolation error estimate exceeds ``refine_above_m`` (1-3 % of the
 hits) the hit is refined by a secant step on the exact h. The kernels are C (camera_kernels.c,
-compiled on first use into models/build/kernel/ by robust_core.native); without a C compiler the
-numba originals they were ported from (camera_numba.py, same bits) run instead.
+compiled on first use into models/build/kernel/ by robust_core.native; a C compiler is needed).
 
 It is mounted on the flange by T_F_C (``ToolParams.T_F_C``); clouds are produced in C and, by
 eq. (1) (what ``geometry.frames.camera_to_base`` computes, here per point in the compiled kernel), in B.
@@ -300,14 +299,13 @@ def slab_grid(surface, o: np.ndarray, d_B: np.ndarray, ends_B: np.ndarray, max_r
 # -- the ray caster ------------------------------------------------------------------------------
 def _kernels():
     """(pixel_rays, zbuffer, incidence, select, emit): the C kernels (camera_kernels.c, compiled
-    on first use), or their numba originals without a C compiler (same results)."""
+    on first use; the one camera kernel, benchmarks/bench_camera_kernels.py)."""
     from . import camera_kernels
 
     k = camera_kernels.kernels()
     if k is None:
-        from .camera_numba import kernels as numba_kernels
-
-        k = numba_kernels()
+        raise UserError("the depth camera needs a C compiler (cc or gcc on PATH) to compile "
+                        "robust_core/scene/camera_kernels.c")
     return k
 
 

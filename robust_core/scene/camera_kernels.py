@@ -1,7 +1,10 @@
 """The depth camera's ray-caster kernels in C (``camera_kernels.c``, compiled on first use by
-robust_core.native), wrapped with the signatures and results of their numba originals
-(robust_core/scene/camera_numba.py), so the camera calls either the same way. See
-robust_core/scene/camera.py for the model.
+robust_core.native), wrapped for numpy arrays. See robust_core/scene/camera.py for the model.
+
+The one camera kernel (issue 26): the numba port it was checked against bit for bit was slower
+(``python benchmarks/bench_camera_kernels.py`` at the commit before its removal: 33.7 ms a
+capture in C against 42.6 ms in numba, plus 3.6 s of JIT compiling) and left the tree;
+tests/test_camera_kernels.py checks these kernels against a brute-force ray cast in numpy.
 """
 
 from __future__ import annotations
