@@ -242,30 +242,15 @@ def build_loop(q_surface: np.ndarray, *, Kc, Kd=None, contact: bool = True, k_t:
         check_contact(k_t, c_t, dz, e_reg)
     if tau_lowpass_hz is not None and not (np.isfinite(tau_lowpass_hz) and tau_lowpass_hz > 0):
         raise UserError(f"torque low-pass cut-off must be > 0 Hz, got {tau_lowpass_hz!r}")
-    dt = params.impedance.control_period_s
-    arm = params.impedance.joint_armature_kg_m2 if rotor_inertia_kg_m2 is None else rotor_inertia_kg_m2
-    arm = np.broadcast_to(np.asarray(arm, dtype=float), (7,)).copy()
-    if not np.all(np.isfinite(arm)) or np.any(arm < 0):
-        raise UserError(f"rotor inertia must be >= 0 kg m^2, got {arm.tolist()}")
+    arm = _rotor_inertia(params, rotor_inertia_kg_m2)
+    Kd = _check_kd(kd_eq8(Kc) if Kd is None else Kd)
     panda = load_panda(params.tool, arm)
     sym = symbolic_panda(params.tool)
     q_surface = np.asarray(q_surface, dtype=float)
-    J0 = panda.jacobian_probe_local(q_surface)
-    sv = np.linalg.svd(J0, compute_uv=False)
-    if sv[-1] / sv[0] < 1e-3:
-        raise UserError(f"pose q={np.round(q_surface, 3).tolist()} is singular (Jacobian condition "
-                        f"number {sv[0] / sv[-1]:.3g}); the Cartesian loop is undefined there")
+    _check_not_singular(panda.jacobian_probe_local(q_surface), q_surface)
     T0 = panda.fk(q_surface, "probe")
     R0, p0 = T0[:3, :3], T0[:3, 3]
     n = R0[:, 2]
-    Lambda0 = panda.cartesian_inertia_probe(q_surface)  # info only; Kd designs use lm.Lambda
-    if Kd is None:
-        Kd = kd_eq8(Kc)
-    Kd = np.asarray(Kd, dtype=float)
-    if Kd.shape == (6,):
-        Kd = np.diag(Kd)
-    if Kd.shape != (6, 6) or not np.all(np.isfinite(Kd)):
-        raise UserError(f"Kd must be 6 values or a 6x6 matrix, got shape {Kd.shape}")
     k_ns = params.impedance.nullspace_stiffness_Nm_per_rad
     p_ref = p0 + dz * n if contact else p0
     q_ns = q_surface if q_posture is None else np.asarray(q_posture, dtype=float).reshape(7)
@@ -273,48 +258,80 @@ def build_loop(q_surface: np.ndarray, *, Kc, Kd=None, contact: bool = True, k_t:
     kk, cc = (k_t, c_t) if contact else (0.0, 0.0)
     p_s = p0 - e_reg * np.array([0.0, 0.0, 1.0])
     cont = [None, np.zeros(7), p_s, n, kk, cc, 0.0, 0.0]
+    q = _equilibrium(sym, q_surface.copy(), ctrl, cont) if contact else q_surface.copy()
+    ctrl[0] = cont[0] = q
+    D_f = gaz_friction_slope_Nm_s_per_rad(params.robot.friction_scale)
+    mats = _linearise(sym, ctrl, cont, arm, D_f)
+    if tau_lowpass_hz is not None:
+        mats = _with_lowpass(mats, tau_lowpass_hz)
+    F_eq = float(np.asarray(sym.contact_force(*cont)).item()) if contact else 0.0
+    return LoopModel(q_eq=q, q_surface=q_surface, Kc=Kc, Kd=Kd, k_t=kk, c_t=cc, contact=contact,
+                     dt=params.impedance.control_period_s, tau_lowpass_hz=tau_lowpass_hz,
+                     delay_ticks=int(params.robot.torque_delay_ticks), D_friction=D_f, **mats,
+                     F_eq_N=F_eq, penetration_eq_m=F_eq / kk if contact else 0.0,
+                     info={"Lambda_surface": panda.cartesian_inertia_probe(q_surface), "delta_z_m": dz,
+                           "e_reg_m": e_reg})  # Lambda_surface: info only; Kd designs use lm.Lambda
 
-    q = q_surface.copy()
-    if contact:
-        q = _equilibrium(sym, q, ctrl, cont)
-    ctrl[0] = q
-    cont[0] = q
+
+def _rotor_inertia(params: SimParams, rotor_inertia_kg_m2) -> np.ndarray:
+    """(7,) reflected rotor inertia (kg m^2): the what-if value (scalar or 7) or the parameter's."""
+    arm = params.impedance.joint_armature_kg_m2 if rotor_inertia_kg_m2 is None else rotor_inertia_kg_m2
+    arm = np.broadcast_to(np.asarray(arm, dtype=float), (7,)).copy()
+    if not np.all(np.isfinite(arm)) or np.any(arm < 0):
+        raise UserError(f"rotor inertia must be >= 0 kg m^2, got {arm.tolist()}")
+    return arm
+
+
+def _check_kd(Kd) -> np.ndarray:
+    """Kd as a 6x6 matrix from 6 values (a diagonal) or a 6x6 (N s/m, Nm s/rad)."""
+    Kd = np.asarray(Kd, dtype=float)
+    if Kd.shape == (6,):
+        Kd = np.diag(Kd)
+    if Kd.shape != (6, 6) or not np.all(np.isfinite(Kd)):
+        raise UserError(f"Kd must be 6 values or a 6x6 matrix, got shape {Kd.shape}")
+    return Kd
+
+
+def _check_not_singular(J0: np.ndarray, q: np.ndarray) -> None:
+    sv = np.linalg.svd(J0, compute_uv=False)
+    if sv[-1] / sv[0] < 1e-3:
+        raise UserError(f"pose q={np.round(q, 3).tolist()} is singular (Jacobian condition "
+                        f"number {sv[0] / sv[-1]:.3g}); the Cartesian loop is undefined there")
+
+
+def _linearise(sym: SymbolicPanda, ctrl: list, cont: list, arm: np.ndarray, D_f: np.ndarray) -> dict:
+    """The LoopModel's matrices at the state ``ctrl[0]`` (see LoopModel): plant, controller,
+    wrench and pose outputs, the contact force's output and feedthroughs, M, J and Λ."""
+    q = ctrl[0]
     M = np.asarray(sym.mass(q)) + np.diag(arm)  # rotor inertia included, as the FMU's plant has it
     J = np.asarray(sym.jac(q))
-    Lambda = np.linalg.inv(J @ np.linalg.solve(M, J.T))
     Minv = np.linalg.inv(M)
     dtq, dtdq = (np.asarray(a) for a in sym.d_ctrl(*ctrl))
     dfq, dfdq = (np.asarray(a) for a in sym.d_force(*ctrl[:6]))
     dcq, dcdq, dcs, dcsd = (np.asarray(a) for a in sym.d_contact(*cont))
     dFq, dFdq, dFs, dFsd = (np.asarray(a) for a in sym.d_cforce(*cont))
     Z, I = np.zeros((7, 7)), np.eye(7)
-    D_f = gaz_friction_slope_Nm_s_per_rad(params.robot.friction_scale)
-    Ap = np.block([[Z, I], [Minv @ dcq, Minv @ (dcdq - np.diag(D_f))]])
-    Bp = np.vstack([Z, Minv])
-    Bs = np.vstack([np.zeros((7, 1)), Minv @ dcs.reshape(7, 1)])
-    Bsd = np.vstack([np.zeros((7, 1)), Minv @ dcsd.reshape(7, 1)])
-    K = -np.hstack([dtq, dtdq])
-    G_force = -np.hstack([dfq, dfdq])
-    C_pose = np.hstack([J, np.zeros((6, 7))])
-    C_force = np.hstack([dFq.reshape(1, 7), dFdq.reshape(1, 7)])
-    if tau_lowpass_hz is not None:
-        wc = 2 * np.pi * tau_lowpass_hz
-        # τ_applied is a state: ẋ_τ = wc (τ_cmd - x_τ)
-        Ap = np.block([[Ap, Bp], [np.zeros((7, 14)), -wc * I]])
-        Bp = np.vstack([np.zeros((14, 7)), wc * I])
-        Bs = np.vstack([Bs, np.zeros((7, 1))])
-        Bsd = np.vstack([Bsd, np.zeros((7, 1))])
-        K = np.hstack([K, Z])
-        G_force = np.hstack([G_force, np.zeros((6, 7))])
-        C_pose = np.hstack([C_pose, np.zeros((6, 7))])
-        C_force = np.hstack([C_force, np.zeros((1, 7))])
-    F_eq = float(np.asarray(sym.contact_force(*cont)).item()) if contact else 0.0
-    return LoopModel(q_eq=q, q_surface=q_surface, M=M, J=J, Lambda=Lambda, Kc=Kc, Kd=Kd, k_t=kk, c_t=cc,
-                     contact=contact, dt=dt, tau_lowpass_hz=tau_lowpass_hz,
-                     delay_ticks=int(params.robot.torque_delay_ticks), D_friction=D_f, Ap=Ap, Bp=Bp, Bs=Bs, Bsd=Bsd,
-                     K=K, G_force=G_force, C_pose=C_pose, C_force=C_force, D_s=float(dFs.item()), D_sd=float(dFsd.item()),
-                     F_eq_N=F_eq, penetration_eq_m=F_eq / kk if contact else 0.0,
-                     info={"Lambda_surface": Lambda0, "delta_z_m": dz, "e_reg_m": e_reg})
+    return {"M": M, "J": J, "Lambda": np.linalg.inv(J @ np.linalg.solve(M, J.T)),
+            "Ap": np.block([[Z, I], [Minv @ dcq, Minv @ (dcdq - np.diag(D_f))]]),
+            "Bp": np.vstack([Z, Minv]),
+            "Bs": np.vstack([np.zeros((7, 1)), Minv @ dcs.reshape(7, 1)]),
+            "Bsd": np.vstack([np.zeros((7, 1)), Minv @ dcsd.reshape(7, 1)]),
+            "K": -np.hstack([dtq, dtdq]), "G_force": -np.hstack([dfq, dfdq]),
+            "C_pose": np.hstack([J, np.zeros((6, 7))]),
+            "C_force": np.hstack([dFq.reshape(1, 7), dFdq.reshape(1, 7)]),
+            "D_s": float(dFs.item()), "D_sd": float(dFsd.item())}
+
+
+def _with_lowpass(m: dict, tau_lowpass_hz: float) -> dict:
+    """The matrices with the robot's torque through a first-order low-pass: τ_applied becomes
+    7 more states, ẋ_τ = wc (τ_cmd - x_τ)."""
+    wc, Z, I = 2 * np.pi * tau_lowpass_hz, np.zeros((7, 7)), np.eye(7)
+    return {**m, "Ap": np.block([[m["Ap"], m["Bp"]], [np.zeros((7, 14)), -wc * I]]),
+            "Bp": np.vstack([np.zeros((14, 7)), wc * I]),
+            "Bs": np.vstack([m["Bs"], np.zeros((7, 1))]), "Bsd": np.vstack([m["Bsd"], np.zeros((7, 1))]),
+            "K": np.hstack([m["K"], Z]), "G_force": np.hstack([m["G_force"], np.zeros((6, 7))]),
+            "C_pose": np.hstack([m["C_pose"], np.zeros((6, 7))]),
+            "C_force": np.hstack([m["C_force"], np.zeros((1, 7))])}
 
 
 def _equilibrium(sym: SymbolicPanda, q0: np.ndarray, ctrl: list, cont: list) -> np.ndarray:

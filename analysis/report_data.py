@@ -170,20 +170,12 @@ def analysis_summary(params: SimParams | None = None, progress: Callable[[str], 
     chest = damping_at("chest", KC_MOVING, MOVING_DELTA_Z_M, params)
     say("damping at the moving chest pose")
     sp = scan_pose("neck", params)
-    Kc = KC_STATIC
-    Lam = np.asarray(static["lambda_kg"])
-    Kd_static = kd_eq8(Kc) if params.impedance.damping == "eq8" else kd_critical(Kc, Lam, params.impedance.damping_ratio)
-    lm = build_loop(sp.q_rad, Kc=Kc, Kd=Kd_static, contact=True, delta_z_m=STATIC_DELTA_Z_M, params=params)
-    m_static = margins_of(lm)
-    lm_c = build_loop(sp.q_rad, Kc=Kc, Kd=kd_critical(Kc, Lam), contact=True, delta_z_m=STATIC_DELTA_Z_M,
-                      params=params)
-    m_crit = margins_of(lm_c)
+    m_static, m_crit = _static_margins(sp.q_rad, np.asarray(static["lambda_kg"]), params)
     say("margins at the static settings")
     table = margins_table("neck", params, tissue=tissue_sweep, progress=say)
     force = steady_force_summary(params)
     say("steady-state force")
     moving = {r: moving_prediction(r, params).as_dict() for r in ("chest", "neck")}
-    worst = min(moving.values(), key=lambda d: d["min_force_N"])
     say("moving body")
     design = design_summary(params, spec)
     say("stiffness design")
@@ -200,6 +192,30 @@ def analysis_summary(params: SimParams | None = None, progress: Callable[[str], 
         "damping_static_neck": static,
         "damping_moving_chest": chest,
         "damping_setting_static": params.impedance.damping,
+        **_margin_keys(m_static, m_crit, table),
+        **_force_and_moving_keys(force, moving),
+        "paper": {k: {"value": PAPER[k].value, "spread": PAPER[k].spread, "low": PAPER[k].low, "high": PAPER[k].high}
+                  for k in ("static_mean_force_N", "static_surface_mean_force_range_N", "moving_mean_force_N",
+                            "moving_min_force_N", "moving_max_force_N")},
+        "design_optimum": design["optimum"],
+        "design": design,
+        "this_setting": this,
+        "params": params.to_dict(),
+    }
+
+
+def _static_margins(q_rad: np.ndarray, Lam: np.ndarray, params: SimParams):
+    """Margins in contact at the static settings: with the run's damping setting, and with
+    damping critical for the Cartesian inertia ``Lam`` (kg, kg m^2)."""
+    Kc = KC_STATIC
+    Kd = kd_eq8(Kc) if params.impedance.damping == "eq8" else kd_critical(Kc, Lam, params.impedance.damping_ratio)
+    lm = build_loop(q_rad, Kc=Kc, Kd=Kd, contact=True, delta_z_m=STATIC_DELTA_Z_M, params=params)
+    lm_c = build_loop(q_rad, Kc=Kc, Kd=kd_critical(Kc, Lam), contact=True, delta_z_m=STATIC_DELTA_Z_M, params=params)
+    return margins_of(lm), margins_of(lm_c)
+
+
+def _margin_keys(m_static, m_crit, table) -> dict:
+    return {
         "phase_margin_deg": m_static.as_dict()["phase_margin_deg"],
         "gain_margin_db": m_static.as_dict()["gain_margin_db"],
         "delay_margin_ms": m_static.as_dict()["delay_margin_ms"],
@@ -210,6 +226,12 @@ def analysis_summary(params: SimParams | None = None, progress: Callable[[str], 
         "margins_note": ("null margin = no crossing (|L| < 1 everywhere: phase and delay margin infinite); "
                          "margins read only where open_loop_unstable_poles == 0; delay margin = min PM_i/ω_i "
                          "over all gain crossovers"),
+    }
+
+
+def _force_and_moving_keys(force: dict, moving: dict) -> dict:
+    worst = min(moving.values(), key=lambda d: d["min_force_N"])
+    return {
         "steady_force_eq9_N": force["steady_force_eq9_N"],
         "steady_force_compliant_N": force["steady_force_compliant_N"],
         "steady_force": force,
@@ -224,11 +246,4 @@ def analysis_summary(params: SimParams | None = None, progress: Callable[[str], 
                         f"± {PAPER['moving_mean_force_N'].spread} N "
                         "(a std over 6 runs on two surfaces that also holds the path's own variation); "
                         "predicted_* is the region with the lower minimum"),
-        "paper": {k: {"value": PAPER[k].value, "spread": PAPER[k].spread, "low": PAPER[k].low, "high": PAPER[k].high}
-                  for k in ("static_mean_force_N", "static_surface_mean_force_range_N", "moving_mean_force_N",
-                            "moving_min_force_N", "moving_max_force_N")},
-        "design_optimum": design["optimum"],
-        "design": design,
-        "this_setting": this,
-        "params": params.to_dict(),
     }

@@ -238,26 +238,10 @@ def _ssd(name: str, variables: dict[str, dict[str, Any]], step_size: float, star
            'control against a viscoelastic phantom (Fig. 4)">', "    <ssd:Elements>"]
     units: set[str] = set()
     for comp, model in COMPONENTS.items():
-        out.append(f'      <ssd:Component name="{comp}" type="application/x-fmu-sharedlibrary" '
-                   f'source="resources/{model}.fmu">')
-        out.append("        <ssd:Connectors>")
         kinds = dict(used[comp])
         for pname in parameters[comp]:
             kinds[pname] = "parameter"
-        for cname, kind in kinds.items():
-            var = _variable(variables[comp], comp, cname, "variable")
-            if kind != "parameter" and var.causality != kind:
-                raise SystemError_(f"component {comp}: {cname!r} must be an {kind}, the FMU declares "
-                                   f"causality {var.causality!r}")
-            unit = _unit_attribute(var, units)
-            out.append(f"          <ssd:Connector name={quoteattr(cname)} kind=\"{kind}\">"
-                       f"<ssc:{_type(var)}{unit}/></ssd:Connector>")
-        out.append("        </ssd:Connectors>")
-        out.append("        <ssd:ParameterBindings>")
-        out.append(f'          <ssd:ParameterBinding type="application/x-ssp-parameter-set" '
-                   f'source="resources/{comp}.ssv"/>')
-        out.append("        </ssd:ParameterBindings>")
-        out.append("      </ssd:Component>")
+        out += _ssd_component(comp, model, kinds, variables[comp], units)
     out.append("    </ssd:Elements>")
     out.append("    <ssd:Connections>")
     for a, sa, b, sb in CONNECTIONS:
@@ -266,28 +250,49 @@ def _ssd(name: str, variables: dict[str, dict[str, Any]], step_size: float, star
     out.append("    </ssd:Connections>")
     out.append("  </ssd:System>")
     out += _units(units, "ssd:Units", "  ")
+    out += _ssd_experiment(step_size, start_time, stop_time, algorithm, stop_rule)
+    out.append("</ssd:SystemStructureDescription>")
+    return "\n".join(out) + "\n"
+
+
+def _ssd_component(comp: str, model: str, kinds: dict[str, str], variables: dict[str, Any],
+                   units: set[str]) -> list[str]:
+    """The ssd:Component lines of ``comp``: its connectors (``kinds``: name -> input, output or
+    parameter, checked against the FMU's causality) and its parameter binding; adds the units used."""
+    out = [f'      <ssd:Component name="{comp}" type="application/x-fmu-sharedlibrary" '
+           f'source="resources/{model}.fmu">', "        <ssd:Connectors>"]
+    for cname, kind in kinds.items():
+        var = _variable(variables, comp, cname, "variable")
+        if kind != "parameter" and var.causality != kind:
+            raise SystemError_(f"component {comp}: {cname!r} must be an {kind}, the FMU declares "
+                               f"causality {var.causality!r}")
+        unit = _unit_attribute(var, units)
+        out.append(f"          <ssd:Connector name={quoteattr(cname)} kind=\"{kind}\">"
+                   f"<ssc:{_type(var)}{unit}/></ssd:Connector>")
+    return out + ["        </ssd:Connectors>", "        <ssd:ParameterBindings>",
+                  f'          <ssd:ParameterBinding type="application/x-ssp-parameter-set" '
+                  f'source="resources/{comp}.ssv"/>', "        </ssd:ParameterBindings>", "      </ssd:Component>"]
+
+
+def _ssd_experiment(step_size: float, start_time: float, stop_time: float, algorithm: str,
+                    stop_rule: tuple[str, float] | None) -> list[str]:
+    """The DefaultExperiment (with the OSP step) and the master's own annotation."""
     # the step for the Open Simulation Platform's importer (libcosim reads it here, nowhere else;
     # its parser takes any attribute of osp:Algorithm for an algorithm: xmlns:osp is on the root)
-    out.append(f'  <ssd:DefaultExperiment startTime="{float(start_time)!r}" stopTime="{float(stop_time)!r}">')
-    out.append('    <ssd:Annotations>')
-    out.append(f'      <ssc:Annotation type="com.opensimulationplatform"><osp:Algorithm>'
-               f'<osp:FixedStepAlgorithm baseStepSize="{float(step_size)!r}"/></osp:Algorithm></ssc:Annotation>')
-    out.append('    </ssd:Annotations>')
-    out.append('  </ssd:DefaultExperiment>')
-    out.append("  <ssd:Annotations>")
-    out.append('    <ssc:Annotation type="org.robust-sim.master">')
+    out = [f'  <ssd:DefaultExperiment startTime="{float(start_time)!r}" stopTime="{float(stop_time)!r}">',
+           '    <ssd:Annotations>',
+           f'      <ssc:Annotation type="com.opensimulationplatform"><osp:Algorithm>'
+           f'<osp:FixedStepAlgorithm baseStepSize="{float(step_size)!r}"/></osp:Algorithm></ssc:Annotation>',
+           '    </ssd:Annotations>', '  </ssd:DefaultExperiment>',
+           "  <ssd:Annotations>", '    <ssc:Annotation type="org.robust-sim.master">']
     master = (f'      <rm:FixedStepMaster xmlns:rm="{MASTER_NS}" stepSize="{step_size!r}" '
               f'algorithm="{algorithm}" loopOrder="{" ".join(LOOP_ORDER)}" initOrder="{" ".join(INIT_ORDER)}"')
     if stop_rule is None:
         out.append(master + "/>")
     else:
-        out.append(master + ">")
-        out.append(f'        <rm:StopRule when={quoteattr(stop_rule[0])} delay="{float(stop_rule[1])!r}"/>')
-        out.append("      </rm:FixedStepMaster>")
-    out.append("    </ssc:Annotation>")
-    out.append("  </ssd:Annotations>")
-    out.append("</ssd:SystemStructureDescription>")
-    return "\n".join(out) + "\n"
+        out += [master + ">", f'        <rm:StopRule when={quoteattr(stop_rule[0])} delay="{float(stop_rule[1])!r}"/>',
+                "      </rm:FixedStepMaster>"]
+    return out + ["    </ssc:Annotation>", "  </ssd:Annotations>"]
 
 
 def _fmu_with_resources(fmu: Path, resources: dict[str, Path]) -> bytes:

@@ -231,12 +231,7 @@ def build_fmus(out_dir: str | os.PathLike | None = None, force: bool = False,
     if fmi_version not in FMI_VERSIONS:
         raise BuildError(f"fmi_version must be one of {', '.join(map(str, FMI_VERSIONS))}, got {fmi_version!r}")
     out = fmu_dir(out_dir, fmi_version)
-    available = available_fmus()
-    wanted = list(available if names is None else names)
-    for n in wanted:
-        if n not in available:
-            raise BuildError(f"no FMU {n}: none declared in models/variables.py with a model.c in {SRC_DIR / n}"
-                             + (" (or models/codegen_panda.py is missing)" if n in CODEGEN_FMUS else ""))
+    wanted = _wanted(names)
     result: dict[str, Path] = {}
     failures: dict[str, str] = {}
     build_fmus.failures = failures
@@ -247,52 +242,21 @@ def build_fmus(out_dir: str | os.PathLike | None = None, force: bool = False,
             shutil.rmtree(GEN_DIR, ignore_errors=True)
         todo = [n for n in wanted if force or _stale(out / f"{n}.fmu", _sources(n))]
         snapshot = {n: _newest(_sources(n)) for n in todo}  # before anything reads the sources
-        for n in wanted:
-            if n not in todo:
-                result[n] = out / f"{n}.fmu"
+        result.update({n: out / f"{n}.fmu" for n in wanted if n not in todo})
         if todo or not all((VARS_DIR / n / f"{n}_vr.h").is_file() for n in wanted):
             try:  # also for up-to-date FMUs whose generated headers are gone (C clients read them)
                 _generate_variables()
             except BuildError as exc:
-                for n in todo:
-                    failures[n] = str(exc)
+                failures.update({n: str(exc) for n in todo})
                 todo = []
-        if todo:
-            codegen = [n for n in todo if n in CODEGEN_FMUS]
-            if codegen:
-                try:
-                    _generate(force)
-                except Exception as exc:  # the generator's failure must name the FMUs it blocks
-                    for n in codegen:
-                        failures[n] = f"models.codegen_panda.generate failed: {exc}"
-                    todo = [n for n in todo if n not in codegen]
-                    codegen = []
-            if todo:
-                cmd = [_cmake_exe(), "-S", str(SRC_DIR), "-B", str(CMAKE_DIR),
-                       f"-DFMI_INCLUDE_DIR={_fmi_include_dir()}", f"-DFMUS={';'.join(todo)}",
-                       f"-DVARS_DIR={VARS_DIR}",
-                       "-DCMAKE_BUILD_TYPE=Release"]
-                if codegen:
-                    cmd += [f"-DGEN_DIR={GEN_DIR}", f"-DCODEGEN_FMUS={';'.join(codegen)}"]
-                else:
-                    cmd += ["-DGEN_DIR=", "-DCODEGEN_FMUS="]
-                _log(f"configuring {', '.join(todo)}")
-                ok, log = _run(cmd)
-                if not ok:
-                    for n in todo:
-                        failures[n] = f"cmake configure failed:\n{log}"
-                    todo = []
-            for n in todo:
-                _log(f"compiling {n} (FMI {fmi_version}.0)")
-                target, bins = (n, "binaries") if fmi_version == 2 else (f"{n}_fmi{fmi_version}",
-                                                                          f"binaries{fmi_version}")
-                ok, log = _run([_cmake_exe(), "--build", str(CMAKE_DIR), "--target", target, "--parallel", "2"])
-                if not ok:
-                    failures[n] = log
-                    continue
-                result[n] = _zip_fmu(n, CMAKE_DIR / bins / n / f"{n}.so", out, fmi_version)
-                os.utime(result[n], (snapshot[n], snapshot[n]))
-                _log(f"wrote {result[n]}")
+        todo, codegen = _generate_panda(todo, force, failures)
+        todo = _configure(todo, codegen, failures)
+        for n in todo:
+            path = _compile(n, out, fmi_version, failures)
+            if path is not None:
+                os.utime(path, (snapshot[n], snapshot[n]))
+                result[n] = path
+                _log(f"wrote {path}")
     build_kernels()
     for n, log in failures.items():
         _log(f"{n} FAILED:\n{log[-4000:]}")
@@ -302,14 +266,69 @@ def build_fmus(out_dir: str | os.PathLike | None = None, force: bool = False,
     return {n: result[n] for n in wanted if n in result}
 
 
+def _wanted(names: Iterable[str] | None) -> list[str]:
+    """The FMUs to build: ``names`` (each checked) or every available one."""
+    available = available_fmus()
+    wanted = list(available if names is None else names)
+    for n in wanted:
+        if n not in available:
+            raise BuildError(f"no FMU {n}: none declared in models/variables.py with a model.c in {SRC_DIR / n}"
+                             + (" (or models/codegen_panda.py is missing)" if n in CODEGEN_FMUS else ""))
+    return wanted
+
+
+def _generate_panda(todo: list[str], force: bool, failures: dict[str, str]) -> tuple[list[str], list[str]]:
+    """Run the Panda code generator if an FMU of ``todo`` compiles its C; (the FMUs still to
+    build, those of them that compile the generated code). A failure names the FMUs it blocks."""
+    codegen = [n for n in todo if n in CODEGEN_FMUS]
+    if not codegen:
+        return todo, codegen
+    try:
+        _generate(force)
+    except Exception as exc:  # the generator's failure must name the FMUs it blocks
+        failures.update({n: f"models.codegen_panda.generate failed: {exc}" for n in codegen})
+        return [n for n in todo if n not in codegen], []
+    return todo, codegen
+
+
+def _configure(todo: list[str], codegen: list[str], failures: dict[str, str]) -> list[str]:
+    """CMake's configure step for ``todo``; the FMUs still to build (none if it failed)."""
+    if not todo:
+        return todo
+    cmd = [_cmake_exe(), "-S", str(SRC_DIR), "-B", str(CMAKE_DIR), f"-DFMI_INCLUDE_DIR={_fmi_include_dir()}",
+           f"-DFMUS={';'.join(todo)}", f"-DVARS_DIR={VARS_DIR}", "-DCMAKE_BUILD_TYPE=Release"]
+    if codegen:
+        cmd += [f"-DGEN_DIR={GEN_DIR}", f"-DCODEGEN_FMUS={';'.join(codegen)}"]
+    else:
+        cmd += ["-DGEN_DIR=", "-DCODEGEN_FMUS="]
+    _log(f"configuring {', '.join(todo)}")
+    ok, log = _run(cmd)
+    if not ok:
+        failures.update({n: f"cmake configure failed:\n{log}" for n in todo})
+        return []
+    return todo
+
+
+def _compile(n: str, out: Path, fmi_version: int, failures: dict[str, str]) -> Path | None:
+    """Compile FMU ``n`` for ``fmi_version`` and zip it into ``out``; None (and its log in
+    ``failures``) if it did not compile."""
+    _log(f"compiling {n} (FMI {fmi_version}.0)")
+    target, bins = (n, "binaries") if fmi_version == 2 else (f"{n}_fmi{fmi_version}", f"binaries{fmi_version}")
+    ok, log = _run([_cmake_exe(), "--build", str(CMAKE_DIR), "--target", target, "--parallel", "2"])
+    if not ok:
+        failures[n] = log
+        return None
+    return _zip_fmu(n, CMAKE_DIR / bins / n / f"{n}.so", out, fmi_version)
+
+
 build_fmus.failures = {}
 
 
 def build_kernels() -> None:
     """Compile the C kernels a run loads (the camera's ray caster; robust_core.native, into
     models/build/kernel/) if they are missing, so the FMU build also readies them: a sweep's
-    workers and a timed scan then only load them. Without a C compiler the camera keeps its
-    numba kernels; nothing fails here."""
+    workers and a timed scan then only load them. Without a C compiler nothing fails here (the
+    camera says so when it is used)."""
     from robust_core.native import load_library
     from robust_core.scene.camera_kernels import SOURCE
 
