@@ -114,6 +114,8 @@ _F_MEAS = ("F_ext", "q0", "force_estimate", "force_resolution", "force_offset_re
 joint friction at rest is zero, so friction_scale does not enter)."""
 
 
+# long: a declaration table, one Variable per FMU variable in value-reference order; read as a
+# table, and split per FMU it would be as long and lose the side-by-side view of the three
 def _local_variables() -> dict[str, tuple[list[Variable], list[Variable]]]:
     """Per FMU: (variables before, variables after) the SimParams parameters."""
     R, Int, B, S = "Real", "Integer", "Boolean", "String"

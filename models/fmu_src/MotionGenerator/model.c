@@ -259,28 +259,73 @@ static bool blank(const char *s) {
     return true;
 }
 
+/* The path file opened for reading (a relative name: in the FMU's resources); NULL after an
+   error was logged. */
+static FILE *open_path_file(ModelInstance *inst) {
+    ModelData *d = &inst->data;
+    FILE *f;
+    char *path = model_resolve_file(inst, d->path_file);
+    if (!path) {
+        logError(inst, "path_file '%s': out of memory", d->path_file);
+        return NULL;
+    }
+    f = fopen(path, "r");
+    if (!f) logError(inst, "path_file '%s': cannot open %s (%s)", d->path_file, path, strerror(errno));
+    free(path);
+    return f;
+}
+
+/* The first non-blank line must be CSV_HEADER, spaces ignored. */
+static bool check_header(ModelInstance *inst, const char *line, int lineno) {
+    char compact[1024];
+    size_t i, k = 0;
+    for (i = 0; line[i]; i++)
+        if (line[i] != ' ') compact[k++] = line[i];
+    compact[k] = '\0';
+    if (strcmp(compact, CSV_HEADER) != 0) {
+        logError(inst, "path_file '%s', line %d: header must be '%s', got '%.200s'", inst->data.path_file, lineno,
+                 CSV_HEADER, line);
+        return false;
+    }
+    return true;
+}
+
+/* One pose line appended to d->poses (grown by doubling; *cap its capacity). */
+static bool append_pose(ModelInstance *inst, char *line, int lineno, int *cap) {
+    ModelData *d = &inst->data;
+    char msg[256];
+    if (d->n_poses >= MAX_POSES) {
+        logError(inst, "path_file '%s': more than %d poses", d->path_file, MAX_POSES);
+        return false;
+    }
+    if (d->n_poses == *cap) {
+        int ncap = *cap ? 2 * *cap : 64;
+        PathPose *np = (PathPose *)realloc(d->poses, (size_t)ncap * sizeof *np);
+        if (!np) {
+            logError(inst, "path_file '%s': out of memory at line %d", d->path_file, lineno);
+            return false;
+        }
+        d->poses = np;
+        *cap = ncap;
+    }
+    if (!parse_line(line, d->n_poses, &d->poses[d->n_poses], msg, sizeof msg)) {
+        logError(inst, "path_file '%s', line %d (path row %d): %s", d->path_file, lineno, d->n_poses, msg);
+        return false;
+    }
+    d->poses[d->n_poses].line = lineno;
+    d->n_poses++;
+    return true;
+}
+
 static fmi2Status load_path(ModelInstance *inst) {
     ModelData *d = &inst->data;
-    char line[1024], msg[256];
+    char line[1024];
     FILE *f;
     int cap = 0, lineno = 0;
     bool header = false;
     free_path(d);
     if (!d->path_file || !d->path_file[0]) return fmi2OK; /* no path: hold the start pose */
-    {
-        char *path = model_resolve_file(inst, d->path_file); /* relative: in the FMU's resources */
-        if (!path) {
-            logError(inst, "path_file '%s': out of memory", d->path_file);
-            return fmi2Error;
-        }
-        f = fopen(path, "r");
-        if (!f) {
-            logError(inst, "path_file '%s': cannot open %s (%s)", d->path_file, path, strerror(errno));
-            free(path);
-            return fmi2Error;
-        }
-        free(path);
-    }
+    if (!(f = open_path_file(inst))) return fmi2Error;
     while (fgets(line, sizeof line, f)) {
         lineno++;
         if (!strchr(line, '\n') && !feof(f)) {
@@ -291,53 +336,20 @@ static fmi2Status load_path(ModelInstance *inst) {
         strip(line);
         if (blank(line)) continue;
         if (!header) {
-            char compact[1024];
-            size_t i, k = 0;
-            for (i = 0; line[i]; i++)
-                if (line[i] != ' ') compact[k++] = line[i];
-            compact[k] = '\0';
-            if (strcmp(compact, CSV_HEADER) != 0) {
-                logError(inst, "path_file '%s', line %d: header must be '%s', got '%.200s'",
-                         d->path_file, lineno, CSV_HEADER, line);
-                goto fail;
-            }
+            if (!check_header(inst, line, lineno)) goto fail;
             header = true;
-            continue;
-        }
-        if (d->n_poses >= MAX_POSES) {
-            logError(inst, "path_file '%s': more than %d poses", d->path_file, MAX_POSES);
+        } else if (!append_pose(inst, line, lineno, &cap)) {
             goto fail;
         }
-        if (d->n_poses == cap) {
-            int ncap = cap ? 2 * cap : 64;
-            PathPose *np = (PathPose *)realloc(d->poses, (size_t)ncap * sizeof *np);
-            if (!np) {
-                logError(inst, "path_file '%s': out of memory at line %d", d->path_file, lineno);
-                goto fail;
-            }
-            d->poses = np;
-            cap = ncap;
-        }
-        if (!parse_line(line, d->n_poses, &d->poses[d->n_poses], msg, sizeof msg)) {
-            logError(inst, "path_file '%s', line %d (path row %d): %s", d->path_file, lineno,
-                     d->n_poses, msg);
-            goto fail;
-        }
-        d->poses[d->n_poses].line = lineno;
-        d->n_poses++;
     }
     if (ferror(f)) {
         logError(inst, "path_file '%s': read error at line %d", d->path_file, lineno + 1);
         goto fail;
     }
     fclose(f);
-    if (!header) {
-        logError(inst, "path_file '%s': file is empty (no header '%s')", d->path_file, CSV_HEADER);
-        free_path(d);
-        return fmi2Error;
-    }
-    if (d->n_poses == 0) {
-        logError(inst, "path_file '%s': no poses after the header", d->path_file);
+    if (!header || d->n_poses == 0) {
+        if (!header) logError(inst, "path_file '%s': file is empty (no header '%s')", d->path_file, CSV_HEADER);
+        else logError(inst, "path_file '%s': no poses after the header", d->path_file);
         free_path(d);
         return fmi2Error;
     }

@@ -164,16 +164,12 @@ static void update_T_B_F(ModelData *d) {
 
 /* ---- controller ----------------------------------------------------------------------- */
 
-/* Kd (6x6, column-major) critical for Λ: D = Λ^(1/2) (2ζ K_n^(1/2)) Λ^(1/2), computed without
-   matrix square roots of Λ. With Λ^-1 = C C^T (Cholesky) and S = C^T Kc C = W Ω² W^T,
-   Φ = C W are the modes (Φ^T Λ Φ = I, Φ^T Kc Φ = Ω²) and the same D is
-   Λ Φ (2ζΩ) Φ^T Λ = C^-T W (2ζΩ) W^T C^-1. The eigenvectors W change little from one tick to
-   the next, so the Jacobi sweeps start from the previous ones (d->W_modes). Lm = Cholesky
-   factor of M + A. */
-static void critical_damping(ModelData *d, const double *Lm, double *D) {
-    double X[NJ * 6], C[36], S[36], T[36], V[36], lam[6], f[6], G[36];
+/* C = lower Cholesky factor of Λ^-1 = J_U (M+A)^-1 J_U^T (upper triangle zeroed), with X =
+   Lm^-1 J_U^T, Λ^-1 = X^T X; regularised by 1e-9 on the diagonal at a singularity, where Λ^-1
+   loses rank. false if even that is not positive definite. */
+static bool lambda_inverse_factor(const ModelData *d, const double *Lm, double *C) {
+    double X[NJ * 6];
     int i, j, k;
-    /* X = Lm^-1 J_U^T, Λ^-1 = X^T X */
     for (j = 0; j < 6; j++) {
         for (k = 0; k < NJ; k++) X[k + NJ * j] = d->J_U[j + 6 * k];
         pm_forward(Lm, NJ, &X[NJ * j]);
@@ -184,21 +180,51 @@ static void critical_damping(ModelData *d, const double *Lm, double *D) {
             for (k = 0; k < NJ; k++) s += X[k + NJ * i] * X[k + NJ * j];
             C[i + 6 * j] = s;
         }
-    if (!pm_cholesky(C, 6)) { /* at a singularity Λ^-1 loses rank: regularise */
+    if (!pm_cholesky(C, 6)) {
         for (j = 0; j < 6; j++)
             for (i = j; i < 6; i++) {
                 double s = 0.0;
                 for (k = 0; k < NJ; k++) s += X[k + NJ * i] * X[k + NJ * j];
                 C[i + 6 * j] = s + (i == j ? 1e-9 : 0.0);
             }
-        if (!pm_cholesky(C, 6)) {
-            for (i = 0; i < 36; i++) D[i] = 0.0;
-            for (i = 0; i < 6; i++) D[i + 6 * i] = 2.0 * sqrt(d->Kc[i]);
-            return;
-        }
+        if (!pm_cholesky(C, 6)) return false;
     }
     for (i = 0; i < 6; i++) /* lower triangle only was written */
         for (j = i + 1; j < 6; j++) C[i + 6 * j] = 0.0;
+    return true;
+}
+
+/* Keep the modes' basis G (6x6, columns) orthonormal against rounding over many ticks
+   (modified Gram-Schmidt). */
+static void orthonormalise(double *G) {
+    int i, j, k;
+    for (j = 0; j < 6; j++) {
+        double n = 0.0;
+        for (k = 0; k < j; k++) {
+            double dot = 0.0;
+            for (i = 0; i < 6; i++) dot += G[i + 6 * k] * G[i + 6 * j];
+            for (i = 0; i < 6; i++) G[i + 6 * j] -= dot * G[i + 6 * k];
+        }
+        for (i = 0; i < 6; i++) n += G[i + 6 * j] * G[i + 6 * j];
+        n = sqrt(n);
+        for (i = 0; i < 6; i++) G[i + 6 * j] /= n;
+    }
+}
+
+/* Kd (6x6, column-major) critical for Λ: D = Λ^(1/2) (2ζ K_n^(1/2)) Λ^(1/2), computed without
+   matrix square roots of Λ. With Λ^-1 = C C^T (Cholesky) and S = C^T Kc C = W Ω² W^T,
+   Φ = C W are the modes (Φ^T Λ Φ = I, Φ^T Kc Φ = Ω²) and the same D is
+   Λ Φ (2ζΩ) Φ^T Λ = C^-T W (2ζΩ) W^T C^-1. The eigenvectors W change little from one tick to
+   the next, so the Jacobi sweeps start from the previous ones (d->W_modes). Lm = Cholesky
+   factor of M + A. */
+static void critical_damping(ModelData *d, const double *Lm, double *D) {
+    double C[36], S[36], T[36], V[36], lam[6], f[6], G[36];
+    int i, j, k;
+    if (!lambda_inverse_factor(d, Lm, C)) {
+        for (i = 0; i < 36; i++) D[i] = 0.0;
+        for (i = 0; i < 6; i++) D[i + 6 * i] = 2.0 * sqrt(d->Kc[i]);
+        return;
+    }
     /* S = C^T Kc C, then T = W0^T S W0 in the previous modal basis */
     for (j = 0; j < 6; j++)
         for (i = 0; i < 6; i++) {
@@ -215,18 +241,7 @@ static void critical_damping(ModelData *d, const double *Lm, double *D) {
         }
     pm_sym_eig(T, 6, lam, V);
     pm_matmul(d->W_modes, V, 6, 6, 6, G);
-    /* keep W orthonormal against rounding over many ticks (modified Gram-Schmidt) */
-    for (j = 0; j < 6; j++) {
-        double n = 0.0;
-        for (k = 0; k < j; k++) {
-            double dot = 0.0;
-            for (i = 0; i < 6; i++) dot += G[i + 6 * k] * G[i + 6 * j];
-            for (i = 0; i < 6; i++) G[i + 6 * j] -= dot * G[i + 6 * k];
-        }
-        for (i = 0; i < 6; i++) n += G[i + 6 * j] * G[i + 6 * j];
-        n = sqrt(n);
-        for (i = 0; i < 6; i++) G[i + 6 * j] /= n;
-    }
+    orthonormalise(G);
     memcpy(d->W_modes, G, sizeof G);
     /* G = C^-T W (solve C^T g = w per column), D = G diag(2ζ ω) G^T */
     for (j = 0; j < 6; j++) pm_backward(C, 6, &G[6 * j]);
@@ -253,14 +268,10 @@ static fmi2Status factor_inertia(ModelInstance *inst, double *Lm) {
     return fmi2OK;
 }
 
-/* One controller update at the current state with the held references: d->tau, held until
-   the next update. Lm: factor_inertia at this state. */
-static void control(ModelData *d, const double *Lm) {
-    double quat[4], e[6], xd[6], F[6], tau_r[NJ], D[36];
-    double JJt[36], y[NJ], ns[NJ], ks, dmax, dg[NJ];
-    int i, j, k;
-
-    /* pose error and twist in U */
+/* Pose error e towards the reference and twist x' = J_U dq, both in U. */
+static void pose_error_and_twist(const ModelData *d, double *e, double *xd) {
+    double quat[4];
+    int i, j;
     pm_quat_from_R(d->R_U, quat);
     for (i = 0; i < 3; i++) {
         double s = 0.0;
@@ -273,8 +284,12 @@ static void control(ModelData *d, const double *Lm) {
         for (j = 0; j < NJ; j++) s += d->J_U[i + 6 * j] * d->dq[j];
         xd[i] = s;
     }
+}
 
-    /* eq. (6): F = Kc e - Kd x' */
+/* eq. (6): F = Kc e - Kd x', Kd of eq. (8) or critical for Λ (damping_mode). */
+static void wrench_command(ModelData *d, const double *Lm, const double *e, const double *xd, double *F) {
+    double D[36];
+    int i, j;
     if (d->damping_mode == 1) {
         critical_damping(d, Lm, D);
         for (i = 0; i < 6; i++) {
@@ -285,44 +300,41 @@ static void control(ModelData *d, const double *Lm) {
     } else {
         for (i = 0; i < 6; i++) F[i] = d->Kc[i] * e[i] - 2.0 * sqrt(d->Kc[i]) * xd[i];
     }
-    for (j = 0; j < NJ; j++) {
-        double s = d->Cdq[j]; /* τ_c: Coriolis and centrifugal compensation */
-        for (i = 0; i < 6; i++) s += d->J_U[i + 6 * j] * F[i];
-        tau_r[j] = s;
-    }
+}
 
-    /* nullspace posture term: N y, N = I - J^T (J J^T)^-1 J */
-    if (d->nullspace_stiffness > 0.0) {
-        ks = d->nullspace_stiffness;
-        for (j = 0; j < 6; j++)
-            for (i = 0; i < 6; i++) {
-                double s = 0.0;
-                for (k = 0; k < NJ; k++) s += d->J_U[i + 6 * k] * d->J_U[j + 6 * k];
-                JJt[i + 6 * j] = s + (i == j ? PANDA_NULLSPACE_REGULARISATION : 0.0);
-            }
-        for (i = 0; i < NJ; i++) y[i] = ks * (d->q0[i] - d->q[i]) - 2.0 * sqrt(ks) * d->dq[i];
-        if (pm_cholesky(JJt, 6)) {
-            double Jy[6];
-            for (i = 0; i < 6; i++) {
-                double s = 0.0;
-                for (k = 0; k < NJ; k++) s += d->J_U[i + 6 * k] * y[k];
-                Jy[i] = s;
-            }
-            pm_chol_solve(JJt, 6, Jy);
-            for (k = 0; k < NJ; k++) {
-                double s = y[k];
-                for (i = 0; i < 6; i++) s -= d->J_U[i + 6 * k] * Jy[i];
-                ns[k] = s;
-            }
-            for (k = 0; k < NJ; k++) tau_r[k] += ns[k];
+/* The nullspace posture term N y added to tau_r, N = I - J^T (J J^T + ε I)^-1 J (ε from the
+   generated header: the symbolic law's, models/panda_symbolic.py); nothing at a singularity. */
+static void add_nullspace(const ModelData *d, double *tau_r) {
+    double JJt[36], y[NJ], Jy[6], ks = d->nullspace_stiffness;
+    int i, j, k;
+    for (j = 0; j < 6; j++)
+        for (i = 0; i < 6; i++) {
+            double s = 0.0;
+            for (k = 0; k < NJ; k++) s += d->J_U[i + 6 * k] * d->J_U[j + 6 * k];
+            JJt[i + 6 * j] = s + (i == j ? PANDA_NULLSPACE_REGULARISATION : 0.0);
         }
+    for (i = 0; i < NJ; i++) y[i] = ks * (d->q0[i] - d->q[i]) - 2.0 * sqrt(ks) * d->dq[i];
+    if (!pm_cholesky(JJt, 6)) return;
+    for (i = 0; i < 6; i++) {
+        double s = 0.0;
+        for (k = 0; k < NJ; k++) s += d->J_U[i + 6 * k] * y[k];
+        Jy[i] = s;
     }
+    pm_chol_solve(JJt, 6, Jy);
+    for (k = 0; k < NJ; k++) {
+        double s = y[k];
+        for (i = 0; i < 6; i++) s -= d->J_U[i + 6 * k] * Jy[i];
+        tau_r[k] += s;
+    }
+}
 
-    /* torque-rate limit on τ_r (per controller update, i.e. per control_period), then the
-       joint torque limits on τ_r + ĝ (the robot's gravity compensation with its tool model);
-       with torque_delay the command of the last tick is applied now and this one is held */
+/* The torque-rate limit on τ_r (per controller update, i.e. per control_period), then the joint
+   torque limits on τ_r + ĝ (the robot's gravity compensation with its tool model); with
+   torque_delay the command of the last tick is applied now and this one is held. */
+static void apply_torque(ModelData *d, const double *tau_r) {
+    double dg[NJ], dmax = d->tau_rate_max * d->control_period;
+    int j;
     tool_gravity_error(d, dg);
-    dmax = d->tau_rate_max * d->control_period;
     for (j = 0; j < NJ; j++) {
         double ghat = d->g[j] + dg[j];
         double t = d->tau_r_prev[j] + pm_clamp(tau_r[j] - d->tau_r_prev[j], -dmax, dmax);
@@ -335,6 +347,23 @@ static void control(ModelData *d, const double *Lm) {
             d->tau[j] = total;
         }
     }
+}
+
+/* One controller update at the current state with the held references: d->tau, held until
+   the next update. Lm: factor_inertia at this state. The law before the limits is
+   models/panda_symbolic.py's impedance_torque (tests/test_fmu_control_law.py compares them). */
+static void control(ModelData *d, const double *Lm) {
+    double e[6], xd[6], F[6], tau_r[NJ];
+    int i, j;
+    pose_error_and_twist(d, e, xd);
+    wrench_command(d, Lm, e, xd, F);
+    for (j = 0; j < NJ; j++) {
+        double s = d->Cdq[j]; /* τ_c: Coriolis and centrifugal compensation */
+        for (i = 0; i < 6; i++) s += d->J_U[i + 6 * j] * F[i];
+        tau_r[j] = s;
+    }
+    if (d->nullspace_stiffness > 0.0) add_nullspace(d, tau_r);
+    apply_torque(d, tau_r);
     /* the torque sensors' noise of this tick (1 kHz samples) */
     for (j = 0; j < NJ; j++)
         d->tau_noise[j] = d->tau_sensor_noise > 0.0 ? d->tau_sensor_noise * pc_rng_normal(&d->rng) : 0.0;
