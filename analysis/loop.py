@@ -1,8 +1,8 @@
 """Linear models of the impedance loop of eq. (6) at a scan pose, from a CasADi model of the Panda.
 
 What is symbolic and why. The Panda's kinematics, dynamics and impedance law are those of
-``models.panda_symbolic``, the one CasADi model whose generated C the FMUs compile in and whose
-control law PandaImpedance's C is tested against (tests/test_fmu_control_law.py): the analysis
+``models.panda_symbolic``, the one CasADi model whose generated C the FMUs compile in, control
+law included (PandaImpedance's controller is the generated ``panda_impedance``): the analysis
 cannot drift from the FMU. The control law (eq. 6 with eqs. 7-8 and a nullspace posture term),
 the tissue contact along the surface normal and the pose error are symbolic in q and q̇;
 ``casadi.jacobian`` linearises them. The joint-space inertia M (the shared CRBA plus the

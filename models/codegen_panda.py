@@ -25,6 +25,9 @@ long long *iw, double *w, int mem)``; all matrices column-major):
 ``panda_limits() -> q_min (7), q_max (7)``  joint position limits of the URDF (rad).
 ``panda_friction(dq) -> tau_f (7)``  joint friction of Gaz et al. 2019 (Nm), the table of
     ``robust_core.params.GAZ_FRICTION_*``: φ1/(1+exp(-φ2 (q̇+φ3))) - φ1/(1+exp(-φ2 φ3)).
+``panda_impedance(J_U, p_B_U, R_B_U, q, dq, Cdq, p_ref, q_ref, Kc, Kd, q_ns, k_ns) -> tau_r (7)``
+    the impedance law of eqs. (6)-(8) before the robot's limits (models.panda_symbolic:
+    the same expression the analysis linearises).
 ``panda_tool() -> mass (1), com_F (3)``  the tool's mass (kg) and COM in F (m) compiled in
     (the real tool; the robot's own tool model differs from it by run-time parameters).
 """
@@ -39,7 +42,7 @@ import numpy as np
 from robust_core.errors import atomic_write_text
 from robust_core.params import ToolParams
 
-from .panda_symbolic import GRAVITY_M_PER_S2, NULLSPACE_REGULARISATION, panda_expressions
+from .panda_symbolic import GRAVITY_M_PER_S2, NULLSPACE_REGULARISATION, impedance_law_function, panda_expressions
 
 __all__ = ["generate", "build_functions", "C_SOURCE_NAME", "C_HEADER_NAME"]
 
@@ -65,6 +68,7 @@ def build_functions(tool: ToolParams | None = None) -> list[ca.Function]:
         ca.Function("panda_friction", [dq], [x.tau_f], ["dq"], ["tau_f"]),
         ca.Function("panda_tool", [], [ca.SX(tool.mass_kg), ca.SX(np.asarray(tool.com_F_m, dtype=float))], [],
                     ["mass", "com_F"]),
+        impedance_law_function(),
     ]
 
 

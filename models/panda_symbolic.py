@@ -2,11 +2,13 @@
 
 One symbolic model for the two users that must agree (issue 26): ``models/codegen_panda.py``
 generates the C that the PandaImpedance and MotionGenerator FMUs compile in from
-:func:`panda_expressions`, and ``analysis/loop.py`` linearises the loop on the same expressions
-and on :func:`impedance_torque`, the control law the FMU's hand-written C (``control()`` in
-``models/fmu_src/PandaImpedance/model.c``) implements; ``tests/test_fmu_control_law.py`` checks
-that C against :func:`impedance_torque` at many random states. Pinocchio stays the independent
-truth for the dynamics (``tests/test_codegen_panda.py``, ``tests/test_analysis_loop.py``).
+:func:`panda_expressions` and :func:`impedance_law_function` (PandaImpedance's control law before
+the robot's rate and torque limits), and ``analysis/loop.py`` linearises the loop on the same
+expressions and the same :func:`impedance_torque`, so the analysis cannot drift from the FMU.
+Pinocchio stays the independent truth for the dynamics (``tests/test_codegen_panda.py``,
+``tests/test_analysis_loop.py``); the law is checked against closed forms through the FMU
+(``tests/test_fmu_panda.py``) and its wiring in the FMU at random states
+(``tests/test_fmu_control_law.py``).
 
 The pip wheel of Pinocchio has no CasADi bindings, so the rigid-body algorithms are written here
 on CasADi SX scalars, from Pinocchio's NUMERIC model data of
@@ -35,7 +37,7 @@ from robust_core.params import (
 )
 
 __all__ = ["GRAVITY_M_PER_S2", "NULLSPACE_REGULARISATION", "PandaSX", "panda_expressions", "impedance_torque",
-           "pose_error", "kd_eq8_sx"]
+           "pose_error", "kd_eq8_sx", "R_from_quat_sx", "impedance_law_function"]
 
 GRAVITY_M_PER_S2 = 9.81
 """Standard gravity along -z_B (m/s^2): checked against the Pinocchio model's, and written into
@@ -362,3 +364,29 @@ def impedance_torque(J_U, e_U, q, dq, Kc, Kd, q_ns, k_ns, Cdq):
     N = ca.SX.eye(7) - J_U.T @ ca.solve(JJt, J_U)
     tau_ns = N @ (k_ns * (q_ns - q) - 2.0 * ca.sqrt(k_ns) * dq)
     return J_U.T @ F + tau_ns + Cdq, F
+
+
+def R_from_quat_sx(quat):
+    """Rotation matrix of a unit quaternion (w, x, y, z) (SX, 3x3)."""
+    w, x, y, z = quat[0], quat[1], quat[2], quat[3]
+    return ca.vertcat(
+        ca.horzcat(1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)),
+        ca.horzcat(2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)),
+        ca.horzcat(2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)))
+
+
+def impedance_law_function() -> ca.Function:
+    """``panda_impedance(J_U, p_B_U, R_B_U, q, dq, Cdq, p_ref, q_ref, Kc, Kd, q_ns, k_ns) -> tau_r``:
+    :func:`impedance_torque` with the pose error of :func:`pose_error` towards the unit
+    quaternion q_ref (w, x, y, z), on the kinematics the caller has evaluated already (the
+    generated ``panda_ctrl``'s outputs); Kd is a 6x6 (column-major), eq. (8) or critical for Λ.
+    PandaImpedance's controller calls its generated C, so the FMU's law is this expression."""
+    J, p, R = ca.SX.sym("J_U", 6, 7), ca.SX.sym("p_B_U", 3), ca.SX.sym("R_B_U", 3, 3)
+    q, dq, Cdq = ca.SX.sym("q", 7), ca.SX.sym("dq", 7), ca.SX.sym("Cdq", 7)
+    p_ref, q_ref = ca.SX.sym("p_ref", 3), ca.SX.sym("q_ref", 4)
+    Kc, Kd, q_ns, k_ns = ca.SX.sym("Kc", 6), ca.SX.sym("Kd", 6, 6), ca.SX.sym("q_ns", 7), ca.SX.sym("k_ns")
+    e = pose_error(p, R, p_ref, R_from_quat_sx(q_ref))
+    tau_r, _ = impedance_torque(J, e, q, dq, Kc, Kd, q_ns, k_ns, Cdq)
+    names = ["J_U", "p_B_U", "R_B_U", "q", "dq", "Cdq", "p_ref", "q_ref", "Kc", "Kd", "q_ns", "k_ns"]
+    return ca.Function("panda_impedance", [J, p, R, q, dq, Cdq, p_ref, q_ref, Kc, Kd, q_ns, k_ns], [tau_r],
+                       names, ["tau_r"])

@@ -1,15 +1,19 @@
-"""PandaImpedance's hand-written C control law against the one symbolic law of
-``models.panda_symbolic.impedance_torque`` (eqs. 6-8 with the nullspace term and the Coriolis
-compensation), which the analysis linearises: two independent implementations of the same
-equations (C loops with a quaternion error vs CasADi matrix expressions with the error from the
-relative rotation matrix), compared at many random states of the real FMU.
+"""PandaImpedance's control law is the generated C of ``models.panda_symbolic``'s
+``impedance_law_function`` (issue 26: one symbolic law for the FMU and the analysis). Checked here:
 
-The generated dynamics (M, C dq, g, J) both sides share are checked against Pinocchio in
-tests/test_codegen_panda.py; here the law on top of them is the subject. The FMU runs with its
-ideal chain (no torque delay, no friction, no rate limit in reach), so its output tau after a step
-is τ_r(q, dq) + g(q) at the state it started the step in; the references jump every few steps
-so the states have velocities, pose errors up to about 0.2 rad and 2 cm, and an active
-nullspace term.
+- the FMU's controller at many random states of the real FMU against the shared law evaluated by
+  CasADi from the shared expressions (what the analysis linearises): the C is handed the right
+  state, references, gains, posture target and damping, for both damping modes (Kd of eq. 8 and
+  Kd critical for Λ, which the C still computes itself: compared with ``analysis.loop.kd_critical``);
+- the law's rotation error against an independent implementation (robust_core.geometry.frames'
+  quaternion error, numpy) at random rotations, and against the closed form 2 sin(θ/2) about an axis.
+
+The law's physics is checked against closed forms in tests/test_fmu_panda.py (the step response
+of Λ ẍ + Kd ẋ + Kc x = 0, critical damping, the static force F = Kz δ); the dynamics under it
+against Pinocchio in tests/test_codegen_panda.py. The FMU runs with its ideal chain (no torque
+delay, no friction, no rate limit in reach), so its output tau after a step is τ_r(q, dq) + g(q)
+at the state it started the step in; the references jump every few steps so the states have
+velocities, pose errors up to about 0.2 rad and 2 cm, and an active nullspace term.
 """
 
 from __future__ import annotations
@@ -20,14 +24,15 @@ import pytest
 
 from analysis.loop import kd_critical
 from models.panda_symbolic import impedance_torque, kd_eq8_sx, panda_expressions, pose_error
-from robust_core.geometry.frames import R_from_quat, quat_from_R, quat_mul
+from robust_core.geometry.frames import R_from_quat, quat_error_vec, quat_from_R, quat_mul
 from robust_core.robot.panda import Q_READY
 
 H = 0.001
 N_STEPS = 60
 REL_TOL = 1e-9
-"""Relative to the largest torque term of a sample (Nm): the two implementations round
-differently (a Cholesky solve vs CasADi's QR, Shepperd's quaternion vs the trace formula)."""
+"""Relative to the largest torque of a sample (Nm): generated C against CasADi's virtual machine
+(measured 4e-16 with Kd of eq. 8; 4e-15 with the critical Kd, which the C computes by warm-started
+Jacobi sweeps and the test by scipy's eigh)."""
 
 
 @pytest.fixture(scope="module")
@@ -106,22 +111,31 @@ def test_c_control_law_equals_the_symbolic_law(open_slave, fmus, law, damping_mo
     assert sum(r[1] for r in results) >= 0.6 * 4 * N_STEPS  # the comparison ran on most samples
     assert min(r[2] for r in results) > 0.05  # the nullspace term acted (Nm) ...
     assert max(r[3] for r in results) > 0.15  # ... and rotation errors where a first-order error would differ
-    assert worst < REL_TOL, worst  # measured: 5e-15 (mode 0), 6e-15 (mode 1, kd_critical vs the C's Jacobi modes)
+    assert worst < REL_TOL, worst
 
 
-def test_the_comparison_sees_a_first_order_rotation_error(law):
-    """The quaternion-exact rotation error of the law differs from the first-order vee((R_e -
-    R_e^T)/2) by the factor 1/w = 1 + θ²/8 + ...: at 0.2 rad 0.5 %, far above REL_TOL, so the FMU
-    test above would catch a law that used it (as analysis/loop.py did before issue 26)."""
-    x = panda_expressions()
+def test_rotation_error_is_the_quaternion_error_of_the_frames_module():
+    """pose_error's rotation part (from the relative rotation matrix) equals 2 vec(q^-1 ⊗ q_ref)
+    of robust_core.geometry.frames (quaternion products in numpy, the sign to the short way
+    round) at random rotations up to 3 rad apart; about one axis it is 2 sin(θ/2), not the
+    first-order vee((R_e - R_e^T)/2) = sin θ the analysis had before issue 26 (0.5 % apart at
+    0.2 rad, far above REL_TOL)."""
+    p, R = ca.SX.sym("p", 3), ca.SX.sym("R", 3, 3)
     p_ref, R_ref = ca.SX.sym("p_ref", 3), ca.SX.sym("R_ref", 3, 3)
-    e = ca.Function("e", [x.q, p_ref, R_ref], [pose_error(x.p_B_U, x.R_B_U, p_ref, R_ref)])
-    q = Q_READY
-    T = np.asarray(ca.Function("fk", [x.q], [x.p_B_U, x.R_B_U])(q)[1])
+    e = ca.Function("e", [p, R, p_ref, R_ref], [pose_error(p, R, p_ref, R_ref)])
+    rng = np.random.default_rng(5)
+    for _ in range(200):
+        qa = rng.normal(size=4)
+        axis = rng.normal(size=3)
+        angle = rng.uniform(0.0, 3.0)
+        qb = quat_mul(qa / np.linalg.norm(qa), np.concatenate([[np.cos(angle / 2)],
+                                                               np.sin(angle / 2) * axis / np.linalg.norm(axis)]))
+        Ra, Rb = R_from_quat(qa), R_from_quat(qb)
+        got = np.asarray(e(np.zeros(3), Ra, np.zeros(3), Rb)).ravel()[3:]
+        want = 2.0 * quat_error_vec(quat_from_R(Rb), quat_from_R(Ra))
+        np.testing.assert_allclose(got, want, rtol=0, atol=1e-12)
     theta = 0.2
     Rz = np.array([[np.cos(theta), -np.sin(theta), 0], [np.sin(theta), np.cos(theta), 0], [0, 0, 1]])
-    err = np.asarray(e(q, np.zeros(3), T @ Rz)).ravel()[3:]
-    # 2 vec(quat) of a rotation θ about z_U: 2 sin(θ/2) (Shepperd's quaternion, an independent route)
-    assert 2 * quat_from_R(Rz)[3] == pytest.approx(2 * np.sin(theta / 2), rel=1e-15)
+    err = np.asarray(e(np.zeros(3), np.eye(3), np.zeros(3), Rz)).ravel()[3:]
     assert err == pytest.approx([0.0, 0.0, 2 * np.sin(theta / 2)], abs=1e-15)
-    assert abs(np.sin(theta) - err[2]) / err[2] > 1e6 * REL_TOL  # vee(skew) would give sin θ instead
+    assert abs(np.sin(theta) - err[2]) / err[2] > 1e6 * REL_TOL

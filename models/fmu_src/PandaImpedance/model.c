@@ -21,7 +21,9 @@
  *     x'_U  = [ṗ_U; ω_U] = J_U dq
  *     F_U   = Kc e_U - Kd x'_U                                   (eq. 6, Kc of eq. 7)
  *     τ_r   = J_U^T F_U + N (k_ns (q0 - q) - 2 sqrt(k_ns) dq) + C(q,dq) dq
- *     N     = I - J_U^T (J_U J_U^T)^-1 J_U                       (franka_ros' nullspace term)
+ *     N     = I - J_U^T (J_U J_U^T + ε I)^-1 J_U                 (franka_ros' nullspace term)
+ * (this law is generated from models/panda_symbolic.py, the one the analysis linearises; ε =
+ * PANDA_NULLSPACE_REGULARISATION keeps N defined at a singularity)
  * Kd, damping_mode 0: eq. (8), Kd = diag(2 sqrt(Kc)) (critical only for unit inertia);
  *     damping_mode 1: critical for the actual Cartesian inertia Λ = (J_U (M+A)^-1 J_U^T)^-1,
  *     D = Λ^(1/2) (2 ζ K_n^(1/2)) Λ^(1/2) with K_n = Λ^(-1/2) Kc Λ^(-1/2) (symmetric roots), so
@@ -268,64 +270,16 @@ static fmi2Status factor_inertia(ModelInstance *inst, double *Lm) {
     return fmi2OK;
 }
 
-/* Pose error e towards the reference and twist x' = J_U dq, both in U. */
-static void pose_error_and_twist(const ModelData *d, double *e, double *xd) {
-    double quat[4];
-    int i, j;
-    pm_quat_from_R(d->R_U, quat);
-    for (i = 0; i < 3; i++) {
-        double s = 0.0;
-        for (j = 0; j < 3; j++) s += d->R_U[j + 3 * i] * (d->p_ref[j] - d->p[j]);
-        e[i] = s;
-    }
-    pm_quat_error(quat, d->q_ref_unit, &e[3]);
-    for (i = 0; i < 6; i++) {
-        double s = 0.0;
-        for (j = 0; j < NJ; j++) s += d->J_U[i + 6 * j] * d->dq[j];
-        xd[i] = s;
-    }
-}
-
-/* eq. (6): F = Kc e - Kd x', Kd of eq. (8) or critical for Λ (damping_mode). */
-static void wrench_command(ModelData *d, const double *Lm, const double *e, const double *xd, double *F) {
-    double D[36];
-    int i, j;
+/* Kd of eq. (6) (6x6, column-major): eq. (8), diag(2 sqrt(Kc)) (damping_mode 0), or critical
+   for the Cartesian inertia Λ (damping_mode 1; Lm: factor_inertia at this state). */
+static void damping_matrix(ModelData *d, const double *Lm, double *Kd) {
+    int i;
     if (d->damping_mode == 1) {
-        critical_damping(d, Lm, D);
-        for (i = 0; i < 6; i++) {
-            double s = d->Kc[i] * e[i];
-            for (j = 0; j < 6; j++) s -= D[i + 6 * j] * xd[j];
-            F[i] = s;
-        }
-    } else {
-        for (i = 0; i < 6; i++) F[i] = d->Kc[i] * e[i] - 2.0 * sqrt(d->Kc[i]) * xd[i];
+        critical_damping(d, Lm, Kd);
+        return;
     }
-}
-
-/* The nullspace posture term N y added to tau_r, N = I - J^T (J J^T + ε I)^-1 J (ε from the
-   generated header: the symbolic law's, models/panda_symbolic.py); nothing at a singularity. */
-static void add_nullspace(const ModelData *d, double *tau_r) {
-    double JJt[36], y[NJ], Jy[6], ks = d->nullspace_stiffness;
-    int i, j, k;
-    for (j = 0; j < 6; j++)
-        for (i = 0; i < 6; i++) {
-            double s = 0.0;
-            for (k = 0; k < NJ; k++) s += d->J_U[i + 6 * k] * d->J_U[j + 6 * k];
-            JJt[i + 6 * j] = s + (i == j ? PANDA_NULLSPACE_REGULARISATION : 0.0);
-        }
-    for (i = 0; i < NJ; i++) y[i] = ks * (d->q0[i] - d->q[i]) - 2.0 * sqrt(ks) * d->dq[i];
-    if (!pm_cholesky(JJt, 6)) return;
-    for (i = 0; i < 6; i++) {
-        double s = 0.0;
-        for (k = 0; k < NJ; k++) s += d->J_U[i + 6 * k] * y[k];
-        Jy[i] = s;
-    }
-    pm_chol_solve(JJt, 6, Jy);
-    for (k = 0; k < NJ; k++) {
-        double s = y[k];
-        for (i = 0; i < 6; i++) s -= d->J_U[i + 6 * k] * Jy[i];
-        tau_r[k] += s;
-    }
+    memset(Kd, 0, 36 * sizeof *Kd);
+    for (i = 0; i < 6; i++) Kd[i + 6 * i] = 2.0 * sqrt(d->Kc[i]);
 }
 
 /* The torque-rate limit on τ_r (per controller update, i.e. per control_period), then the joint
@@ -350,19 +304,20 @@ static void apply_torque(ModelData *d, const double *tau_r) {
 }
 
 /* One controller update at the current state with the held references: d->tau, held until
-   the next update. Lm: factor_inertia at this state. The law before the limits is
-   models/panda_symbolic.py's impedance_torque (tests/test_fmu_control_law.py compares them). */
+   the next update. Lm: factor_inertia at this state. The law before the robot's limits is the
+   generated panda_impedance (models/panda_symbolic.py's impedance_law_function: eq. 6 with
+   the pose error towards q_ref, Kd, the nullspace posture term and the Coriolis compensation),
+   the expression the analysis linearises. */
 static void control(ModelData *d, const double *Lm) {
-    double e[6], xd[6], F[6], tau_r[NJ];
-    int i, j;
-    pose_error_and_twist(d, e, xd);
-    wrench_command(d, Lm, e, xd, F);
-    for (j = 0; j < NJ; j++) {
-        double s = d->Cdq[j]; /* τ_c: Coriolis and centrifugal compensation */
-        for (i = 0; i < 6; i++) s += d->J_U[i + 6 * j] * F[i];
-        tau_r[j] = s;
-    }
-    if (d->nullspace_stiffness > 0.0) add_nullspace(d, tau_r);
+    double Kd[36], tau_r[NJ], k_ns = d->nullspace_stiffness;
+    double w[panda_impedance_SZ_W + 1];
+    long long iw[panda_impedance_SZ_IW + 1];
+    const double *arg[12] = {d->J_U, d->p, d->R_U, d->q, d->dq, d->Cdq, d->p_ref, d->q_ref_unit, d->Kc, Kd, d->q0,
+                             &k_ns};
+    double *res[1] = {tau_r};
+    int j;
+    damping_matrix(d, Lm, Kd);
+    panda_impedance(arg, res, iw, w, 0);
     apply_torque(d, tau_r);
     /* the torque sensors' noise of this tick (1 kHz samples) */
     for (j = 0; j < NJ; j++)
