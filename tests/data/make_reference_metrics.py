@@ -5,8 +5,8 @@ at its full built-in duration (FMI 2.0, Gauss-Seidel, h = 1 ms; plus flat-press 
 with Jacobi, so the other master paths are covered) and writes one JSON file per run into
 ``tests/data/reference_metrics/``: the run's metrics.json less the wall-clock keys, and for every
 recorded signal of results.npz its first, last, minimum, maximum and mean value and the sample
-count. tests/test_reference_metrics.py runs the same and compares, bit for bit (exact float
-equality; JSON round-trips a float64 exactly).
+count. tests/test_reference_metrics.py runs the same and compares (its docstring says with
+which tolerance and why; JSON round-trips a float64 exactly, so 0 is a bit-for-bit comparison).
 
 The references were made on the base of the `structure` branch (issue 26) before its refactor.
 Regenerate them (this script) only after a deliberate change of behaviour, and say so in the
