@@ -620,11 +620,11 @@ class Master:
         n_steps = int(round((stop - self.t0) / h)) - base
         if n_steps < 1:
             raise UserError(f"stop time {stop} s must be at least one step ({h} s) after the current time {t_start} s")
+        stages = _schedule(self._plan, self.algorithm)
+        advance = self._stepper(stages)
         rec = _Recording(self, n_steps, t_start)
         if self.opt.progress:
             rec.start_progress(stop)
-        stages = _schedule(self._plan, self.algorithm)
-        advance = self._stepper(stages)
         try:
             rec.sample(0, t_start)
         except _Fail as fail:
