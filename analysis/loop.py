@@ -1,16 +1,16 @@
 """Linear models of the impedance loop of eq. (6) at a scan pose, from a CasADi model of the Panda.
 
-What is symbolic and why. The pip wheel of Pinocchio has no CasADi bindings, so the forward
-kinematics of the probe frame U is rebuilt here as a CasADi expression from Pinocchio's numeric
-model data (joint placements; every Panda joint is a revolute about its local z), and the
-geometric Jacobian in U follows from it. The control law (eq. 6 with eqs. 7-8 and a nullspace
-posture term), the tissue contact along the surface normal and the pose error are symbolic in
-q and q̇; ``casadi.jacobian`` linearises them. The joint-space inertia M enters numerically
-(Pinocchio's CRBA at the pose): in M(q) q̈ its derivative multiplies q̈, which is zero at an
-equilibrium, so a numeric M is exact to first order; gravity and Coriolis terms are cancelled
-by τ_c of eq. (6) (Coriolis is quadratic in q̇ anyway). What the symbolic route adds over
-"Λ with springs" is the geometric stiffness of the preload: in contact the pose error is not
-zero, and dJᵀ/dq · Kc e couples rotations into the translational axes.
+What is symbolic and why. The Panda's kinematics, dynamics and impedance law are those of
+``models.panda_symbolic``, the one CasADi model whose generated C the FMUs compile in, control
+law included (PandaImpedance's controller is the generated ``panda_impedance``): the analysis
+cannot drift from the FMU. The control law (eq. 6 with eqs. 7-8 and a nullspace posture term),
+the tissue contact along the surface normal and the pose error are symbolic in q and q̇;
+``casadi.jacobian`` linearises them. The joint-space inertia M (the shared CRBA plus the
+rotor inertia) enters at the linearisation point: in M(q) q̈ its derivative multiplies q̈,
+which is zero at an equilibrium, so a constant M is exact to first order; gravity and Coriolis
+terms are cancelled by τ_c of eq. (6) (Coriolis is quadratic in q̇ anyway). What the symbolic
+route adds over "Λ with springs" is the geometric stiffness of the preload: in contact the pose
+error is not zero, and dJᵀ/dq · Kc e couples rotations into the translational axes.
 
 The plant is M0 δq̈ = τ + τ_contact(q, q̇, s) - D_f δq̇; the controller τ = τ_ctrl(q, q̇) is sampled
 at 1 kHz, held (ZOH) and applied one cycle late (``robot.torque_delay_ticks`` = 1, as the
@@ -31,6 +31,7 @@ import control
 import numpy as np
 import scipy.linalg
 
+from models.panda_symbolic import impedance_torque, panda_expressions, pose_error
 from robust_core.errors import UserError
 from robust_core.params import SimParams, ToolParams, gaz_friction_slope_Nm_s_per_rad
 from robust_core.robot.panda import load_panda
@@ -100,77 +101,44 @@ class SymbolicPanda:
     d_contact: ca.Function
     """Jacobians of tau_contact w.r.t. q, dq, s, sdot (same inputs)."""
     d_cforce: ca.Function
+    mass: ca.Function
+    """q -> M (7x7, kg m^2) without the rotor inertia (the FMU's generated CRBA)."""
 
 
-def _rz(qi):
-    c, s = ca.cos(qi), ca.sin(qi)
-    return ca.vertcat(ca.horzcat(c, -s, 0), ca.horzcat(s, c, 0), ca.horzcat(0, 0, 1))
-
-
-def _vee_skew(S):
-    return ca.vertcat(S[2, 1] - S[1, 2], S[0, 2] - S[2, 0], S[1, 0] - S[0, 1]) / 2.0
+def _contact_torque(x, J, q, dq):
+    """The tissue's push along the inward normal n (the analysis's model of PhantomContact's
+    Kelvin-Voigt contact, linear in the penetration): inputs, τ (7) and the normal force (N)."""
+    p_s, n = ca.SX.sym("p_s", 3), ca.SX.sym("n", 3)
+    k, c, s, sdot = ca.SX.sym("k"), ca.SX.sym("c"), ca.SX.sym("s"), ca.SX.sym("sdot")
+    v_B = x.R_B_U @ (J[:3, :] @ dq)
+    # n is the inward normal (z_U on the skin); the surface moved out by s deepens the penetration
+    pen = ca.dot(n, x.p_B_U - p_s) + s
+    Fn = k * pen + c * (ca.dot(n, v_B) + sdot)
+    tau_c = J.T @ ca.vertcat(x.R_B_U.T @ (-Fn * n), ca.SX.zeros(3))
+    return [q, dq, p_s, n, k, c, s, sdot], tau_c, Fn
 
 
 @functools.lru_cache(maxsize=4)
 def symbolic_panda(tool: ToolParams = ToolParams()) -> SymbolicPanda:
-    panda = load_panda(tool)
-    model = panda.model
-    q = ca.SX.sym("q", 7)
-    dq = ca.SX.sym("dq", 7)
-    R, p = ca.SX.eye(3), ca.SX.zeros(3)
-    axes, origins = [], []
-    for i in range(1, 8):
-        if model.joints[i].shortname() != "JointModelRZ":
-            raise RuntimeError(f"joint {i} is {model.joints[i].shortname()}, expected a revolute about z")
-        pl = model.jointPlacements[i]
-        p = p + R @ ca.DM(pl.translation)
-        R = R @ ca.DM(pl.rotation) @ _rz(q[i - 1])
-        axes.append(R[:, 2])
-        origins.append(p)
-    fr = model.frames[panda.probe_id].placement
-    p_U = p + R @ ca.DM(fr.translation)
-    R_U = R @ ca.DM(fr.rotation)
-    cols = []
-    for a, o in zip(axes, origins):
-        cols.append(ca.vertcat(R_U.T @ ca.cross(a, p_U - o), R_U.T @ a))
-    J = ca.horzcat(*cols)
-    T = ca.vertcat(ca.horzcat(R_U, p_U), ca.DM([[0, 0, 0, 1]]))
-
+    """The loop's torques on the one symbolic Panda of ``models.panda_symbolic`` (the
+    expressions the FMUs' generated C comes from) and its impedance law (PandaImpedance's
+    controller); the Coriolis compensation is left out (it cancels the plant's C q̇ exactly)."""
+    x = panda_expressions(tool)
+    q, dq, J = x.q, x.dq, x.J_U
+    T = ca.vertcat(ca.horzcat(x.R_B_U, x.p_B_U), ca.DM([[0, 0, 0, 1]]))
     p_ref = ca.SX.sym("p_ref", 3)
     R_ref = ca.reshape(ca.SX.sym("R_ref", 9), 3, 3)
-    Kc = ca.SX.sym("Kc", 6)
-    Kd = ca.reshape(ca.SX.sym("Kd", 36), 6, 6)
-    q_ns = ca.SX.sym("q_ns", 7)
-    k_ns = ca.SX.sym("k_ns")
-    # pose error towards the reference, in U; the rotation part is first-order equal to
-    # 2 vec(q^-1 ⊗ q_ref) of frames.quat_error_vec
-    e = ca.vertcat(R_U.T @ (p_ref - p_U), _vee_skew(R_U.T @ R_ref))
-    f = ca.diag(Kc) @ e - Kd @ (J @ dq)
-    # franka_ros-style nullspace posture term through the pseudo-inverse of Jᵀ
-    Jt_pinv = ca.solve(J @ J.T, J)
-    N = ca.SX.eye(7) - J.T @ Jt_pinv
-    tau_ns = N @ (k_ns * (q_ns - q) - 2.0 * ca.sqrt(k_ns) * dq)
-    tau = J.T @ f + tau_ns
-
-    p_s = ca.SX.sym("p_s", 3)
-    n = ca.SX.sym("n", 3)
-    k = ca.SX.sym("k")
-    c = ca.SX.sym("c")
-    s = ca.SX.sym("s")
-    sdot = ca.SX.sym("sdot")
-    v_B = R_U @ (J[:3, :] @ dq)
-    # n is the inward normal (z_U on the skin); the surface moved out by s deepens the penetration
-    pen = ca.dot(n, p_U - p_s) + s
-    pen_dot = ca.dot(n, v_B) + sdot
-    Fn = k * pen + c * pen_dot
-    w_U = ca.vertcat(R_U.T @ (-Fn * n), ca.SX.zeros(3))
-    tau_c = J.T @ w_U
-
+    Kc, Kd = ca.SX.sym("Kc", 6), ca.reshape(ca.SX.sym("Kd", 36), 6, 6)
+    q_ns, k_ns = ca.SX.sym("q_ns", 7), ca.SX.sym("k_ns")
+    e = pose_error(x.p_B_U, x.R_B_U, p_ref, R_ref)
+    tau, f = impedance_torque(J, e, q, dq, Kc, Kd, q_ns, k_ns, ca.SX.zeros(7))
+    cont_in, tau_c, Fn = _contact_torque(x, J, q, dq)
+    s, sdot = cont_in[6], cont_in[7]
     ctrl_in = [q, dq, p_ref, ca.reshape(R_ref, 9, 1), Kc, ca.reshape(Kd, 36, 1), q_ns, k_ns]
     force_in = ctrl_in[:6]
-    cont_in = [q, dq, p_s, n, k, c, s, sdot]
     return SymbolicPanda(
         fk=ca.Function("fk", [q], [T]),
+        mass=ca.Function("M", [q], [x.M]),
         jac=ca.Function("jacobian_probe", [q], [J]),
         tau_ctrl=ca.Function("tau_ctrl", ctrl_in, [tau]),
         force_ctrl=ca.Function("force_ctrl", force_in, [f]),
@@ -178,10 +146,8 @@ def symbolic_panda(tool: ToolParams = ToolParams()) -> SymbolicPanda:
         contact_force=ca.Function("contact_force", cont_in, [Fn]),
         d_ctrl=ca.Function("d_ctrl", ctrl_in, [ca.jacobian(tau, q), ca.jacobian(tau, dq)]),
         d_force=ca.Function("d_force", force_in, [ca.jacobian(f, q), ca.jacobian(f, dq)]),
-        d_contact=ca.Function("d_contact", cont_in, [ca.jacobian(tau_c, q), ca.jacobian(tau_c, dq),
-                                                     ca.jacobian(tau_c, s), ca.jacobian(tau_c, sdot)]),
-        d_cforce=ca.Function("d_cforce", cont_in, [ca.jacobian(Fn, q), ca.jacobian(Fn, dq),
-                                                   ca.jacobian(Fn, s), ca.jacobian(Fn, sdot)]),
+        d_contact=ca.Function("d_contact", cont_in, [ca.jacobian(tau_c, v) for v in (q, dq, s, sdot)]),
+        d_cforce=ca.Function("d_cforce", cont_in, [ca.jacobian(Fn, v) for v in (q, dq, s, sdot)]),
     )
 
 
@@ -276,30 +242,15 @@ def build_loop(q_surface: np.ndarray, *, Kc, Kd=None, contact: bool = True, k_t:
         check_contact(k_t, c_t, dz, e_reg)
     if tau_lowpass_hz is not None and not (np.isfinite(tau_lowpass_hz) and tau_lowpass_hz > 0):
         raise UserError(f"torque low-pass cut-off must be > 0 Hz, got {tau_lowpass_hz!r}")
-    dt = params.impedance.control_period_s
-    arm = params.impedance.joint_armature_kg_m2 if rotor_inertia_kg_m2 is None else rotor_inertia_kg_m2
-    arm = np.broadcast_to(np.asarray(arm, dtype=float), (7,)).copy()
-    if not np.all(np.isfinite(arm)) or np.any(arm < 0):
-        raise UserError(f"rotor inertia must be >= 0 kg m^2, got {arm.tolist()}")
+    arm = _rotor_inertia(params, rotor_inertia_kg_m2)
+    Kd = _check_kd(kd_eq8(Kc) if Kd is None else Kd)
     panda = load_panda(params.tool, arm)
     sym = symbolic_panda(params.tool)
     q_surface = np.asarray(q_surface, dtype=float)
-    J0 = panda.jacobian_probe_local(q_surface)
-    sv = np.linalg.svd(J0, compute_uv=False)
-    if sv[-1] / sv[0] < 1e-3:
-        raise UserError(f"pose q={np.round(q_surface, 3).tolist()} is singular (Jacobian condition "
-                        f"number {sv[0] / sv[-1]:.3g}); the Cartesian loop is undefined there")
+    _check_not_singular(panda.jacobian_probe_local(q_surface), q_surface)
     T0 = panda.fk(q_surface, "probe")
     R0, p0 = T0[:3, :3], T0[:3, 3]
     n = R0[:, 2]
-    Lambda0 = panda.cartesian_inertia_probe(q_surface)  # info only; Kd designs use lm.Lambda
-    if Kd is None:
-        Kd = kd_eq8(Kc)
-    Kd = np.asarray(Kd, dtype=float)
-    if Kd.shape == (6,):
-        Kd = np.diag(Kd)
-    if Kd.shape != (6, 6) or not np.all(np.isfinite(Kd)):
-        raise UserError(f"Kd must be 6 values or a 6x6 matrix, got shape {Kd.shape}")
     k_ns = params.impedance.nullspace_stiffness_Nm_per_rad
     p_ref = p0 + dz * n if contact else p0
     q_ns = q_surface if q_posture is None else np.asarray(q_posture, dtype=float).reshape(7)
@@ -307,48 +258,80 @@ def build_loop(q_surface: np.ndarray, *, Kc, Kd=None, contact: bool = True, k_t:
     kk, cc = (k_t, c_t) if contact else (0.0, 0.0)
     p_s = p0 - e_reg * np.array([0.0, 0.0, 1.0])
     cont = [None, np.zeros(7), p_s, n, kk, cc, 0.0, 0.0]
+    q = _equilibrium(sym, q_surface.copy(), ctrl, cont) if contact else q_surface.copy()
+    ctrl[0] = cont[0] = q
+    D_f = gaz_friction_slope_Nm_s_per_rad(params.robot.friction_scale)
+    mats = _linearise(sym, ctrl, cont, arm, D_f)
+    if tau_lowpass_hz is not None:
+        mats = _with_lowpass(mats, tau_lowpass_hz)
+    F_eq = float(np.asarray(sym.contact_force(*cont)).item()) if contact else 0.0
+    return LoopModel(q_eq=q, q_surface=q_surface, Kc=Kc, Kd=Kd, k_t=kk, c_t=cc, contact=contact,
+                     dt=params.impedance.control_period_s, tau_lowpass_hz=tau_lowpass_hz,
+                     delay_ticks=int(params.robot.torque_delay_ticks), D_friction=D_f, **mats,
+                     F_eq_N=F_eq, penetration_eq_m=F_eq / kk if contact else 0.0,
+                     info={"Lambda_surface": panda.cartesian_inertia_probe(q_surface), "delta_z_m": dz,
+                           "e_reg_m": e_reg})  # Lambda_surface: info only; Kd designs use lm.Lambda
 
-    q = q_surface.copy()
-    if contact:
-        q = _equilibrium(sym, q, ctrl, cont)
-    ctrl[0] = q
-    cont[0] = q
-    M = panda.mass_matrix(q)  # rotor inertia included, as the FMU's plant has it
-    J = panda.jacobian_probe_local(q)
-    Lambda = np.linalg.inv(J @ np.linalg.solve(M, J.T))
+
+def _rotor_inertia(params: SimParams, rotor_inertia_kg_m2) -> np.ndarray:
+    """(7,) reflected rotor inertia (kg m^2): the what-if value (scalar or 7) or the parameter's."""
+    arm = params.impedance.joint_armature_kg_m2 if rotor_inertia_kg_m2 is None else rotor_inertia_kg_m2
+    arm = np.broadcast_to(np.asarray(arm, dtype=float), (7,)).copy()
+    if not np.all(np.isfinite(arm)) or np.any(arm < 0):
+        raise UserError(f"rotor inertia must be >= 0 kg m^2, got {arm.tolist()}")
+    return arm
+
+
+def _check_kd(Kd) -> np.ndarray:
+    """Kd as a 6x6 matrix from 6 values (a diagonal) or a 6x6 (N s/m, Nm s/rad)."""
+    Kd = np.asarray(Kd, dtype=float)
+    if Kd.shape == (6,):
+        Kd = np.diag(Kd)
+    if Kd.shape != (6, 6) or not np.all(np.isfinite(Kd)):
+        raise UserError(f"Kd must be 6 values or a 6x6 matrix, got shape {Kd.shape}")
+    return Kd
+
+
+def _check_not_singular(J0: np.ndarray, q: np.ndarray) -> None:
+    sv = np.linalg.svd(J0, compute_uv=False)
+    if sv[-1] / sv[0] < 1e-3:
+        raise UserError(f"pose q={np.round(q, 3).tolist()} is singular (Jacobian condition "
+                        f"number {sv[0] / sv[-1]:.3g}); the Cartesian loop is undefined there")
+
+
+def _linearise(sym: SymbolicPanda, ctrl: list, cont: list, arm: np.ndarray, D_f: np.ndarray) -> dict:
+    """The LoopModel's matrices at the state ``ctrl[0]`` (see LoopModel): plant, controller,
+    wrench and pose outputs, the contact force's output and feedthroughs, M, J and Λ."""
+    q = ctrl[0]
+    M = np.asarray(sym.mass(q)) + np.diag(arm)  # rotor inertia included, as the FMU's plant has it
+    J = np.asarray(sym.jac(q))
     Minv = np.linalg.inv(M)
     dtq, dtdq = (np.asarray(a) for a in sym.d_ctrl(*ctrl))
     dfq, dfdq = (np.asarray(a) for a in sym.d_force(*ctrl[:6]))
     dcq, dcdq, dcs, dcsd = (np.asarray(a) for a in sym.d_contact(*cont))
     dFq, dFdq, dFs, dFsd = (np.asarray(a) for a in sym.d_cforce(*cont))
     Z, I = np.zeros((7, 7)), np.eye(7)
-    D_f = gaz_friction_slope_Nm_s_per_rad(params.robot.friction_scale)
-    Ap = np.block([[Z, I], [Minv @ dcq, Minv @ (dcdq - np.diag(D_f))]])
-    Bp = np.vstack([Z, Minv])
-    Bs = np.vstack([np.zeros((7, 1)), Minv @ dcs.reshape(7, 1)])
-    Bsd = np.vstack([np.zeros((7, 1)), Minv @ dcsd.reshape(7, 1)])
-    K = -np.hstack([dtq, dtdq])
-    G_force = -np.hstack([dfq, dfdq])
-    C_pose = np.hstack([J, np.zeros((6, 7))])
-    C_force = np.hstack([dFq.reshape(1, 7), dFdq.reshape(1, 7)])
-    if tau_lowpass_hz is not None:
-        wc = 2 * np.pi * tau_lowpass_hz
-        # τ_applied is a state: ẋ_τ = wc (τ_cmd - x_τ)
-        Ap = np.block([[Ap, Bp], [np.zeros((7, 14)), -wc * I]])
-        Bp = np.vstack([np.zeros((14, 7)), wc * I])
-        Bs = np.vstack([Bs, np.zeros((7, 1))])
-        Bsd = np.vstack([Bsd, np.zeros((7, 1))])
-        K = np.hstack([K, Z])
-        G_force = np.hstack([G_force, np.zeros((6, 7))])
-        C_pose = np.hstack([C_pose, np.zeros((6, 7))])
-        C_force = np.hstack([C_force, np.zeros((1, 7))])
-    F_eq = float(np.asarray(sym.contact_force(*cont)).item()) if contact else 0.0
-    return LoopModel(q_eq=q, q_surface=q_surface, M=M, J=J, Lambda=Lambda, Kc=Kc, Kd=Kd, k_t=kk, c_t=cc,
-                     contact=contact, dt=dt, tau_lowpass_hz=tau_lowpass_hz,
-                     delay_ticks=int(params.robot.torque_delay_ticks), D_friction=D_f, Ap=Ap, Bp=Bp, Bs=Bs, Bsd=Bsd,
-                     K=K, G_force=G_force, C_pose=C_pose, C_force=C_force, D_s=float(dFs.item()), D_sd=float(dFsd.item()),
-                     F_eq_N=F_eq, penetration_eq_m=F_eq / kk if contact else 0.0,
-                     info={"Lambda_surface": Lambda0, "delta_z_m": dz, "e_reg_m": e_reg})
+    return {"M": M, "J": J, "Lambda": np.linalg.inv(J @ np.linalg.solve(M, J.T)),
+            "Ap": np.block([[Z, I], [Minv @ dcq, Minv @ (dcdq - np.diag(D_f))]]),
+            "Bp": np.vstack([Z, Minv]),
+            "Bs": np.vstack([np.zeros((7, 1)), Minv @ dcs.reshape(7, 1)]),
+            "Bsd": np.vstack([np.zeros((7, 1)), Minv @ dcsd.reshape(7, 1)]),
+            "K": -np.hstack([dtq, dtdq]), "G_force": -np.hstack([dfq, dfdq]),
+            "C_pose": np.hstack([J, np.zeros((6, 7))]),
+            "C_force": np.hstack([dFq.reshape(1, 7), dFdq.reshape(1, 7)]),
+            "D_s": float(dFs.item()), "D_sd": float(dFsd.item())}
+
+
+def _with_lowpass(m: dict, tau_lowpass_hz: float) -> dict:
+    """The matrices with the robot's torque through a first-order low-pass: τ_applied becomes
+    7 more states, ẋ_τ = wc (τ_cmd - x_τ)."""
+    wc, Z, I = 2 * np.pi * tau_lowpass_hz, np.zeros((7, 7)), np.eye(7)
+    return {**m, "Ap": np.block([[m["Ap"], m["Bp"]], [np.zeros((7, 14)), -wc * I]]),
+            "Bp": np.vstack([np.zeros((14, 7)), wc * I]),
+            "Bs": np.vstack([m["Bs"], np.zeros((7, 1))]), "Bsd": np.vstack([m["Bsd"], np.zeros((7, 1))]),
+            "K": np.hstack([m["K"], Z]), "G_force": np.hstack([m["G_force"], np.zeros((6, 7))]),
+            "C_pose": np.hstack([m["C_pose"], np.zeros((6, 7))]),
+            "C_force": np.hstack([m["C_force"], np.zeros((1, 7))])}
 
 
 def _equilibrium(sym: SymbolicPanda, q0: np.ndarray, ctrl: list, cont: list) -> np.ndarray:

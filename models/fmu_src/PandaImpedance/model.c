@@ -21,7 +21,9 @@
  *     x'_U  = [ṗ_U; ω_U] = J_U dq
  *     F_U   = Kc e_U - Kd x'_U                                   (eq. 6, Kc of eq. 7)
  *     τ_r   = J_U^T F_U + N (k_ns (q0 - q) - 2 sqrt(k_ns) dq) + C(q,dq) dq
- *     N     = I - J_U^T (J_U J_U^T)^-1 J_U                       (franka_ros' nullspace term)
+ *     N     = I - J_U^T (J_U J_U^T + ε I)^-1 J_U                 (franka_ros' nullspace term)
+ * (this law is generated from models/panda_symbolic.py, the one the analysis linearises; ε =
+ * PANDA_NULLSPACE_REGULARISATION keeps N defined at a singularity)
  * Kd, damping_mode 0: eq. (8), Kd = diag(2 sqrt(Kc)) (critical only for unit inertia);
  *     damping_mode 1: critical for the actual Cartesian inertia Λ = (J_U (M+A)^-1 J_U^T)^-1,
  *     D = Λ^(1/2) (2 ζ K_n^(1/2)) Λ^(1/2) with K_n = Λ^(-1/2) Kc Λ^(-1/2) (symmetric roots), so
@@ -180,16 +182,12 @@ static void update_T_B_F(ModelData *d) {
 
 /* ---- controller ----------------------------------------------------------------------- */
 
-/* Kd (6x6, column-major) critical for Λ: D = Λ^(1/2) (2ζ K_n^(1/2)) Λ^(1/2), computed without
-   matrix square roots of Λ. With Λ^-1 = C C^T (Cholesky) and S = C^T Kc C = W Ω² W^T,
-   Φ = C W are the modes (Φ^T Λ Φ = I, Φ^T Kc Φ = Ω²) and the same D is
-   Λ Φ (2ζΩ) Φ^T Λ = C^-T W (2ζΩ) W^T C^-1. The eigenvectors W change little from one tick to
-   the next, so the Jacobi sweeps start from the previous ones (d->W_modes). Lm = Cholesky
-   factor of M + A. */
-static void critical_damping(ModelData *d, const double *Lm, double *D) {
-    double X[NJ * 6], C[36], S[36], T[36], V[36], lam[6], f[6], G[36];
+/* C = lower Cholesky factor of Λ^-1 = J_U (M+A)^-1 J_U^T (upper triangle zeroed), with X =
+   Lm^-1 J_U^T, Λ^-1 = X^T X; regularised by 1e-9 on the diagonal at a singularity, where Λ^-1
+   loses rank. false if even that is not positive definite. */
+static bool lambda_inverse_factor(const ModelData *d, const double *Lm, double *C) {
+    double X[NJ * 6];
     int i, j, k;
-    /* X = Lm^-1 J_U^T, Λ^-1 = X^T X */
     for (j = 0; j < 6; j++) {
         for (k = 0; k < NJ; k++) X[k + NJ * j] = d->J_U[j + 6 * k];
         pm_forward(Lm, NJ, &X[NJ * j]);
@@ -200,21 +198,51 @@ static void critical_damping(ModelData *d, const double *Lm, double *D) {
             for (k = 0; k < NJ; k++) s += X[k + NJ * i] * X[k + NJ * j];
             C[i + 6 * j] = s;
         }
-    if (!pm_cholesky(C, 6)) { /* at a singularity Λ^-1 loses rank: regularise */
+    if (!pm_cholesky(C, 6)) {
         for (j = 0; j < 6; j++)
             for (i = j; i < 6; i++) {
                 double s = 0.0;
                 for (k = 0; k < NJ; k++) s += X[k + NJ * i] * X[k + NJ * j];
                 C[i + 6 * j] = s + (i == j ? 1e-9 : 0.0);
             }
-        if (!pm_cholesky(C, 6)) {
-            for (i = 0; i < 36; i++) D[i] = 0.0;
-            for (i = 0; i < 6; i++) D[i + 6 * i] = 2.0 * sqrt(d->Kc[i]);
-            return;
-        }
+        if (!pm_cholesky(C, 6)) return false;
     }
     for (i = 0; i < 6; i++) /* lower triangle only was written */
         for (j = i + 1; j < 6; j++) C[i + 6 * j] = 0.0;
+    return true;
+}
+
+/* Keep the modes' basis G (6x6, columns) orthonormal against rounding over many ticks
+   (modified Gram-Schmidt). */
+static void orthonormalise(double *G) {
+    int i, j, k;
+    for (j = 0; j < 6; j++) {
+        double n = 0.0;
+        for (k = 0; k < j; k++) {
+            double dot = 0.0;
+            for (i = 0; i < 6; i++) dot += G[i + 6 * k] * G[i + 6 * j];
+            for (i = 0; i < 6; i++) G[i + 6 * j] -= dot * G[i + 6 * k];
+        }
+        for (i = 0; i < 6; i++) n += G[i + 6 * j] * G[i + 6 * j];
+        n = sqrt(n);
+        for (i = 0; i < 6; i++) G[i + 6 * j] /= n;
+    }
+}
+
+/* Kd (6x6, column-major) critical for Λ: D = Λ^(1/2) (2ζ K_n^(1/2)) Λ^(1/2), computed without
+   matrix square roots of Λ. With Λ^-1 = C C^T (Cholesky) and S = C^T Kc C = W Ω² W^T,
+   Φ = C W are the modes (Φ^T Λ Φ = I, Φ^T Kc Φ = Ω²) and the same D is
+   Λ Φ (2ζΩ) Φ^T Λ = C^-T W (2ζΩ) W^T C^-1. The eigenvectors W change little from one tick to
+   the next, so the Jacobi sweeps start from the previous ones (d->W_modes). Lm = Cholesky
+   factor of M + A. */
+static void critical_damping(ModelData *d, const double *Lm, double *D) {
+    double C[36], S[36], T[36], V[36], lam[6], f[6], G[36];
+    int i, j, k;
+    if (!lambda_inverse_factor(d, Lm, C)) {
+        for (i = 0; i < 36; i++) D[i] = 0.0;
+        for (i = 0; i < 6; i++) D[i + 6 * i] = 2.0 * sqrt(d->Kc[i]);
+        return;
+    }
     /* S = C^T Kc C, then T = W0^T S W0 in the previous modal basis */
     for (j = 0; j < 6; j++)
         for (i = 0; i < 6; i++) {
@@ -231,18 +259,7 @@ static void critical_damping(ModelData *d, const double *Lm, double *D) {
         }
     pm_sym_eig(T, 6, lam, V);
     pm_matmul(d->W_modes, V, 6, 6, 6, G);
-    /* keep W orthonormal against rounding over many ticks (modified Gram-Schmidt) */
-    for (j = 0; j < 6; j++) {
-        double n = 0.0;
-        for (k = 0; k < j; k++) {
-            double dot = 0.0;
-            for (i = 0; i < 6; i++) dot += G[i + 6 * k] * G[i + 6 * j];
-            for (i = 0; i < 6; i++) G[i + 6 * j] -= dot * G[i + 6 * k];
-        }
-        for (i = 0; i < 6; i++) n += G[i + 6 * j] * G[i + 6 * j];
-        n = sqrt(n);
-        for (i = 0; i < 6; i++) G[i + 6 * j] /= n;
-    }
+    orthonormalise(G);
     memcpy(d->W_modes, G, sizeof G);
     /* G = C^-T W (solve C^T g = w per column), D = G diag(2ζ ω) G^T */
     for (j = 0; j < 6; j++) pm_backward(C, 6, &G[6 * j]);
@@ -269,76 +286,25 @@ static fmi2Status factor_inertia(ModelInstance *inst, double *Lm) {
     return fmi2OK;
 }
 
-/* One controller update at the current state with the held references: d->tau, held until
-   the next update. Lm: factor_inertia at this state. */
-static void control(ModelData *d, const double *Lm) {
-    double quat[4], e[6], xd[6], F[6], tau_r[NJ], D[36];
-    double JJt[36], y[NJ], ns[NJ], ks, dmax, dg[NJ];
-    int i, j, k;
-
-    /* pose error and twist in U */
-    pm_quat_from_R(d->R_U, quat);
-    for (i = 0; i < 3; i++) {
-        double s = 0.0;
-        for (j = 0; j < 3; j++) s += d->R_U[j + 3 * i] * (d->p_ref[j] - d->p[j]);
-        e[i] = s;
-    }
-    pm_quat_error(quat, d->q_ref_unit, &e[3]);
-    for (i = 0; i < 6; i++) {
-        double s = 0.0;
-        for (j = 0; j < NJ; j++) s += d->J_U[i + 6 * j] * d->dq[j];
-        xd[i] = s;
-    }
-
-    /* eq. (6): F = Kc e - Kd x' */
+/* Kd of eq. (6) (6x6, column-major): eq. (8), diag(2 sqrt(Kc)) (damping_mode 0), or critical
+   for the Cartesian inertia Λ (damping_mode 1; Lm: factor_inertia at this state). */
+static void damping_matrix(ModelData *d, const double *Lm, double *Kd) {
+    int i;
     if (d->damping_mode == 1) {
-        critical_damping(d, Lm, D);
-        for (i = 0; i < 6; i++) {
-            double s = d->Kc[i] * e[i];
-            for (j = 0; j < 6; j++) s -= D[i + 6 * j] * xd[j];
-            F[i] = s;
-        }
-    } else {
-        for (i = 0; i < 6; i++) F[i] = d->Kc[i] * e[i] - 2.0 * sqrt(d->Kc[i]) * xd[i];
+        critical_damping(d, Lm, Kd);
+        return;
     }
-    for (j = 0; j < NJ; j++) {
-        double s = d->Cdq[j]; /* τ_c: Coriolis and centrifugal compensation */
-        for (i = 0; i < 6; i++) s += d->J_U[i + 6 * j] * F[i];
-        tau_r[j] = s;
-    }
+    memset(Kd, 0, 36 * sizeof *Kd);
+    for (i = 0; i < 6; i++) Kd[i + 6 * i] = 2.0 * sqrt(d->Kc[i]);
+}
 
-    /* nullspace posture term: N y, N = I - J^T (J J^T)^-1 J */
-    if (d->nullspace_stiffness > 0.0) {
-        ks = d->nullspace_stiffness;
-        for (j = 0; j < 6; j++)
-            for (i = 0; i < 6; i++) {
-                double s = 0.0;
-                for (k = 0; k < NJ; k++) s += d->J_U[i + 6 * k] * d->J_U[j + 6 * k];
-                JJt[i + 6 * j] = s + (i == j ? 1e-9 : 0.0);
-            }
-        for (i = 0; i < NJ; i++) y[i] = ks * (d->q0[i] - d->q[i]) - 2.0 * sqrt(ks) * d->dq[i];
-        if (pm_cholesky(JJt, 6)) {
-            double Jy[6];
-            for (i = 0; i < 6; i++) {
-                double s = 0.0;
-                for (k = 0; k < NJ; k++) s += d->J_U[i + 6 * k] * y[k];
-                Jy[i] = s;
-            }
-            pm_chol_solve(JJt, 6, Jy);
-            for (k = 0; k < NJ; k++) {
-                double s = y[k];
-                for (i = 0; i < 6; i++) s -= d->J_U[i + 6 * k] * Jy[i];
-                ns[k] = s;
-            }
-            for (k = 0; k < NJ; k++) tau_r[k] += ns[k];
-        }
-    }
-
-    /* torque-rate limit on τ_r (per controller update, i.e. per control_period), then the
-       joint torque limits on τ_r + ĝ (the robot's gravity compensation with its tool model);
-       with torque_delay the command of the last tick is applied now and this one is held */
+/* The torque-rate limit on τ_r (per controller update, i.e. per control_period), then the joint
+   torque limits on τ_r + ĝ (the robot's gravity compensation with its tool model); with
+   torque_delay the command of the last tick is applied now and this one is held. */
+static void apply_torque(ModelData *d, const double *tau_r) {
+    double dg[NJ], dmax = d->tau_rate_max * d->control_period;
+    int j;
     tool_gravity_error(d, dg);
-    dmax = d->tau_rate_max * d->control_period;
     for (j = 0; j < NJ; j++) {
         double ghat = d->g[j] + dg[j];
         double t = d->tau_r_prev[j] + pm_clamp(tau_r[j] - d->tau_r_prev[j], -dmax, dmax);
@@ -351,6 +317,24 @@ static void control(ModelData *d, const double *Lm) {
             d->tau[j] = total;
         }
     }
+}
+
+/* One controller update at the current state with the held references: d->tau, held until
+   the next update. Lm: factor_inertia at this state. The law before the robot's limits is the
+   generated panda_impedance (models/panda_symbolic.py's impedance_law_function: eq. 6 with
+   the pose error towards q_ref, Kd, the nullspace posture term and the Coriolis compensation),
+   the expression the analysis linearises. */
+static void control(ModelData *d, const double *Lm) {
+    double Kd[36], tau_r[NJ], k_ns = d->nullspace_stiffness;
+    double w[panda_impedance_SZ_W + 1];
+    long long iw[panda_impedance_SZ_IW + 1];
+    const double *arg[12] = {d->J_U, d->p, d->R_U, d->q, d->dq, d->Cdq, d->p_ref, d->q_ref_unit, d->Kc, Kd, d->q0,
+                             &k_ns};
+    double *res[1] = {tau_r};
+    int j;
+    damping_matrix(d, Lm, Kd);
+    panda_impedance(arg, res, iw, w, 0);
+    apply_torque(d, tau_r);
     /* the torque sensors' noise of this tick (1 kHz samples) */
     for (j = 0; j < NJ; j++)
         d->tau_noise[j] = d->tau_sensor_noise > 0.0 ? d->tau_sensor_noise * pc_rng_normal(&d->rng) : 0.0;
