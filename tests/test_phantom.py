@@ -215,7 +215,8 @@ def test_compiled_labels_are_the_numpy_definitions_bit_for_bit(y_band):
     assert np.array_equal(h.view(np.int64), he.view(np.int64))
     assert np.array_equal(h.view(np.int64), PH.height_1d(x, y).view(np.int64))
     p = np.stack([x, y, h - rng.uniform(-0.005, 0.05, n)], axis=-1)
-    for ph, off in ((PH, 0.0), (PH.with_jugular_area(0.3), 0.0), (PH, 0.012)):
+    for ph, off in ((PH, 0.0), (PH.with_jugular_area(0.3), 0.0), (PH, 0.012),
+                    (PH.with_jugular_area(0.2, [0.64, 0.0, -0.77]), 0.0)):
         q = p + [0.0, 0.0, off]
         fast, ref = ph.labels(q, off), ph.labels_numpy(q, off)
         np.testing.assert_array_equal(fast, ref)
@@ -224,3 +225,33 @@ def test_compiled_labels_are_the_numpy_definitions_bit_for_bit(y_band):
     assert PH.labels(p[:12].reshape(3, 4, 3)).shape == (3, 4)
     with pytest.raises(UserError, match="shape"):
         PH.labels(np.zeros((4, 2)))
+
+
+def test_squeezed_ellipse_keeps_area_and_wall_and_lies_across_the_push():
+    """The lumen squeezed along a direction d: its area is the asked fraction (pi a b), its
+    perimeter the rest one (Ramanujan's, the wall kept), a round lumen lies exactly across d at
+    any fraction (symmetry), a push along the vertical is collapsed_ellipse, and the far side
+    along d stays where it was (the support of the ellipse along d, computed from its points)."""
+    from robust_core.scene.phantom import _ellipse_perimeter, collapsed_ellipse, squeezed_ellipse
+    a0, b0 = 0.006, 0.0042
+    for tilt in (0.0, 25.0, 40.0, -60.0):
+        t = np.radians(tilt)
+        d = np.array([np.sin(t), -np.cos(t)])
+        for f in (0.8, 0.3, 0.05):
+            a, b, ang, shift = squeezed_ellipse(a0, b0, 0.0, f, d)
+            assert a * b == pytest.approx(f * a0 * b0, rel=1e-9)
+            assert _ellipse_perimeter(a, b) == pytest.approx(_ellipse_perimeter(a0, b0), rel=1e-9)
+            # far side along d: max over the ellipse's points of p . d, before and after
+            phi = np.linspace(0, 2 * np.pi, 20001)
+            rest = np.stack([a0 * np.cos(phi), b0 * np.sin(phi)])
+            c, s_ = np.cos(ang), np.sin(ang)
+            new = np.array([[c, -s_], [s_, c]]) @ np.stack([a * np.cos(phi), b * np.sin(phi)]) + shift[:, None]
+            assert (new.T @ d).max() == pytest.approx((rest.T @ d).max(), abs=1e-8)
+            r = squeezed_ellipse(0.005, 0.005, 0.0, f, d)
+            assert np.degrees(abs(((r[2] - t) + np.pi / 2) % np.pi - np.pi / 2)) < 1e-6   # a' across d
+    a, b, ang, shift = squeezed_ellipse(a0, b0, 0.0, 0.3, (0.0, -1.0))
+    assert (a, b) == pytest.approx(collapsed_ellipse(a0, b0, 0.3), rel=1e-9)
+    assert ang == pytest.approx(0.0, abs=1e-12)
+    assert shift == pytest.approx([0.0, -(b0 - b)], abs=1e-12)
+    with pytest.raises(UserError, match="push direction"):
+        PH.with_jugular_area(0.5, [np.nan, 0.0, -1.0])

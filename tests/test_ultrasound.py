@@ -214,6 +214,44 @@ def test_jugular_collapses_with_contact_force_carotid_stays_round():
     assert int((rigid == LABELS["jugular_lumen"]).sum()) == areas[0]
 
 
+def _pose_over_jugular(ph, tilt_deg: float, y_m: float, press_m: float = 0.003) -> np.ndarray:
+    """T_B_U with z_U tilted by ``tilt_deg`` about y_B from straight down, its beam through the
+    jugular's centre at y_m, the face pressed ``press_m`` into the skin along z_U."""
+    t = np.radians(tilt_deg)
+    R = np.array([[np.cos(t), 0, np.sin(t)], [0, 1, 0], [-np.sin(t), 0, np.cos(t)]]) @ np.diag([1.0, -1.0, -1.0])
+    xc, zc = ph.tubes[0].centre(np.array(y_m), ph.height)
+    c, ez = np.array([float(xc), y_m, float(zc)]), R[:, 2]
+    lo, hi = 0.0, 0.05                         # distance back along the beam to the skin
+    for _ in range(60):
+        m = (lo + hi) / 2
+        q = c - m * ez
+        lo, hi = (lo, m) if q[2] > ph.height(q[:1], q[1:2])[0] else (m, hi)
+    return make_T(R, c - (lo - press_m) * ez)
+
+
+@pytest.mark.parametrize("tilt_deg, y_m", [(0.0, 0.02), (40.0, 0.12)])
+def test_jugular_collapses_across_the_probe_axis_at_any_tilt(tilt_deg, y_m):
+    """Issue 25: pressed along its own axis z_U at 0 and 40 degrees from vertical (poses where
+    the skin's normal is that tilt: 8 and 41 degrees there), the collapsed jugular's long axis
+    (the lumen's pixels' second moments, in mm) lies across the probe axis, i.e. along the
+    image's x, within 10 degrees; the former vertical-only squeeze put it ~40 degrees off at a
+    40 degree tilt. Its rest lumen (no force) is the phantom's, 1.43:1, wider than tall in B."""
+    ph = default_phantom()
+    T_B_U = _pose_over_jugular(ph, tilt_deg, y_m)
+    T_B_F = T_B_U @ np.linalg.inv(T_F_U)
+    angles, px = [], []
+    for F in (0.0, 3.0):
+        rec = record_from_poses(T_B_F[None], T_F_U, ph, force_U_N=np.array([[0.0, 0.0, F]]))
+        assert rec.column_contact(IM.n_columns)[0].all()
+        r, c = np.nonzero(label_record(rec, ph)[0] == LABELS["jugular_lumen"])
+        w, v = np.linalg.eigh(np.cov(np.stack([c * IM.pixel_width_m, r * IM.pixel_height_m])))
+        angles.append(np.degrees(np.arctan2(v[1, 1], v[0, 1])) % 180.0)
+        px.append((r.size, w[1] / w[0]))
+    assert px[1][0] < 0.2 * px[0][0] and px[1][1] > 10 ** 2, px       # collapsed and flat
+    off = min(angles[1], 180.0 - angles[1])
+    assert off < 10.0, angles
+
+
 def test_shadow_under_bone():
     ph = default_phantom()
     # over a rib beside the sternum: the probe straight down, chest

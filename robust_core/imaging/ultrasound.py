@@ -695,7 +695,8 @@ def frame_phantoms(record, phantom, image: ImageParams = ImageParams(), compress
                    compliance=None) -> tuple[list, np.ndarray]:
     """Per frame of a ScanRecord the phantom as the probe deforms it, and the jugular's area
     fraction alpha: the contact pressure F_z / (contact width x face thickness) collapses the
-    jugular (robust_core.scene.phantom.jugular_area_fraction); the same phantom when
+    jugular (robust_core.scene.phantom.jugular_area_fraction), squeezed along the probe's axis
+    z_U (the lumen flattens across the push at any tilt); the same phantom when
     ``compress_jugular`` is False or the phantom has no compressible jugular."""
     from ..params import ContactParams
     from ..scene.phantom import JugularCompliance, jugular_area_fraction
@@ -715,7 +716,8 @@ def frame_phantoms(record, phantom, image: ImageParams = ImageParams(), compress
             span = (x_U[cols[0]] - image.pixel_width_m / 2, x_U[cols[-1]] + image.pixel_width_m / 2)
             alpha[k] = jugular_area_fraction(phantom, T[k], float(record.frame_force_U_N[k, 2]), span,
                                              float(record.frame_body_offset_z_m[k]), cp.face_thickness_m, comp)
-        out.append(phantom.with_jugular_area(alpha[k]) if alpha[k] < 1.0 else phantom)
+        # squeezed along the probe's push, its z_U (the stress is the probe's, in its frame)
+        out.append(phantom.with_jugular_area(alpha[k], T[k][:3, 2]) if alpha[k] < 1.0 else phantom)
     return out, alpha
 
 

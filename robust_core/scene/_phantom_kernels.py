@@ -162,7 +162,7 @@ def _layers(x, y, z, h, midline, bed_z, skin_m, fat_m, muscle_m, tubes, codes, l
         for t in range(tubes.shape[0]):
             xc0 = tubes[t, 0] + tubes[t, 1] * yi
             near[t, i] = inside and yi >= tubes[t, 7] and yi <= tubes[t, 8] and \
-                abs(xi - xc0) <= tubes[t, 3] + tubes[t, 5]
+                abs(xi - xc0) <= max(tubes[t, 3], tubes[t, 4]) + tubes[t, 5]
             cx[t, i] = xc0
 
 
@@ -178,12 +178,16 @@ def _tubes_bones(x, y, z, h, midline, tubes, codes, near, hc, lab):
             xc = tubes[t, 0] + tubes[t, 1] * yi
             zc = hc[t, i] - tubes[t, 2]
             a, b, wall = tubes[t, 3], tubes[t, 4], tubes[t, 5]
-            p = (xi - xc) / (a + wall)
-            q = (zi - zc) / (b + wall)
+            # in the lumen's own axes (cos, sin of its angle: 1, 0 for an upright lumen)
+            ca, sa = tubes[t, 10], tubes[t, 11]
+            du = ca * (xi - xc) + sa * (zi - zc)
+            dv = ca * (zi - zc) - sa * (xi - xc)
+            p = du / (a + wall)
+            q = dv / (b + wall)
             if p * p + q * q <= 1.0:
                 lab[i] = np.uint8(tubes[t, 6])
-            p = (xi - xc) / a
-            q = (zi - zc) / b
+            p = du / a
+            q = dv / b
             if p * p + q * q <= 1.0:
                 lab[i] = np.uint8(tubes[t, 9])
         au = abs(xi - midline)
@@ -203,8 +207,8 @@ def _tubes_bones(x, y, z, h, midline, tubes, codes, near, hc, lab):
 
 def labels_exact(x, y, z, midline, bed_z, y_range, skin_m, fat_m, muscle_m, tubes, codes) -> np.ndarray:
     """AnthropomorphicPhantom.labels of 1-D float64 x, y, z (z with the body offset taken off),
-    bit for bit. ``tubes`` (n, 10): x_at_y0, x_slope, depth, a, b, wall, wall_label, y_min,
-    y_max, lumen_label; ``codes``: phantom.LABELS of the names in CODE_ORDER (int64)."""
+    bit for bit. ``tubes`` (n, 12): x_at_y0, x_slope, depth, a, b, wall, wall_label, y_min,
+    y_max, lumen_label, cos and sin of the lumen's angle; ``codes``: phantom.LABELS of the names in CODE_ORDER (int64)."""
     n = x.size
     h = height_exact(x, y, midline, bed_z, y_range)
     lab = np.empty(n, dtype=np.uint8)

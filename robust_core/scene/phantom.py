@@ -44,6 +44,7 @@ __all__ = [
     "ScanRegion", "SCAN_REGIONS", "TissueSlab", "default_phantom", "gelatin_phantom",
     "write_surface_file", "read_surface_file", "SurfaceFileError", "HeightField",
     "JugularCompliance", "jugular_area_fraction", "boussinesq_rect_stress", "collapsed_ellipse",
+    "squeezed_ellipse",
 ]
 
 LABELS = {
@@ -76,7 +77,8 @@ def _gauss(u: np.ndarray) -> np.ndarray:
 @dataclass(frozen=True)
 class Tube:
     """A vessel running along y_B: centre (x_c(y), depth below skin), elliptical lumen
-    semi-axes (lateral a, vertical b) and a wall of constant thickness, all in metres."""
+    semi-axes (a, b) and a wall of constant thickness, all in metres; the a axis at
+    ``angle_rad`` from +x_B towards +z_B in the vessel's cross-section (0: a lateral, b vertical)."""
 
     name: str
     x_at_y0_m: float
@@ -91,6 +93,9 @@ class Tube:
     y_max_m: float
     wall_label: int
     lumen_label: int
+    angle_rad: float = 0.0
+    """Angle of the lumen's a axis from +x_B towards +z_B (rad): a collapsed lumen lies across
+    the push that flattened it (:func:`squeezed_ellipse`)."""
 
     def centre(self, y: np.ndarray, height) -> tuple[np.ndarray, np.ndarray]:
         xc = self.x_at_y0_m + self.x_slope * y
@@ -183,7 +188,8 @@ class AnthropomorphicPhantom:
         y = np.ascontiguousarray(flat[:, 1])
         z = flat[:, 2] - body_offset_z_m
         tubes = np.array([[t.x_at_y0_m, t.x_slope, t.depth_m, t.a_m, t.b_m, t.wall_m, t.wall_label,
-                           t.y_min_m, t.y_max_m, t.lumen_label] for t in self.tubes], dtype=float).reshape(-1, 10)
+                           t.y_min_m, t.y_max_m, t.lumen_label, np.cos(t.angle_rad), np.sin(t.angle_rad)]
+                          for t in self.tubes], dtype=float).reshape(-1, 12)
         lab = labels_exact(x, y, z, MIDLINE_X_M, BED_Z_M, self.y_range_m, SKIN_THICKNESS_M, FAT_BOTTOM_M,
                            MUSCLE_BOTTOM_M, tubes, np.array([LABELS[n] for n in CODE_ORDER], dtype=np.int64))
         return lab.reshape(p.shape[:-1])
@@ -221,13 +227,17 @@ class AnthropomorphicPhantom:
             # only points laterally within reach of the tube need its centre (a height call)
             xc0 = tube.x_at_y0_m + tube.x_slope * y
             near = inside & (y >= tube.y_min_m) & (y <= tube.y_max_m) & \
-                (np.abs(x - xc0) <= tube.a_m + tube.wall_m)
+                (np.abs(x - xc0) <= max(tube.a_m, tube.b_m) + tube.wall_m)
             if not near.any():
                 continue
             xn, yn, zn = x[near], y[near], z[near]
             xc, zc = tube.centre(yn, self.height)
-            rho_wall = ((xn - xc) / (tube.a_m + tube.wall_m)) ** 2 + ((zn - zc) / (tube.b_m + tube.wall_m)) ** 2
-            rho_lumen = ((xn - xc) / tube.a_m) ** 2 + ((zn - zc) / tube.b_m) ** 2
+            # in the lumen's own axes (at angle 0: ca = 1, sa = 0, the same numbers exactly)
+            ca, sa = np.cos(tube.angle_rad), np.sin(tube.angle_rad)
+            du = ca * (xn - xc) + sa * (zn - zc)
+            dv = ca * (zn - zc) - sa * (xn - xc)
+            rho_wall = (du / (tube.a_m + tube.wall_m)) ** 2 + (dv / (tube.b_m + tube.wall_m)) ** 2
+            rho_lumen = (du / tube.a_m) ** 2 + (dv / tube.b_m) ** 2
             sub = lab[near]
             sub[rho_wall <= 1.0] = tube.wall_label
             sub[rho_lumen <= 1.0] = tube.lumen_label
@@ -250,20 +260,37 @@ class AnthropomorphicPhantom:
             lab[band] = sub
         return lab
 
-    def with_jugular_area(self, area_fraction: float) -> "AnthropomorphicPhantom":
+    def with_jugular_area(self, area_fraction: float, push_dir_B=None) -> "AnthropomorphicPhantom":
         """This phantom with the jugular's lumen collapsed to ``area_fraction`` (0..1] of its
-        rest area (:func:`collapsed_ellipse`: wall length kept, bottom kept; the carotid and
-        everything else unchanged). The skin, and so the contact, camera and planner, are the same."""
+        rest area by a squeeze along ``push_dir_B`` (3-vector in B, the direction the probe
+        pushes, its z_U; None: straight down, -z_B), :func:`squeezed_ellipse`: wall length kept,
+        the lumen's far side along the push kept (the vein is pressed against the deeper
+        tissue); the carotid and everything else unchanged. The skin, and so the contact,
+        camera and planner, are the same."""
         f = float(area_fraction)
         if not (np.isfinite(f) and 0.0 < f <= 1.0):
             raise UserError(f"jugular area fraction must be in (0, 1], got {area_fraction!r}")
         jug = self.tubes[0]
         if f == 1.0:
             return self
-        a, b = collapsed_ellipse(jug.a_m, jug.b_m, f)
+        d = np.array([0.0, -1.0])
+        if push_dir_B is not None:
+            v = np.asarray(push_dir_B, dtype=float).reshape(-1)
+            if v.shape != (3,) or not np.all(np.isfinite(v)):
+                raise UserError(f"jugular push direction must be a finite 3-vector, got {push_dir_B!r}")
+            # its part in the vessel's cross-section (x_B, z_B); a push along the vessel (y_B)
+            # alone has none: then straight down
+            dxz = v[[0, 2]]
+            if np.hypot(*dxz) > 1e-6 * max(np.linalg.norm(v), 1e-300):
+                d = dxz / np.hypot(*dxz)
+        if d[1] > 0:                              # the sense into the body (down)
+            d = -d
+        a, b, ang, shift = squeezed_ellipse(jug.a_m, jug.b_m, jug.angle_rad, f, d)
         new = object.__new__(type(self))
         new.__dict__.update(self.__dict__)
-        new.tubes = (replace(jug, a_m=a, b_m=b, depth_m=jug.depth_m + (jug.b_m - b)),) + tuple(self.tubes[1:])
+        # the centre moves by shift (x, z); z through the depth below the skin over the centre
+        new.tubes = (replace(jug, a_m=a, b_m=b, angle_rad=ang, x_at_y0_m=jug.x_at_y0_m + shift[0],
+                             depth_m=jug.depth_m - shift[1]),) + tuple(self.tubes[1:])
         return new
 
     def surface_grid(self, spacing_m: float = 0.001) -> "HeightField":
@@ -313,6 +340,48 @@ def collapsed_ellipse(a_m: float, b_m: float, area_fraction: float) -> tuple[flo
     # b' from the flat limit (tiny) to b: at b' = b the perimeter is too short, at 0 too long
     bb = brentq(g, 1e-9, b_m, xtol=1e-12)
     return float(A / (np.pi * bb)), float(bb)
+
+
+def squeezed_ellipse(a_m: float, b_m: float, angle_rad: float, area_fraction: float,
+                     push_dir_xz) -> tuple[float, float, float, np.ndarray]:
+    """An elliptical lumen (semi-axes a, b, a axis at ``angle_rad`` from +x towards +z)
+    squeezed along the unit direction ``push_dir_xz`` (x, z) to ``area_fraction`` of its area,
+    with its perimeter kept (Shapiro 1977: a thin-walled vein collapses by bending, not
+    stretching, so it widens across the push as it flattens along it).
+
+    The squeeze is the affine map S = s d d^T + w (I - d d^T) (s < 1 along the push d, w > 1
+    across it, s w = area_fraction, s from the perimeter), the ellipse p^T M p <= 1 becomes
+    p^T S^-T M S^-1 p <= 1. Its far side along d stays put: the centre moves by
+    (h - h') d, h = sqrt(d^T M^-1 d) the support of the ellipse along d. For a push along an
+    axis of the ellipse this is :func:`collapsed_ellipse`. Returns (a', b', angle', centre
+    shift (x, z) in m), a' >= b' (a' across the push)."""
+    from scipy.optimize import brentq
+    d = np.asarray(push_dir_xz, dtype=float)
+    d = d / np.hypot(*d)
+    c, s_ = np.cos(angle_rad), np.sin(angle_rad)
+    R = np.array([[c, -s_], [s_, c]])
+    M = R @ np.diag([1.0 / a_m ** 2, 1.0 / b_m ** 2]) @ R.T
+    P0 = _ellipse_perimeter(a_m, b_m)
+    D = np.outer(d, d)
+    I2 = np.eye(2)
+
+    def shape(sq):
+        Si = D / sq + (I2 - D) * sq / area_fraction          # S^-1 (w = alpha / s)
+        lam, vec = np.linalg.eigh(Si.T @ M @ Si)
+        return 1.0 / np.sqrt(lam[0]), 1.0 / np.sqrt(lam[1]), vec[:, 0], Si.T @ M @ Si
+
+    if area_fraction >= 1.0:
+        return float(a_m), float(b_m), float(angle_rad), np.zeros(2)
+    # s = alpha: a pure squeeze, the perimeter too short; at w = P0 / (4 min(a, b)) too long
+    # (the semi-major axis is at least w min(a, b), the perimeter at least 4 times that)
+    s_lo = 0.9 * area_fraction * 4.0 * min(a_m, b_m) / P0
+    sq = brentq(lambda q: _ellipse_perimeter(*shape(q)[:2]) - P0, s_lo, area_fraction, xtol=1e-15)
+    a2, b2, v, M2 = shape(sq)
+    ang = float(np.arctan2(v[1], v[0]))
+    ang = (ang + np.pi / 2) % np.pi - np.pi / 2             # an axis: mod pi, in [-pi/2, pi/2)
+    h0 = np.sqrt(d @ np.linalg.solve(M, d))
+    h1 = np.sqrt(d @ np.linalg.solve(M2, d))
+    return float(a2), float(b2), ang, (h0 - h1) * d
 
 
 def boussinesq_rect_stress(pressure_Pa, x0_m, x1_m, y0_m, y1_m, px_m, py_m, depth_m):
