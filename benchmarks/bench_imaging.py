@@ -197,6 +197,70 @@ def pymust_psf(depths_m, focus_m: float, f_number_rx: float, n_lateral: int = 25
     return out
 
 
+def _pymust_setup(focus_m: float, f_number_rx: float, f_number_tx: float):
+    """(param, transmit delays) of PyMUST's L11-5v as :func:`pymust_psf` sets it up."""
+    import pymust
+    p = pymust.getparam("L11-5v")
+    p.fs = 4 * p.fc
+    p.fnumber = f_number_rx
+    if np.isfinite(focus_m):
+        xe = (np.arange(p.Nelements) - (p.Nelements - 1) / 2) * p.pitch
+        on = np.abs(xe) <= min(focus_m / f_number_tx, p.Nelements * p.pitch) / 2
+        tx = np.asarray(pymust.txdelay(0.0, focus_m, p), dtype=float).reshape(1, -1)
+        tx = np.where(on, tx - tx[0, on].min(), np.nan)       # NaN: the element does not fire
+        p.TXapodization = on.astype(float)
+        p.useVirtualSource = True
+    else:
+        tx = pymust.txdelay(p, 0.0)
+    return p, tx
+
+
+def pymust_psf2d(z_m: float, focus_m: float, f_number_rx: float, f_number_tx: float = 2.0,
+                 dx_m: float = 1.48e-4 / 5, dz_m: float = 1.52e-4 / 6, half_x_m: float = 1.5e-3,
+                 half_z_m: float = 0.6e-3) -> np.ndarray:
+    """PyMUST's complex (IQ) point-spread function of the image line x = 0 around depth z:
+    h[i, j] = the beamformed IQ at (0, z + (j - nz) dz) of a unit point at (x_i, z), x_i = i dx
+    - half_x (simus + rf2iq + dasmtx, the set-up of :func:`pymust_psf`). Line-by-line
+    (focused) and plane-wave images are laterally shift-invariant, so this is the image's PSF."""
+    import pymust
+    p, tx = _pymust_setup(focus_m, f_number_rx, f_number_tx)
+    xs = np.arange(-round(half_x_m / dx_m), round(half_x_m / dx_m) + 1) * dx_m
+    zz = z_m + np.arange(-round(half_z_m / dz_m), round(half_z_m / dz_m) + 1) * dz_m
+    h = np.zeros((xs.size, zz.size), dtype=complex)
+    M, shape = None, None
+    for i, x in enumerate(xs):
+        RF, _ = pymust.simus(np.array([x]), np.array([z_m]), np.array([1.0]), tx, p)
+        IQ = pymust.rf2iq(RF, p)
+        if IQ.shape != shape:
+            p.pop("TXdelay", None)
+            M, shape = pymust.dasmtx(IQ, np.zeros_like(zz), zz, tx, p), IQ.shape
+        h[i] = M @ IQ.flatten(order="F")
+    return h
+
+
+def speckle_grain_of_psf(h: np.ndarray, step_x: int = 5, step_z: int = 6, n_lags: int = 8,
+                         pixel_w_m: float = 1.48e-4, pixel_h_m: float = 1.52e-4) -> tuple[float, float]:
+    """-6 dB full widths (m), lateral and axial, of the intensity autocovariance of fully
+    developed speckle through the complex PSF ``h`` (x by z, sampled at pixel / ``step_x`` and
+    pixel / ``step_z``), read at whole-pixel lags and interpolated as :func:`image_grain` reads
+    an image's: for circular Gaussian speckle (many random scatterers) the intensity
+    autocovariance is |R(lag)|^2 / |R(0)|^2, R the PSF's autocorrelation (Goodman, Speckle
+    Phenomena in Optics, 2007, eq. 4-...: the Siegert relation)."""
+    def r2(axis, step):
+        out = []
+        n = h.shape[axis]
+        for L in range(n_lags):
+            a = np.take(h, range(0, n - L * step), axis=axis)
+            b = np.take(h, range(L * step, n), axis=axis)
+            out.append(abs(np.sum(a * np.conj(b))) ** 2)
+        out = np.array(out)
+        return out / out[0]
+    lags = np.arange(n_lags)
+    lat, ax = r2(0, step_x), r2(1, step_z)
+    return (_fwhm(np.r_[-lags[:0:-1], lags] * pixel_w_m, np.r_[lat[:0:-1], lat]),
+            _fwhm(np.r_[-lags[:0:-1], lags] * pixel_h_m, np.r_[ax[:0:-1], ax]))
+
+
 def image_grain(depths_m, frequency_MHz: float = 7.6, n_frames: int = 6, half_band_m: float = 2.5e-3, **settings):
     """-6 dB full widths (m), lateral and axial, of the speckle's intensity autocovariance in this
     tree's simulated envelope of homogeneous tissue, in a band of rows around each depth (the

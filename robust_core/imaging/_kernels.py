@@ -19,6 +19,7 @@ _F2 = np.uint64(0x94D049BB133111EB)
 _INV32 = 2.0 ** -32
 _MASK16 = np.uint64((1 << 16) - 1)
 _INV16 = 2.0 ** -16
+_INV24 = 2.0 ** -24
 # the carrier phase exp(-i 2 k z) from a table (4096 steps per turn, linear between them: error
 # < 1.2e-6 of the amplitude, below float32's resolution of the accumulated field): np.cos and
 # np.sin were ~40 % of the splat's time
@@ -41,12 +42,23 @@ def hash_u64(i, j, k, seed):
 
 
 @njit(cache=True, fastmath=True)
-def splat_scatterers(o, ex, ey, ez, push_px, cell_m, half_slab_m, seed, axis, lo, hi,
-                     n_rows, n_cols, pix_w, pix_h, width_m, gain, elev_sigma_m, elev_norm,
+def splat_scatterers(o, ex, ey, ez, push_px, cell_m, cell_a_m, half_slab_m, slab_row, slab_env, keep_row, seed, axis,
+                     lo, hi, n_rows, n_cols, pix_w, pix_h, width_m, gain, elev_sigma_m, elev_norm,
                      pad, two_k, elev_table, amp, ax_pad, out):
-    """Add every body-fixed scatterer of the slab |y_U| <= half_slab_m to the complex field.
+    """Add every body-fixed scatterer of the elevation slab |y_U| <= slab_row[row] to the
+    complex field (``half_slab_m``: the largest of slab_row; ``slab_env[r]``: the largest
+    slab_row over the rows a column of cells crossing the plane at row r reaches).
 
-    One scatterer per body-fixed cubic cell (pitch ``cell_m``) at its own hashed position in the
+    Thinned by depth: a column of cells crossing the image plane at row r keeps each cell with
+    probability p = ``keep_row[r]`` (a uniform of the cell's hash below p; its amplitude times
+    1/sqrt(p): the same mean energy), so that where the elevation beam is wide the scatterers
+    summed per pixel stay few. The kept cells depend on the body and the column's crossing
+    depth only: an elevation or lateral shift of the probe keeps them (the speckle decorrelates
+    as the beam says), an axial one changes p smoothly (a 1 mm shift at 35 mm changes p by
+    ~5 %).
+
+    One scatterer per body-fixed cell (pitch ``cell_m`` along the two B axes u, v nearest the
+    image plane, ``cell_a_m`` along the third, a) at its own hashed position in the
     cell, stratified: along each (u, v) column of cells the scatterers take the four (u, v)
     quarters of their cells in turn (from a hashed start), so that the ~4 cells of a column in
     the slab, projected onto the image plane, cover their cell's footprint evenly. The expected
@@ -75,12 +87,18 @@ def splat_scatterers(o, ex, ey, ez, push_px, cell_m, half_slab_m, seed, axis, lo
     half_k = pad // 2
     spread = (abs(nu) + abs(nv)) * cell_m / abs(na)
     # a scatterer of a column lies within reach of the column's plane crossing
-    col_reach = 2.0 * (half_slab_m / abs(na) + spread + cell_m)
-    x_reach = 0.5 * width_m + (half_k + 1) * pix_w + col_reach
-    z_lo = -np.max(push_px) * pix_h - (0.5 * ax_pad + 2.0) * pix_h - col_reach
-    z_hi = n_rows * pix_h + (0.5 * ax_pad + 1.0) * pix_h + col_reach
+    col_reach = 2.0 * (half_slab_m / abs(na) + spread + cell_a_m)
+    x_in = 0.5 * width_m + (half_k + 1) * pix_w
+    z_in_lo = -np.max(push_px) * pix_h - (0.5 * ax_pad + 2.0) * pix_h
+    z_in_hi = n_rows * pix_h + (0.5 * ax_pad + 1.0) * pix_h
+    x_reach = x_in + col_reach
+    z_lo = z_in_lo - col_reach
+    z_hi = z_in_hi + col_reach
+    ex_a = abs(ex[axis])
+    ez_a = abs(ez[axis])
     inv_sig = 64.0 / elev_sigma_m
     inv_norm = 1.0 / elev_norm
+    inv_h = 1.0 / pix_h
     for iu in range(lo[0], hi[0] + 1):
         for iv in range(lo[1], hi[1] + 1):
             cu = (iu + 0.5) * cell_m - o[au]
@@ -93,28 +111,57 @@ def splat_scatterers(o, ex, ey, ez, push_px, cell_m, half_slab_m, seed, axis, lo
             zm = ez[au] * cu + ez[av] * cv + ez[axis] * ca
             if abs(xm) > x_reach or zm < z_lo or zm > z_hi:
                 continue
+            # this column's slab (the widest its cells can need) and keep probability, by the
+            # row where it crosses the plane
+            rm = min(max(int(np.floor(zm * inv_h + 0.5)), 0), n_rows - 1)
+            col_slab = slab_env[rm]
+            p_keep = keep_row[rm]
+            amp_keep = 1.0 / np.sqrt(p_keep)
             # cells overlapping the slab's a-range over this column's (u, v) extent
-            reach = half_slab_m / abs(na) + 0.5 * spread
-            ia0 = int(np.floor((a_mid - reach) / cell_m))
-            ia1 = int(np.floor((a_mid + reach) / cell_m))
-            # the column's quadrant cycle: the cell at ia lies in the (u, v) quarter
-            # (ia + q0) mod 4 of its cell (stratified, see the doc)
-            q0 = np.int64(hash_u64(iu, iv, 0, seed + np.uint64(0x2545F4914F6CDD1D)) & np.uint64(3))
-            for ia in range(ia0, ia1 + 1):
+            reach = col_slab / abs(na) + 0.5 * spread
+            # the column's own reach in the image (its cells lie within reach along a, within
+            # a cell's (u, v) extent across): skip it if that misses the image
+            off = reach + cell_a_m
+            if abs(xm) > x_in + ex_a * off + 2.0 * cell_m or zm < z_in_lo - ez_a * off - 2.0 * cell_m \
+                    or zm > z_in_hi + ez_a * off + 2.0 * cell_m:
+                continue
+            ia0 = int(np.floor((a_mid - reach) / cell_a_m))
+            ia1 = int(np.floor((a_mid + reach) / cell_a_m))
+            hc = hash_u64(iu, iv, 0, seed + np.uint64(0x2545F4914F6CDD1D))
+            # the column's quadrant offset (stratified positions, see the doc)
+            q0 = np.int64(hc & np.uint64(3))
+            # thinning to p in (2^-(l+1), 2^-l]: the cells ia = a_off mod 2^(l+1) all, those
+            # = a_off + 2^l mod 2^(l+1) with probability pq = p 2^(l+1) - 1, each enumerated by
+            # its stride (the cost goes with the cells kept); nested in l, so p changes smoothly
+            lvl = 0
+            while p_keep * (1 << (lvl + 1)) <= 1.0 and lvl < 20:
+                lvl += 1
+            stride = np.int64(1) << lvl
+            pq = p_keep * (1 << (lvl + 1)) - 1.0
+            a_off = np.int64((hc >> np.uint64(8)) & np.uint64(0xFFFFF))
+            start = ia0 + ((a_off - ia0) & (stride - 1))
+            for ia in range(start, ia1 + 1, stride):
                 # one hash per cell: three 16-bit uniforms for the position (3.4 nm steps at
                 # 0.22 mm), the top 12 bits for the amplitude's row (one hash fewer: ~5 %)
                 h1 = hash_u64(iu, iv, ia, seed)
+                if p_keep < 1.0 and ((ia - a_off) >> lvl) & 1:
+                    # the keep uniform: the hash's bits remixed (a multiply's top 24 bits)
+                    if np.int64((h1 * _F2) >> np.uint64(40)) * _INV24 >= pq:
+                        continue
                 fu = np.int64(h1 & _MASK16) * _INV16        # int64: a one-instruction conversion
                 fv = np.int64((h1 >> np.uint64(16)) & _MASK16) * _INV16
-                q = (ia + q0) & 3
+                # the quarter: ia's 2-bit digits folded by xor, so that every stride's cells
+                # visit the four quarters in each aligned run of four (stratified at any l)
+                qf = ia ^ (ia >> 2) ^ (ia >> 4) ^ (ia >> 6) ^ (ia >> 8) ^ (ia >> 10) ^ (ia >> 12) ^ (ia >> 14)
+                q = (qf + q0) & 3
                 fu = ((q & 1) + fu) * 0.5
                 fv = ((q >> 1) + fv) * 0.5
                 fa = np.int64((h1 >> np.uint64(32)) & _MASK16) * _INV16
                 qu = (iu + fu) * cell_m - o[au]
                 qv = (iv + fv) * cell_m - o[av]
-                qa = (ia + fa) * cell_m - o[axis]
+                qa = (ia + fa) * cell_a_m - o[axis]
                 y = nu * qu + nv * qv + na * qa
-                if abs(y) > half_slab_m:
+                if abs(y) > col_slab:
                     continue
                 x = ex[au] * qu + ex[av] * qv + ex[axis] * qa
                 cf = (x + 0.5 * width_m) / pix_w
@@ -132,7 +179,7 @@ def splat_scatterers(o, ex, ey, ez, push_px, cell_m, half_slab_m, seed, axis, lo
                 fr = h2r - r0
                 rn = min(max(int(np.floor(rf + 0.5)), 0), n_rows - 1)
                 g = gain[rn, cp]
-                if g == 0.0:
+                if g == 0.0 or abs(y) > slab_row[rn]:
                     continue
                 # elevation weight exp(-u^2/2), u = |y|/sigma, from a table (1/64 steps, linear)
                 u = abs(y) * inv_sig[rn]
@@ -140,7 +187,7 @@ def splat_scatterers(o, ex, ey, ez, push_px, cell_m, half_slab_m, seed, axis, lo
                 if iu0 >= elev_table.size - 1:
                     continue
                 fw = u - iu0
-                w = g * (elev_table[iu0] * (1.0 - fw) + elev_table[iu0 + 1] * fw) * inv_norm[rn]
+                w = g * (elev_table[iu0] * (1.0 - fw) + elev_table[iu0 + 1] * fw) * inv_norm[rn] * amp_keep
                 # the cell's circular complex Gaussian amplitude (a seeded table, hashed index),
                 # turned by the carrier phase exp(-i 2 k z)
                 ti = int(h1 >> np.uint64(52))

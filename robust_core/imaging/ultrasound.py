@@ -95,13 +95,9 @@ TISSUE: dict[int, Tissue] = {
 }
 
 
-@lru_cache(maxsize=64)
-def pulse_echo(frequency_Hz: float, fractional_bandwidth: float, cycles: float) -> tuple[float, float]:
-    """(peak frequency f_pe in Hz, -6 dB envelope full width in s) of the pulse-echo waveform:
-    a ``cycles``-cycle windowed sine at ``frequency_Hz`` times the transducer's two-way response,
-    a generalized normal window of -6 dB fractional bandwidth B (the pulse model of MUST/PyMUST,
-    Garcia, Comput. Methods Programs Biomed. 2022, getpulse). The short excitation pulls the
-    echo's centre below the set frequency (f_pe = 0.87 f for 1 cycle and B = 0.77)."""
+def pulse_spectrum(frequency_Hz: float, fractional_bandwidth: float, cycles: float) -> tuple[np.ndarray, np.ndarray]:
+    """(f in Hz, |S(f)|) of the pulse-echo waveform of :func:`pulse_echo` on 0..4 f (8192
+    samples): the excitation's spectrum times the two-way transducer response."""
     wc = 2 * np.pi * frequency_Hz
     T = cycles / frequency_Hz
     f = np.linspace(0.0, 4.0 * frequency_Hz, 8192)
@@ -111,7 +107,27 @@ def pulse_echo(frequency_Hz: float, fractional_bandwidth: float, cycles: float) 
     wB = fractional_bandwidth * wc
     pw = np.log(126) / np.log(2 * wc / wB)
     probe = np.exp(-np.power(np.abs(w - wc) / (wB / 2 / np.power(np.log(2), 1 / pw)), pw))
-    S = excitation * probe
+    return f, excitation * probe
+
+
+def iq_filter_gain(f_Hz, frequency_Hz: float, fractional_bandwidth: float) -> np.ndarray:
+    """Amplitude gain of the IQ demodulation's low-pass at RF frequency f: the echo mixed down
+    by the transmit frequency f0 and low-passed, zero phase, by a 5th-order Butterworth at
+    B f0 / 2 applied forward and back, |G| = 1 / (1 + ((f - f0) / (B f0 / 2))^10) (PyMUST's
+    rf2iq with the probe's bandwidth, scipy.signal.butter(5, B f0 / fs) + filtfilt; a
+    scanner's demodulator is such a band-limit)."""
+    d = (np.asarray(f_Hz, dtype=float) - frequency_Hz) / (0.5 * fractional_bandwidth * frequency_Hz)
+    return 1.0 / (1.0 + d ** 10)
+
+
+@lru_cache(maxsize=64)
+def pulse_echo(frequency_Hz: float, fractional_bandwidth: float, cycles: float) -> tuple[float, float]:
+    """(peak frequency f_pe in Hz, -6 dB envelope full width in s) of the pulse-echo waveform:
+    a ``cycles``-cycle windowed sine at ``frequency_Hz`` times the transducer's two-way response,
+    a generalized normal window of -6 dB fractional bandwidth B (the pulse model of MUST/PyMUST,
+    Garcia, Comput. Methods Programs Biomed. 2022, getpulse). The short excitation pulls the
+    echo's centre below the set frequency (f_pe = 0.87 f for 1 cycle and B = 0.77)."""
+    f, S = pulse_spectrum(frequency_Hz, fractional_bandwidth, cycles)
     f_pe = float(f[np.argmax(S)])
     # analytic signal of the pulse: one-sided spectrum -> complex envelope
     n = 1 << 16
@@ -137,6 +153,8 @@ class Probe:
 
     n_elements: int = 128
     pitch_m: float = 3.0e-4
+    kerf_m: float = 3.0e-5
+    """Gap between elements (m): element width 0.27 mm (PyMUST's getparam('L11-5v'))."""
     fractional_bandwidth: float = 0.77
     """-6 dB fractional bandwidth B of the transducer's two-way response (:func:`pulse_echo`)."""
     transmit_cycles: float = 1.0
@@ -153,6 +171,14 @@ class Probe:
     """Transmit F-number: transmit aperture D_tx = z_f / F#_tx (capped at the array)."""
     f_number_rx: float = 1.75
     """Receive F-number of dynamic receive focusing: D_rx = z / F#_rx (capped at the array)."""
+    rx_aperture_fraction: float = 0.93
+    """FITTED (1): the receive aperture's effective fraction of z / F#_rx in the speckle's
+    lateral PSF (:meth:`lateral_psf_grid`), fitted to PyMUST's speckle grain of the L11-5v on
+    the image grid (benchmarks/bench_imaging.py --pymust, plane-wave and focused, 10-35 mm;
+    tests/test_ultrasound.py): with the rect apertures, the elements' directivity, the pulse's
+    band and the IQ filter alone (1.0) the plane-wave grain is 6-9 % and the focused 2-4 %
+    finer than PyMUST's (PyMUST's echoes carry less of the band's upper edge at the aperture's
+    edge, not traced to one cause); 0.93 puts both within +-3 %."""
 
     @property
     def aperture_m(self) -> float:
@@ -162,7 +188,7 @@ class Probe:
         if not (self.transmit_focus_m > 0):
             raise UserError(f"probe setting transmit_focus_m must be > 0 (inf: unfocused), got {self.transmit_focus_m!r}")
         for name in ("pitch_m", "fractional_bandwidth", "element_height_m", "elevation_focus_m",
-                     "f_number_tx", "f_number_rx", "transmit_cycles"):
+                     "f_number_tx", "f_number_rx", "transmit_cycles", "rx_aperture_fraction"):
             v = getattr(self, name)
             if not (np.isfinite(v) and v > 0):
                 raise UserError(f"probe setting {name} must be > 0, got {v!r}")
@@ -205,6 +231,82 @@ class Probe:
         s_tx = self._one_way(z, lam, D_tx, self.transmit_focus_m)
         return 1.0 / np.sqrt(1.0 / s_tx ** 2 + 1.0 / s_rx ** 2)
 
+    def lateral_psf(self, x_m, z_m: float, frequency_Hz: float, wavelength_m: float | None = None) -> np.ndarray:
+        """Two-way lateral amplitude (complex, 1 on the axis at the focus) at lateral offset
+        ``x_m`` (array, m) from the beam of a line at depth ``z_m`` (m): the transmit field of
+        the rect aperture D_tx = z_f / F#_tx focused at z_f (Fresnel: int over the aperture of
+        exp(i pi xi^2 (1/z - 1/z_f) / lambda - i 2 pi x xi / (lambda z)) d xi / D_tx, closed
+        form in Fresnel integrals, Goodman, Introduction to Fourier Optics, 3rd ed., eq. 4-11
+        and 4-17), or 1 for a plane-wave transmit (the unfocused full aperture's near field on
+        its axis), times the dynamically focused receive aperture D_rx = z / F#_rx's in-focus
+        field sinc(D_rx x / (lambda z)) (rect apertures, no apodization: as PyMUST's dasmtx
+        with its f-number), each with the path phase exp(i pi x^2 / (lambda z)).
+        lambda: ``wavelength_m``, by default the echo's peak wavelength (:meth:`wavelength_m`)."""
+        from scipy.special import fresnel
+        x = np.asarray(x_m, dtype=float)
+        z = max(float(z_m), 1e-4)
+        lam = self.wavelength_m(frequency_Hz) if wavelength_m is None else float(wavelength_m)
+        D_rx = min(z / self.f_number_rx, self.aperture_m)
+        path = np.exp(1j * np.pi * x ** 2 / (lam * z))
+        rx = np.sinc(D_rx * x / (lam * z)) * path
+        if not np.isfinite(self.transmit_focus_m):
+            return rx
+        zf = self.transmit_focus_m
+        D = min(zf / self.f_number_tx, self.aperture_m)
+        a = np.pi * (1.0 / z - 1.0 / zf) / lam             # quadratic phase across the aperture
+        b = 2.0 * np.pi * x / (lam * z)
+        if abs(a) * (D / 2) ** 2 < 1e-3:                  # in focus: the Fraunhofer sinc
+            tx = np.sinc(D * x / (lam * z)) * path
+        else:
+            # int_{-D/2}^{D/2} exp(i (a xi^2 - b xi)) d xi = exp(-i b^2 / 4a) sqrt(pi / 2|a|)
+            #   [F(t1) - F(t0)], F = C + i sgn(a) S, t = sqrt(2|a|/pi) (xi - b / 2a)
+            k = np.sqrt(2.0 * abs(a) / np.pi)
+            x0 = b / (2.0 * a)
+            C1, S1 = fresnel(k * (D / 2 - x0))[::-1]
+            C0, S0 = fresnel(k * (-D / 2 - x0))[::-1]
+            F = (C1 - C0) + 1j * np.sign(a) * (S1 - S0)
+            tx = np.exp(-1j * b ** 2 / (4.0 * a)) * np.sqrt(np.pi / (2.0 * abs(a))) * F / D * path
+        return tx * rx
+
+    def element_directivity(self, sin_theta, wavelength_m: float) -> np.ndarray:
+        """One element's directivity at angle theta from its normal: cos(theta) sinc(w sin(theta)
+        / lambda), w = the element width (pitch - kerf), a soft baffle (PyMUST's default,
+        pfield's obliquity factor and its directivity at one frequency)."""
+        st = np.asarray(sin_theta, dtype=float)
+        return np.sqrt(np.maximum(1.0 - st ** 2, 0.0)) * np.sinc((self.pitch_m - self.kerf_m) * st / wavelength_m)
+
+    def lateral_psf_grid(self, n: int, dx_m: float, z_m: float, wavelength_m: float,
+                         directivity: bool = True) -> np.ndarray:
+        """:meth:`lateral_psf` (at ``wavelength_m``) on the grid x = (i - n/2) dx, i < n, with
+        the elements' directivity toward the line's focal point (theta = atan(xi / z) for the
+        element at xi; ``directivity`` False: none, then equal to :meth:`lateral_psf`'s closed
+        form up to the aperture's sampling). Each aperture's field is the DFT of its
+        (apodized, for the transmit defocused) aperture function sampled at
+        d xi = lambda z / (n dx) (Fresnel; Goodman 2005 eq. 4-17)."""
+        z = max(float(z_m), 1e-4)
+        lam = float(wavelength_m)
+        dxi = lam * z / (n * dx_m)
+        xi = (np.arange(n) - n // 2) * dxi
+        x = (np.arange(n) - n // 2) * dx_m
+        path = np.exp(1j * np.pi * x ** 2 / (lam * z))
+        dirv = self.element_directivity(xi / np.hypot(xi, z), lam) if directivity else np.ones(n)
+
+        def field(D, a):
+            # the aperture samples, the half-samples at its edges weighted 1/2 (trapezoid)
+            w = np.clip((D / 2 - np.abs(xi)) / dxi + 0.5, 0.0, 1.0)
+            g = w * dirv * np.exp(1j * a * xi ** 2)
+            # sum_m g_m exp(-i 2 pi x_n xi_m / (lambda z)), centred indices
+            F = np.fft.fftshift(np.fft.fft(np.fft.ifftshift(g)))
+            return F * dxi / D * path
+
+        D_rx = min(z / self.f_number_rx, self.aperture_m) * self.rx_aperture_fraction
+        rx = field(D_rx, 0.0)
+        if not np.isfinite(self.transmit_focus_m):
+            return rx
+        zf = self.transmit_focus_m
+        D = min(zf / self.f_number_tx, self.aperture_m)
+        return field(D, np.pi * (1.0 / z - 1.0 / zf) / lam) * rx
+
     def sigma_elevation_m(self, z_m, frequency_Hz: float) -> np.ndarray:
         """Two-way elevation sigma at depth z (m): the lens focus, transmit = receive."""
         z = np.asarray(z_m, dtype=float)
@@ -241,28 +343,42 @@ class ImagingSettings:
     per cell, ~1.7 per pixel in the image plane's slab. Chosen by measurement: envelope SNR
     1.86-1.90 at the presets (Rayleigh: 1.91) with the 0.6 px axial sigma and the stratified
     positions (1.81 at 13 MHz unstratified); 0.20 mm costs ~1.3x the splat's time."""
-    slab_half_m: float = 4.0e-4
-    """Half-thickness of the elevation slab whose scatterers are summed (m; the cost bound:
-    beyond it the elevation profile is cut). It holds 94 % of the profile's energy at the lens
-    focus (sigma_e 0.2-0.3 mm); +-3 sigma_e everywhere would be +-4 mm on average over the 70 mm
-    depth (the unfocused far field), ~10x the scatterers and the splat's time (measured here),
-    for an effect only on out-of-plane decorrelation (the echogenicity is the image plane's)."""
-    display_sigma_px: float = 0.6
-    """Least axial sigma (px) of the image: the pulse's axial envelope (sigma 40-74 um at 13-7
-    MHz, 0.26-0.49 rows of 152 um) is sampled by the rows as the Gaussian max(sigma_z, this)
-    (the display's anti-aliasing: below ~0.5 px a scatterer between rows is seen by none).
-    0.6 px chosen by measurement (benchmarks/bench_imaging.py --pymust; tests): the images'
-    axial speckle grain (intensity autocovariance -6 dB width, homogeneous tissue, 7.6 MHz)
-    is 0.20 mm at 10, 20 and 35 mm, +4 to +11 % of PyMUST's L11-5v PSF (0.18-0.20 mm), with
-    envelope SNR 1.86-1.90 at the presets; 0.5 px: -2 to -11 %, SNR 1.84 at 13 MHz; the former
-    1 px (a two-row linear split): 0.36 mm, twice PyMUST's."""
+    slab_half_m: float = 7.5e-4
+    """Least half-thickness of the elevation slab whose scatterers are summed (m); the slab at
+    depth z is max(this, elevation_extent_sigmas x sigma_e(z)) (issue 25: the former fixed
+    +-0.4 mm cut the profile beyond the focus, so the speckle decorrelated with an elevation
+    shift as the cut, not the beam). 0.75 mm is >= 3 sigma_e at the lens focus (sigma_e
+    0.18-0.33 mm at 13-7 MHz), where a shift of 0.5 mm is 2 sigma and a cut at 2 sigma would
+    take ~0.03 off the envelope correlation (measured: 0.168 at 0.6 mm, 0.181 at 0.75 mm,
+    Goodman 0.207, 17-23 mm)."""
+    elevation_extent_sigmas: float = 2.0
+    """Half-thickness of the elevation slab in sigma_e of the depth's elevation profile (1):
+    +-2 sigma holds 99.5 % of the profile's energy (erf 2); the out-of-plane decorrelation then
+    follows the beam (tested: within 0.05 of Goodman's at 17-23 and 30-40 mm; at 30-40 mm and
+    0.5 mm the cut leaves it 0.036 below, 3 sigma: 0.001, for ~1.4x the splat time)."""
+    elevation_kept_thickness_m: float = 7.0e-4
+    """Effective elevation thickness (m) of the scatterers kept per pixel: where the beam's
+    int w^2 dy (sqrt(pi) sigma_e erf(n): the wide far field) exceeds it, each cell is kept with
+    probability this / that, its amplitude raised by 1/sqrt(p) (the same mean energy), so the
+    scatterers summed stay ~2 n / sqrt(pi) x this / cell per column of cells instead of growing
+    with the beam. Chosen by measurement (the cost/SNR trade, benchmarks/bench_imaging.py): the
+    envelope SNR of the presets 1.834-1.895 (Rayleigh 1.913) at ~2x the former splat time;
+    0.5 mm: 1.817 at 13 MHz for ~5 % less time, 0.8 mm (the former slab's thickness) ~30 %
+    more time."""
+    display_sigma_px: float = 0.1
+    """Sigma (rows) of the display's Gaussian anti-aliasing of the axial echo, on top of the
+    band limit at the rows' Nyquist frequency (:func:`_axial_kernel`). Issue 25: the former
+    floor max(sigma_z, 0.6 px) on a Gaussian envelope made the axial grain 19-23 % coarser than
+    PyMUST's on the same grid; the demodulated pulse's own spectrum with this 0.1 px and the
+    band limit puts it within 2 % (benchmarks/bench_imaging.py --pymust; tests), and the band
+    limit keeps a scatterer's energy at the rows independent of its sub-row position."""
     probe: Probe = field(default_factory=Probe)
     seed: int = 0
     """Seed of the scatterer hash (a different phantom realisation) and the noise."""
 
     def validate(self) -> "ImagingSettings":
         for name in ("frequency_MHz", "dynamic_range_dB", "scatterer_cell_m", "slab_half_m",
-                     "display_sigma_px"):
+                     "display_sigma_px", "elevation_extent_sigmas", "elevation_kept_thickness_m"):
             v = getattr(self, name)
             if not (np.isfinite(v) and v > 0):
                 raise UserError(f"imaging setting {name} must be > 0, got {v!r}")
@@ -426,6 +542,101 @@ _ELEV_TABLE = np.exp(-0.5 * (np.arange(8 * 64 + 2) / 64.0) ** 2)
 """exp(-u^2 / 2) at u = i / 64 (the elevation profile, linearly interpolated)."""
 
 
+@lru_cache(maxsize=16)
+def _axial_kernel(probe: Probe, frequency_Hz: float, pixel_h_m: float, display_sigma_px: float) -> np.ndarray:
+    """The real, even axial kernel on the half-row grid (odd length, peak 1) whose speckle is
+    that of the demodulated echo: the pulse-echo spectrum (:func:`pulse_spectrum`) times the
+    IQ filter (:func:`iq_filter_gain`), in depth frequency k = 2 (f - f_c) / c about its power
+    centroid f_c, made even (the two sides' powers averaged: a real kernel has an even
+    spectrum; the speckle depends on |R| only, Goodman 2007 sec. 4.4) and zero-phase, times the
+    display's anti-aliasing, a Gaussian of ``display_sigma_px`` rows, cut at the rows' Nyquist
+    frequency 1 / (2 pixel_h) by a raised cosine over its last fifth (a scan converter's
+    decimation filter: so a scatterer's energy at the rows hardly depends on where between two
+    rows it lies); the half-row split's linear interpolation divided out (as the lateral)."""
+    c = SPEED_OF_SOUND_M_PER_S
+    f, S = pulse_spectrum(frequency_Hz, probe.fractional_bandwidth, probe.transmit_cycles)
+    P = (S * iq_filter_gain(f, frequency_Hz, probe.fractional_bandwidth)) ** 2
+    fc = float(np.sum(f * P) / np.sum(P))
+    step = pixel_h_m / 2.0
+    n = 4096
+    dz = step / 4.0
+    k = np.fft.fftfreq(n, dz)
+    Pk = 0.5 * (np.interp(fc + k * c / 2, f, P, right=0.0) + np.interp(fc - k * c / 2, f, P, left=0.0, right=0.0))
+    nyq = 0.5 / pixel_h_m
+    u = np.clip((np.abs(k) / nyq - 0.8) / 0.2, 0.0, 1.0)
+    aa = 0.5 * (1.0 + np.cos(np.pi * u)) * np.exp(-2.0 * (np.pi * display_sigma_px * pixel_h_m * k) ** 2)
+    A = np.sqrt(Pk) * aa / np.maximum(np.sinc(k * step) ** 2, 1e-3)
+    kern = np.fft.fftshift(np.real(np.fft.ifft(A)))[n // 2 % 4::4]     # the half-rows' samples
+    mid = int(np.argmax(kern))
+    kern = kern / kern[mid]
+    # the ringing of the band edges beyond 1.5 % of the peak kept, the rest tapered off: the
+    # filter's cost goes with its length (the grain changes by < 1 %, measured)
+    big = np.nonzero(np.abs(kern) >= 1.5e-2)[0]
+    h = int(max(mid - big[0], big[-1] - mid))
+    t = np.abs(np.arange(-h, h + 1)) / (h + 1.0)
+    taper = np.where(t < 0.5, 1.0, 0.5 * (1.0 + np.cos(np.pi * (t - 0.5) * 2.0)))
+    return kern[mid - h:mid + h + 1] * taper
+
+
+@lru_cache(maxsize=16)
+def _lateral_kernels(probe: Probe, n_rows: int, pixel_h_m: float, step_m: float,
+                     frequency_Hz: float) -> tuple[np.ndarray, np.ndarray]:
+    """Per image row (depth r pixel_h, at least 0.5 mm) the real, even lateral kernel on the
+    grid of pitch ``step_m`` (the half-pixel splat grid) whose speckle equals that of the probe's
+    two-way beam :meth:`Probe.lateral_psf`, and each row's half-width in taps:
+    (n_rows, 2 half + 1), (n_rows,) int64.
+
+    Speckle-equivalent: fully developed speckle through a PSF h has the autocorrelation
+    |R|^2 of R = h * h~, i.e. it depends on |H(f)| alone (Goodman, Speckle Phenomena in Optics,
+    2007, sec. 4.4), so the zero-phase kernel IFFT(|H|) gives the beam's speckle exactly with a
+    real kernel (the splat's filter is real). The bilinear splat onto the grid makes the
+    effective PSF the kernel's linear interpolant, whose spectrum is the samples' times
+    sinc^2(f step): that is divided out (below the grid's Nyquist frequency; the beam's band,
+    (1/F#_tx + 1/F#_rx) / (2 lambda) ~ 2.4 cycles/mm at 7.6 MHz, is well below the grid's
+    6.8). The kernel keeps +-2.5 of its own -6 dB widths (the sinc's third zero), the outer
+    third tapered by a raised cosine: the far side lobes (below -20 dB) change the grain by
+    less than 1 % (measured, benchmarks/bench_imaging.py --pymust)."""
+    n_fine = 1024                                       # samples at step / 2: +-19 mm at 74 um
+    dx = step_m / 2.0
+    x = (np.arange(n_fine) - n_fine // 2) * dx
+    f = np.fft.fftfreq(n_fine, dx)
+    lift = np.sinc(f * step_m) ** 2                    # the linear interpolant's spectrum
+    band = np.abs(f) < 0.5 / step_m
+    # the pulse's band: |S|^2-weighted wavelengths (lateral speckle of a broadband pulse: the
+    # lateral power spectra of its frequencies, each weighted by its echo power)
+    fs, S = pulse_spectrum(frequency_Hz, probe.fractional_bandwidth, probe.transmit_cycles)
+    keep = S >= 0.1 * S.max()
+    fq = np.linspace(fs[keep][0], fs[keep][-1], 9)
+    wq = (np.interp(fq, fs, S) * iq_filter_gain(fq, frequency_Hz, probe.fractional_bandwidth)) ** 2
+    wq /= wq.sum()
+    rows = []
+    for r in range(n_rows):
+        z = max(r * pixel_h_m, 0.5e-3)
+        P = sum(w_ * np.abs(np.fft.fft(np.fft.ifftshift(probe.lateral_psf_grid(n_fine, dx, z, 1540.0 / f_))))
+                ** 2 for f_, w_ in zip(fq, wq))
+        H = np.sqrt(P)
+        A = np.where(band, H / np.maximum(lift, 1e-3), 0.0)
+        rows.append(np.fft.fftshift(np.real(np.fft.ifft(A)))[n_fine // 2 % 2::2])   # the grid's samples
+    K = np.array(rows)
+    c = K.shape[1] // 2                                 # the centre (x = 0) column
+    K /= K[:, c:c + 1]
+    # per row: +-2.5 -6 dB widths (half-width ~1.25 -6 dB widths from the centre, x2)
+    w6 = np.argmax(np.abs(K[:, c:]) < 0.5, axis=1)     # first tap below half the peak
+    row_half = np.maximum(np.ceil(5.0 * w6).astype(np.int64), 2)
+    half = int(row_half.max())
+    t = np.arange(-half, half + 1)
+    out = np.zeros((n_rows, 2 * half + 1))
+    for r in range(n_rows):
+        hk = row_half[r]
+        u = np.abs(t) / (hk + 1.0)
+        taper = np.where(u < 2.0 / 3.0, 1.0, 0.5 * (1.0 + np.cos(np.pi * (u - 2.0 / 3.0) * 3.0)))
+        seg = K[r, c - half:c + half + 1] if c >= half else np.pad(K[r], (half - c, half - c))[: 2 * half + 1]
+        out[r] = np.where(np.abs(t) <= hk, seg * taper, 0.0)
+    out.setflags(write=False)
+    row_half.setflags(write=False)
+    return out, row_half
+
+
 def _gauss_taps(sigma_px: float, half: int, frac: float) -> np.ndarray:
     x = np.arange(-half, half + 1, dtype=float) - frac
     return np.exp(-0.5 * (x / sigma_px) ** 2)
@@ -474,12 +685,11 @@ class BModeSimulator:
         self.sigma_ax_m = pr.sigma_axial_m(f_Hz)
         self.sigma_elev_m = pr.sigma_elevation_m(z_psf, f_Hz)
         # lateral PSF per row on the 2x oversampled (half-pixel) grid the scatterers are splatted
-        # onto bilinearly: the splat's mean variance (1/6 half-px^2) is taken off the kernel's
-        sig_half = 2.0 * np.maximum(self.sigma_lat_m / im.pixel_width_m, 0.35)
-        sig_k = np.sqrt(np.maximum(sig_half ** 2 - 1.0 / 6.0, 0.1))
-        half = int(np.ceil(3.0 * sig_k.max()))
-        t = np.arange(-half, half + 1, dtype=float)
-        k = np.exp(-0.5 * (t[None, :] / sig_k[:, None]) ** 2)
+        # onto bilinearly: the rect apertures' two-way beam (Probe.lateral_psf) as its
+        # speckle-equivalent real kernel (_lateral_kernels)
+        k, self._row_half = _lateral_kernels(pr, im.n_rows, im.pixel_height_m, im.pixel_width_m / 2, f_Hz)
+        k = k.copy()
+        half = (k.shape[1] - 1) // 2
         # unit mean energy at the pixel centres of a source at a uniform random half-px position
         f = np.arange(32) / 16.0                                  # [0, 2) half-px: both parities
         j0 = np.floor(f).astype(int)
@@ -492,7 +702,6 @@ class BModeSimulator:
         resp = (1 - fc)[None, :, None] * kval(d0) + fc[None, :, None] * kval(d0 - 1)
         k /= np.sqrt(np.mean(np.sum(resp ** 2, axis=2), axis=1))[:, None]
         self._k_lat = k
-        self._row_half = np.minimum(np.ceil(3.0 * sig_k).astype(np.int64), half)
         self._pad = half + 2
         # axial: the PSF's Gaussian, sigma max(sigma_z, the display's anti-aliasing), on the
         # axially 2x oversampled (half-row) grid the scatterers are split onto linearly (as the
@@ -500,10 +709,8 @@ class BModeSimulator:
         # the kernel normalised to unit mean energy at the rows (even half-rows) of a source at
         # a uniform random half-row position (a 2-row split at 1 px varied a scatterer's
         # energy 2x with its sub-row position; at half-rows +-5 %)
-        self._ax_sigma_px = float(max(self.sigma_ax_m / im.pixel_height_m, s.display_sigma_px))
-        sa = np.sqrt(max((2.0 * self._ax_sigma_px) ** 2 - 1.0 / 6.0, 0.1))
-        ha = int(np.ceil(3.0 * sa))
-        ka = np.exp(-0.5 * (np.arange(-ha, ha + 1) / sa) ** 2)
+        ka = _axial_kernel(pr, f_Hz, im.pixel_height_m, s.display_sigma_px)
+        ha = (ka.size - 1) // 2
         fa = np.arange(32) / 16.0                                 # [0, 2) half-rows
         ja = np.floor(fa).astype(int)
         ca = np.arange(-(ha + 2), ha + 3)
@@ -517,13 +724,20 @@ class BModeSimulator:
         # a specular echo is one source at its boundary's row: scaled so that its peak there is
         # its amplitude (re. the rms diffuse echo, ImagingSettings.specular_gain)
         self._k_ax_peak_inv = float(1.0 / self._k_ax[ha])
-        # elevation: weight exp(-y^2 / 2 s^2) over |y| <= slab; E|sum|^2 = density * int w^2 dy
+        # elevation: weight exp(-y^2 / 2 s^2) over |y| <= slab(z) = max(slab_half_m, n s(z)),
+        # thinned by p(z) = min(1, t_kept / t(z)), t = int w^2 dy the beam's effective thickness
+        # (_kernels.splat_scatterers); E|sum|^2 = density * t (the thinning keeps the mean)
         from scipy.special import erf
-        sl = s.slab_half_m
+        sig_e = self.sigma_elev_m
+        self._slab_row = np.maximum(s.slab_half_m, s.elevation_extent_sigmas * sig_e)
+        t_eff = sig_e * np.sqrt(np.pi) * erf(self._slab_row / sig_e)
+        self._keep_row = np.minimum(1.0, s.elevation_kept_thickness_m / t_eff)
+        # cubic cells (the kernel takes the along-axis pitch apart: a cell finer in the plane
+        # than across it was measured to gain < 0.01 of SNR at 3:1, so the cube stays)
+        self._cell_uv_m = self._cell_a_m = s.scatterer_cell_m
         cell = s.scatterer_cell_m
         dens = 1.0 / cell ** 3 * (im.pixel_width_m * im.pixel_height_m)   # scatterers / (px area * m)
-        w2 = self.sigma_elev_m * np.sqrt(np.pi) * erf(sl / self.sigma_elev_m)
-        self._elev_norm = np.sqrt(dens * w2)
+        self._elev_norm = np.sqrt(dens * t_eff)
         dz_cm = im.pixel_height_m * 100.0
         self._att_per_alpha = np.float32(2.0 * s.frequency_MHz * dz_cm / 20.0 * np.log(10.0))
         self.tgc = (10.0 ** (2.0 * s.tgc_dB_per_cm_MHz * s.frequency_MHz * self.depth_m * 100.0 / 20.0)
@@ -621,6 +835,8 @@ class BModeSimulator:
         """(n_rows, n_columns) float32 echo envelope |IQ| (before compression), 1 = the rms
         echo of unit-echogenicity tissue without loss. ``push_m``: :meth:`tissue_push` of this
         pose if the caller has it already (None: computed here)."""
+        from scipy.ndimage import maximum_filter1d
+
         from ._kernels import lateral_filter, splat_scatterers
         im, s = self.image, self.settings
         push = self.tissue_push(T_B_U, body_offset_z_m) if push_m is None else push_m
@@ -638,15 +854,21 @@ class BModeSimulator:
         corners = []
         for xu in (-im.width_m / 2 - 4 * im.pixel_width_m, im.width_m / 2 + 4 * im.pixel_width_m):
             for zu in (-float(np.max(push_px)) * im.pixel_height_m - 1e-3, im.depth_m + 1e-3):
-                for yu in (-s.slab_half_m, s.slab_half_m):
+                for yu in (-float(self._slab_row.max()), float(self._slab_row.max())):
                     corners.append(o + xu * ex + yu * ey + zu * ez)
         corners = np.array(corners)
-        cell = s.scatterer_cell_m
+        # a column of cells along B's axis spans +-slab in elevation and so +-slab |ez_a / ey_a|
+        # in depth: each crossing row takes the widest slab of the rows its cells reach
+        reach_rows = int(np.ceil(float(self._slab_row.max()) * abs(ez[axis] / ey[axis]) / im.pixel_height_m))
+        slab_env = self._slab_row if reach_rows == 0 else \
+            maximum_filter1d(self._slab_row, 2 * reach_rows + 1, mode="nearest")
+        cell, cell_a = self._cell_uv_m, self._cell_a_m
         lo = np.floor(corners[:, [au, av]].min(axis=0) / cell).astype(np.int64)
         hi = np.floor(corners[:, [au, av]].max(axis=0) / cell).astype(np.int64)
         pad = self._pad
         g = np.zeros((2 * im.n_rows + 2 * self._ax_pad, 2 * im.n_columns + 2 * pad, 2), dtype=np.float32)
-        splat_scatterers(o, ex, ey, ez, push_px, cell, s.slab_half_m, np.uint64(s.seed * 0x27D4EB2F165667C5 % 2**64),
+        splat_scatterers(o, ex, ey, ez, push_px, cell, cell_a, float(self._slab_row.max()), self._slab_row, slab_env,
+                         self._keep_row, np.uint64(s.seed * 0x27D4EB2F165667C5 % 2**64),
                          axis, lo, hi, im.n_rows, im.n_columns, im.pixel_width_m, im.pixel_height_m,
                          im.width_m, gain, self.sigma_elev_m, self._elev_norm, pad, self._two_k,
                          _ELEV_TABLE, self._amp, self._ax_pad, g)
