@@ -588,17 +588,18 @@ def _lateral_kernels(probe: Probe, n_rows: int, pixel_h_m: float, step_m: float,
 
     Speckle-equivalent: fully developed speckle through a PSF h has the autocorrelation
     |R|^2 of R = h * h~, i.e. it depends on |H(f)| alone (Goodman, Speckle Phenomena in Optics,
-    2007, sec. 4.4), so the zero-phase kernel IFFT(|H|) gives the beam's speckle exactly with a
-    real kernel (the splat's filter is real). The bilinear splat onto the grid makes the
-    effective PSF the kernel's linear interpolant, whose spectrum is the samples' times
-    sinc^2(f step): that is divided out (below the grid's Nyquist frequency; the beam's band,
-    (1/F#_tx + 1/F#_rx) / (2 lambda) ~ 2.4 cycles/mm at 7.6 MHz, is well below the grid's
-    6.8). The kernel keeps +-2.5 of its own -6 dB widths (the sinc's third zero), the outer
-    third tapered by a raised cosine: the far side lobes (below -20 dB) change the grain by
-    less than 1 % (measured, benchmarks/bench_imaging.py --pymust)."""
+    2007, sec. 4.4), so the zero-phase kernel IFFT(|H|) gives the beam's speckle with a real
+    kernel (the splat's filter is real). Broadband: |H|^2 is the mean of the beam's lateral
+    power spectra at 9 frequencies over the pulse's band (|S| >= 0.1 max), each weighted by its
+    echo power |S G|^2 (:func:`pulse_spectrum`, :func:`iq_filter_gain`; Parseval over the
+    echo's time axis). The bilinear splat onto the grid makes the effective PSF the kernel's
+    linear interpolant, whose spectrum is the samples' times sinc^2(f step): that is divided
+    out below the grid's Nyquist frequency (the beam's band, (1/F#_tx + 1/F#_rx) / (2 lambda)
+    ~ 2.4 cycles/mm at 7.6 MHz, is well below the grid's 6.8). Each row keeps its kernel over
+    +-5 taps per tap of its half width at half maximum (~3 side lobes of the receive sinc), the
+    outer third tapered by a raised cosine."""
     n_fine = 1024                                       # samples at step / 2: +-19 mm at 74 um
     dx = step_m / 2.0
-    x = (np.arange(n_fine) - n_fine // 2) * dx
     f = np.fft.fftfreq(n_fine, dx)
     lift = np.sinc(f * step_m) ** 2                    # the linear interpolant's spectrum
     band = np.abs(f) < 0.5 / step_m
@@ -620,7 +621,7 @@ def _lateral_kernels(probe: Probe, n_rows: int, pixel_h_m: float, step_m: float,
     K = np.array(rows)
     c = K.shape[1] // 2                                 # the centre (x = 0) column
     K /= K[:, c:c + 1]
-    # per row: +-2.5 -6 dB widths (half-width ~1.25 -6 dB widths from the centre, x2)
+    # per row: +-5 half widths at half maximum
     w6 = np.argmax(np.abs(K[:, c:]) < 0.5, axis=1)     # first tap below half the peak
     row_half = np.maximum(np.ceil(5.0 * w6).astype(np.int64), 2)
     half = int(row_half.max())
