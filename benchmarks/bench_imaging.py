@@ -14,12 +14,15 @@
    dasmtx; the transmit focused at the same depth by the same sub-aperture, F# 2, receive F#
    the same) at 7 depths from 10 to 35 mm, and plane-wave at 3: -6 dB lateral and axial widths
    of a point's envelope; then the speckle grain of this tree's images (intensity
-   autocovariance -6 dB widths, homogeneous tissue) beside PyMUST's PSF at 10, 20 and 35 mm,
-   and the envelope SNR of each preset (Rayleigh 1.91; issue 16: +-0.08).
+   autocovariance -6 dB widths, homogeneous tissue) beside PyMUST's speckle grain on the same
+   grid (from its complex PSF, :func:`speckle_grain_of_psf`) at 10, 20 and 35 mm, both
+   transmits (issue 25: within 5 %), and the envelope SNR of each preset (Rayleigh 1.91;
+   issue 16: +-0.08).
 
 The images of a reference before 68ab61b differ from this tree's by design (the axial PSF is
-the probe's, not a 1 px display smoothing; stratified scatterer positions; one hash per cell):
-the pixel comparison then says how much, not that they agree.
+the probe's, not a 1 px display smoothing; stratified scatterer positions; one hash per cell),
+and so do dc02bb0's (issue 25: the elevation slab, the rect-aperture lateral kernel, the
+demodulated axial pulse): the pixel comparison then says how much, not that they agree.
 
 Run: PYTHONPATH=. python benchmarks/bench_imaging.py [--frames N] [--rounds R] [--base COMMIT] [--pymust]
 """
@@ -39,8 +42,9 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
-BASE = "348ead1"
-"""main when the issue-14 imaging speed work started (the reference of the frames/s figures)."""
+BASE = "dc02bb0"
+"""main when the issue-25 imaging physics work started (the reference of the frames/s figures;
+348ead1 was issue 14's)."""
 SETTINGS = ("setting1", "setting2", "setting3")
 
 
@@ -165,18 +169,7 @@ def pymust_psf(depths_m, focus_m: float, f_number_rx: float, n_lateral: int = 25
     early beyond the focus (by ~1.5 mm of depth at 35 mm for the full aperture), which put the
     echo outside a +-1 mm window and made the beam look narrower than the receive beam alone."""
     import pymust
-    p = pymust.getparam("L11-5v")
-    p.fs = 4 * p.fc
-    p.fnumber = f_number_rx
-    if np.isfinite(focus_m):
-        xe = (np.arange(p.Nelements) - (p.Nelements - 1) / 2) * p.pitch
-        on = np.abs(xe) <= min(focus_m / f_number_tx, p.Nelements * p.pitch) / 2
-        tx = np.asarray(pymust.txdelay(0.0, focus_m, p), dtype=float).reshape(1, -1)
-        tx = np.where(on, tx - tx[0, on].min(), np.nan)       # NaN: the element does not fire
-        p.TXapodization = on.astype(float)
-        p.useVirtualSource = True
-    else:
-        tx = pymust.txdelay(p, 0.0)
+    p, tx = _pymust_setup(focus_m, f_number_rx, f_number_tx)
     out = []
     for z in depths_m:
         xs = np.linspace(-half_m, half_m, n_lateral)
@@ -245,7 +238,7 @@ def speckle_grain_of_psf(h: np.ndarray, step_x: int = 5, step_z: int = 6, n_lags
     pixel / ``step_z``), read at whole-pixel lags and interpolated as :func:`image_grain` reads
     an image's: for circular Gaussian speckle (many random scatterers) the intensity
     autocovariance is |R(lag)|^2 / |R(0)|^2, R the PSF's autocorrelation (Goodman, Speckle
-    Phenomena in Optics, 2007, eq. 4-...: the Siegert relation)."""
+    Phenomena in Optics, 2007, sec. 4.4: the Siegert relation)."""
     def r2(axis, step):
         out = []
         n = h.shape[axis]
@@ -264,9 +257,9 @@ def speckle_grain_of_psf(h: np.ndarray, step_x: int = 5, step_z: int = 6, n_lags
 def image_grain(depths_m, frequency_MHz: float = 7.6, n_frames: int = 6, half_band_m: float = 2.5e-3, **settings):
     """-6 dB full widths (m), lateral and axial, of the speckle's intensity autocovariance in this
     tree's simulated envelope of homogeneous tissue, in a band of rows around each depth (the
-    default probe, noise off; ``settings``: other ImagingSettings fields). For circular Gaussian speckle through a Gaussian PSF the intensity
-    autocovariance is |rho|^2 = the PSF's amplitude profile squared's autocorrelation, of the same
-    -6 dB width as the PSF's amplitude: the number to set beside PyMUST's PSF widths."""
+    default probe, noise off; ``settings``: other ImagingSettings fields, e.g. ``probe``), read
+    at whole-pixel lags and linearly interpolated (as :func:`speckle_grain_of_psf` reads
+    PyMUST's): the number to set beside PyMUST's speckle grain on the same grid."""
     from robust_core.geometry.frames import make_T
     from robust_core.imaging.ultrasound import BModeSimulator, ImagingSettings
     from robust_core.scene.phantom import TissueSlab
@@ -331,16 +324,17 @@ def bench_pymust() -> None:
             ma = k * pr.sigma_axial_m(f)
             print(f"  depth {z * 1e3:4.0f} mm: lateral model {ml * 1e3:.3f} mm  PyMUST {lat * 1e3:.3f} mm  "
                   f"({ml / lat - 1:+.0%});  axial model {ma * 1e3:.3f} mm  PyMUST {ax * 1e3:.3f} mm  ({ma / ax - 1:+.0%})")
-        if np.isfinite(pr.transmit_focus_m):
-            grain_depths = (0.010, 0.020, 0.035)
-            pm3 = [pm[depths.index(z)] for z in grain_depths]
-            print("  speckle grain of the simulated images (intensity autocovariance -6 dB width, homogeneous "
-                  "tissue, 7.6 MHz, 0.148 x 0.152 mm pixels) vs PyMUST's PSF:")
-            for z, (gl, ga), (lat, ax) in zip(grain_depths, image_grain(grain_depths), pm3):
-                print(f"  depth {z * 1e3:4.0f} mm: lateral {gl * 1e3:.3f} mm vs {lat * 1e3:.3f} mm ({gl / lat - 1:+.0%});  "
-                      f"axial {ga * 1e3:.3f} mm vs {ax * 1e3:.3f} mm ({ga / ax - 1:+.0%})")
-            print("  envelope SNR (mean/std, homogeneous tissue, per row normalised; Rayleigh 1.913): "
-                  + ", ".join(f"{name} {envelope_snr(name):.3f}" for name in SETTINGS))
+        grain_depths = (0.010, 0.020, 0.035)
+        print("  speckle grain (intensity autocovariance -6 dB width, homogeneous tissue, 7.6 MHz, read at "
+              "whole-pixel lags of 0.148 x 0.152 mm): this tree's images (seed 0) vs PyMUST's speckle "
+              "(|R|^2 of its complex PSF, Siegert):")
+        for z, (gl, ga) in zip(grain_depths, image_grain(grain_depths, probe=pr)):
+            lat, ax = speckle_grain_of_psf(pymust_psf2d(z, pr.transmit_focus_m, pr.f_number_rx,
+                                                        f_number_tx=pr.f_number_tx))
+            print(f"  depth {z * 1e3:4.0f} mm: lateral {gl * 1e3:.3f} mm vs {lat * 1e3:.3f} mm ({gl / lat - 1:+.1%});  "
+                  f"axial {ga * 1e3:.3f} mm vs {ax * 1e3:.3f} mm ({ga / ax - 1:+.1%})   (issue 25: within 5 %)")
+    print("envelope SNR (mean/std, homogeneous tissue, per row normalised; Rayleigh 1.913, issue 16: +-0.08): "
+          + ", ".join(f"{name} {envelope_snr(name):.3f}" for name in SETTINGS))
 
 
 def main() -> None:

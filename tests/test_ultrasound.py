@@ -119,23 +119,80 @@ def test_speckle_is_fixed_to_the_body():
     assert np.mean(np.abs(a - b) <= 1) > 0.999      # round-off of the shifted cell indices only
 
 
+def _beam_lateral_correlation(probe, z_m: float, frequency_Hz: float, shift_m: float) -> float:
+    """Complex correlation at a lateral shift of fully developed speckle through the probe's
+    two-way beam at depth z: R(shift) / R(0), R = the inverse transform of the lateral power
+    spectrum averaged over the echo's band, each frequency weighted by its power |S G|^2
+    (Goodman 2007 sec. 4.4 with Parseval over the echo's time axis); the beam from
+    Probe.lateral_psf_grid (tested against the Fresnel closed form below)."""
+    from robust_core.imaging.ultrasound import iq_filter_gain, pulse_spectrum
+    n, dx = 2048, 1.0e-5
+    f, S = pulse_spectrum(frequency_Hz, probe.fractional_bandwidth, probe.transmit_cycles)
+    fq = np.linspace(f[S >= 0.1 * S.max()][0], f[S >= 0.1 * S.max()][-1], 21)
+    w = (np.interp(fq, f, S) * iq_filter_gain(fq, frequency_Hz, probe.fractional_bandwidth)) ** 2
+    P = sum(wi * np.abs(np.fft.fft(probe.lateral_psf_grid(n, dx, z_m, 1540.0 / fi))) ** 2 for fi, wi in zip(fq, w))
+    kx = np.fft.fftfreq(n, dx)
+    return float(np.real(np.sum(P * np.exp(2j * np.pi * kx * shift_m)) / np.sum(P)))
+
+
 @pytest.mark.parametrize("shift_m", [0.05e-3, 0.2e-3])
 def test_decorrelation_with_lateral_shift_follows_the_psf(shift_m):
     """A pixel's envelope as the probe slides by shift along x_U over a body-fixed scatterer
-    field: circular Gaussian speckle through a Gaussian PSF of lateral sigma s decorrelates as
-    rho = exp(-shift^2 / 4 s^2) (complex), envelope correlation from rho (Goodman)."""
+    field decorrelates as the beam says: envelope correlation from the complex one (Goodman),
+    of the probe's rect-aperture beam over the pulse's band, per row (23-46 mm), averaged.
+    (Before issue 25 the same test against the Gaussian PSF's exp(-shift^2 / 4 s^2).)"""
     from robust_core.imaging.ultrasound import rayleigh_envelope_correlation
     ph = TissueSlab()
     sim = BModeSimulator(ph, ImagingSettings(noise_dB=-300.0), push_tissue=False)
     rows, cols = slice(150, 300), slice(20, 236)
-    sig = sim.sigma_lat_m[rows].mean()
     got = []
     for y in (-0.05, -0.03):
         a = sim.envelope(make_T(R_DOWN, [0.48, y, ph.top_m]))[rows, cols]
         b = sim.envelope(make_T(R_DOWN, [0.48 + shift_m, y, ph.top_m]))[rows, cols]
         got.append(np.corrcoef(a.ravel(), b.ravel())[0, 1])
-    theory = float(rayleigh_envelope_correlation(np.exp(-shift_m ** 2 / (4 * sig ** 2))))
-    assert abs(np.mean(got) - theory) < 0.1, (np.mean(got), theory)
+    f = sim.settings.frequency_MHz * 1e6
+    theory = np.mean([rayleigh_envelope_correlation(_beam_lateral_correlation(sim.settings.probe, r * IM.pixel_height_m,
+                                                                              f, shift_m)) for r in range(150, 300, 15)])
+    assert abs(np.mean(got) - theory) < 0.03, (np.mean(got), theory)
+
+
+@pytest.mark.parametrize("band_m", [(0.017, 0.023), (0.030, 0.040)])
+def test_decorrelation_with_elevation_shift_follows_the_beam(band_m):
+    """Issue 25: moving the probe 0.5 mm (and 0.2 mm) along y_U, the envelope decorrelates as
+    the elevation beam says, not as a cut slab: Goodman's envelope correlation of the complex
+    rho = exp(-d^2 / 4 sigma_e^2) of the Gaussian elevation profile (sigma_e per row: the lens
+    focus at 18 mm, the far field beyond), averaged over the rows, within 0.05. The former
+    +-0.4 mm slab gave 0.06 / 0.14 at 0.5 mm where the beam gives 0.21 / 0.87."""
+    from robust_core.imaging.ultrasound import rayleigh_envelope_correlation
+    ph = TissueSlab()
+    sim = BModeSimulator(ph, ImagingSettings(noise_dB=-300.0), push_tissue=False)
+    rows = slice(int(band_m[0] / IM.pixel_height_m), int(band_m[1] / IM.pixel_height_m))
+    cols = slice(20, 236)
+    for d in (0.5e-3, 0.2e-3):
+        got = []
+        for x in (0.46, 0.48, 0.50):
+            for y in (-0.05, -0.03):
+                a = sim.envelope(make_T(R_DOWN, [x, y, ph.top_m]))[rows, cols]
+                b = sim.envelope(make_T(R_DOWN, [x, y + d, ph.top_m]))[rows, cols]
+                got.append(np.corrcoef(a.ravel(), b.ravel())[0, 1])
+        sig = sim.sigma_elev_m[rows]
+        theory = float(np.mean(rayleigh_envelope_correlation(np.exp(-d ** 2 / (4 * sig ** 2)))))
+        assert abs(np.mean(got) - theory) < 0.05, (d, np.mean(got), theory)
+
+
+def test_speckle_moves_with_a_lateral_shift_where_the_field_is_thinned():
+    """The probe slid by exactly one pixel along x_U sees the same scatterers one column over:
+    the envelope shifted by a column is the same (float32 round-off), also in the deep rows
+    where the elevation slab is thinned (keep probability < 1: the kept cells must be the
+    body's, not the pose's)."""
+    ph = TissueSlab()
+    sim = BModeSimulator(ph, ImagingSettings(noise_dB=-300.0), push_tissue=False)
+    assert sim._keep_row[300] < 0.5 < sim._keep_row[120] == 1.0
+    a = sim.envelope(make_T(R_DOWN, [0.48, -0.05, ph.top_m]))
+    b = sim.envelope(make_T(R_DOWN, [0.48 + IM.pixel_width_m, -0.05, ph.top_m]))
+    for rows in (slice(100, 160), slice(250, 400)):
+        A, B = a[rows, 21:236], b[rows, 20:235]
+        assert np.max(np.abs(A - B)) < 1e-3 * np.max(A)
 
 
 @pytest.mark.parametrize("name", sorted(PRESETS))
@@ -326,6 +383,61 @@ def test_psf_within_25_percent_of_pymust_for_the_l11_5v(focused):
             assert g_ax == pytest.approx(ax, rel=0.25), z
         # and it is the PSF's, not the pixel grid's: the axial grain is sub-2-row (< 0.30 mm)
         assert max(g for _, g in grains) < 2 * IM.pixel_height_m
+
+
+@pytest.mark.parametrize("focused", [False, True], ids=["plane-wave", "focused-20mm"])
+def test_speckle_grain_within_5_percent_of_pymust(focused):
+    """Issue 25: the speckle grain of the simulated images (intensity autocovariance -6 dB
+    widths, homogeneous tissue, 7.6 MHz, seed 0, read at whole-pixel lags on the 0.148 x 0.152
+    mm grid) within 5 % of PyMUST's on the same grid, lateral and axial, at 10, 20 and 35 mm:
+    PyMUST's speckle from its complex PSF of the L11-5v (simus + rf2iq + dasmtx, the point
+    moved across the line; fully developed speckle's intensity autocovariance is |R|^2 of the
+    PSF's autocorrelation R, the Siegert relation, so no scatterer draw enters PyMUST's side).
+    Before: a Gaussian beam fitted to the -6 dB widths, 9-24 % coarser (and the former 25 %
+    test above compared widths, not grains)."""
+    from dataclasses import replace
+
+    from robust_core.imaging.ultrasound import Probe
+    pytest.importorskip("pymust")
+    bench = _bench()
+    pr = Probe() if focused else replace(Probe(), transmit_focus_m=np.inf)
+    depths = (0.010, 0.020, 0.035)
+    ours = bench.image_grain(depths, probe=pr)
+    for z, (g_lat, g_ax) in zip(depths, ours):
+        h = bench.pymust_psf2d(z, pr.transmit_focus_m, pr.f_number_rx, f_number_tx=pr.f_number_tx)
+        lat, ax = bench.speckle_grain_of_psf(h)
+        assert g_lat == pytest.approx(lat, rel=0.05), (z, g_lat, lat)
+        assert g_ax == pytest.approx(ax, rel=0.05), (z, g_ax, ax)
+
+
+def test_lateral_beam_is_the_fresnel_closed_form():
+    """Probe.lateral_psf_grid (the DFT of the sampled apertures, what the kernels use) without
+    the elements' directivity equals Probe.lateral_psf, the Fresnel-integral closed form, which
+    equals a direct quadrature of the Fresnel diffraction integral over the transmit aperture
+    times the receive sinc (Goodman, Fourier Optics, eq. 4-17); with the directivity the beam
+    widens (the aperture's edges weigh less)."""
+    from robust_core.imaging.ultrasound import Probe
+    pr = Probe()
+    lam = pr.wavelength_m(7.6e6)
+    n, dx = 1024, 3.7e-5
+    x = (np.arange(n) - n // 2) * dx
+    zf, D = pr.transmit_focus_m, pr.transmit_focus_m / pr.f_number_tx
+    xi = np.linspace(-D / 2, D / 2, 4001)
+    for z in (0.010, 0.020, 0.035):
+        closed = pr.lateral_psf(x, z, 7.6e6)
+        assert np.max(np.abs(pr.lateral_psf_grid(n, dx, z, lam, directivity=False) - closed)) < 2e-3
+        xs = x[n // 2 - 40:n // 2 + 41:8]
+        tx = np.array([np.trapezoid(np.exp(1j * np.pi * xi ** 2 * (1 / z - 1 / zf) / lam
+                                           - 2j * np.pi * v * xi / (lam * z)), xi) for v in xs]) / D
+        D_rx = z / pr.f_number_rx * pr.rx_aperture_fraction
+        quad = tx * np.sinc(D_rx * xs / (lam * z)) * np.exp(2j * np.pi * xs ** 2 / (lam * z))
+        np.testing.assert_allclose(pr.lateral_psf(xs, z, 7.6e6), quad, atol=1e-6)
+        wide = np.abs(pr.lateral_psf_grid(n, dx, z, lam))
+        assert bench_fwhm(x, wide) > bench_fwhm(x, np.abs(closed))
+
+
+def bench_fwhm(x, y):
+    return _bench()._fwhm(x, y)
 
 
 def test_specular_wall_echo_drops_out_laterally():

@@ -14,8 +14,10 @@ The model, per frame (a baseband / IQ model of a linear array, one A-line per co
    (``scatterer_cell_m``) at its own hashed position inside the cell (stratified over the
    cell's quarters along each column of cells, _kernels.splat_scatterers), with a circular complex
    Gaussian amplitude (the sum of the cell's many sub-resolution scatterers), in the elevation
-   slab around the image plane. The same tissue point gives the same scatterer in every frame,
-   so speckle moves with the body, and decorrelates with probe shift as the PSF says.
+   slab around the image plane: max(slab_half_m, 2 sigma_e(z)) of the depth's elevation
+   profile, thinned by depth where the beam is wide (ImagingSettings.elevation_kept_thickness_m).
+   The same tissue point gives the same scatterer in every frame, so speckle moves with the
+   body, and decorrelates with probe shift as the beam says, in plane and out of it.
 3. Echo = scatterer x echogenicity(label) x elevation profile (:class:`Probe`), plus specular
    reflection at boundaries along the beam: the plane-wave (Fresnel) amplitude reflection
    coefficient of the impedances and sound speeds of consecutive rows at the boundary's angle
@@ -27,11 +29,13 @@ The model, per frame (a baseband / IQ model of a linear array, one A-line per co
    edge shadows beside round vessels), and attenuation 10^(-2 sum(alpha(label) f dz)/20).
 5. Electronic noise, time-gain compensation 10^(2 tgc f z / 20) with the user's TGC slope
    (less than the layers' real loss: a residual fall-off with depth remains).
-6. PSF (:class:`Probe`): axial Gaussian envelope from the fractional bandwidth, lateral two-way
-   Gaussian from the transmit focus and aperture and the dynamically focused receive aperture,
-   varying with depth, applied per scatterer at its sub-pixel position (split linearly onto a
-   grid oversampled 2x laterally and axially, then the Gaussians: the axial one no narrower
-   than the display's anti-aliasing ``display_sigma_px``); envelope |.|.
+6. PSF (:class:`Probe`): axially the demodulated pulse (pulse-echo spectrum x IQ filter,
+   band-limited at the rows' Nyquist frequency, :func:`_axial_kernel`), laterally the two-way
+   beam of the rect transmit aperture (Fresnel, focused) and the dynamically focused receive
+   aperture with the elements' directivity over the pulse's band (:func:`_lateral_kernels`),
+   varying with depth, each as its speckle-equivalent real kernel, applied per scatterer at its
+   sub-pixel position (split linearly onto a grid oversampled 2x laterally and axially, the
+   split divided out of the kernels); elevation the Gaussian lens profile; envelope |.|.
 7. Log compression around mid grey: grey = 128 + 255 (20 log10 env + gain - ref) / DR, so gain
    shifts brightness and DR sets contrast (the tissue echo, ref, stays mid grey at zero gain);
    columns where the face does not touch the skin are 0 (Fig. 5a).
@@ -240,13 +244,14 @@ class Probe:
         and 4-17), or 1 for a plane-wave transmit (the unfocused full aperture's near field on
         its axis), times the dynamically focused receive aperture D_rx = z / F#_rx's in-focus
         field sinc(D_rx x / (lambda z)) (rect apertures, no apodization: as PyMUST's dasmtx
-        with its f-number), each with the path phase exp(i pi x^2 / (lambda z)).
+        with its f-number; D_rx times the fitted ``rx_aperture_fraction``), each with the path
+        phase exp(i pi x^2 / (lambda z)).
         lambda: ``wavelength_m``, by default the echo's peak wavelength (:meth:`wavelength_m`)."""
         from scipy.special import fresnel
         x = np.asarray(x_m, dtype=float)
         z = max(float(z_m), 1e-4)
         lam = self.wavelength_m(frequency_Hz) if wavelength_m is None else float(wavelength_m)
-        D_rx = min(z / self.f_number_rx, self.aperture_m)
+        D_rx = min(z / self.f_number_rx, self.aperture_m) * self.rx_aperture_fraction
         path = np.exp(1j * np.pi * x ** 2 / (lam * z))
         rx = np.sinc(D_rx * x / (lam * z)) * path
         if not np.isfinite(self.transmit_focus_m):
