@@ -318,12 +318,14 @@ def bench_pymust() -> None:
         t = time.perf_counter()
         pm = pymust_psf(depths, pr.transmit_focus_m, pr.f_number_rx, f_number_tx=pr.f_number_tx)
         print(f"PSF -6 dB widths, L11-5v at 7.6 MHz, {label}, receive F# {pr.f_number_rx} "
-              f"(PyMUST simus + rf2iq + dasmtx, {time.perf_counter() - t:.1f} s)")
+              f"(PyMUST simus + rf2iq + dasmtx, {time.perf_counter() - t:.1f} s; beside it the probe's "
+              "Gaussian estimates Probe.sigma_lateral_m / sigma_axial_m, which the images no longer use: "
+              "their kernels are the beams' own, compared by grain below)")
         for z, (lat, ax) in zip(depths, pm):
             ml = k * float(pr.sigma_lateral_m(z, f))
             ma = k * pr.sigma_axial_m(f)
-            print(f"  depth {z * 1e3:4.0f} mm: lateral model {ml * 1e3:.3f} mm  PyMUST {lat * 1e3:.3f} mm  "
-                  f"({ml / lat - 1:+.0%});  axial model {ma * 1e3:.3f} mm  PyMUST {ax * 1e3:.3f} mm  ({ma / ax - 1:+.0%})")
+            print(f"  depth {z * 1e3:4.0f} mm: lateral Gaussian estimate {ml * 1e3:.3f} mm  PyMUST {lat * 1e3:.3f} mm  "
+                  f"({ml / lat - 1:+.0%});  axial {ma * 1e3:.3f} mm  PyMUST {ax * 1e3:.3f} mm  ({ma / ax - 1:+.0%})")
         grain_depths = (0.010, 0.020, 0.035)
         print("  speckle grain (intensity autocovariance -6 dB width, homogeneous tissue, 7.6 MHz, read at "
               "whole-pixel lags of 0.148 x 0.152 mm): this tree's images (seed 0) vs PyMUST's speckle "

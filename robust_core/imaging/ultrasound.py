@@ -14,7 +14,7 @@ The model, per frame (a baseband / IQ model of a linear array, one A-line per co
    (``scatterer_cell_m``) at its own hashed position inside the cell (stratified over the
    cell's quarters along each column of cells, _kernels.splat_scatterers), with a circular complex
    Gaussian amplitude (the sum of the cell's many sub-resolution scatterers), in the elevation
-   slab around the image plane: max(slab_half_m, 2 sigma_e(z)) of the depth's elevation
+   slab around the image plane: max(slab_half_m, 1.75 sigma_e(z)) of the depth's elevation
    profile, thinned by depth where the beam is wide (ImagingSettings.elevation_kept_thickness_m).
    The same tissue point gives the same scatterer in every frame, so speckle moves with the
    body, and decorrelates with probe shift as the beam says, in plane and out of it.
@@ -224,7 +224,9 @@ class Probe:
         return np.sqrt(diff ** 2 + geo ** 2)
 
     def sigma_lateral_m(self, z_m, frequency_Hz: float) -> np.ndarray:
-        """Two-way lateral sigma at depth z (m): fixed transmit focus x dynamic receive."""
+        """Two-way lateral sigma at depth z (m): fixed transmit focus x dynamic receive, of a
+        Gaussian fitted to the beam's -6 dB width (a width estimate; since issue 25 the images'
+        lateral kernel is the beam itself, :meth:`lateral_psf_grid`)."""
         z = np.asarray(z_m, dtype=float)
         lam = self.wavelength_m(frequency_Hz)
         D_rx = np.minimum(np.maximum(z, 1e-4) / self.f_number_rx, self.aperture_m)
@@ -352,24 +354,26 @@ class ImagingSettings:
     """Least half-thickness of the elevation slab whose scatterers are summed (m); the slab at
     depth z is max(this, elevation_extent_sigmas x sigma_e(z)) (issue 25: the former fixed
     +-0.4 mm cut the profile beyond the focus, so the speckle decorrelated with an elevation
-    shift as the cut, not the beam). 0.75 mm is >= 3 sigma_e at the lens focus (sigma_e
-    0.18-0.33 mm at 13-7 MHz), where a shift of 0.5 mm is 2 sigma and a cut at 2 sigma would
-    take ~0.03 off the envelope correlation (measured: 0.168 at 0.6 mm, 0.181 at 0.75 mm,
-    Goodman 0.207, 17-23 mm)."""
-    elevation_extent_sigmas: float = 2.0
+    shift as the cut, not the beam). 0.75 mm is >= 2.3 sigma_e at the lens focus (sigma_e
+    0.18-0.33 mm at 13-7 MHz), where a shift of 0.5 mm is 2 sigma and a closer cut takes more
+    off the envelope correlation (measured, 17-23 mm, Goodman 0.207: 0.179 at 0.75 mm, 0.165
+    at 0.65 mm)."""
+    elevation_extent_sigmas: float = 1.75
     """Half-thickness of the elevation slab in sigma_e of the depth's elevation profile (1):
-    +-2 sigma holds 99.5 % of the profile's energy (erf 2); the out-of-plane decorrelation then
-    follows the beam (tested: within 0.05 of Goodman's at 17-23 and 30-40 mm; at 30-40 mm and
-    0.5 mm the cut leaves it 0.036 below, 3 sigma: 0.001, for ~1.4x the splat time)."""
+    +-1.75 sigma holds 98.7 % of the profile's energy (erf 1.75); the out-of-plane
+    decorrelation then follows the beam (tested: within 0.05 of Goodman's at 17-23 and 30-40
+    mm). The cost/accuracy trade, measured at 30-40 mm and a 0.5 mm shift (Goodman 0.873):
+    1.75 gives 0.834, 2.0 0.857 for ~25 % more splat time (below issue 14's 50 frames/s here),
+    3.0 0.872 for ~1.7x."""
     elevation_kept_thickness_m: float = 7.0e-4
     """Effective elevation thickness (m) of the scatterers kept per pixel: where the beam's
     int w^2 dy (sqrt(pi) sigma_e erf(n): the wide far field) exceeds it, each cell is kept with
     probability this / that, its amplitude raised by 1/sqrt(p) (the same mean energy), so the
     scatterers summed stay ~2 n / sqrt(pi) x this / cell per column of cells instead of growing
     with the beam. Chosen by measurement (the cost/SNR trade, benchmarks/bench_imaging.py): the
-    envelope SNR of the presets 1.834-1.895 (Rayleigh 1.913) at ~2x the former splat time;
-    0.5 mm: 1.817 at 13 MHz for ~5 % less time, 0.8 mm (the former slab's thickness) ~30 %
-    more time."""
+    envelope SNR of the presets 1.838-1.901 (Rayleigh 1.913; issue 16's band +-0.08) at ~1.7x
+    the former splat time; 0.6 mm: 1.827 at 13 MHz (outside the band), 0.8 mm: 1.847 for
+    ~15 % more time."""
     display_sigma_px: float = 0.1
     """Sigma (rows) of the display's Gaussian anti-aliasing of the axial echo, on top of the
     band limit at the rows' Nyquist frequency (:func:`_axial_kernel`). Issue 25: the former
