@@ -175,14 +175,15 @@ class Probe:
     """Transmit F-number: transmit aperture D_tx = z_f / F#_tx (capped at the array)."""
     f_number_rx: float = 1.75
     """Receive F-number of dynamic receive focusing: D_rx = z / F#_rx (capped at the array)."""
-    rx_aperture_fraction: float = 0.93
+    rx_aperture_fraction: float = 0.936
     """FITTED (1): the receive aperture's effective fraction of z / F#_rx in the speckle's
     lateral PSF (:meth:`lateral_psf_grid`), fitted to PyMUST's speckle grain of the L11-5v on
     the image grid (benchmarks/bench_imaging.py --pymust, plane-wave and focused, 10-35 mm;
     tests/test_ultrasound.py): with the rect apertures, the elements' directivity, the pulse's
     band and the IQ filter alone (1.0) the plane-wave grain is 6-9 % and the focused 2-4 %
     finer than PyMUST's (PyMUST's echoes carry less of the band's upper edge at the aperture's
-    edge, not traced to one cause); 0.93 puts both within +-3 %."""
+    edge, not traced to one cause); 0.936 balances the two transmits' worst depths (10 mm: the
+    plane wave ~4 % finer, the focused ~4 % coarser; 0.93: -3.4 / +4.7 %, 0.95: -5.8 / +2.6 %)."""
 
     @property
     def aperture_m(self) -> float:
