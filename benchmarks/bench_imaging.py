@@ -14,12 +14,15 @@
    dasmtx; the transmit focused at the same depth by the same sub-aperture, F# 2, receive F#
    the same) at 7 depths from 10 to 35 mm, and plane-wave at 3: -6 dB lateral and axial widths
    of a point's envelope; then the speckle grain of this tree's images (intensity
-   autocovariance -6 dB widths, homogeneous tissue) beside PyMUST's PSF at 10, 20 and 35 mm,
-   and the envelope SNR of each preset (Rayleigh 1.91; issue 16: +-0.08).
+   autocovariance -6 dB widths, homogeneous tissue) beside PyMUST's speckle grain on the same
+   grid (from its complex PSF, :func:`speckle_grain_of_psf`) at 10, 20 and 35 mm, both
+   transmits (issue 25: within 5 %), and the envelope SNR of each preset (Rayleigh 1.91;
+   issue 16: +-0.08).
 
 The images of a reference before 68ab61b differ from this tree's by design (the axial PSF is
-the probe's, not a 1 px display smoothing; stratified scatterer positions; one hash per cell):
-the pixel comparison then says how much, not that they agree.
+the probe's, not a 1 px display smoothing; stratified scatterer positions; one hash per cell),
+and so do dc02bb0's (issue 25: the elevation slab, the rect-aperture lateral kernel, the
+demodulated axial pulse): the pixel comparison then says how much, not that they agree.
 
 Run: PYTHONPATH=. python benchmarks/bench_imaging.py [--frames N] [--rounds R] [--base COMMIT] [--pymust]
 """
@@ -39,8 +42,9 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
-BASE = "348ead1"
-"""main when the issue-14 imaging speed work started (the reference of the frames/s figures)."""
+BASE = "dc02bb0"
+"""main when the issue-25 imaging physics work started (the reference of the frames/s figures;
+348ead1 was issue 14's)."""
 SETTINGS = ("setting1", "setting2", "setting3")
 
 
@@ -165,18 +169,7 @@ def pymust_psf(depths_m, focus_m: float, f_number_rx: float, n_lateral: int = 25
     early beyond the focus (by ~1.5 mm of depth at 35 mm for the full aperture), which put the
     echo outside a +-1 mm window and made the beam look narrower than the receive beam alone."""
     import pymust
-    p = pymust.getparam("L11-5v")
-    p.fs = 4 * p.fc
-    p.fnumber = f_number_rx
-    if np.isfinite(focus_m):
-        xe = (np.arange(p.Nelements) - (p.Nelements - 1) / 2) * p.pitch
-        on = np.abs(xe) <= min(focus_m / f_number_tx, p.Nelements * p.pitch) / 2
-        tx = np.asarray(pymust.txdelay(0.0, focus_m, p), dtype=float).reshape(1, -1)
-        tx = np.where(on, tx - tx[0, on].min(), np.nan)       # NaN: the element does not fire
-        p.TXapodization = on.astype(float)
-        p.useVirtualSource = True
-    else:
-        tx = pymust.txdelay(p, 0.0)
+    p, tx = _pymust_setup(focus_m, f_number_rx, f_number_tx)
     out = []
     for z in depths_m:
         xs = np.linspace(-half_m, half_m, n_lateral)
@@ -197,12 +190,76 @@ def pymust_psf(depths_m, focus_m: float, f_number_rx: float, n_lateral: int = 25
     return out
 
 
+def _pymust_setup(focus_m: float, f_number_rx: float, f_number_tx: float):
+    """(param, transmit delays) of PyMUST's L11-5v as :func:`pymust_psf` sets it up."""
+    import pymust
+    p = pymust.getparam("L11-5v")
+    p.fs = 4 * p.fc
+    p.fnumber = f_number_rx
+    if np.isfinite(focus_m):
+        xe = (np.arange(p.Nelements) - (p.Nelements - 1) / 2) * p.pitch
+        on = np.abs(xe) <= min(focus_m / f_number_tx, p.Nelements * p.pitch) / 2
+        tx = np.asarray(pymust.txdelay(0.0, focus_m, p), dtype=float).reshape(1, -1)
+        tx = np.where(on, tx - tx[0, on].min(), np.nan)       # NaN: the element does not fire
+        p.TXapodization = on.astype(float)
+        p.useVirtualSource = True
+    else:
+        tx = pymust.txdelay(p, 0.0)
+    return p, tx
+
+
+def pymust_psf2d(z_m: float, focus_m: float, f_number_rx: float, f_number_tx: float = 2.0,
+                 dx_m: float = 1.48e-4 / 5, dz_m: float = 1.52e-4 / 6, half_x_m: float = 1.5e-3,
+                 half_z_m: float = 0.6e-3) -> np.ndarray:
+    """PyMUST's complex (IQ) point-spread function of the image line x = 0 around depth z:
+    h[i, j] = the beamformed IQ at (0, z + (j - nz) dz) of a unit point at (x_i, z), x_i = i dx
+    - half_x (simus + rf2iq + dasmtx, the set-up of :func:`pymust_psf`). Line-by-line
+    (focused) and plane-wave images are laterally shift-invariant, so this is the image's PSF."""
+    import pymust
+    p, tx = _pymust_setup(focus_m, f_number_rx, f_number_tx)
+    xs = np.arange(-round(half_x_m / dx_m), round(half_x_m / dx_m) + 1) * dx_m
+    zz = z_m + np.arange(-round(half_z_m / dz_m), round(half_z_m / dz_m) + 1) * dz_m
+    h = np.zeros((xs.size, zz.size), dtype=complex)
+    M, shape = None, None
+    for i, x in enumerate(xs):
+        RF, _ = pymust.simus(np.array([x]), np.array([z_m]), np.array([1.0]), tx, p)
+        IQ = pymust.rf2iq(RF, p)
+        if IQ.shape != shape:
+            p.pop("TXdelay", None)
+            M, shape = pymust.dasmtx(IQ, np.zeros_like(zz), zz, tx, p), IQ.shape
+        h[i] = M @ IQ.flatten(order="F")
+    return h
+
+
+def speckle_grain_of_psf(h: np.ndarray, step_x: int = 5, step_z: int = 6, n_lags: int = 8,
+                         pixel_w_m: float = 1.48e-4, pixel_h_m: float = 1.52e-4) -> tuple[float, float]:
+    """-6 dB full widths (m), lateral and axial, of the intensity autocovariance of fully
+    developed speckle through the complex PSF ``h`` (x by z, sampled at pixel / ``step_x`` and
+    pixel / ``step_z``), read at whole-pixel lags and interpolated as :func:`image_grain` reads
+    an image's: for circular Gaussian speckle (many random scatterers) the intensity
+    autocovariance is |R(lag)|^2 / |R(0)|^2, R the PSF's autocorrelation (Goodman, Speckle
+    Phenomena in Optics, 2007, sec. 4.4: the Siegert relation)."""
+    def r2(axis, step):
+        out = []
+        n = h.shape[axis]
+        for L in range(n_lags):
+            a = np.take(h, range(0, n - L * step), axis=axis)
+            b = np.take(h, range(L * step, n), axis=axis)
+            out.append(abs(np.sum(a * np.conj(b))) ** 2)
+        out = np.array(out)
+        return out / out[0]
+    lags = np.arange(n_lags)
+    lat, ax = r2(0, step_x), r2(1, step_z)
+    return (_fwhm(np.r_[-lags[:0:-1], lags] * pixel_w_m, np.r_[lat[:0:-1], lat]),
+            _fwhm(np.r_[-lags[:0:-1], lags] * pixel_h_m, np.r_[ax[:0:-1], ax]))
+
+
 def image_grain(depths_m, frequency_MHz: float = 7.6, n_frames: int = 6, half_band_m: float = 2.5e-3, **settings):
     """-6 dB full widths (m), lateral and axial, of the speckle's intensity autocovariance in this
     tree's simulated envelope of homogeneous tissue, in a band of rows around each depth (the
-    default probe, noise off; ``settings``: other ImagingSettings fields). For circular Gaussian speckle through a Gaussian PSF the intensity
-    autocovariance is |rho|^2 = the PSF's amplitude profile squared's autocorrelation, of the same
-    -6 dB width as the PSF's amplitude: the number to set beside PyMUST's PSF widths."""
+    default probe, noise off; ``settings``: other ImagingSettings fields, e.g. ``probe``), read
+    at whole-pixel lags and linearly interpolated (as :func:`speckle_grain_of_psf` reads
+    PyMUST's): the number to set beside PyMUST's speckle grain on the same grid."""
     from robust_core.geometry.frames import make_T
     from robust_core.imaging.ultrasound import BModeSimulator, ImagingSettings
     from robust_core.scene.phantom import TissueSlab
@@ -261,22 +318,25 @@ def bench_pymust() -> None:
         t = time.perf_counter()
         pm = pymust_psf(depths, pr.transmit_focus_m, pr.f_number_rx, f_number_tx=pr.f_number_tx)
         print(f"PSF -6 dB widths, L11-5v at 7.6 MHz, {label}, receive F# {pr.f_number_rx} "
-              f"(PyMUST simus + rf2iq + dasmtx, {time.perf_counter() - t:.1f} s)")
+              f"(PyMUST simus + rf2iq + dasmtx, {time.perf_counter() - t:.1f} s; beside it the probe's "
+              "Gaussian estimates Probe.sigma_lateral_m / sigma_axial_m, which the images no longer use: "
+              "their kernels are the beams' own, compared by grain below)")
         for z, (lat, ax) in zip(depths, pm):
             ml = k * float(pr.sigma_lateral_m(z, f))
             ma = k * pr.sigma_axial_m(f)
-            print(f"  depth {z * 1e3:4.0f} mm: lateral model {ml * 1e3:.3f} mm  PyMUST {lat * 1e3:.3f} mm  "
-                  f"({ml / lat - 1:+.0%});  axial model {ma * 1e3:.3f} mm  PyMUST {ax * 1e3:.3f} mm  ({ma / ax - 1:+.0%})")
-        if np.isfinite(pr.transmit_focus_m):
-            grain_depths = (0.010, 0.020, 0.035)
-            pm3 = [pm[depths.index(z)] for z in grain_depths]
-            print("  speckle grain of the simulated images (intensity autocovariance -6 dB width, homogeneous "
-                  "tissue, 7.6 MHz, 0.148 x 0.152 mm pixels) vs PyMUST's PSF:")
-            for z, (gl, ga), (lat, ax) in zip(grain_depths, image_grain(grain_depths), pm3):
-                print(f"  depth {z * 1e3:4.0f} mm: lateral {gl * 1e3:.3f} mm vs {lat * 1e3:.3f} mm ({gl / lat - 1:+.0%});  "
-                      f"axial {ga * 1e3:.3f} mm vs {ax * 1e3:.3f} mm ({ga / ax - 1:+.0%})")
-            print("  envelope SNR (mean/std, homogeneous tissue, per row normalised; Rayleigh 1.913): "
-                  + ", ".join(f"{name} {envelope_snr(name):.3f}" for name in SETTINGS))
+            print(f"  depth {z * 1e3:4.0f} mm: lateral Gaussian estimate {ml * 1e3:.3f} mm  PyMUST {lat * 1e3:.3f} mm  "
+                  f"({ml / lat - 1:+.0%});  axial {ma * 1e3:.3f} mm  PyMUST {ax * 1e3:.3f} mm  ({ma / ax - 1:+.0%})")
+        grain_depths = (0.010, 0.020, 0.035)
+        print("  speckle grain (intensity autocovariance -6 dB width, homogeneous tissue, 7.6 MHz, read at "
+              "whole-pixel lags of 0.148 x 0.152 mm): this tree's images (seed 0) vs PyMUST's speckle "
+              "(|R|^2 of its complex PSF, Siegert):")
+        for z, (gl, ga) in zip(grain_depths, image_grain(grain_depths, probe=pr)):
+            lat, ax = speckle_grain_of_psf(pymust_psf2d(z, pr.transmit_focus_m, pr.f_number_rx,
+                                                        f_number_tx=pr.f_number_tx))
+            print(f"  depth {z * 1e3:4.0f} mm: lateral {gl * 1e3:.3f} mm vs {lat * 1e3:.3f} mm ({gl / lat - 1:+.1%});  "
+                  f"axial {ga * 1e3:.3f} mm vs {ax * 1e3:.3f} mm ({ga / ax - 1:+.1%})   (issue 25: within 5 %)")
+    print("envelope SNR (mean/std, homogeneous tissue, per row normalised; Rayleigh 1.913, issue 16: +-0.08): "
+          + ", ".join(f"{name} {envelope_snr(name):.3f}" for name in SETTINGS))
 
 
 def main() -> None:
