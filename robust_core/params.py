@@ -77,26 +77,61 @@ def _fmu(fmu: str, name: str, description: str, **attrs: Any) -> dict[str, Any]:
     return {"fmu": {"fmu": fmu, "name": name, "description": description, **attrs}}
 
 
+def _domain(**attrs: Any) -> dict[str, Any]:
+    """Field metadata of a parameter's domain where no FMU declares one (``min``/``max``,
+    ``min_open``/``max_open``, ``choices``), read with an FMU field's own ``min``/``max`` by
+    :func:`check_declared`; combine with ``_fmu`` as ``{**_fmu(...), **_domain(...)}``."""
+    return {"domain": attrs}
+
+
+def field_domain(f: Any) -> dict[str, Any]:
+    """The declared domain of a dataclass field: its FMU metadata's min/max/min_open/choices,
+    overridden by its ``_domain`` metadata."""
+    fmu = f.metadata.get("fmu", {})
+    return {**{k: fmu[k] for k in ("min", "max", "min_open", "choices") if k in fmu}, **f.metadata.get("domain", {})}
+
+
 class ParameterError(UserError):
     """A parameter value is out of its domain; the message names the parameter."""
+
+
+def check_declared(group: str, obj: Any) -> None:
+    """Every field of the parameter group ``obj`` against its declaration, so no range is written
+    twice: a str field against its ``choices``; a bool is a bool; an int field an integer; a
+    tuple as long as its default; every number finite and inside the declared [min, max]
+    (``min_open``/``max_open``: exclusive). ParameterError naming ``group.field`` and the value."""
+    import dataclasses
+
+    for f in dataclasses.fields(obj):
+        name, v, dom = f"{group}.{f.name}", getattr(obj, f.name), field_domain(f)
+        default = f.default if f.default is not dataclasses.MISSING else f.default_factory()
+        if "choices" in dom or isinstance(default, str):
+            if "choices" in dom and v not in dom["choices"]:
+                opts = list(map(repr, dom["choices"]))
+                either = " or ".join(opts) if len(opts) == 2 else "one of " + ", ".join(opts)
+                raise ParameterError(f"{name} must be {either}, got {v!r}")
+            continue
+        if isinstance(default, bool):
+            if not isinstance(v, (bool, np.bool_)):
+                raise ParameterError(f"{name} must be true or false, got {v!r}")
+            continue
+        if isinstance(default, tuple) and len(v) != len(default):
+            raise ParameterError(f"{name} must have {len(default)} values, got {len(v)}")
+        if isinstance(default, int) and (isinstance(v, bool) or not isinstance(v, (int, np.integer))):
+            raise ParameterError(f"{name} must be an integer, got {v!r}")
+        _check_finite(name, v)
+        arr = np.asarray(v, dtype=float)
+        lo, hi = dom.get("min"), dom.get("max")
+        if lo is not None and np.any(arr <= lo if dom.get("min_open") else arr < lo):
+            raise ParameterError(f"{name} must be {'>' if dom.get('min_open') else '>='} {lo!r}, got {v!r}")
+        if hi is not None and np.any(arr >= hi if dom.get("max_open") else arr > hi):
+            raise ParameterError(f"{name} must be {'<' if dom.get('max_open') else '<='} {hi!r}, got {v!r}")
 
 
 def _check_finite(name: str, value: Any) -> None:
     arr = np.asarray(value, dtype=float)
     if not np.all(np.isfinite(arr)):
         raise ParameterError(f"{name} must be finite, got {value!r}")
-
-
-def _check_nonneg(name: str, value: Any) -> None:
-    _check_finite(name, value)
-    if np.any(np.asarray(value, dtype=float) < 0):
-        raise ParameterError(f"{name} must be >= 0, got {value!r}")
-
-
-def _check_pos(name: str, value: Any) -> None:
-    _check_finite(name, value)
-    if np.any(np.asarray(value, dtype=float) <= 0):
-        raise ParameterError(f"{name} must be > 0, got {value!r}")
 
 
 @dataclass(frozen=True)
@@ -162,26 +197,11 @@ class ImpedanceParams:
     the bare link-7 inertia about z_U (Λ ≈ 5e-3 kg m²) makes Kd of eq. (8) unstable at 1 kHz."""
 
     def validate(self) -> None:
-        if len(self.Kc) != 6:
-            raise ParameterError(f"impedance.Kc must have 6 values (x y z i j k), got {len(self.Kc)}")
-        _check_nonneg("impedance.Kc", self.Kc)
-        if self.damping not in ("eq8", "critical"):
-            raise ParameterError(f"impedance.damping must be 'eq8' or 'critical', got {self.damping!r}")
-        _check_pos("impedance.damping_ratio", self.damping_ratio)
-        _check_nonneg("impedance.nullspace_stiffness_Nm_per_rad", self.nullspace_stiffness_Nm_per_rad)
-        if len(self.torque_limit_Nm) != 7:
-            raise ParameterError("impedance.torque_limit_Nm must have 7 values")
-        _check_pos("impedance.torque_limit_Nm", self.torque_limit_Nm)
-        _check_pos("impedance.torque_rate_limit_Nm_per_s", self.torque_rate_limit_Nm_per_s)
-        _check_pos("impedance.control_period_s", self.control_period_s)
-        _check_pos("impedance.plant_step_s", self.plant_step_s)
+        """Ranges, lengths and choices from the declarations (check_declared); then what relates fields."""
+        check_declared("impedance", self)
         if self.plant_step_s > self.control_period_s * (1 + 1e-9):
             raise ParameterError(f"impedance.plant_step_s = {self.plant_step_s!r} s must be <= "
                                  f"impedance.control_period_s = {self.control_period_s!r} s")
-        _check_nonneg("impedance.force_resolution_N", self.force_resolution_N)
-        if len(self.joint_armature_kg_m2) != 7:
-            raise ParameterError("impedance.joint_armature_kg_m2 must have 7 values")
-        _check_nonneg("impedance.joint_armature_kg_m2", self.joint_armature_kg_m2)
 
     @property
     def Kd_eq8(self) -> np.ndarray:
@@ -199,12 +219,12 @@ class ToolParams:
     = R_z(mount_yaw_rad): the holder turns probe and camera together about z_F.
     """
 
-    mass_kg: float = 0.55
+    mass_kg: float = field(default=0.55, metadata=_domain(min=0.0, min_open=True))
     """Probe, camera and 3D-printed holder (estimate: L14-5 linear probe ~0.2 kg, SR305 ~0.07 kg,
     holder and cable strain relief ~0.28 kg)."""
     com_F_m: tuple[float, float, float] = (0.0, 0.01, 0.07)
     """Centre of mass of the tool in F (m)."""
-    inertia_com_kg_m2: tuple[float, float, float] = (1.2e-3, 1.2e-3, 4.0e-4)
+    inertia_com_kg_m2: tuple[float, float, float] = field(default=(1.2e-3, 1.2e-3, 4.0e-4), metadata=_domain(min=0.0, min_open=True))
     """Principal moments about the COM, axes parallel to F (kg m^2)."""
     p_F_U_m: tuple[float, float, float] = (0.0, 0.0, 0.165)
     """Position of the probe face centre in F (m)."""
@@ -223,12 +243,7 @@ class ToolParams:
     the base (0.19 rad), which no yaw changes."""
 
     def validate(self) -> None:
-        _check_pos("tool.mass_kg", self.mass_kg)
-        _check_finite("tool.com_F_m", self.com_F_m)
-        _check_pos("tool.inertia_com_kg_m2", self.inertia_com_kg_m2)
-        _check_finite("tool.p_F_U_m", self.p_F_U_m)
-        _check_finite("tool.p_F_C_m", self.p_F_C_m)
-        _check_finite("tool.mount_yaw_rad", self.mount_yaw_rad)
+        check_declared("tool", self)  # every range from the fields' declarations
 
     @property
     def R_F_U(self) -> np.ndarray:
@@ -290,28 +305,21 @@ class MotionParams:
     """Start the scan this far above the first path point along -z_U (free space)."""
 
     def validate(self) -> None:
-        _check_finite("motion.delta_z_m", self.delta_z_m)
-        _check_pos("motion.switch_radius_m", self.switch_radius_m)
-        _check_pos("motion.ik_damping", self.ik_damping)
-        _check_pos("motion.max_speed_m_per_s", self.max_speed_m_per_s)
-        _check_pos("motion.max_angular_speed_rad_per_s", self.max_angular_speed_rad_per_s)
-        _check_nonneg("motion.approach_height_m", self.approach_height_m)
+        check_declared("motion", self)  # every range from the fields' declarations
 
 
 @dataclass(frozen=True)
 class PlanningParams:
     """Surface path planning of Fig. 3, eqs. (3)-(4)."""
 
-    g_m: float = 0.030
+    g_m: float = field(default=0.030, metadata=_domain(min=0.0, min_open=True))
     """Largest allowed distance between neighbouring grid points; also the radius of the
     neighbourhood for the normal of eq. (4) (Fig. 8: 30 mm)."""
-    min_normal_neighbours: int = 10
+    min_normal_neighbours: int = field(default=10, metadata=_domain(min=3))
     """Fewest cloud points within g for a normal to be estimated at a path point."""
 
     def validate(self) -> None:
-        _check_pos("planning.g_m", self.g_m)
-        if self.min_normal_neighbours < 3:
-            raise ParameterError("planning.min_normal_neighbours must be >= 3")
+        check_declared("planning", self)  # every range from the fields' declarations
 
 
 @dataclass(frozen=True)
@@ -320,7 +328,7 @@ class CameraParams:
     SR305 over the default phantom). No FMU reads it: it decides the cloud, so the path, the start
     posture and, through them, the run."""
 
-    noise_seed: int = 0
+    noise_seed: int = field(default=0, metadata=_domain(min=0, max=2**31 - 1))
     """Seed of the capture's random draws (dimensionless): its depth noise sigma_z = k z^2 and its
     1 % random dropouts (robust_core.scene.camera.DepthCamera.capture). Equal seeds give the same
     cloud bit for bit; a Monte Carlo or sweep that varies it draws a new camera frame per run.
@@ -328,9 +336,7 @@ class CameraParams:
     frame stands for the camera unless a study asks for its noise)."""
 
     def validate(self) -> None:
-        if isinstance(self.noise_seed, bool) or not isinstance(self.noise_seed, (int, np.integer)) or \
-                not 0 <= self.noise_seed < 2**31:
-            raise ParameterError(f"camera.noise_seed must be an integer in 0..2^31-1, got {self.noise_seed!r}")
+        check_declared("camera", self)  # every range from the fields' declarations
 
 
 @dataclass(frozen=True)
@@ -391,7 +397,7 @@ class ContactParams:
     """Width of the probe face along x_U (= the image width, PROBE_WIDTH_M)."""
     face_thickness_m: float = field(default=0.010,
         metadata=_fmu("PhantomContact", "face_thickness",
-                      "probe face thickness along y_U",
+                      "probe face thickness along y_U (0: a line face, which the FMU handles)",
                       unit="m", min=0.0))
     """Thickness of the probe face along y_U."""
     registration_error_m: float = field(default=0.0,
@@ -418,35 +424,20 @@ class ContactParams:
     """Phase of the body's vertical motion: z(t) = A sin(2π t/T + φ)."""
 
     def validate(self) -> None:
-        if self.model not in ("kelvin-voigt", "hunt-crossley"):
-            raise ParameterError(f"contact.model must be 'kelvin-voigt' or 'hunt-crossley', got {self.model!r}")
-        _check_pos("contact.tissue_stiffness_N_per_m", self.tissue_stiffness_N_per_m)
-        _check_nonneg("contact.tissue_damping_N_s_per_m", self.tissue_damping_N_s_per_m)
-        _check_pos("contact.hunt_crossley_exponent", self.hunt_crossley_exponent)
-        _check_nonneg("contact.hunt_crossley_alpha_s_per_m", self.hunt_crossley_alpha_s_per_m)
-        _check_nonneg("contact.friction_coefficient", self.friction_coefficient)
-        _check_pos("contact.friction_velocity_m_per_s", self.friction_velocity_m_per_s)
-        if self.n_face_samples < 2:
-            raise ParameterError("contact.n_face_samples must be >= 2")
-        _check_pos("contact.face_width_m", self.face_width_m)
-        _check_pos("contact.face_thickness_m", self.face_thickness_m)
-        _check_finite("contact.registration_error_m", self.registration_error_m)
-        _check_nonneg("contact.motion_amplitude_m", self.motion_amplitude_m)
-        _check_pos("contact.motion_period_s", self.motion_period_s)
-        _check_finite("contact.motion_phase_rad", self.motion_phase_rad)
+        check_declared("contact", self)  # every range from the fields' declarations
 
 
 @dataclass(frozen=True)
 class ImageParams:
     """B-mode image geometry of Section III: 256 x 460 px over 38 x 70 mm."""
 
-    n_columns: int = 256
-    n_rows: int = 460
-    width_m: float = PROBE_WIDTH_M
+    n_columns: int = field(default=256, metadata=_domain(min=1))
+    n_rows: int = field(default=460, metadata=_domain(min=1))
+    width_m: float = field(default=PROBE_WIDTH_M, metadata=_domain(min=0.0, min_open=True))
     """Image width v along x_U (eq. 2): the probe face's width."""
-    depth_m: float = 0.070
+    depth_m: float = field(default=0.070, metadata=_domain(min=0.0, min_open=True))
     """Image depth along z_U."""
-    frame_rate_Hz: float = 20.0
+    frame_rate_Hz: float = field(default=20.0, metadata=_domain(min=0.0, min_open=True))
     """Frames (and force samples) per second recorded (paper: 20 Hz)."""
 
     @property
@@ -460,11 +451,7 @@ class ImageParams:
         return self.depth_m / self.n_rows
 
     def validate(self) -> None:
-        if self.n_columns < 1 or self.n_rows < 1:
-            raise ParameterError("image.n_columns and image.n_rows must be >= 1")
-        _check_pos("image.width_m", self.width_m)
-        _check_pos("image.depth_m", self.depth_m)
-        _check_pos("image.frame_rate_Hz", self.frame_rate_Hz)
+        check_declared("image", self)  # every range from the fields' declarations
 
 
 GAZ_FRICTION_PHI1_NM: tuple[float, ...] = (0.54615, 0.87224, 0.64068, 1.2794, 0.83904, 0.30301, 0.56489)
@@ -596,31 +583,16 @@ class RobotParams:
     drawn at random)."""
     noise_seed: int = field(default=0,
         metadata=_fmu("PandaImpedance", "noise_seed",
-                      "seed of the torque sensor noise (equal seeds: bit-identical runs)", min=0))
+                      "seed of the torque sensor noise (equal seeds: bit-identical runs)", min=0,
+                      max=2**31 - 1))
     """Seed of the torque-sensor noise (splitmix64 + Box-Muller in the FMU): equal seeds give
     bit-identical runs."""
 
     def validate(self) -> None:
-        if self.torque_delay_ticks not in (0, 1):
-            raise ParameterError(f"robot.torque_delay_ticks must be 0 or 1, got {self.torque_delay_ticks!r}")
-        _check_nonneg("robot.friction_scale", self.friction_scale)
-        if self.force_estimate not in ("torque-sensors", "ideal"):
-            raise ParameterError(f"robot.force_estimate must be 'torque-sensors' or 'ideal', got "
-                                 f"{self.force_estimate!r}")
-        _check_nonneg("robot.torque_sensor_noise_Nm", self.torque_sensor_noise_Nm)
-        if len(self.torque_sensor_bias_Nm) != 7:
-            raise ParameterError("robot.torque_sensor_bias_Nm must have 7 values")
-        _check_finite("robot.torque_sensor_bias_Nm", self.torque_sensor_bias_Nm)
-        _check_nonneg("robot.torque_sensor_resolution_Nm", self.torque_sensor_resolution_Nm)
-        _check_finite("robot.tool_mass_error_kg", self.tool_mass_error_kg)
+        check_declared("robot", self)  # every range from the fields' declarations; then what relates fields
         if self.tool_mass_error_kg <= -ToolParams().mass_kg:
             raise ParameterError(f"robot.tool_mass_error_kg = {self.tool_mass_error_kg!r} would make the "
                                  "robot's tool model massless or negative")
-        if len(self.tool_com_error_m) != 3:
-            raise ParameterError("robot.tool_com_error_m must have 3 values")
-        _check_finite("robot.tool_com_error_m", self.tool_com_error_m)
-        if not (0 <= self.noise_seed < 2**31):
-            raise ParameterError(f"robot.noise_seed must be in 0..2^31-1, got {self.noise_seed!r}")
 
 
 PANDA_REFLEX_FORCE_N: float = 20.0
@@ -638,12 +610,12 @@ does not say which thresholds it set. Stated assumption; ``safety.max_force_N`` 
 class SafetyParams:
     """Limits a run is checked against afterwards (``warnings`` of metrics.json); no FMU reads them."""
 
-    max_force_N: float = PANDA_REFLEX_FORCE_N
+    max_force_N: float = field(default=PANDA_REFLEX_FORCE_N, metadata=_domain(min=0.0, min_open=True))
     """Largest acceptable normal contact force |F_zU| (N); default the Panda's reflex threshold
     (PANDA_REFLEX_FORCE_N). A force above it on the real robot would stop the scan."""
 
     def validate(self) -> None:
-        _check_pos("safety.max_force_N", self.max_force_N)
+        check_declared("safety", self)  # every range from the fields' declarations
 
 
 @dataclass(frozen=True)
@@ -740,7 +712,9 @@ def _coerce(key: str, current: Any, value: Any) -> Any:
             if word not in ("1", "true", "yes", "on", "0", "false", "no", "off"):
                 raise ParameterError(f"{key} must be true or false, got {value!r}")
             return word in ("1", "true", "yes", "on")
-        return bool(value)
+        if isinstance(value, (bool, np.bool_)) or value in (0, 1):
+            return bool(value)
+        raise ParameterError(f"{key} must be true or false, got {value!r}")
     if isinstance(current, int):
         try:
             as_float = float(value)

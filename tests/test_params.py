@@ -1,6 +1,7 @@
 """The one parameter set: paper defaults, dotted-key overrides, validation errors naming the key."""
 
 import json
+import re
 
 import numpy as np
 import pytest
@@ -84,8 +85,9 @@ def test_json_round_trip():
     ({"motion.switch_radius_m": "abc"}, "motion.switch_radius_m must be a number"),
     ({"contact.n_face_samples": 1}, "contact.n_face_samples must be >= 2"),
     ({"tool.mass_kg": -1}, "tool.mass_kg must be > 0"),
-    ({"camera.noise_seed": -1}, "camera.noise_seed must be an integer in 0..2.31-1, got -1"),
-    ({"camera.noise_seed": 2**31}, "camera.noise_seed must be an integer in 0..2.31-1, got 2147483648"),
+    ({"camera.noise_seed": -1}, "camera.noise_seed must be >= 0, got -1"),
+    ({"camera.noise_seed": 2**31}, "camera.noise_seed must be <= 2147483647, got 2147483648"),
+    ({"contact.n_face_samples": 4097}, "contact.n_face_samples must be <= 4096, got 4097"),
     ({"camera.noise_seed": 1.5}, "camera.noise_seed must be an integer, got 1.5"),
 ])
 def test_bad_values_name_the_key(values, match):
@@ -107,3 +109,59 @@ def test_camera_noise_seed_defaults_to_the_one_capture_and_takes_sweep_values():
     assert SimParams().with_values({"camera.noise_seed": 7.0}).camera.noise_seed == 7
     assert SimParams().with_values({"camera.noise_seed": "12"}).camera.noise_seed == 12
     assert SimParams.from_dict(json.loads(SimParams().with_values({"camera.noise_seed": 3}).to_json())).camera.noise_seed == 3
+
+
+def _declared():
+    """(key, field, its default, its declared domain) of every parameter, from the declarations."""
+    import dataclasses
+
+    from robust_core.params import field_domain
+
+    p = SimParams()
+    for g in dataclasses.fields(p):
+        obj = getattr(p, g.name)
+        for f in dataclasses.fields(obj):
+            yield f"{g.name}.{f.name}", getattr(obj, f.name), field_domain(f)
+
+
+def _outside(bound, open_, below: bool, integer: bool):
+    """The nearest value the declaration excludes on that side of ``bound``."""
+    if open_:
+        return bound
+    step = 1 if integer else max(abs(bound) * 1e-6, 1e-9)
+    return bound - step if below else bound + step
+
+
+@pytest.mark.parametrize("key, default, dom", list(_declared()), ids=[k for k, _, _ in _declared()])
+def test_every_declared_range_is_enforced(key, default, dom):
+    # iterates over the declarations: each min/max, choice set, tuple length and bool is refused
+    # just outside, with the key in the message; no range is written a second time in validate()
+    def refused(value):
+        with pytest.raises(ParameterError, match=re.escape(key)):
+            SimParams().with_values({key: value})
+
+    integer = isinstance(default, int) and not isinstance(default, bool)
+    width = len(default) if isinstance(default, tuple) else None
+    as_value = (lambda x: [x] * width) if width else (lambda x: x)
+    if "choices" in dom:
+        refused("not-a-choice")
+        return
+    if isinstance(default, bool):
+        refused(2)
+        return
+    if isinstance(default, str):
+        return
+    if width:
+        refused(list(default) + [list(default)[0]])
+    refused(as_value(float("inf")))
+    for side, below in (("min", True), ("max", False)):
+        if dom.get(side) is None:
+            continue
+        bound = dom[side]
+        refused(as_value(_outside(bound, dom.get(f"{side}_open", False), below, integer)))
+        if not dom.get(f"{side}_open", False) and key not in _CROSS_FIELD:
+            SimParams().with_values({key: as_value(bound)})  # a closed bound itself is inside
+
+
+_CROSS_FIELD = {"impedance.control_period_s"}
+"""Keys whose bound value itself breaks a rule between fields (plant_step_s <= control_period_s)."""
