@@ -55,11 +55,14 @@ class Posterior:
                 "method": self.method}
 
 
-SIMULATED_STATIC_MEAN_N = 6.137
+SIMULATED_STATIC_MEAN_N = 6.1376
 """The co-simulated pooled static mean at params.py's k_t (N): a measurement here, the nominal
-runs of ``robust validate`` (validation.json's ``nominal.static_mean``, 2026-12-24, FMUs of the
-evidence branch: friction residual 1, link side, wrench not zeroed). It anchors the observation
-model of :func:`posterior` to the simulation, not to the paper's number."""
+runs of ``robust validate`` (validation.json's ``nominal.static_mean``, friction residual 1, link
+side, wrench not zeroed). Measured 6.137 on 2026-12-24 with the FMUs before the scan's end went
+through the standard (issue 23: the static scans now stop exactly at done + 0.5 s), and again
+after it: 6.13757 (``robust validate --samples 2 --corners 0 --branch robot.friction_link_side=true
+--branch robot.force_offset_removed=false``). It anchors the observation model of
+:func:`posterior` to the simulation, not to the paper's number."""
 
 
 def posterior(paper: Mapping[str, PaperValue] = PAPER, k0: float | None = None, Kz: float = KC_STATIC[2],
