@@ -25,7 +25,6 @@
 from __future__ import annotations
 
 import json
-import math
 import sys
 import time
 from pathlib import Path
@@ -39,6 +38,7 @@ from robust_core.io.run_folder import CALIBRATION_JSON, PAPER_EXPERIMENTS_JSON, 
 from robust_core.paper_values import PAPER
 from robust_core.params import SimParams
 
+from .experiments import MOVING_RUNS, STATIC_SCENARIOS
 from .metrics import normal_forces, scan_force_samples
 from .recorder import load_results
 from .run import run_scenario
@@ -47,12 +47,6 @@ from .scenarios import get_scenario
 __all__ = ["flat_press_study", "step_study", "bond_energy", "calibrate", "predict_moving", "paper_experiments",
            "load_study",
            "STATIC_SCENARIOS", "MOVING_RUNS"]
-
-STATIC_SCENARIOS = ("static-neck", "static-chest", "static-clavicle", "static-sternum")
-MOVING_RUNS = (("moving-chest", 0.0), ("moving-chest", 0.5 * math.pi), ("moving-chest", math.pi),
-               ("moving-chest", 1.5 * math.pi), ("moving-neck", 0.0), ("moving-neck", math.pi))
-"""The paper's 4 chest + 2 neck moving runs; the body's motion phase at the start differs between
-runs (the real runs started at arbitrary phases of the second robot's cycle)."""
 
 
 def _write(out: Path, name: str, data: dict[str, Any]) -> Path:

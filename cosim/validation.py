@@ -94,7 +94,7 @@ from robust_core.uncertainty import (
     variance_shares,
 )
 
-from .studies import MOVING_RUNS, STATIC_SCENARIOS
+from .experiments import MOVING_RUNS, STATIC_SCENARIOS
 from .vv import CREDIBILITY, comparison_error
 
 __all__ = [
