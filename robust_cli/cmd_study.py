@@ -4,7 +4,7 @@ NAME: ``flat`` (flat press vs closed form), ``step`` (communication-step study),
 (tissue stiffness for the paper's static mean force: fitted), ``predict`` (the moving scans with
 nothing else changed), ``what-if`` (the same with critical damping), ``paper`` (Figs. 8-9 at the
 defaults), ``armature`` (the rotor inertia 0.01-0.3 kg m² through the analysis and the FMU:
-ζ, margins, stability, forces; cosim.equivalence) or ``all`` (all but paper and armature).
+ζ, margins, stability, forces; verify.equivalence) or ``all`` (all but paper and armature).
 Writes DIR/flat_press.json, DIR/step_study.json, DIR/calibration.json,
 DIR/paper_experiments.json, DIR/armature_study.json and prints each result.
 """
@@ -50,8 +50,8 @@ def run(args: argparse.Namespace) -> int:
     if name == "paper":
         _show(studies.paper_experiments(out))
     if name == "armature":
-        from cosim.equivalence import armature_study
         from models.build import build_fmus
+        from verify.equivalence import armature_study
 
         res = armature_study(out, fmu=build_fmus()["PandaImpedance"])
         _show({k: v for k, v in res.items() if k != "rows"})

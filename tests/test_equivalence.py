@@ -22,14 +22,15 @@ from analysis.damping import axis_modes, min_rotor_inertia_for_sampled_stability
 from analysis.loop import build_loop, surface_force_gain
 from analysis.poses import scan_pose
 from analysis.report_data import setting_summary
-from cosim.equivalence import fmu_is_stable, fmu_min_stable_armature, fmu_step_response, overshoot_from_zeta
 from cosim.metrics import normal_forces
+from cosim.panda_alone import fmu_is_stable, fmu_min_stable_armature, fmu_step_response
 from cosim.recorder import load_results
 from cosim.run import run_scenario
 from cosim.scenarios import flat_pose
 from robust_core.params import KC_MOVING, KC_STATIC, SimParams
 from robust_core.robot.panda import Q_READY
 from robust_core.robot.posture import posture_at, start_posture
+from verify.equivalence import overshoot_from_zeta
 
 NAME = "PandaImpedance"
 

@@ -17,7 +17,7 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 MAX_LINES = 60
 PY_FILES = sorted([*ROOT.glob("models/*.py"), ROOT / "cosim/master.py", ROOT / "cosim/kernel.py",
-                   ROOT / "cosim/system.py", ROOT / "cosim/equivalence.py", ROOT / "robust_core/native.py",
+                   ROOT / "cosim/system.py", ROOT / "cosim/panda_alone.py", ROOT / "verify/equivalence.py", ROOT / "robust_core/native.py",
                    ROOT / "robust_core/scene/camera_kernels.py",
                    *(p for p in ROOT.glob("analysis/*.py") if p.name != "moving.py")])
 C_FILES = sorted([ROOT / "models/fmu_src/PandaImpedance/model.c", ROOT / "models/fmu_src/MotionGenerator/model.c",
