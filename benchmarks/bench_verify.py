@@ -79,14 +79,14 @@ def main() -> None:
     rare_event_runs()
     if args.rare_only:
         return
-    build_fmus()
+    fmus = build_fmus()
     spec = spec_from_text(SPEC.format(samples=args.samples, workers=args.workers), "bench_verify")
     load0 = os.getloadavg()
     cpu0 = _cpu_s()
     with tempfile.TemporaryDirectory() as tmp:
         out = args.out or Path(tmp) / "verify"
         t0 = time.perf_counter()
-        v = run_verify(spec, out, progress=False)
+        v = run_verify(spec, out, progress=False, fmus=fmus)
         total = time.perf_counter() - t0
     cpu = _cpu_s() - cpu0
     mc = v["timings"]["montecarlo_s"]

@@ -122,13 +122,15 @@ def _scenario_arg(sc) -> str:
     return sc.source
 
 
-def warm_caches(scenario: str, fixed: dict[str, Any], first: dict[str, Any] | None = None) -> None:
+def warm_caches(scenario: str, fixed: dict[str, Any], first: dict[str, Any] | None = None,
+                fmus: dict[str, Path] | None = None) -> None:
     """Prepare the scenario once here, before the workers fork: the camera capture, the planned
     path and the start posture are cached per process, so forked workers inherit them instead
     of each recomputing the same seconds of work. ``first``: the first point's values, prepared
     with ``fixed`` so that none of this work is wasted when the points vary what it depends on
     (camera.noise_seed: each point its own capture); if that point cannot be prepared (its own
-    error, reported when it runs) the fixed values alone are."""
+    error, reported when it runs) the fixed values alone are. ``fmus``: the built FMUs (default:
+    built here)."""
     import tempfile
 
     from cosim.run import prepare_scenario
@@ -136,24 +138,27 @@ def warm_caches(scenario: str, fixed: dict[str, Any], first: dict[str, Any] | No
     with tempfile.TemporaryDirectory() as tmp:
         if first:
             try:
-                prepare_scenario(scenario, tmp, {**fixed, **first})
+                prepare_scenario(scenario, tmp, {**fixed, **first}, fmus=fmus)
                 return
             except Exception:  # the point fails as data in its worker, with its message
                 pass
-        prepare_scenario(scenario, tmp, fixed)
+        prepare_scenario(scenario, tmp, fixed, fmus=fmus)
 
 
 def _run_point(scenario: str, point: dict[str, float], fixed: dict[str, Any], point_dir: str,
                imaging: Callable[[Path], dict[str, Any]] | None, duration_s: float | None,
-               post_point: Callable[[str, dict[str, Any]], None] | None = None) -> dict[str, Any]:
-    """Run one point in its folder; never raises (errors come back as data)."""
+               post_point: Callable[[str, dict[str, Any]], None] | None = None,
+               fmus: dict[str, Path] | None = None) -> dict[str, Any]:
+    """Run one point in its folder with the FMUs ``fmus`` (name -> path, built by the caller:
+    a worker never builds); never raises (errors come back as data)."""
     from cosim.run import run_scenario  # imported in the worker
 
     t0 = time.perf_counter()
     out = Path(point_dir)
     out.mkdir(parents=True, exist_ok=True)
     try:
-        metrics = dict(run_scenario(scenario, out, {**fixed, **point}, duration=duration_s, progress=False))
+        metrics = dict(run_scenario(scenario, out, {**fixed, **point}, duration=duration_s, progress=False,
+                                    fmus=fmus))
         if imaging is not None:
             seg = imaging(out)
             metrics["iou_jugular"] = seg.get("iou_jugular")
@@ -277,7 +282,8 @@ def run_points(scenario: str, points: list[dict[str, Any]], out_dir: str | os.Pa
                imaging_stage: Callable[[Path], dict[str, Any]] | None = None,
                scheduler_timeout_s: float = SCHEDULER_TIMEOUT_S, no_workers_timeout_s: float = NO_WORKERS_TIMEOUT_S,
                post_point: Callable[[str, dict[str, Any]], None] | None = None, done_file: str | None = None,
-               manifest: dict[str, Any] | None = None, pool: ProcessPoolExecutor | None = None) -> SweepResult:
+               manifest: dict[str, Any] | None = None, pool: ProcessPoolExecutor | None = None,
+               fmus: dict[str, str | os.PathLike] | None = None) -> SweepResult:
     """Run an explicit list of parameter points (dotted key -> value each) on ``scenario``: the
     engine of :func:`run_sweep`, for point sets that are not a grid (Monte Carlo samples, an
     optimiser's candidates). Same folders, table, resume, failure recording and Dask support.
@@ -288,7 +294,9 @@ def run_points(scenario: str, points: list[dict[str, Any]], out_dir: str | os.Pa
     (default: the point's metrics.json). An exception in it fails the point like a failed
     co-simulation. ``manifest`` adds keys to ``sweep.json``. ``pool``: a local process pool the
     caller keeps across calls (an optimiser's batches), forked after :func:`warm_caches`;
-    default, one per call.
+    default, one per call. ``fmus``: the built FMUs (name -> path, ``models.build.build_fmus()``)
+    every point runs; a caller that runs many batches (verify) builds once and passes them, so no
+    batch and no point checks the build; default: built here, once per call, never in a worker.
     """
     from cosim.scenarios import SCENARIOS, resolve_scenario, scenario_digest  # a bad scenario named before any work
 
@@ -323,9 +331,11 @@ def run_points(scenario: str, points: list[dict[str, Any]], out_dir: str | os.Pa
             if not (out / "points" / pid / done_file if done_file else RunFolder(out / "points" / pid).metrics).exists()]
     n_skipped = len(points) - len(todo)
 
-    from models.build import build_fmus  # build once here, never racing in the workers
+    if fmus is None:
+        from models.build import build_fmus  # build once here, never racing in the workers
 
-    build_fmus()
+        fmus = build_fmus()
+    fmus = {name: Path(path) for name, path in fmus.items()}
     t0 = time.perf_counter()
     n_failed = 0
     done = 0
@@ -354,13 +364,13 @@ def run_points(scenario: str, points: list[dict[str, Any]], out_dir: str | os.Pa
 
     try:
         if todo and scheduler:
-            _run_on_dask(scheduler, todo, out, finished, lost, (scenario, fixed, post, duration_s, post_point),
+            _run_on_dask(scheduler, todo, out, finished, lost, (scenario, fixed, post, duration_s, post_point, fmus),
                          scheduler_timeout_s, no_workers_timeout_s,
                          lambda: _write_table(out, rows_now()))
         elif todo:
             if pool is None:
-                warm_caches(scenario, fixed, todo[0][1])
-            _run_local(workers, todo, out, finished, lost, (scenario, fixed, post, duration_s, post_point), pool)
+                warm_caches(scenario, fixed, todo[0][1], fmus=fmus)
+            _run_local(workers, todo, out, finished, lost, (scenario, fixed, post, duration_s, post_point, fmus), pool)
     except BaseException:
         _write_table(out, rows_now())  # every point as it is now
         raise
@@ -373,11 +383,11 @@ def _run_local(workers: int, todo: list, out: Path, finished, lost, task: tuple,
                kept: ProcessPoolExecutor | None = None) -> None:
     from concurrent.futures.process import BrokenProcessPool
 
-    scenario, fixed, post, duration_s, post_point = task
+    scenario, fixed, post, duration_s, post_point, fmus = task
     pool = kept or ProcessPoolExecutor(max_workers=min(workers, len(todo)), mp_context=FORK)
     try:
         pending = {pool.submit(_run_point, scenario, p, fixed, str(out / "points" / pid), post, duration_s,
-                               post_point): pid
+                               post_point, fmus): pid
                    for pid, p in todo}
         while pending:
             ready, _ = wait(pending, return_when=FIRST_COMPLETED)
@@ -406,7 +416,7 @@ def _run_on_dask(address: str, todo: list, out: Path, finished, lost, task: tupl
     import distributed
     from distributed import Client, KilledWorker
 
-    scenario, fixed, post, duration_s, post_point = task
+    scenario, fixed, post, duration_s, post_point, fmus = task
     try:
         client = Client(address, timeout=f"{connect_timeout_s}s")
     except (OSError, TimeoutError) as exc:
@@ -418,7 +428,7 @@ def _run_on_dask(address: str, todo: list, out: Path, finished, lost, task: tupl
             raise UserError(f"Dask scheduler {address} has no workers (waited {no_workers_timeout_s:g} s); "
                             f"{len(todo)} points left pending: start workers and rerun") from None
         futures = {client.submit(_run_point, scenario, p, fixed, str(out / "points" / pid), post, duration_s,
-                                 post_point, key=f"robust-{pid}", pure=False): pid for pid, p in todo}
+                                 post_point, fmus, key=f"robust-{pid}", pure=False): pid for pid, p in todo}
         pending = set(futures)
         no_workers_since = None
         try:

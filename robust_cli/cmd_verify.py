@@ -85,10 +85,12 @@ def run(args: argparse.Namespace) -> int:
     except (UserError, OSError) as exc:
         print(f"robust verify: error: {exc}", file=sys.stderr)
         return 2
+    from models.build import build_fmus
     from verify.engine import run_verify
 
     try:
-        verdict = run_verify(spec, args.out, scheduler=args.scheduler, progress=not args.quiet)
+        fmus = build_fmus()  # the one build of the run: verify runs this built system
+        verdict = run_verify(spec, args.out, scheduler=args.scheduler, progress=not args.quiet, fmus=fmus)
         if not args.no_report:
             from reports.verdict_report import write_verdict_report
 

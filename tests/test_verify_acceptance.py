@@ -185,7 +185,7 @@ def test_the_cache_key_follows_the_code_and_the_fmus(monkeypatch):
     monkeypatch.setattr(api, "code_version", lambda: "another checkout")
     assert api.cache_key(spec) != key
     monkeypatch.undo()
-    monkeypatch.setattr(api, "fmu_checksums", lambda: {"PandaImpedance": "0" * 64})
+    monkeypatch.setattr(api, "fmu_checksums", lambda fmus=None: {"PandaImpedance": "0" * 64})
     assert api.cache_key(spec) != key
 
 

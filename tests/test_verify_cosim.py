@@ -23,7 +23,7 @@ def _spec(body: str):
 
 
 @pytest.fixture(scope="module")
-def known_answer(tmp_path_factory):
+def known_answer(tmp_path_factory, fmus):
     """k_t ~ U(400, 1200); the late force exceeds F(k* = 1000 N/m) exactly when k_t > k*: P = 0.25."""
     limit = expected_flat_force(KZ, 1000.0, DZ, 0.0)
     spec = _spec(f"""samples = 30
@@ -42,7 +42,7 @@ def known_answer(tmp_path_factory):
     stl = "always[scan] (tracking_error <= 0.001)"
     """)
     out = tmp_path_factory.mktemp("verify_known")
-    return spec, out, run_verify(spec, out, progress=False)
+    return spec, out, run_verify(spec, out, progress=False, fmus=fmus)
 
 
 def test_nominal_rho_is_the_signal_excess_from_the_metrics(known_answer):
@@ -56,7 +56,7 @@ def test_nominal_rho_is_the_signal_excess_from_the_metrics(known_answer):
     assert r["tracking"]["rho_nominal"] == pytest.approx(0.001 - m["max_tracking_error_mm"] * 1e-3, abs=1e-12)
 
 
-def test_analysis_requirements_read_robust_analyses_setting_summary(tmp_path):
+def test_analysis_requirements_read_robust_analyses_setting_summary(tmp_path, fmus):
     from analysis.report_data import setting_summary
     from robust_core.params import SimParams
 
@@ -68,7 +68,7 @@ def test_analysis_requirements_read_robust_analyses_setting_summary(tmp_path):
     [requirements.force]
     analysis = "6 <= steady_force_N <= 7"
     """)
-    v = run_verify(spec, tmp_path, progress=False)
+    v = run_verify(spec, tmp_path, progress=False, fmus=fmus)
     s = setting_summary(SimParams.from_dict(json.loads(next((tmp_path / "nominal" / "points").glob("*/params.json"))
                                                        .read_text())), "neck")
     assert s["k_t_N_per_m"] == 900.0
@@ -111,7 +111,7 @@ def test_the_worst_sample_replays_bit_for_bit_with_scan_params(known_answer, tmp
     assert robustness(parse_stl(spec.requirements["late_force"].text), load_trace(tmp_path / "replay")) == r["worst_rho"]
 
 
-def test_falsification_finds_the_corner_and_nothing_where_nothing_is(tmp_path):
+def test_falsification_finds_the_corner_and_nothing_where_nothing_is(tmp_path, fmus):
     # F = Kz k (δz)/(Kz + k) > 9.8 N only for k > 891 N/m and δz > 57 mm (about 2 % of the box, one corner);
     # the largest force in the box, at (1200 N/m, 60 mm), is 10.29 N, under 10.5 N
     spec = _spec("""samples = 2
@@ -130,7 +130,7 @@ def test_falsification_finds_the_corner_and_nothing_where_nothing_is(tmp_path):
     [falsification]
     budget = 10
     """)
-    v = run_verify(spec, tmp_path, progress=False)
+    v = run_verify(spec, tmp_path, progress=False, fmus=fmus)
     corner, nowhere = v["requirements"]["corner"], v["requirements"]["nowhere"]
     assert corner["falsification"]["falsified"] and corner["falsification"]["min_rho"] < 0
     cex = json.loads(Path(corner["counterexample"]).read_text())
@@ -142,7 +142,7 @@ def test_falsification_finds_the_corner_and_nothing_where_nothing_is(tmp_path):
     assert nowhere["falsification"]["min_rho"] == pytest.approx(10.5 - expected_flat_force(KZ, 1200, 0.06, 0), abs=0.03)
 
 
-def test_the_same_spec_on_a_dask_scheduler_gives_the_same_rho(tmp_path):
+def test_the_same_spec_on_a_dask_scheduler_gives_the_same_rho(tmp_path, fmus):
     import distributed
 
     spec = _spec("""samples = 2
@@ -154,10 +154,11 @@ def test_the_same_spec_on_a_dask_scheduler_gives_the_same_rho(tmp_path):
     [requirements.late]
     stl = "always[2.0:3.0] (F_true <= 6.0)"
     """)
-    local = run_verify(spec, tmp_path / "local", progress=False)
+    local = run_verify(spec, tmp_path / "local", progress=False, fmus=fmus)
     with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True,
                                   dashboard_address=None, host="127.0.0.1") as cluster:
-        remote = run_verify(spec, tmp_path / "dask", scheduler=cluster.scheduler_address, progress=False)
+        remote = run_verify(spec, tmp_path / "dask", scheduler=cluster.scheduler_address, progress=False,
+                            fmus=fmus)
     a, b = local["requirements"]["late"], remote["requirements"]["late"]
     for key in ("rho_nominal", "p_violation", "worst_rho", "ci_low", "ci_high"):
         assert a[key] == b[key], key

@@ -102,21 +102,28 @@ def code_version() -> str:
     return h.hexdigest()
 
 
-def fmu_checksums() -> dict[str, str]:
-    """SHA-256 of each FMU the co-simulation loads, built first if missing or stale."""
+def built_fmus() -> dict[str, Path]:
+    """The FMUs the co-simulation loads, built if missing or stale: the one build of a ``verify``
+    call (everything below it gets these paths)."""
     from models.build import build_fmus
 
-    return {name: hashlib.sha256(Path(p).read_bytes()).hexdigest() for name, p in sorted(build_fmus().items())}
+    return build_fmus()
 
 
-def cache_key(spec) -> str:
-    """The key of a verdict: spec content, the options that change it, code version, FMU checksums
-    and the scenario's content."""
+def fmu_checksums(fmus: dict[str, Path] | None = None) -> dict[str, str]:
+    """SHA-256 of each FMU of ``fmus`` (default: :func:`built_fmus`)."""
+    fmus = built_fmus() if fmus is None else fmus
+    return {name: hashlib.sha256(Path(p).read_bytes()).hexdigest() for name, p in sorted(fmus.items())}
+
+
+def cache_key(spec, fmus: dict[str, Path] | None = None) -> str:
+    """The key of a verdict: spec content, the options that change it, code version, checksums of
+    the FMUs ``fmus`` (default: built now) and the scenario's content."""
     from cosim.scenarios import resolve_scenario, scenario_digest
 
     opts = {"samples": spec.samples, "sequential": spec.sequential, "max_samples": spec.max_samples,
             "seed": spec.seed, "budget": spec.falsification_budget, "sobol_n": spec.sobol_n,
-            "code": code_version(), "fmus": fmu_checksums(),
+            "code": code_version(), "fmus": fmu_checksums(fmus),
             "scenario": scenario_digest(resolve_scenario(spec.scenario))}  # a file can change under its path
     return hashlib.sha256((spec.sha256 + json.dumps(opts, sort_keys=True)).encode()).hexdigest()[:16]
 
@@ -130,7 +137,8 @@ def verify(spec_path: str | os.PathLike, out: str | os.PathLike | None = None, *
 
     spec = override(load_spec(spec_path), samples=samples, seed=seed, budget=budget, sobol_n=sobol_n,
                     workers=workers)
-    key = cache_key(spec)
+    fmus = built_fmus()  # the one build: the key's checksums and every co-simulation use these
+    key = cache_key(spec, fmus)
     folder = Path(out) if out is not None else cache_dir() / key
     memo_key = f"{key}:{folder.resolve()}"
     if memo_key in _MEMO:
@@ -145,7 +153,7 @@ def verify(spec_path: str | os.PathLike, out: str | os.PathLike | None = None, *
         except ValueError:
             verdict = None
     if verdict is None:
-        verdict = run_verify(spec, folder, scheduler=scheduler, progress=progress)
+        verdict = run_verify(spec, folder, scheduler=scheduler, progress=progress, fmus=fmus)
         verdict["cache_key"] = key
         from robust_core.errors import atomic_write_text
 

@@ -100,8 +100,14 @@ def override(spec: Spec, *, samples: int | str | None = None, max_samples: int |
 
 
 def run_verify(spec: Spec, out_dir: str | Path, *, scheduler: str | None = None, progress: bool = True,
-               evaluator=None) -> dict[str, Any]:
-    """Verify ``spec`` into ``out_dir``; returns the verdict (also DIR/verdict.json)."""
+               evaluator=None, fmus: dict[str, Path] | None = None) -> dict[str, Any]:
+    """Verify ``spec`` into ``out_dir``; returns the verdict (also DIR/verdict.json).
+
+    ``fmus``: the built system the co-simulations run (``models.build.build_fmus()``, called once
+    by the caller: the CLI or ``verify.api``; verify itself never builds); needed unless an
+    ``evaluator`` is given."""
+    if evaluator is None and fmus is None:
+        raise TypeError("run_verify needs the built FMUs (fmus=models.build.build_fmus()) or an evaluator")
     from robust_core.io.outdir import check_out_dir
 
     out = check_out_dir(out_dir)  # a writable folder before any work; absolute for the workers
@@ -112,7 +118,7 @@ def run_verify(spec: Spec, out_dir: str | Path, *, scheduler: str | None = None,
         else:
             stale.unlink(missing_ok=True)
     if evaluator is None:
-        with CosimEvaluator(spec, scheduler=scheduler, progress=False) as ev:
+        with CosimEvaluator(spec, fmus=fmus, scheduler=scheduler, progress=False) as ev:
             return _Verification(spec, out, ev, progress).run()
     return _Verification(spec, out, evaluator, progress).run()
 

@@ -98,12 +98,16 @@ def evaluate_point(point_dir: str, metrics: dict[str, Any], *, requirements: tup
 class CosimEvaluator:
     """ρ by co-simulation of ``spec.scenario`` with ``spec.fixed``, local workers or Dask.
 
+    ``fmus``: the built system (name -> .fmu path, ``models.build.build_fmus()`` at the top: the
+    CLI or ``verify.api``); every batch and every point runs these, none checks the build.
     Local workers are one process pool kept for the evaluator's life (``close()``, or use it as a
     context manager), forked after the scenario's path and posture and the analysis's models are
     warm, so an optimiser's small batches do not pay a pool start each."""
 
-    def __init__(self, spec, *, workers: int | None = None, scheduler: str | None = None, progress: bool = True):
+    def __init__(self, spec, *, fmus: dict[str, Path], workers: int | None = None, scheduler: str | None = None,
+                 progress: bool = True):
         self.spec, self.scheduler, self.progress = spec, scheduler, progress
+        self.fmus = dict(fmus)
         self.workers = workers or spec.workers
         self.region = analysis_region(spec.scenario)
         self.n_run = 0
@@ -115,10 +119,8 @@ class CosimEvaluator:
             from concurrent.futures import ProcessPoolExecutor
 
             from cosim.sweep import FORK, warm_caches
-            from models.build import build_fmus
 
-            build_fmus()
-            warm_caches(self.spec.scenario, self.spec.fixed)
+            warm_caches(self.spec.scenario, self.spec.fixed, fmus=self.fmus)
             if any(r.kind == "analysis" for r in self.spec.requirements.values()):
                 from cosim.scenarios import get_scenario
                 from robust_core.params import SimParams
@@ -152,7 +154,8 @@ class CosimEvaluator:
         post = functools.partial(evaluate_point, requirements=reqs, region=self.region, keep_traces=keep_traces)
         res = run_points(scenario or spec.scenario, points, folder, workers=self.workers, scheduler=self.scheduler,
                          fixed=spec.fixed, duration_s=spec.duration_s, progress=self.progress, post_point=post,
-                         done_file=rho_file(reqs), manifest={"verify_spec": spec.path}, pool=self._ensure_pool())
+                         done_file=rho_file(reqs), manifest={"verify_spec": spec.path}, pool=self._ensure_pool(),
+                         fmus=self.fmus)
         self.n_run += res.n_run
         self.wall_s += res.wall_time_s
         out = []
