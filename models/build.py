@@ -257,7 +257,6 @@ def build_fmus(out_dir: str | os.PathLike | None = None, force: bool = False,
                 os.utime(path, (snapshot[n], snapshot[n]))
                 result[n] = path
                 _log(f"wrote {path}")
-    build_kernels()
     for n, log in failures.items():
         _log(f"{n} FAILED:\n{log[-4000:]}")
     if failures and strict:
@@ -322,14 +321,3 @@ def _compile(n: str, out: Path, fmi_version: int, failures: dict[str, str]) -> P
 
 
 build_fmus.failures = {}
-
-
-def build_kernels() -> None:
-    """Compile the C kernels a run loads (the camera's ray caster; robust_core.native, into
-    models/build/kernel/) if they are missing, so the FMU build also readies them: a sweep's
-    workers and a timed scan then only load them. Without a C compiler nothing fails here (the
-    camera says so when it is used)."""
-    from robust_core.native import load_library
-    from robust_core.scene.camera_kernels import SOURCE
-
-    load_library(SOURCE)

@@ -1,5 +1,5 @@
 """``robust build``: build the FMUs from their C sources (FMI 2.0 and 3.0 by default) and print
-each .fmu path."""
+each .fmu path; also compile the C kernels a run loads (:func:`ready_kernels`)."""
 
 from __future__ import annotations
 
@@ -29,4 +29,18 @@ def run(args: argparse.Namespace) -> int:
     for version in versions:
         for path in build_fmus(args.out, force=args.force, fmi_version=version).values():
             print(path)
+    ready_kernels()
     return 0
+
+
+def ready_kernels() -> None:
+    """Compile the C kernels a run loads if they are missing (the camera's ray caster, the master's
+    step kernel; robust_core.native, into models/build/kernel/), so that after ``robust build`` a
+    timed scan only loads them. Here, at the top, because the FMU build (models.build) knows
+    nothing of the camera or the master. Without a C compiler nothing fails here (the camera and
+    the master say so, or fall back, when used)."""
+    from cosim.kernel import load_kernel
+    from robust_core.scene.camera_kernels import kernels
+
+    kernels()
+    load_kernel()
