@@ -12,7 +12,7 @@ by :mod:`models.generate` from the one declaration of its variables (:mod:`model
 than any of its sources: the shared glue (``models/fmu_src/common``), its own folder (C files,
 headers), the CMake file, the declarations (``models/variables.py``, ``robust_core/params.py``)
 and, for the FMUs compiling the CasADi-generated Panda code, ``models/codegen_panda.py`` and
-``robust_core/panda.py``.
+``robust_core/robot/panda.py``.
 
 Several processes (engineers' test runs) may build at once: an exclusive lock on
 ``models/build/.lock`` serialises them, and every ``.fmu`` is written through a temporary file
@@ -49,12 +49,12 @@ GEN_DIR = BUILD_DIR / "generated"
 CMAKE_DIR = BUILD_DIR / "cmake"
 VARS_DIR = BUILD_DIR / "variables"
 VARIABLE_INPUTS = (MODELS_DIR / "variables.py", MODELS_DIR / "generate.py", REPO_DIR / "robust_core" / "params.py",
-                   REPO_DIR / "robust_core" / "panda.py")
+                   REPO_DIR / "robust_core" / "robot" / "panda.py")
 
 CODEGEN_FMUS = ("PandaImpedance", "MotionGenerator")
 """FMUs that compile in the C written by ``models.codegen_panda.generate``."""
 CODEGEN_INPUTS = (MODELS_DIR / "codegen_panda.py", MODELS_DIR / "panda_symbolic.py",
-                  REPO_DIR / "robust_core" / "params.py", REPO_DIR / "robust_core" / "panda.py")
+                  REPO_DIR / "robust_core" / "params.py", REPO_DIR / "robust_core" / "robot" / "panda.py")
 SOURCE_SUFFIXES = (".c", ".h")
 FMI_VERSIONS = (2, 3)
 GLUE = {2: "fmi2Functions.c", 3: "fmi3Functions.c"}
