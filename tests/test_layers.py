@@ -347,3 +347,108 @@ def test_the_checker_names_each_offence_of_a_known_tree(tmp_path):
     assert unmapped(modules(root), parse_layers(MAP)) == []
     assert unmapped(modules(root), parse_layers(MAP.replace("mid other", "mid"))) == [
         "other: in no layer of the packages' map"]
+
+
+# ---------------------------------------------------------------------------------------------
+# C: the FMUs' models and their glue (models/fmu_src), one way
+
+
+FMU_SRC = ROOT / "models" / "fmu_src"
+GLUE_FILES = ("cosimulation.c", "fmi2Functions.c", "fmi3Functions.c")
+MODEL_SERVICES = ("model_time", "model_resolve_file", "model_request_termination", "logError", "logStatus",
+                  "logInfo")
+"""What the glue offers a model (declared in common/model.h for it): time, files in the resources
+folder, the termination request, the caller's logger."""
+_C_DEF = re.compile(r"^[A-Za-z_][\w \t\*]*?\b([A-Za-z_]\w*)\s*\([^;\n]*$", re.M)
+_C_CALL = re.compile(r"\b([A-Za-z_]\w*)\s*\(")
+
+
+def _c_code(path: Path) -> str:
+    """The C source without comments and string literals (which may mention anything)."""
+    def keep_lines(m: re.Match) -> str:  # a comment becomes its newlines: line numbers stay right
+        return "\n" * m[0].count("\n") or " "
+
+    text = re.sub(r"/\*.*?\*/", keep_lines, path.read_text(), flags=re.S)
+    text = re.sub(r"//[^\n]*", " ", text)
+    return re.sub(r'"(?:\\.|[^"\\])*"', '""', text)
+
+
+def model_offences(src: Path = FMU_SRC) -> list[str]:
+    """Each place a model.c reads the glue's state (a ModelInstance member but ``data``) or calls a
+    glue function that is not one of MODEL_SERVICES."""
+    glue = {m[1] for f in GLUE_FILES for m in _C_DEF.finditer(_c_code(src / "common" / f))
+            if not m[0].startswith("static")}  # what a model could call
+    out = []
+    for model in sorted(src.glob("*/model.c")):
+        code = _c_code(model)
+        for no, line in enumerate(code.splitlines(), 1):
+            where = f"{model.relative_to(src.parent)}:{no}"
+            out += [f"{where}: reads the glue's ModelInstance.{m}" for m in re.findall(r"\binst->(\w+)", line)
+                    if m != "data"]
+            out += [f"{where}: calls the glue's {c}" for c in _C_CALL.findall(line)
+                    if c in glue and c not in MODEL_SERVICES]
+    return out
+
+
+def include_cycles(src: Path = FMU_SRC) -> list[str]:
+    """Cycles of quoted #includes of each FMU (its folder, then common/, as its build searches)."""
+    out = []
+    for fmu in sorted(p for p in src.iterdir() if p.is_dir() and p.name != "common"):
+        def resolve(name: str, fmu: Path = fmu) -> Path | None:
+            return next((d / name for d in (fmu, src / "common") if (d / name).is_file()), None)
+
+        graph = {f: [r for r in map(resolve, re.findall(r'^\s*#\s*include\s+"([^"]+)"', f.read_text(), re.M)) if r]
+                 for d in (fmu, src / "common") for f in d.glob("*.[ch]")}
+        for start in graph:
+            stack = [(start, [start])]
+            while stack:
+                node, path = stack.pop()
+                for nxt in graph.get(node, []):
+                    if nxt == start:
+                        out.append(f"{fmu.name}: " + " -> ".join(p.name for p in [*path, nxt]))
+                    elif nxt not in path:
+                        stack.append((nxt, [*path, nxt]))
+    return sorted(set(out))
+
+
+def test_the_models_read_no_glue_state_and_call_only_its_services():
+    assert model_offences() == []
+
+
+def test_the_model_services_are_what_model_h_declares():
+    header = _c_code(FMU_SRC / "common" / "model.h")
+    for name in MODEL_SERVICES:
+        assert re.search(rf"\b{name}\s*\(", header), name
+    # the hooks pass the glue's state in: the model needs no ModelInstance member but data
+    assert re.search(r"model_before_get\([^)]*bool initializing\)", header)
+    assert re.search(r"model_do_step\([^)]*long long n_done\)", header)
+
+
+def test_no_include_cycle_in_the_fmus_c():
+    assert include_cycles() == []
+
+
+def test_the_c_checks_name_what_they_are_shown(tmp_path):
+    common, fmu = tmp_path / "src" / "common", tmp_path / "src" / "Toy"
+    common.mkdir(parents=True)
+    fmu.mkdir()
+    (common / "cosimulation.c").write_text(
+        '#include "model.h"\nvoid logError(ModelInstance *inst, const char *fmt, ...) {\n}\n'
+        "bool lookup(ModelInstance *inst) {\n}\nfmi2Status glue_get(ModelInstance *inst) {\n}\n"
+        "static void start(void) {\n}\n")
+    (common / "fmi2Functions.c").write_text("")
+    (common / "fmi3Functions.c").write_text("")
+    (common / "model.h").write_text('#include "config.h"\n')
+    (fmu / "config.h").write_text('#include "model.h"  /* a cycle */\n')
+    (fmu / "model.c").write_text(
+        '#include "model.h"\n'
+        'void f(ModelInstance *inst) {\n    logError(inst, "inst->state glue_get(");  /* glue_get( */\n'
+        "    if (inst->state == 1) glue_get(inst);\n    lookup(inst);\n    inst->data.x = 1;\n    start();\n}\n"
+        "static void start(void) {\n}\n")  # its own start, not the glue's static one
+    assert model_offences(tmp_path / "src") == [
+        "src/Toy/model.c:4: reads the glue's ModelInstance.state",
+        "src/Toy/model.c:4: calls the glue's glue_get",
+        "src/Toy/model.c:5: calls the glue's lookup",
+    ]
+    assert include_cycles(tmp_path / "src") == ["Toy: config.h -> model.h -> config.h",
+                                                "Toy: model.h -> config.h -> model.h"]

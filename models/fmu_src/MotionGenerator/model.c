@@ -364,7 +364,7 @@ fail:
 
 /* The ranges are checked when each parameter is set (models/variables.py). */
 
-fmi2Status model_before_get(ModelInstance *inst, const VariableInfo *v) {
+fmi2Status model_before_get(ModelInstance *inst, const VariableInfo *v, bool initializing) {
     ModelData *d = &inst->data;
     if (!d->initialized && 
         ((unsigned)(v->vr - vr_p_ref) < 3u || (unsigned)(v->vr - vr_q_ref) < 4u)) { /* before exitInitializationMode: FK(q0) */
@@ -372,7 +372,7 @@ fmi2Status model_before_get(ModelInstance *inst, const VariableInfo *v) {
         fk(d->q0, d->p_ref, R);
         pm_quat_from_R(R, d->q_ref);
     }
-    if (!d->initialized && inst->state == InitializationMode &&
+    if (!d->initialized && initializing &&
         (v->vr == vr_index || v->vr == vr_done || v->vr == vr_e_xy)) {
         /* the initial unknowns from the path and the actual pose set so far, as
            exitInitializationMode makes them (FMI 2.0 4.2.4, FMI 3.0 2.3.3) */
@@ -387,7 +387,8 @@ fmi2Status model_before_get(ModelInstance *inst, const VariableInfo *v) {
     return fmi2OK;
 }
 
-void model_after_set(ModelInstance *inst, const VariableInfo *v) {
+void model_after_set(ModelInstance *inst, const VariableInfo *v, bool stepping) {
+    (void)stepping;
     if (v->vr == vr_path_file) inst->data.init_path_loaded = false; /* read again when needed */
 }
 
@@ -411,20 +412,21 @@ fmi2Status model_exit_initialization(ModelInstance *inst) {
 }
 
 /* The stop rule: done for stop_delay (whole steps of h) at the end of this step, the step that
-   completes count inst->nSteps + 1. Rounded as the project's master counts the delay's steps. */
-static fmi2Status after_step(ModelInstance *inst, double h) {
+   completes count n_done + 1 (n_done: the steps completed before it). Rounded as the project's master
+   counts the delay's steps. */
+static fmi2Status after_step(ModelInstance *inst, double h, long long n_done) {
     ModelData *d = &inst->data;
-    if (d->done && d->done_steps < 0) d->done_steps = inst->nSteps + 1;
-    if (d->done && d->stop_delay >= 0.0 && inst->nSteps + 1 - d->done_steps >= llround(d->stop_delay / h))
+    if (d->done && d->done_steps < 0) d->done_steps = n_done + 1;
+    if (d->done && d->stop_delay >= 0.0 && n_done + 1 - d->done_steps >= llround(d->stop_delay / h))
         model_request_termination(inst);
     return fmi2OK;
 }
 
 static fmi2Status step(ModelInstance *inst, double h);
 
-fmi2Status model_do_step(ModelInstance *inst, double h) {
+fmi2Status model_do_step(ModelInstance *inst, double h, long long n_done) {
     fmi2Status s = step(inst, h);
-    return s > fmi2Warning ? s : after_step(inst, h);
+    return s > fmi2Warning ? s : after_step(inst, h, n_done);
 }
 
 static fmi2Status step(ModelInstance *inst, double h) {

@@ -426,8 +426,9 @@ static void start_state(ModelData *d) {
     }
 }
 
-fmi2Status model_before_get(ModelInstance *inst, const VariableInfo *v) {
+fmi2Status model_before_get(ModelInstance *inst, const VariableInfo *v, bool initializing) {
     ModelData *d = &inst->data;
+    (void)initializing; /* d->initialized says it: false until exitInitializationMode */
     if (v->causality != C_OUTPUT) return fmi2OK;
     if (!d->initialized) start_state(d); /* Initialization Mode: the start state as set so far */
     if (v->vr >= vr_T_B_F && !d->T_B_F_valid) update_T_B_F(d);
@@ -449,7 +450,7 @@ fmi2Status model_exit_initialization(ModelInstance *inst) {
 /* h and control_period: one a whole multiple of the other (1e-9 relative), so that the
    controller instants t0 + k control_period fall on communication points or inside steps at
    fixed offsets. */
-fmi2Status model_do_step(ModelInstance *inst, double h) {
+fmi2Status model_do_step(ModelInstance *inst, double h, long long n_done) {
     ModelData *d = &inst->data;
     const double Tc = d->control_period;
     double ratio = h >= Tc ? h / Tc : Tc / h;
@@ -471,7 +472,7 @@ fmi2Status model_do_step(ModelInstance *inst, double h) {
             if (s != fmi2OK) return s;
         }
     } else { /* one controller update every n steps, held over the n - 1 steps between */
-        fmi2Status s = stretch(inst, h, inst->nSteps % n == 0);
+        fmi2Status s = stretch(inst, h, n_done % n == 0);
         if (s != fmi2OK) return s;
     }
     update_outputs(d); /* pose and twist at the new state, F_meas from the held F_ext */

@@ -395,9 +395,9 @@ static fmi2Status compute(ModelInstance *inst, double t) {
 
 /* ---- variables: outputs follow the inputs ------------------------------------------- */
 
-fmi2Status model_before_get(ModelInstance *inst, const VariableInfo *v) {
+fmi2Status model_before_get(ModelInstance *inst, const VariableInfo *v, bool initializing) {
     if (v->causality != C_OUTPUT) return fmi2OK;
-    if (!D->initialized && inst->state == InitializationMode) {
+    if (!D->initialized && initializing) {
         /* the initial unknowns from the inputs and parameters set so far, at startTime (FMI 2.0
            4.2.4, FMI 3.0 2.3.3); exitInitializationMode loads the surface again */
         fmi2Status s = load_surface(inst);
@@ -410,9 +410,9 @@ fmi2Status model_before_get(ModelInstance *inst, const VariableInfo *v) {
     return fmi2OK;
 }
 
-void model_after_set(ModelInstance *inst, const VariableInfo *v) {
+void model_after_set(ModelInstance *inst, const VariableInfo *v, bool stepping) {
     if (v->causality != C_OUTPUT) D->dirty = true; /* an input, or a tunable parameter (k, c, mu) */
-    if ((v->vr == vr_surface_file || v->vr == vr_motion_file) && inst->state != StepComplete)
+    if ((v->vr == vr_surface_file || v->vr == vr_motion_file) && !stepping)
         D->initialized = false; /* reload */
 }
 
@@ -427,7 +427,8 @@ fmi2Status model_exit_initialization(ModelInstance *inst) {
     return compute(inst, model_time(inst));
 }
 
-fmi2Status model_do_step(ModelInstance *inst, double h) {
+fmi2Status model_do_step(ModelInstance *inst, double h, long long n_done) {
+    (void)n_done;
     /* Algebraic model: nothing to integrate; outputs at the step's end for the held inputs. */
     return compute(inst, model_time(inst) + h);
 }

@@ -315,7 +315,7 @@ fmi2Status glue_get(ModelInstance *inst, const char *fn, const fmi2ValueReferenc
         fmi2Status s;
         if (!v) return fmi2Error;
         /* Instantiated (FMI 3.0 only): the start values as declared, nothing computed */
-        s = inst->state == Instantiated ? fmi2OK : model_before_get(inst, v);
+        s = inst->state == Instantiated ? fmi2OK : model_before_get(inst, v, inst->state == InitializationMode);
         if (s > fmi2Warning) return s;
         switch (type) {
         case T_REAL: *(double *)out = *FIELD(inst, v, double); break;
@@ -368,7 +368,7 @@ static fmi2Status set_one(ModelInstance *inst, const char *fn, fmi2ValueReferenc
     }
     }
 #ifdef HAS_AFTER_SET
-    model_after_set(inst, v);
+    model_after_set(inst, v, inst->state == StepComplete);
 #endif
     return fmi2OK;
 }
@@ -411,7 +411,7 @@ fmi2Status glue_do_step(ModelInstance *inst, const char *fn, double t_c, double 
     }
     if (inst->stepSize == 0.0) inst->stepSize = h;
     /* The model integrates over the fixed step so that time stays startTime + n*h exactly. */
-    s = model_do_step(inst, inst->stepSize);
+    s = model_do_step(inst, inst->stepSize, inst->nSteps);
     if (s > fmi2Warning) return step_error(inst);
     inst->nSteps++;
     return s;

@@ -26,6 +26,13 @@
  * owned. The model never sees an illegal call; it only hooks in where it must (model_before_get:
  * bring outputs up to date; model_after_set: note a changed input).
  *
+ * The dependency is one way: the glue calls the model_* functions declared at the end of this
+ * file and passes in what the model must know of the glue's state (in Initialization Mode or
+ * stepping; the number of the step), so a model reads no member of ModelInstance but `data`
+ * and never the state machine. A model calls only the services declared for it here
+ * (model_time, model_resolve_file, model_request_termination, logError/logStatus/logInfo: the
+ * FMI logger is the caller's, held by the glue); tests/test_layers.py checks both.
+ *
  * Time: model_time() = startTime + nSteps * stepSize. During model_do_step() it is the start
  * of the step (t_n); the glue increments nSteps only after the model returned fmi2OK, so
  * afterwards it is t_n + h.
@@ -188,17 +195,23 @@ fmi2Status glue_deserialize_state(ModelInstance *inst, const char *fn, const uns
 extern const VariableInfo model_variables[N_VARIABLES];
 void model_start_values(ModelData *d);
 
-/* Before a get of v (any causality): bring it up to date (e.g. outputs computed lazily). */
-fmi2Status model_before_get(ModelInstance *inst, const VariableInfo *v);
+/* Before a get of v (any causality; never in Instantiated): bring it up to date (e.g. outputs
+   computed lazily). initializing: the instance is in Initialization Mode (the master asks for
+   the initial unknowns). */
+fmi2Status model_before_get(ModelInstance *inst, const VariableInfo *v, bool initializing);
 #ifdef HAS_AFTER_SET
-/* After a set of v was stored (the value passed the declared range check). */
-void model_after_set(ModelInstance *inst, const VariableInfo *v);
+/* After a set of v was stored (the value passed the declared range check). stepping: the
+   instance is past exitInitializationMode (a tunable parameter or an input set between steps);
+   false: before it (Instantiated or Initialization Mode). */
+void model_after_set(ModelInstance *inst, const VariableInfo *v, bool stepping);
 #endif
 
 /* Load files, validate parameters, compute the initial outputs. */
 fmi2Status model_exit_initialization(ModelInstance *inst);
 /* Advance from model_time(inst) to model_time(inst) + h (s); h already checked by the glue. */
-fmi2Status model_do_step(ModelInstance *inst, double h);
+/* n_done: the communication steps completed before this one (0 for the first after
+   initialisation; restored with the FMU state). */
+fmi2Status model_do_step(ModelInstance *inst, double h, long long n_done);
 /* Release what the model allocated beyond the declared variables (the glue frees their
    strings), also before reset; must be safe to call twice. */
 void model_free(ModelInstance *inst);
