@@ -13,7 +13,13 @@ __all__ = ["STATIC_SCENARIOS", "MOVING_RUNS"]
 
 STATIC_SCENARIOS = ("static-neck", "static-chest", "static-clavicle", "static-sternum")
 """The paper's four static scans (Fig. 8), one per surface."""
-MOVING_RUNS = (("moving-chest", 0.0), ("moving-chest", 0.5 * math.pi), ("moving-chest", math.pi),
-               ("moving-chest", 1.5 * math.pi), ("moving-neck", 0.0), ("moving-neck", math.pi))
+MOVING_RUNS = (
+    ("moving-chest", 0.0),
+    ("moving-chest", 0.5 * math.pi),
+    ("moving-chest", math.pi),
+    ("moving-chest", 1.5 * math.pi),
+    ("moving-neck", 0.0),
+    ("moving-neck", math.pi),
+)
 """The paper's 4 chest + 2 neck moving runs (Fig. 9); the body's motion phase (rad) at the start
 differs between runs (the real runs started at arbitrary phases of the second robot's cycle)."""

@@ -38,8 +38,12 @@ class PandaAlone:
         md = read_model_description(str(fmu))
         self._vars = {v.name: v for v in md.modelVariables}
         self._dir = extract(str(fmu), unzipdir=tempfile.mkdtemp(prefix="robust-panda-"))
-        self.fmu = FMU2Slave(guid=md.guid, unzipDirectory=self._dir,
-                             modelIdentifier=md.coSimulation.modelIdentifier, instanceName="Panda")
+        self.fmu = FMU2Slave(
+            guid=md.guid,
+            unzipDirectory=self._dir,
+            modelIdentifier=md.coSimulation.modelIdentifier,
+            instanceName="Panda",
+        )
         self.fmu.instantiate()
         self.fmu.setupExperiment(startTime=0.0)
         for name, value in component_parameters(params, np.asarray(q0, float))["Panda"].items():
@@ -116,9 +120,11 @@ def fmu_is_stable(fmu, params: SimParams, q0, duration_s: float = 1.0) -> bool:
     return bool(late < 0.01 * early)
 
 
-def fmu_min_stable_armature(fmu, params: SimParams, q0, lo: float = 0.0, hi: float = 0.1,
-                            tol: float = 5e-4, duration_s: float = 1.0) -> float:
+def fmu_min_stable_armature(
+    fmu, params: SimParams, q0, lo: float = 0.0, hi: float = 0.1, tol: float = 5e-4, duration_s: float = 1.0
+) -> float:
     """Smallest armature (kg m², the same on all joints) that keeps the FMU stable (bisection)."""
+
     def stable(a: float) -> bool:
         return fmu_is_stable(fmu, params.with_values({"impedance.joint_armature_kg_m2": (a,) * 7}), q0, duration_s)
 
@@ -132,8 +138,9 @@ def fmu_min_stable_armature(fmu, params: SimParams, q0, lo: float = 0.0, hi: flo
     return hi
 
 
-def fmu_step_response(fmu, params: SimParams, q0, amplitude_m: float = 0.005,
-                      duration_s: float = 2.5) -> tuple[np.ndarray, np.ndarray]:
+def fmu_step_response(
+    fmu, params: SimParams, q0, amplitude_m: float = 0.005, duration_s: float = 2.5
+) -> tuple[np.ndarray, np.ndarray]:
     """(t (s), displacement along the start pose's z_U / amplitude) after the reference jumps
     ``amplitude_m`` along z_U, free space."""
     from robust_core.geometry.frames import R_from_quat

@@ -23,10 +23,12 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 
 ALLOWED = {
-    ("robust_core.io.record", "robust_core.scene.phantom"):
-        "a scan record names its phantom and io.record turns the name into the phantom "
-        "(phantom_by_name) and sweeps probe poses over its skin (sweep_flange_poses); both belong "
-        "in robust_core.scene, which other files' owners move (issue 26, item 3, left open here)",
+    (
+        "robust_core.io.record",
+        "robust_core.scene.phantom",
+    ): "a scan record names its phantom and io.record turns the name into the phantom "
+    "(phantom_by_name) and sweeps probe poses over its skin (sweep_flange_poses); both belong "
+    "in robust_core.scene, which other files' owners move (issue 26, item 3, left open here)",
 }
 """Imports that break the map, each with the reason it stays for now. The test fails when one of
 them is gone (then it leaves this list too)."""
@@ -139,7 +141,7 @@ def imports(root: Path) -> list[Import]:
             elif isinstance(node, ast.ImportFrom):
                 base = node.module or ""
                 if node.level:
-                    up = package[:len(package) - (node.level - 1)]
+                    up = package[: len(package) - (node.level - 1)]
                     base = ".".join(up + ([node.module] if node.module else []))
                 targets = [f"{base}.{a.name}" if f"{base}.{a.name}" in mods else base for a in node.names]
             else:
@@ -191,8 +193,11 @@ def forbidden_offences(found: list[Import], rules: list[Forbidden], root: Path) 
     out = []
     for imp in found:
         for r in rules:
-            if (covers(r.importer, imp.importer) and covers(r.imported, imp.imported)
-                    and not any(covers(a, imp.importer) for a in r.allowed)):
+            if (
+                covers(r.importer, imp.importer)
+                and covers(r.imported, imp.imported)
+                and not any(covers(a, imp.importer) for a in r.allowed)
+            ):
                 out.append(f"{imp.where(root)} (forbidden: {r.why})")
     return out
 
@@ -279,8 +284,11 @@ def test_no_import_cycle(repo):
 
 def test_every_allowed_break_still_exists(repo):
     found, maps, rules = repo
-    offending = {(i.importer, i.imported) for i in found
-                 if layer_offences([i], maps, ROOT) or forbidden_offences([i], rules, ROOT)}
+    offending = {
+        (i.importer, i.imported)
+        for i in found
+        if layer_offences([i], maps, ROOT) or forbidden_offences([i], rules, ROOT)
+    }
     assert sorted(set(ALLOWED) - offending) == []
 
 
@@ -288,8 +296,16 @@ def test_the_map_holds_the_packages_in_the_order_the_architecture_states(repo):
     # independent of the parser: the order written in ARCHITECTURE.md's prose and the README
     _, maps, _ = repo
     top = maps[0]
-    for low, high in [("robust_core", "models"), ("models", "analysis"), ("models", "cosim"), ("cosim", "verify"),
-                      ("analysis", "verify"), ("verify", "reports"), ("reports", "stages"), ("stages", "robust_cli")]:
+    for low, high in [
+        ("robust_core", "models"),
+        ("models", "analysis"),
+        ("models", "cosim"),
+        ("cosim", "verify"),
+        ("analysis", "verify"),
+        ("verify", "reports"),
+        ("reports", "stages"),
+        ("stages", "robust_cli"),
+    ]:
         assert top[low] < top[high], (low, high)
     assert top["analysis"] == top["cosim"]
     assert set(top) == set(packages(ROOT))
@@ -340,13 +356,16 @@ def test_the_checker_names_each_offence_of_a_known_tree(tmp_path):
         "other/__init__.py:1: other imports mid.thing (other and mid are both layer 2: independent)",
     ]
     assert forbidden_offences(found, parse_forbidden(MAP), root) == [
-        "top/run.py:5: top.run imports low.build (forbidden: only the api builds)"]
+        "top/run.py:5: top.run imports low.build (forbidden: only the api builds)"
+    ]
     assert cycles(found, root) == [
         "cycle mid.helper <-> mid.thing: mid/helper.py:1: mid.helper imports mid.thing; "
-        "mid/thing.py:2: mid.thing imports mid.helper"]
+        "mid/thing.py:2: mid.thing imports mid.helper"
+    ]
     assert unmapped(modules(root), parse_layers(MAP)) == []
     assert unmapped(modules(root), parse_layers(MAP.replace("mid other", "mid"))) == [
-        "other: in no layer of the packages' map"]
+        "other: in no layer of the packages' map"
+    ]
 
 
 # ---------------------------------------------------------------------------------------------
@@ -355,8 +374,7 @@ def test_the_checker_names_each_offence_of_a_known_tree(tmp_path):
 
 FMU_SRC = ROOT / "models" / "fmu_src"
 GLUE_FILES = ("cosimulation.c", "fmi2Functions.c", "fmi3Functions.c")
-MODEL_SERVICES = ("model_time", "model_resolve_file", "model_request_termination", "logError", "logStatus",
-                  "logInfo")
+MODEL_SERVICES = ("model_time", "model_resolve_file", "model_request_termination", "logError", "logStatus", "logInfo")
 """What the glue offers a model (declared in common/model.h for it): time, files in the resources
 folder, the termination request, the caller's logger."""
 _C_DEF = re.compile(r"^[A-Za-z_][\w \t\*]*?\b([A-Za-z_]\w*)\s*\([^;\n]*$", re.M)
@@ -365,6 +383,7 @@ _C_CALL = re.compile(r"\b([A-Za-z_]\w*)\s*\(")
 
 def _c_code(path: Path) -> str:
     """The C source without comments and string literals (which may mention anything)."""
+
     def keep_lines(m: re.Match) -> str:  # a comment becomes its newlines: line numbers stay right
         return "\n" * m[0].count("\n") or " "
 
@@ -376,17 +395,22 @@ def _c_code(path: Path) -> str:
 def model_offences(src: Path = FMU_SRC) -> list[str]:
     """Each place a model.c reads the glue's state (a ModelInstance member but ``data``) or calls a
     glue function that is not one of MODEL_SERVICES."""
-    glue = {m[1] for f in GLUE_FILES for m in _C_DEF.finditer(_c_code(src / "common" / f))
-            if not m[0].startswith("static")}  # what a model could call
+    glue = {
+        m[1] for f in GLUE_FILES for m in _C_DEF.finditer(_c_code(src / "common" / f)) if not m[0].startswith("static")
+    }  # what a model could call
     out = []
     for model in sorted(src.glob("*/model.c")):
         code = _c_code(model)
         for no, line in enumerate(code.splitlines(), 1):
             where = f"{model.relative_to(src.parent)}:{no}"
-            out += [f"{where}: reads the glue's ModelInstance.{m}" for m in re.findall(r"\binst->(\w+)", line)
-                    if m != "data"]
-            out += [f"{where}: calls the glue's {c}" for c in _C_CALL.findall(line)
-                    if c in glue and c not in MODEL_SERVICES]
+            out += [
+                f"{where}: reads the glue's ModelInstance.{m}"
+                for m in re.findall(r"\binst->(\w+)", line)
+                if m != "data"
+            ]
+            out += [
+                f"{where}: calls the glue's {c}" for c in _C_CALL.findall(line) if c in glue and c not in MODEL_SERVICES
+            ]
     return out
 
 
@@ -394,11 +418,15 @@ def include_cycles(src: Path = FMU_SRC) -> list[str]:
     """Cycles of quoted #includes of each FMU (its folder, then common/, as its build searches)."""
     out = []
     for fmu in sorted(p for p in src.iterdir() if p.is_dir() and p.name != "common"):
+
         def resolve(name: str, fmu: Path = fmu) -> Path | None:
             return next((d / name for d in (fmu, src / "common") if (d / name).is_file()), None)
 
-        graph = {f: [r for r in map(resolve, re.findall(r'^\s*#\s*include\s+"([^"]+)"', f.read_text(), re.M)) if r]
-                 for d in (fmu, src / "common") for f in d.glob("*.[ch]")}
+        graph = {
+            f: [r for r in map(resolve, re.findall(r'^\s*#\s*include\s+"([^"]+)"', f.read_text(), re.M)) if r]
+            for d in (fmu, src / "common")
+            for f in d.glob("*.[ch]")
+        }
         for start in graph:
             stack = [(start, [start])]
             while stack:
@@ -435,7 +463,8 @@ def test_the_c_checks_name_what_they_are_shown(tmp_path):
     (common / "cosimulation.c").write_text(
         '#include "model.h"\nvoid logError(ModelInstance *inst, const char *fmt, ...) {\n}\n'
         "bool lookup(ModelInstance *inst) {\n}\nfmi2Status glue_get(ModelInstance *inst) {\n}\n"
-        "static void start(void) {\n}\n")
+        "static void start(void) {\n}\n"
+    )
     (common / "fmi2Functions.c").write_text("")
     (common / "fmi3Functions.c").write_text("")
     (common / "model.h").write_text('#include "config.h"\n')
@@ -444,11 +473,14 @@ def test_the_c_checks_name_what_they_are_shown(tmp_path):
         '#include "model.h"\n'
         'void f(ModelInstance *inst) {\n    logError(inst, "inst->state glue_get(");  /* glue_get( */\n'
         "    if (inst->state == 1) glue_get(inst);\n    lookup(inst);\n    inst->data.x = 1;\n    start();\n}\n"
-        "static void start(void) {\n}\n")  # its own start, not the glue's static one
+        "static void start(void) {\n}\n"
+    )  # its own start, not the glue's static one
     assert model_offences(tmp_path / "src") == [
         "src/Toy/model.c:4: reads the glue's ModelInstance.state",
         "src/Toy/model.c:4: calls the glue's glue_get",
         "src/Toy/model.c:5: calls the glue's lookup",
     ]
-    assert include_cycles(tmp_path / "src") == ["Toy: config.h -> model.h -> config.h",
-                                                "Toy: model.h -> config.h -> model.h"]
+    assert include_cycles(tmp_path / "src") == [
+        "Toy: config.h -> model.h -> config.h",
+        "Toy: model.h -> config.h -> model.h",
+    ]

@@ -54,19 +54,28 @@ def _analysis_row(params: SimParams, arm: float, q_static, region: str) -> dict[
     k_t = p.contact.tissue_stiffness_N_per_m
     return {
         "armature_kg_m2": arm,
-        "lambda_zz_kg": float(free.Lambda[2, 2]), "lambda_kk_kg_m2": float(free.Lambda[5, 5]),
+        "lambda_zz_kg": float(free.Lambda[2, 2]),
+        "lambda_kk_kg_m2": float(free.Lambda[5, 5]),
         "zeta_z_decoupled": float(2 * math.sqrt(KC_STATIC[2]) / (2 * math.sqrt(KC_STATIC[2] * free.Lambda[2, 2]))),
-        "zeta_sampled": [float(z) for z in modes.zeta], "least_damped_zeta_sampled": modes.least_damped_zeta,
-        "sampled_stable_free": modes.stable, "margins_static_contact": margins_of(lm).as_dict(),
+        "zeta_sampled": [float(z) for z in modes.zeta],
+        "least_damped_zeta_sampled": modes.least_damped_zeta,
+        "sampled_stable_free": modes.stable,
+        "margins_static_contact": margins_of(lm).as_dict(),
         "steady_force_full_robot_N": float(lm.F_eq_N),
         "steady_force_series_springs_N": float(force_kelvin_voigt(KC_STATIC[2], k_t, p.motion.delta_z_m)),
         f"moving_{region}": mov.as_dict(),
     }
 
 
-def armature_study(out: str | Path | None = None, armatures=ARMATURE_SWEEP_KG_M2, params: SimParams | None = None,
-                   fmu: str | Path | None = None, region: str = "neck", moving_region: str = "chest",
-                   progress: Callable[[str], None] | None = None) -> dict[str, Any]:
+def armature_study(
+    out: str | Path | None = None,
+    armatures=ARMATURE_SWEEP_KG_M2,
+    params: SimParams | None = None,
+    fmu: str | Path | None = None,
+    region: str = "neck",
+    moving_region: str = "chest",
+    progress: Callable[[str], None] | None = None,
+) -> dict[str, Any]:
     """The armature swept through the analysis (and the FMU when ``fmu`` is given) at the first
     pose of ``region`` (static settings) and the moving prediction on ``moving_region``."""
     from analysis.damping import min_rotor_inertia_for_sampled_stability
@@ -89,14 +98,18 @@ def armature_study(out: str | Path | None = None, armatures=ARMATURE_SWEEP_KG_M2
                 row["fmu_step_overshoot"] = float(z.max() - 1.0)
         rows.append(row)
         say(f"armature {a:g} kg m^2 done")
-    res = {"region": region, "moving_region": moving_region, "rows": rows,
-           "analysis_min_stable_armature_kg_m2": min_rotor_inertia_for_sampled_stability(
-               q, KC_STATIC, params=params, hi_kg_m2=0.3, tol=5e-4),
-           "robot": {"torque_delay_ticks": params.robot.torque_delay_ticks,
-                     "friction_scale": params.robot.friction_scale},
-           "note": "free-space sampled loop (ζ, stability) and contact margins at the static settings "
-                   "(Kc = KC_STATIC, δz = motion.delta_z_m); moving: the linear moving prediction "
-                   "(KC_MOVING, 80 mm) on moving_region; all at params' robot chain"}
+    res = {
+        "region": region,
+        "moving_region": moving_region,
+        "rows": rows,
+        "analysis_min_stable_armature_kg_m2": min_rotor_inertia_for_sampled_stability(
+            q, KC_STATIC, params=params, hi_kg_m2=0.3, tol=5e-4
+        ),
+        "robot": {"torque_delay_ticks": params.robot.torque_delay_ticks, "friction_scale": params.robot.friction_scale},
+        "note": "free-space sampled loop (ζ, stability) and contact margins at the static settings "
+        "(Kc = KC_STATIC, δz = motion.delta_z_m); moving: the linear moving prediction "
+        "(KC_MOVING, 80 mm) on moving_region; all at params' robot chain",
+    }
     if fmu is not None:
         res["fmu_min_stable_armature_kg_m2"] = fmu_min_stable_armature(fmu, params, q, hi=0.3)
     if out is not None:
