@@ -484,3 +484,22 @@ def test_the_c_checks_name_what_they_are_shown(tmp_path):
         "Toy: config.h -> model.h -> config.h",
         "Toy: model.h -> config.h -> model.h",
     ]
+
+
+def test_the_fmu_build_rebuilds_when_a_module_its_generated_code_reads_changes(repo):
+    # the build's input lists (an FMU is stale when one is newer) against the import graph: every
+    # robust_core module that the generators import is an input (errors only carries UserError)
+    from models import build
+
+    found, _, _ = repo
+    inputs = {p.resolve() for p in (*build.VARIABLE_INPUTS, *build.CODEGEN_INPUTS)}
+    assert sorted(str(p) for p in inputs if not p.is_file()) == []
+    generators = ("models.variables", "models.generate", "models.codegen_panda", "models.panda_symbolic")
+    mods = modules(ROOT)
+    read = {
+        i.imported
+        for i in found
+        if i.importer in generators and i.imported.startswith("robust_core.") and i.imported != "robust_core.errors"
+    }
+    assert read, "the generators import nothing of robust_core?"
+    assert sorted(m for m in read if mods[m].resolve() not in inputs) == []
