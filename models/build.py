@@ -12,7 +12,7 @@ by :mod:`models.generate` from the one declaration of its variables (:mod:`model
 than any of its sources: the shared glue (``models/fmu_src/common``), its own folder (C files,
 headers), the CMake file, the declarations (``models/variables.py``, ``robust_core/params.py``)
 and, for the FMUs compiling the CasADi-generated Panda code, ``models/codegen_panda.py`` and
-``robust_core/panda.py``.
+``robust_core/robot/panda.py``.
 
 Several processes (engineers' test runs) may build at once: an exclusive lock on
 ``models/build/.lock`` serialises them, and every ``.fmu`` is written through a temporary file
@@ -49,12 +49,12 @@ GEN_DIR = BUILD_DIR / "generated"
 CMAKE_DIR = BUILD_DIR / "cmake"
 VARS_DIR = BUILD_DIR / "variables"
 VARIABLE_INPUTS = (MODELS_DIR / "variables.py", MODELS_DIR / "generate.py", REPO_DIR / "robust_core" / "params.py",
-                   REPO_DIR / "robust_core" / "panda.py")
+                   REPO_DIR / "robust_core" / "robot" / "panda.py")
 
 CODEGEN_FMUS = ("PandaImpedance", "MotionGenerator")
 """FMUs that compile in the C written by ``models.codegen_panda.generate``."""
 CODEGEN_INPUTS = (MODELS_DIR / "codegen_panda.py", MODELS_DIR / "panda_symbolic.py",
-                  REPO_DIR / "robust_core" / "params.py", REPO_DIR / "robust_core" / "panda.py")
+                  REPO_DIR / "robust_core" / "params.py", REPO_DIR / "robust_core" / "robot" / "panda.py")
 SOURCE_SUFFIXES = (".c", ".h")
 FMI_VERSIONS = (2, 3)
 GLUE = {2: "fmi2Functions.c", 3: "fmi3Functions.c"}
@@ -257,7 +257,6 @@ def build_fmus(out_dir: str | os.PathLike | None = None, force: bool = False,
                 os.utime(path, (snapshot[n], snapshot[n]))
                 result[n] = path
                 _log(f"wrote {path}")
-    build_kernels()
     for n, log in failures.items():
         _log(f"{n} FAILED:\n{log[-4000:]}")
     if failures and strict:
@@ -322,14 +321,3 @@ def _compile(n: str, out: Path, fmi_version: int, failures: dict[str, str]) -> P
 
 
 build_fmus.failures = {}
-
-
-def build_kernels() -> None:
-    """Compile the C kernels a run loads (the camera's ray caster; robust_core.native, into
-    models/build/kernel/) if they are missing, so the FMU build also readies them: a sweep's
-    workers and a timed scan then only load them. Without a C compiler nothing fails here (the
-    camera says so when it is used)."""
-    from robust_core.native import load_library
-    from robust_core.scene.camera_kernels import SOURCE
-
-    load_library(SOURCE)
