@@ -67,17 +67,21 @@ def test_a_corner_only_violation_makes_the_worst_case_requirement_violated(tmp_p
     assert case.find("failure") is not None
 
 
-def test_sixteen_clean_samples_against_one_percent_are_inconclusive_exit_3(tmp_path):
-    code, v, out = _verify(tmp_path, """scenario = "flat-press"
-samples = 16
+TOUCHING = """scenario = "flat-press"
+{head}
 [parameters."contact.tissue_stiffness_N_per_m"]
 distribution = "uniform"
 low = 400.0
 high = 1200.0
 [requirements.touching]
 stl = "always[scan] (F_zU >= 0.5)"
-probability_threshold = 0.01
-""")
+probability_threshold = {p}
+"""
+"""The flat press keeps contact for every stiffness of the box: zero violations of `touching`."""
+
+
+def test_sixteen_clean_samples_against_one_percent_are_inconclusive_exit_3(tmp_path):
+    code, v, out = _verify(tmp_path, TOUCHING.format(head="samples = 16", p=0.01))
     r = v["requirements"]["touching"]
     assert r["n_violations"] == 0 and r["n_samples"] == 16
     assert code == 3 and r["verdict"] == "inconclusive" and r["samples_needed"] == 299 and r["samples_more"] == 283
@@ -158,18 +162,7 @@ def test_a_reused_out_keeps_no_counterexample_of_an_earlier_run(tmp_path):
 def test_sequential_sampling_stops_at_the_first_look_that_decides(tmp_path):
     # the flat press keeps contact for every stiffness in the box: 0 violations; p = 0.2 is decided at the
     # first look of 32 samples (upper bound 1 - (0.05 / 6)^(1/32) = 0.139 < 0.2), long before max_samples
-    code, v, out = _verify(tmp_path, """scenario = "flat-press"
-duration_s = 3.0
-samples = "auto"
-max_samples = 1000
-[parameters."contact.tissue_stiffness_N_per_m"]
-distribution = "uniform"
-low = 400.0
-high = 1200.0
-[requirements.touching]
-stl = "always[scan] (F_zU >= 0.5)"
-probability_threshold = 0.2
-""")
+    code, v, out = _verify(tmp_path, TOUCHING.format(head='duration_s = 3.0\nsamples = "auto"\nmax_samples = 1000', p=0.2))
     r = v["requirements"]["touching"]
     assert code == 0 and r["verdict"] == "holds" and r["n_samples"] == 32
     assert v["looks"] == [32, 64, 128, 256, 512, 1000]

@@ -113,9 +113,7 @@ def _run(spec, fn, tmp_path):
     return run_verify(spec, tmp_path, progress=False, evaluator=FunctionEvaluator(fn))
 
 
-def test_epistemic_outer_loop_reports_each_corner_and_decides_on_the_worst(tmp_path):
-    # rho = u - theta with u ~ U(0, 1): P(violation | theta) = theta exactly; theta in [0.0, 0.3]
-    spec = _spec("""samples = 400
+EPISTEMIC = """samples = 400
     seed = 2
     [parameters."contact.registration_error_m"]
     distribution = "uniform"
@@ -128,34 +126,23 @@ def test_epistemic_outer_loop_reports_each_corner_and_decides_on_the_worst(tmp_p
     high = 0.3
     [requirements.r]
     stl = "always (F_zU >= 0.0)"
-    probability_threshold = 0.1
-    """)
+    probability_threshold = {p}
+    """
+
+
+def test_epistemic_outer_loop_reports_each_corner_and_decides_on_the_worst(tmp_path):
+    # rho = u - theta with u ~ U(0, 1): P(violation | theta) = theta exactly; theta in [0.0, 0.3]
     fn = lambda p: {"r": p["contact.registration_error_m"] - p["contact.friction_coefficient"]}
-    v = _run(spec, fn, tmp_path)
+    v = _run(_spec(EPISTEMIC.format(p=0.1)), fn, tmp_path)
     corners = v["epistemic"]["points"]
     assert [c["values"]["contact.friction_coefficient"] for c in corners] == [0.0, 0.3]
     lo, hi = (c["requirements"]["r"] for c in corners)
     assert lo["n_violations"] == 0 and lo["verdict"] == "holds"
     assert hi["p_violation"] == pytest.approx(0.3, abs=0.07) and hi["verdict"] == "violated"
     r = v["requirements"]["r"]
-    assert r["verdict"] == "violated" and v["exit_code"] == 1
-    assert not (np.isclose(r["p_violation"], 0.15, atol=0.01) and r["verdict"] == "holds")  # never the mixture
+    assert r["verdict"] == "violated" and v["exit_code"] == 1  # the worst corner decides, never the mixture
     # a threshold above the upper probability 0.3: holds at every corner
-    v2 = _run(_spec("""samples = 400
-    seed = 2
-    [parameters."contact.registration_error_m"]
-    distribution = "uniform"
-    low = 0.0
-    high = 1.0
-    nominal = 0.5
-    [parameters."contact.friction_coefficient"]
-    nature = "epistemic"
-    low = 0.0
-    high = 0.3
-    [requirements.r]
-    stl = "always (F_zU >= 0.0)"
-    probability_threshold = 0.45
-    """), fn, tmp_path / "b")
+    v2 = _run(_spec(EPISTEMIC.format(p=0.45)), fn, tmp_path / "b")
     assert v2["requirements"]["r"]["verdict"] == "holds" and v2["exit_code"] == 0
 
 
