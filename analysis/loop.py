@@ -199,10 +199,6 @@ class LoopModel:
     def n_states(self) -> int:
         return self.Ap.shape[0]
 
-    @property
-    def n_mech(self) -> int:
-        return 14
-
 
 def check_contact(k_t: float, c_t: float, delta_z_m: float, e_reg_m: float) -> None:
     """The contact values a linearisation in contact needs (UserError naming the bad one): the
@@ -350,8 +346,9 @@ def _equilibrium(sym: SymbolicPanda, q0: np.ndarray, ctrl: list, cont: list) -> 
 
 # -- state-space views ---------------------------------------------------------------------------
 
-def _s_input(Ae, Bs, Bsd, C, Ds, Dsd):
-    """Make ṡ-inputs proper: with z = x - Bsd s, ż = A z + (A Bsd + Bs) s, y = C z + (C Bsd + Ds) s."""
+def _s_input(Ae, Bs, Bsd, C, Ds):
+    """Make ṡ-inputs proper: with z = x - Bsd s, ż = A z + (A Bsd + Bs) s, y = C z + (C Bsd + Ds) s.
+    The output's own ṡ term (LoopModel.D_sd) has no proper state space: surface_force_gain adds it."""
     return Ae @ Bsd + Bs, C @ Bsd + Ds
 
 
@@ -359,8 +356,8 @@ def continuous_closed_loop(lm: LoopModel) -> control.StateSpace:
     """Continuous closed loop (controller not sampled). Inputs: [τ_dist (7, Nm), s (m)];
     outputs: [pose error δ in U (6), F_n (N)]."""
     A = lm.Ap - lm.Bp @ lm.K
-    Bs, Ds = _s_input(A, lm.Bs, lm.Bsd, lm.C_force, lm.D_s, lm.D_sd)
-    _, Dp = _s_input(A, lm.Bs, lm.Bsd, lm.C_pose, 0.0, 0.0)
+    Bs, Ds = _s_input(A, lm.Bs, lm.Bsd, lm.C_force, lm.D_s)
+    _, Dp = _s_input(A, lm.Bs, lm.Bsd, lm.C_pose, 0.0)
     B = np.hstack([lm.Bp, Bs])
     C = np.vstack([lm.C_pose, lm.C_force])
     D = np.zeros((7, 8))
@@ -371,7 +368,7 @@ def continuous_closed_loop(lm: LoopModel) -> control.StateSpace:
 
 def _discrete_plant(lm: LoopModel):
     """ZOH of the plant: inputs [τ (7), s (1)] (s taken through the proper transform, held)."""
-    Bs, Ds = _s_input(lm.Ap, lm.Bs, lm.Bsd, lm.C_force, lm.D_s, lm.D_sd)
+    Bs, Ds = _s_input(lm.Ap, lm.Bs, lm.Bsd, lm.C_force, lm.D_s)
     n = lm.n_states
     sysc = control.ss(lm.Ap, np.hstack([lm.Bp, Bs]), np.eye(n), np.zeros((n, 8)))
     sysd = control.c2d(sysc, lm.dt, method="zoh")

@@ -531,7 +531,6 @@ class Master:
         order, index = _layout(sources, inputs)
         self.signal_names = [f"{c}.{n}" for c in order for n in sources[c]]
         self.sig = np.zeros(len(self.signal_names))
-        self.signal_index = {f"{c}.{n}": i for (c, n), i in index.items()}
         plan = []
         for name in self.spec.loop_order:
             c = self.comps[name]

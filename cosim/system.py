@@ -96,10 +96,6 @@ CONNECTIONS: list[tuple[str, str, str, str]] = (
 """(start component, start connector, end component, end connector), scalar by scalar."""
 
 
-FILE_COMPONENTS = {"path_file": "Motion", "surface_file": "Contact"}
-"""File parameter -> the component whose FMU reads it (and carries the file in its resources)."""
-
-
 def component_parameters(params: SimParams, q0: np.ndarray, path_file: str = "path.csv",
                          surface_file: str = "surface.bin") -> dict[str, dict[str, Any]]:
     """FMU parameter values of each component from the one parameter set (SI units).

@@ -73,10 +73,6 @@ class _SE3:
     def __mul__(self, other: "_SE3") -> "_SE3":
         return _SE3(ca.mtimes(self.R, other.R), self.p + ca.mtimes(self.R, other.p))
 
-    def act_motion(self, m):
-        w = ca.mtimes(self.R, m[3:])
-        return ca.vertcat(ca.mtimes(self.R, m[:3]) + ca.cross(self.p, w), w)
-
     def act_inv_motion(self, m):
         Rt = self.R.T
         return ca.vertcat(ca.mtimes(Rt, m[:3] - ca.cross(self.p, m[3:])), ca.mtimes(Rt, m[3:]))

@@ -73,12 +73,6 @@ def _cell(v: Any) -> str:
     return fmt.cell(v, 3)
 
 
-KINDS = ("input", "calibrated", "predicted")
-"""A row of the paper table is a setting the run was given ("input"), a number a parameter was
-fitted to ("calibrated": robust_core.fitted; shown, never as agreement) or what the run produced
-without fitting to it ("predicted")."""
-
-
 def _moving(m: dict[str, Any], scenario: str) -> bool:
     """The scan's body moved (metrics.json's ``body_moving``; a folder from before it: the name)."""
     return bool(m["body_moving"]) if "body_moving" in m else scenario.startswith("moving")
@@ -92,6 +86,9 @@ def _static_scan(m: dict[str, Any], scenario: str) -> bool:
 
 
 def _row(quantity: str, paper: str, sim: Any, diff: str = "", unit: str = "", kind: str = "input") -> list[str]:
+    """One paper-table row; ``kind`` is a setting the run was given ("input"), a number a parameter was
+    fitted to ("calibrated": robust_core.fitted; shown, never as agreement) or what the run produced
+    without fitting to it ("predicted")."""
     shown = fmt.setting(sim) if kind == "input" else _f(sim)  # a setting exactly as given, a result rounded
     sim_s = f"{shown} {unit}".strip() if sim is not None else "not run"
     return [quantity, paper, sim_s, diff, kind]

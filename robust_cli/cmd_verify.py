@@ -15,7 +15,7 @@ import sys
 import traceback
 from pathlib import Path
 
-EXIT_INCONCLUSIVE, EXIT_TOOL_FAILED = 3, 4
+EXIT_TOOL_FAILED = 4  # the others come from the verdict: verify.decide.exit_code
 
 EPILOG = """exit codes: 0 every requirement holds; 1 some requirement is violated; 2 a bad spec or usage;
 3 some requirement is inconclusive and none is violated; 4 the tool itself failed; 130 interrupted"""

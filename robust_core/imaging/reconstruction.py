@@ -153,9 +153,6 @@ class Volume:
     def centres_B(self, ijk: np.ndarray) -> np.ndarray:
         return self.origin_B_m + np.asarray(ijk, dtype=float) * self.spacing_m
 
-    def index_of(self, p_B: np.ndarray) -> np.ndarray:
-        return np.rint((np.asarray(p_B, dtype=float) - self.origin_B_m) / self.spacing_m).astype(np.int64)
-
 
 def reconstruct_volume(images: np.ndarray, T_B_F: np.ndarray, T_F_U: np.ndarray, spacing_m: float = VOXEL_SPACING_M,
                        image: ImageParams = ImageParams(), fill: bool = True,

@@ -648,11 +648,6 @@ def _lateral_kernels(probe: Probe, n_rows: int, pixel_h_m: float, step_m: float,
     return out, row_half
 
 
-def _gauss_taps(sigma_px: float, half: int, frac: float) -> np.ndarray:
-    x = np.arange(-half, half + 1, dtype=float) - frac
-    return np.exp(-0.5 * (x / sigma_px) ** 2)
-
-
 def _frame_noise(shape, frame_index: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
     """Deterministic white complex noise (unit variance per component) of one frame: a cyclic
     shift of one seeded bank by a frame-dependent offset (a different noise draw per frame),
@@ -692,8 +687,6 @@ class BModeSimulator:
         f_Hz = s.frequency_MHz * 1e6
         self.depth_m = (np.arange(im.n_rows) * im.pixel_height_m).astype(np.float64)
         z_psf = np.maximum(self.depth_m, 0.5e-3)
-        self.sigma_lat_m = pr.sigma_lateral_m(z_psf, f_Hz)
-        self.sigma_ax_m = pr.sigma_axial_m(f_Hz)
         self.sigma_elev_m = pr.sigma_elevation_m(z_psf, f_Hz)
         # lateral PSF per row on the 2x oversampled (half-pixel) grid the scatterers are splatted
         # onto bilinearly: the rect apertures' two-way beam (Probe.lateral_psf) as its
