@@ -28,6 +28,9 @@ _.fnumber  # PyMUST param: read by pymust.dasmtx (benchmarks/bench_imaging.py)
 _.TXapodization  # PyMUST param: read by pymust.simus
 _.useVirtualSource  # PyMUST param: read by pymust.txdelay/simus
 
+# -- names pytest reads from a test module ------------------------------------------------------
+_.pytestmark  # module-level marks (the `slow` marker of whole files)
+
 # -- methods a library calls by name -----------------------------------------------------------------
 _.handle_starttag  # html.parser.HTMLParser callbacks (tests/test_end_to_end.py, tests/test_reports.py)
 _.handle_endtag
@@ -42,17 +45,14 @@ _.pid_  # distributed's scheduler plugin hook signature (tests/test_faults.py)
 _.eigenvalues  # analysis.damping.AxisModes: the assigned pairs, for callers (all_eigenvalues is the rest)
 _.q_eq  # analysis.loop.LoopModel: the equilibrium the loop was linearised about
 _.penetration_eq_m  # analysis.loop.LoopModel: ditto, the tissue's penetration there
-_.force_ctrl  # analysis.loop.PandaSymbolic: the wrench command as a CasADi function, beside tau_ctrl
-_.std_N  # analysis.moving.ForceOscillation: written by to_dict() over __dict__ (analysis.json)
+_.force_ctrl  # analysis.loop.SymbolicPanda: the wrench command as a CasADi function, beside tau_ctrl
+_.std_N  # analysis.moving.MovingPrediction: written by as_dict() over __dict__ (analysis.json)
 _.gain_N_per_m  # ditto
 _.phase_deg  # ditto (read by analysis/plots.py from the dict)
-_.found_B_m  # robust_core.accuracy.AccuracyResult: the localised shaft centres, for callers
-_.truth_B_m  # ditto, the truth they are compared with
 _.z_bottom_m  # robust_core.scene.mesh_surface.MeshHeightField: the height given to nodes off the mesh
 _.plane_normal  # robust_core.scene.planning.ScanPath: the fitted plane's normal, for callers
-_.warning_kinds  # robust_cli.pipeline.RunResult: metrics.json's warning_kinds, for Python callers
-_.holds  # verify.api.RequirementResult: the public verdict of `verify.verify()`
-_.p_violation_lower  # ditto
+_.warning_kinds  # robust_cli.pipeline.PipelineResult: metrics.json's warning_kinds, for Python callers
+_.p_violation_lower  # verify.api.RequirementResult: the public result of `verify.verify()`
 _.worst_rho  # ditto
 _.counterexample  # ditto
 _.sobol_total  # ditto

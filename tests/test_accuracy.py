@@ -11,6 +11,7 @@ from robust_core.params import ToolParams
 from robust_core.scene.phantom import gelatin_phantom
 
 
+@pytest.mark.slow
 def test_zero_noise_localises_all_shafts_sub_pixel():
     r = run_accuracy(AccuracyParams.ideal())
     assert r.errors_m.size == 20
@@ -27,6 +28,7 @@ def test_known_calibration_offset_shows_up_in_full():
     assert np.all(np.abs(err[:, 2]) < 1.5e-4)
 
 
+@pytest.mark.slow
 def test_speed_of_sound_scales_depth():
     g = gelatin_phantom()
     p = AccuracyParams.ideal(speed_of_sound_m_per_s=1480.0)
@@ -36,6 +38,7 @@ def test_speed_of_sound_scales_depth():
     np.testing.assert_allclose(r.truth_B_m[:, 2] - r.found_B_m[:, 2], expected, atol=1.5e-4)
 
 
+@pytest.mark.slow
 def test_error_grows_with_noise():
     means = []
     for s in (0.0, 5e-4, 2e-3):
@@ -46,6 +49,7 @@ def test_error_grows_with_noise():
     assert means[2] == pytest.approx(2.0 * np.sqrt(8 / np.pi), rel=0.3)
 
 
+@pytest.mark.slow
 def test_defaults_near_the_paper():
     r = run_accuracy_repeats(AccuracyParams(), repeats=5)
     assert r["n_points"] == 100

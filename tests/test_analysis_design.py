@@ -31,6 +31,7 @@ def solved(lam_z):
     return spec, design_stiffness(spec)
 
 
+@pytest.mark.slow
 def test_optimum_meets_its_constraints_in_the_full_robot_model(neck, solved):
     spec, res = solved
     assert res.success and res.checks["feasible"] and res.band_distance_N > 0
@@ -80,6 +81,7 @@ def test_bad_design_inputs():
         DesignSpec(tissue_stiffness_range_N_per_m=(0.0, 1500.0)).validate()
 
 
+@pytest.mark.slow
 def test_cli_analyse_writes_json_and_plots(tmp_path):
     out = tmp_path / "ana"
     assert main(["analyse", "--out", str(out), "--tissue-points", "1"]) == 0

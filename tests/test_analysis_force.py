@@ -130,6 +130,7 @@ def _along(run_dir):
     return params, path, idx[m], normal_forces(data)[1][m]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("scenario", ["moving-chest", "moving-neck"])
 def test_moving_force_along_the_real_path_matches_the_cosimulation(real_runs, scenario):
     """Issue 21, item 7: the analysis along the co-simulation's own planned path (its poses, its

@@ -142,6 +142,7 @@ def test_depth_noise_follows_k_z_squared_on_a_flat_target(D):
     assert abs(np.mean(z) - D) < 4 * sigma / np.sqrt(len(z))
 
 
+@pytest.mark.slow
 def test_out_of_range_pixels_are_missing():
     gel = GelatinPhantom()
     cx, cy = gel.centre_xy_m

@@ -65,6 +65,7 @@ def clib(tmp_path_factory):
     return _compile(tmp_path_factory.mktemp("codegen"))
 
 
+@pytest.mark.slow
 def test_generated_c_matches_pinocchio(clib):
     panda = load_panda(ToolParams())
     model, data = panda.model, panda.data

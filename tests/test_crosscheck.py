@@ -29,6 +29,7 @@ def _case(folder, v, model):
     return read_csv(str(d / f"{model}_in.csv")), read_csv(str(d / f"{model}_ref.csv")), d
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("v", (2, 3))
 @pytest.mark.parametrize("model", sorted(CASES))
 def test_every_case_has_the_cross_check_files(folder, v, model):

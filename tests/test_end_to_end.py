@@ -16,6 +16,9 @@ from robust_core.io.pointcloud import read_ply
 from robust_core.paper_values import PAPER
 from robust_core.scene.planning import read_path_csv
 
+# every test here is slow: 36 s in all under the full suite's --durations=0 (pytest -m "not slow" skips them)
+pytestmark = pytest.mark.slow
+
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 
 

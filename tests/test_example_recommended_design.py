@@ -9,6 +9,9 @@ import tomllib
 from analysis.report_data import design_summary
 from robust_core.params import SimParams
 
+# every test here is slow: 1 s in all under the full suite's --durations=0 (pytest -m "not slow" skips them)
+pytestmark = pytest.mark.slow
+
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "verify_recommended_design.toml"
 
 

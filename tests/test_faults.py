@@ -172,6 +172,7 @@ def test_too_little_free_disk_is_named_before_a_run(tmp_path):
         check_out_dir(tmp_path / "run", min_free_bytes=free * 4)
 
 
+@pytest.mark.slow
 def test_unreachable_scheduler_is_one_error_naming_the_address(tmp_path):
     import socket
 
@@ -188,6 +189,7 @@ def test_unreachable_scheduler_is_one_error_naming_the_address(tmp_path):
 
 # -- sweeps never lose a point -------------------------------------------------------------------
 
+@pytest.mark.slow
 def test_dask_scheduler_without_workers_times_out_with_a_message(tmp_path, fmus):
     import distributed
 
@@ -199,6 +201,7 @@ def test_dask_scheduler_without_workers_times_out_with_a_message(tmp_path, fmus)
     assert [r["status"] for r in rows] == ["pending", "pending"]
 
 
+@pytest.mark.slow
 def test_dask_sweep_survives_a_killed_worker_with_a_relative_out(tmp_path, fmus, monkeypatch):
     """Acceptance of issue 15: 20 points on a local Dask cluster (worker processes), one worker
     SIGKILLed mid-run, allowed-failures 0 so that the tasks it held end as KilledWorker; the
@@ -239,6 +242,7 @@ def test_dask_sweep_survives_a_killed_worker_with_a_relative_out(tmp_path, fmus,
     assert not (ROOT / "rel").exists()  # nothing under the workers' working folder
 
 
+@pytest.mark.slow
 def test_ctrl_c_on_a_local_sweep_stops_queued_points_and_rewrites_the_table(tmp_path, fmus):
     out = tmp_path / "sweep"
     p = _robust("sweep", "--scenario", "flat-press", "--param", "impedance.Kz=100:450:40",
@@ -268,6 +272,7 @@ DIVERGING = ["--set", "robot.joint_limits=false", "--set", "impedance.joint_arma
 diverges mid-run (as in tests/test_cosim_master.py)."""
 
 
+@pytest.mark.slow
 def test_failed_rerun_of_a_scan_leaves_no_earlier_result_looking_current(tmp_path, capsys, fmus):
     out = tmp_path / "scan"
     assert main(["scan", "--scenario", "flat-press", "--out", str(out), "--duration", SHORT_S, "--no-progress"]) == 0
@@ -288,6 +293,7 @@ def test_failed_rerun_of_a_scan_leaves_no_earlier_result_looking_current(tmp_pat
     assert (out / "metrics.json").is_file() and not (out / "error.txt").exists()
 
 
+@pytest.mark.slow
 def test_ctrl_c_inside_a_run_stage_exits_130(tmp_path, fmus):
     out = tmp_path / "run"
     p = _robust("run", "--scenario", "flat-press", "--no-paper-experiments", "--no-accuracy", "--no-ply",
@@ -304,6 +310,7 @@ def test_ctrl_c_inside_a_run_stage_exits_130(tmp_path, fmus):
     assert rec["records"]["report"]["status"] == "pending" and not (out / "report.html").exists()
 
 
+@pytest.mark.slow
 def test_ctrl_c_while_the_analysis_runs_beside_the_reconstruction(tmp_path, fmus):
     """The accuracy and the analysis run in a forked process beside the scan and the
     reconstruction: a Ctrl-C to the run reaches both processes, each records its running stage
@@ -352,6 +359,7 @@ def test_a_stage_failing_beside_the_others_ends_the_run_with_its_error(tmp_path,
     assert not (out / "report.html").exists()
 
 
+@pytest.mark.slow
 def test_run_resume_skips_up_to_date_stages_and_redoes_changed_ones(tmp_path, capsys, fmus):
     out = tmp_path / "run"
     base = ["run", "--scenario", "flat-press", "--no-paper-experiments", "--no-accuracy", "--no-analysis",
@@ -454,6 +462,7 @@ def test_system_ssp_gets_normal_file_permissions(neck_scan):
     assert (out / "system.ssp").stat().st_mode & 0o777 == 0o666 & ~umask
 
 
+@pytest.mark.slow
 def test_reconstruction_shows_progress_and_no_ply_skips_the_clouds(tmp_path, capsys):
     out = tmp_path / "demo"
     assert main(["reconstruct", "--run", str(out), "--demo", "--demo-frames", "6", "--no-ply"]) == 0

@@ -515,6 +515,7 @@ sys.stderr.write(str(len(log)))
 
 # -- the build ------------------------------------------------------------------------------------
 
+@pytest.mark.slow
 def test_build_skips_up_to_date_and_rebuilds_stale(tmp_path):
     import os
 
@@ -564,6 +565,7 @@ def test_build_of_an_unknown_fmu_is_one_clear_error(tmp_path):
         build_fmus(tmp_path, names=["NoSuchFMU"])
 
 
+@pytest.mark.slow
 def test_cli_build_prints_one_path_per_line(tmp_path, capsys):
     from models.build import available_fmus
     from robust_cli.main import main

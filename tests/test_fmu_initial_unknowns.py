@@ -33,6 +33,9 @@ import pytest
 from models.variables import P_READY, QUAT_READY
 from robust_core.scene.phantom import HeightField, write_surface_file
 
+# every test here is slow: 2 s in all under the full suite's --durations=0 (pytest -m "not slow" skips them)
+pytestmark = pytest.mark.slow
+
 ALL_FMUS = ("PhantomContact", "PandaImpedance", "MotionGenerator")
 BOTH = [pytest.param(v, n, id=f"fmi{v}-{n}") for v in (2, 3) for n in ALL_FMUS]
 START_S = 0.2  # s: the base start time (not 0: the body's offset depends on it only then)

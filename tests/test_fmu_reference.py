@@ -22,6 +22,9 @@ from cosim.master import Master, MasterOptions
 from cosim.run import RECORD_VARS, prepare_scenario
 from cosim.system import read_system
 
+# every test here is slow: 5 s in all under the full suite's --durations=0 (pytest -m "not slow" skips them)
+pytestmark = pytest.mark.slow
+
 ROOT = Path(__file__).resolve().parents[1]
 
 

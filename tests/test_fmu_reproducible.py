@@ -12,6 +12,9 @@ import pytest
 
 from models.build import ZIP_DATE_TIME, build_fmus
 
+# every test here is slow: 18 s in all under the full suite's --durations=0 (pytest -m "not slow" skips them)
+pytestmark = pytest.mark.slow
+
 
 def _sha(path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()

@@ -20,6 +20,7 @@ CASES = [pytest.param(2, "PhantomContact", id="fmi2-PhantomContact"),
          pytest.param(3, "MotionGenerator", id="fmi3-MotionGenerator")]
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(shutil.which("cc") is None and shutil.which("gcc") is None, reason="no C compiler")
 @pytest.mark.parametrize("version,name", CASES)
 def test_fmpy_compile_rebuilds_the_binary_from_the_sources(fmu_sets, version, name, tmp_path, monkeypatch):

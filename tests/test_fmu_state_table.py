@@ -352,11 +352,13 @@ def _check_table(fmu_sets, version, name, open_slave, table, states):
     return len(covered)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ALL_FMUS)
 def test_fmi2_state_table(fmu_sets, name, open_slave):
     _check_table(fmu_sets, 2, name, open_slave, _table(TABLE_2, STATES_2), STATES_2)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ALL_FMUS)
 def test_fmi3_state_table(fmu_sets, name, open_slave):
     table = _table(TABLE_3, STATES_3)

@@ -75,6 +75,7 @@ STATIC = ("static-neck", "static-chest", "static-clavicle", "static-sternum")
 """The scenarios that end when the path is done (until_done)."""
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("scenario", STATIC)
 def test_libcosim_stops_within_one_step_of_our_master(fmu_sets, scenario, tmp_path):
     """libcosim (FMI 2.0; its binding loads no FMI 3.0 FMU) runs the SSP through its own

@@ -74,6 +74,7 @@ labels_nrrd = "l.nrrd"
 """
 
 
+@pytest.mark.slow
 def test_a_scan_over_a_label_volume_is_imaged_with_its_tissues(fmus, tmp_path):
     import nrrd
 

@@ -22,6 +22,9 @@ from robust_core.io.record import ScanRecord
 from robust_core.params import ContactParams
 from robust_core.scene.phantom import LABELS, default_phantom
 
+# every test here is slow: 5 s in all under the full suite's --durations=0 (pytest -m "not slow" skips them)
+pytestmark = pytest.mark.slow
+
 N_FRAMES = 6
 """Frames kept of the scan: enough for the K-means and a volume, few enough to be quick."""
 

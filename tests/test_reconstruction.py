@@ -138,6 +138,7 @@ def test_bad_inputs(coded):
         reconstruct_volume(np.zeros_like(imgs), rec.frame_T_B_F, T_F_U)
 
 
+@pytest.mark.slow
 def test_cli_reconstruct_demo(tmp_path):
     import json
 
@@ -229,6 +230,7 @@ def _reference_insertion(images, T_B_U, lo, shape, spacing_m):
     return total.reshape(shape), count.reshape(shape)
 
 
+@pytest.mark.slow
 def test_compiled_insertion_equals_numpy_scatter_add(coded):
     """Issue 14: the faster insertion gives the same volume bit for bit."""
     _, rec, imgs, _ = coded
@@ -240,6 +242,7 @@ def test_compiled_insertion_equals_numpy_scatter_add(coded):
     np.testing.assert_array_equal(vol.data, np.clip(np.rint(ref), 0, 255).astype(np.uint8))
 
 
+@pytest.mark.slow
 def test_mask_and_label_volumes_read_by_simpleitk_with_the_volume_geometry(coded, tmp_path):
     """volume_mask.nrrd / volume_labels.nrrd: SimpleITK (ITK's NRRD reader, independent of
     pynrrd) reads them with the volume's size, spacing, origin and direction; the mask is 1

@@ -262,6 +262,7 @@ def _headings(html_path: Path) -> list[str]:
 
 # -- the verdict report --------------------------------------------------------------------------
 
+@pytest.mark.slow
 def test_verdict_report_renders_in_chromium_and_its_pdf_reads_back(verify_dir, tmp_path):
     html = verify_dir / "verdict.html"
     p = _check_figures(html)
@@ -271,6 +272,7 @@ def test_verdict_report_renders_in_chromium_and_its_pdf_reads_back(verify_dir, t
     _assert_pdf_ok(verify_dir / "verdict.pdf", heads, tmp_path)
 
 
+@pytest.mark.slow
 def test_verdict_first_screen_has_the_table_and_the_warnings(verify_dir):
     p = _parse(verify_dir / "verdict.html")
     first = " ".join(p.first_screen)
@@ -286,6 +288,7 @@ def test_verdict_first_screen_has_the_table_and_the_warnings(verify_dir):
     assert not re.search(r"\d\.\d{5,}", first), "a number at machine precision on the first screen"
 
 
+@pytest.mark.slow
 def test_verdict_report_counts_the_engines_warnings_when_it_writes_them(verify_dir, tmp_path):
     """verdict.json ``warnings`` (kind -> samples), the lead's engine's field, wins over counting."""
     from reports.verdict_report import verdict_document
@@ -299,6 +302,7 @@ def test_verdict_report_counts_the_engines_warnings_when_it_writes_them(verify_d
     assert any(t.startswith("WARNING reflex: 6 of 26 runs") for t in texts), texts
 
 
+@pytest.mark.slow
 def test_verdict_signal_figure_holds_the_three_runs_and_rho_t_is_the_stl_semantics(verify_dir):
     """ρ(t) of ``always (F_zU < 7)`` is 7 - F_zU(t) (RTAMT's quantitative semantics of a
     comparison, Nickovic et al. 2020), computed here from results.npz with cosim.metrics;
@@ -326,6 +330,7 @@ def test_verdict_signal_figure_holds_the_three_runs_and_rho_t_is_the_stl_semanti
     assert f"robust scan --params {r['counterexample']} --out" in html
 
 
+@pytest.mark.slow
 def test_tracking_window_rho_is_the_minimum_inside_the_scan_window(verify_dir):
     from reports.verdict_traces import local_path, requirement_trace
 
@@ -340,6 +345,7 @@ def test_tracking_window_rho_is_the_minimum_inside_the_scan_window(verify_dir):
     assert rt.rho == pytest.approx(0.001 - metrics["max_tracking_error_mm"] * 1e-3, abs=1e-9)
 
 
+@pytest.mark.slow
 def test_a_verify_folder_missing_a_stage_names_it_and_renders_the_rest(verify_dir, tmp_path):
     from reports.verdict_report import write_verdict_report
 
@@ -357,6 +363,7 @@ def test_a_verify_folder_missing_a_stage_names_it_and_renders_the_rest(verify_di
     _assert_page_ok(html, tmp_path, len(p.figures))
 
 
+@pytest.mark.slow
 def test_an_old_verdict_json_without_the_new_fields_renders(verify_dir, tmp_path):
     from reports.verdict_report import verdict_document
 
@@ -380,6 +387,7 @@ def test_an_old_verdict_json_without_the_new_fields_renders(verify_dir, tmp_path
 
 # -- the run report ------------------------------------------------------------------------------
 
+@pytest.mark.slow
 def test_run_report_renders_in_chromium_and_its_pdf_reads_back(run_dir, tmp_path):
     html = run_dir / "report.html"
     p = _check_figures(html)
@@ -389,6 +397,7 @@ def test_run_report_renders_in_chromium_and_its_pdf_reads_back(run_dir, tmp_path
     _assert_pdf_ok(run_dir / "report.pdf", heads, tmp_path)
 
 
+@pytest.mark.slow
 def test_run_report_frames_are_labelled_panels_and_the_segmentation_states_its_iou(run_dir):
     from reports.frame_figures import frame_iou, split_panels
     from robust_core.params import ImageParams
@@ -433,6 +442,7 @@ def test_a_partially_coupled_frame_is_marked(tmp_path):
     assert "hatched" in fig.caption
 
 
+@pytest.mark.slow
 def test_a_run_folder_missing_the_imaging_stage_says_so_and_renders(run_dir, tmp_path):
     from reports.run_report import write_run_report
 
@@ -447,6 +457,7 @@ def test_a_run_folder_missing_the_imaging_stage_says_so_and_renders(run_dir, tmp
 
 # -- the sweep report ----------------------------------------------------------------------------
 
+@pytest.mark.slow
 def test_sweep_report_renders_in_chromium_and_its_pdf_reads_back(sweep_dir, tmp_path):
     html = sweep_dir / "report.html"
     assert "WARNING force-limit: 2 of 2 points" in " ".join(_parse(html).first_screen)
@@ -472,6 +483,7 @@ def test_a_fixed_duration_run_that_ends_before_its_path_gets_a_note_not_a_warnin
     assert "MISSING: no example frames" in texts  # the imaging stage did not run: said, not dropped
 
 
+@pytest.mark.slow
 def test_new_verdict_fields_are_shown_for_people(verify_dir, tmp_path):
     """The engine's verdict, quantifier, one-sided bounds and samples_needed; an infinite ρ."""
     from reports.verdict_report import verdict_table
@@ -486,6 +498,7 @@ def test_new_verdict_fields_are_shown_for_people(verify_dir, tmp_path):
     assert "95 % one-sided: ≥ 0, ≤ 0.39" in row[4]
 
 
+@pytest.mark.slow
 def test_verdict_lines_for_the_terminal_are_rounded_and_carry_the_warnings(verify_dir):
     from reports.verdict_report import verdict_lines
 
@@ -528,6 +541,7 @@ stl = "always (F_true < 20.0)"
 """
 
 
+@pytest.mark.slow
 def test_a_verify_run_whose_samples_trip_the_reflex_says_so_on_its_first_screen(tmp_path, fmus):
     """Every sample of this press is above the Panda's 20 N reflex: the closed form
     F = Kz k_t (δz − e)/(Kz + k_t) at the softest tissue of the range says so before it runs."""
@@ -546,6 +560,7 @@ def test_a_verify_run_whose_samples_trip_the_reflex_says_so_on_its_first_screen(
     assert v["warnings"].get("reflex", 0) >= 4, v["warnings"]  # the engine's count of the runs (verify.engine)
 
 
+@pytest.mark.slow
 def test_traces_are_found_in_their_stage_folders_when_verdict_json_does_not_say(verify_dir, tmp_path):
     from reports.verdict_report import verdict_document
 
@@ -601,6 +616,7 @@ def validation_dir(tmp_path_factory, fmus):
     return out
 
 
+@pytest.mark.slow
 def test_validation_report_renders_in_chromium_and_its_pdf_reads_back(validation_dir, tmp_path):
     html = validation_dir / "validation.html"
     p = _check_figures(html)

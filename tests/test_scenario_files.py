@@ -211,6 +211,7 @@ def test_a_motion_variant_reads_back_as_its_base_with_the_profile(tmp_path):
     assert merged.motion.delta_z_m == DELTA_Z_MOVING_M
 
 
+@pytest.mark.slow
 def test_the_my_torso_example_resolves_with_its_generated_mesh_and_anatomy(tmp_path):
     """examples/my_torso: the scenario, its breathing CSV and the files make_torso.py writes,
     copied to a temporary folder; the mesh's height field against the script's own skin formula."""

@@ -35,6 +35,7 @@ def test_iou_of_known_masks():
         jugular_iou(cls[:1], truth)
 
 
+@pytest.mark.slow
 def test_paper_pipeline_on_setting1(scan1):
     rec, imgs, labs = scan1
     seg = segment_paper(imgs, rec.frame_T_B_F, T_F_U)
@@ -62,6 +63,7 @@ def test_no_valid_pixels(scan1):
         segment_paper(np.zeros_like(imgs), rec.frame_T_B_F, T_F_U)
 
 
+@pytest.mark.slow
 def test_compiled_assignment_equals_the_numpy_nearest_centroid(scan1):
     """Every valid pixel goes to the centroid the plain numpy float32 expression picks (the one
     segment_paper used before its loop was compiled), bit for bit; the improved segmentation

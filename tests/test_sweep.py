@@ -45,6 +45,7 @@ def test_grid_is_the_full_product_last_axis_fastest():
         grid_points([SweepAxis("impedance.Kz", (1.0,)), SweepAxis("impedance.Kz", (2.0,))])
 
 
+@pytest.mark.slow
 def test_local_sweep_matches_closed_form_resumes_and_keeps_failures(tmp_path, fmus):
     out = tmp_path / "sweep"
     axes = [SweepAxis("impedance.Kz", (100.0, 300.0)),
@@ -110,6 +111,7 @@ def test_a_rerun_with_other_settings_is_refused_not_resumed(tmp_path):
     assert not (out / "points").exists()  # refused before any work
 
 
+@pytest.mark.slow
 def test_the_same_sweep_on_a_dask_scheduler(tmp_path, fmus):
     import distributed
     with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True,

@@ -195,6 +195,7 @@ def test_speckle_moves_with_a_lateral_shift_where_the_field_is_thinned():
         assert np.max(np.abs(A - B)) < 1e-3 * np.max(A)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", sorted(PRESETS))
 def test_envelope_snr_is_rayleigh_at_every_preset(name):
     """Fully developed speckle: envelope mean / std = sqrt(pi / (4 - pi)) = 1.91 (Rayleigh),
@@ -203,6 +204,7 @@ def test_envelope_snr_is_rayleigh_at_every_preset(name):
     assert _bench().envelope_snr(name) == pytest.approx(np.sqrt(np.pi / (4 - np.pi)), abs=0.08)
 
 
+@pytest.mark.slow
 def test_presets_brightness_ordered_as_their_gains(neck):
     """Gain shifts brightness, DR only the contrast around mid grey: over the same frames the
     mean grey is ordered as the presets' gains; DR alone scales the tissue's median distance
@@ -328,6 +330,7 @@ def test_shadow_under_bone():
         assert beside > below + 40
 
 
+@pytest.mark.slow
 def test_frequency_changes_speckle_size():
     """Lateral grain scales with the wavelength: the 2-px lateral autocorrelation of the grey
     speckle of homogeneous tissue is larger at 6 than at 13 MHz."""
@@ -350,6 +353,7 @@ def test_bad_setting_name():
     assert set(PRESETS) == {"setting1", "setting2", "setting3"}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("focused", [False, True], ids=["plane-wave", "focused-20mm"])
 def test_psf_within_25_percent_of_pymust_for_the_l11_5v(focused):
     """Issue 16: the probe model's PSF (so its speckle grain, see the decorrelation test) against
@@ -385,6 +389,7 @@ def test_psf_within_25_percent_of_pymust_for_the_l11_5v(focused):
         assert max(g for _, g in grains) < 2 * IM.pixel_height_m
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("focused", [False, True], ids=["plane-wave", "focused-20mm"])
 def test_speckle_grain_within_5_percent_of_pymust(focused):
     """Issue 25: the speckle grain of the simulated images (intensity autocovariance -6 dB

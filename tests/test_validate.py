@@ -314,6 +314,7 @@ def short_validation(tmp_path_factory, fmus):
     return out, res, calls
 
 
+@pytest.mark.slow
 def test_validation_json_contract(short_validation):
     from cosim.validation import STATISTICS
 
@@ -348,6 +349,7 @@ def test_validation_json_contract(short_validation):
     assert v["contact_loss"]["moving"]["samples"] == 3
 
 
+@pytest.mark.slow
 def test_validation_statistics_are_the_runs_own(short_validation):
     """The pooled static mean and std of a sample recomputed from its four runs' raw 20 Hz
     results, with the window written out here: from the first sample at which the motion
@@ -376,6 +378,7 @@ def test_validation_statistics_are_the_runs_own(short_validation):
     assert s["static_std"] == pytest.approx(allf.std(), rel=1e-6)
 
 
+@pytest.mark.slow
 def test_each_branch_reports_its_own_bands(tmp_path, fmus):
     """Both placements of the friction residual evaluated in one call: each branch's rows are
     exactly those of a call that evaluates that branch alone (no mixing), the two differ, and
@@ -401,6 +404,7 @@ def test_each_branch_reports_its_own_bands(tmp_path, fmus):
         assert row["inside"] == (got[True][i]["inside_pbox"] and got[False][i]["inside_pbox"])
 
 
+@pytest.mark.slow
 def test_quick_check_gives_no_data_rows_not_a_traceback(tmp_path, fmus):
     """robust validate's documented quick check (3 s runs: no scanning window) gives every force
     row "no data" with the reason, and the CLI exits normally."""
@@ -415,6 +419,7 @@ def test_quick_check_gives_no_data_rows_not_a_traceback(tmp_path, fmus):
     assert all("scanning window" in r["note"] for r in force)
 
 
+@pytest.mark.slow
 def test_validation_report_renders(short_validation):
     from reports.validation_report import write_validation_report
 
@@ -425,6 +430,7 @@ def test_validation_report_renders(short_validation):
     assert text.count("data:image/png;base64,") == 2 and pdf.stat().st_size > 10_000
 
 
+@pytest.mark.slow
 def test_run_report_embeds_the_validation_and_marks_each_row(short_validation, tmp_path):
     """A run folder with validation/ gets the validation's sections; the paper table's rows say
     input, calibrated or predicted, and the calibrated row shows no difference as agreement."""
@@ -472,6 +478,7 @@ def _seed_with_one_bad_sample(table):
     raise AssertionError("no seed found")
 
 
+@pytest.mark.slow
 def test_failed_samples_are_reported_and_retried_finished_runs_reused(tmp_path, fmus):
     from cosim.validation import EXPERIMENTS, validate
 

@@ -47,6 +47,7 @@ def _verify(tmp_path: Path, text: str, *extra: str, name: str = "spec.toml") -> 
     return code, v, out
 
 
+@pytest.mark.slow
 def test_a_corner_only_violation_makes_the_worst_case_requirement_violated(tmp_path, capsys):
     # F = Kz k δz / (Kz + k) > 9.8 N only for k > 891 N/m and δz > 57 mm: about 2 % of the box, one corner;
     # two Monte Carlo samples miss it, the falsifier (seeded at the corners) finds it
@@ -67,6 +68,7 @@ def test_a_corner_only_violation_makes_the_worst_case_requirement_violated(tmp_p
     assert case.find("failure") is not None
 
 
+@pytest.mark.slow
 def test_sixteen_clean_samples_against_one_percent_are_inconclusive_exit_3(tmp_path):
     code, v, out = _verify(tmp_path, """scenario = "flat-press"
 samples = 16
@@ -86,6 +88,7 @@ probability_threshold = 0.01
     assert skipped is not None and "299" in skipped.get("message")
 
 
+@pytest.mark.slow
 def test_a_sample_whose_set_up_fails_is_recorded_counted_and_the_verdict_given(tmp_path):
     # an approach height above 0.55 m puts the start pose out of the Panda's reach: the posture's IK
     # fails in set-up; with seed 2, exactly one of the 20 triangular draws (0.574 m) lies above it
@@ -142,6 +145,7 @@ def test_bad_specs_give_one_error_naming_the_line_and_exit_2(tmp_path, capsys, o
     assert m and 1 <= int(m.group(1)) <= len(CORNER.replace(old, new).splitlines()), err[0]
 
 
+@pytest.mark.slow
 def test_a_reused_out_keeps_no_counterexample_of_an_earlier_run(tmp_path):
     code, v, out = _verify(tmp_path, CORNER)
     assert code == 1 and any((out / "counterexamples").iterdir())
@@ -155,6 +159,7 @@ def test_a_reused_out_keeps_no_counterexample_of_an_earlier_run(tmp_path):
     assert not (out / "counterexamples").exists()
 
 
+@pytest.mark.slow
 def test_sequential_sampling_stops_at_the_first_look_that_decides(tmp_path):
     # the flat press keeps contact for every stiffness in the box: 0 violations; p = 0.2 is decided at the
     # first look of 32 samples (upper bound 1 - (0.05 / 6)^(1/32) = 0.139 < 0.2), long before max_samples
@@ -189,6 +194,7 @@ def test_the_cache_key_follows_the_code_and_the_fmus(monkeypatch):
     assert api.cache_key(spec) != key
 
 
+@pytest.mark.slow
 def test_a_failure_of_the_tool_itself_is_exit_4_with_its_traceback_in_the_folder(tmp_path, capsys, monkeypatch):
     # the engine breaking mid-run (here: the verdict writer) is not a verdict: exit 4, one line, the traceback kept
     import verify.engine
@@ -219,6 +225,7 @@ press_B_m = [0.50, -0.05]
 """
 
 
+@pytest.mark.slow
 def test_a_spec_on_a_user_scenario_file_runs_locally_and_on_a_dask_scheduler(tmp_path):
     # the scenario is a file beside the spec (a relative path is the spec's folder's), run by the
     # workers from its absolute path; the same rho locally and on a Dask cluster
@@ -268,6 +275,7 @@ period_s = 2.0
 """
 
 
+@pytest.mark.slow
 def test_a_motion_search_finds_a_profile_that_violates_a_band_the_sine_of_the_same_bounds_keeps(tmp_path):
     # the sine (10 mm, 2 s) keeps the late true force in [3.5, 9] N (measured 4.29..7.75 N); a profile
     # within the same bounds, |dz| <= 10 mm and |d dz/dt| <= 2 pi A / T = 31.4 mm/s, reverses at full

@@ -6,6 +6,9 @@ import pytest
 from verify import api, engine, verify
 from verify.pytest_plugin import verify_spec  # noqa: F401  (the fixture, as a user's conftest gets it)
 
+# every test here is slow: 1 s in all under the full suite's --durations=0 (pytest -m "not slow" skips them)
+pytestmark = pytest.mark.slow
+
 SPEC = """scenario = "flat-press"
 samples = 3
 probability_threshold = 0.75  # 0 of 3 samples bounds P(violation) by 0.708 only

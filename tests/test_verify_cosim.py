@@ -14,6 +14,9 @@ from robust_cli.main import main
 from verify.engine import run_verify
 from verify.spec import spec_from_text
 
+# every test here is slow: 6 s in all under the full suite's --durations=0 (pytest -m "not slow" skips them)
+pytestmark = pytest.mark.slow
+
 _FLAT = dict(get_scenario("flat-press").overrides)
 KZ, DZ = _FLAT["impedance.Kc"][2], _FLAT["motion.delta_z_m"]  # the flat press's own Kz and δz (its inputs)
 

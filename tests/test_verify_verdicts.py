@@ -70,6 +70,7 @@ def _bernoulli_error_rates(p_true, threshold, reps, seed, max_n=1000):
     return wrong_holds / reps, wrong_violated / reps
 
 
+@pytest.mark.slow
 def test_the_sequential_test_keeps_both_error_rates_under_five_percent():
     # at the threshold itself both wrong verdicts are as likely as they get: each must stay <= alpha = 0.05
     # (2000 repetitions: the estimate's 3-sigma is 0.015); the uncorrected repeated test would not
@@ -193,6 +194,7 @@ def test_subset_simulation_estimates_a_known_gaussian_tail_in_a_fraction_of_the_
     assert r["n_violations"] == 0 and r["verdict"] == "holds" and "subset simulation" in r["reason"]
 
 
+@pytest.mark.slow
 def test_subset_simulation_bounds_cover_the_tail_probability_as_stated():
     # the docstring's measurement, on fewer seeds: each one-sided 95 % bound covers 1e-4 in >= 80 % of runs
     from verify.rare import subset_simulation
