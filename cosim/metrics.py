@@ -36,7 +36,7 @@ from robust_core.params import PANDA_REFLEX_FORCE_N
 
 from .recorder import force_in_U, probe_poses
 
-__all__ = ["safety_warnings", "classified_warnings", "WARNING_KINDS", "scan_metrics", "scan_window_start", "scan_force_samples", "normal_forces", "tangent_tracking_error", "flat_press_metrics", "expected_flat_force",
+__all__ = ["classified_warnings", "WARNING_KINDS", "scan_metrics", "scan_window_start", "scan_force_samples", "normal_forces", "tangent_tracking_error", "flat_press_metrics", "expected_flat_force",
            "DEFINITIONS"]
 
 DEFINITIONS = {
@@ -190,11 +190,6 @@ def classified_warnings(m: dict[str, Any], max_force_N: float, *, path_must_comp
                                        f"{m.get('path_poses', 0)} poses reached when the run ended at "
                                        f"{m.get('sim_time_s', 0.0):.1f} s"))
     return out
-
-
-def safety_warnings(m: dict[str, Any], max_force_N: float, *, path_must_complete: bool) -> list[str]:
-    """The ``warnings`` of metrics.json: the sentences of :func:`classified_warnings`."""
-    return [text for _, text in classified_warnings(m, max_force_N, path_must_complete=path_must_complete)]
 
 
 def expected_flat_force(Kz: float, k_t: float, delta_z: float, e: float) -> float:

@@ -38,7 +38,7 @@ from .scenario_file import (
 
 __all__ = ["Scenario", "SurfaceSpec", "BodyMotion", "World", "SCENARIOS", "BUILTIN_DIR", "ScenarioError",
            "resolve_scenario", "get_scenario", "load_scenario", "scenario_from_text", "scenario_world",
-           "scenario_cloud", "builtin_path", "FLAT_TOP_Z_M", "FLAT_EXTENT_M", "flat_surface", "flat_pose",
+           "scenario_cloud", "FLAT_TOP_Z_M", "FLAT_EXTENT_M", "flat_surface", "flat_pose",
            "press_pose", "CAMERA_HEIGHT_M", "scenario_to_toml", "write_motion_variant", "scenario_digest",
            "AnatomySpec", "scenario_phantom"]
 
@@ -57,10 +57,6 @@ the default capture's working distance (0.39-0.42 m, robust_core.scene.camera)."
 
 
 # -- the built-ins and resolving -------------------------------------------------------------------
-def builtin_path(name: str) -> Path:
-    return BUILTIN_DIR / f"{name}.toml"
-
-
 def _load_builtins() -> dict[str, Scenario]:
     out = {}
     for p in sorted(BUILTIN_DIR.glob("*.toml"), key=lambda q: _BUILTIN_ORDER.get(q.stem, 99)):

@@ -20,7 +20,7 @@ import sys
 
 from robust_core.errors import UserError
 
-__all__ = ["add_set_option", "parse_sets", "add_strict_option", "report_warnings", "check_positive", "check_count",
+__all__ = ["add_set_option", "parse_sets", "add_strict_option", "report_warnings", "check_count",
            "fmi_versions",
            "EXIT_OK", "EXIT_ERROR", "EXIT_USAGE", "EXIT_WARNINGS", "EXIT_INTERRUPTED"]
 
@@ -70,18 +70,6 @@ def check_count(flag: str, value: int, lo: int, hi: int) -> None:
         raise UserError(f"{flag} must be >= {lo}, got {value}")
     if value > hi:
         raise UserError(f"{flag} {value} is above the limit of {hi}")
-
-
-def check_positive(flag: str, value: float | int | None, *, limit: float | None = None, unit: str = "") -> None:
-    """UserError unless ``value`` is finite, > 0 and (if given) <= limit; None passes (a default)."""
-    import math
-
-    if value is None:
-        return
-    if not (math.isfinite(value) and value > 0):
-        raise UserError(f"{flag} must be > 0{unit}, got {value:g}")
-    if limit is not None and value > limit:
-        raise UserError(f"{flag} {value:g}{unit} is above the limit of {limit:g}{unit}")
 
 
 def fmi_versions(choice: str) -> tuple[int, ...]:

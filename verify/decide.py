@@ -30,10 +30,9 @@ from dataclasses import dataclass
 
 from .distributions import one_sided_bounds
 
-__all__ = ["VERDICTS", "QUANTIFIERS", "Decision", "decide_probabilistic", "decide_worst_case", "samples_needed",
+__all__ = ["QUANTIFIERS", "Decision", "decide_probabilistic", "decide_worst_case", "samples_needed",
            "combine_outer", "exit_code"]
 
-VERDICTS = ("holds", "violated", "inconclusive")
 QUANTIFIERS = ("probabilistic", "worst-case")
 MAX_SAMPLES_NEEDED = 10_000_000
 """Beyond this many samples a rate at the threshold is called undecidable (samples_needed null)."""
