@@ -45,7 +45,6 @@ _.pid_  # distributed's scheduler plugin hook signature (tests/test_faults.py)
 _.eigenvalues  # analysis.damping.AxisModes: the assigned pairs, for callers (all_eigenvalues is the rest)
 _.q_eq  # analysis.loop.LoopModel: the equilibrium the loop was linearised about
 _.penetration_eq_m  # analysis.loop.LoopModel: ditto, the tissue's penetration there
-_.force_ctrl  # analysis.loop.SymbolicPanda: the wrench command as a CasADi function, beside tau_ctrl
 _.std_N  # analysis.moving.MovingPrediction: written by as_dict() over __dict__ (analysis.json)
 _.gain_N_per_m  # ditto
 _.phase_deg  # ditto (read by analysis/plots.py from the dict)

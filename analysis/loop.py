@@ -89,8 +89,6 @@ class SymbolicPanda:
     """q -> J (6x7), twist [v; ω] in U (Pinocchio's LOCAL)."""
     tau_ctrl: ca.Function
     """(q, dq, p_ref, R_ref, Kc, Kd, q_ns, k_ns) -> τ (7): eq. (6) + nullspace term."""
-    force_ctrl: ca.Function
-    """(q, dq, p_ref, R_ref, Kc, Kd) -> Kc e - Kd J q̇ (6), the wrench command in U."""
     tau_contact: ca.Function
     """(q, dq, p_s, n, k, c, s, sdot) -> τ (7) of the tissue's push along -n."""
     contact_force: ca.Function
@@ -98,6 +96,7 @@ class SymbolicPanda:
     d_ctrl: ca.Function
     """Jacobians of tau_ctrl w.r.t. q and dq (same inputs)."""
     d_force: ca.Function
+    """Jacobians w.r.t. q and dq of the wrench command Kc e - Kd J q̇ (6, in U); inputs (q, dq, p_ref, R_ref, Kc, Kd)."""
     d_contact: ca.Function
     """Jacobians of tau_contact w.r.t. q, dq, s, sdot (same inputs)."""
     d_cforce: ca.Function
@@ -141,7 +140,6 @@ def symbolic_panda(tool: ToolParams = ToolParams()) -> SymbolicPanda:
         mass=ca.Function("M", [q], [x.M]),
         jac=ca.Function("jacobian_probe", [q], [J]),
         tau_ctrl=ca.Function("tau_ctrl", ctrl_in, [tau]),
-        force_ctrl=ca.Function("force_ctrl", force_in, [f]),
         tau_contact=ca.Function("tau_contact", cont_in, [tau_c]),
         contact_force=ca.Function("contact_force", cont_in, [Fn]),
         d_ctrl=ca.Function("d_ctrl", ctrl_in, [ca.jacobian(tau, q), ca.jacobian(tau, dq)]),
