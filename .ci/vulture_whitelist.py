@@ -31,6 +31,9 @@ _.useVirtualSource  # PyMUST param: read by pymust.txdelay/simus
 # -- names pytest reads from a test module ------------------------------------------------------
 _.pytestmark  # module-level marks (the `slow` marker of whole files)
 
+# -- read by getattr from a list of names -------------------------------------------------------
+_.results_npz  # RunFolder property, removed by name from verify/evaluate.py's BULKY_FILES
+
 # -- methods a library calls by name -----------------------------------------------------------------
 _.handle_starttag  # html.parser.HTMLParser callbacks (tests/test_end_to_end.py, tests/test_reports.py)
 _.handle_endtag
@@ -72,6 +75,7 @@ _.torque_sensor_bias_Nm
 _.torque_sensor_resolution_Nm
 _.tool_com_error_m
 _.force_offset_removed
+_.motion_phase_rad  # also set by its dotted key "contact.motion_phase_rad" (cosim/studies.py, scenario files)
 
 # -- ultrasound tissue table: read by name through _lut("...") (robust_core/imaging/ultrasound.py) --
 _.echogenicity

@@ -131,6 +131,16 @@ def test_analytic_surface_exact_cloud(name):
     _check_path(path, lim, dist, normal, tol_m=0.5e-3, tol_deg=2.0)
 
 
+def _depth_noise(cam, points: np.ndarray, view_dir: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """Points (N, 3) relative to the optical centre moved along their viewing rays by
+    N(0, sigma_z(depth)), depth = point . view_dir (the optical axis): the camera's noise model
+    on an analytic cloud (DepthCamera.capture applies the same sigma_z to its ray-cast hits)."""
+    axis = view_dir / np.linalg.norm(view_dir)
+    z = points @ axis
+    z_noisy = z + rng.standard_normal(z.shape) * cam.depth_noise_sigma_m(np.abs(z))
+    return points * (z_noisy / z)[:, None]
+
+
 @pytest.mark.parametrize("name", list(SURFACES))
 def test_analytic_surface_with_camera_noise(name):
     from robust_core.scene.camera import DepthCamera
@@ -139,7 +149,7 @@ def test_analytic_surface_with_camera_noise(name):
     cam = DepthCamera()
     # camera above, looking down (C: z_C = -z_B): noise along each viewing ray, sigma(z) of the SR305 model
     rng = np.random.default_rng(7)
-    noisy = cam.add_depth_noise(pts - VIEW, view_dir=np.array([0.0, 0.0, -1.0]), rng=rng) + VIEW
+    noisy = _depth_noise(cam, pts - VIEW, np.array([0.0, 0.0, -1.0]), rng) + VIEW
     # the noise is really there: sigma_z = 0.37-0.6 mm at 0.35-0.45 m, along the rays
     assert np.sqrt(np.mean(dist(noisy) ** 2)) > 0.2e-3
     path = plan_path(noisy, lim, G, viewpoint=VIEW)

@@ -149,18 +149,6 @@ class DepthCamera:
         return np.stack([(c - self.cx_px) / self.fx_px, (r - self.cy_px) / self.fy_px,
                          np.ones(c.shape)], axis=-1)
 
-    def add_depth_noise(self, points: np.ndarray, view_dir: np.ndarray | None = None,
-                        rng: np.random.Generator | None = None) -> np.ndarray:
-        """Move points (N, 3), given relative to the optical centre, along their viewing rays by
-        N(0, sigma_z(depth)); depth = point . view_dir (the optical axis, default z_C)."""
-        p = np.asarray(points, dtype=float)
-        axis = np.array([0.0, 0.0, 1.0]) if view_dir is None else np.asarray(view_dir, float)
-        axis = axis / np.linalg.norm(axis)
-        rng = rng or np.random.default_rng(0)
-        z = p @ axis
-        z_noisy = z + rng.standard_normal(z.shape) * self.depth_noise_sigma_m(np.abs(z))
-        return p * (z_noisy / z)[:, None]
-
     # -- capture -------------------------------------------------------------------------------
     def capture(self, surface, T_B_F: np.ndarray, T_F_C: np.ndarray | None = None, seed: int = 0,
                 noise: bool = True, scene: Scene | None = None) -> Capture:
