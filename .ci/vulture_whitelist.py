@@ -3,7 +3,9 @@
 vulture (run by .ci/run) reports a name no code refers to. It reads the packages together with
 tests/, benchmarks/ and examples/, so a reference implementation a test compares the fast kernel
 against, or a method only a benchmark calls, counts as used. What is left below is used in a way
-a static reader cannot follow; each entry says how. A name dead for real is deleted, not listed.
+a static reader cannot follow; each entry says how. A name dead for real is deleted, not listed
+(the one exception, the last section, waits for another branch's merge). vulture matches names,
+not owners: an entry covers every attribute of that name, so keep the names here specific.
 """
 
 from vulture.whitelist_utils import Whitelist
