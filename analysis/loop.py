@@ -89,8 +89,6 @@ class SymbolicPanda:
     """q -> J (6x7), twist [v; ω] in U (Pinocchio's LOCAL)."""
     tau_ctrl: ca.Function
     """(q, dq, p_ref, R_ref, Kc, Kd, q_ns, k_ns) -> τ (7): eq. (6) + nullspace term."""
-    force_ctrl: ca.Function
-    """(q, dq, p_ref, R_ref, Kc, Kd) -> Kc e - Kd J q̇ (6), the wrench command in U."""
     tau_contact: ca.Function
     """(q, dq, p_s, n, k, c, s, sdot) -> τ (7) of the tissue's push along -n."""
     contact_force: ca.Function
@@ -98,6 +96,7 @@ class SymbolicPanda:
     d_ctrl: ca.Function
     """Jacobians of tau_ctrl w.r.t. q and dq (same inputs)."""
     d_force: ca.Function
+    """Jacobians w.r.t. q and dq of the wrench command Kc e - Kd J q̇ (6, in U); inputs (q, dq, p_ref, R_ref, Kc, Kd)."""
     d_contact: ca.Function
     """Jacobians of tau_contact w.r.t. q, dq, s, sdot (same inputs)."""
     d_cforce: ca.Function
@@ -141,7 +140,6 @@ def symbolic_panda(tool: ToolParams = ToolParams()) -> SymbolicPanda:
         mass=ca.Function("M", [q], [x.M]),
         jac=ca.Function("jacobian_probe", [q], [J]),
         tau_ctrl=ca.Function("tau_ctrl", ctrl_in, [tau]),
-        force_ctrl=ca.Function("force_ctrl", force_in, [f]),
         tau_contact=ca.Function("tau_contact", cont_in, [tau_c]),
         contact_force=ca.Function("contact_force", cont_in, [Fn]),
         d_ctrl=ca.Function("d_ctrl", ctrl_in, [ca.jacobian(tau, q), ca.jacobian(tau, dq)]),
@@ -198,10 +196,6 @@ class LoopModel:
     @property
     def n_states(self) -> int:
         return self.Ap.shape[0]
-
-    @property
-    def n_mech(self) -> int:
-        return 14
 
 
 def check_contact(k_t: float, c_t: float, delta_z_m: float, e_reg_m: float) -> None:
@@ -350,8 +344,9 @@ def _equilibrium(sym: SymbolicPanda, q0: np.ndarray, ctrl: list, cont: list) -> 
 
 # -- state-space views ---------------------------------------------------------------------------
 
-def _s_input(Ae, Bs, Bsd, C, Ds, Dsd):
-    """Make ṡ-inputs proper: with z = x - Bsd s, ż = A z + (A Bsd + Bs) s, y = C z + (C Bsd + Ds) s."""
+def _s_input(Ae, Bs, Bsd, C, Ds):
+    """Make ṡ-inputs proper: with z = x - Bsd s, ż = A z + (A Bsd + Bs) s, y = C z + (C Bsd + Ds) s.
+    The output's own ṡ term (LoopModel.D_sd) has no proper state space: surface_force_gain adds it."""
     return Ae @ Bsd + Bs, C @ Bsd + Ds
 
 
@@ -359,8 +354,8 @@ def continuous_closed_loop(lm: LoopModel) -> control.StateSpace:
     """Continuous closed loop (controller not sampled). Inputs: [τ_dist (7, Nm), s (m)];
     outputs: [pose error δ in U (6), F_n (N)]."""
     A = lm.Ap - lm.Bp @ lm.K
-    Bs, Ds = _s_input(A, lm.Bs, lm.Bsd, lm.C_force, lm.D_s, lm.D_sd)
-    _, Dp = _s_input(A, lm.Bs, lm.Bsd, lm.C_pose, 0.0, 0.0)
+    Bs, Ds = _s_input(A, lm.Bs, lm.Bsd, lm.C_force, lm.D_s)
+    _, Dp = _s_input(A, lm.Bs, lm.Bsd, lm.C_pose, 0.0)
     B = np.hstack([lm.Bp, Bs])
     C = np.vstack([lm.C_pose, lm.C_force])
     D = np.zeros((7, 8))
@@ -371,7 +366,7 @@ def continuous_closed_loop(lm: LoopModel) -> control.StateSpace:
 
 def _discrete_plant(lm: LoopModel):
     """ZOH of the plant: inputs [τ (7), s (1)] (s taken through the proper transform, held)."""
-    Bs, Ds = _s_input(lm.Ap, lm.Bs, lm.Bsd, lm.C_force, lm.D_s, lm.D_sd)
+    Bs, Ds = _s_input(lm.Ap, lm.Bs, lm.Bsd, lm.C_force, lm.D_s)
     n = lm.n_states
     sysc = control.ss(lm.Ap, np.hstack([lm.Bp, Bs]), np.eye(n), np.zeros((n, 8)))
     sysd = control.c2d(sysc, lm.dt, method="zoh")
