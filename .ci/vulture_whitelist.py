@@ -88,12 +88,3 @@ _.speed_m_per_s
 # -- the standard's conditions quoted beside the state table they annotate (tests/test_fmu_state_table.py)
 _.CONDITIONS_2
 _.CONDITIONS_3
-
-# -- DEAD, but in files another branch of issue 26 is rewriting at the same time (the equivalence
-# move and the build calls): listed here only so CI passes until that merge; delete the code and
-# these lines then. cosim/sweep.py _run_on_dask's write_table argument (never called);
-# cosim/validation.py Statistic.definition (DEFINITIONS[stat.key] is what validation.json carries);
-# verify/evaluate.py Evaluator.wall_s (accumulated, never read).
-_.write_table
-_.definition
-_.wall_s

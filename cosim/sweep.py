@@ -365,8 +365,7 @@ def run_points(scenario: str, points: list[dict[str, Any]], out_dir: str | os.Pa
     try:
         if todo and scheduler:
             _run_on_dask(scheduler, todo, out, finished, lost, (scenario, fixed, post, duration_s, post_point, fmus),
-                         scheduler_timeout_s, no_workers_timeout_s,
-                         lambda: _write_table(out, rows_now()))
+                         scheduler_timeout_s, no_workers_timeout_s)
         elif todo:
             if pool is None:
                 warm_caches(scenario, fixed, todo[0][1], fmus=fmus)
@@ -412,7 +411,7 @@ def _run_local(workers: int, todo: list, out: Path, finished, lost, task: tuple,
 
 
 def _run_on_dask(address: str, todo: list, out: Path, finished, lost, task: tuple, connect_timeout_s: float,
-                 no_workers_timeout_s: float, write_table: Callable[[], Any]) -> None:
+                 no_workers_timeout_s: float) -> None:
     import distributed
     from distributed import Client, KilledWorker
 

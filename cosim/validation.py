@@ -36,7 +36,7 @@ inside the band of every plausible evaluated branch, that branch's epistemic cor
 interval score of the 5-95 % band (alpha = 0.1) beside the baseline's, the naive baseline being
 the envelope (every uncertain input over its whole range, branches pooled).
 
-Statistics as the paper's (``Statistic.definition``): in-contact 20 Hz samples of each run's
+Statistics as the paper's (``DEFINITIONS``): in-contact 20 Hz samples of each run's
 scanning window, pooled over the runs of a kind. A sample in which a run of a kind loses contact
 (any 20 Hz sample of its scanning window out of contact) is a contact-loss outcome of that kind:
 it is counted, with its probability and Clopper-Pearson interval, and left out of that kind's
@@ -156,8 +156,6 @@ class Statistic:
     unit: str
     hint: str
     """What would be needed if the paper's value stays outside the band (the finding)."""
-    definition: str = ""
-    """The statistic as the paper defines it: window, contact, per-run vs pooled."""
 
     @property
     def paper(self) -> float:

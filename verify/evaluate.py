@@ -111,7 +111,6 @@ class CosimEvaluator:
         self.workers = workers or spec.workers
         self.region = analysis_region(spec.scenario)
         self.n_run = 0
-        self.wall_s = 0.0
         self._pool = None
 
     def _ensure_pool(self):
@@ -157,7 +156,6 @@ class CosimEvaluator:
                          done_file=rho_file(reqs), manifest={"verify_spec": spec.path}, pool=self._ensure_pool(),
                          fmus=self.fmus)
         self.n_run += res.n_run
-        self.wall_s += res.wall_time_s
         out = []
         for p, row in zip(points, res.rows):
             d = Path(folder) / "points" / row["point"]
@@ -176,7 +174,6 @@ class FunctionEvaluator:
     def __init__(self, fn: Callable[[dict[str, float]], dict[str, float]]):
         self.fn = fn
         self.n_run = 0
-        self.wall_s = 0.0
 
     def __call__(self, points: list[dict[str, Any]], folder: Path | None = None, keep_traces: bool = False) -> list[Sample]:
         out = []
