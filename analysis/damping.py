@@ -88,7 +88,7 @@ def _pair_modes(s: np.ndarray, shapes: np.ndarray) -> list[tuple[int, int]]:
     unit = shapes / np.maximum(np.linalg.norm(shapes, axis=0, keepdims=True), 1e-300)
     cand = []
     for ia, a in enumerate(real):
-        for b in real[ia + 1:]:
+        for b in real[ia + 1 :]:
             cand.append((abs(np.vdot(unit[:, a], unit[:, b])), a, b))
     for _, a, b in sorted(cand, reverse=True):
         if not used[a] and not used[b]:
@@ -117,8 +117,15 @@ def _summary(pairs: np.ndarray, s_all: np.ndarray, stable: bool, discrete: bool)
     for a in range(6):
         zeta[a], wn[a] = zeta_from_pair(pairs[a, 0], pairs[a, 1])
     unstable = tuple(AXES[a] for a in range(6) if np.any(pairs[a].real >= 0))
-    return AxisModes(zeta=zeta, wn_rad_s=wn, eigenvalues=pairs, all_eigenvalues=s_all, stable=stable,
-                     unstable_axes=unstable, discrete=discrete)
+    return AxisModes(
+        zeta=zeta,
+        wn_rad_s=wn,
+        eigenvalues=pairs,
+        all_eigenvalues=s_all,
+        stable=stable,
+        unstable_axes=unstable,
+        discrete=discrete,
+    )
 
 
 def axis_modes(lm: LoopModel, discrete: bool = False) -> AxisModes:
@@ -158,8 +165,9 @@ def sampled_damper_stable(Kd: float, inertia: float, dt: float) -> bool:
     return Kd * dt / inertia < 1.0
 
 
-def min_rotor_inertia_for_sampled_stability(q_rad, Kc, Kd=None, joint: int | None = None, params=None,
-                                            hi_kg_m2: float = 1.0, tol: float = 1e-4) -> float:
+def min_rotor_inertia_for_sampled_stability(
+    q_rad, Kc, Kd=None, joint: int | None = None, params=None, hi_kg_m2: float = 1.0, tol: float = 1e-4
+) -> float:
     """Smallest reflected rotor inertia on ``joint`` (0-based; None = the same on every joint) that makes the 1 kHz
     sampled loop stable in free space (bisection on the full model); inf if even ``hi`` fails,
     0 if the URDF model is stable as it is. A what-if: the shared Panda model has no rotor inertia."""

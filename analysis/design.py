@@ -76,7 +76,10 @@ class DesignSpec:
             raise UserError("tissue stiffness of zero in the range: no contact force can build up on it")
         if khi < klo:
             raise UserError(f"tissue stiffness range is empty: {self.tissue_stiffness_range_N_per_m}")
-        for name, v in (("registration error", self.registration_error_m), ("motion amplitude", self.motion_amplitude_m)):
+        for name, v in (
+            ("registration error", self.registration_error_m),
+            ("motion amplitude", self.motion_amplitude_m),
+        ):
             if not np.isfinite(v) or v < 0:
                 raise UserError(f"{name} must be >= 0 m, got {v!r}")
         if not (np.isfinite(self.motion_period_s) and self.motion_period_s > 0):
@@ -111,9 +114,16 @@ class DesignResult:
     checks: dict = field(default_factory=dict)
 
     def as_dict(self) -> dict:
-        return {"Kz_N_per_m": self.Kz_N_per_m, "delta_z_m": self.delta_z_m, "delta_z_mm": self.delta_z_m * 1e3,
-                "d_z_N_s_per_m": self.d_z_N_s_per_m, "band_distance_N": self.band_distance_N,
-                "success": self.success, "status": self.status, "checks": self.checks}
+        return {
+            "Kz_N_per_m": self.Kz_N_per_m,
+            "delta_z_m": self.delta_z_m,
+            "delta_z_mm": self.delta_z_m * 1e3,
+            "d_z_N_s_per_m": self.d_z_N_s_per_m,
+            "band_distance_N": self.band_distance_N,
+            "success": self.success,
+            "status": self.status,
+            "checks": self.checks,
+        }
 
 
 def _force_terms(Kz, dz, d, k, c, lam, e, A, w, sqrt):
@@ -121,19 +131,19 @@ def _force_terms(Kz, dz, d, k, c, lam, e, A, w, sqrt):
     F0 = Kz * k * (dz - e) / (Kz + k)
     # (k + jwc)(Kz - λw² + jwd) / (Kz + k - λw² + jw(d + c))
     ar, ai = k, w * c
-    br, bi = Kz - lam * w ** 2, w * d
+    br, bi = Kz - lam * w**2, w * d
     nr, ni = ar * br - ai * bi, ar * bi + ai * br
-    dr, di = Kz + k - lam * w ** 2, w * (d + c)
-    g = sqrt((nr ** 2 + ni ** 2) / (dr ** 2 + di ** 2))
+    dr, di = Kz + k - lam * w**2, w * (d + c)
+    g = sqrt((nr**2 + ni**2) / (dr**2 + di**2))
     return F0, g * A
 
 
 def _nyquist_dist2(Kz, d, k, c, lam, w, tau, cos, sin):
     """|1 + L(jω)|², L = (Kz + jωd) e^{-jωτ} / (k - λω² + jωc)."""
-    pr, pi_ = k - lam * w ** 2, w * c
+    pr, pi_ = k - lam * w**2, w * c
     nr, ni = Kz * cos(w * tau) + w * d * sin(w * tau), w * d * cos(w * tau) - Kz * sin(w * tau)
     # (P + N)/P, |.|² = |P + N|² / |P|²
-    return ((pr + nr) ** 2 + (pi_ + ni) ** 2) / (pr ** 2 + pi_ ** 2)
+    return ((pr + nr) ** 2 + (pi_ + ni) ** 2) / (pr**2 + pi_**2)
 
 
 def evaluate_design(spec: DesignSpec, Kz: float, delta_z: float, d_z: float) -> dict:
@@ -161,10 +171,17 @@ def evaluate_design(spec: DesignSpec, Kz: float, delta_z: float, d_z: float) -> 
     band_ok = bool(fmin >= lo - tol and fmax <= hi + tol)
     zeta_ok = bool(zmin >= spec.zeta_min - tol)
     margin_ok = bool(dist >= need - tol)
-    return {"F_min_N": float(fmin), "F_max_N": float(fmax), "zeta_min": float(zmin),
-            "nyquist_distance_min": dist, "nyquist_distance_needed": float(need),
-            "band_ok": band_ok, "zeta_ok": zeta_ok, "margin_ok": margin_ok,
-            "feasible": band_ok and zeta_ok and margin_ok}
+    return {
+        "F_min_N": float(fmin),
+        "F_max_N": float(fmax),
+        "zeta_min": float(zmin),
+        "nyquist_distance_min": dist,
+        "nyquist_distance_needed": float(need),
+        "band_ok": band_ok,
+        "zeta_ok": zeta_ok,
+        "margin_ok": margin_ok,
+        "feasible": band_ok and zeta_ok and margin_ok,
+    }
 
 
 def design_stiffness(spec: DesignSpec | None = None) -> DesignResult:
@@ -205,8 +222,12 @@ def design_stiffness(spec: DesignSpec | None = None) -> DesignResult:
     lbx = [klo / 1000, dlo / 0.1, clo / 100, -ca.inf]
     ubx = [khi / 1000, dhi / 0.1, chi / 100, ca.inf]
     nlp = {"x": x, "f": -t, "g": ca.vertcat(*g)}
-    solver = ca.nlpsol("stiffness_design", "ipopt", nlp,
-                       {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes", "ipopt.max_iter": 500})
+    solver = ca.nlpsol(
+        "stiffness_design",
+        "ipopt",
+        nlp,
+        {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes", "ipopt.max_iter": 500},
+    )
     best = None
     # a few starts: the band constraints are not convex in (Kz, δz)
     for x0 in ([0.2, 0.4, 0.3, 0.0], [0.1, 0.8, 0.3, 0.0], [0.05, 0.95, 0.2, 0.0]):
@@ -216,21 +237,29 @@ def design_stiffness(spec: DesignSpec | None = None) -> DesignResult:
         if best is None or (ok and (not best[1] or xs[3] > best[0][3])):
             best = (xs, ok, solver.stats()["return_status"])
     xs, ok, status = best
-    res = DesignResult(Kz_N_per_m=float(1000 * xs[0]), delta_z_m=float(0.1 * xs[1]),
-                       d_z_N_s_per_m=float(100 * xs[2]), band_distance_N=float(xs[3]),
-                       success=bool(ok), status=str(status))
+    res = DesignResult(
+        Kz_N_per_m=float(1000 * xs[0]),
+        delta_z_m=float(0.1 * xs[1]),
+        d_z_N_s_per_m=float(100 * xs[2]),
+        band_distance_N=float(xs[3]),
+        success=bool(ok),
+        status=str(status),
+    )
     res.checks = evaluate_design(spec, res.Kz_N_per_m, res.delta_z_m, res.d_z_N_s_per_m)
     return res
 
 
 def paper_settings(params: SimParams | None = None) -> dict[str, tuple[float, float, float]]:
     """(Kz, δz, d_z) of the paper's static (Fig. 8) and moving (Fig. 9) scans, d_z from eq. (8)."""
-    return {"static (Fig. 8)": (KC_STATIC[2], MotionParams().delta_z_m, 2 * np.sqrt(KC_STATIC[2])),
-            "moving (Fig. 9)": (KC_MOVING[2], DELTA_Z_MOVING_M, 2 * np.sqrt(KC_MOVING[2]))}
+    return {
+        "static (Fig. 8)": (KC_STATIC[2], MotionParams().delta_z_m, 2 * np.sqrt(KC_STATIC[2])),
+        "moving (Fig. 9)": (KC_MOVING[2], DELTA_Z_MOVING_M, 2 * np.sqrt(KC_MOVING[2])),
+    }
 
 
-def feasible_map(spec: DesignSpec, Kz_grid: np.ndarray, dz_grid: np.ndarray,
-                 d_grid: np.ndarray | None = None) -> np.ndarray:
+def feasible_map(
+    spec: DesignSpec, Kz_grid: np.ndarray, dz_grid: np.ndarray, d_grid: np.ndarray | None = None
+) -> np.ndarray:
     """Boolean (len(dz_grid), len(Kz_grid)): some d_z in ``d_grid`` meets every constraint."""
     spec.validate()
     d_grid = np.linspace(0.0, 300.0, 31) if d_grid is None else np.asarray(d_grid, float)

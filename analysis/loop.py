@@ -37,8 +37,16 @@ from robust_core.params import SimParams, ToolParams, gaz_friction_slope_Nm_s_pe
 from robust_core.robot.panda import load_panda
 
 __all__ = [
-    "LoopModel", "build_loop", "kd_eq8", "kd_critical", "continuous_closed_loop",
-    "discrete_closed_loop", "loop_broken_at_force", "surface_to_force", "surface_force_gain", "symbolic_panda",
+    "LoopModel",
+    "build_loop",
+    "kd_eq8",
+    "kd_critical",
+    "continuous_closed_loop",
+    "discrete_closed_loop",
+    "loop_broken_at_force",
+    "surface_to_force",
+    "surface_force_gain",
+    "symbolic_panda",
     "check_gains",
 ]
 
@@ -46,6 +54,7 @@ AXES = ("x", "y", "z", "i", "j", "k")
 
 
 # -- gains ---------------------------------------------------------------------------------------
+
 
 def check_gains(Kc, name: str = "Kc") -> np.ndarray:
     Kc = np.asarray(Kc, dtype=float)
@@ -78,6 +87,7 @@ def kd_critical(Kc, Lambda: np.ndarray, zeta: float = 1.0) -> np.ndarray:
 
 
 # -- symbolic Panda ------------------------------------------------------------------------------
+
 
 @dataclass(frozen=True)
 class SymbolicPanda:
@@ -151,6 +161,7 @@ def symbolic_panda(tool: ToolParams = ToolParams()) -> SymbolicPanda:
 
 # -- the linear loop -----------------------------------------------------------------------------
 
+
 @dataclass
 class LoopModel:
     """The loop linearised at an equilibrium (see module doc). Arrays are numpy, SI units."""
@@ -207,14 +218,27 @@ def check_contact(k_t: float, c_t: float, delta_z_m: float, e_reg_m: float) -> N
     if not np.isfinite(c_t) or c_t < 0:
         raise UserError(f"tissue damping c_t must be >= 0 N s/m, got {c_t:g}")
     if delta_z_m - e_reg_m <= 0:
-        raise UserError(f"offset delta_z ({delta_z_m * 1e3:.1f} mm) must exceed the registration error "
-                        f"({e_reg_m * 1e3:.1f} mm) for contact (eq. 9)")
+        raise UserError(
+            f"offset delta_z ({delta_z_m * 1e3:.1f} mm) must exceed the registration error "
+            f"({e_reg_m * 1e3:.1f} mm) for contact (eq. 9)"
+        )
 
 
-def build_loop(q_surface: np.ndarray, *, Kc, Kd=None, contact: bool = True, k_t: float | None = None,
-               c_t: float | None = None, delta_z_m: float | None = None, e_reg_m: float | None = None,
-               params: SimParams | None = None, tau_lowpass_hz: float | None = None,
-               rotor_inertia_kg_m2=None, q_posture=None) -> LoopModel:
+def build_loop(
+    q_surface: np.ndarray,
+    *,
+    Kc,
+    Kd=None,
+    contact: bool = True,
+    k_t: float | None = None,
+    c_t: float | None = None,
+    delta_z_m: float | None = None,
+    e_reg_m: float | None = None,
+    params: SimParams | None = None,
+    tau_lowpass_hz: float | None = None,
+    rotor_inertia_kg_m2=None,
+    q_posture=None,
+) -> LoopModel:
     """Linearise the loop with the probe path pose at joint angles ``q_surface``.
 
     Kd: (6,) or (6, 6); None = eq. (8). In contact the reference is the path pose moved δz along
@@ -259,12 +283,23 @@ def build_loop(q_surface: np.ndarray, *, Kc, Kd=None, contact: bool = True, k_t:
     if tau_lowpass_hz is not None:
         mats = _with_lowpass(mats, tau_lowpass_hz)
     F_eq = float(np.asarray(sym.contact_force(*cont)).item()) if contact else 0.0
-    return LoopModel(q_eq=q, q_surface=q_surface, Kc=Kc, Kd=Kd, k_t=kk, c_t=cc, contact=contact,
-                     dt=params.impedance.control_period_s, tau_lowpass_hz=tau_lowpass_hz,
-                     delay_ticks=int(params.robot.torque_delay_ticks), D_friction=D_f, **mats,
-                     F_eq_N=F_eq, penetration_eq_m=F_eq / kk if contact else 0.0,
-                     info={"Lambda_surface": panda.cartesian_inertia_probe(q_surface), "delta_z_m": dz,
-                           "e_reg_m": e_reg})  # Lambda_surface: info only; Kd designs use lm.Lambda
+    return LoopModel(
+        q_eq=q,
+        q_surface=q_surface,
+        Kc=Kc,
+        Kd=Kd,
+        k_t=kk,
+        c_t=cc,
+        contact=contact,
+        dt=params.impedance.control_period_s,
+        tau_lowpass_hz=tau_lowpass_hz,
+        delay_ticks=int(params.robot.torque_delay_ticks),
+        D_friction=D_f,
+        **mats,
+        F_eq_N=F_eq,
+        penetration_eq_m=F_eq / kk if contact else 0.0,
+        info={"Lambda_surface": panda.cartesian_inertia_probe(q_surface), "delta_z_m": dz, "e_reg_m": e_reg},
+    )  # Lambda_surface: info only; Kd designs use lm.Lambda
 
 
 def _rotor_inertia(params: SimParams, rotor_inertia_kg_m2) -> np.ndarray:
@@ -289,8 +324,10 @@ def _check_kd(Kd) -> np.ndarray:
 def _check_not_singular(J0: np.ndarray, q: np.ndarray) -> None:
     sv = np.linalg.svd(J0, compute_uv=False)
     if sv[-1] / sv[0] < 1e-3:
-        raise UserError(f"pose q={np.round(q, 3).tolist()} is singular (Jacobian condition "
-                        f"number {sv[0] / sv[-1]:.3g}); the Cartesian loop is undefined there")
+        raise UserError(
+            f"pose q={np.round(q, 3).tolist()} is singular (Jacobian condition "
+            f"number {sv[0] / sv[-1]:.3g}); the Cartesian loop is undefined there"
+        )
 
 
 def _linearise(sym: SymbolicPanda, ctrl: list, cont: list, arm: np.ndarray, D_f: np.ndarray) -> dict:
@@ -305,27 +342,38 @@ def _linearise(sym: SymbolicPanda, ctrl: list, cont: list, arm: np.ndarray, D_f:
     dcq, dcdq, dcs, dcsd = (np.asarray(a) for a in sym.d_contact(*cont))
     dFq, dFdq, dFs, dFsd = (np.asarray(a) for a in sym.d_cforce(*cont))
     Z, I = np.zeros((7, 7)), np.eye(7)
-    return {"M": M, "J": J, "Lambda": np.linalg.inv(J @ np.linalg.solve(M, J.T)),
-            "Ap": np.block([[Z, I], [Minv @ dcq, Minv @ (dcdq - np.diag(D_f))]]),
-            "Bp": np.vstack([Z, Minv]),
-            "Bs": np.vstack([np.zeros((7, 1)), Minv @ dcs.reshape(7, 1)]),
-            "Bsd": np.vstack([np.zeros((7, 1)), Minv @ dcsd.reshape(7, 1)]),
-            "K": -np.hstack([dtq, dtdq]), "G_force": -np.hstack([dfq, dfdq]),
-            "C_pose": np.hstack([J, np.zeros((6, 7))]),
-            "C_force": np.hstack([dFq.reshape(1, 7), dFdq.reshape(1, 7)]),
-            "D_s": float(dFs.item()), "D_sd": float(dFsd.item())}
+    return {
+        "M": M,
+        "J": J,
+        "Lambda": np.linalg.inv(J @ np.linalg.solve(M, J.T)),
+        "Ap": np.block([[Z, I], [Minv @ dcq, Minv @ (dcdq - np.diag(D_f))]]),
+        "Bp": np.vstack([Z, Minv]),
+        "Bs": np.vstack([np.zeros((7, 1)), Minv @ dcs.reshape(7, 1)]),
+        "Bsd": np.vstack([np.zeros((7, 1)), Minv @ dcsd.reshape(7, 1)]),
+        "K": -np.hstack([dtq, dtdq]),
+        "G_force": -np.hstack([dfq, dfdq]),
+        "C_pose": np.hstack([J, np.zeros((6, 7))]),
+        "C_force": np.hstack([dFq.reshape(1, 7), dFdq.reshape(1, 7)]),
+        "D_s": float(dFs.item()),
+        "D_sd": float(dFsd.item()),
+    }
 
 
 def _with_lowpass(m: dict, tau_lowpass_hz: float) -> dict:
     """The matrices with the robot's torque through a first-order low-pass: τ_applied becomes
     7 more states, ẋ_τ = wc (τ_cmd - x_τ)."""
     wc, Z, I = 2 * np.pi * tau_lowpass_hz, np.zeros((7, 7)), np.eye(7)
-    return {**m, "Ap": np.block([[m["Ap"], m["Bp"]], [np.zeros((7, 14)), -wc * I]]),
-            "Bp": np.vstack([np.zeros((14, 7)), wc * I]),
-            "Bs": np.vstack([m["Bs"], np.zeros((7, 1))]), "Bsd": np.vstack([m["Bsd"], np.zeros((7, 1))]),
-            "K": np.hstack([m["K"], Z]), "G_force": np.hstack([m["G_force"], np.zeros((6, 7))]),
-            "C_pose": np.hstack([m["C_pose"], np.zeros((6, 7))]),
-            "C_force": np.hstack([m["C_force"], np.zeros((1, 7))])}
+    return {
+        **m,
+        "Ap": np.block([[m["Ap"], m["Bp"]], [np.zeros((7, 14)), -wc * I]]),
+        "Bp": np.vstack([np.zeros((14, 7)), wc * I]),
+        "Bs": np.vstack([m["Bs"], np.zeros((7, 1))]),
+        "Bsd": np.vstack([m["Bsd"], np.zeros((7, 1))]),
+        "K": np.hstack([m["K"], Z]),
+        "G_force": np.hstack([m["G_force"], np.zeros((6, 7))]),
+        "C_pose": np.hstack([m["C_pose"], np.zeros((6, 7))]),
+        "C_force": np.hstack([m["C_force"], np.zeros((1, 7))]),
+    }
 
 
 def _equilibrium(sym: SymbolicPanda, q0: np.ndarray, ctrl: list, cont: list) -> np.ndarray:
@@ -343,6 +391,7 @@ def _equilibrium(sym: SymbolicPanda, q0: np.ndarray, ctrl: list, cont: list) -> 
 
 
 # -- state-space views ---------------------------------------------------------------------------
+
 
 def _s_input(Ae, Bs, Bsd, C, Ds):
     """Make ṡ-inputs proper: with z = x - Bsd s, ż = A z + (A Bsd + Bs) s, y = C z + (C Bsd + Ds) s.
@@ -405,9 +454,9 @@ def loop_broken_at_force(lm: LoopModel, axis: int = 2) -> control.StateSpace:
     Ad, Bd, _ = _discrete_plant(lm)
     n = lm.n_states
     Bt = Bd[:, :7]
-    g = lm.G_force[axis:axis + 1, :]
+    g = lm.G_force[axis : axis + 1, :]
     J = lm.J
-    b_in = J.T[:, axis:axis + 1]
+    b_in = J.T[:, axis : axis + 1]
     K_rest = lm.K - b_in @ g
     if lm.delay_ticks == 0:
         return control.ss(Ad - Bt @ K_rest, Bt @ b_in, g, np.zeros((1, 1)), lm.dt)

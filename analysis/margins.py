@@ -19,8 +19,7 @@ import numpy as np
 
 from .loop import LoopModel, discrete_closed_loop, loop_broken_at_force
 
-__all__ = ["Margins", "loop_margins", "margins_of", "frequency_grid", "smallest_margins", "loop_frd",
-           "crossings"]
+__all__ = ["Margins", "loop_margins", "margins_of", "frequency_grid", "smallest_margins", "loop_frd", "crossings"]
 
 
 @dataclass(frozen=True)
@@ -84,8 +83,13 @@ def crossings(frd: control.FrequencyResponseData):
     from scipy.optimize import brentq
 
     omega, fr = frd.omega, frd.frdata[0, 0, :]
-    tck, _ = splprep(u=omega, x=[np.real(fr), np.imag(fr)], w=1.0 / (np.absolute(fr) + 0.001), s=0.0,
-                     k=3 if omega.size > 3 else omega.size - 1)
+    tck, _ = splprep(
+        u=omega,
+        x=[np.real(fr), np.imag(fr)],
+        w=1.0 / (np.absolute(fr) + 0.001),
+        s=0.0,
+        k=3 if omega.size > 3 else omega.size - 1,
+    )
 
     def resp(w):
         r = splev(w, tck, der=0)
@@ -122,9 +126,15 @@ def loop_margins(L: control.StateSpace, closed_loop_stable: bool, n: int = 3000)
     # python-control flags "no crossing" with inf / nan; keep those as inf (∞ margin)
     gm_db = 20 * np.log10(gm) if np.isfinite(gm) and gm > 0 else np.inf
     unstable = int(np.sum(np.abs(np.linalg.eigvals(np.asarray(L.A))) > 1.0 + 1e-9))
-    return Margins(gain_margin_db=float(gm_db), phase_margin_deg=float(pm) if np.isfinite(pm) else np.inf,
-                   delay_margin_s=float(dm), gain_crossover_rad_s=float(wgc), phase_crossover_rad_s=float(wpc),
-                   open_loop_unstable_poles=unstable, closed_loop_stable=closed_loop_stable)
+    return Margins(
+        gain_margin_db=float(gm_db),
+        phase_margin_deg=float(pm) if np.isfinite(pm) else np.inf,
+        delay_margin_s=float(dm),
+        gain_crossover_rad_s=float(wgc),
+        phase_crossover_rad_s=float(wpc),
+        open_loop_unstable_poles=unstable,
+        closed_loop_stable=closed_loop_stable,
+    )
 
 
 def smallest_margins(all_margins) -> tuple[float, float, float, float]:

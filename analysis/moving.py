@@ -50,8 +50,9 @@ def gaz_describing_function(V: np.ndarray, scale: float = 1.0, n: int = 512) -> 
     """Equivalent viscous damping (Nm s/rad, per joint) of scale x Gaz et al.'s τ_f(q̇) under
     q̇ = V sin θ: N(V) = (1/(π V)) ∫ τ_f(V sin θ) sin θ dθ (midpoint rule, n points; the slope at
     rest as V -> 0)."""
-    p1, p2, p3 = (np.asarray(a)[:, None] for a in (GAZ_FRICTION_PHI1_NM, GAZ_FRICTION_PHI2_S_PER_RAD,
-                                                    GAZ_FRICTION_PHI3_RAD_PER_S))
+    p1, p2, p3 = (
+        np.asarray(a)[:, None] for a in (GAZ_FRICTION_PHI1_NM, GAZ_FRICTION_PHI2_S_PER_RAD, GAZ_FRICTION_PHI3_RAD_PER_S)
+    )
     V = np.maximum(np.asarray(V, dtype=float).reshape(7, 1), 1e-9)
     th = (np.arange(n) + 0.5) * 2 * np.pi / n
     v = V * np.sin(th)[None, :]
@@ -67,8 +68,9 @@ def _joint_speed_amplitudes(lm: LoopModel, Ap: np.ndarray, w: float, s_amp: floa
     return np.abs(X[7:14]) * s_amp
 
 
-def friction_damping_df(lm: LoopModel, w: float, s_amp: float, scale: float, iterations: int = 50
-                        ) -> tuple[LoopModel, np.ndarray]:
+def friction_damping_df(
+    lm: LoopModel, w: float, s_amp: float, scale: float, iterations: int = 50
+) -> tuple[LoopModel, np.ndarray]:
     """The loop with its friction damping replaced by the describing function at the joint speed
     amplitudes it produces (fixed point by damped iteration); returns (loop, V_j)."""
     import dataclasses
@@ -109,10 +111,19 @@ class MovingPrediction:
         return {k: float(v) if not isinstance(v, str) else v for k, v in self.__dict__.items()}
 
 
-def moving_prediction(region: str = "chest", params: SimParams | None = None, *, Kc=KC_MOVING,
-                      delta_z_m: float = DELTA_Z_MOVING_M, amplitude_m: float | None = None,
-                      period_s: float | None = None, Kd=None, k_t: float | None = None,
-                      c_t: float | None = None, friction: str = "describing-function") -> MovingPrediction:
+def moving_prediction(
+    region: str = "chest",
+    params: SimParams | None = None,
+    *,
+    Kc=KC_MOVING,
+    delta_z_m: float = DELTA_Z_MOVING_M,
+    amplitude_m: float | None = None,
+    period_s: float | None = None,
+    Kd=None,
+    k_t: float | None = None,
+    c_t: float | None = None,
+    friction: str = "describing-function",
+) -> MovingPrediction:
     """Predicted contact force on the moving body at the paper's moving settings (defaults).
     ``friction``: "describing-function" (module docstring) or "at-rest" (the slope at q̇ = 0)."""
     if friction not in ("describing-function", "at-rest"):
@@ -122,8 +133,9 @@ def moving_prediction(region: str = "chest", params: SimParams | None = None, *,
     T = params.contact.motion_period_s if period_s is None else float(period_s)
     k_t = params.contact.tissue_stiffness_N_per_m if k_t is None else float(k_t)
     sp = scan_pose(region, params)
-    lm = build_loop(sp.q_rad, Kc=Kc, Kd=Kd, contact=True, k_t=k_t, c_t=c_t, delta_z_m=delta_z_m,
-                    e_reg_m=0.0, params=params)
+    lm = build_loop(
+        sp.q_rad, Kc=Kc, Kd=Kd, contact=True, k_t=k_t, c_t=c_t, delta_z_m=delta_z_m, e_reg_m=0.0, params=params
+    )
     w = 2 * np.pi / T
     n_out = -sp.T_B_U[:3, 2]
     A_n = A * abs(float(n_out[2]))
@@ -132,15 +144,29 @@ def moving_prediction(region: str = "chest", params: SimParams | None = None, *,
     g = surface_force_gain(lm, w, discrete=False)
     F0 = float(force_kelvin_voigt(Kc[2], k_t, delta_z_m))
     amp = abs(g) * A_n
-    return MovingPrediction(region=region, mean_force_N=F0, amplitude_N=amp, min_force_N=F0 - amp,
-                            max_force_N=F0 + amp, std_N=amp / np.sqrt(2), gain_N_per_m=abs(g),
-                            phase_deg=float(np.degrees(np.angle(g))), normal_amplitude_m=A_n,
-                            static_gain_N_per_m=Kc[2] * k_t / (Kc[2] + k_t))
+    return MovingPrediction(
+        region=region,
+        mean_force_N=F0,
+        amplitude_N=amp,
+        min_force_N=F0 - amp,
+        max_force_N=F0 + amp,
+        std_N=amp / np.sqrt(2),
+        gain_N_per_m=abs(g),
+        phase_deg=float(np.degrees(np.angle(g))),
+        normal_amplitude_m=A_n,
+        static_gain_N_per_m=Kc[2] * k_t / (Kc[2] + k_t),
+    )
 
 
-def path_amplitudes(region: str = "chest", params: SimParams | None = None, *, Kc=KC_MOVING,
-                    delta_z_m: float = DELTA_Z_MOVING_M, friction: str = "describing-function",
-                    path_T: np.ndarray | None = None) -> np.ndarray:
+def path_amplitudes(
+    region: str = "chest",
+    params: SimParams | None = None,
+    *,
+    Kc=KC_MOVING,
+    delta_z_m: float = DELTA_Z_MOVING_M,
+    friction: str = "describing-function",
+    path_T: np.ndarray | None = None,
+) -> np.ndarray:
     """Predicted force amplitude |G_i| A_n,i (N) at every pose i of ``region``'s planned path,
     linearised as the co-simulated robot is: joint angles by the shared posture rule from the
     scan's start posture q0, and q0 as the nullspace target (the FMU's). For the comparison with

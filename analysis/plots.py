@@ -19,8 +19,16 @@ from robust_core.errors import atomic_write_bytes
 from .design import DesignSpec, feasible_map
 from .margins import frequency_grid
 
-__all__ = ["save_fig", "plot_bode", "plot_poles", "plot_force_maps", "plot_moving", "plot_feasible",
-           "plot_margins_vs_tissue", "frequency_response"]
+__all__ = [
+    "save_fig",
+    "plot_bode",
+    "plot_poles",
+    "plot_force_maps",
+    "plot_moving",
+    "plot_feasible",
+    "plot_margins_vs_tissue",
+    "frequency_response",
+]
 
 
 def save_fig(fig, path: Path) -> Path:
@@ -115,10 +123,18 @@ def plot_moving(moving: dict, paper: dict, period_s: float, path: Path) -> Path:
     mv = paper["moving_mean_force_N"]
     ax.axhline(mv["value"], color="k", ls="--", lw=0.8, label=f"paper mean {mv['value']} ± {mv['spread']} N")
     ax.axhspan(mv["value"] - mv["spread"], mv["value"] + mv["spread"], color="k", alpha=0.08)
-    ax.axhline(paper["moving_min_force_N"]["value"], color="tab:red", ls=":",
-               label=f"paper min {paper['moving_min_force_N']['value']} N")
-    ax.axhline(paper["moving_max_force_N"]["value"], color="tab:purple", ls=":",
-               label=f"paper max {paper['moving_max_force_N']['value']} N")
+    ax.axhline(
+        paper["moving_min_force_N"]["value"],
+        color="tab:red",
+        ls=":",
+        label=f"paper min {paper['moving_min_force_N']['value']} N",
+    )
+    ax.axhline(
+        paper["moving_max_force_N"]["value"],
+        color="tab:purple",
+        ls=":",
+        label=f"paper max {paper['moving_max_force_N']['value']} N",
+    )
     ax.set_xlabel("t (s)")
     ax.set_ylabel("F_zU (N)")
     ax.set_title("Moving body, 25 mm / 3 s, Kz = 100 N/m, δz = 80 mm (linear prediction)")
@@ -134,17 +150,29 @@ def plot_feasible(spec: DesignSpec, optimum: dict, paper: dict, path: Path) -> P
     fig, ax = plt.subplots(figsize=(7, 5))
     ax.contourf(Kz, dz * 1e3, ok.astype(float), levels=[-0.5, 0.5, 1.5], colors=["#f3f3f3", "#9fd89f"])
     ax.set_xscale("log")
-    ax.plot(optimum["Kz_N_per_m"], optimum["delta_z_m"] * 1e3, "r*", ms=14,
-            label=f"optimum Kz={optimum['Kz_N_per_m']:.0f} N/m, δz={optimum['delta_z_m'] * 1e3:.0f} mm, "
-                  f"d_z={optimum['d_z_N_s_per_m']:.0f} N s/m")
+    ax.plot(
+        optimum["Kz_N_per_m"],
+        optimum["delta_z_m"] * 1e3,
+        "r*",
+        ms=14,
+        label=f"optimum Kz={optimum['Kz_N_per_m']:.0f} N/m, δz={optimum['delta_z_m'] * 1e3:.0f} mm, "
+        f"d_z={optimum['d_z_N_s_per_m']:.0f} N s/m",
+    )
     for name, p in paper.items():
-        ax.plot(p["Kz_N_per_m"], p["delta_z_m"] * 1e3, "ks" if "static" in name else "k^",
-                label=f"paper {name}: {'feasible' if p['feasible'] else 'outside'}")
+        ax.plot(
+            p["Kz_N_per_m"],
+            p["delta_z_m"] * 1e3,
+            "ks" if "static" in name else "k^",
+            label=f"paper {name}: {'feasible' if p['feasible'] else 'outside'}",
+        )
     lo, hi = spec.force_band_N
-    ax.set_title(f"Feasible (green): F in {lo:g}-{hi:g} N for k_t {spec.tissue_stiffness_range_N_per_m[0]:g}-"
-                 f"{spec.tissue_stiffness_range_N_per_m[1]:g} N/m, e ±{spec.registration_error_m * 1e3:g} mm,\n"
-                 f"motion {spec.motion_amplitude_m * 1e3:g} mm/{spec.motion_period_s:g} s, PM ≥ "
-                 f"{spec.phase_margin_min_deg:g}°, ζ ≥ {spec.zeta_min:g} (best d_z per cell)", fontsize=8)
+    ax.set_title(
+        f"Feasible (green): F in {lo:g}-{hi:g} N for k_t {spec.tissue_stiffness_range_N_per_m[0]:g}-"
+        f"{spec.tissue_stiffness_range_N_per_m[1]:g} N/m, e ±{spec.registration_error_m * 1e3:g} mm,\n"
+        f"motion {spec.motion_amplitude_m * 1e3:g} mm/{spec.motion_period_s:g} s, PM ≥ "
+        f"{spec.phase_margin_min_deg:g}°, ζ ≥ {spec.zeta_min:g} (best d_z per cell)",
+        fontsize=8,
+    )
     ax.set_xlabel("Kz (N/m)")
     ax.set_ylabel("δz (mm)")
     ax.legend(fontsize=7, loc="lower right")

@@ -76,9 +76,13 @@ def scan_path(region: str = "neck", params: SimParams | None = None) -> tuple[np
     params = params or SimParams()
     _region(region)
     points, viewpoint = _default_cloud()
-    path = planning.plan_path(points, np.asarray(ph.SCAN_REGIONS[region].limits_B_m),
-                              params.planning.g_m, viewpoint=viewpoint,
-                              min_neighbours=params.planning.min_normal_neighbours)
+    path = planning.plan_path(
+        points,
+        np.asarray(ph.SCAN_REGIONS[region].limits_B_m),
+        params.planning.g_m,
+        viewpoint=viewpoint,
+        min_neighbours=params.planning.min_normal_neighbours,
+    )
     return np.asarray(path.T, dtype=float), "planner"
 
 

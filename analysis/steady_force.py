@@ -51,8 +51,8 @@ def force_hunt_crossley(Kz: float, k: float, n: float, delta_z: float, e: float 
     gap = float(delta_z) - float(e)
     if gap <= 0:
         return 0.0
-    d = brentq(lambda d: Kz * (gap - d) - k * d ** n, 0.0, gap, xtol=1e-15, rtol=1e-14)
-    return float(k * d ** n)
+    d = brentq(lambda d: Kz * (gap - d) - k * d**n, 0.0, gap, xtol=1e-15, rtol=1e-14)
+    return float(k * d**n)
 
 
 def dforce_de(Kz, k_t=None):

@@ -160,29 +160,47 @@ def main() -> int:
     both = np.isfinite(d_old) & np.isfinite(d_new)
     r = np.abs(d_new - d_old)[both] / cam.depth_noise_sigma_m(d_old[both])
     out = {
-        "old_ms_wall": old_w, "old_ms_cpu": old_c, "old_ms_wall_median": old_med,
-        "new_ms_wall": new_w, "new_ms_cpu": new_c, "new_ms_wall_median": new_med,
-        "new_with_scene_sampling_ms_wall": full_w, "new_with_scene_sampling_ms_cpu": full_c,
-        "scene_sampling_ms_wall": scene_w, "scene_sampling_ms_cpu": scene_c,
+        "old_ms_wall": old_w,
+        "old_ms_cpu": old_c,
+        "old_ms_wall_median": old_med,
+        "new_ms_wall": new_w,
+        "new_ms_cpu": new_c,
+        "new_ms_wall_median": new_med,
+        "new_with_scene_sampling_ms_wall": full_w,
+        "new_with_scene_sampling_ms_cpu": full_c,
+        "scene_sampling_ms_wall": scene_w,
+        "scene_sampling_ms_cpu": scene_c,
         "first_capture_of_process_ms_wall": first_ms,
-        "ratio_old_over_new_wall": old_w / new_w, "ratio_old_over_new_with_sampling_wall": old_w / full_w,
-        "ratio_old_over_new_cpu": old_c / new_c, "ratio_old_over_new_with_sampling_cpu": old_c / full_c,
-        "pixels_valid_in_both": int(both.sum()), "only_old": int((np.isfinite(d_old) & ~np.isfinite(d_new)).sum()),
+        "ratio_old_over_new_wall": old_w / new_w,
+        "ratio_old_over_new_with_sampling_wall": old_w / full_w,
+        "ratio_old_over_new_cpu": old_c / new_c,
+        "ratio_old_over_new_with_sampling_cpu": old_c / full_c,
+        "pixels_valid_in_both": int(both.sum()),
+        "only_old": int((np.isfinite(d_old) & ~np.isfinite(d_new)).sum()),
         "only_new": int((~np.isfinite(d_old) & np.isfinite(d_new)).sum()),
-        "median_abs_diff_sigma": float(np.median(r)), "p99_abs_diff_sigma": float(np.percentile(r, 99)),
-        "fraction_within_0.1_sigma": float(np.mean(r < 0.1)), "missing_old": m_old, "missing_new": m_new,
+        "median_abs_diff_sigma": float(np.median(r)),
+        "p99_abs_diff_sigma": float(np.percentile(r, 99)),
+        "fraction_within_0.1_sigma": float(np.mean(r < 0.1)),
+        "missing_old": m_old,
+        "missing_new": m_new,
     }
     print("640 x 480 capture of the default phantom from the default pose (best of runs; ms)")
     print(f"  old ray marcher (numpy):          {old_w:8.1f} wall  {old_c:8.1f} CPU")
-    print(f"  new depth buffer, kept Scene:      {new_w:8.1f} wall  {new_c:8.1f} CPU  (median wall {new_med:.1f})"
-          f"   target <= 30 ms: {'met' if new_w <= 30 else 'NOT met'}")
+    print(
+        f"  new depth buffer, kept Scene:      {new_w:8.1f} wall  {new_c:8.1f} CPU  (median wall {new_med:.1f})"
+        f"   target <= 30 ms: {'met' if new_w <= 30 else 'NOT met'}"
+    )
     print(f"  new, making its Scene:             {full_w:8.1f} wall  {full_c:8.1f} CPU  (Scene alone {scene_w:.1f})")
     print(f"  first capture of this process:     {first_ms:8.1f} wall  (its Scene sampled, the C kernels loaded)")
-    print(f"  ratio old / new: {old_w / new_w:.0f}x wall ({old_c / new_c:.0f}x CPU) with a kept Scene, "
-          f"{old_w / full_w:.0f}x wall ({old_c / full_c:.0f}x CPU) making it")
-    print(f"  noise-free depth, new vs old: {both.sum()} pixels in both, {out['only_old']} only old, "
-          f"{out['only_new']} only new; |diff| / sigma_z median {out['median_abs_diff_sigma']:.4f}, "
-          f"p99 {out['p99_abs_diff_sigma']:.3f}, within 0.1 sigma {100 * out['fraction_within_0.1_sigma']:.2f} %")
+    print(
+        f"  ratio old / new: {old_w / new_w:.0f}x wall ({old_c / new_c:.0f}x CPU) with a kept Scene, "
+        f"{old_w / full_w:.0f}x wall ({old_c / full_c:.0f}x CPU) making it"
+    )
+    print(
+        f"  noise-free depth, new vs old: {both.sum()} pixels in both, {out['only_old']} only old, "
+        f"{out['only_new']} only new; |diff| / sigma_z median {out['median_abs_diff_sigma']:.4f}, "
+        f"p99 {out['p99_abs_diff_sigma']:.3f}, within 0.1 sigma {100 * out['fraction_within_0.1_sigma']:.2f} %"
+    )
     print(f"  missing old {m_old}\n  missing new {m_new}")
     if args.json:
         args.json.write_text(json.dumps(out, indent=2))

@@ -68,12 +68,19 @@ def main() -> None:
     cam = DepthCamera()
     T_F_C = ToolParams().T_F_C
     with tempfile.TemporaryDirectory() as tmp:
-        cases = {"default phantom": (default_phantom(), default_capture_pose()),
-                 "user mesh (my_torso)": _mesh_case(Path(tmp))}
-        cam.capture(*cases["default phantom"], seed=0, scene=cam.sample_scene(cases["default phantom"][0],
-                                                                             default_capture_pose() @ T_F_C))  # C kernels
-        print(f"{'surface':<22} {'old median':>11} {'old best':>9} {'new first':>10} {'new median':>11} "
-              f"{'new best':>9} {'kept median':>12} {'old/new':>8}")
+        cases = {
+            "default phantom": (default_phantom(), default_capture_pose()),
+            "user mesh (my_torso)": _mesh_case(Path(tmp)),
+        }
+        cam.capture(
+            *cases["default phantom"],
+            seed=0,
+            scene=cam.sample_scene(cases["default phantom"][0], default_capture_pose() @ T_F_C),
+        )  # C kernels
+        print(
+            f"{'surface':<22} {'old median':>11} {'old best':>9} {'new first':>10} {'new median':>11} "
+            f"{'new best':>9} {'kept median':>12} {'old/new':>8}"
+        )
         for name, (surface, pose) in cases.items():
             T_B_C = np.asarray(pose) @ T_F_C
             t0 = time.perf_counter()
@@ -82,12 +89,17 @@ def main() -> None:
             kept_scene = cam.sample_scene(surface, T_B_C)
             old, kept, new = [], [], []
             for k in range(args.repeat):
-                old += _walls(lambda i, s=surface, p=pose, T=T_B_C, k=k: cam.capture(s, p, seed=k, scene=cam.sample_scene(s, T)), 1)
+                old += _walls(
+                    lambda i, s=surface, p=pose, T=T_B_C, k=k: cam.capture(s, p, seed=k, scene=cam.sample_scene(s, T)),
+                    1,
+                )
                 kept += _walls(lambda i, s=surface, p=pose, sc=kept_scene, k=k: cam.capture(s, p, seed=k, scene=sc), 1)
                 new += _walls(lambda i, s=surface, p=pose, k=k: cam.capture(s, p, seed=k), 1)
             om, nm, km = statistics.median(old), statistics.median(new), statistics.median(kept)
-            print(f"{name:<22} {om * 1e3:9.1f}ms {min(old) * 1e3:7.1f}ms {first * 1e3:8.1f}ms {nm * 1e3:9.1f}ms "
-                  f"{min(new) * 1e3:7.1f}ms {km * 1e3:10.1f}ms {om / nm:8.2f}")
+            print(
+                f"{name:<22} {om * 1e3:9.1f}ms {min(old) * 1e3:7.1f}ms {first * 1e3:8.1f}ms {nm * 1e3:9.1f}ms "
+                f"{min(new) * 1e3:7.1f}ms {km * 1e3:10.1f}ms {om / nm:8.2f}"
+            )
     print("target: new median <= 30 ms")
 
 

@@ -52,18 +52,29 @@ def main() -> int:
         surface = write_surface_file(tmp / "phantom.hf", ph.surface_grid(0.001))
         x, y = 0.50, -0.08
         z = float(ph.height(x, y)) - 0.005
-        inputs = {"p[1]": x, "p[2]": y, "p[3]": z, "quat[1]": 0.0, "quat[2]": 1.0, "quat[3]": 0.0,
-                  "quat[4]": 0.0, "v[1]": 0.0, "v[2]": 0.02, "v[3]": 0.0, "w[1]": 0.0, "w[2]": 0.0, "w[3]": 0.0}
-        outputs = [f"F[{i}]" for i in range(1, 7)] + ["penetration", "contact_fraction", "surface_offset",
-                                                       "F_normal"]
+        inputs = {
+            "p[1]": x,
+            "p[2]": y,
+            "p[3]": z,
+            "quat[1]": 0.0,
+            "quat[2]": 1.0,
+            "quat[3]": 0.0,
+            "quat[4]": 0.0,
+            "v[1]": 0.0,
+            "v[2]": 0.02,
+            "v[3]": 0.0,
+            "w[1]": 0.0,
+            "w[2]": 0.0,
+            "w[3]": 0.0,
+        }
+        outputs = [f"F[{i}]" for i in range(1, 7)] + ["penetration", "contact_fraction", "surface_offset", "F_normal"]
         # also the moving body, so the sinusoid is evaluated each step
         params_real = {"amp": 0.025}
 
         # -- C -------------------------------------------------------------------------------
         inc = Path(fmpy.__file__).parent / "c-code"
         driver = tmp / "fmu_driver"
-        subprocess.run(["cc", "-O2", "-I", str(inc), "-o", str(driver), str(HERE / "fmu_driver.c"), "-ldl"],
-                       check=True)
+        subprocess.run(["cc", "-O2", "-I", str(inc), "-o", str(driver), str(HERE / "fmu_driver.c"), "-ldl"], check=True)
         unzip = extract(str(fmu), unzipdir=str(tmp / "fmu"))
         so = Path(unzip) / "binaries" / "linux64" / "PhantomContact.so"
         cargs = [str(driver), str(so), md.guid, "steps", str(args.steps), f"S:{vr['surface_file']}={surface}"]
@@ -71,8 +82,10 @@ def main() -> int:
         cargs += [f"X:{vr[k]}={v!r}" for k, v in inputs.items()]
         cargs += ["OUT:" + ",".join(str(vr[o]) for o in outputs)]
         # best of REPEATS: the machine is shared, the minimum is the least disturbed figure
-        c_runs = [list(map(float, subprocess.run(cargs, check=True, capture_output=True, text=True).stdout.split()))
-                  for _ in range(REPEATS)]
+        c_runs = [
+            list(map(float, subprocess.run(cargs, check=True, capture_output=True, text=True).stdout.split()))
+            for _ in range(REPEATS)
+        ]
         c_step = min(r[0] for r in c_runs)
         c_cycle = min(r[1] for r in c_runs)
 
@@ -136,8 +149,10 @@ def main() -> int:
         ("fmpy raw ctypes cycle", 1e6 * best["raw"] / n),
         ("fmpy cycle (setReal+doStep+getReal)", 1e6 * best["cycle"] / n),
     ]
-    print(f"PhantomContact, 16 x 2 samples in contact, 1 mm surface grid; best of {REPEATS} runs of "
-          f"{args.steps} steps (C) / {n} steps (fmpy)")
+    print(
+        f"PhantomContact, 16 x 2 samples in contact, 1 mm surface grid; best of {REPEATS} runs of "
+        f"{args.steps} steps (C) / {n} steps (fmpy)"
+    )
     print(f"{'':38s} {'us/step':>10s} {'x C doStep':>11s} {'share of 1 ms':>14s}")
     for label, us in rows:
         print(f"{label:38s} {us:10.3f} {us / c_step:11.1f} {us / 1000.0:14.2%}")

@@ -68,8 +68,21 @@ def build_c_master(tmp: Path) -> Path:
     cc = shutil.which("cc") or shutil.which("gcc")
     if cc is None:
         raise SystemExit("no C compiler (cc/gcc) on PATH")
-    subprocess.run([cc, "-O2", "-Wall", "-Wextra", "-Werror", f"-I{inc}", str(ROOT / "benchmarks" / "cosim_c_master.c"),
-                    "-ldl", "-o", str(exe)], check=True)
+    subprocess.run(
+        [
+            cc,
+            "-O2",
+            "-Wall",
+            "-Wextra",
+            "-Werror",
+            f"-I{inc}",
+            str(ROOT / "benchmarks" / "cosim_c_master.c"),
+            "-ldl",
+            "-o",
+            str(exe),
+        ],
+        check=True,
+    )
     return exe
 
 
@@ -131,17 +144,24 @@ def profile_shares(spec, n_steps: int = 4000) -> dict[str, float]:
         p = m.profile_steps(n_steps)
     py = p["wall_s"] - p["do_step_s"] - p["exchange_s"] - p["timer_overhead_s"]
     net = p["wall_s"] - p["timer_overhead_s"]
-    return {"steps": n_steps, "us_per_step": 1e6 * net / n_steps,
-            "inside_fmus_pct": 100 * p["do_step_s"] / net, "exchange_pct": 100 * p["exchange_s"] / net,
-            "master_python_pct": 100 * py / net, "timer_overhead_removed_us_per_step": 1e6 * p["timer_overhead_s"] / n_steps}
+    return {
+        "steps": n_steps,
+        "us_per_step": 1e6 * net / n_steps,
+        "inside_fmus_pct": 100 * p["do_step_s"] / net,
+        "exchange_pct": 100 * p["exchange_s"] / net,
+        "master_python_pct": 100 * py / net,
+        "timer_overhead_removed_us_per_step": 1e6 * p["timer_overhead_s"] / n_steps,
+    }
 
 
 def fmpy_methods_us_per_step(spec, n_steps: int = 2000) -> float:
     """The same Gauss-Seidel loop through fmpy's convenience methods (lists, per-call conversions)."""
     with Master(spec, MasterOptions()) as m:
         comps = m.comps
-        conns = [(comps[a], comps[a].var(sa).valueReference, comps[b], comps[b].var(sb).valueReference)
-                 for a, sa, b, sb in spec.connections]
+        conns = [
+            (comps[a], comps[a].var(sa).valueReference, comps[b], comps[b].var(sb).valueReference)
+            for a, sa, b, sb in spec.connections
+        ]
         outs = {n: [vr for ca, vr, cb, _ in conns if ca.name == n] for n in comps}
         ins = {n: [(ca.name, va, vb) for ca, va, cb, vb in conns if cb.name == n] for n in comps}
         values = {n: dict(zip(outs[n], comps[n].fmu.getReal(outs[n]))) for n in comps}
@@ -181,25 +201,43 @@ def main() -> int:
         same = np.allclose(py_last, c_last, rtol=0, atol=1e-12) if len(c_last) == len(py_last) else False
         steps = int(round(DURATION_S / H_S))
         out = {
-            "scenario": "moving-chest", "duration_s": DURATION_S, "h_s": H_S, "cpu": pin,
-            "python_master_wall_s": py_wall, "python_real_time_factor": DURATION_S / py_wall,
+            "scenario": "moving-chest",
+            "duration_s": DURATION_S,
+            "h_s": H_S,
+            "cpu": pin,
+            "python_master_wall_s": py_wall,
+            "python_real_time_factor": DURATION_S / py_wall,
             "python_us_per_step": 1e6 * py_wall / steps,
-            "c_master_wall_s": c_wall, "c_real_time_factor": DURATION_S / c_wall, "c_us_per_step": 1e6 * c_wall / steps,
+            "c_master_wall_s": c_wall,
+            "c_real_time_factor": DURATION_S / c_wall,
+            "c_us_per_step": 1e6 * c_wall / steps,
             "ratio_python_over_c": py_wall / c_wall,
-            "fmpy_methods_us_per_step": methods, "ratio_fmpy_methods_over_raw": methods / (1e6 * py_wall / steps),
-            "shares": shares, "last_sample_identical_to_c": bool(same),
-            "max_last_sample_difference": float(np.max(np.abs(np.subtract(py_last, c_last)))) if same or len(c_last) == len(py_last) else None,
+            "fmpy_methods_us_per_step": methods,
+            "ratio_fmpy_methods_over_raw": methods / (1e6 * py_wall / steps),
+            "shares": shares,
+            "last_sample_identical_to_c": bool(same),
+            "max_last_sample_difference": float(np.max(np.abs(np.subtract(py_last, c_last))))
+            if same or len(c_last) == len(py_last)
+            else None,
         }
         print(f"moving-chest, {DURATION_S:g} s at h = {1e3 * H_S:g} ms, three FMUs ({pin})")
-        print(f"  fmpy master (raw FMI calls): {py_wall:7.3f} s wall  {DURATION_S / py_wall:6.1f}x real time  "
-              f"{out['python_us_per_step']:5.1f} us/step   target >= 40x: {'met' if DURATION_S / py_wall >= 40 else 'NOT met'}")
-        print(f"  C master (dlopen):           {c_wall:7.3f} s wall  {DURATION_S / c_wall:6.1f}x real time  "
-              f"{out['c_us_per_step']:5.1f} us/step")
+        print(
+            f"  fmpy master (raw FMI calls): {py_wall:7.3f} s wall  {DURATION_S / py_wall:6.1f}x real time  "
+            f"{out['python_us_per_step']:5.1f} us/step   target >= 40x: {'met' if DURATION_S / py_wall >= 40 else 'NOT met'}"
+        )
+        print(
+            f"  C master (dlopen):           {c_wall:7.3f} s wall  {DURATION_S / c_wall:6.1f}x real time  "
+            f"{out['c_us_per_step']:5.1f} us/step"
+        )
         print(f"  ratio fmpy-master / C-master: {py_wall / c_wall:.2f}")
-        print(f"  fmpy convenience methods:    {methods:5.1f} us/step ({out['ratio_fmpy_methods_over_raw']:.2f}x the raw-call master)")
-        print(f"  time shares of the fmpy master ({shares['steps']} sampled steps, {shares['us_per_step']:.1f} us/step): "
-              f"inside FMUs {shares['inside_fmus_pct']:.1f} %, exchanging values {shares['exchange_pct']:.1f} %, "
-              f"master Python {shares['master_python_pct']:.1f} %")
+        print(
+            f"  fmpy convenience methods:    {methods:5.1f} us/step ({out['ratio_fmpy_methods_over_raw']:.2f}x the raw-call master)"
+        )
+        print(
+            f"  time shares of the fmpy master ({shares['steps']} sampled steps, {shares['us_per_step']:.1f} us/step): "
+            f"inside FMUs {shares['inside_fmus_pct']:.1f} %, exchanging values {shares['exchange_pct']:.1f} %, "
+            f"master Python {shares['master_python_pct']:.1f} %"
+        )
         print(f"  last 20 Hz sample identical in both masters: {same}")
         if args.json:
             args.json.write_text(json.dumps(out, indent=2))

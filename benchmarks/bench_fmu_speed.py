@@ -111,15 +111,21 @@ def main() -> int:
                 best[k, "py"], best[k, "py_wall"] = min(best[k, "py"], cpu), min(best[k, "py_wall"], wall)
                 if k == "new":
                     _, _, res_py = run_fmpy(spec[k], "python")
-                    kernel_diff = max(float(np.max(np.abs(np.asarray(res.data[v], float) - np.asarray(res_py.data[v], float))))
-                                      for v in res.data)
+                    kernel_diff = max(
+                        float(np.max(np.abs(np.asarray(res.data[v], float) - np.asarray(res_py.data[v], float))))
+                        for v in res.data
+                    )
         rows = {k: np.loadtxt(tmp / f"rows-{k}.txt") for k in builds}
         n = int(round(DURATION_S / H_S))
-        print(f"moving-chest, {DURATION_S:g} s at h = {1e3 * H_S:g} ms, three FMUs; reference = {args.base}; "
-              f"best of {args.repeat}; CPU time (process_time / CLOCK_PROCESS_CPUTIME_ID)")
+        print(
+            f"moving-chest, {DURATION_S:g} s at h = {1e3 * H_S:g} ms, three FMUs; reference = {args.base}; "
+            f"best of {args.repeat}; CPU time (process_time / CLOCK_PROCESS_CPUTIME_ID)"
+        )
         print(f"{'':52s} {'old':>10s} {'new':>10s} {'old/new':>8s}")
-        for label, key, scale, unit in (("C master, FMUs together", "c", 1e6 / n, "us/step"),
-                                        ("fmpy master (old: Python kernel; new: C kernel)", "py", 1e6 / n, "us/step")):
+        for label, key, scale, unit in (
+            ("C master, FMUs together", "c", 1e6 / n, "us/step"),
+            ("fmpy master (old: Python kernel; new: C kernel)", "py", 1e6 / n, "us/step"),
+        ):
             o, w = best["old", key] * scale, best["new", key] * scale
             print(f"{label + ' (' + unit + ')':52s} {o:10.3f} {w:10.3f} {o / w:8.2f}")
         for key, label in (("c", "C master"), ("py", "fmpy master")):

@@ -50,8 +50,9 @@ def main() -> int:
     ap.add_argument("--json", metavar="FILE")
     args = ap.parse_args()
     rng = np.random.default_rng(args.seed)
-    samples = [{"Contact": {"k": float(rng.uniform(400, 1500)), "c": float(rng.uniform(5, 25))}}
-               for _ in range(args.samples)]
+    samples = [
+        {"Contact": {"k": float(rng.uniform(400, 1500)), "c": float(rng.uniform(5, 25))}} for _ in range(args.samples)
+    ]
     fmus = build_fmus(fmi_version=args.fmi)
     with tempfile.TemporaryDirectory() as tmp:
         prep = prepare_scenario("flat-press", tmp, h=H, duration=args.duration, fmus=fmus)
@@ -73,18 +74,27 @@ def main() -> int:
         finally:
             spec.cleanup()
     k0 = int(round(t_b / H))
-    diff = max(float(np.max(np.abs(b.data[key] - f.data[key][k0:]))) for b, f in zip(branched, fresh)
-               for key in b.data)
-    out = {"samples": args.samples, "duration_s": args.duration, "fmi_version": args.fmi, "branch_time_s": t_b,
-           "shared_fraction": t_b / args.duration, "fresh_wall_s": t_fresh, "branched_wall_s": t_branched,
-           "speedup": t_fresh / t_branched,
-           # without loading and initialising the FMUs per fresh run (what branching saves besides
-           # the shared steps); the shared steps alone would give 1 / (1 - shared_fraction)
-           "fresh_init_wall_s": init_s, "speedup_steps_only": (t_fresh - init_s) / t_branched,
-           "ideal_steps_only": 1.0 / (1.0 - t_b / args.duration),
-           "max_abs_difference_after_branch": diff,
-           "steady_force_range_N": [float(min(f.data["Contact.F"][-1, 2] for f in fresh)),
-                                    float(max(f.data["Contact.F"][-1, 2] for f in fresh))]}
+    diff = max(float(np.max(np.abs(b.data[key] - f.data[key][k0:]))) for b, f in zip(branched, fresh) for key in b.data)
+    out = {
+        "samples": args.samples,
+        "duration_s": args.duration,
+        "fmi_version": args.fmi,
+        "branch_time_s": t_b,
+        "shared_fraction": t_b / args.duration,
+        "fresh_wall_s": t_fresh,
+        "branched_wall_s": t_branched,
+        "speedup": t_fresh / t_branched,
+        # without loading and initialising the FMUs per fresh run (what branching saves besides
+        # the shared steps); the shared steps alone would give 1 / (1 - shared_fraction)
+        "fresh_init_wall_s": init_s,
+        "speedup_steps_only": (t_fresh - init_s) / t_branched,
+        "ideal_steps_only": 1.0 / (1.0 - t_b / args.duration),
+        "max_abs_difference_after_branch": diff,
+        "steady_force_range_N": [
+            float(min(f.data["Contact.F"][-1, 2] for f in fresh)),
+            float(max(f.data["Contact.F"][-1, 2] for f in fresh)),
+        ],
+    }
     for k, v in out.items():
         print(f"{k:32s} {v}")
     if args.json:

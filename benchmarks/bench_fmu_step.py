@@ -88,10 +88,19 @@ def main() -> int:
         harness = tmp / "harness"
         inc = Path(fmpy.__file__).parent / "c-code"
         vr_inc = [f"-I{VARS_DIR / k}" for k in ("PandaImpedance", "MotionGenerator")]  # generated <FMU>_vr.h
-        subprocess.run(["cc", "-O2", "-I", str(inc), *vr_inc, "-o", str(harness),
-                        str(HERE / "bench_fmu_step_harness.c"), "-ldl"], check=True)
-        cmd = [str(harness), str(so["PandaImpedance"]), md["PandaImpedance"].guid,
-               str(so["MotionGenerator"]), md["MotionGenerator"].guid, str(path), str(args.steps)]
+        subprocess.run(
+            ["cc", "-O2", "-I", str(inc), *vr_inc, "-o", str(harness), str(HERE / "bench_fmu_step_harness.c"), "-ldl"],
+            check=True,
+        )
+        cmd = [
+            str(harness),
+            str(so["PandaImpedance"]),
+            md["PandaImpedance"].guid,
+            str(so["MotionGenerator"]),
+            md["MotionGenerator"].guid,
+            str(path),
+            str(args.steps),
+        ]
         c_best: dict[str, float] = {}
         for _ in range(REPEATS):
             out = subprocess.run(cmd, check=True, capture_output=True, text=True).stdout
@@ -103,8 +112,7 @@ def main() -> int:
         n_py = max(args.steps // 5, 1000)
 
         def slave(name):
-            s = FMU2Slave(guid=md[name].guid, unzipDirectory=unzip[name], modelIdentifier=name,
-                          instanceName=name)
+            s = FMU2Slave(guid=md[name].guid, unzipDirectory=unzip[name], modelIdentifier=name, instanceName=name)
             s.instantiate()
             if name == "MotionGenerator":
                 s.setString([vr[name]["path_file"]], [str(path)])
@@ -120,8 +128,10 @@ def main() -> int:
         pa, mg = slave("PandaImpedance"), slave("MotionGenerator")
         p = pa.getReal(vec("PandaImpedance", "p", 3))
         pa.setReal(vec("PandaImpedance", "p_ref", 3), [p[0] + 0.05, p[1] + 0.05, p[2] - 0.05])
-        mg.setReal(vec("MotionGenerator", "p", 3) + vec("MotionGenerator", "quat", 4),
-                   mg.getReal(vec("MotionGenerator", "p_ref", 3) + vec("MotionGenerator", "q_ref", 4)))
+        mg.setReal(
+            vec("MotionGenerator", "p", 3) + vec("MotionGenerator", "quat", 4),
+            mg.getReal(vec("MotionGenerator", "p_ref", 3) + vec("MotionGenerator", "q_ref", 4)),
+        )
         clock = {"pa": 0, "mg": 0}
 
         def step_panda(n):
@@ -191,8 +201,10 @@ def main() -> int:
         print(f"{label:40s} {us:9.3f} {us / py_pin:15.3f} {us / 1000.0:14.2%}")
     ok = c_best["panda_eq8"] < BUDGET_US and c_best["panda_critical"] < BUDGET_US
     print(f"PandaImpedance from C under {BUDGET_US:g} us per 1 ms step (plant_step 1 ms): {'yes' if ok else 'NO'}")
-    print(f"plant_step 0.125 ms costs {c_best['panda_eq8_ps125'] / c_best['panda_eq8']:.2f}x (eq. 8) and "
-          f"{c_best['panda_critical_ps125'] / c_best['panda_critical']:.2f}x (critical) the 1 ms plant step")
+    print(
+        f"plant_step 0.125 ms costs {c_best['panda_eq8_ps125'] / c_best['panda_eq8']:.2f}x (eq. 8) and "
+        f"{c_best['panda_critical_ps125'] / c_best['panda_critical']:.2f}x (critical) the 1 ms plant step"
+    )
     return 0 if ok else 1
 
 

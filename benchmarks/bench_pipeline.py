@@ -43,21 +43,37 @@ BASE = "348ead1"
 
 def _run(tree: Path, out: Path) -> dict:
     env = dict(os.environ, PYTHONPATH=str(tree))
-    subprocess.run([sys.executable, "-c", "from models.build import build_fmus; build_fmus()"], cwd=tree, env=env,
-                   check=True, capture_output=True)
+    subprocess.run(
+        [sys.executable, "-c", "from models.build import build_fmus; build_fmus()"],
+        cwd=tree,
+        env=env,
+        check=True,
+        capture_output=True,
+    )
     load = os.getloadavg()[0]
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t = time.perf_counter()
-    proc = subprocess.run([sys.executable, "-m", "robust_cli", "run", "--out", str(out)], cwd=tree, env=env,
-                          capture_output=True, text=True, check=False)
+    proc = subprocess.run(
+        [sys.executable, "-m", "robust_cli", "run", "--out", str(out)],
+        cwd=tree,
+        env=env,
+        capture_output=True,
+        text=True,
+        check=False,
+    )
     wall = time.perf_counter() - t
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     if proc.returncode != 0:
         raise SystemExit(f"robust run failed in {tree}:\n{proc.stderr[-3000:]}")
     stages = json.loads((out / "stages.json").read_text())
     stages = {k: v for k, v in stages.items() if isinstance(v, (int, float)) and not isinstance(v, bool)}
-    return {"wall_s": wall, "cpu_s": (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime),
-            "stages": stages, "load_before": load, "load_after": os.getloadavg()[0]}
+    return {
+        "wall_s": wall,
+        "cpu_s": (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime),
+        "stages": stages,
+        "load_before": load,
+        "load_after": os.getloadavg()[0],
+    }
 
 
 def main() -> int:
@@ -67,8 +83,7 @@ def main() -> int:
     tmp = Path(tempfile.mkdtemp(prefix="bench-pipeline-"))
     try:
         res = {"old": _run(reference_tree(args.base, tmp / "old"), tmp / "run-old"), "new": _run(ROOT, tmp / "run-new")}
-        print(f"robust run (default scenario, every stage); reference = {args.base}; "
-              f"{os.cpu_count()} CPUs, shared")
+        print(f"robust run (default scenario, every stage); reference = {args.base}; {os.cpu_count()} CPUs, shared")
         print(f"{'':28s} {'old':>9s} {'new':>9s} {'old/new':>8s}")
         print_rows(res, (("wall_s", "wall s (target <= 60)"), ("cpu_s", "CPU s (all processes)")), width=28, fmt="9.1f")
         print(f"{'1-min load average before':28s} {res['old']['load_before']:9.2f} {res['new']['load_before']:9.2f}")

@@ -50,33 +50,47 @@ def main() -> None:
     path = plan_path(pts, limits, g, viewpoint=vp)
     n = limits_plane_normal(limits)
     sigma = grid_points(limits, path.n_cols, path.n_rows)
-    order = [(r, c) for r in range(path.n_rows)
-             for c in (range(path.n_cols) if r % 2 == 0 else range(path.n_cols - 1, -1, -1))]
+    order = [
+        (r, c)
+        for r in range(path.n_rows)
+        for c in (range(path.n_cols) if r % 2 == 0 else range(path.n_cols - 1, -1, -1))
+    ]
     s = np.array([sigma[r, c] for r, c in order])
     # interleaved, so that load from other processes on the shared machine hits both alike
     wall = {"plan": [], "brute": []}
     cpu = {"plan": [], "brute": []}
     for _ in range(args.repeat):
-        for name, fn in (("plan", lambda: plan_path(pts, limits, g, viewpoint=vp)),
-                         ("brute", lambda: project_eq3_bruteforce(pts, s, n))):
+        for name, fn in (
+            ("plan", lambda: plan_path(pts, limits, g, viewpoint=vp)),
+            ("brute", lambda: project_eq3_bruteforce(pts, s, n)),
+        ):
             out, w, c = _once(fn)
             wall[name].append(w)
             cpu[name].append(c)
             if name == "brute":
                 j = out
-    same = np.allclose(np.linalg.norm(np.cross(pts[j] - s, n), axis=1),
-                       np.linalg.norm(np.cross(path.positions - s, n), axis=1), atol=1e-12)
+    same = np.allclose(
+        np.linalg.norm(np.cross(pts[j] - s, n), axis=1),
+        np.linalg.norm(np.cross(path.positions - s, n), axis=1),
+        atol=1e-12,
+    )
     print(f"path: {len(path)} poses ({path.n_rows} rows x {path.n_cols}); eq. 3 results identical: {same}")
     med = {k: statistics.median(v) for k, v in wall.items()}
     best = {k: min(v) for k, v in wall.items()}
     cmed = {k: statistics.median(v) for k, v in cpu.items()}
     for k, label in (("plan", "plan_path (whole Fig. 3, k-d tree)"), ("brute", "eq. (3) alone, brute force")):
-        print(f"{label:<36}: wall median {med[k] * 1e3:7.1f} ms, best {best[k] * 1e3:7.1f} ms; "
-              f"CPU median {cmed[k] * 1e3:7.1f} ms")
-    print(f"ratio brute-force eq. 3 / plan_path  : {best['brute'] / best['plan']:.1f} x (best wall), "
-          f"{cmed['brute'] / cmed['plan']:.1f} x (median CPU)")
-    print(f"target plan_path <= 200 ms: {'met' if best['plan'] <= 0.2 else 'MISSED'} (best wall; median "
-          f"{med['plan'] * 1e3:.0f} ms with {len(wall['plan'])} runs, load from other processes included)")
+        print(
+            f"{label:<36}: wall median {med[k] * 1e3:7.1f} ms, best {best[k] * 1e3:7.1f} ms; "
+            f"CPU median {cmed[k] * 1e3:7.1f} ms"
+        )
+    print(
+        f"ratio brute-force eq. 3 / plan_path  : {best['brute'] / best['plan']:.1f} x (best wall), "
+        f"{cmed['brute'] / cmed['plan']:.1f} x (median CPU)"
+    )
+    print(
+        f"target plan_path <= 200 ms: {'met' if best['plan'] <= 0.2 else 'MISSED'} (best wall; median "
+        f"{med['plan'] * 1e3:.0f} ms with {len(wall['plan'])} runs, load from other processes included)"
+    )
 
 
 if __name__ == "__main__":

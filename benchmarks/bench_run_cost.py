@@ -64,8 +64,13 @@ def _child(runs: int) -> dict:
             cap = DepthCamera().capture(phantom, default_capture_pose(), seed=seed + 1000)
             c["camera"] = time.process_time() - t
             t = time.process_time()
-            path = plan_path(cap.points_B, default_scan_region_limits("chest"), params.planning.g_m,
-                             viewpoint=cap.viewpoint_B, min_neighbours=params.planning.min_normal_neighbours)
+            path = plan_path(
+                cap.points_B,
+                default_scan_region_limits("chest"),
+                params.planning.g_m,
+                viewpoint=cap.viewpoint_B,
+                min_neighbours=params.planning.min_normal_neighbours,
+            )
             c["planning"] = time.process_time() - t
             posture._CACHE.clear()
             t = time.process_time()
@@ -105,12 +110,34 @@ def _scan_process(tree: Path, out: Path, pyc_dir: Path | None = None) -> dict:
     cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
     if pyc_dir is not None:
         return {"cpu_s": cpu, "wall_s": wall}
-    imp = subprocess.run([sys.executable, "-X", "importtime", "-m", "robust_cli", "scan", "--scenario", "moving-chest",
-                          "--out", str(out) + "-imp", "--no-progress"], cwd=tree, env=env, check=True,
-                         capture_output=True, text=True).stderr
-    total_us = sum(int(line.split("|")[1]) for line in imp.splitlines()
-                   if line.startswith("import time:") and line.split("|")[2].startswith(" ") and
-                   not line.split("|")[2].startswith("  ") and line.split("|")[1].strip().isdigit())
+    imp = subprocess.run(
+        [
+            sys.executable,
+            "-X",
+            "importtime",
+            "-m",
+            "robust_cli",
+            "scan",
+            "--scenario",
+            "moving-chest",
+            "--out",
+            str(out) + "-imp",
+            "--no-progress",
+        ],
+        cwd=tree,
+        env=env,
+        check=True,
+        capture_output=True,
+        text=True,
+    ).stderr
+    total_us = sum(
+        int(line.split("|")[1])
+        for line in imp.splitlines()
+        if line.startswith("import time:")
+        and line.split("|")[2].startswith(" ")
+        and not line.split("|")[2].startswith("  ")
+        and line.split("|")[1].strip().isdigit()
+    )
     return {"cpu_s": cpu, "wall_s": wall, "imports_s": total_us * 1e-6}
 
 
@@ -133,8 +160,14 @@ def main() -> int:
         stages, procs = {}, {}
         for k, tree in trees.items():
             env = dict(os.environ, PYTHONPATH=str(tree))
-            res = subprocess.run([sys.executable, str(Path(__file__).resolve()), "--child", "--runs", str(args.runs)],
-                                 cwd=tree, env=env, check=True, capture_output=True, text=True)
+            res = subprocess.run(
+                [sys.executable, str(Path(__file__).resolve()), "--child", "--runs", str(args.runs)],
+                cwd=tree,
+                env=env,
+                check=True,
+                capture_output=True,
+                text=True,
+            )
             stages[k] = json.loads(res.stdout.strip().splitlines()[-1])
         cached = {}
         for k, tree in trees.items():
@@ -146,8 +179,10 @@ def main() -> int:
                 procs[k] = {x: min(v, procs.get(k, r)[x]) for x, v in r.items()}
                 r = _scan_process(tree, tmp / f"scan-pyc-{k}-{i}", tmp / f"pyc-{k}")
                 cached[k] = {x: min(v, cached.get(k, r)[x]) for x, v in r.items()}
-        print(f"one complete moving-chest run (22 s simulated), CPU s per stage, median of {args.runs} "
-              f"(camera seeds 1001..); reference = {base}")
+        print(
+            f"one complete moving-chest run (22 s simulated), CPU s per stage, median of {args.runs} "
+            f"(camera seeds 1001..); reference = {base}"
+        )
         print(f"{'':34s} {'old':>8s} {'new':>8s} {'old/new':>8s}")
         for s in STAGES + ("total",):
             o = sum(stages["old"].values()) if s == "total" else stages["old"][s]
@@ -156,22 +191,44 @@ def main() -> int:
         o = sum(v for s, v in stages["old"].items() if s != "camera")
         n = sum(v for s, v in stages["new"].items() if s != "camera")
         print_ratio("total without the camera", o, n, 34, "8.3f")
-        print(f"runs/s on 2 cores (2 / total CPU)  {2 / sum(stages['old'].values()):8.2f} "
-              f"{2 / sum(stages['new'].values()):8.2f}   (an estimate; measured through the sweep engine: "
-              "bench_sweep.py --rate)")
+        print(
+            f"runs/s on 2 cores (2 / total CPU)  {2 / sum(stages['old'].values()):8.2f} "
+            f"{2 / sum(stages['new'].values()):8.2f}   (an estimate; measured through the sweep engine: "
+            "bench_sweep.py --rate)"
+        )
         print("`robust scan --scenario moving-chest`, whole process:")
-        print_rows(procs, (("cpu_s", "  CPU s (user + sys)"), ("wall_s", "  wall s (shared machine)"),
-                           ("imports_s", "  imports s (-X importtime)")), width=34, fmt="8.3f")
-        print(f"  {'real-time factor on CPU':32s} {22 / procs['old']['cpu_s']:7.1f}x {22 / procs['new']['cpu_s']:7.1f}x"
-              f"   (target >= 20x: CPU <= 1.1 s)")
-        print(f"  {'real-time factor on wall':32s} {22 / procs['old']['wall_s']:7.1f}x {22 / procs['new']['wall_s']:7.1f}x")
+        print_rows(
+            procs,
+            (
+                ("cpu_s", "  CPU s (user + sys)"),
+                ("wall_s", "  wall s (shared machine)"),
+                ("imports_s", "  imports s (-X importtime)"),
+            ),
+            width=34,
+            fmt="8.3f",
+        )
+        print(
+            f"  {'real-time factor on CPU':32s} {22 / procs['old']['cpu_s']:7.1f}x {22 / procs['new']['cpu_s']:7.1f}x"
+            f"   (target >= 20x: CPU <= 1.1 s)"
+        )
+        print(
+            f"  {'real-time factor on wall':32s} {22 / procs['old']['wall_s']:7.1f}x {22 / procs['new']['wall_s']:7.1f}x"
+        )
         dont = os.environ.get("PYTHONDONTWRITEBYTECODE")
-        print(f"  (above: this environment{', PYTHONDONTWRITEBYTECODE=' + dont if dont else ''}; with every module's "
-              "bytecode cached, as a normal install:)")
-        print_rows(cached, (("cpu_s", "  CPU s (user + sys), .pyc cached"), ("wall_s", "  wall s, .pyc cached")),
-                   width=34, fmt="8.3f")
-        print(f"  {'real-time factor on CPU, cached':32s} {22 / cached['old']['cpu_s']:7.1f}x "
-              f"{22 / cached['new']['cpu_s']:7.1f}x")
+        print(
+            f"  (above: this environment{', PYTHONDONTWRITEBYTECODE=' + dont if dont else ''}; with every module's "
+            "bytecode cached, as a normal install:)"
+        )
+        print_rows(
+            cached,
+            (("cpu_s", "  CPU s (user + sys), .pyc cached"), ("wall_s", "  wall s, .pyc cached")),
+            width=34,
+            fmt="8.3f",
+        )
+        print(
+            f"  {'real-time factor on CPU, cached':32s} {22 / cached['old']['cpu_s']:7.1f}x "
+            f"{22 / cached['new']['cpu_s']:7.1f}x"
+        )
         return 0
     finally:
         shutil.rmtree(tmp, ignore_errors=True)

@@ -46,8 +46,10 @@ def efficiency(args) -> None:
     from models.build import build_fmus
 
     n = args.points_per_axis
-    axes = [SweepAxis("impedance.Kz", tuple(np.linspace(60.0, 150.0, n))),
-            SweepAxis("motion.delta_z_m", tuple(np.linspace(0.06, 0.10, n)))]
+    axes = [
+        SweepAxis("impedance.Kz", tuple(np.linspace(60.0, 150.0, n))),
+        SweepAxis("motion.delta_z_m", tuple(np.linspace(0.06, 0.10, n))),
+    ]
     build_fmus()
     times = {}
     with tempfile.TemporaryDirectory() as tmp:
@@ -55,11 +57,14 @@ def efficiency(args) -> None:
             t0 = time.perf_counter()
             res = run_sweep(args.scenario, axes, Path(tmp) / label, workers=workers, progress=False)
             times[label] = time.perf_counter() - t0
-            print(f"{label:>10}: {n * n} points on {workers} worker(s) in {times[label]:7.1f} s "
-                  f"({res.n_failed} failed)")
+            print(
+                f"{label:>10}: {n * n} points on {workers} worker(s) in {times[label]:7.1f} s ({res.n_failed} failed)"
+            )
     eff = times["sequential"] / (args.workers * times["parallel"])
-    print(f"speed-up {times['sequential'] / times['parallel']:.2f}x on {args.workers} workers, "
-          f"parallel efficiency {100 * eff:.0f} % (target >= 80 %)")
+    print(
+        f"speed-up {times['sequential'] / times['parallel']:.2f}x on {args.workers} workers, "
+        f"parallel efficiency {100 * eff:.0f} % (target >= 80 %)"
+    )
 
 
 def _rate_child(key: str, n: int, workers: int) -> dict:
@@ -71,11 +76,21 @@ def _rate_child(key: str, n: int, workers: int) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         c0, r0, t0 = time.process_time(), resource.getrusage(resource.RUSAGE_CHILDREN), time.perf_counter()
         if hasattr(sweep, "run_points"):
-            res = sweep.run_points("moving-chest", [{key: float(i + 1)} for i in range(n)], Path(tmp) / "sw",
-                                   workers=workers, progress=False)
+            res = sweep.run_points(
+                "moving-chest",
+                [{key: float(i + 1)} for i in range(n)],
+                Path(tmp) / "sw",
+                workers=workers,
+                progress=False,
+            )
         else:  # a tree before run_points: the same engine through a one-axis grid
-            res = sweep.run_sweep("moving-chest", [sweep.SweepAxis(key, tuple(float(i + 1) for i in range(n)))],
-                                  Path(tmp) / "sw", workers=workers, progress=False)
+            res = sweep.run_sweep(
+                "moving-chest",
+                [sweep.SweepAxis(key, tuple(float(i + 1) for i in range(n)))],
+                Path(tmp) / "sw",
+                workers=workers,
+                progress=False,
+            )
         wall = time.perf_counter() - t0
         r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
         cpu = time.process_time() - c0 + (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime)
@@ -92,30 +107,45 @@ def rate(args) -> None:
         rows = []
         trees = [(f"reference {b}", reference_tree(b, tmp / b), "robot.noise_seed") for b in bases]
         trees += [("this tree", ROOT, "robot.noise_seed"), ("this tree", ROOT, "camera.noise_seed")]
+
         def child(tree: Path, key: str, n: int) -> dict:
             env = dict(os.environ, PYTHONPATH=str(tree))
-            out = subprocess.run([sys.executable, str(Path(__file__).resolve()), "--rate-child", key, str(n),
-                                  str(args.workers)], cwd=tree, env=env, check=True, capture_output=True, text=True)
+            out = subprocess.run(
+                [sys.executable, str(Path(__file__).resolve()), "--rate-child", key, str(n), str(args.workers)],
+                cwd=tree,
+                env=env,
+                check=True,
+                capture_output=True,
+                text=True,
+            )
             return json.loads(out.stdout.strip().splitlines()[-1])
 
         for _, tree, key in trees:  # warm-up: FMUs built, .pyc and numba caches written, not counted
             child(tree, key, 2)
         for label, tree, key in trees:
             rows.append((label, key, child(tree, key, args.points)))
-        print(f"moving-chest (22 s simulated) through the sweep engine: {args.points} points, {args.workers} local "
-              f"workers (target >= {RATE_TARGET:g} runs/s on 2 cores)")
+        print(
+            f"moving-chest (22 s simulated) through the sweep engine: {args.points} points, {args.workers} local "
+            f"workers (target >= {RATE_TARGET:g} runs/s on 2 cores)"
+        )
         print(f"{'tree':28s} {'points vary':18s} {'runs/s':>7s} {'CPU s/run':>10s} {'2 / CPU':>8s} {'failed':>6s}")
         for label, key, r in rows:
-            print(f"{label:28s} {key:18s} {r['n'] / r['wall_s']:7.2f} {r['cpu_s'] / r['n']:10.3f} "
-                  f"{2 * r['n'] / r['cpu_s']:8.2f} {r['failed']:6d}")
+            print(
+                f"{label:28s} {key:18s} {r['n'] / r['wall_s']:7.2f} {r['cpu_s'] / r['n']:10.3f} "
+                f"{2 * r['n'] / r['cpu_s']:8.2f} {r['failed']:6d}"
+            )
         new = rows[-1][2]
         for label, key, r in rows[:-1]:
-            print(f"ratio this tree (camera.noise_seed) / {label} ({key}): runs/s "
-                  f"{(new['n'] / new['wall_s']) / (r['n'] / r['wall_s']):.2f}x, CPU per run "
-                  f"{(r['cpu_s'] / r['n']) / (new['cpu_s'] / new['n']):.2f}x less")
+            print(
+                f"ratio this tree (camera.noise_seed) / {label} ({key}): runs/s "
+                f"{(new['n'] / new['wall_s']) / (r['n'] / r['wall_s']):.2f}x, CPU per run "
+                f"{(r['cpu_s'] / r['n']) / (new['cpu_s'] / new['n']):.2f}x less"
+            )
         met = new["n"] / new["wall_s"] >= RATE_TARGET
-        print(f"target >= {RATE_TARGET:g} runs/s with its own camera draw per run: {'met' if met else 'NOT met'} "
-              f"({new['n'] / new['wall_s']:.2f} runs/s wall, {2 * new['n'] / new['cpu_s']:.2f} on CPU)")
+        print(
+            f"target >= {RATE_TARGET:g} runs/s with its own camera draw per run: {'met' if met else 'NOT met'} "
+            f"({new['n'] / new['wall_s']:.2f} runs/s wall, {2 * new['n'] / new['cpu_s']:.2f} on CPU)"
+        )
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
 
@@ -127,8 +157,12 @@ def main() -> None:
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--rate", action="store_true", help="runs/s through run_points, old and new trees")
     ap.add_argument("--points", type=int, default=32, help="--rate: points per tree")
-    ap.add_argument("--base", action="append", default=None,
-                    help=f"--rate: reference commit (repeatable; default {BRANCH_POINT} and bench_fmu_speed.BASE)")
+    ap.add_argument(
+        "--base",
+        action="append",
+        default=None,
+        help=f"--rate: reference commit (repeatable; default {BRANCH_POINT} and bench_fmu_speed.BASE)",
+    )
     ap.add_argument("--rate-child", nargs=3, metavar=("KEY", "N", "WORKERS"), help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.rate_child:

@@ -37,15 +37,21 @@ def main() -> None:
         res = validate(tmp, args.samples, workers=args.workers, branches=branches, corners=args.corners)
         wall = time.perf_counter() - t0
     for t in res["timing"]:
-        print(f"{t['config']:<60} {t['role']:<6} {t['samples']:>4} samples {t['wall_time_s']:7.1f} s "
-              f"{t['wall_time_s'] / t['samples']:6.2f} s/sample")
+        print(
+            f"{t['config']:<60} {t['role']:<6} {t['samples']:>4} samples {t['wall_time_s']:7.1f} s "
+            f"{t['wall_time_s'] / t['samples']:6.2f} s/sample"
+        )
     rate = res["runs_per_s"]
     n_branch = sum(1 for t in res["timing"] if t["role"] == "branch")
     per_sample = sum(t["wall_time_s"] for t in res["timing"]) / sum(t["samples"] for t in res["timing"])
-    print(f"{res['runs_this_call']} runs on {args.workers} workers: total {wall:.1f} s, {rate:.2f} runs/s, "
-          f"{per_sample:.2f} s per sample (10 scans + accuracy)")
-    print(f"200 samples x {n_branch} branch(es) would take {200 * n_branch * per_sample / 60:.1f} min (target 15 min); "
-          f"load average before {load0[0]:.2f}, after {os.getloadavg()[0]:.2f} ({os.cpu_count()} CPUs)")
+    print(
+        f"{res['runs_this_call']} runs on {args.workers} workers: total {wall:.1f} s, {rate:.2f} runs/s, "
+        f"{per_sample:.2f} s per sample (10 scans + accuracy)"
+    )
+    print(
+        f"200 samples x {n_branch} branch(es) would take {200 * n_branch * per_sample / 60:.1f} min (target 15 min); "
+        f"load average before {load0[0]:.2f}, after {os.getloadavg()[0]:.2f} ({os.cpu_count()} CPUs)"
+    )
 
 
 if __name__ == "__main__":

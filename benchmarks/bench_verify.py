@@ -91,17 +91,25 @@ def main() -> None:
     cpu = _cpu_s() - cpu0
     mc = v["timings"]["montecarlo_s"]
     rate = args.samples / mc
-    print(f"Monte Carlo: {args.samples} samples of moving-chest on {args.workers} workers in {mc:.1f} s "
-          f"= {rate:.2f} samples/s ({v['montecarlo']['n_failed']} failed); whole verify {total:.1f} s")
-    print(f"end to end: {args.samples / total:.2f} samples/s (target >= 10), set-up, nominal, replays and "
-          f"files amortised over {args.samples} samples")
+    print(
+        f"Monte Carlo: {args.samples} samples of moving-chest on {args.workers} workers in {mc:.1f} s "
+        f"= {rate:.2f} samples/s ({v['montecarlo']['n_failed']} failed); whole verify {total:.1f} s"
+    )
+    print(
+        f"end to end: {args.samples / total:.2f} samples/s (target >= 10), set-up, nominal, replays and "
+        f"files amortised over {args.samples} samples"
+    )
     print(f"1000 samples would take {1000 / rate / 60:.1f} min (target <= 10 min)")
     print(f"load average before / after: {load0[0]:.2f} / {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
-    print(f"CPU: {cpu:.1f} s for the whole verify ({cpu / (args.samples + 1):.3f} s a run, parent + workers); "
-          f"on {args.workers} free cores 1000 samples would take {cpu / (args.samples + 1) * 1000 / args.workers / 60:.1f} min")
+    print(
+        f"CPU: {cpu:.1f} s for the whole verify ({cpu / (args.samples + 1):.3f} s a run, parent + workers); "
+        f"on {args.workers} free cores 1000 samples would take {cpu / (args.samples + 1) * 1000 / args.workers / 60:.1f} min"
+    )
     for name, r in v["requirements"].items():
-        print(f"  {name}: {r['verdict']}, P(violation) = {r['p_violation']:.4f}, one-sided bounds "
-              f"[{r['p_lower']:.4f}, {r['p_upper']:.4f}], worst rho {r['worst_rho']}")
+        print(
+            f"  {name}: {r['verdict']}, P(violation) = {r['p_violation']:.4f}, one-sided bounds "
+            f"[{r['p_lower']:.4f}, {r['p_upper']:.4f}], worst rho {r['worst_rho']}"
+        )
 
 
 def rare_event_runs(seeds: int = 10) -> None:
@@ -124,10 +132,14 @@ def rare_event_runs(seeds: int = 10) -> None:
     plain = plain_mc_runs_for_bound(1e-4)
     upper = float(np.mean([r.p_upper for r in runs]))
     same = plain_mc_runs_for_bound(upper)
-    print(f"rare event P = 1e-4 (Gaussian tail), {seeds} seeds: subset simulation {n.mean():.0f} runs an estimate "
-          f"(mean estimate {np.mean([r.p_violation for r in runs]):.3g}, mean one-sided 95 % upper bound {upper:.3g})")
-    print(f"  plain Monte Carlo: {plain} clean runs for an upper bound of 1e-4, {same} for {upper:.3g} "
-          f"(best case: no violation seen): {same / n.mean():.1f}x the subset simulation's runs for the same bound")
+    print(
+        f"rare event P = 1e-4 (Gaussian tail), {seeds} seeds: subset simulation {n.mean():.0f} runs an estimate "
+        f"(mean estimate {np.mean([r.p_violation for r in runs]):.3g}, mean one-sided 95 % upper bound {upper:.3g})"
+    )
+    print(
+        f"  plain Monte Carlo: {plain} clean runs for an upper bound of 1e-4, {same} for {upper:.3g} "
+        f"(best case: no violation seen): {same / n.mean():.1f}x the subset simulation's runs for the same bound"
+    )
 
 
 if __name__ == "__main__":

@@ -63,8 +63,11 @@ def main() -> int:
             prep = prepare_scenario(name, Path(tmp) / name, h=args.h, algorithm="jacobi", fmus=fmus)
             spec = read_system(prep.ssp)
             try:
-                opts = MasterOptions(record=[("Contact", "F"), ("Motion", "done")], stop_when=spec.stop_when,
-                                     stop_delay_s=spec.stop_delay_s)
+                opts = MasterOptions(
+                    record=[("Contact", "F"), ("Motion", "done")],
+                    stop_when=spec.stop_when,
+                    stop_delay_s=spec.stop_delay_s,
+                )
                 with Master(spec, opts) as m:
                     r = m.run()
                 ours = r.data["Contact.F"]
@@ -82,9 +85,14 @@ def main() -> int:
             finally:
                 os.chdir(here)
             k = min(len(ours), len(theirs))
-            out[name] = {"compared_steps": k, "ours_end_s": float(r.t[-1]), "ssp_stop_time_s": spec.stop_time,
-                         "max_abs_dF_N": float(np.abs(theirs[:k] - ours[:k]).max()),
-                         "max_abs_F_N": float(np.abs(ours).max()), "wall_s": time.perf_counter() - t0}
+            out[name] = {
+                "compared_steps": k,
+                "ours_end_s": float(r.t[-1]),
+                "ssp_stop_time_s": spec.stop_time,
+                "max_abs_dF_N": float(np.abs(theirs[:k] - ours[:k]).max()),
+                "max_abs_F_N": float(np.abs(ours).max()),
+                "wall_s": time.perf_counter() - t0,
+            }
             print(name, out[name], flush=True)
     worst = max(v["max_abs_dF_N"] for v in out.values())
     print("worst max |dF| over all scenarios:", worst)

@@ -47,15 +47,29 @@ CONFIGS: dict[str, dict] = {
     "motor-friction": {"robot.friction_link_side": False},
     "motor-friction+bias1": {"robot.friction_link_side": False, "robot.torque_sensor_bias_Nm": BIAS_DRAWS[0]},
     "defaults+tool": dict(TOOL_ERROR),
-    "all": {"robot.torque_sensor_bias_Nm": BIAS_DRAW, **TOOL_ERROR, "robot.torque_sensor_noise_Nm": 0.1,
-            "robot.torque_sensor_resolution_Nm": 0.02},
+    "all": {
+        "robot.torque_sensor_bias_Nm": BIAS_DRAW,
+        **TOOL_ERROR,
+        "robot.torque_sensor_noise_Nm": 0.1,
+        "robot.torque_sensor_resolution_Nm": 0.02,
+    },
     "bias1+zeroed": {"robot.torque_sensor_bias_Nm": BIAS_DRAWS[0], "robot.force_offset_removed": True},
     "bias2+zeroed": {"robot.torque_sensor_bias_Nm": BIAS_DRAWS[1], "robot.force_offset_removed": True},
     "tool+zeroed": {**TOOL_ERROR, "robot.force_offset_removed": True},
-    "all+zeroed": {"robot.torque_sensor_bias_Nm": BIAS_DRAW, **TOOL_ERROR, "robot.torque_sensor_noise_Nm": 0.1,
-                   "robot.torque_sensor_resolution_Nm": 0.02, "robot.force_offset_removed": True},
-    "all-motor-friction": {"robot.friction_link_side": False, "robot.torque_sensor_bias_Nm": BIAS_DRAW, **TOOL_ERROR,
-                           "robot.torque_sensor_noise_Nm": 0.1, "robot.torque_sensor_resolution_Nm": 0.02},
+    "all+zeroed": {
+        "robot.torque_sensor_bias_Nm": BIAS_DRAW,
+        **TOOL_ERROR,
+        "robot.torque_sensor_noise_Nm": 0.1,
+        "robot.torque_sensor_resolution_Nm": 0.02,
+        "robot.force_offset_removed": True,
+    },
+    "all-motor-friction": {
+        "robot.friction_link_side": False,
+        "robot.torque_sensor_bias_Nm": BIAS_DRAW,
+        **TOOL_ERROR,
+        "robot.torque_sensor_noise_Nm": 0.1,
+        "robot.torque_sensor_resolution_Nm": 0.02,
+    },
 }
 
 
@@ -67,8 +81,13 @@ def _forces(run_dir: Path) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _stats(x: np.ndarray) -> dict:
-    return {"mean_N": float(x.mean()), "std_N": float(x.std()), "min_N": float(x.min()), "max_N": float(x.max()),
-            "n": int(x.size)}
+    return {
+        "mean_N": float(x.mean()),
+        "std_N": float(x.std()),
+        "min_N": float(x.min()),
+        "max_N": float(x.max()),
+        "n": int(x.size),
+    }
 
 
 def measure(out: Path, values: dict) -> dict:
@@ -78,8 +97,12 @@ def measure(out: Path, values: dict) -> dict:
         r, t = _forces_of(out / name, name, values)
         rep.append(r)
         tru.append(t)
-        res["static"][name] = {"reported_mean_N": float(r.mean()), "true_mean_N": float(t.mean()),
-                               "reported_std_N": float(r.std()), "true_std_N": float(t.std())}
+        res["static"][name] = {
+            "reported_mean_N": float(r.mean()),
+            "true_mean_N": float(t.mean()),
+            "reported_std_N": float(r.std()),
+            "true_std_N": float(t.std()),
+        }
     res["static_pooled"] = {"reported": _stats(np.concatenate(rep)), "true": _stats(np.concatenate(tru))}
     for which, runs in (("chest", [r for r in MOVING_RUNS if r[0] == "moving-chest"]), ("all6", MOVING_RUNS)):
         rep, tru = [], []
@@ -123,21 +146,31 @@ def main(argv=None) -> int:
     if bad:
         print(f"error: unknown config(s) {bad}; available: {', '.join(CONFIGS)}", file=sys.stderr)
         return 2
-    res = {"paper": {"static_std_N": PAPER["static_mean_force_N"].spread,
-                     "static_mean_N": PAPER["static_mean_force_N"].value,
-                     "moving_mean_N": PAPER["moving_mean_force_N"].value,
-                     "moving_std_N": PAPER["moving_mean_force_N"].spread,
-                     "moving_min_N": PAPER["moving_min_force_N"].value},
-           "bias_draws_Nm": BIAS_DRAWS, "bias_to_Fz_std_N_per_Nm": bias_map(), "configs": {}}
+    res = {
+        "paper": {
+            "static_std_N": PAPER["static_mean_force_N"].spread,
+            "static_mean_N": PAPER["static_mean_force_N"].value,
+            "moving_mean_N": PAPER["moving_mean_force_N"].value,
+            "moving_std_N": PAPER["moving_mean_force_N"].spread,
+            "moving_min_N": PAPER["moving_min_force_N"].value,
+        },
+        "bias_draws_Nm": BIAS_DRAWS,
+        "bias_to_Fz_std_N_per_Nm": bias_map(),
+        "configs": {},
+    }
     for n in names:
         t0 = time.perf_counter()
         res["configs"][n] = {"values": {k: v for k, v in CONFIGS[n].items()}, **measure(args.out / n, CONFIGS[n])}
         res["configs"][n]["wall_time_s"] = time.perf_counter() - t0
         s, m = res["configs"][n]["static_pooled"], res["configs"][n]["moving"]["all6"]
-        print(f"{n:14s} static rep {s['reported']['mean_N']:.2f}±{s['reported']['std_N']:.2f} true "
-              f"{s['true']['mean_N']:.2f}±{s['true']['std_N']:.2f} | moving rep {m['reported']['mean_N']:.2f}±"
-              f"{m['reported']['std_N']:.2f} min {m['reported']['min_N']:.2f} true {m['true']['mean_N']:.2f}±"
-              f"{m['true']['std_N']:.2f} min {m['true']['min_N']:.2f}", file=sys.stderr, flush=True)
+        print(
+            f"{n:14s} static rep {s['reported']['mean_N']:.2f}±{s['reported']['std_N']:.2f} true "
+            f"{s['true']['mean_N']:.2f}±{s['true']['std_N']:.2f} | moving rep {m['reported']['mean_N']:.2f}±"
+            f"{m['reported']['std_N']:.2f} min {m['reported']['min_N']:.2f} true {m['true']['mean_N']:.2f}±"
+            f"{m['true']['std_N']:.2f} min {m['true']['min_N']:.2f}",
+            file=sys.stderr,
+            flush=True,
+        )
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "fidelity_effects.json").write_text(json.dumps(res, indent=2, default=float))
     return 0

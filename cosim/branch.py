@@ -25,13 +25,15 @@ from .system import SystemSpec
 __all__ = ["first_contact_time", "run_branches"]
 
 
-def first_contact_time(spec: SystemSpec, options: MasterOptions | None = None, stop_time: float | None = None,
-                       margin_s: float = 0.05) -> float:
+def first_contact_time(
+    spec: SystemSpec, options: MasterOptions | None = None, stop_time: float | None = None, margin_s: float = 0.05
+) -> float:
     """Time (s) ``margin_s`` before PhantomContact's largest penetration first turns positive
     in a run of ``spec`` (the branch point of a tissue Monte Carlo): a communication point where
     no sample's tissue has acted yet. Runs the system once, recording Contact.penetration."""
-    opts = replace(options or MasterOptions(), record=[("Contact", "penetration")], record_interval_s=None,
-                   stop_when=None)
+    opts = replace(
+        options or MasterOptions(), record=[("Contact", "penetration")], record_interval_s=None, stop_when=None
+    )
     with Master(spec, opts) as m:
         r = m.run(stop_time)
     touching = np.flatnonzero(r.data["Contact.penetration"] > 0.0)
@@ -41,8 +43,13 @@ def first_contact_time(spec: SystemSpec, options: MasterOptions | None = None, s
     return float(np.floor((r.t[touching[0]] - margin_s - spec.start_time) / h) * h + spec.start_time)
 
 
-def run_branches(spec: SystemSpec, t_branch: float, samples: list[dict[str, dict[str, Any]]],
-                 options: MasterOptions | None = None, stop_time: float | None = None) -> list[RunResult]:
+def run_branches(
+    spec: SystemSpec,
+    t_branch: float,
+    samples: list[dict[str, dict[str, Any]]],
+    options: MasterOptions | None = None,
+    stop_time: float | None = None,
+) -> list[RunResult]:
     """Simulate ``spec`` to ``t_branch`` (s) once, save the state, then for each sample
     ({component: {tunable parameter: value}}) restore it, set the sample and run to
     ``stop_time`` (None: the .ssp's). Returns one RunResult per sample, recorded from

@@ -42,8 +42,15 @@ SOURCE = Path(__file__).resolve().with_name("step_kernel.c")
 class KernelCall(Structure):
     """One FMI call of the step (mirrors KernelCall in step_kernel.c)."""
 
-    _fields_ = [("f", c_void_p), ("c", c_void_p), ("vr", POINTER(c_uint)), ("n", c_size_t),
-                ("buf", c_void_p), ("kind", c_int), ("no_set_prior", c_int)]
+    _fields_ = [
+        ("f", c_void_p),
+        ("c", c_void_p),
+        ("vr", POINTER(c_uint)),
+        ("n", c_size_t),
+        ("buf", c_void_p),
+        ("kind", c_int),
+        ("no_set_prior", c_int),
+    ]
 
 
 KIND_VALUES2, KIND_VALUES3, KIND_STEP2, KIND_STEP3 = range(4)
@@ -58,6 +65,14 @@ def load_kernel():
         return None
     f = lib.robust_run_steps
     f.restype = c_int
-    f.argtypes = [POINTER(KernelCall), POINTER(c_int), c_int, c_double, c_double, c_longlong, c_longlong,
-                  POINTER(c_longlong)]
+    f.argtypes = [
+        POINTER(KernelCall),
+        POINTER(c_int),
+        c_int,
+        c_double,
+        c_double,
+        c_longlong,
+        c_longlong,
+        POINTER(c_longlong),
+    ]
     return f

@@ -144,9 +144,14 @@ class _Log:
         self.messages: list[tuple[str, int, str, str]] = []
 
     def __call__(self, env, instance, status, category, message) -> None:
-        self.messages.append((
-            (instance or b"?").decode("utf-8", "replace"), int(status),
-            (category or b"").decode("utf-8", "replace"), (message or b"").decode("utf-8", "replace")))
+        self.messages.append(
+            (
+                (instance or b"?").decode("utf-8", "replace"),
+                int(status),
+                (category or b"").decode("utf-8", "replace"),
+                (message or b"").decode("utf-8", "replace"),
+            )
+        )
         if len(self.messages) > 1000:
             del self.messages[:500]
 
@@ -177,8 +182,9 @@ class _Component:
             from fmpy.fmi3 import FMU3Slave
 
             name = spec.name.encode()
-            self.fmu = FMU3Slave(guid=md.guid, unzipDirectory=str(self.unzipdir), modelIdentifier=self.model,
-                                 instanceName=spec.name)
+            self.fmu = FMU3Slave(
+                guid=md.guid, unzipDirectory=str(self.unzipdir), modelIdentifier=self.model, instanceName=spec.name
+            )
             self.fmu.instantiate(loggingOn=False, logMessage=lambda env, st, cat, msg: log(env, name, st, cat, msg))
             names = ("fmi3GetFloat64", "fmi3SetFloat64", "fmi3GetInt32", "fmi3GetBoolean", "fmi3DoStep")
             # doStep's out-arguments, written by every step; only terminateSimulation is read (no
@@ -188,8 +194,9 @@ class _Component:
         else:
             from fmpy.fmi2 import FMU2Slave
 
-            self.fmu = FMU2Slave(guid=md.guid, unzipDirectory=str(self.unzipdir),
-                                 modelIdentifier=self.model, instanceName=spec.name)
+            self.fmu = FMU2Slave(
+                guid=md.guid, unzipDirectory=str(self.unzipdir), modelIdentifier=self.model, instanceName=spec.name
+            )
             self.fmu.instantiate(callbacks=callbacks, loggingOn=False)
             names = ("fmi2GetReal", "fmi2SetReal", "fmi2GetInteger", "fmi2GetBoolean", "fmi2DoStep")
             self.fmu.setupExperiment(startTime=start_time)
@@ -210,8 +217,11 @@ class _Component:
         """doStep at the shared t and h (the caller sets t.value), noSetFMUStatePriorToCurrentPoint
         true: the master never rolls a step back."""
         if self.fmi3:
-            return _Call(_Step3(self.doStep, self._terminate), (self.c, t, h, c_bool(True)) + self._out,
-                         _CForm(KIND_STEP3, self.doStep, self.c, no_set_prior=1))
+            return _Call(
+                _Step3(self.doStep, self._terminate),
+                (self.c, t, h, c_bool(True)) + self._out,
+                _CForm(KIND_STEP3, self.doStep, self.c, no_set_prior=1),
+            )
         return _Call(self.doStep, (self.c, t, h, c_int(1)), _CForm(KIND_STEP2, self.doStep, self.c, no_set_prior=1))
 
     def wants_to_terminate(self) -> bool:
@@ -389,7 +399,7 @@ def _run_stages(stages: tuple[_Stage, ...], t: float, h: float) -> None:
 def _remaining(stages: tuple, fail: "_Fail") -> tuple:
     """The stages of a step after the one that stopped it (names and actions identify a stage)."""
     i = next(i for i, s in enumerate(stages) if s[0] == fail.name and s[1] == fail.what)
-    return stages[i + 1:]
+    return stages[i + 1 :]
 
 
 def _compiled(stages) -> tuple:
@@ -402,9 +412,14 @@ def _schedule(plan: tuple[_FmuCalls, ...], algorithm: str, split: bool = False) 
     """The stages of one step. Gauss-Seidel: per FMU in loop order, set inputs, step, publish
     outputs, with one status check per FMU (per phase if ``split``, for timing them). Jacobi:
     all FMUs set inputs, then all step, then all publish."""
-    phases = [(_Stage(p.name, "set inputs", False, tuple(s.call for s in p.sets)),
-               _Stage(p.name, "do a step", False, (p.step,)),
-               _Stage(p.name, "get outputs", True, p.gets)) for p in plan]
+    phases = [
+        (
+            _Stage(p.name, "set inputs", False, tuple(s.call for s in p.sets)),
+            _Stage(p.name, "do a step", False, (p.step,)),
+            _Stage(p.name, "get outputs", True, p.gets),
+        )
+        for p in plan
+    ]
     if algorithm == "jacobi":
         return tuple(fmu[i] for i in range(3) for fmu in phases)
     if split:
@@ -420,8 +435,13 @@ def _set_runs(comp: _Component, sig: np.ndarray, rows) -> tuple[_SetRun, ...]:
             runs[-1].append(row)
         else:
             runs.append([row])
-    return tuple(_SetRun(comp.values_call(comp.setReal, _vr_array([r.vr for r in run]), len(run),
-                                          _ptr(sig, run[0].index)), tuple(run)) for run in runs)
+    return tuple(
+        _SetRun(
+            comp.values_call(comp.setReal, _vr_array([r.vr for r in run]), len(run), _ptr(sig, run[0].index)),
+            tuple(run),
+        )
+        for run in runs
+    )
 
 
 def _layout(sources: dict[str, list[str]], inputs: dict[str, list[tuple[str, str, str]]]):
@@ -508,12 +528,15 @@ class Master:
             except UserError:
                 raise
             except Exception as exc:
-                raise CosimError(f"FMU {c.model} ({c.name}) failed to {what}: {self.log.last_error(c.name)} "
-                                 f"[{exc}]") from None
+                raise CosimError(
+                    f"FMU {c.model} ({c.name}) failed to {what}: {self.log.last_error(c.name)} [{exc}]"
+                ) from None
 
     def _message(self, fail: _Fail) -> str:
         c = self.comps[fail.name]
-        return f"FMU {c.model} ({fail.name}) failed to {fail.what} at t = {fail.t:.6g} s: {self.log.last_error(fail.name)}"
+        return (
+            f"FMU {c.model} ({fail.name}) failed to {fail.what} at t = {fail.t:.6g} s: {self.log.last_error(fail.name)}"
+        )
 
     def _build_exchange(self) -> None:
         sources: dict[str, list[str]] = {}
@@ -537,11 +560,11 @@ class Master:
             gets = ()
             if name in sources:
                 vrs = [c.var(n).valueReference for n in sources[name]]
-                gets = (c.values_call(c.getReal, _vr_array(vrs), len(vrs),
-                                      _ptr(self.sig, index[(name, sources[name][0])])),)
+                gets = (
+                    c.values_call(c.getReal, _vr_array(vrs), len(vrs), _ptr(self.sig, index[(name, sources[name][0])])),
+                )
             rows = [_Row(index[(s, sn)], c.var(dn).valueReference, s) for s, sn, dn in inputs.get(name, [])]
-            plan.append(_FmuCalls(name, _set_runs(c, self.sig, rows),
-                                  c.step_call(self._t, self._h), gets))
+            plan.append(_FmuCalls(name, _set_runs(c, self.sig, rows), c.step_call(self._t, self._h), gets))
         self._plan = tuple(plan)
         """Per FMU in loop order, its prebuilt calls."""
 
@@ -573,11 +596,11 @@ class Master:
                     raise UserError(f"record: {comp}.{names[0]} is a {kind}; only Real, Integer, Boolean")
                 for j, n in enumerate(names):
                     self._columns[f"{comp}.{n}"] = _Column(len(self._slots), j)
-                self._slots.append(_RecordSlot(comp, kind, names, buf,
-                                               c.values_call(getter, vrs, len(names), buf)))
+                self._slots.append(_RecordSlot(comp, kind, names, buf, c.values_call(getter, vrs, len(names), buf)))
         self._record_stages = _compiled(
             _Stage(comp, "record outputs", False, tuple(s.call for s in self._slots if s.component == comp))
-            for comp in by_comp)
+            for comp in by_comp
+        )
         self._stop_column = None
         if self.opt.stop_when is not None:
             comp, name = self.opt.stop_when
@@ -601,9 +624,17 @@ class Master:
                 self._fmi("exit initialization mode", lambda x: x.fmu.exitInitializationMode(), [c])
                 _run_stages(_compiled((_Stage(name, "get initial outputs", False, p.gets),)), t0, 0.0)
                 done.add(name)
-            _run_stages(_compiled(tuple(_Stage(p.name, "exchange initial outputs", False, p.gets) for p in self._plan)
-                                  + tuple(_Stage(p.name, "exchange initial outputs", False,
-                                                 tuple(s.call for s in p.sets)) for p in self._plan)), t0, 0.0)
+            _run_stages(
+                _compiled(
+                    tuple(_Stage(p.name, "exchange initial outputs", False, p.gets) for p in self._plan)
+                    + tuple(
+                        _Stage(p.name, "exchange initial outputs", False, tuple(s.call for s in p.sets))
+                        for p in self._plan
+                    )
+                ),
+                t0,
+                0.0,
+            )
         except _Fail as fail:
             raise CosimError(self._message(fail)) from None
 
@@ -637,9 +668,20 @@ class Master:
         wall = time.perf_counter() - wall0
         self.k = base + k_done
         data, t_rec, signals = rec.results(k_done)
-        result = RunResult(t=t_rec, data=data, signal_names=list(self.signal_names), signals=signals,
-                           step_size=h, algorithm=self.algorithm, status=status, error=error,
-                           sim_time_s=k_done * h, wall_time_s=wall, init_time_s=self.init_time_s, n_steps=k_done)
+        result = RunResult(
+            t=t_rec,
+            data=data,
+            signal_names=list(self.signal_names),
+            signals=signals,
+            step_size=h,
+            algorithm=self.algorithm,
+            status=status,
+            error=error,
+            sim_time_s=k_done * h,
+            wall_time_s=wall,
+            init_time_s=self.init_time_s,
+            n_steps=k_done,
+        )
         if error is not None:
             raise CosimError(error, result)
         return result
@@ -693,8 +735,10 @@ class Master:
         inside doStep, inside get/set (value exchange, including ctypes), the overhead of the
         timer and the kernel's call (measured around an empty stage list), and the total wall time."""
         clock = time.perf_counter_ns
-        phases = [(_compiled((stage,)), stage.what == "do a step")
-                  for stage in _schedule(self._plan, "gauss-seidel", split=True)]
+        phases = [
+            (_compiled((stage,)), stage.what == "do a step")
+            for stage in _schedule(self._plan, "gauss-seidel", split=True)
+        ]
         h, tc = self.h, self._t
         overhead = 0
         for _ in range(1000):
@@ -722,8 +766,13 @@ class Master:
             raise CosimError(self._message(fail)) from None
         wall = clock() - w0
         self.k = k0 + n_steps
-        return {"steps": n_steps, "do_step_s": t_step * 1e-9, "exchange_s": t_xchg * 1e-9,
-                "timer_overhead_s": n_steps * len(phases) * per_phase * 1e-9, "wall_s": wall * 1e-9}
+        return {
+            "steps": n_steps,
+            "do_step_s": t_step * 1e-9,
+            "exchange_s": t_xchg * 1e-9,
+            "timer_overhead_s": n_steps * len(phases) * per_phase * 1e-9,
+            "wall_s": wall * 1e-9,
+        }
 
     # -- FMU states: branch runs from a shared prefix ------------------------------------------
     def save_state(self) -> "MasterState":
@@ -734,8 +783,9 @@ class Master:
             try:
                 states[c.name] = c.fmu.getFMUState() if c.fmi3 else c.fmu.getFMUstate()
             except Exception as exc:
-                raise CosimError(f"FMU {c.model} ({c.name}) failed to save its state: "
-                                 f"{self.log.last_error(c.name)} [{exc}]") from None
+                raise CosimError(
+                    f"FMU {c.model} ({c.name}) failed to save its state: {self.log.last_error(c.name)} [{exc}]"
+                ) from None
         return MasterState(states, self.sig.copy(), self.k)
 
     def restore_state(self, state: "MasterState") -> None:
@@ -743,8 +793,9 @@ class Master:
             try:
                 (c.fmu.setFMUState if c.fmi3 else c.fmu.setFMUstate)(state.fmu_states[c.name])
             except Exception as exc:
-                raise CosimError(f"FMU {c.model} ({c.name}) failed to restore its state: "
-                                 f"{self.log.last_error(c.name)} [{exc}]") from None
+                raise CosimError(
+                    f"FMU {c.model} ({c.name}) failed to restore its state: {self.log.last_error(c.name)} [{exc}]"
+                ) from None
         self.sig[:] = state.signals
         self.k = state.k
 
@@ -764,14 +815,19 @@ class Master:
         for name, value in values.items():
             v = c.var(name)
             if v.causality != "parameter" or v.variability != "tunable":
-                raise UserError(f"{component}.{name} is not a tunable parameter of {c.model} "
-                                f"(causality {v.causality}, variability {v.variability})")
+                raise UserError(
+                    f"{component}.{name} is not a tunable parameter of {c.model} "
+                    f"(causality {v.causality}, variability {v.variability})"
+                )
             typed[name] = (v.type, value)
         self._fmi("set tunable parameters", lambda x: x.set_parameters(typed), [c])
         plan = next(p for p in self._plan if p.name == component)
         try:
-            _run_stages(_compiled((_Stage(component, "get outputs after a parameter change", False, plan.gets),)),
-                        self.t0 + self.k * self.h, 0.0)
+            _run_stages(
+                _compiled((_Stage(component, "get outputs after a parameter change", False, plan.gets),)),
+                self.t0 + self.k * self.h,
+                0.0,
+            )
         except _Fail as fail:
             raise CosimError(self._message(fail)) from None
 
@@ -860,8 +916,9 @@ def _c_stepper(stages: tuple[_Stage, ...], t0: float, h: float, run_steps):
         if s >= 0:
             stage = stages[s % n_stages]
             t = t0 + k_fail.value * h
-            raise _Fail(stage.name, t + h if stage.after_step else t, stage.what, k=k_fail.value,
-                        terminate=s >= n_stages)
+            raise _Fail(
+                stage.name, t + h if stage.after_step else t, stage.what, k=k_fail.value, terminate=s >= n_stages
+            )
 
     return advance
 
@@ -879,8 +936,9 @@ class _Recording:
         n_rec = n_steps // self.decim + 1
         self._slots, self._stages = master._slots, master._record_stages
         self._recorded, self._columns = master._recorded, master._columns
-        self._arrays = [np.zeros((n_rec, len(s.names)), dtype=float if s.kind == "Real" else np.int32)
-                        for s in self._slots]
+        self._arrays = [
+            np.zeros((n_rec, len(s.names)), dtype=float if s.kind == "Real" else np.int32) for s in self._slots
+        ]
         self._views = [np.ctypeslib.as_array(s.buf) for s in self._slots]
         self._t = np.zeros(n_rec)
         self._sig = master.sig
@@ -924,8 +982,13 @@ class _Recording:
     def start_progress(self, stop: float) -> None:
         from tqdm import tqdm
 
-        self._bar = tqdm(total=round(stop - self._t_start, 6), unit="s sim", file=None, leave=False,
-                         bar_format="{l_bar}{bar}| {n:.2f}/{total:.2f} s sim [{elapsed}<{remaining}{postfix}]")
+        self._bar = tqdm(
+            total=round(stop - self._t_start, 6),
+            unit="s sim",
+            file=None,
+            leave=False,
+            bar_format="{l_bar}{bar}| {n:.2f}/{total:.2f} s sim [{elapsed}<{remaining}{postfix}]",
+        )
 
     def _progress(self, t_end: float) -> None:
         if self._bar is None:
@@ -950,5 +1013,5 @@ class _Recording:
                 arr = arr.astype(bool)
             scalar = len(rec.names) == 1 and rec.names[0] == rec.key.split(".", 1)[1]
             data[rec.key] = arr[:, 0] if scalar else arr
-        signals = None if self._sig_log is None else self._sig_log[:k_done + 1].copy()
+        signals = None if self._sig_log is None else self._sig_log[: k_done + 1].copy()
         return data, self._t[:row].copy(), signals

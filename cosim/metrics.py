@@ -36,19 +36,29 @@ from robust_core.params import PANDA_REFLEX_FORCE_N
 
 from .recorder import force_in_U, probe_poses
 
-__all__ = ["classified_warnings", "WARNING_KINDS", "scan_metrics", "scan_window_start", "scan_force_samples", "normal_forces", "tangent_tracking_error", "flat_press_metrics", "expected_flat_force",
-           "DEFINITIONS"]
+__all__ = [
+    "classified_warnings",
+    "WARNING_KINDS",
+    "scan_metrics",
+    "scan_window_start",
+    "scan_force_samples",
+    "normal_forces",
+    "tangent_tracking_error",
+    "flat_press_metrics",
+    "expected_flat_force",
+    "DEFINITIONS",
+]
 
 DEFINITIONS = {
     "force": "|F_zU| of the robot-reported wrench (Panda.F_meas[3], in U; its joint-torque-sensor estimate) "
-             "at 20 Hz, over in-contact samples",
+    "at 20 Hz, over in-contact samples",
     "true_force": "true_*: |F_zU| of the contact's wrench on the probe, rotated into U (ground truth)",
     "scanning_window": "from the first sample with Motion.index >= 1 (pose 0 reached after the press-in) "
-                       "to the end; one-pose paths: from the first touch",
+    "to the end; one-pose paths: from the first touch",
     "in_contact": "a sample where Contact.contact_fraction > 0 (any part of the probe face touches)",
     "contact_fraction": "share of the scanning window's samples that are in contact",
     "tracking_error": "distance to the path polyline in the tangent plane of the nearest segment's pose, "
-                      "over the scanning window",
+    "over the scanning window",
 }
 
 
@@ -107,10 +117,18 @@ def scan_force_samples(data: dict[str, np.ndarray], n_poses: int, true: bool = F
 def _stats(x: np.ndarray, prefix: str) -> dict[str, float]:
     if x.size == 0:
         nan = float("nan")
-        return {f"{prefix}mean_force_N": nan, f"{prefix}std_force_N": nan,
-                f"{prefix}min_force_N": nan, f"{prefix}max_force_N": nan}
-    return {f"{prefix}mean_force_N": float(np.mean(x)), f"{prefix}std_force_N": float(np.std(x)),
-            f"{prefix}min_force_N": float(np.min(x)), f"{prefix}max_force_N": float(np.max(x))}
+        return {
+            f"{prefix}mean_force_N": nan,
+            f"{prefix}std_force_N": nan,
+            f"{prefix}min_force_N": nan,
+            f"{prefix}max_force_N": nan,
+        }
+    return {
+        f"{prefix}mean_force_N": float(np.mean(x)),
+        f"{prefix}std_force_N": float(np.std(x)),
+        f"{prefix}min_force_N": float(np.min(x)),
+        f"{prefix}max_force_N": float(np.max(x)),
+    }
 
 
 def normal_forces(data: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
@@ -121,8 +139,9 @@ def normal_forces(data: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
     return meas, true
 
 
-def scan_metrics(t: np.ndarray, data: dict[str, np.ndarray], path_T: np.ndarray,
-                 wall_time_s: float, sim_time_s: float) -> dict[str, Any]:
+def scan_metrics(
+    t: np.ndarray, data: dict[str, np.ndarray], path_T: np.ndarray, wall_time_s: float, sim_time_s: float
+) -> dict[str, Any]:
     """The metrics of metrics.json (see the module docstring) from 20 Hz samples."""
     meas, true = normal_forces(data)
     frac, touching, first = _touching_and_window(data, len(path_T))
@@ -156,7 +175,7 @@ def scan_metrics(t: np.ndarray, data: dict[str, np.ndarray], path_T: np.ndarray,
 
 WARNING_KINDS = {
     "reflex": "the normal force exceeded safety.max_force_N and the Panda's collision reflex threshold "
-              "(params.PANDA_REFLEX_FORCE_N): the real robot would have stopped the scan",
+    "(params.PANDA_REFLEX_FORCE_N): the real robot would have stopped the scan",
     "force-limit": "the normal force exceeded safety.max_force_N, a limit set below the Panda's reflex threshold",
     "contact-loss": "the probe never touched the surface during the scanning window",
     "path-incomplete": "a scenario that ends when its path is done ended before the last pose",
@@ -176,19 +195,34 @@ def classified_warnings(m: dict[str, Any], max_force_N: float, *, path_must_comp
     if peaks and max(peaks) > max_force_N:
         peak = max(peaks)
         if peak > PANDA_REFLEX_FORCE_N:
-            out.append(("reflex", f"force above the limit: the normal force reached {peak:.1f} N, above "
-                                  f"safety.max_force_N = {max_force_N:g} N (the Panda's collision reflex would "
-                                  "stop the scan)"))
+            out.append(
+                (
+                    "reflex",
+                    f"force above the limit: the normal force reached {peak:.1f} N, above "
+                    f"safety.max_force_N = {max_force_N:g} N (the Panda's collision reflex would "
+                    "stop the scan)",
+                )
+            )
         else:
-            out.append(("force-limit", f"force above the limit: the normal force reached {peak:.1f} N, above "
-                                       f"safety.max_force_N = {max_force_N:g} N (below the Panda's "
-                                       f"{PANDA_REFLEX_FORCE_N:g} N collision reflex)"))
+            out.append(
+                (
+                    "force-limit",
+                    f"force above the limit: the normal force reached {peak:.1f} N, above "
+                    f"safety.max_force_N = {max_force_N:g} N (below the Panda's "
+                    f"{PANDA_REFLEX_FORCE_N:g} N collision reflex)",
+                )
+            )
     if m.get("n_force_samples", 0) == 0:
         out.append(("contact-loss", "no contact: the probe never touched the surface during the scanning window"))
     if path_must_complete and not m.get("path_completed", False):
-        out.append(("path-incomplete", f"path not completed: {m.get('path_poses_reached', 0)} of "
-                                       f"{m.get('path_poses', 0)} poses reached when the run ended at "
-                                       f"{m.get('sim_time_s', 0.0):.1f} s"))
+        out.append(
+            (
+                "path-incomplete",
+                f"path not completed: {m.get('path_poses_reached', 0)} of "
+                f"{m.get('path_poses', 0)} poses reached when the run ended at "
+                f"{m.get('sim_time_s', 0.0):.1f} s",
+            )
+        )
     return out
 
 
@@ -198,15 +232,21 @@ def expected_flat_force(Kz: float, k_t: float, delta_z: float, e: float) -> floa
     return Kz * k_t * (delta_z - e) / (Kz + k_t)
 
 
-def flat_press_metrics(t: np.ndarray, data: dict[str, np.ndarray], Kz: float, k_t: float,
-                       delta_z: float, e: float, window_s: float = 0.5) -> dict[str, Any]:
+def flat_press_metrics(
+    t: np.ndarray, data: dict[str, np.ndarray], Kz: float, k_t: float, delta_z: float, e: float, window_s: float = 0.5
+) -> dict[str, Any]:
     """Steady force (mean true |F_zU| over the last ``window_s``) against the closed form."""
     _, true = normal_forces(data)
     last = t >= t[-1] - window_s
     steady = float(np.mean(true[last]))
     expected = expected_flat_force(Kz, k_t, delta_z, e)
-    return {"steady_force_N": steady, "steady_force_std_N": float(np.std(true[last])),
-            "expected_force_N": expected,
-            "force_error_pct": 100.0 * (steady - expected) / expected if expected != 0 else None,
-            "Kz_N_per_m": Kz, "tissue_stiffness_N_per_m": k_t, "delta_z_m": delta_z,
-            "registration_error_m": e}
+    return {
+        "steady_force_N": steady,
+        "steady_force_std_N": float(np.std(true[last])),
+        "expected_force_N": expected,
+        "force_error_pct": 100.0 * (steady - expected) / expected if expected != 0 else None,
+        "Kz_N_per_m": Kz,
+        "tissue_stiffness_N_per_m": k_t,
+        "delta_z_m": delta_z,
+        "registration_error_m": e,
+    }

@@ -27,16 +27,26 @@ from robust_core.io.run_folder import RESULTS_JSON, RESULTS_NPZ  # re-exported
 
 from .master import RunResult
 
-__all__ = ["save_results", "load_results", "versions", "probe_poses", "write_scan_record",
-           "RESULTS_NPZ", "RESULTS_JSON"]
-
+__all__ = [
+    "save_results",
+    "load_results",
+    "versions",
+    "probe_poses",
+    "write_scan_record",
+    "RESULTS_NPZ",
+    "RESULTS_JSON",
+]
 
 
 def versions() -> dict[str, str]:
     import fmpy
 
-    return {"fmpy": fmpy.__version__, "numpy": np.__version__, "python": sys.version.split()[0],
-            "platform": platform.platform()}
+    return {
+        "fmpy": fmpy.__version__,
+        "numpy": np.__version__,
+        "python": sys.version.split()[0],
+        "platform": platform.platform(),
+    }
 
 
 def save_results(out_dir: str | Path, result: RunResult, meta: dict[str, Any]) -> tuple[Path, Path]:
@@ -51,11 +61,17 @@ def save_results(out_dir: str | Path, result: RunResult, meta: dict[str, Any]) -
     np.savez_compressed(buf, **arrays)
     npz = atomic_write_bytes(out_dir / RESULTS_NPZ, buf.getvalue())
     info = {
-        "status": result.status, "error": result.error,
-        "step_size_s": result.step_size, "algorithm": result.algorithm, "n_steps": result.n_steps,
-        "sim_time_s": result.sim_time_s, "wall_time_s": result.wall_time_s,
-        "init_time_s": result.init_time_s, "real_time_factor": result.real_time_factor,
-        "n_samples": int(result.t.size), "variables": sorted(result.data),
+        "status": result.status,
+        "error": result.error,
+        "step_size_s": result.step_size,
+        "algorithm": result.algorithm,
+        "n_steps": result.n_steps,
+        "sim_time_s": result.sim_time_s,
+        "wall_time_s": result.wall_time_s,
+        "init_time_s": result.init_time_s,
+        "real_time_factor": result.real_time_factor,
+        "n_samples": int(result.t.size),
+        "variables": sorted(result.data),
         "versions": versions(),
     }
     info.update(meta)
@@ -103,8 +119,15 @@ def force_in_U(T_B_U: np.ndarray, F_B: np.ndarray) -> np.ndarray:
     return np.einsum("nji,nj->ni", T_B_U[:, :3, :3], F_B[:, :3])
 
 
-def write_scan_record(out_dir: str | Path, data: dict[str, np.ndarray], t: np.ndarray, T_F_U: np.ndarray,
-                      n_face_samples: int, phantom: str = "default", registration_error_m: float = 0.0) -> Path:
+def write_scan_record(
+    out_dir: str | Path,
+    data: dict[str, np.ndarray],
+    t: np.ndarray,
+    T_F_U: np.ndarray,
+    n_face_samples: int,
+    phantom: str = "default",
+    registration_error_m: float = 0.0,
+) -> Path:
     """The imaging contract's ScanRecord (robust_core.io.record) from 20 Hz samples of a run:
     true flange pose, touching face-sample range, body offset, and the force the probe exerts on
     the body, in U, as the robot reports it (Panda.F_meas: +z_U while pressing in); if that was
@@ -125,8 +148,11 @@ def write_scan_record(out_dir: str | Path, data: dict[str, np.ndarray], t: np.nd
         n_face_samples=int(n_face_samples),
         frame_body_offset_z_m=np.asarray(data["Contact.surface_offset"], dtype=float) - registration_error_m,
         # the robot's reported wrench is in U already (as the paper's measurements)
-        frame_force_U_N=(np.asarray(data["Panda.F_meas"][:, :3], dtype=float) if "Panda.F_meas" in data
-                         else -force_in_U(T_B_U, data["Contact.F"])),
+        frame_force_U_N=(
+            np.asarray(data["Panda.F_meas"][:, :3], dtype=float)
+            if "Panda.F_meas" in data
+            else -force_in_U(T_B_U, data["Contact.F"])
+        ),
         phantom=phantom,
         # ground truth beside it: the contact's own wrench on the probe, negated, in U
         frame_true_force_U_N=-force_in_U(T_B_U, data["Contact.F"]),

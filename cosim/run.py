@@ -54,10 +54,29 @@ from .recorder import save_results, write_scan_record
 from .scenarios import Scenario, resolve_scenario, scenario_cloud, scenario_world
 from .system import COMPONENTS, component_parameters, read_system, sha256, write_ssp
 
-__all__ = ["run_scenario", "prepare_scenario", "check_run_args", "RECORD_VARS",
-           "initial_posture", "Prepared", "SCAN_FILES", "PREVIOUS_DIR", "ERROR_TXT"]
+__all__ = [
+    "run_scenario",
+    "prepare_scenario",
+    "check_run_args",
+    "RECORD_VARS",
+    "initial_posture",
+    "Prepared",
+    "SCAN_FILES",
+    "PREVIOUS_DIR",
+    "ERROR_TXT",
+]
 
-SCAN_FILES = (PARAMS_JSON, PATH_CSV, SURFACE_BIN, MOTION_CSV, SYSTEM_SSP, RESULTS_NPZ, RESULTS_JSON, RECORD_NPZ, METRICS_JSON)
+SCAN_FILES = (
+    PARAMS_JSON,
+    PATH_CSV,
+    SURFACE_BIN,
+    MOTION_CSV,
+    SYSTEM_SSP,
+    RESULTS_NPZ,
+    RESULTS_JSON,
+    RECORD_NPZ,
+    METRICS_JSON,
+)
 """The files of a run folder the scan writes (RunFolder names), metrics.json last."""
 PREVIOUS_DIR = "previous"
 """Where a failed scan moves the earlier scan's files (``out_dir/previous/``)."""
@@ -68,10 +87,24 @@ DEFAULT_STEP_S = 1e-3
 """Default communication step h of the master (s): one 1 kHz controller period."""
 
 RECORD_VARS: list[tuple[str, str]] = [
-    ("Panda", "p"), ("Panda", "quat"), ("Panda", "v"), ("Panda", "w"), ("Panda", "q"), ("Panda", "F_meas"), ("Panda", "F_true"),
-    ("Motion", "p_ref"), ("Motion", "q_ref"), ("Motion", "index"), ("Motion", "done"), ("Motion", "e_xy"),
-    ("Contact", "F"), ("Contact", "penetration"), ("Contact", "contact_fraction"),
-    ("Contact", "contact_first"), ("Contact", "contact_last"), ("Contact", "surface_offset"),
+    ("Panda", "p"),
+    ("Panda", "quat"),
+    ("Panda", "v"),
+    ("Panda", "w"),
+    ("Panda", "q"),
+    ("Panda", "F_meas"),
+    ("Panda", "F_true"),
+    ("Motion", "p_ref"),
+    ("Motion", "q_ref"),
+    ("Motion", "index"),
+    ("Motion", "done"),
+    ("Motion", "e_xy"),
+    ("Contact", "F"),
+    ("Contact", "penetration"),
+    ("Contact", "contact_fraction"),
+    ("Contact", "contact_first"),
+    ("Contact", "contact_last"),
+    ("Contact", "surface_offset"),
     ("Contact", "F_normal"),
 ]
 """What a scan records at 20 Hz (the paper's logging rate)."""
@@ -84,8 +117,14 @@ def _planned_path(scenario: Scenario, g_m: float, min_neighbours: int, camera_se
     from robust_core.scene.planning import plan_path
 
     points, viewpoint = scenario_cloud(scenario, seed=camera_seed)
-    return plan_path(points, scenario_world(scenario).limits_B_m, g_m, viewpoint=viewpoint,
-                     min_neighbours=min_neighbours, source=f"the camera cloud of scenario {scenario.name}")
+    return plan_path(
+        points,
+        scenario_world(scenario).limits_B_m,
+        g_m,
+        viewpoint=viewpoint,
+        min_neighbours=min_neighbours,
+        source=f"the camera cloud of scenario {scenario.name}",
+    )
 
 
 def _held_path(T: np.ndarray):
@@ -94,8 +133,9 @@ def _held_path(T: np.ndarray):
     from robust_core.scene.planning import ScanPath
 
     T = np.asarray(T, dtype=float)[None]
-    return ScanPath(positions=T[:, :3, 3].copy(), T=T, quat=np.array([quat_from_R(T[0, :3, :3])]),
-                    row=np.zeros(1, dtype=int))
+    return ScanPath(
+        positions=T[:, :3, 3].copy(), T=T, quat=np.array([quat_from_R(T[0, :3, :3])]), row=np.zeros(1, dtype=int)
+    )
 
 
 def initial_posture(params: SimParams, path_T: np.ndarray, n_seeds: int = 40) -> np.ndarray:
@@ -118,13 +158,21 @@ def _check_tool_is_compiled_in(params: SimParams) -> None:
     default = ToolParams()
     for f in dataclasses.fields(ToolParams):
         if getattr(params.tool, f.name) != getattr(default, f.name):
-            raise UserError(f"tool.{f.name} = {getattr(params.tool, f.name)!r}: the tool is compiled into the "
-                            f"Panda FMUs (default {getattr(default, f.name)!r}); change ToolParams in "
-                            "robust_core/params.py and run `robust build` instead")
+            raise UserError(
+                f"tool.{f.name} = {getattr(params.tool, f.name)!r}: the tool is compiled into the "
+                f"Panda FMUs (default {getattr(default, f.name)!r}); change ToolParams in "
+                "robust_core/params.py and run `robust build` instead"
+            )
 
 
-def check_run_args(name: str | Scenario, values: dict[str, Any] | None = None, *, h: float = DEFAULT_STEP_S,
-                   duration: float | None = None, algorithm: str = "gauss-seidel") -> tuple[Scenario, SimParams]:
+def check_run_args(
+    name: str | Scenario,
+    values: dict[str, Any] | None = None,
+    *,
+    h: float = DEFAULT_STEP_S,
+    duration: float | None = None,
+    algorithm: str = "gauss-seidel",
+) -> tuple[Scenario, SimParams]:
     """Every argument of a scan checked, nothing written: the scenario, the parameters, the step
     (a multiple or a divisor of the torque loop's period), the run length and the algorithm.
     Returns the scenario and its parameters; UserError naming the bad one."""
@@ -133,10 +181,12 @@ def check_run_args(name: str | Scenario, values: dict[str, Any] | None = None, *
     merged.update(values or {})
     params = SimParams().with_values(merged)
     _check_tool_is_compiled_in(params)
-    scenario_world(scenario)   # the surface and region checked (on the surface, a height field, in reach)
+    scenario_world(scenario)  # the surface and region checked (on the surface, a height field, in reach)
     if scenario.motion is not None and params.contact.motion_amplitude_m != 0.0:
-        raise UserError(f"scenario {scenario.name}: its body motion is a profile ({scenario.motion.table.source}), "
-                        "which replaces the built-in sine: contact.motion_amplitude_m must stay 0")
+        raise UserError(
+            f"scenario {scenario.name}: its body motion is a profile ({scenario.motion.table.source}), "
+            "which replaces the built-in sine: contact.motion_amplitude_m must stay 0"
+        )
     if algorithm not in ("gauss-seidel", "jacobi"):
         raise UserError(f"algorithm must be 'gauss-seidel' or 'jacobi', got {algorithm!r}")
     if not (isinstance(h, (int, float)) and math.isfinite(h) and h > 0):
@@ -144,8 +194,10 @@ def check_run_args(name: str | Scenario, values: dict[str, Any] | None = None, *
     period = params.impedance.control_period_s
     ratio = h / period if h >= period else period / h
     if abs(ratio - round(ratio)) > 1e-9 * ratio:
-        raise UserError(f"communication step h = {h * 1e3:g} ms must be a whole multiple of the torque loop's "
-                        f"period ({period * 1e3:g} ms) or divide it evenly")
+        raise UserError(
+            f"communication step h = {h * 1e3:g} ms must be a whole multiple of the torque loop's "
+            f"period ({period * 1e3:g} ms) or divide it evenly"
+        )
     stop = float(duration if duration is not None else scenario.duration_s)
     if not (math.isfinite(stop) and stop > 0):
         raise UserError(f"duration must be > 0 s, got {stop:g}")
@@ -157,8 +209,9 @@ def check_run_args(name: str | Scenario, values: dict[str, Any] | None = None, *
 class Prepared:
     """Everything a run needs, before the master starts."""
 
-    def __init__(self, scenario: Scenario, params: SimParams, path, q0: np.ndarray, ssp: Path,
-                 fmus: dict[str, Path]) -> None:
+    def __init__(
+        self, scenario: Scenario, params: SimParams, path, q0: np.ndarray, ssp: Path, fmus: dict[str, Path]
+    ) -> None:
         self.scenario, self.params, self.path, self.q0, self.ssp, self.fmus = scenario, params, path, q0, ssp, fmus
 
 
@@ -194,14 +247,24 @@ def expected_duration_s(params: SimParams, path_T: np.ndarray, q0: np.ndarray) -
     for T in targets:
         qa, qb = quat_from_R(prev[:3, :3]), quat_from_R(T[:3, :3])
         angle = 2.0 * np.arccos(min(1.0, abs(float(np.dot(qa, qb)))))
-        total += max(np.linalg.norm(T[:3, 3] - prev[:3, 3]) / m.max_speed_m_per_s, angle / m.max_angular_speed_rad_per_s)
+        total += max(
+            np.linalg.norm(T[:3, 3] - prev[:3, 3]) / m.max_speed_m_per_s, angle / m.max_angular_speed_rad_per_s
+        )
         prev = T
     return float(EXPECTED_DURATION_FACTOR * total + EXPECTED_DURATION_MARGIN_S)
 
 
-def prepare_scenario(name: str | Scenario, out_dir: str | Path, values: dict[str, Any] | None = None, *,
-                     h: float = DEFAULT_STEP_S, duration: float | None = None, algorithm: str = "gauss-seidel",
-                     fmus: dict[str, Path] | None = None, fmi_version: int = 2) -> Prepared:
+def prepare_scenario(
+    name: str | Scenario,
+    out_dir: str | Path,
+    values: dict[str, Any] | None = None,
+    *,
+    h: float = DEFAULT_STEP_S,
+    duration: float | None = None,
+    algorithm: str = "gauss-seidel",
+    fmus: dict[str, Path] | None = None,
+    fmi_version: int = 2,
+) -> Prepared:
     """Parameters, path, q0 and the .ssp of a scenario in ``out_dir`` (created); ``fmus`` (model
     -> .fmu) default to the FMI ``fmi_version`` (2 or 3) builds, built if missing or stale."""
     from robust_core.scene.body_motion import write_motion_file
@@ -214,8 +277,9 @@ def prepare_scenario(name: str | Scenario, out_dir: str | Path, values: dict[str
     if scenario.press:
         path = _held_path(world.press_T)
     else:
-        path = _planned_path(scenario, params.planning.g_m, params.planning.min_normal_neighbours,
-                             params.camera.noise_seed)
+        path = _planned_path(
+            scenario, params.planning.g_m, params.planning.min_normal_neighbours, params.camera.noise_seed
+        )
     run = RunFolder(out)
     path.to_csv(run.path_csv)
     write_surface_file(run.surface_bin, world.contact)
@@ -237,20 +301,37 @@ def prepare_scenario(name: str | Scenario, out_dir: str | Path, values: dict[str
         stop_rule = ("Motion.done", scenario.stop_delay_s)
         stop = min(stop, expected_duration_s(params, path.T, q0) + scenario.stop_delay_s)
     fmu_params = component_parameters(params, q0)
-    if scenario.motion is not None:   # the FMU reads it from its resources, as the surface
+    if scenario.motion is not None:  # the FMU reads it from its resources, as the surface
         fmu_params["Contact"]["motion_file"] = MOTION_CSV
-    ssp = write_ssp(run.system_ssp, fmus, fmu_params,
-                    {"Motion": {"path.csv": run.path_csv}, "Contact": contact_files},
-                    step_size=h, stop_time=stop, algorithm=algorithm, name=f"robust-{scenario.name}",
-                    stop_rule=stop_rule)
+    ssp = write_ssp(
+        run.system_ssp,
+        fmus,
+        fmu_params,
+        {"Motion": {"path.csv": run.path_csv}, "Contact": contact_files},
+        step_size=h,
+        stop_time=stop,
+        algorithm=algorithm,
+        name=f"robust-{scenario.name}",
+        stop_rule=stop_rule,
+    )
     atomic_write_text(run.params, params.to_json())
     return Prepared(scenario, params, path, q0, ssp, fmus)
 
 
-def run_scenario(name: str | Scenario, out_dir: str | Path, values: dict[str, Any] | None = None, *,
-                 h: float = DEFAULT_STEP_S, duration: float | None = None, algorithm: str = "gauss-seidel",
-                 progress: bool = False, record_signals: bool = False, record_interval_s: float | None = None,
-                 fmus: dict[str, Path] | None = None, fmi_version: int = 2) -> dict[str, Any]:
+def run_scenario(
+    name: str | Scenario,
+    out_dir: str | Path,
+    values: dict[str, Any] | None = None,
+    *,
+    h: float = DEFAULT_STEP_S,
+    duration: float | None = None,
+    algorithm: str = "gauss-seidel",
+    progress: bool = False,
+    record_signals: bool = False,
+    record_interval_s: float | None = None,
+    fmus: dict[str, Path] | None = None,
+    fmi_version: int = 2,
+) -> dict[str, Any]:
     """Run scenario ``name`` into ``out_dir``; returns the metrics (also in metrics.json).
 
     values: dotted-key overrides (``--set``) applied after the scenario's; h: communication step
@@ -264,9 +345,19 @@ def run_scenario(name: str | Scenario, out_dir: str | Path, values: dict[str, An
     tmp = Path(tempfile.mkdtemp(dir=out, prefix=".scan-"))
     try:
         try:
-            metrics = _run_into(tmp, name, values, h=h, duration=duration, algorithm=algorithm,
-                                progress=progress, record_signals=record_signals,
-                                record_interval_s=record_interval_s, fmus=fmus, fmi_version=fmi_version)
+            metrics = _run_into(
+                tmp,
+                name,
+                values,
+                h=h,
+                duration=duration,
+                algorithm=algorithm,
+                progress=progress,
+                record_signals=record_signals,
+                record_interval_s=record_interval_s,
+                fmus=fmus,
+                fmi_version=fmi_version,
+            )
         except BaseException as exc:
             _commit_failed(tmp, out, exc)
             raise
@@ -311,22 +402,42 @@ def _commit_failed(tmp: Path, out: Path, exc: BaseException) -> None:
         pass  # the failure being reported matters more than this note (a full disk, say)
 
 
-def _run_into(out: Path, name: str | Scenario, values: dict[str, Any] | None, *, h: float, duration: float | None,
-              algorithm: str, progress: bool, record_signals: bool, record_interval_s: float | None,
-              fmus: dict[str, Path] | None, fmi_version: int) -> dict[str, Any]:
+def _run_into(
+    out: Path,
+    name: str | Scenario,
+    values: dict[str, Any] | None,
+    *,
+    h: float,
+    duration: float | None,
+    algorithm: str,
+    progress: bool,
+    record_signals: bool,
+    record_interval_s: float | None,
+    fmus: dict[str, Path] | None,
+    fmi_version: int,
+) -> dict[str, Any]:
     t_wall = time.perf_counter()
-    prep = prepare_scenario(name, out, values, h=h, duration=duration, algorithm=algorithm, fmus=fmus,
-                            fmi_version=fmi_version)
+    prep = prepare_scenario(
+        name, out, values, h=h, duration=duration, algorithm=algorithm, fmus=fmus, fmi_version=fmi_version
+    )
     sc, params = prep.scenario, prep.params
     frame_dt = 1.0 / params.image.frame_rate_Hz
     spec = read_system(prep.ssp)
-    opts = MasterOptions(record=list(RECORD_VARS), progress=progress,
-                         record_interval_s=record_interval_s or frame_dt, record_signals=record_signals,
-                         stop_when=spec.stop_when, stop_delay_s=spec.stop_delay_s)
+    opts = MasterOptions(
+        record=list(RECORD_VARS),
+        progress=progress,
+        record_interval_s=record_interval_s or frame_dt,
+        record_signals=record_signals,
+        stop_when=spec.stop_when,
+        stop_delay_s=spec.stop_delay_s,
+    )
     meta: dict[str, Any] = {
-        "scenario": sc.name, "scenario_source": sc.source, "params": params.to_dict(),
+        "scenario": sc.name,
+        "scenario_source": sc.source,
+        "params": params.to_dict(),
         "fmu_sha256": {m: sha256(p) for m, p in prep.fmus.items() if m in COMPONENTS.values()},
-        "q0_rad": prep.q0.tolist(), "ssp": RunFolder(out).system_ssp.name,
+        "q0_rad": prep.q0.tolist(),
+        "ssp": RunFolder(out).system_ssp.name,
     }
     try:
         master = Master(spec, opts)
@@ -352,18 +463,40 @@ def _metrics(prep: Prepared, result: RunResult, frame_dt: float) -> dict[str, An
     sc, params = prep.scenario, prep.params
     t, data = result.t, result.data
     m = scan_metrics(t, data, prep.path.T, result.wall_time_s, result.sim_time_s)
-    m.update({"scenario": sc.name, "scenario_source": sc.source, "status": result.status,
-              "step_size_s": result.step_size, "algorithm": result.algorithm, "press": sc.press,
-              "body_moving": sc.moving, "path_until_done": sc.until_done,
-              "surface_deviation_m": scenario_world(sc).deviation_m})
+    m.update(
+        {
+            "scenario": sc.name,
+            "scenario_source": sc.source,
+            "status": result.status,
+            "step_size_s": result.step_size,
+            "algorithm": result.algorithm,
+            "press": sc.press,
+            "body_moving": sc.moving,
+            "path_until_done": sc.until_done,
+            "surface_deviation_m": scenario_world(sc).deviation_m,
+        }
+    )
     if sc.press:
-        m.update(flat_press_metrics(t, data, Kz=params.impedance.Kc[2], k_t=params.contact.tissue_stiffness_N_per_m,
-                                    delta_z=params.motion.delta_z_m, e=params.contact.registration_error_m))
-    elif sc.anatomy:   # imaging's record: only a surface with an anatomy under it has images
+        m.update(
+            flat_press_metrics(
+                t,
+                data,
+                Kz=params.impedance.Kc[2],
+                k_t=params.contact.tissue_stiffness_N_per_m,
+                delta_z=params.motion.delta_z_m,
+                e=params.contact.registration_error_m,
+            )
+        )
+    elif sc.anatomy:  # imaging's record: only a surface with an anatomy under it has images
         step = max(1, int(round(frame_dt / (t[1] - t[0])))) if len(t) > 1 else 1
-        write_scan_record(Path(prep.ssp).parent, {k: v[::step] for k, v in data.items()}, t[::step],
-                          params.tool.T_F_U, params.contact.n_face_samples,
-                          registration_error_m=params.contact.registration_error_m)
+        write_scan_record(
+            Path(prep.ssp).parent,
+            {k: v[::step] for k, v in data.items()},
+            t[::step],
+            params.tool.T_F_U,
+            params.contact.n_face_samples,
+            registration_error_m=params.contact.registration_error_m,
+        )
     found = classified_warnings(m, params.safety.max_force_N, path_must_complete=sc.until_done)
     m["warnings"] = [text for _, text in found]
     m["warning_kinds"] = [kind for kind, _ in found]  # one per sentence (cosim.metrics.WARNING_KINDS)

@@ -64,8 +64,18 @@ from robust_core.params import SimParams
 from robust_core.scene.body_motion import MotionTable, lujan_table, read_profile_csv
 from robust_core.scene.phantom import SCAN_REGIONS
 
-__all__ = ["Scenario", "SurfaceSpec", "AnatomySpec", "BodyMotion", "ScenarioError", "load_scenario",
-           "scenario_from_text", "scenario_to_toml", "FLAT_TOP_Z_M", "FLAT_EXTENT_M"]
+__all__ = [
+    "Scenario",
+    "SurfaceSpec",
+    "AnatomySpec",
+    "BodyMotion",
+    "ScenarioError",
+    "load_scenario",
+    "scenario_from_text",
+    "scenario_to_toml",
+    "FLAT_TOP_Z_M",
+    "FLAT_EXTENT_M",
+]
 
 FLAT_TOP_Z_M = 0.10
 """Height of the flat phantom's top face in B (m): within the Panda's comfortable reach and
@@ -180,14 +190,30 @@ class Scenario:
 
 
 # -- reading ---------------------------------------------------------------------------------------
-_TOP = {"name", "description", "stop", "duration_s", "stop_delay_s", "surface", "region", "body_motion", "probe",
-        "overrides", "anatomy"}
+_TOP = {
+    "name",
+    "description",
+    "stop",
+    "duration_s",
+    "stop_delay_s",
+    "surface",
+    "region",
+    "body_motion",
+    "probe",
+    "overrides",
+    "anatomy",
+}
 _ANATOMY = {"labels_nrrd", "units", "origin_B_m", "rpy_deg", "tissues"}
-_SURFACE = {"mesh": {"mesh", "units", "origin_B_m", "rpy_deg", "grid_mm"}, "builtin": {"builtin"},
-            "plane_z_m": {"plane_z_m", "extent_B_m"}}
-_MOTION = {"sine": {"model", "amplitude_m", "period_s", "phase_rad"},
-           "lujan": {"model", "b_m", "n", "tau_s", "phase_rad", "z0_m"},
-           "csv": {"profile_csv", "periodic"}}
+_SURFACE = {
+    "mesh": {"mesh", "units", "origin_B_m", "rpy_deg", "grid_mm"},
+    "builtin": {"builtin"},
+    "plane_z_m": {"plane_z_m", "extent_B_m"},
+}
+_MOTION = {
+    "sine": {"model", "amplitude_m", "period_s", "phase_rad"},
+    "lujan": {"model", "b_m", "n", "tau_s", "phase_rad", "z0_m"},
+    "csv": {"profile_csv", "periodic"},
+}
 _PROBE = {"face_width_mm": "contact.face_width_m", "face_thickness_mm": "contact.face_thickness_m"}
 
 
@@ -206,12 +232,14 @@ def load_scenario(path: str | os.PathLike, source: str | None = None) -> Scenari
         text = p.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as exc:
         raise ScenarioError([f"scenario file {p}: cannot read it ({getattr(exc, 'strerror', None) or exc})"]) from None
-    return scenario_from_text(text, str(p), base_dir=p.resolve().parent,
-                              source=source if source is not None else str(p.resolve()))
+    return scenario_from_text(
+        text, str(p), base_dir=p.resolve().parent, source=source if source is not None else str(p.resolve())
+    )
 
 
-def scenario_from_text(text: str, name: str = "<scenario>", *, base_dir: str | os.PathLike = ".",
-                       source: str = "") -> Scenario:
+def scenario_from_text(
+    text: str, name: str = "<scenario>", *, base_dir: str | os.PathLike = ".", source: str = ""
+) -> Scenario:
     """Check a scenario file's text; ScenarioError with one line per mistake, each naming the line."""
     from robust_core.io.toml_lines import TomlLines
 
@@ -264,8 +292,10 @@ def scenario_from_text(text: str, name: str = "<scenario>", *, base_dir: str | o
         elif not (_num(v) and v > 0):
             err(("probe", k), f"must be a number > 0 (mm), got {v!r}")
         elif _PROBE[k] in overrides:
-            err(("probe", k), f"given twice: here and as overrides.\"{_PROBE[k]}\" (line "
-                              f"{loc.line('overrides', _PROBE[k])}); keep one")
+            err(
+                ("probe", k),
+                f'given twice: here and as overrides."{_PROBE[k]}" (line {loc.line("overrides", _PROBE[k])}); keep one',
+            )
         else:
             overrides[_PROBE[k]] = float(v) * 1e-3
     for k, v in motion_over.items():
@@ -273,8 +303,10 @@ def scenario_from_text(text: str, name: str = "<scenario>", *, base_dir: str | o
             err(("overrides", k), "also set by [body_motion]; keep one")
         overrides[k] = v
     if motion is not None and overrides.get("contact.motion_amplitude_m", 0.0) != 0.0:
-        err(("overrides", "contact.motion_amplitude_m"), "a profile body motion replaces the built-in sine; "
-                                                         "its amplitude must stay 0")
+        err(
+            ("overrides", "contact.motion_amplitude_m"),
+            "a profile body motion replaces the built-in sine; its amplitude must stay 0",
+        )
 
     stop = doc.get("stop", "duration" if press is not None else "path-done")
     if stop not in ("path-done", "duration"):
@@ -286,7 +318,7 @@ def scenario_from_text(text: str, name: str = "<scenario>", *, base_dir: str | o
             err(("duration_s",), f"must be a number > 0 (s), got {duration!r}")
             duration = 1.0
     elif stop == "duration":
-        err(("stop",) if "stop" in doc else (), "stop = \"duration\" (a press's default) needs duration_s")
+        err(("stop",) if "stop" in doc else (), 'stop = "duration" (a press\'s default) needs duration_s')
         duration = 1.0
     else:
         duration = 120.0
@@ -296,14 +328,30 @@ def scenario_from_text(text: str, name: str = "<scenario>", *, base_dir: str | o
         delay = 0.5
     if errors:
         raise ScenarioError(errors)
-    return Scenario(sc_name, description, surface, tuple(overrides.items()), float(duration), stop == "path-done",
-                    float(delay), corners, press, motion, anatomy, source, name)
+    return Scenario(
+        sc_name,
+        description,
+        surface,
+        tuple(overrides.items()),
+        float(duration),
+        stop == "path-done",
+        float(delay),
+        corners,
+        press,
+        motion,
+        anatomy,
+        source,
+        name,
+    )
 
 
 def _read_surface(s: dict, base: Path, err) -> SurfaceSpec:
     kinds = [k for k in _SURFACE if k in s]
     if len(kinds) != 1:
-        err(("surface",), "give exactly one of mesh, builtin, plane_z_m" + (f" (got {', '.join(kinds)})" if kinds else ""))
+        err(
+            ("surface",),
+            "give exactly one of mesh, builtin, plane_z_m" + (f" (got {', '.join(kinds)})" if kinds else ""),
+        )
         return SurfaceSpec("plane", plane_z_m=FLAT_TOP_Z_M)
     kind = kinds[0]
     for k in s:
@@ -337,8 +385,10 @@ def _read_surface(s: dict, base: Path, err) -> SurfaceSpec:
         path = str(p)
     units = s.get("units")
     if units not in ("mm", "m"):
-        err(("surface", "units") if "units" in s else ("surface",), f"units = \"mm\" or \"m\" is required with a mesh, "
-                                                                     f"got {units!r}")
+        err(
+            ("surface", "units") if "units" in s else ("surface",),
+            f'units = "mm" or "m" is required with a mesh, got {units!r}',
+        )
         units = "m"
     origin = s.get("origin_B_m", [0.0, 0.0, 0.0])
     if not _vec(origin, 3):
@@ -352,8 +402,14 @@ def _read_surface(s: dict, base: Path, err) -> SurfaceSpec:
     if not (_num(grid) and 0.1 <= grid <= 10):
         err(("surface", "grid_mm"), f"must be a number 0.1..10 (mm), got {grid!r}")
         grid = 1.0
-    return SurfaceSpec("mesh", mesh=path, units=units, origin_B_m=tuple(map(float, origin)),
-                       rpy_deg=tuple(map(float, rpy)), grid_m=float(grid) * 1e-3)
+    return SurfaceSpec(
+        "mesh",
+        mesh=path,
+        units=units,
+        origin_B_m=tuple(map(float, origin)),
+        rpy_deg=tuple(map(float, rpy)),
+        grid_m=float(grid) * 1e-3,
+    )
 
 
 def _read_region(r: dict, surface: SurfaceSpec, err):
@@ -366,8 +422,10 @@ def _read_region(r: dict, surface: SurfaceSpec, err):
         return None, None
     if not given:
         if surface.kind != "builtin":
-            err(("region",) if r else (), "a [region] with corners_B_m or press_B_m is required (only a builtin "
-                                          "surface has its own)")
+            err(
+                ("region",) if r else (),
+                "a [region] with corners_B_m or press_B_m is required (only a builtin surface has its own)",
+            )
         return None, None
     v = r[given[0]]
     if given[0] == "press_B_m":
@@ -394,7 +452,7 @@ def _read_anatomy(a: dict, surface: SurfaceSpec, base: Path, err) -> AnatomySpec
     f = a.get("labels_nrrd")
     path = ""
     if not (isinstance(f, str) and f):
-        err(("anatomy", "labels_nrrd") if "labels_nrrd" in a else ("anatomy",), "labels_nrrd = \"FILE.nrrd\" is required")
+        err(("anatomy", "labels_nrrd") if "labels_nrrd" in a else ("anatomy",), 'labels_nrrd = "FILE.nrrd" is required')
     else:
         q = (base / f).resolve()
         if not q.is_file():
@@ -402,7 +460,7 @@ def _read_anatomy(a: dict, surface: SurfaceSpec, base: Path, err) -> AnatomySpec
         path = str(q)
     units = a.get("units")
     if units is not None and units not in ("mm", "m"):
-        err(("anatomy", "units"), f"must be \"mm\" or \"m\", got {units!r}")
+        err(("anatomy", "units"), f'must be "mm" or "m", got {units!r}')
     mesh = surface.kind == "mesh"
     origin = a.get("origin_B_m", list(surface.origin_B_m) if mesh else [0.0, 0.0, 0.0])
     if not _vec(origin, 3):
@@ -415,8 +473,10 @@ def _read_anatomy(a: dict, surface: SurfaceSpec, base: Path, err) -> AnatomySpec
     tissues = []
     t = a.get("tissues", {})
     if not (isinstance(t, dict) and t):
-        err(("anatomy", "tissues") if "tissues" in a else ("anatomy",), "an [anatomy.tissues] table (label value -> "
-                                                                         "tissue) is required")
+        err(
+            ("anatomy", "tissues") if "tissues" in a else ("anatomy",),
+            "an [anatomy.tissues] table (label value -> tissue) is required",
+        )
     else:
         for k, name in t.items():
             if not (k.isdigit() and 0 <= int(k) <= 65535):
@@ -433,7 +493,7 @@ def _read_motion(m: dict, base: Path, err) -> tuple[BodyMotion | None, dict[str,
         return None, {}
     kind = "csv" if "profile_csv" in m else m.get("model")
     if kind not in _MOTION or (kind == "csv" and "model" in m):
-        err(("body_motion",), "give profile_csv = \"FILE\", or model = \"sine\" or \"lujan\"")
+        err(("body_motion",), 'give profile_csv = "FILE", or model = "sine" or "lujan"')
         return None, {}
     for k in m:
         if k not in _MOTION[kind]:
@@ -454,20 +514,22 @@ def _read_motion(m: dict, base: Path, err) -> tuple[BodyMotion | None, dict[str,
             return None, {}
     if kind == "sine":
         out = {}
-        for k, key, cond in (("amplitude_m", "contact.motion_amplitude_m", lambda v: v >= 0),
-                             ("period_s", "contact.motion_period_s", lambda v: v > 0),
-                             ("phase_rad", "contact.motion_phase_rad", lambda v: True)):
+        for k, key, cond in (
+            ("amplitude_m", "contact.motion_amplitude_m", lambda v: v >= 0),
+            ("period_s", "contact.motion_period_s", lambda v: v > 0),
+            ("phase_rad", "contact.motion_phase_rad", lambda v: True),
+        ):
             if k in m:
                 if not (_num(m[k]) and cond(m[k])):
                     err(("body_motion", k), f"must be a number{' > 0' if k == 'period_s' else ''}, got {m[k]!r}")
                 else:
                     out[key] = float(m[k])
             elif k != "phase_rad":
-                err(("body_motion",), f"model = \"sine\" needs {k}")
+                err(("body_motion",), f'model = "sine" needs {k}')
         return None, out
     missing = [k for k in ("b_m", "n", "tau_s") if k not in m]
     if missing:
-        err(("body_motion",), f"model = \"lujan\" needs {', '.join(missing)}")
+        err(("body_motion",), f'model = "lujan" needs {", ".join(missing)}')
         return None, {}
     try:
         return BodyMotion(lujan_table(m["b_m"], m["n"], m["tau_s"], m.get("phase_rad", 0.0), m.get("z0_m", 0.0))), {}
@@ -479,7 +541,7 @@ def _read_motion(m: dict, base: Path, err) -> tuple[BodyMotion | None, dict[str,
 def _read_overrides(o: dict, err) -> dict[str, Any]:
     out: dict[str, Any] = {}
     base = SimParams()
-    try:   # all at once (a parameter set's check costs ~1 ms); one by one only to name the bad ones
+    try:  # all at once (a parameter set's check costs ~1 ms); one by one only to name the bad ones
         base.with_values(dict(o))
         bad = False
     except UserError:
@@ -491,7 +553,7 @@ def _read_overrides(o: dict, err) -> dict[str, Any]:
             except UserError as exc:
                 err(("overrides", k), str(exc))
                 continue
-        out[k] = tuple(v) if isinstance(v, list) else v   # hashable: a Scenario keys the caches
+        out[k] = tuple(v) if isinstance(v, list) else v  # hashable: a Scenario keys the caches
     return out
 
 
@@ -504,7 +566,7 @@ def _toml_value(v) -> str:
     if isinstance(v, (int, float)):
         return repr(float(v)) if isinstance(v, float) else str(v)
     if isinstance(v, str):
-        return json.dumps(v)   # a TOML basic string: JSON's escapes are TOML's
+        return json.dumps(v)  # a TOML basic string: JSON's escapes are TOML's
     return "[" + ", ".join(_toml_value(x) for x in v) + "]"
 
 
@@ -514,16 +576,26 @@ def scenario_to_toml(sc: Scenario, profile_csv: str | None = None) -> str:
     name of the CSV (relative to where the text is saved) that holds it."""
     v = _toml_value
     s = sc.surface_spec
-    out = [f"name = {v(sc.name)}", f"description = {v(sc.description)}",
-           f"stop = {v('path-done' if sc.until_done else 'duration')}", f"duration_s = {v(sc.duration_s)}",
-           f"stop_delay_s = {v(sc.stop_delay_s)}", "[surface]"]
+    out = [
+        f"name = {v(sc.name)}",
+        f"description = {v(sc.description)}",
+        f"stop = {v('path-done' if sc.until_done else 'duration')}",
+        f"duration_s = {v(sc.duration_s)}",
+        f"stop_delay_s = {v(sc.stop_delay_s)}",
+        "[surface]",
+    ]
     if s.kind == "builtin":
         out.append(f"builtin = {v(s.builtin)}")
     elif s.kind == "plane":
         out += [f"plane_z_m = {v(s.plane_z_m)}", f"extent_B_m = {v(s.extent_B_m)}"]
     else:
-        out += [f"mesh = {v(s.mesh)}", f"units = {v(s.units)}", f"origin_B_m = {v(s.origin_B_m)}",
-                f"rpy_deg = {v(s.rpy_deg)}", f"grid_mm = {v(s.grid_m * 1e3)}"]
+        out += [
+            f"mesh = {v(s.mesh)}",
+            f"units = {v(s.units)}",
+            f"origin_B_m = {v(s.origin_B_m)}",
+            f"rpy_deg = {v(s.rpy_deg)}",
+            f"grid_mm = {v(s.grid_m * 1e3)}",
+        ]
     if sc.corners_xy_B_m is not None:
         out += ["[region]", f"corners_B_m = {v(sc.corners_xy_B_m)}"]
     elif sc.press_xy_B_m is not None:
@@ -537,7 +609,10 @@ def scenario_to_toml(sc: Scenario, profile_csv: str | None = None) -> str:
         out += [f"{v(k)} = {v(x)}" for k, x in sc.overrides]
     a = sc.anatomy_spec
     if a is not None:
-        out += ["[anatomy]", f"labels_nrrd = {v(a.labels_nrrd)}"] + ([f"units = {v(a.units)}"] if a.units else []) + \
-            [f"origin_B_m = {v(a.origin_B_m)}", f"rpy_deg = {v(a.rpy_deg)}", "[anatomy.tissues]"] + \
-            [f"{v(str(k))} = {v(n)}" for k, n in a.tissues]
+        out += (
+            ["[anatomy]", f"labels_nrrd = {v(a.labels_nrrd)}"]
+            + ([f"units = {v(a.units)}"] if a.units else [])
+            + [f"origin_B_m = {v(a.origin_B_m)}", f"rpy_deg = {v(a.rpy_deg)}", "[anatomy.tissues]"]
+            + [f"{v(str(k))} = {v(n)}" for k, n in a.tissues]
+        )
     return "\n".join(out) + "\n"

@@ -36,11 +36,32 @@ from .scenario_file import (
     scenario_to_toml,
 )
 
-__all__ = ["Scenario", "SurfaceSpec", "BodyMotion", "World", "SCENARIOS", "BUILTIN_DIR", "ScenarioError",
-           "resolve_scenario", "get_scenario", "load_scenario", "scenario_from_text", "scenario_world",
-           "scenario_cloud", "FLAT_TOP_Z_M", "FLAT_EXTENT_M", "flat_surface", "flat_pose",
-           "press_pose", "CAMERA_HEIGHT_M", "scenario_to_toml", "write_motion_variant", "scenario_digest",
-           "AnatomySpec", "scenario_phantom"]
+__all__ = [
+    "Scenario",
+    "SurfaceSpec",
+    "BodyMotion",
+    "World",
+    "SCENARIOS",
+    "BUILTIN_DIR",
+    "ScenarioError",
+    "resolve_scenario",
+    "get_scenario",
+    "load_scenario",
+    "scenario_from_text",
+    "scenario_world",
+    "scenario_cloud",
+    "FLAT_TOP_Z_M",
+    "FLAT_EXTENT_M",
+    "flat_surface",
+    "flat_pose",
+    "press_pose",
+    "CAMERA_HEIGHT_M",
+    "scenario_to_toml",
+    "write_motion_variant",
+    "scenario_digest",
+    "AnatomySpec",
+    "scenario_phantom",
+]
 
 BUILTIN_DIR = Path(__file__).with_name("scenario_files")
 """The built-in scenario files (package data)."""
@@ -67,8 +88,20 @@ def _load_builtins() -> dict[str, Scenario]:
     return out
 
 
-_BUILTIN_ORDER = {n: i for i, n in enumerate(("static-neck", "static-chest", "static-clavicle", "static-sternum",
-                                              "moving-chest", "moving-neck", "flat-press"))}
+_BUILTIN_ORDER = {
+    n: i
+    for i, n in enumerate(
+        (
+            "static-neck",
+            "static-chest",
+            "static-clavicle",
+            "static-sternum",
+            "moving-chest",
+            "moving-neck",
+            "flat-press",
+        )
+    )
+}
 SCENARIOS: dict[str, Scenario] = _load_builtins()
 """The built-in scenarios by name (cosim/scenario_files/NAME.toml)."""
 
@@ -108,12 +141,27 @@ def scenario_digest(sc: Scenario) -> str:
 
     h = hashlib.sha256()
     t = sc.motion.table if sc.motion is not None else None
-    h.update(json.dumps([sc.name, sc.description, repr(sc.surface_spec), sc.overrides, sc.duration_s, sc.until_done,
-                         sc.stop_delay_s, sc.corners_xy_B_m, sc.press_xy_B_m,
-                         None if t is None else [t.t_s, t.dz_m, t.periodic]], default=repr).encode())
+    h.update(
+        json.dumps(
+            [
+                sc.name,
+                sc.description,
+                repr(sc.surface_spec),
+                sc.overrides,
+                sc.duration_s,
+                sc.until_done,
+                sc.stop_delay_s,
+                sc.corners_xy_B_m,
+                sc.press_xy_B_m,
+                None if t is None else [t.t_s, t.dz_m, t.periodic],
+            ],
+            default=repr,
+        ).encode()
+    )
     h.update(repr(sc.anatomy_spec).encode())
-    files = ([sc.surface_spec.mesh] if sc.surface_spec.kind == "mesh" else []) + \
-        ([sc.anatomy_spec.labels_nrrd] if sc.anatomy_spec is not None else [])
+    files = ([sc.surface_spec.mesh] if sc.surface_spec.kind == "mesh" else []) + (
+        [sc.anatomy_spec.labels_nrrd] if sc.anatomy_spec is not None else []
+    )
     for name in files:
         with open(name, "rb") as f:
             for chunk in iter(lambda f=f: f.read(1 << 20), b""):
@@ -140,8 +188,9 @@ class World:
     """Largest difference between the contact's height field and the surface it stands for (m)."""
 
 
-def flat_surface(spacing_m: float = PLANE_SPACING_M, z_m: float = FLAT_TOP_Z_M,
-                 extent_B_m=FLAT_EXTENT_M) -> HeightField:
+def flat_surface(
+    spacing_m: float = PLANE_SPACING_M, z_m: float = FLAT_TOP_Z_M, extent_B_m=FLAT_EXTENT_M
+) -> HeightField:
     """A level plane at ``z_m`` over ``extent_B_m`` as a height field (m)."""
     (x0, x1), (y0, y1) = extent_B_m
     nx = int(round((x1 - x0) / spacing_m)) + 1
@@ -194,10 +243,13 @@ def _builtin_world(sc: Scenario):
         return ph, _default_contact(), np.array(SCAN_REGIONS[sc.surface_spec.builtin].limits_B_m), 0.0
     pts = sc.corners_xy_B_m or (sc.press_xy_B_m,)
     for x, y in pts:
-        if not (ph.x_range_m[0] <= x <= ph.x_range_m[1] and ph.y_range_m[0] <= y <= ph.y_range_m[1]) \
-                or float(ph.height(x, y)) <= BED_Z_M + 1e-4:
-            raise UserError(f"scenario {sc.name}: region point ({x * 1e3:.1f}, {y * 1e3:.1f}) mm is off the "
-                            "built-in phantom's body")
+        if (
+            not (ph.x_range_m[0] <= x <= ph.x_range_m[1] and ph.y_range_m[0] <= y <= ph.y_range_m[1])
+            or float(ph.height(x, y)) <= BED_Z_M + 1e-4
+        ):
+            raise UserError(
+                f"scenario {sc.name}: region point ({x * 1e3:.1f}, {y * 1e3:.1f}) mm is off the built-in phantom's body"
+            )
     return ph, _default_contact(), None, 0.0
 
 
@@ -207,8 +259,10 @@ def _plane_world(sc: Scenario):
     (x0, x1), (y0, y1) = s.extent_B_m
     for x, y in sc.corners_xy_B_m or (sc.press_xy_B_m,):
         if not (x0 <= x <= x1 and y0 <= y <= y1):
-            raise UserError(f"scenario {sc.name}: region point ({x * 1e3:.1f}, {y * 1e3:.1f}) mm is off the plane "
-                            f"(x {x0 * 1e3:g}..{x1 * 1e3:g} mm, y {y0 * 1e3:g}..{y1 * 1e3:g} mm)")
+            raise UserError(
+                f"scenario {sc.name}: region point ({x * 1e3:.1f}, {y * 1e3:.1f}) mm is off the plane "
+                f"(x {x0 * 1e3:g}..{x1 * 1e3:g} mm, y {y0 * 1e3:g}..{y1 * 1e3:g} mm)"
+            )
     return hf, hf, None, 0.0
 
 
@@ -219,8 +273,14 @@ def _mesh_world(sc: Scenario):
     mesh = load_mesh(s.mesh, s.units, s.origin_B_m, s.rpy_deg)
     xy = np.array(sc.corners_xy_B_m or (sc.press_xy_B_m,))
     half = _half_face_m(sc)
-    mh = mesh_height_field(mesh, xy.min(axis=0) - half, xy.max(axis=0) + half, GRID_MARGIN_M, s.grid_m,
-                           name=f"scenario {sc.name}: surface mesh {s.mesh}")
+    mh = mesh_height_field(
+        mesh,
+        xy.min(axis=0) - half,
+        xy.max(axis=0) + half,
+        GRID_MARGIN_M,
+        s.grid_m,
+        name=f"scenario {sc.name}: surface mesh {s.mesh}",
+    )
     return mh, mh.grid, None, mh.deviation_m
 
 
@@ -237,9 +297,11 @@ def _check_reach(sc: Scenario, points_B: np.ndarray) -> None:
         try:
             robot.ik(T)
         except IKError:
-            raise UserError(f"scenario {sc.name}: region point ({p[0] * 1e3:.1f}, {p[1] * 1e3:.1f}, "
-                            f"{p[2] * 1e3:.1f}) mm in B is out of the Panda's reach (no joint angles put the "
-                            "probe there pointing down)") from None
+            raise UserError(
+                f"scenario {sc.name}: region point ({p[0] * 1e3:.1f}, {p[1] * 1e3:.1f}, "
+                f"{p[2] * 1e3:.1f}) mm in B is out of the Panda's reach (no joint angles put the "
+                "probe there pointing down)"
+            ) from None
 
 
 def _capture_pose(limits_B: np.ndarray) -> np.ndarray:
@@ -303,8 +365,9 @@ def scenario_cloud(sc: Scenario, seed: int = 0) -> tuple[np.ndarray, np.ndarray]
     return cap.points_B, cap.viewpoint_B
 
 
-def write_motion_variant(base: str | os.PathLike | Scenario, table: MotionTable, path: str | os.PathLike,
-                         name: str | None = None) -> Path:
+def write_motion_variant(
+    base: str | os.PathLike | Scenario, table: MotionTable, path: str | os.PathLike, name: str | None = None
+) -> Path:
     """A scenario file at ``path`` (and its profile, ``path`` with the suffix ``.csv``): ``base``
     with ``table`` as its body motion, the built-in sine switched off. What a falsification over
     the body motion writes for each candidate and its counterexample: ``robust scan --scenario
@@ -315,12 +378,15 @@ def write_motion_variant(base: str | os.PathLike | Scenario, table: MotionTable,
     sc = resolve_scenario(base)
     p = Path(path)
     csv = write_profile_csv(p.with_suffix(".csv"), table)
-    over = tuple((k, x) for k, x in sc.overrides if k not in ("contact.motion_amplitude_m", "contact.motion_period_s",
-                                                              "contact.motion_phase_rad"))
+    over = tuple(
+        (k, x)
+        for k, x in sc.overrides
+        if k not in ("contact.motion_amplitude_m", "contact.motion_period_s", "contact.motion_phase_rad")
+    )
     from dataclasses import replace
 
     variant = replace(sc, name=name or sc.name, overrides=over, motion=BodyMotion(table))
     text = scenario_to_toml(variant, profile_csv=csv.name)
-    scenario_from_text(text, str(p), base_dir=p.resolve().parent)   # it reads back, or this is a bug here
+    scenario_from_text(text, str(p), base_dir=p.resolve().parent)  # it reads back, or this is a bug here
     atomic_write_text(p, text)
     return p

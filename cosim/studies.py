@@ -44,9 +44,17 @@ from .recorder import load_results
 from .run import run_scenario
 from .scenarios import get_scenario
 
-__all__ = ["flat_press_study", "step_study", "bond_energy", "calibrate", "predict_moving", "paper_experiments",
-           "load_study",
-           "STATIC_SCENARIOS", "MOVING_RUNS"]
+__all__ = [
+    "flat_press_study",
+    "step_study",
+    "bond_energy",
+    "calibrate",
+    "predict_moving",
+    "paper_experiments",
+    "load_study",
+    "STATIC_SCENARIOS",
+    "MOVING_RUNS",
+]
 
 
 def _write(out: Path, name: str, data: dict[str, Any]) -> Path:
@@ -68,17 +76,36 @@ def _contact_forces(run_dir: Path) -> np.ndarray:
 
 
 # -- flat press -------------------------------------------------------------------------------
-def flat_press_study(out: str | Path, registration_errors_m=(0.0, 0.005), duration_s: float | None = None,
-                     fmus=None) -> dict[str, Any]:
+def flat_press_study(
+    out: str | Path, registration_errors_m=(0.0, 0.005), duration_s: float | None = None, fmus=None
+) -> dict[str, Any]:
     """Flat press at the static settings for each registration error e; steady force vs closed form."""
     out = Path(out)
     rows = []
     for e in registration_errors_m:
-        m = run_scenario("flat-press", out / f"flat-press-e{1e3 * e:g}mm", {"contact.registration_error_m": e},
-                         duration=duration_s, fmus=fmus)
-        rows.append({k: m[k] for k in ("steady_force_N", "steady_force_std_N", "expected_force_N", "force_error_pct",
-                                       "Kz_N_per_m", "tissue_stiffness_N_per_m", "delta_z_m",
-                                       "registration_error_m", "real_time_factor")})
+        m = run_scenario(
+            "flat-press",
+            out / f"flat-press-e{1e3 * e:g}mm",
+            {"contact.registration_error_m": e},
+            duration=duration_s,
+            fmus=fmus,
+        )
+        rows.append(
+            {
+                k: m[k]
+                for k in (
+                    "steady_force_N",
+                    "steady_force_std_N",
+                    "expected_force_N",
+                    "force_error_pct",
+                    "Kz_N_per_m",
+                    "tissue_stiffness_N_per_m",
+                    "delta_z_m",
+                    "registration_error_m",
+                    "real_time_factor",
+                )
+            }
+        )
     res = {"runs": rows, "max_abs_error_pct": max(abs(r["force_error_pct"]) for r in rows), "tolerance_pct": 2.0}
     _write(out, "flat_press.json", res)
     return res
@@ -107,9 +134,13 @@ def bond_energy(signals: np.ndarray, names: list[str], h: float, algorithm: str)
     given = tw[1:] if algorithm == "gauss-seidel" else tw[:-1]
     W_tissue = float(np.sum(F[1:] * given) * h)
     P_abs = float(np.sum(np.abs(np.sum(F[1:] * given, axis=1))) * h)
-    return {"W_robot_J": float(W_robot), "W_tissue_J": W_tissue, "residual_J": float(W_robot - W_tissue),
-            "abs_power_integral_J": P_abs,
-            "residual_relative": float((W_robot - W_tissue) / P_abs) if P_abs > 0 else float("nan")}
+    return {
+        "W_robot_J": float(W_robot),
+        "W_tissue_J": W_tissue,
+        "residual_J": float(W_robot - W_tissue),
+        "abs_power_integral_J": P_abs,
+        "residual_relative": float((W_robot - W_tissue) / P_abs) if P_abs > 0 else float("nan"),
+    }
 
 
 STEP_STUDY_FIXED = {"impedance.control_period_s": 1e-3, "impedance.plant_step_s": 0.125e-3}
@@ -118,9 +149,14 @@ STEP_STUDY_FIXED = {"impedance.control_period_s": 1e-3, "impedance.plant_step_s"
 the coupling (how often forces and poses are exchanged) changes."""
 
 
-def step_study(out: str | Path, scenario: str = "moving-chest", duration_s: float = 4.0,
-               steps_ms=(0.125, 0.25, 0.5, 1.0, 2.0, 4.0), algorithm: str = "gauss-seidel",
-               fmus=None) -> dict[str, Any]:
+def step_study(
+    out: str | Path,
+    scenario: str = "moving-chest",
+    duration_s: float = 4.0,
+    steps_ms=(0.125, 0.25, 0.5, 1.0, 2.0, 4.0),
+    algorithm: str = "gauss-seidel",
+    fmus=None,
+) -> dict[str, Any]:
     """Runs ``scenario`` for ``duration_s`` at each h; compares with the smallest h.
 
     The force trajectory (robot-reported |F_zU|) is compared on a common 4 ms grid (a multiple
@@ -137,18 +173,34 @@ def step_study(out: str | Path, scenario: str = "moving-chest", duration_s: floa
         h = hm * 1e-3
         values = dict(STEP_STUDY_FIXED)
         d = out / f"{scenario}-h{hm:g}ms"
-        m = run_scenario(scenario, d, values, h=h, duration=duration_s, algorithm=algorithm,
-                         record_signals=True, record_interval_s=grid, fmus=fmus)
+        m = run_scenario(
+            scenario,
+            d,
+            values,
+            h=h,
+            duration=duration_s,
+            algorithm=algorithm,
+            record_signals=True,
+            record_interval_s=grid,
+            fmus=fmus,
+        )
         arrays, info = load_results(d)
         data = {k: v for k, v in arrays.items() if "." in k}
         meas, true = normal_forces(data)
         energy = bond_energy(arrays["signals"], [str(s) for s in arrays["signal_names"]], h, algorithm)
         touching = np.asarray(data["Contact.contact_fraction"]) > 0
-        runs[hm] = {"t": arrays["t"], "F": meas, "F_true": true, "touching": touching,
-                    "mean_force_N": float(np.mean(meas[touching])) if touching.any() else float("nan"),
-                    "energy": energy, "wall_time_s": m["wall_time_s"], "real_time_factor": m["real_time_factor"],
-                    "control_period_s": values["impedance.control_period_s"],
-                    "plant_step_s": values["impedance.plant_step_s"]}
+        runs[hm] = {
+            "t": arrays["t"],
+            "F": meas,
+            "F_true": true,
+            "touching": touching,
+            "mean_force_N": float(np.mean(meas[touching])) if touching.any() else float("nan"),
+            "energy": energy,
+            "wall_time_s": m["wall_time_s"],
+            "real_time_factor": m["real_time_factor"],
+            "control_period_s": values["impedance.control_period_s"],
+            "plant_step_s": values["impedance.plant_step_s"],
+        }
     ref_h = min(steps_ms)
     ref = runs[ref_h]
     table = []
@@ -157,17 +209,23 @@ def step_study(out: str | Path, scenario: str = "moving-chest", duration_s: floa
         n = min(len(r["t"]), len(ref["t"]))
         diff = r["F_true"][:n] - ref["F_true"][:n]
         rms_ref = float(np.sqrt(np.mean(ref["F_true"][:n] ** 2)))
-        table.append({
-            "h_ms": hm, "control_period_ms": 1e3 * r["control_period_s"], "plant_step_ms": 1e3 * r["plant_step_s"],
-            "mean_force_N": r["mean_force_N"],
-            "mean_force_error_pct": 100.0 * (r["mean_force_N"] - ref["mean_force_N"]) / ref["mean_force_N"],
-            "force_rms_error_N": float(np.sqrt(np.mean(diff ** 2))),
-            "force_rms_error_pct": 100.0 * float(np.sqrt(np.mean(diff ** 2))) / rms_ref,
-            "force_max_error_N": float(np.max(np.abs(diff))),
-            "W_robot_J": r["energy"]["W_robot_J"], "W_tissue_J": r["energy"]["W_tissue_J"],
-            "energy_residual_J": r["energy"]["residual_J"], "energy_residual_relative": r["energy"]["residual_relative"],
-            "real_time_factor": r["real_time_factor"],
-        })
+        table.append(
+            {
+                "h_ms": hm,
+                "control_period_ms": 1e3 * r["control_period_s"],
+                "plant_step_ms": 1e3 * r["plant_step_s"],
+                "mean_force_N": r["mean_force_N"],
+                "mean_force_error_pct": 100.0 * (r["mean_force_N"] - ref["mean_force_N"]) / ref["mean_force_N"],
+                "force_rms_error_N": float(np.sqrt(np.mean(diff**2))),
+                "force_rms_error_pct": 100.0 * float(np.sqrt(np.mean(diff**2))) / rms_ref,
+                "force_max_error_N": float(np.max(np.abs(diff))),
+                "W_robot_J": r["energy"]["W_robot_J"],
+                "W_tissue_J": r["energy"]["W_tissue_J"],
+                "energy_residual_J": r["energy"]["residual_J"],
+                "energy_residual_relative": r["energy"]["residual_relative"],
+                "real_time_factor": r["real_time_factor"],
+            }
+        )
     within = [row["h_ms"] for row in table if row["h_ms"] != ref_h and abs(row["mean_force_error_pct"]) <= 1.0]
     ok = [hm for hm in steps_ms if hm == ref_h or hm in within]
     # the largest h such that it and every smaller h stay within 1 %
@@ -177,12 +235,22 @@ def step_study(out: str | Path, scenario: str = "moving-chest", duration_s: floa
             largest = hm
         else:
             break
-    res = {"scenario": scenario, "duration_s": duration_s, "algorithm": algorithm, "reference_h_ms": ref_h,
-           "comparison_grid_s": grid, "force_signal": "true |F_zU| from the contact wrench; mean force: robot-reported",
-           "held_fixed": {**STEP_STUDY_FIXED, "note": "controller updated at multiples of control_period and "
-                          "held between (ZOH) for every h; plant integrated in substeps of plant_step for every h; "
-                          "only the communication step (the coupling) changes"},
-           "table": table, "largest_h_within_1pct_ms": largest}
+    res = {
+        "scenario": scenario,
+        "duration_s": duration_s,
+        "algorithm": algorithm,
+        "reference_h_ms": ref_h,
+        "comparison_grid_s": grid,
+        "force_signal": "true |F_zU| from the contact wrench; mean force: robot-reported",
+        "held_fixed": {
+            **STEP_STUDY_FIXED,
+            "note": "controller updated at multiples of control_period and "
+            "held between (ZOH) for every h; plant integrated in substeps of plant_step for every h; "
+            "only the communication step (the coupling) changes",
+        },
+        "table": table,
+        "largest_h_within_1pct_ms": largest,
+    }
     _write(out, "step_study.json", res)
     return res
 
@@ -195,16 +263,33 @@ def _static_round(out: Path, k_t: float, tag: str, fmus=None) -> dict[str, Any]:
         m = run_scenario(name, d, {"contact.tissue_stiffness_N_per_m": k_t}, fmus=fmus)
         f = _contact_forces(d)
         pooled.append(f)
-        per[name] = {k: m[k] for k in ("mean_force_N", "std_force_N", "min_force_N", "max_force_N",
-                                       "contact_fraction", "path_completed", "max_tracking_error_mm",
-                                       "sim_time_s", "real_time_factor")}
+        per[name] = {
+            k: m[k]
+            for k in (
+                "mean_force_N",
+                "std_force_N",
+                "min_force_N",
+                "max_force_N",
+                "contact_fraction",
+                "path_completed",
+                "max_tracking_error_mm",
+                "sim_time_s",
+                "real_time_factor",
+            )
+        }
     allf = np.concatenate(pooled)
-    return {"k_t_N_per_m": k_t, "surfaces": per, "overall_mean_force_N": float(allf.mean()),
-            "overall_std_force_N": float(allf.std()), "n_samples": int(allf.size)}
+    return {
+        "k_t_N_per_m": k_t,
+        "surfaces": per,
+        "overall_mean_force_N": float(allf.mean()),
+        "overall_std_force_N": float(allf.std()),
+        "n_samples": int(allf.size),
+    }
 
 
-def calibrate(out: str | Path, target_N: float | None = None, tol_N: float = 0.02, max_rounds: int = 4,
-              fmus=None) -> dict[str, Any]:
+def calibrate(
+    out: str | Path, target_N: float | None = None, tol_N: float = 0.02, max_rounds: int = 4, fmus=None
+) -> dict[str, Any]:
     """k_t so that the pooled mean |F_zU| of the four static scans is ``target_N`` (paper: 6.11 N).
 
     Start: the closed form F = Kz k (δz - e)/(Kz + k) with e = 0 solved for k. After each round
@@ -241,14 +326,22 @@ def calibrate(out: str | Path, target_N: float | None = None, tol_N: float = 0.0
             k = k2 + (target - m2) * (k2 - k1) / (m2 - m1) if m2 != m1 else k2
     best = min(rounds, key=lambda q: abs(q["overall_mean_force_N"] - target))
     res = {
-        "target_static_mean_force_N": target, "tissue_stiffness_N_per_m": best["k_t_N_per_m"],
+        "target_static_mean_force_N": target,
+        "tissue_stiffness_N_per_m": best["k_t_N_per_m"],
         "static_overall_mean_force_N": best["overall_mean_force_N"],
         "static_overall_std_force_N": best["overall_std_force_N"],
-        "static_surfaces": best["surfaces"], "rounds": rounds, "wall_time_s": time.perf_counter() - t0,
+        "static_surfaces": best["surfaces"],
+        "rounds": rounds,
+        "wall_time_s": time.perf_counter() - t0,
         "method": "closed form F = Kz k (δz - e)/(Kz + k) with e = 0, then e fitted to the first round, then secant",
-        "paper": {"static_mean_force_N": target, "static_std_force_N": PAPER["static_mean_force_N"].spread,
-                  "static_surface_range_N": [PAPER["static_surface_mean_force_range_N"].low,
-                                             PAPER["static_surface_mean_force_range_N"].high]},
+        "paper": {
+            "static_mean_force_N": target,
+            "static_std_force_N": PAPER["static_mean_force_N"].spread,
+            "static_surface_range_N": [
+                PAPER["static_surface_mean_force_range_N"].low,
+                PAPER["static_surface_mean_force_range_N"].high,
+            ],
+        },
     }
     prev = out / CALIBRATION_JSON
     if prev.is_file():  # keep a prediction made earlier only if it used this k_t
@@ -263,8 +356,9 @@ def calibrate(out: str | Path, target_N: float | None = None, tol_N: float = 0.0
     return res
 
 
-def _moving_runs(out: Path, fmus=None, values: dict[str, Any] | None = None,
-                 label: str | None = None) -> dict[str, Any]:
+def _moving_runs(
+    out: Path, fmus=None, values: dict[str, Any] | None = None, label: str | None = None
+) -> dict[str, Any]:
     """The six moving runs of MOVING_RUNS with the current defaults (+ ``values``), pooled."""
     pooled, runs = [], []
     k_t = SimParams().contact.tissue_stiffness_N_per_m
@@ -273,16 +367,40 @@ def _moving_runs(out: Path, fmus=None, values: dict[str, Any] | None = None,
         m = run_scenario(name, d, {"contact.motion_phase_rad": phase, **(values or {})}, fmus=fmus)
         f = _contact_forces(d)
         pooled.append(f)
-        runs.append({"scenario": name, "phase_rad": phase, **{k: m[k] for k in (
-            "mean_force_N", "std_force_N", "min_force_N", "max_force_N", "contact_fraction", "sim_time_s",
-            "real_time_factor", "max_tracking_error_mm")}})
+        runs.append(
+            {
+                "scenario": name,
+                "phase_rad": phase,
+                **{
+                    k: m[k]
+                    for k in (
+                        "mean_force_N",
+                        "std_force_N",
+                        "min_force_N",
+                        "max_force_N",
+                        "contact_fraction",
+                        "sim_time_s",
+                        "real_time_factor",
+                        "max_tracking_error_mm",
+                    )
+                },
+            }
+        )
     allf = np.concatenate(pooled)
-    moving = {"k_t_N_per_m": k_t, "mean_force_N": float(allf.mean()), "std_force_N": float(allf.std()),
-              "min_force_N": float(allf.min()), "max_force_N": float(allf.max()), "runs": runs,
-              "paper": {"mean_force_N": PAPER["moving_mean_force_N"].value,
-                        "std_force_N": PAPER["moving_mean_force_N"].spread,
-                        "min_force_N": PAPER["moving_min_force_N"].value,
-                        "max_force_N": PAPER["moving_max_force_N"].value}}
+    moving = {
+        "k_t_N_per_m": k_t,
+        "mean_force_N": float(allf.mean()),
+        "std_force_N": float(allf.std()),
+        "min_force_N": float(allf.min()),
+        "max_force_N": float(allf.max()),
+        "runs": runs,
+        "paper": {
+            "mean_force_N": PAPER["moving_mean_force_N"].value,
+            "std_force_N": PAPER["moving_mean_force_N"].spread,
+            "min_force_N": PAPER["moving_min_force_N"].value,
+            "max_force_N": PAPER["moving_max_force_N"].value,
+        },
+    }
     per = {}
     for r in runs:
         per.setdefault(r["scenario"], []).append(r["mean_force_N"])
@@ -291,8 +409,9 @@ def _moving_runs(out: Path, fmus=None, values: dict[str, Any] | None = None,
     return moving
 
 
-def predict_moving(out: str | Path, fmus=None, values: dict[str, Any] | None = None,
-                   label: str | None = None) -> dict[str, Any]:
+def predict_moving(
+    out: str | Path, fmus=None, values: dict[str, Any] | None = None, label: str | None = None
+) -> dict[str, Any]:
     """The six moving runs with the current defaults (after calibration nothing else changed);
     pooled in-contact |F_zU| statistics beside the paper's. Merged into calibration.json as
     ``moving``; with ``values`` (a what-if, e.g. {"impedance.damping": "critical"}) it goes to
@@ -322,11 +441,13 @@ def paper_experiments(out: str | Path, fmus=None) -> dict[str, Any]:
     out = Path(out)
     k_t = SimParams().contact.tissue_stiffness_N_per_m
     static = _static_round(out, k_t, "static", fmus=fmus)
-    res = {"tissue_stiffness_N_per_m": k_t,
-           "static_overall_mean_force_N": static["overall_mean_force_N"],
-           "static_overall_std_force_N": static["overall_std_force_N"],
-           "static_surfaces": static["surfaces"],
-           "moving": _moving_runs(out, fmus)}
+    res = {
+        "tissue_stiffness_N_per_m": k_t,
+        "static_overall_mean_force_N": static["overall_mean_force_N"],
+        "static_overall_std_force_N": static["overall_std_force_N"],
+        "static_surfaces": static["surfaces"],
+        "moving": _moving_runs(out, fmus),
+    }
     res["rows"] = paper_experiment_rows(res)
     res["fitted"] = [f.as_dict() for f in FITTED]
     _write(out, PAPER_EXPERIMENTS_JSON, res)

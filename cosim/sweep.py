@@ -38,8 +38,20 @@ from robust_core.errors import UserError, atomic_write_text
 from robust_core.io.run_folder import RunFolder
 from robust_core.params import SimParams
 
-__all__ = ["SweepAxis", "parse_axis", "grid_points", "run_sweep", "run_points", "read_table", "SweepResult",
-           "MAX_SWEEP_POINTS", "SCHEDULER_TIMEOUT_S", "NO_WORKERS_TIMEOUT_S", "warm_caches", "FORK"]
+__all__ = [
+    "SweepAxis",
+    "parse_axis",
+    "grid_points",
+    "run_sweep",
+    "run_points",
+    "read_table",
+    "SweepResult",
+    "MAX_SWEEP_POINTS",
+    "SCHEDULER_TIMEOUT_S",
+    "NO_WORKERS_TIMEOUT_S",
+    "warm_caches",
+    "FORK",
+]
 
 _TABLE_EVERY_POINT = 64
 """Up to this many points the table is rewritten after every point; beyond, every this many
@@ -100,8 +112,10 @@ def grid_points(axes: Iterable[SweepAxis]) -> list[dict[str, float]]:
         raise UserError(f"a parameter is swept twice: {keys}")
     n = math.prod(len(a.values) for a in axes)
     if n > MAX_SWEEP_POINTS:
-        raise UserError(f"the grid has {n} points, above the limit of {MAX_SWEEP_POINTS} points per sweep "
-                        f"({' x '.join(str(len(a.values)) for a in axes)})")
+        raise UserError(
+            f"the grid has {n} points, above the limit of {MAX_SWEEP_POINTS} points per sweep "
+            f"({' x '.join(str(len(a.values)) for a in axes)})"
+        )
     return [dict(zip(keys, combo)) for combo in itertools.product(*(a.values for a in axes))]
 
 
@@ -122,8 +136,9 @@ def _scenario_arg(sc) -> str:
     return sc.source
 
 
-def warm_caches(scenario: str, fixed: dict[str, Any], first: dict[str, Any] | None = None,
-                fmus: dict[str, Path] | None = None) -> None:
+def warm_caches(
+    scenario: str, fixed: dict[str, Any], first: dict[str, Any] | None = None, fmus: dict[str, Path] | None = None
+) -> None:
     """Prepare the scenario once here, before the workers fork: the camera capture, the planned
     path and the start posture are cached per process, so forked workers inherit them instead
     of each recomputing the same seconds of work. ``first``: the first point's values, prepared
@@ -145,10 +160,16 @@ def warm_caches(scenario: str, fixed: dict[str, Any], first: dict[str, Any] | No
         prepare_scenario(scenario, tmp, fixed, fmus=fmus)
 
 
-def _run_point(scenario: str, point: dict[str, float], fixed: dict[str, Any], point_dir: str,
-               imaging: Callable[[Path], dict[str, Any]] | None, duration_s: float | None,
-               post_point: Callable[[str, dict[str, Any]], None] | None = None,
-               fmus: dict[str, Path] | None = None) -> dict[str, Any]:
+def _run_point(
+    scenario: str,
+    point: dict[str, float],
+    fixed: dict[str, Any],
+    point_dir: str,
+    imaging: Callable[[Path], dict[str, Any]] | None,
+    duration_s: float | None,
+    post_point: Callable[[str, dict[str, Any]], None] | None = None,
+    fmus: dict[str, Path] | None = None,
+) -> dict[str, Any]:
     """Run one point in its folder with the FMUs ``fmus`` (name -> path, built by the caller:
     a worker never builds); never raises (errors come back as data)."""
     from cosim.run import run_scenario  # imported in the worker
@@ -157,8 +178,7 @@ def _run_point(scenario: str, point: dict[str, float], fixed: dict[str, Any], po
     out = Path(point_dir)
     out.mkdir(parents=True, exist_ok=True)
     try:
-        metrics = dict(run_scenario(scenario, out, {**fixed, **point}, duration=duration_s, progress=False,
-                                    fmus=fmus))
+        metrics = dict(run_scenario(scenario, out, {**fixed, **point}, duration=duration_s, progress=False, fmus=fmus))
         if imaging is not None:
             seg = imaging(out)
             metrics["iou_jugular"] = seg.get("iou_jugular")
@@ -240,21 +260,34 @@ def _check_same_settings(out: Path, settings: dict[str, Any]) -> None:
     try:
         prev = json.loads(path.read_text())
     except ValueError as exc:
-        raise UserError(f"{path}: not valid JSON ({exc}); cannot tell whether its points belong to this sweep") from None
+        raise UserError(
+            f"{path}: not valid JSON ({exc}); cannot tell whether its points belong to this sweep"
+        ) from None
     now = json.loads(json.dumps(settings, default=float))
     for key, value in now.items():
         if prev.get(key) != value:
-            raise UserError(f"{out} holds a sweep with {key} = {prev.get(key)!r}, this one has {value!r}: its "
-                            "finished points would be reused as this sweep's; choose another output folder")
+            raise UserError(
+                f"{out} holds a sweep with {key} = {prev.get(key)!r}, this one has {value!r}: its "
+                "finished points would be reused as this sweep's; choose another output folder"
+            )
 
 
-def run_sweep(scenario: str, axes: Iterable[SweepAxis], out_dir: str | os.PathLike, *,
-              workers: int = 2, scheduler: str | None = None, fixed: dict[str, Any] | None = None,
-              imaging: bool = False, duration_s: float | None = None, progress: bool = True,
-              on_point: Callable[[str, dict[str, Any]], None] | None = None,
-              imaging_stage: Callable[[Path], dict[str, Any]] | None = None,
-              scheduler_timeout_s: float = SCHEDULER_TIMEOUT_S,
-              no_workers_timeout_s: float = NO_WORKERS_TIMEOUT_S) -> SweepResult:
+def run_sweep(
+    scenario: str,
+    axes: Iterable[SweepAxis],
+    out_dir: str | os.PathLike,
+    *,
+    workers: int = 2,
+    scheduler: str | None = None,
+    fixed: dict[str, Any] | None = None,
+    imaging: bool = False,
+    duration_s: float | None = None,
+    progress: bool = True,
+    on_point: Callable[[str, dict[str, Any]], None] | None = None,
+    imaging_stage: Callable[[Path], dict[str, Any]] | None = None,
+    scheduler_timeout_s: float = SCHEDULER_TIMEOUT_S,
+    no_workers_timeout_s: float = NO_WORKERS_TIMEOUT_S,
+) -> SweepResult:
     """Run the grid of ``axes`` on ``scenario``; returns the table and counts.
 
     ``fixed`` holds overrides applied at every point; ``duration_s`` overrides the scenario's run
@@ -267,23 +300,46 @@ def run_sweep(scenario: str, axes: Iterable[SweepAxis], out_dir: str | os.PathLi
     reach the scheduler; ``no_workers_timeout_s``: how long to wait when it has no worker (then
     the unrun points stay pending and UserError says so).
     """
-    axes = list(axes)   # run_points checks scenario, workers and imaging before any work
-    return run_points(scenario, grid_points(axes), out_dir, workers=workers, scheduler=scheduler, fixed=fixed,
-                      imaging=imaging, duration_s=duration_s, progress=progress, on_point=on_point,
-                      imaging_stage=imaging_stage, scheduler_timeout_s=scheduler_timeout_s,
-                      no_workers_timeout_s=no_workers_timeout_s,
-                      manifest={"axes": [{"key": a.key, "values": list(a.values)} for a in axes]})
+    axes = list(axes)  # run_points checks scenario, workers and imaging before any work
+    return run_points(
+        scenario,
+        grid_points(axes),
+        out_dir,
+        workers=workers,
+        scheduler=scheduler,
+        fixed=fixed,
+        imaging=imaging,
+        duration_s=duration_s,
+        progress=progress,
+        on_point=on_point,
+        imaging_stage=imaging_stage,
+        scheduler_timeout_s=scheduler_timeout_s,
+        no_workers_timeout_s=no_workers_timeout_s,
+        manifest={"axes": [{"key": a.key, "values": list(a.values)} for a in axes]},
+    )
 
 
-def run_points(scenario: str, points: list[dict[str, Any]], out_dir: str | os.PathLike, *,
-               workers: int = 2, scheduler: str | None = None, fixed: dict[str, Any] | None = None,
-               imaging: bool = False, duration_s: float | None = None, progress: bool = True,
-               on_point: Callable[[str, dict[str, Any]], None] | None = None,
-               imaging_stage: Callable[[Path], dict[str, Any]] | None = None,
-               scheduler_timeout_s: float = SCHEDULER_TIMEOUT_S, no_workers_timeout_s: float = NO_WORKERS_TIMEOUT_S,
-               post_point: Callable[[str, dict[str, Any]], None] | None = None, done_file: str | None = None,
-               manifest: dict[str, Any] | None = None, pool: ProcessPoolExecutor | None = None,
-               fmus: dict[str, str | os.PathLike] | None = None) -> SweepResult:
+def run_points(
+    scenario: str,
+    points: list[dict[str, Any]],
+    out_dir: str | os.PathLike,
+    *,
+    workers: int = 2,
+    scheduler: str | None = None,
+    fixed: dict[str, Any] | None = None,
+    imaging: bool = False,
+    duration_s: float | None = None,
+    progress: bool = True,
+    on_point: Callable[[str, dict[str, Any]], None] | None = None,
+    imaging_stage: Callable[[Path], dict[str, Any]] | None = None,
+    scheduler_timeout_s: float = SCHEDULER_TIMEOUT_S,
+    no_workers_timeout_s: float = NO_WORKERS_TIMEOUT_S,
+    post_point: Callable[[str, dict[str, Any]], None] | None = None,
+    done_file: str | None = None,
+    manifest: dict[str, Any] | None = None,
+    pool: ProcessPoolExecutor | None = None,
+    fmus: dict[str, str | os.PathLike] | None = None,
+) -> SweepResult:
     """Run an explicit list of parameter points (dotted key -> value each) on ``scenario``: the
     engine of :func:`run_sweep`, for point sets that are not a grid (Monte Carlo samples, an
     optimiser's candidates). Same folders, table, resume, failure recording and Dask support.
@@ -320,15 +376,32 @@ def run_points(scenario: str, points: list[dict[str, Any]], out_dir: str | os.Pa
     from robust_core.io.outdir import check_out_dir
 
     out = check_out_dir(out_dir)  # absolute: the workers have other working folders
-    _check_same_settings(out, {"scenario": scenario, **same, "fixed": fixed, "imaging": imaging,
-                               "duration_s": duration_s})
+    _check_same_settings(
+        out, {"scenario": scenario, **same, "fixed": fixed, "imaging": imaging, "duration_s": duration_s}
+    )
     (out / "points").mkdir(parents=True, exist_ok=True)
     ids = [_point_id(i, p) for i, p in enumerate(points)]
-    atomic_write_text(out / "sweep.json", json.dumps({
-        "scenario": scenario, **same, **(manifest or {}),
-        "fixed": fixed, "imaging": imaging, "duration_s": duration_s, "points": dict(zip(ids, points))}, indent=2, default=float))
-    todo = [(pid, p) for pid, p in zip(ids, points)
-            if not (out / "points" / pid / done_file if done_file else RunFolder(out / "points" / pid).metrics).exists()]
+    atomic_write_text(
+        out / "sweep.json",
+        json.dumps(
+            {
+                "scenario": scenario,
+                **same,
+                **(manifest or {}),
+                "fixed": fixed,
+                "imaging": imaging,
+                "duration_s": duration_s,
+                "points": dict(zip(ids, points)),
+            },
+            indent=2,
+            default=float,
+        ),
+    )
+    todo = [
+        (pid, p)
+        for pid, p in zip(ids, points)
+        if not (out / "points" / pid / done_file if done_file else RunFolder(out / "points" / pid).metrics).exists()
+    ]
     n_skipped = len(points) - len(todo)
 
     if fmus is None:
@@ -364,8 +437,16 @@ def run_points(scenario: str, points: list[dict[str, Any]], out_dir: str | os.Pa
 
     try:
         if todo and scheduler:
-            _run_on_dask(scheduler, todo, out, finished, lost, (scenario, fixed, post, duration_s, post_point, fmus),
-                         scheduler_timeout_s, no_workers_timeout_s)
+            _run_on_dask(
+                scheduler,
+                todo,
+                out,
+                finished,
+                lost,
+                (scenario, fixed, post, duration_s, post_point, fmus),
+                scheduler_timeout_s,
+                no_workers_timeout_s,
+            )
         elif todo:
             if pool is None:
                 warm_caches(scenario, fixed, todo[0][1], fmus=fmus)
@@ -378,16 +459,20 @@ def run_points(scenario: str, points: list[dict[str, Any]], out_dir: str | os.Pa
     return SweepResult(table, rows, time.perf_counter() - t0, len(todo), n_skipped, n_failed)
 
 
-def _run_local(workers: int, todo: list, out: Path, finished, lost, task: tuple,
-               kept: ProcessPoolExecutor | None = None) -> None:
+def _run_local(
+    workers: int, todo: list, out: Path, finished, lost, task: tuple, kept: ProcessPoolExecutor | None = None
+) -> None:
     from concurrent.futures.process import BrokenProcessPool
 
     scenario, fixed, post, duration_s, post_point, fmus = task
     pool = kept or ProcessPoolExecutor(max_workers=min(workers, len(todo)), mp_context=FORK)
     try:
-        pending = {pool.submit(_run_point, scenario, p, fixed, str(out / "points" / pid), post, duration_s,
-                               post_point, fmus): pid
-                   for pid, p in todo}
+        pending = {
+            pool.submit(
+                _run_point, scenario, p, fixed, str(out / "points" / pid), post, duration_s, post_point, fmus
+            ): pid
+            for pid, p in todo
+        }
         while pending:
             ready, _ = wait(pending, return_when=FIRST_COMPLETED)
             for fut in ready:
@@ -410,8 +495,16 @@ def _run_local(workers: int, todo: list, out: Path, finished, lost, task: tuple,
         pool.shutdown(wait=True)
 
 
-def _run_on_dask(address: str, todo: list, out: Path, finished, lost, task: tuple, connect_timeout_s: float,
-                 no_workers_timeout_s: float) -> None:
+def _run_on_dask(
+    address: str,
+    todo: list,
+    out: Path,
+    finished,
+    lost,
+    task: tuple,
+    connect_timeout_s: float,
+    no_workers_timeout_s: float,
+) -> None:
     import distributed
     from distributed import Client, KilledWorker
 
@@ -424,10 +517,26 @@ def _run_on_dask(address: str, todo: list, out: Path, finished, lost, task: tupl
         try:
             client.wait_for_workers(1, timeout=no_workers_timeout_s)
         except TimeoutError:
-            raise UserError(f"Dask scheduler {address} has no workers (waited {no_workers_timeout_s:g} s); "
-                            f"{len(todo)} points left pending: start workers and rerun") from None
-        futures = {client.submit(_run_point, scenario, p, fixed, str(out / "points" / pid), post, duration_s,
-                                 post_point, fmus, key=f"robust-{pid}", pure=False): pid for pid, p in todo}
+            raise UserError(
+                f"Dask scheduler {address} has no workers (waited {no_workers_timeout_s:g} s); "
+                f"{len(todo)} points left pending: start workers and rerun"
+            ) from None
+        futures = {
+            client.submit(
+                _run_point,
+                scenario,
+                p,
+                fixed,
+                str(out / "points" / pid),
+                post,
+                duration_s,
+                post_point,
+                fmus,
+                key=f"robust-{pid}",
+                pure=False,
+            ): pid
+            for pid, p in todo
+        }
         pending = set(futures)
         no_workers_since = None
         try:
@@ -441,9 +550,11 @@ def _run_on_dask(address: str, todo: list, out: Path, finished, lost, task: tupl
                     elif no_workers_since is None:
                         no_workers_since = time.perf_counter()
                     elif time.perf_counter() - no_workers_since > no_workers_timeout_s:
-                        raise UserError(f"Dask scheduler {address} lost every worker (none for "
-                                        f"{no_workers_timeout_s:g} s); {len(pending)} points left pending: "
-                                        "start workers and rerun") from None
+                        raise UserError(
+                            f"Dask scheduler {address} lost every worker (none for "
+                            f"{no_workers_timeout_s:g} s); {len(pending)} points left pending: "
+                            "start workers and rerun"
+                        ) from None
                     continue
                 for fut in ready:
                     pid = futures[fut]

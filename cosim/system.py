@@ -54,9 +54,19 @@ from robust_core.io.atomic import default_file_mode
 from robust_core.params import SimParams
 
 __all__ = [
-    "COMPONENTS", "CONNECTIONS", "LOOP_ORDER", "INIT_ORDER", "SystemError_",
-    "component_parameters", "write_ssp", "read_system", "ComponentSpec", "SystemSpec", "sha256",
-    "vec", "check_dependencies",
+    "COMPONENTS",
+    "CONNECTIONS",
+    "LOOP_ORDER",
+    "INIT_ORDER",
+    "SystemError_",
+    "component_parameters",
+    "write_ssp",
+    "read_system",
+    "ComponentSpec",
+    "SystemSpec",
+    "sha256",
+    "vec",
+    "check_dependencies",
 ]
 
 COMPONENTS: dict[str, str] = {"Motion": "MotionGenerator", "Panda": "PandaImpedance", "Contact": "PhantomContact"}
@@ -96,8 +106,9 @@ CONNECTIONS: list[tuple[str, str, str, str]] = (
 """(start component, start connector, end component, end connector), scalar by scalar."""
 
 
-def component_parameters(params: SimParams, q0: np.ndarray, path_file: str = "path.csv",
-                         surface_file: str = "surface.bin") -> dict[str, dict[str, Any]]:
+def component_parameters(
+    params: SimParams, q0: np.ndarray, path_file: str = "path.csv", surface_file: str = "surface.bin"
+) -> dict[str, dict[str, Any]]:
     """FMU parameter values of each component from the one parameter set (SI units).
 
     The mapping of SimParams keys to FMU parameters is the variables' declaration
@@ -172,7 +183,7 @@ def _units(units: set[str], tag: str, indent: str) -> list[str]:
         if u not in BASE_UNITS:
             raise SystemError_(f"unit {u!r} has no SI definition in models/variables.py BASE_UNITS")
         base = " ".join(f'{k}="{e}"' for k, e in BASE_UNITS[u].items())
-        out.append(f'{indent}  <ssc:Unit name={quoteattr(u)}><ssc:BaseUnit {base}/></ssc:Unit>')
+        out.append(f"{indent}  <ssc:Unit name={quoteattr(u)}><ssc:BaseUnit {base}/></ssc:Unit>")
     out.append(f"{indent}</{tag}>")
     return out
 
@@ -190,8 +201,9 @@ def _variable(variables: dict[str, Any], component: str, name: str, what: str) -
     """The FMU variable ``name`` of ``component``; a clear error when its FMU has none."""
     var = variables.get(name)
     if var is None:
-        raise SystemError_(f"component {component}: its FMU has no {what} {name!r} "
-                           f"(the FMU variable contract of CONTEXT.md)")
+        raise SystemError_(
+            f"component {component}: its FMU has no {what} {name!r} (the FMU variable contract of CONTEXT.md)"
+        )
     return var
 
 
@@ -205,33 +217,47 @@ def _unit_attribute(var: Any, units: set[str]) -> str:
 
 
 def _ssv(name: str, values: dict[str, Any], variables: dict[str, Any], component: str) -> str:
-    lines = ['<?xml version="1.0" encoding="UTF-8"?>',
-             f'<ssv:ParameterSet xmlns:ssv="{SSV_NS}" xmlns:ssc="{SSC_NS}" version="1.0" name={quoteattr(name)}>',
-             "  <ssv:Parameters>"]
+    lines = [
+        '<?xml version="1.0" encoding="UTF-8"?>',
+        f'<ssv:ParameterSet xmlns:ssv="{SSV_NS}" xmlns:ssc="{SSC_NS}" version="1.0" name={quoteattr(name)}>',
+        "  <ssv:Parameters>",
+    ]
     units: set[str] = set()
     for pname, value in values.items():
         var = _variable(variables, component, pname, "parameter")
         unit = _unit_attribute(var, units)
         kind = _type(var)
-        lines.append(f"    <ssv:Parameter name={quoteattr(pname)}><ssv:{kind} "
-                     f"value={quoteattr(_xml_value(kind, value))}{unit}/></ssv:Parameter>")
+        lines.append(
+            f"    <ssv:Parameter name={quoteattr(pname)}><ssv:{kind} "
+            f"value={quoteattr(_xml_value(kind, value))}{unit}/></ssv:Parameter>"
+        )
     lines += ["  </ssv:Parameters>"] + _units(units, "ssv:Units", "  ") + ["</ssv:ParameterSet>", ""]
     return "\n".join(lines)
 
 
-def _ssd(name: str, variables: dict[str, dict[str, Any]], step_size: float, start_time: float,
-         stop_time: float, algorithm: str, parameters: dict[str, dict[str, Any]],
-         stop_rule: tuple[str, float] | None) -> str:
+def _ssd(
+    name: str,
+    variables: dict[str, dict[str, Any]],
+    step_size: float,
+    start_time: float,
+    stop_time: float,
+    algorithm: str,
+    parameters: dict[str, dict[str, Any]],
+    stop_rule: tuple[str, float] | None,
+) -> str:
     used: dict[str, dict[str, str]] = {c: {} for c in COMPONENTS}
     for a, sa, b, sb in CONNECTIONS:
         used[a][sa] = "output"
         used[b][sb] = "input"
-    out = ['<?xml version="1.0" encoding="UTF-8"?>',
-           f'<ssd:SystemStructureDescription xmlns:ssd="{SSD_NS}" xmlns:ssc="{SSC_NS}" '
-           f'xmlns:ssv="{SSV_NS}" xmlns:osp="{OSP_NS}" version="1.0" name={quoteattr(name)} '
-           'generationTool="robust-sim cosim">',
-           '  <ssd:System name="RobUSt" description="probe on a Panda under Cartesian impedance '
-           'control against a viscoelastic phantom (Fig. 4)">', "    <ssd:Elements>"]
+    out = [
+        '<?xml version="1.0" encoding="UTF-8"?>',
+        f'<ssd:SystemStructureDescription xmlns:ssd="{SSD_NS}" xmlns:ssc="{SSC_NS}" '
+        f'xmlns:ssv="{SSV_NS}" xmlns:osp="{OSP_NS}" version="1.0" name={quoteattr(name)} '
+        'generationTool="robust-sim cosim">',
+        '  <ssd:System name="RobUSt" description="probe on a Panda under Cartesian impedance '
+        'control against a viscoelastic phantom (Fig. 4)">',
+        "    <ssd:Elements>",
+    ]
     units: set[str] = set()
     for comp, model in COMPONENTS.items():
         kinds = dict(used[comp])
@@ -241,8 +267,10 @@ def _ssd(name: str, variables: dict[str, dict[str, Any]], step_size: float, star
     out.append("    </ssd:Elements>")
     out.append("    <ssd:Connections>")
     for a, sa, b, sb in CONNECTIONS:
-        out.append(f"      <ssd:Connection startElement=\"{a}\" startConnector={quoteattr(sa)} "
-                   f"endElement=\"{b}\" endConnector={quoteattr(sb)}/>")
+        out.append(
+            f'      <ssd:Connection startElement="{a}" startConnector={quoteattr(sa)} '
+            f'endElement="{b}" endConnector={quoteattr(sb)}/>'
+        )
     out.append("    </ssd:Connections>")
     out.append("  </ssd:System>")
     out += _units(units, "ssd:Units", "  ")
@@ -251,43 +279,62 @@ def _ssd(name: str, variables: dict[str, dict[str, Any]], step_size: float, star
     return "\n".join(out) + "\n"
 
 
-def _ssd_component(comp: str, model: str, kinds: dict[str, str], variables: dict[str, Any],
-                   units: set[str]) -> list[str]:
+def _ssd_component(
+    comp: str, model: str, kinds: dict[str, str], variables: dict[str, Any], units: set[str]
+) -> list[str]:
     """The ssd:Component lines of ``comp``: its connectors (``kinds``: name -> input, output or
     parameter, checked against the FMU's causality) and its parameter binding; adds the units used."""
-    out = [f'      <ssd:Component name="{comp}" type="application/x-fmu-sharedlibrary" '
-           f'source="resources/{model}.fmu">', "        <ssd:Connectors>"]
+    out = [
+        f'      <ssd:Component name="{comp}" type="application/x-fmu-sharedlibrary" source="resources/{model}.fmu">',
+        "        <ssd:Connectors>",
+    ]
     for cname, kind in kinds.items():
         var = _variable(variables, comp, cname, "variable")
         if kind != "parameter" and var.causality != kind:
-            raise SystemError_(f"component {comp}: {cname!r} must be an {kind}, the FMU declares "
-                               f"causality {var.causality!r}")
+            raise SystemError_(
+                f"component {comp}: {cname!r} must be an {kind}, the FMU declares causality {var.causality!r}"
+            )
         unit = _unit_attribute(var, units)
-        out.append(f"          <ssd:Connector name={quoteattr(cname)} kind=\"{kind}\">"
-                   f"<ssc:{_type(var)}{unit}/></ssd:Connector>")
-    return out + ["        </ssd:Connectors>", "        <ssd:ParameterBindings>",
-                  f'          <ssd:ParameterBinding type="application/x-ssp-parameter-set" '
-                  f'source="resources/{comp}.ssv"/>', "        </ssd:ParameterBindings>", "      </ssd:Component>"]
+        out.append(
+            f'          <ssd:Connector name={quoteattr(cname)} kind="{kind}"><ssc:{_type(var)}{unit}/></ssd:Connector>'
+        )
+    return out + [
+        "        </ssd:Connectors>",
+        "        <ssd:ParameterBindings>",
+        f'          <ssd:ParameterBinding type="application/x-ssp-parameter-set" source="resources/{comp}.ssv"/>',
+        "        </ssd:ParameterBindings>",
+        "      </ssd:Component>",
+    ]
 
 
-def _ssd_experiment(step_size: float, start_time: float, stop_time: float, algorithm: str,
-                    stop_rule: tuple[str, float] | None) -> list[str]:
+def _ssd_experiment(
+    step_size: float, start_time: float, stop_time: float, algorithm: str, stop_rule: tuple[str, float] | None
+) -> list[str]:
     """The DefaultExperiment (with the OSP step) and the master's own annotation."""
     # the step for the Open Simulation Platform's importer (libcosim reads it here, nowhere else;
     # its parser takes any attribute of osp:Algorithm for an algorithm: xmlns:osp is on the root)
-    out = [f'  <ssd:DefaultExperiment startTime="{float(start_time)!r}" stopTime="{float(stop_time)!r}">',
-           '    <ssd:Annotations>',
-           f'      <ssc:Annotation type="com.opensimulationplatform"><osp:Algorithm>'
-           f'<osp:FixedStepAlgorithm baseStepSize="{float(step_size)!r}"/></osp:Algorithm></ssc:Annotation>',
-           '    </ssd:Annotations>', '  </ssd:DefaultExperiment>',
-           "  <ssd:Annotations>", '    <ssc:Annotation type="org.robust-sim.master">']
-    master = (f'      <rm:FixedStepMaster xmlns:rm="{MASTER_NS}" stepSize="{step_size!r}" '
-              f'algorithm="{algorithm}" loopOrder="{" ".join(LOOP_ORDER)}" initOrder="{" ".join(INIT_ORDER)}"')
+    out = [
+        f'  <ssd:DefaultExperiment startTime="{float(start_time)!r}" stopTime="{float(stop_time)!r}">',
+        "    <ssd:Annotations>",
+        f'      <ssc:Annotation type="com.opensimulationplatform"><osp:Algorithm>'
+        f'<osp:FixedStepAlgorithm baseStepSize="{float(step_size)!r}"/></osp:Algorithm></ssc:Annotation>',
+        "    </ssd:Annotations>",
+        "  </ssd:DefaultExperiment>",
+        "  <ssd:Annotations>",
+        '    <ssc:Annotation type="org.robust-sim.master">',
+    ]
+    master = (
+        f'      <rm:FixedStepMaster xmlns:rm="{MASTER_NS}" stepSize="{step_size!r}" '
+        f'algorithm="{algorithm}" loopOrder="{" ".join(LOOP_ORDER)}" initOrder="{" ".join(INIT_ORDER)}"'
+    )
     if stop_rule is None:
         out.append(master + "/>")
     else:
-        out += [master + ">", f'        <rm:StopRule when={quoteattr(stop_rule[0])} delay="{float(stop_rule[1])!r}"/>',
-                "      </rm:FixedStepMaster>"]
+        out += [
+            master + ">",
+            f'        <rm:StopRule when={quoteattr(stop_rule[0])} delay="{float(stop_rule[1])!r}"/>',
+            "      </rm:FixedStepMaster>",
+        ]
     return out + ["    </ssc:Annotation>", "  </ssd:Annotations>"]
 
 
@@ -338,10 +385,19 @@ simulation after the rule's delay (FMI 3.0 terminateSimulation, FMI 2.0 fmi2Disc
 fmi2Terminated), set from the StopRule by :func:`write_ssp`."""
 
 
-def write_ssp(path: str | os.PathLike, fmus: dict[str, Path], parameters: dict[str, dict[str, Any]],
-              files: dict[str, dict[str, Path]], *, step_size: float = 1e-3, start_time: float = 0.0,
-              stop_time: float = 10.0, algorithm: str = "gauss-seidel", name: str = "robust",
-              stop_rule: tuple[str, float] | None = None) -> Path:
+def write_ssp(
+    path: str | os.PathLike,
+    fmus: dict[str, Path],
+    parameters: dict[str, dict[str, Any]],
+    files: dict[str, dict[str, Path]],
+    *,
+    step_size: float = 1e-3,
+    start_time: float = 0.0,
+    stop_time: float = 10.0,
+    algorithm: str = "gauss-seidel",
+    name: str = "robust",
+    stop_rule: tuple[str, float] | None = None,
+) -> Path:
     """Write the system archive.
 
     fmus: model identifier -> .fmu path (FMI 2.0 or 3.0); parameters: component -> {FMU variable:
@@ -382,12 +438,14 @@ def write_ssp(path: str | os.PathLike, fmus: dict[str, Path], parameters: dict[s
             for comp, model in COMPONENTS.items():
                 # FMUs are zips already: store, don't recompress.
                 if files.get(comp):
-                    zf.writestr(f"resources/{model}.fmu", _fmu_with_resources(Path(fmus[model]), files[comp]),
-                                compress_type=zipfile.ZIP_STORED)
+                    zf.writestr(
+                        f"resources/{model}.fmu",
+                        _fmu_with_resources(Path(fmus[model]), files[comp]),
+                        compress_type=zipfile.ZIP_STORED,
+                    )
                 else:
                     zf.write(fmus[model], f"resources/{model}.fmu", compress_type=zipfile.ZIP_STORED)
-                zf.writestr(f"resources/{comp}.ssv",
-                            _ssv(PARAMETER_SET_NAME, parameters[comp], variables[comp], comp))
+                zf.writestr(f"resources/{comp}.ssv", _ssv(PARAMETER_SET_NAME, parameters[comp], variables[comp], comp))
         os.chmod(tmp, default_file_mode())  # mkstemp makes 0600
         os.replace(tmp, path)
     except BaseException:
@@ -502,16 +560,20 @@ def _spec(path: Path, ssd, master, dest: Path, start: float, stop: float) -> Sys
     for attr in ("loopOrder", "initOrder"):
         order = tuple(master.get(attr, " ".join(components)).split())
         if sorted(order) != sorted(components):
-            raise SystemError_(f"system description {path}: master {attr} {' '.join(order)!r} must name each "
-                               f"component once ({', '.join(components)})")
+            raise SystemError_(
+                f"system description {path}: master {attr} {' '.join(order)!r} must name each "
+                f"component once ({', '.join(components)})"
+            )
         orders[attr] = order
     stop_when, delay = None, 0.0
     rule = master.find(f"{{{MASTER_NS}}}StopRule")
     if rule is not None:
         comp, _, var = rule.get("when", "").partition(".")
         if comp not in components or not var:
-            raise SystemError_(f"system description {path}: StopRule when={rule.get('when')!r} must be "
-                               f"Component.variable of a component ({', '.join(components)})")
+            raise SystemError_(
+                f"system description {path}: StopRule when={rule.get('when')!r} must be "
+                f"Component.variable of a component ({', '.join(components)})"
+            )
         try:
             delay = float(rule.get("delay", "0"))
         except ValueError:
@@ -520,11 +582,17 @@ def _spec(path: Path, ssd, master, dest: Path, start: float, stop: float) -> Sys
             raise SystemError_(f"system description {path}: StopRule delay={rule.get('delay')!r} must be >= 0 s")
         stop_when = (comp, var)
     return SystemSpec(
-        stop_when=stop_when, stop_delay_s=delay,
-        name=ssd.name, components=components, connections=connections,
-        step_size=float(master.get("stepSize")), start_time=start, stop_time=stop,
+        stop_when=stop_when,
+        stop_delay_s=delay,
+        name=ssd.name,
+        components=components,
+        connections=connections,
+        step_size=float(master.get("stepSize")),
+        start_time=start,
+        stop_time=stop,
         algorithm=master.get("algorithm", "gauss-seidel"),
-        loop_order=orders["loopOrder"], init_order=orders["initOrder"],
+        loop_order=orders["loopOrder"],
+        init_order=orders["initOrder"],
         root=dest,
     )
 
@@ -554,7 +622,7 @@ def check_dependencies(spec: SystemSpec) -> list[tuple[str, str]]:
         if state.get(node) == 2:
             return
         if state.get(node) == 1:
-            loop = trail[trail.index(node):] + [node]
+            loop = trail[trail.index(node) :] + [node]
             raise SystemError_("algebraic loop: " + " <- ".join(f"{c}.{n}" for c, n in loop))
         state[node] = 1
         for d in sorted(deps.get(node, ())):
@@ -573,6 +641,8 @@ def check_dependencies(spec: SystemSpec) -> list[tuple[str, str]]:
             for c_in, name in deps.get((comp, out), ()):
                 src = source.get((c_in, name))
                 if src is not None and rank[src[0]] >= rank[comp]:
-                    raise SystemError_(f"initialisation order {' '.join(spec.init_order)}: {comp}.{out} depends on "
-                                       f"{c_in}.{name}, fed by {src[0]}.{src[1]}, which leaves initialisation later")
+                    raise SystemError_(
+                        f"initialisation order {' '.join(spec.init_order)}: {comp}.{out} depends on "
+                        f"{c_in}.{name}, fed by {src[0]}.{src[1]}, which leaves initialisation later"
+                    )
     return order

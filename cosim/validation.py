@@ -140,8 +140,14 @@ def _experiments() -> tuple[Experiment, ...]:
 EXPERIMENTS: tuple[Experiment, ...] = _experiments()
 """The paper's ten scans: 4 static surfaces (Fig. 8), 4 moving chest and 2 moving neck runs (Fig. 9)."""
 
-FIGURE_EXPERIMENTS = ("static-neck", "static-chest", "static-clavicle", "static-sternum", "moving-chest-1",
-                      "moving-neck-1")
+FIGURE_EXPERIMENTS = (
+    "static-neck",
+    "static-chest",
+    "static-clavicle",
+    "static-sternum",
+    "moving-chest-1",
+    "moving-neck-1",
+)
 """The runs Figs. 8 and 9 show: the four static surfaces and one moving chest and neck run."""
 
 
@@ -169,38 +175,94 @@ class Statistic:
 
 STATISTICS: tuple[Statistic, ...] = (
     Statistic("static_mean", "static mean force (4 surfaces pooled)", "static_mean_force_N", "value", "N", ""),
-    Statistic("static_std", "static std of the force (4 surfaces pooled)", "static_mean_force_N", "spread", "N",
-              "variance across and within the static scans that the sampled effects do not produce: the "
-              "Panda's wrench estimate from its joint torque sensors (model error of the tool's mass and COM "
-              "changes the reported force with the probe's orientation; datasheet force accuracy 0.8 N, "
-              "paper Sec. II), or per-region differences of the phantom's material"),
-    Statistic("static_surface_low", "lowest per-surface mean force", "static_surface_mean_force_range_N", "low", "N",
-              "a larger spread of the per-surface means (see the static std)"),
-    Statistic("static_surface_high", "highest per-surface mean force", "static_surface_mean_force_range_N", "high", "N",
-              "a larger spread of the per-surface means (see the static std)"),
-    Statistic("moving_mean", "moving mean force (6 runs pooled)", "moving_mean_force_N", "value", "N",
-              "a lower series stiffness at δz = 80 mm (the mean is Kz k_t δz/(Kz + k_t) minus friction effects)"),
-    Statistic("moving_std", "moving std of the force (6 runs pooled)", "moving_mean_force_N", "spread", "N",
-              "more force variation than the sinusoidal 25 mm motion gives through Kz = 100 N/m in series with "
-              "the tissue (even rigid tissue gives at most Kz A/√2 = 1.77 N quasi-statically): force noise of "
-              "the torque-sensor estimate, a non-sinusoidal body motion (the second robot's point-to-point "
-              "profile with higher harmonics), or a larger amplitude than the paper's 25 mm"),
-    Statistic("moving_min", "moving min force (6 runs)", "moving_min_force_N", "value", "N",
-              "a deeper force dip: the same missing variation as the moving std"),
-    Statistic("moving_max", "moving max force (6 runs)", "moving_max_force_N", "value", "N",
-              "a higher force peak: the same missing variation as the moving std"),
-    Statistic("positioning_mean", "positioning error, mean (20 shafts, Fig. 7)", "positioning_error_mm", "value", "mm",
-              "a larger error in the chain robot pose - probe calibration - image: e.g. the Panda's absolute "
-              "(not repetitive) accuracy, or a calibration error above the simulated hand-eye/pivot's"),
-    Statistic("positioning_std", "positioning error, std (20 shafts, Fig. 7)", "positioning_error_mm", "spread", "mm",
-              "see the positioning error's mean"),
+    Statistic(
+        "static_std",
+        "static std of the force (4 surfaces pooled)",
+        "static_mean_force_N",
+        "spread",
+        "N",
+        "variance across and within the static scans that the sampled effects do not produce: the "
+        "Panda's wrench estimate from its joint torque sensors (model error of the tool's mass and COM "
+        "changes the reported force with the probe's orientation; datasheet force accuracy 0.8 N, "
+        "paper Sec. II), or per-region differences of the phantom's material",
+    ),
+    Statistic(
+        "static_surface_low",
+        "lowest per-surface mean force",
+        "static_surface_mean_force_range_N",
+        "low",
+        "N",
+        "a larger spread of the per-surface means (see the static std)",
+    ),
+    Statistic(
+        "static_surface_high",
+        "highest per-surface mean force",
+        "static_surface_mean_force_range_N",
+        "high",
+        "N",
+        "a larger spread of the per-surface means (see the static std)",
+    ),
+    Statistic(
+        "moving_mean",
+        "moving mean force (6 runs pooled)",
+        "moving_mean_force_N",
+        "value",
+        "N",
+        "a lower series stiffness at δz = 80 mm (the mean is Kz k_t δz/(Kz + k_t) minus friction effects)",
+    ),
+    Statistic(
+        "moving_std",
+        "moving std of the force (6 runs pooled)",
+        "moving_mean_force_N",
+        "spread",
+        "N",
+        "more force variation than the sinusoidal 25 mm motion gives through Kz = 100 N/m in series with "
+        "the tissue (even rigid tissue gives at most Kz A/√2 = 1.77 N quasi-statically): force noise of "
+        "the torque-sensor estimate, a non-sinusoidal body motion (the second robot's point-to-point "
+        "profile with higher harmonics), or a larger amplitude than the paper's 25 mm",
+    ),
+    Statistic(
+        "moving_min",
+        "moving min force (6 runs)",
+        "moving_min_force_N",
+        "value",
+        "N",
+        "a deeper force dip: the same missing variation as the moving std",
+    ),
+    Statistic(
+        "moving_max",
+        "moving max force (6 runs)",
+        "moving_max_force_N",
+        "value",
+        "N",
+        "a higher force peak: the same missing variation as the moving std",
+    ),
+    Statistic(
+        "positioning_mean",
+        "positioning error, mean (20 shafts, Fig. 7)",
+        "positioning_error_mm",
+        "value",
+        "mm",
+        "a larger error in the chain robot pose - probe calibration - image: e.g. the Panda's absolute "
+        "(not repetitive) accuracy, or a calibration error above the simulated hand-eye/pivot's",
+    ),
+    Statistic(
+        "positioning_std",
+        "positioning error, std (20 shafts, Fig. 7)",
+        "positioning_error_mm",
+        "spread",
+        "mm",
+        "see the positioning error's mean",
+    ),
 )
 """The statistics of the validation table, in the paper's units (the positioning error in mm,
 as the paper and ``robust_core.accuracy`` report it)."""
 
-_POOLED = ("robot-reported |F_zU| at 20 Hz (the paper's log rate, Fig. 8), in-contact samples of each run's "
-           "scanning window (from the first path pose on), pooled over the {runs}: one number per Monte Carlo "
-           "sample; samples in which a run lost contact are a contact-loss outcome, not in the statistic")
+_POOLED = (
+    "robot-reported |F_zU| at 20 Hz (the paper's log rate, Fig. 8), in-contact samples of each run's "
+    "scanning window (from the first path pose on), pooled over the {runs}: one number per Monte Carlo "
+    "sample; samples in which a run lost contact are a contact-loss outcome, not in the statistic"
+)
 DEFINITIONS = {
     "static_mean": "mean of the " + _POOLED.format(runs="4 static surfaces"),
     "static_std": "population std of the " + _POOLED.format(runs="4 static surfaces"),
@@ -245,8 +307,9 @@ def _fixed(entries: list[Uncertain], config: Config, kind: str) -> dict[str, Any
     return {u.key: vals[u.key] for u in entries if u.key in vals and u.applies(kind)}
 
 
-def _point(entries: list[Uncertain], exp: Experiment, seed: int, index: int,
-           fixed: dict[str, Any] | None = None) -> dict[str, Any]:
+def _point(
+    entries: list[Uncertain], exp: Experiment, seed: int, index: int, fixed: dict[str, Any] | None = None
+) -> dict[str, Any]:
     """The parameter point of experiment ``exp`` in sample ``index``: the aleatory draws of the
     sample and the run, and the branch and epistemic values ``fixed`` of its configuration."""
     q = {**draw_sample(entries, seed, index), **draw_run(entries, seed, index, exp.run)}
@@ -262,8 +325,10 @@ def _kind_ok(runs: list[dict[str, Any]]) -> tuple[bool, str]:
     """(statistics defined, reason if not) for one kind's runs of a sample."""
     empty = [r for r in runs if not r.get("n_force_samples")]
     if empty:
-        return False, (f"{len(empty)} of {len(runs)} runs have no in-contact sample in their scanning window "
-                       "(e.g. a run cut shorter than its approach by --duration)")
+        return False, (
+            f"{len(empty)} of {len(runs)} runs have no in-contact sample in their scanning window "
+            "(e.g. a run cut shorter than its approach by --duration)"
+        )
     return True, ""
 
 
@@ -273,23 +338,27 @@ def lost_contact(run: dict[str, Any]) -> bool:
     return cf is not None and cf < 1.0
 
 
-def statistics_of_sample(runs: dict[str, dict[str, Any]], accuracy: dict[str, float] | None = None
-                         ) -> dict[str, float]:
+def statistics_of_sample(runs: dict[str, dict[str, Any]], accuracy: dict[str, float] | None = None) -> dict[str, float]:
     """The STATISTICS of one sample from its runs' metrics (experiment name -> metrics.json
     values; the force statistics are the robot-reported force's) and its accuracy result. A
     kind whose runs have no in-contact sample, or lost contact, gets NaN (:func:`no_data_reasons`
     says why)."""
     nan = float("nan")
     out: dict[str, float] = {s.key: nan for s in STATISTICS}
-    for kind, keys in (("static", ("static_mean", "static_std", "static_surface_low", "static_surface_high")),
-                       ("moving", ("moving_mean", "moving_std", "moving_min", "moving_max"))):
+    for kind, keys in (
+        ("static", ("static_mean", "static_std", "static_surface_low", "static_surface_high")),
+        ("moving", ("moving_mean", "moving_std", "moving_min", "moving_max")),
+    ):
         rs = [runs[e.name] for e in EXPERIMENTS if e.kind == kind and e.name in runs]
         if not rs or not _kind_ok(rs)[0] or any(lost_contact(r) for r in rs):
             continue
         p = pool_runs(rs)
         means = [_num(r["mean_force_N"]) for r in rs]
-        vals = ((p["mean_force_N"], p["std_force_N"], min(means), max(means)) if kind == "static" else
-                (p["mean_force_N"], p["std_force_N"], p["min_force_N"], p["max_force_N"]))
+        vals = (
+            (p["mean_force_N"], p["std_force_N"], min(means), max(means))
+            if kind == "static"
+            else (p["mean_force_N"], p["std_force_N"], p["min_force_N"], p["max_force_N"])
+        )
         out.update({k: float(v) for k, v in zip(keys, vals)})
     acc = accuracy or {}
     out["positioning_mean"] = float(acc.get("mean_error_mm", nan))
@@ -319,9 +388,17 @@ def paper_rows(values: dict[str, float]) -> list[dict[str, Any]]:
         v = values.get(stat.key)
         if v is None or not math.isfinite(v):
             continue
-        rows.append({"statistic": stat.name, "key": stat.key, "unit": stat.unit, "paper": stat.paper,
-                     "value": float(v),
-                     "kind": stat.kind, "paper_ref": f"{stat.paper_key}.{stat.paper_field}"})
+        rows.append(
+            {
+                "statistic": stat.name,
+                "key": stat.key,
+                "unit": stat.unit,
+                "paper": stat.paper,
+                "value": float(v),
+                "kind": stat.kind,
+                "paper_ref": f"{stat.paper_key}.{stat.paper_field}",
+            }
+        )
     return rows
 
 
@@ -330,22 +407,28 @@ def paper_experiment_rows(pe: dict[str, Any]) -> list[dict[str, Any]]:
     scans at the defaults, pooled as the paper pools them)."""
     means = [s["mean_force_N"] for s in (pe.get("static_surfaces") or {}).values()]
     mv = pe.get("moving") or {}
-    values = {"static_mean": pe.get("static_overall_mean_force_N"), "static_std": pe.get("static_overall_std_force_N"),
-              "static_surface_low": min(means) if means else None, "static_surface_high": max(means) if means else None,
-              "moving_mean": mv.get("mean_force_N"), "moving_std": mv.get("std_force_N"),
-              "moving_min": mv.get("min_force_N"), "moving_max": mv.get("max_force_N")}
+    values = {
+        "static_mean": pe.get("static_overall_mean_force_N"),
+        "static_std": pe.get("static_overall_std_force_N"),
+        "static_surface_low": min(means) if means else None,
+        "static_surface_high": max(means) if means else None,
+        "moving_mean": mv.get("mean_force_N"),
+        "moving_std": mv.get("std_force_N"),
+        "moving_min": mv.get("min_force_N"),
+        "moving_max": mv.get("max_force_N"),
+    }
     return paper_rows({k: v for k, v in values.items() if v is not None})
 
 
-def _accuracy(entries: list[Uncertain], seed: int, index: int, fixed: dict[str, Any] | None = None
-              ) -> dict[str, float]:
+def _accuracy(entries: list[Uncertain], seed: int, index: int, fixed: dict[str, Any] | None = None) -> dict[str, float]:
     from robust_core.accuracy import AccuracyParams, run_accuracy
 
     q = draw_sample(entries, seed, index)
     values = {u.key: u.value(q[u.key]) for u in entries if u.applies("accuracy") and u.key in q}
     values.update({k: v for k, v in (fixed or {}).items() if k.startswith("accuracy.")})
-    r = run_accuracy(AccuracyParams(seed=int(seed) * 100_003 + index,
-                                    **{k.split(".", 1)[1]: v for k, v in values.items()}))
+    r = run_accuracy(
+        AccuracyParams(seed=int(seed) * 100_003 + index, **{k.split(".", 1)[1]: v for k, v in values.items()})
+    )
     return {"mean_error_mm": r.mean_error_m * 1e3, "std_error_mm": r.std_error_m * 1e3}
 
 
@@ -396,19 +479,25 @@ def _note(stat: Statistic, b: dict[str, Any], inside: bool, why_empty: str = "")
         return "no data: " + (why_empty or "no finished sample")
     if stat.kind == "calibrated":
         f = next(f for f in FITTED if stat.paper_key in f.calibration_set)
-        return (f"calibrated: {f.key} = {f.value:g} {f.unit} was fitted to this value ({f.method.split(';')[0]}); "
-                "the band is the calibration's spread, not agreement")
+        return (
+            f"calibrated: {f.key} = {f.value:g} {f.unit} was fitted to this value ({f.method.split(';')[0]}); "
+            "the band is the calibration's spread, not agreement"
+        )
     if inside:
         return "predicted; the paper's value is inside the 5-95 % band"
     side = "above" if stat.paper > b["p95"] else "below"
     gap = stat.paper - b["median"]
     if stat.paper_field == "spread" and gap > 0:
-        need = (f"an added independent variation of σ ≈ {math.sqrt(stat.paper ** 2 - b['median'] ** 2):.2g} "
-                f"{stat.unit} (√(paper² - median²))")
+        need = (
+            f"an added independent variation of σ ≈ {math.sqrt(stat.paper**2 - b['median'] ** 2):.2g} "
+            f"{stat.unit} (√(paper² - median²))"
+        )
     else:
         need = f"a shift of {gap:+.2g} {stat.unit}"
-    return (f"predicted; the paper's value is {side} the band (median {b['median']:.3g} {stat.unit}): missing "
-            f"{need}. Would need: {stat.hint}")
+    return (
+        f"predicted; the paper's value is {side} the band (median {b['median']:.3g} {stat.unit}): missing "
+        f"{need}. Would need: {stat.hint}"
+    )
 
 
 def _settings_check(out: Path, settings: dict[str, Any]) -> None:
@@ -420,18 +509,28 @@ def _settings_check(out: Path, settings: dict[str, Any]) -> None:
             raise UserError(f"{path}: not valid JSON ({exc})") from None
         for key in ("seed", "duration_s"):
             if prev.get(key) != settings.get(key):
-                raise UserError(f"{out} holds a validation with {key} = {prev.get(key)!r}, this one has "
-                                f"{settings.get(key)!r}; choose another --out")
+                raise UserError(
+                    f"{out} holds a validation with {key} = {prev.get(key)!r}, this one has "
+                    f"{settings.get(key)!r}; choose another --out"
+                )
         if prev.get("fmu_sha256") != settings.get("fmu_sha256"):
-            raise UserError(f"{out} holds runs made with other FMUs (rebuilt since; sha256 "
-                            f"{prev.get('fmu_sha256')} now {settings.get('fmu_sha256')}): reusing them would mix "
-                            "two plants; choose another --out")
+            raise UserError(
+                f"{out} holds runs made with other FMUs (rebuilt since; sha256 "
+                f"{prev.get('fmu_sha256')} now {settings.get('fmu_sha256')}): reusing them would mix "
+                "two plants; choose another --out"
+            )
     atomic_write_text(path, json.dumps(settings, indent=2, default=float))
 
 
-def configurations(entries: list[Uncertain], samples: int, *, seed: int = 0,
-                   branches: dict[str, Any] | None = None, corners: int = 4,
-                   corner_samples: int | None = None) -> list[Config]:
+def configurations(
+    entries: list[Uncertain],
+    samples: int,
+    *,
+    seed: int = 0,
+    branches: dict[str, Any] | None = None,
+    corners: int = 4,
+    corner_samples: int | None = None,
+) -> list[Config]:
     """The run sets of a validation (module docstring): every combination of the plausible values
     of each branch entry (or the value ``branches`` fixes for it), each at the epistemic nominal,
     then ``corners`` epistemic corners of each. The default combination (params.py's values, or
@@ -458,8 +557,9 @@ def configurations(entries: list[Uncertain], samples: int, *, seed: int = 0,
         home = combo == tuple(u.default_branch for u in bent)  # params.py's own branch keeps runs/
         out.append(Config("" if home else slug, settings, nominal, "branch", ok, samples))
         for j, corner in enumerate(design):
-            out.append(Config(f"{slug or 'default'},corner-{j}", settings, {**nominal, **corner}, "corner", ok,
-                              n_corner))
+            out.append(
+                Config(f"{slug or 'default'},corner-{j}", settings, {**nominal, **corner}, "corner", ok, n_corner)
+            )
     return out
 
 
@@ -474,11 +574,21 @@ def _corner_design(epi: list[Uncertain], corners: int, seed: int) -> list[dict[s
     return [{e.key: e.expand(e.high if x >= 0.5 else e.low) for e, x in zip(epi, row)} for row in u]
 
 
-def validate(out: str | Path, samples: int = 200, *, seed: int = 0, workers: int = 2, scheduler: str | None = None,
-             duration_s: float | None = None, table: tuple[Uncertain, ...] = UNCERTAIN,
-             progress: Callable[[int, int], None] | None = None, accuracy: bool = True,
-             branches: dict[str, Any] | None = None, corners: int = 4,
-             corner_samples: int | None = None) -> dict[str, Any]:
+def validate(
+    out: str | Path,
+    samples: int = 200,
+    *,
+    seed: int = 0,
+    workers: int = 2,
+    scheduler: str | None = None,
+    duration_s: float | None = None,
+    table: tuple[Uncertain, ...] = UNCERTAIN,
+    progress: Callable[[int, int], None] | None = None,
+    accuracy: bool = True,
+    branches: dict[str, Any] | None = None,
+    corners: int = 4,
+    corner_samples: int | None = None,
+) -> dict[str, Any]:
     """Run the Monte Carlo into ``out``; returns (and writes) ``validation.json``'s content.
 
     ``samples``: Monte Carlo samples per branch (each runs all ten scans); ``branches`` fixes
@@ -502,8 +612,9 @@ def validate(out: str | Path, samples: int = 200, *, seed: int = 0, workers: int
     if out.exists() and not out.is_dir():
         raise UserError(f"--out {out}: exists and is not a folder")
     entries, inactive = active_entries(known_keys(), table)
-    configs = configurations(entries, samples, seed=seed, branches=branches, corners=corners,
-                             corner_samples=corner_samples)
+    configs = configurations(
+        entries, samples, seed=seed, branches=branches, corners=corners, corner_samples=corner_samples
+    )
     shas = _fmu_checksums()
     _settings_check(out, {"seed": int(seed), "duration_s": duration_s, "fmu_sha256": shas})
     total = sum(len(EXPERIMENTS) * c.samples + (c.samples if accuracy else 0) for c in configs) + len(EXPERIMENTS)
@@ -524,20 +635,31 @@ def validate(out: str | Path, samples: int = 200, *, seed: int = 0, workers: int
         tc = time.perf_counter()
         folder = out / "runs" if not cfg.name else out / "configs" / cfg.name / "runs"
         scans = _run_scans(folder, entries, cfg, seed, workers, scheduler, duration_s, tick)
-        acc = [_accuracy_cached(entries, cfg, seed, i, tick, acc_cache) for i in range(cfg.samples)] \
-            if accuracy else [None] * cfg.samples
+        acc = (
+            [_accuracy_cached(entries, cfg, seed, i, tick, acc_cache) for i in range(cfg.samples)]
+            if accuracy
+            else [None] * cfg.samples
+        )
         per_sample, failures, reasons, loss = _per_sample(scans["rows"], acc, cfg.samples)
         good = [i for i, x in enumerate(per_sample) if x is not None]
         feats = _features(entries, good, seed) if cfg.role == "branch" else None
         rows = _rows(per_sample, good, feats, reasons)
-        results.append({"config": cfg, "rows": rows, "failures": failures, "good": good, "scans": scans,
-                        "contact_loss": loss})
+        results.append(
+            {"config": cfg, "rows": rows, "failures": failures, "good": good, "scans": scans, "contact_loss": loss}
+        )
         n_run_total += scans["n_run"]
         wall = time.perf_counter() - tc
         new = scans["n_run"] / len(EXPERIMENTS)  # samples co-simulated now (the rest reused)
-        timing.append({"config": cfg.name or "default", "role": cfg.role, "samples": cfg.samples,
-                       "runs_this_call": scans["n_run"], "wall_time_s": wall,
-                       "s_per_new_sample": wall / new if new else None})
+        timing.append(
+            {
+                "config": cfg.name or "default",
+                "role": cfg.role,
+                "samples": cfg.samples,
+                "runs_this_call": scans["n_run"],
+                "wall_time_s": wall,
+                "s_per_new_sample": wall / new if new else None,
+            }
+        )
     wall_scans = time.perf_counter() - t0
     default = results[0]
     _write_bands(default["scans"]["runs_dir"], out / "nominal", default["scans"], default["good"], out)
@@ -557,40 +679,70 @@ def validate(out: str | Path, samples: int = 200, *, seed: int = 0, workers: int
         "closing_note": closing_note(rows),
         "fitted": [f.as_dict() for f in FITTED],
         "uncertain": [u.describe() for u in entries],
-        "inactive_uncertain": [{"key": u.key, "effect": u.effect, "why": "not a parameter of this build"}
-                               for u in inactive],
-        "branches": [{"settings": r["config"].settings, "plausible": r["config"].plausible,
-                      "default": r is default, "rows": r["rows"], "contact_loss": r["contact_loss"],
-                      "complete_samples": len(r["good"]), "failures": r["failures"]} for r in branch_res],
-        "corners": [{"settings": r["config"].settings, "epistemic": r["config"].epistemic,
-                     "samples": r["config"].samples, "complete_samples": len(r["good"]),
-                     "rows": [{k: x[k] for k in ("key", "median", "p05", "p95", "n_samples")} for x in r["rows"]],
-                     "contact_loss": r["contact_loss"]} for r in results if r["config"].role == "corner"],
+        "inactive_uncertain": [
+            {"key": u.key, "effect": u.effect, "why": "not a parameter of this build"} for u in inactive
+        ],
+        "branches": [
+            {
+                "settings": r["config"].settings,
+                "plausible": r["config"].plausible,
+                "default": r is default,
+                "rows": r["rows"],
+                "contact_loss": r["contact_loss"],
+                "complete_samples": len(r["good"]),
+                "failures": r["failures"],
+            }
+            for r in branch_res
+        ],
+        "corners": [
+            {
+                "settings": r["config"].settings,
+                "epistemic": r["config"].epistemic,
+                "samples": r["config"].samples,
+                "complete_samples": len(r["good"]),
+                "rows": [{k: x[k] for k in ("key", "median", "p05", "p95", "n_samples")} for x in r["rows"]],
+                "contact_loss": r["contact_loss"],
+            }
+            for r in results
+            if r["config"].role == "corner"
+        ],
         "envelope": envelope,
         "credibility": list(CREDIBILITY),
         "vv20_method": "ASME V&V 20: E = S - D (S the default branch's median, D the paper's value), u_val = "
-                       "√(u_num² + u_input² + u_D²), verdict at k = 2 (cosim/vv.py)",
+        "√(u_num² + u_input² + u_D²), verdict at k = 2 (cosim/vv.py)",
         "envelope_method": "p-box: lowest 5 % and highest 95 % quantile over every evaluated branch at the "
-                           f"epistemic nominal and over {corners} corners of the epistemic box per branch "
-                           "(scrambled Sobol points rounded to the intervals' ends, seeded by --seed), "
-                           f"{configs[1].samples if len(configs) > 1 and configs[1].role == 'corner' else 0} "
-                           "aleatory samples per corner",
+        f"epistemic nominal and over {corners} corners of the epistemic box per branch "
+        "(scrambled Sobol points rounded to the intervals' ends, seeded by --seed), "
+        f"{configs[1].samples if len(configs) > 1 and configs[1].role == 'corner' else 0} "
+        "aleatory samples per corner",
         "baseline": "the envelope: every uncertain input over its whole range, branches pooled (a model that "
-                    "does not know which branch or epistemic value holds)",
+        "does not know which branch or epistemic value holds)",
         "contact_loss": default["contact_loss"],
         "budget_method": "first-order variance shares by linear regression on the Monte Carlo samples "
-                         "(standardised regression coefficients squared, grouped per effect; aleatory inputs "
-                         "only: epistemic and branch inputs are held fixed per run set; run-scoped "
-                         "parameters one column per run, the motion phase as cos and sin, seeds left out); "
-                         "variance_r2 is the share a linear model explains",
-        "samples": samples, "complete_samples": len(default["good"]), "failures": default["failures"],
-        "seed": seed, "experiments": [dataclasses.asdict(e) for e in EXPERIMENTS],
+        "(standardised regression coefficients squared, grouped per effect; aleatory inputs "
+        "only: epistemic and branch inputs are held fixed per run set; run-scoped "
+        "parameters one column per run, the motion phase as cos and sin, seeds left out); "
+        "variance_r2 is the share a linear model explains",
+        "samples": samples,
+        "complete_samples": len(default["good"]),
+        "failures": default["failures"],
+        "seed": seed,
+        "experiments": [dataclasses.asdict(e) for e in EXPERIMENTS],
         "nominal": _nominal_stats(nominal),
-        "reused_across_samples": ["camera capture of the default phantom", "planned paths", "start postures",
-                                  "built FMUs", "warm per-process caches of forked workers"],
-        "duration_s": duration_s, "scheduler": scheduler, "workers": workers, "fmu_sha256": shas,
+        "reused_across_samples": [
+            "camera capture of the default phantom",
+            "planned paths",
+            "start postures",
+            "built FMUs",
+            "warm per-process caches of forked workers",
+        ],
+        "duration_s": duration_s,
+        "scheduler": scheduler,
+        "workers": workers,
+        "fmu_sha256": shas,
         "timing": timing,
-        "wall_time_scans_s": wall_scans, "wall_time_s": time.perf_counter() - t0,
+        "wall_time_scans_s": wall_scans,
+        "wall_time_s": time.perf_counter() - t0,
         "runs_this_call": n_run_total,
         "runs_per_s": n_run_total / wall_scans if wall_scans > 0 and n_run_total else None,
     }
@@ -599,8 +751,14 @@ def validate(out: str | Path, samples: int = 200, *, seed: int = 0, workers: int
     return result
 
 
-def _accuracy_cached(entries: list[Uncertain], cfg: Config, seed: int, index: int,
-                     tick: Callable[[str, dict[str, Any]], None], cache: dict[tuple, Any]) -> dict[str, float] | None:
+def _accuracy_cached(
+    entries: list[Uncertain],
+    cfg: Config,
+    seed: int,
+    index: int,
+    tick: Callable[[str, dict[str, Any]], None],
+    cache: dict[tuple, Any],
+) -> dict[str, float] | None:
     """The accuracy experiment depends on the accuracy inputs only: run once per their values."""
     fixed = {k: v for k, v in cfg.epistemic.items() if k.startswith("accuracy.")}
     key = (tuple(sorted(fixed.items())), index)
@@ -618,9 +776,20 @@ def _envelope(results: list[dict[str, Any]]) -> list[dict[str, Any]]:
         lo = min((g["p05"] for g in got), default=float("nan"))
         hi = max((g["p95"] for g in got), default=float("nan"))
         inside = bool(got) and lo <= stat.paper <= hi
-        rows.append({"statistic": stat.name, "key": stat.key, "unit": stat.unit, "paper": stat.paper,
-                     "p05": lo, "p95": hi, "inside": inside, "kind": stat.kind, "n_sets": len(got),
-                     "definition": DEFINITIONS[stat.key]})
+        rows.append(
+            {
+                "statistic": stat.name,
+                "key": stat.key,
+                "unit": stat.unit,
+                "paper": stat.paper,
+                "p05": lo,
+                "p95": hi,
+                "inside": inside,
+                "kind": stat.kind,
+                "n_sets": len(got),
+                "definition": DEFINITIONS[stat.key],
+            }
+        )
     return rows
 
 
@@ -630,8 +799,11 @@ def _score(rows: list[dict[str, Any]], envelope: list[dict[str, Any]]) -> None:
         r["width_rel"] = (r["p95"] - r["p05"]) / abs(r["paper"]) if r["paper"] else float("nan")
         r["interval_score"] = interval_score(r["paper"], r["p05"], r["p95"])
         r["baseline_interval_score"] = interval_score(e["paper"], e["p05"], e["p95"])
-        r["skill"] = (None if not (math.isfinite(r["interval_score"]) and math.isfinite(r["baseline_interval_score"]))
-                      else bool(r["interval_score"] < r["baseline_interval_score"]))
+        r["skill"] = (
+            None
+            if not (math.isfinite(r["interval_score"]) and math.isfinite(r["baseline_interval_score"]))
+            else bool(r["interval_score"] < r["baseline_interval_score"])
+        )
 
 
 def _pbox_rows(branch: dict[str, Any], sets: list[dict[str, Any]]) -> None:
@@ -649,25 +821,40 @@ def _verdicts(rows: list[dict[str, Any]], branches: list[dict[str, Any]]) -> Non
     the epistemic nominal, and the branch's p-box), and the verdict ``inside``: inside the p-box of
     every plausible evaluated branch (issue 21, item 3)."""
     for i, row in enumerate(rows):
-        per = [{"settings": b["config"].settings, "plausible": b["config"].plausible,
-                "inside_nominal": b["rows"][i]["inside"], "inside_pbox": b["rows"][i]["inside_pbox"]}
-               for b in branches]
+        per = [
+            {
+                "settings": b["config"].settings,
+                "plausible": b["config"].plausible,
+                "inside_nominal": b["rows"][i]["inside"],
+                "inside_pbox": b["rows"][i]["inside_pbox"],
+            }
+            for b in branches
+        ]
         row["inside_branches"] = per
         row["inside_nominal"] = row["inside"]
         plaus = [p for p in per if p["plausible"]]
         row["inside"] = bool(plaus) and all(p["inside_pbox"] for p in plaus)
 
 
-def _run_nominal(out: Path, scheduler: str | None, duration_s: float | None,
-                 tick: Callable[[str, dict[str, Any]], None]) -> tuple[dict[str, dict[str, Any]], int]:
+def _run_nominal(
+    out: Path, scheduler: str | None, duration_s: float | None, tick: Callable[[str, dict[str, Any]], None]
+) -> tuple[dict[str, dict[str, Any]], int]:
     """Every experiment once with every parameter at its default (nominal/)."""
     from .sweep import run_points
 
     nominal, n = {}, 0
     for exp in EXPERIMENTS:
         nom = {} if exp.nominal_phase_rad is None else {"contact.motion_phase_rad": exp.nominal_phase_rad}
-        r = run_points(exp.scenario, [nom], out / "nominal" / exp.name, workers=1, scheduler=scheduler,
-                       duration_s=duration_s, progress=False, on_point=tick)
+        r = run_points(
+            exp.scenario,
+            [nom],
+            out / "nominal" / exp.name,
+            workers=1,
+            scheduler=scheduler,
+            duration_s=duration_s,
+            progress=False,
+            on_point=tick,
+        )
         nominal[exp.name] = r.rows[0]
         n += r.n_run
     return nominal, n
@@ -687,9 +874,16 @@ CHUNK_SAMPLES = 20
 stopped at any point leaves complete samples behind (a rerun reuses them)."""
 
 
-def _run_scans(runs_dir: Path, entries: list[Uncertain], cfg: Config, seed: int, workers: int,
-               scheduler: str | None, duration_s: float | None,
-               tick: Callable[[str, dict[str, Any]], None]) -> dict[str, Any]:
+def _run_scans(
+    runs_dir: Path,
+    entries: list[Uncertain],
+    cfg: Config,
+    seed: int,
+    workers: int,
+    scheduler: str | None,
+    duration_s: float | None,
+    tick: Callable[[str, dict[str, Any]], None],
+) -> dict[str, Any]:
     """Every experiment's sample points of one configuration through the sweep engine, in chunks
     of CHUNK_SAMPLES samples; the sweep rows per experiment and how many runs this call
     co-simulated. Each call passes the points from sample 0 on, so a point's id (its index and
@@ -699,8 +893,9 @@ def _run_scans(runs_dir: Path, entries: list[Uncertain], cfg: Config, seed: int,
     rows: dict[str, list[dict[str, Any]]] = {}
     n_run = 0
     samples = cfg.samples
-    points = {e.name: [_point(entries, e, seed, i, _fixed(entries, cfg, e.kind)) for i in range(samples)]
-              for e in EXPERIMENTS}
+    points = {
+        e.name: [_point(entries, e, seed, i, _fixed(entries, cfg, e.kind)) for i in range(samples)] for e in EXPERIMENTS
+    }
     for end in range(min(CHUNK_SAMPLES, samples), samples + CHUNK_SAMPLES, CHUNK_SAMPLES):
         for exp in EXPERIMENTS:
             folder = runs_dir / exp.name
@@ -709,9 +904,17 @@ def _run_scans(runs_dir: Path, entries: list[Uncertain], cfg: Config, seed: int,
                 _prune(f / "points" / pid)
                 tick(pid, r)
 
-            res = run_points(exp.scenario, points[exp.name][:min(end, samples)], folder, workers=workers,
-                             scheduler=scheduler, duration_s=duration_s, progress=False, on_point=done,
-                             manifest={"experiment": exp.name, "seed": seed, "config": cfg.name or "default"})
+            res = run_points(
+                exp.scenario,
+                points[exp.name][: min(end, samples)],
+                folder,
+                workers=workers,
+                scheduler=scheduler,
+                duration_s=duration_s,
+                progress=False,
+                on_point=done,
+                manifest={"experiment": exp.name, "seed": seed, "config": cfg.name or "default"},
+            )
             rows[exp.name] = res.rows
             n_run += res.n_run
     for exp in EXPERIMENTS:  # points finished by an earlier call that stopped before pruning
@@ -720,8 +923,9 @@ def _run_scans(runs_dir: Path, entries: list[Uncertain], cfg: Config, seed: int,
     return {"rows": rows, "n_run": n_run, "runs_dir": runs_dir}
 
 
-def _accuracy_or_none(entries: list[Uncertain], seed: int, index: int,
-                      fixed: dict[str, Any] | None = None) -> dict[str, float] | None:
+def _accuracy_or_none(
+    entries: list[Uncertain], seed: int, index: int, fixed: dict[str, Any] | None = None
+) -> dict[str, float] | None:
     try:
         return _accuracy(entries, seed, index, fixed)
     except UserError:  # no shaft found: the sample has no accuracy statistic
@@ -735,8 +939,9 @@ def _clopper_pearson(k: int, n: int, conf: float = 0.95) -> list[float]:
     return [float("nan"), float("nan")] if n == 0 else list(clopper_pearson(k, n, conf))
 
 
-def _per_sample(rows: dict[str, list[dict[str, Any]]], acc: list[dict[str, float] | None], samples: int
-                ) -> tuple[list[dict[str, float] | None], list[dict[str, Any]], dict[str, str], dict[str, Any]]:
+def _per_sample(
+    rows: dict[str, list[dict[str, Any]]], acc: list[dict[str, float] | None], samples: int
+) -> tuple[list[dict[str, float] | None], list[dict[str, Any]], dict[str, str], dict[str, Any]]:
     """Each sample's statistics (None if one of its runs failed), the failures, why a kind has
     no data (the first sample's reason) and the contact-loss outcome per kind."""
     per_sample: list[dict[str, float] | None] = []
@@ -760,16 +965,26 @@ def _per_sample(rows: dict[str, list[dict[str, Any]]], acc: list[dict[str, float
             lost[kind][1] += 1
             lost[kind][2] += n_lost
         per_sample.append(statistics_of_sample(runs, acc[i]))
-    loss = {kind: {"samples_with_loss": k, "samples": n, "runs_lost": r, "p_sample": k / n if n else None,
-                   "p_sample_ci95": _clopper_pearson(k, n),
-                   "paper": "0 lost: the paper's runs kept contact throughout (Sec. III)"}
-            for kind, (k, n, r) in lost.items()}
+    loss = {
+        kind: {
+            "samples_with_loss": k,
+            "samples": n,
+            "runs_lost": r,
+            "p_sample": k / n if n else None,
+            "p_sample_ci95": _clopper_pearson(k, n),
+            "paper": "0 lost: the paper's runs kept contact throughout (Sec. III)",
+        }
+        for kind, (k, n, r) in lost.items()
+    }
     return per_sample, failures, reasons, loss
 
 
-def _rows(per_sample: list[dict[str, float] | None], good: list[int],
-          features: dict[str, dict[str, np.ndarray]] | None, reasons: dict[str, str] | None = None
-          ) -> list[dict[str, Any]]:
+def _rows(
+    per_sample: list[dict[str, float] | None],
+    good: list[int],
+    features: dict[str, dict[str, np.ndarray]] | None,
+    reasons: dict[str, str] | None = None,
+) -> list[dict[str, Any]]:
     """Rows of one run set: each statistic's band beside the paper's value, with its budget."""
     rows = []
     reasons = reasons or {}
@@ -782,19 +997,38 @@ def _rows(per_sample: list[dict[str, float] | None], good: list[int],
         else:
             shares = {"shares": {}, "r2": None}
         kind = _stat_kind(stat)
-        rows.append({"statistic": stat.name, "key": stat.key, "unit": stat.unit, "paper": stat.paper,
-                     "paper_ref": f"{stat.paper_key}.{stat.paper_field} ({PAPER[stat.paper_key].where})",
-                     "definition": DEFINITIONS[stat.key],
-                     "median": b["median"], "p05": b["p05"], "p95": b["p95"], "inside": inside,
-                     "kind": stat.kind, "note": _note(stat, b, inside, reasons.get(kind, "")), "n_samples": b["n"],
-                     "p05_ci90": b["p05_ci"], "p95_ci90": b["p95_ci"], "variance_shares": shares["shares"],
-                     "variance_r2": shares["r2"]})
+        rows.append(
+            {
+                "statistic": stat.name,
+                "key": stat.key,
+                "unit": stat.unit,
+                "paper": stat.paper,
+                "paper_ref": f"{stat.paper_key}.{stat.paper_field} ({PAPER[stat.paper_key].where})",
+                "definition": DEFINITIONS[stat.key],
+                "median": b["median"],
+                "p05": b["p05"],
+                "p95": b["p95"],
+                "inside": inside,
+                "kind": stat.kind,
+                "note": _note(stat, b, inside, reasons.get(kind, "")),
+                "n_samples": b["n"],
+                "p05_ci90": b["p05_ci"],
+                "p95_ci90": b["p95_ci"],
+                "variance_shares": shares["shares"],
+                "variance_r2": shares["r2"],
+            }
+        )
     return rows
 
 
 def _stat_kind(stat: Statistic) -> str:
-    return ("accuracy" if stat.paper_key == "positioning_error_mm" else
-            "moving" if stat.paper_key.startswith("moving") else "static")
+    return (
+        "accuracy"
+        if stat.paper_key == "positioning_error_mm"
+        else "moving"
+        if stat.paper_key.startswith("moving")
+        else "static"
+    )
 
 
 def _write_bands(runs_dir: Path, nominal_dir: Path, scans: dict[str, Any], good: list[int], out: Path) -> None:
@@ -826,22 +1060,31 @@ def closing_note(rows: list[dict[str, Any]]) -> str:
     for r in out:
         shares = {k: v for k, v in (r.get("variance_shares") or {}).items() if v is not None}
         top = ", ".join(f"{k} {100 * v:.0f} %" for k, v in sorted(shares.items(), key=lambda kv: -kv[1])[:2])
+
         def name(b: dict[str, Any]) -> str:
             return ",".join(f"{k.split('.')[-1]}={str(v).lower()}" for k, v in b["settings"].items()) or "default"
 
         per = r.get("inside_branches", [])
         ins = [name(b) for b in per if b["inside_pbox"]]
         outs = [name(b) for b in per if b["plausible"] and not b["inside_pbox"]]
-        why = ("" if ins else " " + r["note"].split("): ", 1)[-1]) if r["note"].startswith("predicted; the paper's value is") \
-            and not r["inside_nominal"] else ""
-        parts.append(f"{r['statistic']}: paper {r['paper']:.3g} {r['unit']}, default branch's band {r['p05']:.3g}-"
-                     f"{r['p95']:.3g}, p-box {r.get('pbox_p05', float('nan')):.3g}-{r.get('pbox_p95', float('nan')):.3g}; "
-                     f"outside the p-box of {'; '.join(outs) or 'no branch'}; inside in {'; '.join(ins) or 'no branch'} "
-                     f"(largest variance shares in the default branch: {top or 'n/a'}).{why}")
-    return (f"{len(out)} predicted statistic(s) are outside the p-box (5-95 % band and epistemic corners) of at "
-            "least one plausible branch with the sourced inputs: the sources do not settle which branch holds, so "
-            "these rows are not reproduced; widening an input beyond its source is not done here. "
-            + " | ".join(parts) + tail)
+        why = (
+            ("" if ins else " " + r["note"].split("): ", 1)[-1])
+            if r["note"].startswith("predicted; the paper's value is") and not r["inside_nominal"]
+            else ""
+        )
+        parts.append(
+            f"{r['statistic']}: paper {r['paper']:.3g} {r['unit']}, default branch's band {r['p05']:.3g}-"
+            f"{r['p95']:.3g}, p-box {r.get('pbox_p05', float('nan')):.3g}-{r.get('pbox_p95', float('nan')):.3g}; "
+            f"outside the p-box of {'; '.join(outs) or 'no branch'}; inside in {'; '.join(ins) or 'no branch'} "
+            f"(largest variance shares in the default branch: {top or 'n/a'}).{why}"
+        )
+    return (
+        f"{len(out)} predicted statistic(s) are outside the p-box (5-95 % band and epistemic corners) of at "
+        "least one plausible branch with the sourced inputs: the sources do not settle which branch holds, so "
+        "these rows are not reproduced; widening an input beyond its source is not done here. "
+        + " | ".join(parts)
+        + tail
+    )
 
 
 def _finite_or_null(v: Any) -> Any:
@@ -869,8 +1112,11 @@ def _features(entries: list[Uncertain], good: list[int], seed: int) -> dict[str,
                 continue
             if u.nature != "aleatory" or u.dist == "randint":  # fixed per run set, or a seed
                 continue
-            draws = ([[draw_sample(entries, seed, i)[u.key] for i in good]] if u.scope == "sample" else
-                     [[draw_run(entries, seed, i, e.run)[u.key] for i in good] for e in exps])
+            draws = (
+                [[draw_sample(entries, seed, i)[u.key] for i in good]]
+                if u.scope == "sample"
+                else [[draw_run(entries, seed, i, e.run)[u.key] for i in good] for e in exps]
+            )
             for q in draws:
                 x = np.array([_vector(u.value(v), u) for v in q]).reshape(len(good), -1)
                 if u.key.endswith("_phase_rad"):

@@ -61,13 +61,26 @@ def comparison_error(row: dict[str, Any]) -> dict[str, Any]:
     u_num = _median_se(row)
     u_input = (hi - lo) / (2 * 1.645) if lo is not None and hi is not None else nan
     u_D, how = data_uncertainty(row["key"])
-    u_val = math.sqrt(u_num ** 2 + u_input ** 2 + u_D ** 2)
+    u_val = math.sqrt(u_num**2 + u_input**2 + u_D**2)
     E = S - D
-    verdict = ("calibrated (E is zero by construction)" if row.get("kind") == "calibrated" else
-               "model error not resolved (|E| <= 2 u_val)" if abs(E) <= K_COVERAGE * u_val else
-               "model error resolved (|E| > 2 u_val)")
-    return {"E": E, "E_rel": E / D if D else None, "u_num": u_num, "u_input": u_input, "u_D": u_D, "u_D_source": how,
-            "u_val": u_val, "k": K_COVERAGE, "verdict": verdict}
+    verdict = (
+        "calibrated (E is zero by construction)"
+        if row.get("kind") == "calibrated"
+        else "model error not resolved (|E| <= 2 u_val)"
+        if abs(E) <= K_COVERAGE * u_val
+        else "model error resolved (|E| > 2 u_val)"
+    )
+    return {
+        "E": E,
+        "E_rel": E / D if D else None,
+        "u_num": u_num,
+        "u_input": u_input,
+        "u_D": u_D,
+        "u_D_source": how,
+        "u_val": u_val,
+        "k": K_COVERAGE,
+        "verdict": verdict,
+    }
 
 
 def _median_se(row: dict[str, Any]) -> float:
@@ -82,27 +95,46 @@ def _median_se(row: dict[str, Any]) -> float:
 
 
 CREDIBILITY: tuple[dict[str, str], ...] = (
-    {"factor": "code verification", "evidence": "FMUs from C checked by fmpy.validation and FMI Cross-Check folders; "
-     "the series-spring closed form, Gaz et al.'s friction formula, Pinocchio's Jacobian and statics, scipy "
-     "quantiles and truncnorm, Gneiting-Raftery's interval score, scipy's exact binomial interval as "
-     "independent truths in the tests", "gaps": "no order-of-accuracy study of the semi-implicit Euler plant"},
-    {"factor": "calculation verification", "evidence": "communication-step study with the power-bond energy residual "
-     "(robust study step); Monte Carlo error of every band end as an order-statistic interval",
-     "gaps": "the step error is not added to u_num here"},
-    {"factor": "model form", "evidence": "friction as the Panda compensates it with a sourced residual range; "
-     "where the residual sits and whether the wrench was zeroed kept as branches, each reported; analysis and "
-     "co-simulation agree along the real paths (moving std within 8 %, static pooled mean within 3 %)",
-     "gaps": "the robot's own friction model and wrench estimator are unpublished; one tissue model "
-     "(Kelvin-Voigt) per run; the body motion taken as a sinusoid"},
-    {"factor": "model inputs", "evidence": "every uncertain input with nature and source (robust validate "
-     "--list-uncertain); k_t from the calibration set only, by a stated posterior",
-     "gaps": "several ranges are assumptions (tissue damping, tool model, sensor noise); the k_t posterior's "
-     "upper end is set by its prior"},
-    {"factor": "comparator", "evidence": "the paper's numbers with where they are stated (robust_core.paper_values); "
-     "u_D from its replicates (4 surfaces, 6 runs, 20 shafts)",
-     "gaps": "no raw data: only summary statistics; per-surface means not attributed to surfaces; the moving "
-     "runs' phases and the wrench zeroing are not reported"},
-    {"factor": "applicability", "evidence": "the comparison is at the paper's own settings (Fig. 8-9 scenarios, "
-     "Kc, δz, 25 mm / 3 s motion)", "gaps": "other phantoms, humans, speeds and impedances are not validated here"},
+    {
+        "factor": "code verification",
+        "evidence": "FMUs from C checked by fmpy.validation and FMI Cross-Check folders; "
+        "the series-spring closed form, Gaz et al.'s friction formula, Pinocchio's Jacobian and statics, scipy "
+        "quantiles and truncnorm, Gneiting-Raftery's interval score, scipy's exact binomial interval as "
+        "independent truths in the tests",
+        "gaps": "no order-of-accuracy study of the semi-implicit Euler plant",
+    },
+    {
+        "factor": "calculation verification",
+        "evidence": "communication-step study with the power-bond energy residual "
+        "(robust study step); Monte Carlo error of every band end as an order-statistic interval",
+        "gaps": "the step error is not added to u_num here",
+    },
+    {
+        "factor": "model form",
+        "evidence": "friction as the Panda compensates it with a sourced residual range; "
+        "where the residual sits and whether the wrench was zeroed kept as branches, each reported; analysis and "
+        "co-simulation agree along the real paths (moving std within 8 %, static pooled mean within 3 %)",
+        "gaps": "the robot's own friction model and wrench estimator are unpublished; one tissue model "
+        "(Kelvin-Voigt) per run; the body motion taken as a sinusoid",
+    },
+    {
+        "factor": "model inputs",
+        "evidence": "every uncertain input with nature and source (robust validate "
+        "--list-uncertain); k_t from the calibration set only, by a stated posterior",
+        "gaps": "several ranges are assumptions (tissue damping, tool model, sensor noise); the k_t posterior's "
+        "upper end is set by its prior",
+    },
+    {
+        "factor": "comparator",
+        "evidence": "the paper's numbers with where they are stated (robust_core.paper_values); "
+        "u_D from its replicates (4 surfaces, 6 runs, 20 shafts)",
+        "gaps": "no raw data: only summary statistics; per-surface means not attributed to surfaces; the moving "
+        "runs' phases and the wrench zeroing are not reported",
+    },
+    {
+        "factor": "applicability",
+        "evidence": "the comparison is at the paper's own settings (Fig. 8-9 scenarios, Kc, δz, 25 mm / 3 s motion)",
+        "gaps": "other phantoms, humans, speeds and impedances are not validated here",
+    },
 )
 """ASME V&V 40's credibility factors with the evidence this project holds and its gaps."""

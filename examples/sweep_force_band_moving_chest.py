@@ -11,11 +11,13 @@ from reports.sweep_report import write_sweep_report
 OUT = "out/sweep_moving_chest_kz_dz"
 
 axes = [
-    SweepAxis("impedance.Kz", (50.0, 100.0, 200.0, 400.0)),      # N/m, eq. (7)
-    SweepAxis("motion.delta_z_m", (0.02, 0.04, 0.08, 0.12)),     # m, the offset of eq. (9)
+    SweepAxis("impedance.Kz", (50.0, 100.0, 200.0, 400.0)),  # N/m, eq. (7)
+    SweepAxis("motion.delta_z_m", (0.02, 0.04, 0.08, 0.12)),  # m, the offset of eq. (9)
 ]
 result = run_sweep("moving-chest", axes, OUT, workers=2)
-print(f"{result.n_run} points run, {result.n_skipped} skipped, {result.n_failed} failed "
-      f"in {result.wall_time_s:.0f} s -> {result.table_path}")
+print(
+    f"{result.n_run} points run, {result.n_skipped} skipped, {result.n_failed} failed "
+    f"in {result.wall_time_s:.0f} s -> {result.table_path}"
+)
 for path in write_sweep_report(OUT):
     print(path)

@@ -15,7 +15,9 @@ axes = [
     SweepAxis("contact.registration_error_m", (-0.010, -0.005, 0.0, 0.005, 0.010)),
 ]
 result = run_sweep("static-neck", axes, OUT, workers=2)
-print(f"{result.n_run} points run, {result.n_skipped} skipped, {result.n_failed} failed "
-      f"in {result.wall_time_s:.0f} s -> {result.table_path}")
+print(
+    f"{result.n_run} points run, {result.n_skipped} skipped, {result.n_failed} failed "
+    f"in {result.wall_time_s:.0f} s -> {result.table_path}"
+)
 for path in write_sweep_report(OUT):
     print(path)

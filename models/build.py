@@ -37,8 +37,16 @@ from pathlib import Path
 
 from robust_core.errors import UserError, atomic_write_bytes
 
-__all__ = ["BuildError", "SRC_DIR", "BUILD_DIR", "DEFAULT_OUT_DIR", "FMI_VERSIONS", "available_fmus", "build_fmus",
-           "fmu_dir"]
+__all__ = [
+    "BuildError",
+    "SRC_DIR",
+    "BUILD_DIR",
+    "DEFAULT_OUT_DIR",
+    "FMI_VERSIONS",
+    "available_fmus",
+    "build_fmus",
+    "fmu_dir",
+]
 
 MODELS_DIR = Path(__file__).resolve().parent
 REPO_DIR = MODELS_DIR.parent
@@ -48,13 +56,21 @@ DEFAULT_OUT_DIR = BUILD_DIR / "fmus"
 GEN_DIR = BUILD_DIR / "generated"
 CMAKE_DIR = BUILD_DIR / "cmake"
 VARS_DIR = BUILD_DIR / "variables"
-VARIABLE_INPUTS = (MODELS_DIR / "variables.py", MODELS_DIR / "generate.py", REPO_DIR / "robust_core" / "params.py",
-                   REPO_DIR / "robust_core" / "robot" / "panda.py")
+VARIABLE_INPUTS = (
+    MODELS_DIR / "variables.py",
+    MODELS_DIR / "generate.py",
+    REPO_DIR / "robust_core" / "params.py",
+    REPO_DIR / "robust_core" / "robot" / "panda.py",
+)
 
 CODEGEN_FMUS = ("PandaImpedance", "MotionGenerator")
 """FMUs that compile in the C written by ``models.codegen_panda.generate``."""
-CODEGEN_INPUTS = (MODELS_DIR / "codegen_panda.py", MODELS_DIR / "panda_symbolic.py",
-                  REPO_DIR / "robust_core" / "params.py", REPO_DIR / "robust_core" / "robot" / "panda.py")
+CODEGEN_INPUTS = (
+    MODELS_DIR / "codegen_panda.py",
+    MODELS_DIR / "panda_symbolic.py",
+    REPO_DIR / "robust_core" / "params.py",
+    REPO_DIR / "robust_core" / "robot" / "panda.py",
+)
 SOURCE_SUFFIXES = (".c", ".h")
 FMI_VERSIONS = (2, 3)
 GLUE = {2: "fmi2Functions.c", 3: "fmi3Functions.c"}
@@ -159,8 +175,10 @@ def _generate(force: bool = False) -> None:
     if GEN_DIR.exists():
         shutil.rmtree(GEN_DIR)
     GEN_DIR.mkdir(parents=True)
-    code = ("import sys; from models import codegen_panda; from robust_core.params import ToolParams; "
-            "codegen_panda.generate(sys.argv[1], ToolParams())")
+    code = (
+        "import sys; from models import codegen_panda; from robust_core.params import ToolParams; "
+        "codegen_panda.generate(sys.argv[1], ToolParams())"
+    )
     ok, log = _run([sys.executable, "-c", code, str(GEN_DIR)])
     if not ok:
         raise BuildError(f"models.codegen_panda.generate failed:\n{log}")
@@ -196,8 +214,12 @@ def _zip_fmu(name: str, so_path: Path, out: Path, fmi_version: int) -> Path:
 
     folders = [SRC_DIR / "common", SRC_DIR / name, VARS_DIR / name] + ([GEN_DIR] if name in CODEGEN_FMUS else [])
     other_glue = {g for v, g in GLUE.items() if v != fmi_version}
-    sources = [p for folder in folders for p in sorted(folder.iterdir())
-               if p.suffix in SOURCE_SUFFIXES and p.name not in other_glue]
+    sources = [
+        p
+        for folder in folders
+        for p in sorted(folder.iterdir())
+        if p.suffix in SOURCE_SUFFIXES and p.name not in other_glue
+    ]
     compiled = [p.name for p in sources if p.suffix == ".c"]
     buf = io.BytesIO()
     with zipfile.ZipFile(buf, "w", zipfile.ZIP_DEFLATED) as z:
@@ -215,9 +237,14 @@ def _zip_fmu(name: str, so_path: Path, out: Path, fmi_version: int) -> Path:
     return atomic_write_bytes(out / f"{name}.fmu", buf.getvalue())
 
 
-def build_fmus(out_dir: str | os.PathLike | None = None, force: bool = False,
-               names: Iterable[str] | None = None, strict: bool = True, fmi_version: int = 2,
-               clean: bool = False) -> dict[str, Path]:
+def build_fmus(
+    out_dir: str | os.PathLike | None = None,
+    force: bool = False,
+    names: Iterable[str] | None = None,
+    strict: bool = True,
+    fmi_version: int = 2,
+    clean: bool = False,
+) -> dict[str, Path]:
     """Build the FMI ``fmi_version`` (2 or 3) FMUs that are missing or stale into
     :func:`fmu_dir` (``out_dir``, default models/build/fmus/; FMI 3.0: its ``fmi3/`` subfolder).
 
@@ -271,8 +298,10 @@ def _wanted(names: Iterable[str] | None) -> list[str]:
     wanted = list(available if names is None else names)
     for n in wanted:
         if n not in available:
-            raise BuildError(f"no FMU {n}: none declared in models/variables.py with a model.c in {SRC_DIR / n}"
-                             + (" (or models/codegen_panda.py is missing)" if n in CODEGEN_FMUS else ""))
+            raise BuildError(
+                f"no FMU {n}: none declared in models/variables.py with a model.c in {SRC_DIR / n}"
+                + (" (or models/codegen_panda.py is missing)" if n in CODEGEN_FMUS else "")
+            )
     return wanted
 
 
@@ -294,8 +323,17 @@ def _configure(todo: list[str], codegen: list[str], failures: dict[str, str]) ->
     """CMake's configure step for ``todo``; the FMUs still to build (none if it failed)."""
     if not todo:
         return todo
-    cmd = [_cmake_exe(), "-S", str(SRC_DIR), "-B", str(CMAKE_DIR), f"-DFMI_INCLUDE_DIR={_fmi_include_dir()}",
-           f"-DFMUS={';'.join(todo)}", f"-DVARS_DIR={VARS_DIR}", "-DCMAKE_BUILD_TYPE=Release"]
+    cmd = [
+        _cmake_exe(),
+        "-S",
+        str(SRC_DIR),
+        "-B",
+        str(CMAKE_DIR),
+        f"-DFMI_INCLUDE_DIR={_fmi_include_dir()}",
+        f"-DFMUS={';'.join(todo)}",
+        f"-DVARS_DIR={VARS_DIR}",
+        "-DCMAKE_BUILD_TYPE=Release",
+    ]
     if codegen:
         cmd += [f"-DGEN_DIR={GEN_DIR}", f"-DCODEGEN_FMUS={';'.join(codegen)}"]
     else:

@@ -48,6 +48,8 @@ __all__ = ["generate", "build_functions", "C_SOURCE_NAME", "C_HEADER_NAME"]
 
 C_SOURCE_NAME = "panda_dynamics.c"
 C_HEADER_NAME = "panda_dynamics.h"
+
+
 def build_functions(tool: ToolParams | None = None) -> list[ca.Function]:
     """The CasADi Functions (SX) that ``generate`` writes as C, on the one symbolic Panda of
     ``models.panda_symbolic`` (see the module docstring)."""
@@ -62,12 +64,18 @@ def build_functions(tool: ToolParams | None = None) -> list[ca.Function]:
         ca.Function("panda_coriolis", [q, dq], [x.Cdq], ["q", "dq"], ["Cdq"]),
         ca.Function("panda_g", [q], [x.g], ["q"], ["g"]),
         ca.Function("panda_aba", [q, dq, tau], [x.ddq], ["q", "dq", "tau"], ["ddq"]),
-        ca.Function("panda_ctrl", [q, dq], [x.p_B_U, x.R_B_U, x.J_U, x.J_W, x.M, x.Cdq, x.g],
-                    ["q", "dq"], ["p_B_U", "R_B_U", "J_U", "J_W", "M", "Cdq", "g"]),
+        ca.Function(
+            "panda_ctrl",
+            [q, dq],
+            [x.p_B_U, x.R_B_U, x.J_U, x.J_W, x.M, x.Cdq, x.g],
+            ["q", "dq"],
+            ["p_B_U", "R_B_U", "J_U", "J_W", "M", "Cdq", "g"],
+        ),
         ca.Function("panda_limits", [], [ca.SX(x.q_min), ca.SX(x.q_max)], [], ["q_min", "q_max"]),
         ca.Function("panda_friction", [dq], [x.tau_f], ["dq"], ["tau_f"]),
-        ca.Function("panda_tool", [], [ca.SX(tool.mass_kg), ca.SX(np.asarray(tool.com_F_m, dtype=float))], [],
-                    ["mass", "com_F"]),
+        ca.Function(
+            "panda_tool", [], [ca.SX(tool.mass_kg), ca.SX(np.asarray(tool.com_F_m, dtype=float))], [], ["mass", "com_F"]
+        ),
         impedance_law_function(),
     ]
 
@@ -90,13 +98,17 @@ def generate(out_dir: str | Path, tool: ToolParams | None = None) -> list[Path]:
         text = (tmp / name).read_text()
         if name.endswith(".c"):
             # -Wall -Wextra -Werror: CasADi's helpers leave some arguments (mem, iw, w) unused.
-            text = ("#if defined(__GNUC__)\n#pragma GCC diagnostic ignored \"-Wunused-parameter\"\n"
-                    "#pragma GCC diagnostic ignored \"-Wunused-function\"\n#endif\n") + text
+            text = (
+                '#if defined(__GNUC__)\n#pragma GCC diagnostic ignored "-Wunused-parameter"\n'
+                '#pragma GCC diagnostic ignored "-Wunused-function"\n#endif\n'
+            ) + text
         else:
-            text += (f"\n/* gravity the model was generated with (m/s^2), models/panda_symbolic.py */\n"
-                     f"#define PANDA_GRAVITY_M_PER_S2 {GRAVITY_M_PER_S2!r}\n"
-                     f"/* diagonal floor of J_U J_U^T in the nullspace projector, models/panda_symbolic.py */\n"
-                     f"#define PANDA_NULLSPACE_REGULARISATION {NULLSPACE_REGULARISATION!r}\n")
+            text += (
+                f"\n/* gravity the model was generated with (m/s^2), models/panda_symbolic.py */\n"
+                f"#define PANDA_GRAVITY_M_PER_S2 {GRAVITY_M_PER_S2!r}\n"
+                f"/* diagonal floor of J_U J_U^T in the nullspace projector, models/panda_symbolic.py */\n"
+                f"#define PANDA_NULLSPACE_REGULARISATION {NULLSPACE_REGULARISATION!r}\n"
+            )
         paths.append(atomic_write_text(out_dir / name, text))
         (tmp / name).unlink()
     tmp.rmdir()

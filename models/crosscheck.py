@@ -118,16 +118,27 @@ def write_crosscheck(out: str | Path, fmus: dict[int, dict[str, Path]]) -> list[
             shutil.copyfile(fmu, d / f"{model}.fmu")
             inputs = _inputs(model, stop, Path(fmu))
             write_csv(str(d / f"{model}_in.csv"), inputs)
-            res = simulate_fmu(str(fmu), start_time=0.0, stop_time=stop, step_size=STEP_S, output_interval=STEP_S,
-                               input=inputs, output=outputs)
+            res = simulate_fmu(
+                str(fmu),
+                start_time=0.0,
+                stop_time=stop,
+                step_size=STEP_S,
+                output_interval=STEP_S,
+                input=inputs,
+                output=outputs,
+            )
             write_csv(str(d / f"{model}_ref.csv"), res)
             (d / f"{model}_ref.opt").write_text(
-                f"StartTime, 0.0\nStopTime, {stop!r}\nStepSize, {STEP_S!r}\nRelTol, 1e-06\n")
+                f"StartTime, 0.0\nStopTime, {stop!r}\nStepSize, {STEP_S!r}\nRelTol, 1e-06\n"
+            )
             for csv in (d / f"{model}_in.csv", d / f"{model}_ref.csv"):
                 if csv.stat().st_size > MAX_CSV_BYTES:  # the case's stop time or outputs must shrink
-                    raise ValueError(f"cross-check case {model}: {csv} is {csv.stat().st_size} bytes, "
-                                     f"more than the rules' {MAX_CSV_BYTES}")
-            (d / "README.md").write_text(README.format(model=model, v=v, version=VERSION, step=STEP_S,
-                                                       check=CHECKS[model]))
+                    raise ValueError(
+                        f"cross-check case {model}: {csv} is {csv.stat().st_size} bytes, "
+                        f"more than the rules' {MAX_CSV_BYTES}"
+                    )
+            (d / "README.md").write_text(
+                README.format(model=model, v=v, version=VERSION, step=STEP_S, check=CHECKS[model])
+            )
             written.append(d)
     return written

@@ -23,13 +23,21 @@ from xml.sax.saxutils import quoteattr
 
 from models.variables import BASE_UNITS, FmuDeclaration, Variable, declarations
 
-__all__ = ["model_description_fmi2", "model_description_fmi3", "with_source_files", "build_description_fmi3",
-           "c_sources", "c_value_references", "generate"]
+__all__ = [
+    "model_description_fmi2",
+    "model_description_fmi3",
+    "with_source_files",
+    "build_description_fmi3",
+    "c_sources",
+    "c_value_references",
+    "generate",
+]
 
 C_TYPES = {"Real": "double", "Integer": "int", "Boolean": "bool", "String": "char *"}
 
 
 # ---- FMI 2.0 modelDescription.xml ----------------------------------------------------------
+
 
 def _num(x: Any) -> str:
     return repr(float(x))
@@ -77,12 +85,19 @@ def _guid(body: str) -> str:
 
 
 def _units(decl: FmuDeclaration) -> list[str]:
-    return sorted({u for v in decl.variables for u in ((v.unit,) if isinstance(v.unit, str) else (v.unit or ()))
-                   if u and v.type == "Real"})
+    return sorted(
+        {
+            u
+            for v in decl.variables
+            for u in ((v.unit,) if isinstance(v.unit, str) else (v.unit or ()))
+            if u and v.type == "Real"
+        }
+    )
 
 
-def _dependencies(decl: FmuDeclaration, v: Variable, ref: dict[str, int], initial: bool = False,
-                  time_ref: int | None = None) -> str:
+def _dependencies(
+    decl: FmuDeclaration, v: Variable, ref: dict[str, int], initial: bool = False, time_ref: int | None = None
+) -> str:
     """The dependencies/dependenciesKind attributes of output ``v`` (``ref``: scalar name -> the
     number the version's description refers to it by); "" when it depends on every known.
 
@@ -94,11 +109,16 @@ def _dependencies(decl: FmuDeclaration, v: Variable, ref: dict[str, int], initia
     deps = v.initial_depends_on if initial and v.initial_depends_on is not None else v.depends_on
     if deps is None:
         return ""
-    known = {x.name: x.scalars() for x in decl.variables
-             if x.causality == "input" or (initial and x.causality == "parameter")}
+    known = {
+        x.name: x.scalars()
+        for x in decl.variables
+        if x.causality == "input" or (initial and x.causality == "parameter")
+    }
     known.update({s: [s] for scalars in list(known.values()) for s in scalars})  # "q0[2]": one element
-    refs = sorted({ref[s] for name in deps if name != "time" for s in known[name]}
-                  | ({time_ref} if initial and "time" in deps and time_ref is not None else set()))
+    refs = sorted(
+        {ref[s] for name in deps if name != "time" for s in known[name]}
+        | ({time_ref} if initial and "time" in deps and time_ref is not None else set())
+    )
     text = " ".join(str(r) for r in refs)
     kinds = " ".join("dependent" for _ in refs)
     return f' dependencies="{text}"' + (f' dependenciesKind="{kinds}"' if refs else "")
@@ -113,15 +133,17 @@ def _token(decl: FmuDeclaration) -> str:
 def model_description_fmi2(decl: FmuDeclaration) -> tuple[str, str]:
     """(modelDescription.xml text, its GUID)."""
     guid = _token(decl)
-    head = ['<?xml version="1.0" encoding="UTF-8"?>',
-            f'<fmiModelDescription fmiVersion="2.0" modelName="{decl.name}" guid="{guid}"',
-            f"  description={quoteattr(decl.description)}",
-            '  generationTool="RobUSt-sim models/generate.py" variableNamingConvention="structured" '
-            'numberOfEventIndicators="0">',
-            f'  <CoSimulation modelIdentifier="{decl.name}" canHandleVariableCommunicationStepSize="false"',
-            '    canInterpolateInputs="false" canBeInstantiatedOnlyOncePerProcess="false" '
-            'canNotUseMemoryManagementFunctions="true"',
-            '    canGetAndSetFMUstate="true" canSerializeFMUstate="true" providesDirectionalDerivative="false"/>']
+    head = [
+        '<?xml version="1.0" encoding="UTF-8"?>',
+        f'<fmiModelDescription fmiVersion="2.0" modelName="{decl.name}" guid="{guid}"',
+        f"  description={quoteattr(decl.description)}",
+        '  generationTool="RobUSt-sim models/generate.py" variableNamingConvention="structured" '
+        'numberOfEventIndicators="0">',
+        f'  <CoSimulation modelIdentifier="{decl.name}" canHandleVariableCommunicationStepSize="false"',
+        '    canInterpolateInputs="false" canBeInstantiatedOnlyOncePerProcess="false" '
+        'canNotUseMemoryManagementFunctions="true"',
+        '    canGetAndSetFMUstate="true" canSerializeFMUstate="true" providesDirectionalDerivative="false"/>',
+    ]
     return "\n".join(head) + "\n" + _fmi2_body(decl), guid
 
 
@@ -131,16 +153,18 @@ def with_source_files(xml: str, files: list[str]) -> str:
     (it hashes the interface, and the sources are not part of it)."""
     i = xml.index("<CoSimulation ")
     j = xml.index("/>", i)
-    block = "".join(f'\n      <File name={quoteattr(f)}/>' for f in files)
-    return xml[:j] + f">\n    <SourceFiles>{block}\n    </SourceFiles>\n  </CoSimulation>" + xml[j + 2:]
+    block = "".join(f"\n      <File name={quoteattr(f)}/>" for f in files)
+    return xml[:j] + f">\n    <SourceFiles>{block}\n    </SourceFiles>\n  </CoSimulation>" + xml[j + 2 :]
 
 
 def build_description_fmi3(model: str, files: list[str]) -> str:
     """``sources/buildDescription.xml`` of the FMI 3.0 source FMU (FMI 3.0, 2.5.1)."""
-    block = "".join(f'\n      <SourceFile name={quoteattr(f)}/>' for f in files)
-    return ('<?xml version="1.0" encoding="UTF-8"?>\n<fmiBuildDescription fmiVersion="3.0">\n'
-            f'  <BuildConfiguration modelIdentifier="{model}">\n    <SourceFileSet language="C99">{block}\n'
-            "    </SourceFileSet>\n  </BuildConfiguration>\n</fmiBuildDescription>\n")
+    block = "".join(f"\n      <SourceFile name={quoteattr(f)}/>" for f in files)
+    return (
+        '<?xml version="1.0" encoding="UTF-8"?>\n<fmiBuildDescription fmiVersion="3.0">\n'
+        f'  <BuildConfiguration modelIdentifier="{model}">\n    <SourceFileSet language="C99">{block}\n'
+        "    </SourceFileSet>\n  </BuildConfiguration>\n</fmiBuildDescription>\n"
+    )
 
 
 def _head_lines(units) -> list[str]:
@@ -149,10 +173,15 @@ def _head_lines(units) -> list[str]:
     for u in units:
         base = " ".join(f'{k}="{e}"' for k, e in BASE_UNITS[u].items())
         lines.append(f'    <Unit name="{u}"><BaseUnit {base}/></Unit>' if base else f'    <Unit name="{u}"/>')
-    return lines + ["  </UnitDefinitions>", "  <LogCategories>",
-                    '    <Category name="logStatusError" description="errors"/>',
-                    '    <Category name="logAll" description="information messages"/>', "  </LogCategories>",
-                    '  <DefaultExperiment startTime="0.0" stopTime="1.0" stepSize="0.001"/>', "  <ModelVariables>"]
+    return lines + [
+        "  </UnitDefinitions>",
+        "  <LogCategories>",
+        '    <Category name="logStatusError" description="errors"/>',
+        '    <Category name="logAll" description="information messages"/>',
+        "  </LogCategories>",
+        '  <DefaultExperiment startTime="0.0" stopTime="1.0" stepSize="0.001"/>',
+        "  <ModelVariables>",
+    ]
 
 
 def _fmi2_body(decl: FmuDeclaration) -> str:
@@ -164,9 +193,11 @@ def _fmi2_body(decl: FmuDeclaration) -> str:
         for i, s in enumerate(v.scalars()):
             desc = v.description if v.size == 1 else f"{v.description}, element {i + 1}"
             initial = ' initial="calculated"' if v.causality == "output" else ""
-            lines.append(f"    <!-- {index[s]} --><ScalarVariable name={quoteattr(s)} valueReference=\"{vrs[s]}\" "
-                         f'causality="{v.causality}" variability="{v.variability}"{initial} '
-                         f"description={quoteattr(desc)}>")
+            lines.append(
+                f'    <!-- {index[s]} --><ScalarVariable name={quoteattr(s)} valueReference="{vrs[s]}" '
+                f'causality="{v.causality}" variability="{v.variability}"{initial} '
+                f"description={quoteattr(desc)}>"
+            )
             lines.append(f"      {_type_element(v, i, v.causality != 'output')}")
             lines.append("    </ScalarVariable>")
             if v.causality == "output":
@@ -207,8 +238,10 @@ def _fmi3_body(decl: FmuDeclaration) -> str:
     lines = _head_lines(sorted(set(_units(decl)) | {"s"}))
     outputs = []
     # the independent variable, after the declared ones (VR_TIME of common/fmi3Functions.c)
-    lines.append(f'    <Float64 name="time" valueReference="{len(vrs)}" causality="independent" '
-                 'variability="continuous" description="simulation time" unit="s"/>')
+    lines.append(
+        f'    <Float64 name="time" valueReference="{len(vrs)}" causality="independent" '
+        'variability="continuous" description="simulation time" unit="s"/>'
+    )
     for v in decl.variables:
         for i, s in enumerate(v.scalars()):
             lines.append(_fmi3_variable(v, i, s, vrs[s]))
@@ -216,8 +249,10 @@ def _fmi3_body(decl: FmuDeclaration) -> str:
                 outputs.append((s, v))
     lines += ["  </ModelVariables>", "  <ModelStructure>"]
     lines += [f'    <Output valueReference="{vrs[s]}"{_dependencies(decl, v, vrs)}/>' for s, v in outputs]
-    lines += [f'    <InitialUnknown valueReference="{vrs[s]}"{_dependencies(decl, v, vrs, True, len(vrs))}/>'
-              for s, v in outputs]
+    lines += [
+        f'    <InitialUnknown valueReference="{vrs[s]}"{_dependencies(decl, v, vrs, True, len(vrs))}/>'
+        for s, v in outputs
+    ]
     lines += ["  </ModelStructure>", "</fmiModelDescription>", ""]
     return "\n".join(lines)
 
@@ -226,18 +261,21 @@ def model_description_fmi3(decl: FmuDeclaration) -> tuple[str, str]:
     """(FMI 3.0 Co-Simulation modelDescription.xml text, its instantiation token): the same
     variables, value references, units and dependencies as :func:`model_description_fmi2`."""
     token = _token(decl)
-    head = ['<?xml version="1.0" encoding="UTF-8"?>',
-            f'<fmiModelDescription fmiVersion="3.0" modelName="{decl.name}" instantiationToken="{token}"',
-            f"  description={quoteattr(decl.description)}",
-            '  generationTool="RobUSt-sim models/generate.py" variableNamingConvention="structured">',
-            f'  <CoSimulation modelIdentifier="{decl.name}" canHandleVariableCommunicationStepSize="false"',
-            '    canBeInstantiatedOnlyOncePerProcess="false" canGetAndSetFMUState="true" canSerializeFMUState="true"',
-            '    providesDirectionalDerivatives="false" providesAdjointDerivatives="false" hasEventMode="false"',
-            '    providesIntermediateUpdate="false" canReturnEarlyAfterIntermediateUpdate="false"/>']
+    head = [
+        '<?xml version="1.0" encoding="UTF-8"?>',
+        f'<fmiModelDescription fmiVersion="3.0" modelName="{decl.name}" instantiationToken="{token}"',
+        f"  description={quoteattr(decl.description)}",
+        '  generationTool="RobUSt-sim models/generate.py" variableNamingConvention="structured">',
+        f'  <CoSimulation modelIdentifier="{decl.name}" canHandleVariableCommunicationStepSize="false"',
+        '    canBeInstantiatedOnlyOncePerProcess="false" canGetAndSetFMUState="true" canSerializeFMUState="true"',
+        '    providesDirectionalDerivatives="false" providesAdjointDerivatives="false" hasEventMode="false"',
+        '    providesIntermediateUpdate="false" canReturnEarlyAfterIntermediateUpdate="false"/>',
+    ]
     return "\n".join(head) + "\n" + _fmi3_body(decl), token
 
 
 # ---- C: the value-reference enum, ModelData fields, the accessor table, start values -------
+
 
 def _c_num(x: Any, typ: str) -> str:
     if typ == "Real":
@@ -251,24 +289,39 @@ def c_sources(decl: FmuDeclaration, guid: str) -> tuple[str, str]:
     """(model_variables.h, model_variables.c) text."""
     vrs = decl.value_references()
     n = decl.name
-    h = [f"/* Generated by models/generate.py from the declarations of {n}: do not edit. */",
-         f"#ifndef {n.upper()}_VARIABLES_H", f"#define {n.upper()}_VARIABLES_H", "",
-         f'#define MODEL_IDENTIFIER "{n}"', f'#define INSTANTIATION_TOKEN "{guid}"', "",
-         "typedef enum {"]
+    h = [
+        f"/* Generated by models/generate.py from the declarations of {n}: do not edit. */",
+        f"#ifndef {n.upper()}_VARIABLES_H",
+        f"#define {n.upper()}_VARIABLES_H",
+        "",
+        f'#define MODEL_IDENTIFIER "{n}"',
+        f'#define INSTANTIATION_TOKEN "{guid}"',
+        "",
+        "typedef enum {",
+    ]
     for v in decl.variables:
-        h.append(f"    vr_{v.name} = {vrs[v.scalars()[0]]},"
-                 + (f" /* {v.name}[1..{v.size}] */" if v.size > 1 else ""))
-    h += [f"    N_VARIABLES = {len(vrs)}", "} ValueReference;", "",
-          "/* The declared variables: the first members of ModelData (config.h). */",
-          "#define MODEL_VARIABLE_FIELDS \\"]
+        h.append(f"    vr_{v.name} = {vrs[v.scalars()[0]]}," + (f" /* {v.name}[1..{v.size}] */" if v.size > 1 else ""))
+    h += [
+        f"    N_VARIABLES = {len(vrs)}",
+        "} ValueReference;",
+        "",
+        "/* The declared variables: the first members of ModelData (config.h). */",
+        "#define MODEL_VARIABLE_FIELDS \\",
+    ]
     for v in decl.variables:
         ctype = C_TYPES[v.type]
         dim = f"[{v.size}]" if v.size > 1 else ""
         h.append(f"    {ctype}{'' if ctype.endswith('*') else ' '}{v.name}{dim}; \\")
     h += ["", "#endif", ""]
-    c = [f"/* Generated by models/generate.py from the declarations of {n}: do not edit. */",
-         "#include <math.h>", "#include <stddef.h>", "", '#include "model.h"', "",
-         "const VariableInfo model_variables[N_VARIABLES] = {"]
+    c = [
+        f"/* Generated by models/generate.py from the declarations of {n}: do not edit. */",
+        "#include <math.h>",
+        "#include <stddef.h>",
+        "",
+        '#include "model.h"',
+        "",
+        "const VariableInfo model_variables[N_VARIABLES] = {",
+    ]
     types = {"Real": "T_REAL", "Integer": "T_INTEGER", "Boolean": "T_BOOLEAN", "String": "T_STRING"}
     for v in decl.variables:
         csize = f"sizeof(((ModelData *)0)->{v.name}[0])" if v.size > 1 else "0"
@@ -276,9 +329,11 @@ def c_sources(decl: FmuDeclaration, guid: str) -> tuple[str, str]:
             off = f"offsetof(ModelData, {v.name})" + (f" + {i} * {csize}" if i else "")
             lo = _c_num(v.min, "Real") if v.min is not None else "-INFINITY"
             hi = _c_num(v.max, "Real") if v.max is not None else "INFINITY"
-            c.append(f'    {{{vrs[s]}, "{s}", {types[v.type]}, C_{v.causality.upper()}, '
-                     f"{'true' if v.variability == 'fixed' else 'false'}, {off}, {lo}, {hi}, "
-                     f"{'true' if v.min_open else 'false'}}},")
+            c.append(
+                f'    {{{vrs[s]}, "{s}", {types[v.type]}, C_{v.causality.upper()}, '
+                f"{'true' if v.variability == 'fixed' else 'false'}, {off}, {lo}, {hi}, "
+                f"{'true' if v.min_open else 'false'}}},"
+            )
     c += ["};", "", "void model_start_values(ModelData *d) {"]
     for v in decl.variables:
         if v.type == "String" or v.start is None:
@@ -298,8 +353,11 @@ def c_value_references(decl: FmuDeclaration) -> str:
     the FMU (benchmarks) that load several FMUs in one translation unit."""
     vrs = decl.value_references()
     n = decl.name
-    out = [f"/* Generated by models/generate.py: value references of {n} (vectors: first element). */",
-           f"#ifndef {n.upper()}_VR_H", f"#define {n.upper()}_VR_H"]
+    out = [
+        f"/* Generated by models/generate.py: value references of {n} (vectors: first element). */",
+        f"#ifndef {n.upper()}_VR_H",
+        f"#define {n.upper()}_VR_H",
+    ]
     out += [f"#define {n}_VR_{v.name} {vrs[v.scalars()[0]]}" for v in decl.variables]
     out += ["#endif", ""]
     return "\n".join(out)
@@ -314,9 +372,13 @@ def generate(out_dir: str | Path) -> dict[str, Path]:
         d.mkdir(parents=True, exist_ok=True)
         xml, guid = model_description_fmi2(decl)
         h, c = c_sources(decl, guid)
-        files = (("modelDescription.xml", xml), ("modelDescription3.xml", model_description_fmi3(decl)[0]),
-                 ("model_variables.h", h), ("model_variables.c", c),
-                 (f"{name}_vr.h", c_value_references(decl)))
+        files = (
+            ("modelDescription.xml", xml),
+            ("modelDescription3.xml", model_description_fmi3(decl)[0]),
+            ("model_variables.h", h),
+            ("model_variables.c", c),
+            (f"{name}_vr.h", c_value_references(decl)),
+        )
         for fname, text in files:
             p = d / fname
             if not p.is_file() or p.read_text() != text:  # unchanged files keep their mtime

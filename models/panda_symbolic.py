@@ -36,8 +36,17 @@ from robust_core.params import (
     ToolParams,
 )
 
-__all__ = ["GRAVITY_M_PER_S2", "NULLSPACE_REGULARISATION", "PandaSX", "panda_expressions", "impedance_torque",
-           "pose_error", "kd_eq8_sx", "R_from_quat_sx", "impedance_law_function"]
+__all__ = [
+    "GRAVITY_M_PER_S2",
+    "NULLSPACE_REGULARISATION",
+    "PandaSX",
+    "panda_expressions",
+    "impedance_torque",
+    "pose_error",
+    "kd_eq8_sx",
+    "R_from_quat_sx",
+    "impedance_law_function",
+]
 
 GRAVITY_M_PER_S2 = 9.81
 """Standard gravity along -z_B (m/s^2): checked against the Pinocchio model's, and written into
@@ -129,8 +138,10 @@ class _Chain:
         self.placements, self.inertias = [], []
         for j in range(1, model.njoints):
             if model.joints[j].shortname() != "JointModelRZ":
-                raise ValueError(f"joint {model.names[j]} is {model.joints[j].shortname()}, "
-                                 "the code generator handles revolute-z joints only")
+                raise ValueError(
+                    f"joint {model.names[j]} is {model.joints[j].shortname()}, "
+                    "the code generator handles revolute-z joints only"
+                )
             if model.parents[j] != j - 1:
                 raise ValueError(f"joint {model.names[j]}: not a serial chain")
             M = model.jointPlacements[j]
@@ -141,8 +152,10 @@ class _Chain:
         if np.any(self.armature != 0.0):
             # The FMUs add impedance.joint_armature_kg_m2 at run time; a model armature as well
             # would count the rotor inertia twice.
-            raise ValueError(f"the Pinocchio model has armature {self.armature}; the FMUs take it "
-                             "from the joint_armature parameter instead")
+            raise ValueError(
+                f"the Pinocchio model has armature {self.armature}; the FMUs take it "
+                "from the joint_armature parameter instead"
+            )
         self.q_min = np.asarray(model.lowerPositionLimit, dtype=float)
         self.q_max = np.asarray(model.upperPositionLimit, dtype=float)
         self.gravity = g
@@ -270,8 +283,10 @@ def _T44(X: _SE3):
 
 def _friction(dq):
     """Gaz et al. 2019 joint friction (see robust_core.params.gaz_friction_Nm), on SX."""
-    p1, p2, p3 = (np.asarray(a, dtype=float) for a in (GAZ_FRICTION_PHI1_NM, GAZ_FRICTION_PHI2_S_PER_RAD,
-                                                        GAZ_FRICTION_PHI3_RAD_PER_S))
+    p1, p2, p3 = (
+        np.asarray(a, dtype=float)
+        for a in (GAZ_FRICTION_PHI1_NM, GAZ_FRICTION_PHI2_S_PER_RAD, GAZ_FRICTION_PHI3_RAD_PER_S)
+    )
     off = p1 / (1.0 + np.exp(-p2 * p3))
     return ca.vertcat(*[p1[i] / (1.0 + ca.exp(-p2[i] * (dq[i] + p3[i]))) - off[i] for i in range(len(p1))])
 
@@ -317,10 +332,23 @@ def panda_expressions(tool: ToolParams = ToolParams()) -> PandaSX:
     T_B_U, T_B_F = _probe(chain, o)
     J_U, J_W = _jacobians(chain, o, T_B_U)
     zero = ca.SX.zeros(n)
-    return PandaSX(q=q, dq=dq, tau=tau, p_B_U=T_B_U.p, R_B_U=T_B_U.R, T_B_F=_T44(T_B_F), J_U=J_U, J_W=J_W,
-                   M=_crba(chain, li), Cdq=_rnea(chain, li, dq, zero, gravity=False),
-                   g=_rnea(chain, li, zero, zero, gravity=True), ddq=_aba(chain, li, dq, tau),
-                   tau_f=_friction(dq), q_min=chain.q_min, q_max=chain.q_max)
+    return PandaSX(
+        q=q,
+        dq=dq,
+        tau=tau,
+        p_B_U=T_B_U.p,
+        R_B_U=T_B_U.R,
+        T_B_F=_T44(T_B_F),
+        J_U=J_U,
+        J_W=J_W,
+        M=_crba(chain, li),
+        Cdq=_rnea(chain, li, dq, zero, gravity=False),
+        g=_rnea(chain, li, zero, zero, gravity=True),
+        ddq=_aba(chain, li, dq, tau),
+        tau_f=_friction(dq),
+        q_min=chain.q_min,
+        q_max=chain.q_max,
+    )
 
 
 def _vee_skew(S):
@@ -368,7 +396,8 @@ def R_from_quat_sx(quat):
     return ca.vertcat(
         ca.horzcat(1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)),
         ca.horzcat(2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)),
-        ca.horzcat(2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)))
+        ca.horzcat(2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)),
+    )
 
 
 def impedance_law_function() -> ca.Function:
@@ -384,5 +413,6 @@ def impedance_law_function() -> ca.Function:
     e = pose_error(p, R, p_ref, R_from_quat_sx(q_ref))
     tau_r, _ = impedance_torque(J, e, q, dq, Kc, Kd, q_ns, k_ns, Cdq)
     names = ["J_U", "p_B_U", "R_B_U", "q", "dq", "Cdq", "p_ref", "q_ref", "Kc", "Kd", "q_ns", "k_ns"]
-    return ca.Function("panda_impedance", [J, p, R, q, dq, Cdq, p_ref, q_ref, Kc, Kd, q_ns, k_ns], [tau_r],
-                       names, ["tau_r"])
+    return ca.Function(
+        "panda_impedance", [J, p, R, q, dq, Cdq, p_ref, q_ref, Kc, Kd, q_ns, k_ns], [tau_r], names, ["tau_r"]
+    )

@@ -23,8 +23,14 @@ def _plt():
     return plt
 
 
-def force_figure(t_s: np.ndarray, force_z_N: np.ndarray, *, probe_z_m: np.ndarray | None = None,
-                 title: str, band_N: tuple[float, float] | None = None) -> Figure:
+def force_figure(
+    t_s: np.ndarray,
+    force_z_N: np.ndarray,
+    *,
+    probe_z_m: np.ndarray | None = None,
+    title: str,
+    band_N: tuple[float, float] | None = None,
+) -> Figure:
     """Normal force along z_U over time at the logging rate (like Figs. 8 and 9); with the probe's
     height in B beside it for a moving body (Fig. 9)."""
     plt = _plt()
@@ -51,7 +57,7 @@ def volume_slices_figure(volume: np.ndarray, spacing_mm: np.ndarray, caption: st
     the NRRD grid, lengths in mm from the grid's corner), one grey scale for all three."""
     plt = _plt()
     vol = np.asarray(volume, dtype=float)
-    ci, cj, ck = (np.array(vol.shape) // 2)
+    ci, cj, ck = np.array(vol.shape) // 2
     fig, axes = plt.subplots(1, 3, figsize=(11, 3.6))
     sx, sy, sz = (float(s) for s in spacing_mm)
     vmax = float(np.nanmax(vol)) if vol.size and np.isfinite(vol).any() else 1.0
@@ -68,8 +74,9 @@ def volume_slices_figure(volume: np.ndarray, spacing_mm: np.ndarray, caption: st
     return figure_from_matplotlib(fig, caption)
 
 
-def path_figure_png(points: np.ndarray, path, limits: np.ndarray | None, out_png: Path, title: str = "",
-                    axis_len_m: float = 0.015) -> Path:
+def path_figure_png(
+    points: np.ndarray, path, limits: np.ndarray | None, out_png: Path, title: str = "", axis_len_m: float = 0.015
+) -> Path:
     """PNG of the path over the cloud near it: a 3-D view and a top view, z_U (blue) and
     y_U (green) drawn at every pose, the limits in red. Written atomically."""
     plt = _plt()
@@ -98,10 +105,30 @@ def path_figure_png(points: np.ndarray, path, limits: np.ndarray | None, out_png
     sc = ax2.scatter(cloud[:, 0] * mm, cloud[:, 1] * mm, c=cloud[:, 2] * mm, s=0.5, cmap="copper")
     fig.colorbar(sc, ax=ax2, label="z_B (mm)")
     ax2.plot(P[:, 0] * mm, P[:, 1] * mm, "-o", color="k", ms=3, lw=1, label="scan order")
-    ax2.quiver(P[:, 0] * mm, P[:, 1] * mm, Y[:, 0] * mm, Y[:, 1] * mm, color="g", angles="xy",
-               scale_units="xy", scale=1, width=0.004, label="y_U")
-    ax2.quiver(P[:, 0] * mm, P[:, 1] * mm, Z[:, 0] * mm, Z[:, 1] * mm, color="b", angles="xy",
-               scale_units="xy", scale=1, width=0.004, label="z_U (top view)")
+    ax2.quiver(
+        P[:, 0] * mm,
+        P[:, 1] * mm,
+        Y[:, 0] * mm,
+        Y[:, 1] * mm,
+        color="g",
+        angles="xy",
+        scale_units="xy",
+        scale=1,
+        width=0.004,
+        label="y_U",
+    )
+    ax2.quiver(
+        P[:, 0] * mm,
+        P[:, 1] * mm,
+        Z[:, 0] * mm,
+        Z[:, 1] * mm,
+        color="b",
+        angles="xy",
+        scale_units="xy",
+        scale=1,
+        width=0.004,
+        label="z_U (top view)",
+    )
     if limits is not None:
         ax2.plot(*np.vstack([limits, limits[:1]])[:, :2].T * mm, "r--", lw=1, label="limits")
     ax2.set_aspect("equal")
@@ -125,11 +152,20 @@ def band_figure(panels: list[dict], title: str, caption: str) -> Figure:
     n = len(panels)
     fig, axes = plt.subplots(2, n, figsize=(3.4 * n, 5.2), sharex="col", squeeze=False)
     for j, p in enumerate(panels):
-        for row, (key, scale, ylabel) in enumerate((("force_N", 1.0, "|F_zU| (N)"), ("probe_z_m", 1e3, "probe z_B (mm)"))):
+        for row, (key, scale, ylabel) in enumerate(
+            (("force_N", 1.0, "|F_zU| (N)"), ("probe_z_m", 1e3, "probe z_B (mm)"))
+        ):
             ax = axes[row, j]
             t = p["t_s"]
-            ax.fill_between(t, scale * p[f"{key}_p05"], scale * p[f"{key}_p95"], color="tab:blue", alpha=0.25,
-                            lw=0, label="predicted 5-95 %")
+            ax.fill_between(
+                t,
+                scale * p[f"{key}_p05"],
+                scale * p[f"{key}_p95"],
+                color="tab:blue",
+                alpha=0.25,
+                lw=0,
+                label="predicted 5-95 %",
+            )
             ax.plot(t, scale * p[f"{key}_p50"], color="tab:blue", lw=0.8, label="predicted median")
             if p.get("nominal_t_s") is not None:
                 nominal = p["nominal_force_N"] if key == "force_N" else p["nominal_probe_z_m"]

@@ -14,9 +14,24 @@ from __future__ import annotations
 import math
 from typing import Any
 
-__all__ = ["NO_DATA", "INFINITY", "as_number", "sig", "force", "prob", "prob_interval", "quantity", "cell",
-           "length_mm", "yes_no", "seconds", "DIGITS",
-           "display_unit", "display_scale", "setting"]
+__all__ = [
+    "NO_DATA",
+    "INFINITY",
+    "as_number",
+    "sig",
+    "force",
+    "prob",
+    "prob_interval",
+    "quantity",
+    "cell",
+    "length_mm",
+    "yes_no",
+    "seconds",
+    "DIGITS",
+    "display_unit",
+    "display_scale",
+    "setting",
+]
 
 NO_DATA = "no data"
 INFINITY = "∞"
@@ -78,7 +93,7 @@ def prob(p: Any) -> str:
 
 
 def prob_interval(p: Any, low: Any, high: Any) -> str:
-    """"0.5 [0.16, 0.84]": the estimate and its interval, each to 2 significant digits."""
+    """ "0.5 [0.16, 0.84]": the estimate and its interval, each to 2 significant digits."""
     if as_number(p) is None:
         return NO_DATA
     return f"{prob(p)} [{prob(low)}, {prob(high)}]"

@@ -72,7 +72,7 @@ def split_panels(png: bytes, image: ImageParams) -> list[np.ndarray] | None:
     w, h = image.n_columns, image.n_rows
     if arr.shape[:2] != (h, N_PANELS * w + (N_PANELS - 1) * SEPARATOR_PX):
         return None
-    return [np.ascontiguousarray(arr[:, i * (w + SEPARATOR_PX): i * (w + SEPARATOR_PX) + w]) for i in range(N_PANELS)]
+    return [np.ascontiguousarray(arr[:, i * (w + SEPARATOR_PX) : i * (w + SEPARATOR_PX) + w]) for i in range(N_PANELS)]
 
 
 def _plt():
@@ -105,8 +105,9 @@ def _axes_mm(ax) -> None:
     ax.set_ylabel("depth (mm)")
 
 
-def frame_panels_figure(k: int, t_s: float | None, panels: list[np.ndarray], image: ImageParams,
-                        coupling: Coupling) -> Figure:
+def frame_panels_figure(
+    k: int, t_s: float | None, panels: list[np.ndarray], image: ImageParams, coupling: Coupling
+) -> Figure:
     """B-mode, EPF-filtered, K-means classes and ground truth of frame k as four titled panels."""
     from matplotlib.patches import Patch
 
@@ -115,23 +116,36 @@ def frame_panels_figure(k: int, t_s: float | None, panels: list[np.ndarray], ima
     plt = _plt()
     fig, axes = plt.subplots(1, 4, figsize=(12.5, 4.6), sharey=True)
     ext = _extent(image)
-    for ax, panel, title, bar in ((axes[0], panels[0], "B-mode", "grey level (log-compressed echo, 0-255)"),
-                                  (axes[1], panels[1], "EPF-filtered", "grey level after the edge-preserving filter")):
+    for ax, panel, title, bar in (
+        (axes[0], panels[0], "B-mode", "grey level (log-compressed echo, 0-255)"),
+        (axes[1], panels[1], "EPF-filtered", "grey level after the edge-preserving filter"),
+    ):
         im = ax.imshow(panel[..., 0], cmap="gray", vmin=0, vmax=255, extent=ext, aspect="equal")
         fig.colorbar(im, ax=ax, fraction=0.08, pad=0.02).set_label(bar, fontsize=7)
         ax.set_title(title, fontsize=9)
     axes[2].imshow(panels[2], extent=ext, aspect="equal")
     axes[2].set_title("K-means classes", fontsize=9)
-    axes[2].legend(handles=[Patch(color=CLASS_RGB[i] / 255, label=n) for i, n in enumerate(CLASS_NAMES)]
-                   + [Patch(color="k", label="not segmented")], fontsize=6, loc="lower right")
+    axes[2].legend(
+        handles=[Patch(color=CLASS_RGB[i] / 255, label=n) for i, n in enumerate(CLASS_NAMES)]
+        + [Patch(color="k", label="not segmented")],
+        fontsize=6,
+        loc="lower right",
+    )
     axes[3].imshow(panels[3], extent=ext, aspect="equal")
     axes[3].set_title("ground truth (jugular)", fontsize=9)
     truth_empty = not panels[3].any()
-    axes[3].legend(handles=[Patch(color=CLASS_RGB[0] / 255, label="jugular lumen"),
-                            Patch(color=CLASS_RGB[1] / 255, label="jugular wall")], fontsize=6, loc="lower right")
+    axes[3].legend(
+        handles=[
+            Patch(color=CLASS_RGB[0] / 255, label="jugular lumen"),
+            Patch(color=CLASS_RGB[1] / 255, label="jugular wall"),
+        ],
+        fontsize=6,
+        loc="lower right",
+    )
     if truth_empty:
-        axes[3].text(0, 0.5e3 * image.depth_m, "no jugular\nin this frame", color="w", ha="center", va="center",
-                     fontsize=9)
+        axes[3].text(
+            0, 0.5e3 * image.depth_m, "no jugular\nin this frame", color="w", ha="center", va="center", fontsize=9
+        )
     for ax in axes:
         _mark_uncoupled(ax, coupling, image)
         _axes_mm(ax)
@@ -139,10 +153,14 @@ def frame_panels_figure(k: int, t_s: float | None, panels: list[np.ndarray], ima
     label = coupling.label(1e3 * image.width_m)
     fig.suptitle(f"frame {k}{when}: {label}", fontsize=10)
     fig.tight_layout()
-    note = "; hatched: columns whose face samples do not touch the skin (no echo there)" \
-        if coupling.fraction is not None and coupling.fraction < 1 else ""
-    return figure_from_matplotlib(fig, f"frame {k}{when}: B-mode, EPF-filtered, K-means classes and ground truth "
-                                       f"({label}){note}")
+    note = (
+        "; hatched: columns whose face samples do not touch the skin (no echo there)"
+        if coupling.fraction is not None and coupling.fraction < 1
+        else ""
+    )
+    return figure_from_matplotlib(
+        fig, f"frame {k}{when}: B-mode, EPF-filtered, K-means classes and ground truth ({label}){note}"
+    )
 
 
 def _masks(panels: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
@@ -166,8 +184,9 @@ def frame_iou(panels: list[np.ndarray]) -> float | None:
     return float(jugular_iou(classes, labels)["iou"])
 
 
-def segmentation_figure(k: int, t_s: float | None, panels: list[np.ndarray], image: ImageParams,
-                        coupling: Coupling) -> Figure:
+def segmentation_figure(
+    k: int, t_s: float | None, panels: list[np.ndarray], image: ImageParams, coupling: Coupling
+) -> Figure:
     """The detected (K-means lumen class) and the true jugular lumen outlined on the B-mode image."""
     from matplotlib.lines import Line2D
 
@@ -184,7 +203,7 @@ def segmentation_figure(k: int, t_s: float | None, panels: list[np.ndarray], ima
     if truth.any():  # the IoU's box: the true lumen's bounding rectangle, where the detection is outlined
         rr, cc = np.nonzero(truth)
         box = np.zeros_like(detected)
-        box[rr.min(): rr.max() + 1, cc.min(): cc.max() + 1] = True
+        box[rr.min() : rr.max() + 1, cc.min() : cc.max() + 1] = True
         inside = detected & box
         if inside.any():
             ax.contour(xs, ys, inside.astype(float), levels=[0.5], colors=["tab:red"], linewidths=1.0)
@@ -192,20 +211,38 @@ def segmentation_figure(k: int, t_s: float | None, panels: list[np.ndarray], ima
         from matplotlib.patches import Rectangle
 
         px, py = xs[1] - xs[0], ys[1] - ys[0]
-        ax.add_patch(Rectangle((xs[cc.min()] - px / 2, ys[rr.min()] - py / 2), (cc.max() - cc.min() + 1) * px,
-                               (rr.max() - rr.min() + 1) * py, fill=False, ec="cyan", ls=":", lw=1.0))
+        ax.add_patch(
+            Rectangle(
+                (xs[cc.min()] - px / 2, ys[rr.min()] - py / 2),
+                (cc.max() - cc.min() + 1) * px,
+                (rr.max() - rr.min() + 1) * py,
+                fill=False,
+                ec="cyan",
+                ls=":",
+                lw=1.0,
+            )
+        )
     _mark_uncoupled(ax, coupling, image)
     ax.set_ylim(ext[2], ext[3])
     _axes_mm(ax)
-    ax.legend(handles=[Line2D([], [], color="tab:red", label="detected lumen (K-means), in the box"),
-                       Line2D([], [], color="yellow", ls="--", label="true lumen"),
-                       Line2D([], [], color="cyan", ls=":", label="IoU box (true lumen's bounds)")],
-              fontsize=7, loc="lower right")
+    ax.legend(
+        handles=[
+            Line2D([], [], color="tab:red", label="detected lumen (K-means), in the box"),
+            Line2D([], [], color="yellow", ls="--", label="true lumen"),
+            Line2D([], [], color="cyan", ls=":", label="IoU box (true lumen's bounds)"),
+        ],
+        fontsize=7,
+        loc="lower right",
+    )
     score = f"IoU {iou:.2f}" if iou is not None else "no true lumen in this frame: no IoU"
     when = f", t = {t_s:.2f} s" if t_s is not None else ""
     ax.set_title(f"frame {k}{when}: {score}", fontsize=9)
     fig.tight_layout()
-    return figure_from_matplotlib(fig, f"segmentation of frame {k}: detected and true jugular lumen on the B-mode "
-                                       f"image, outlined inside the true lumen's bounding box where the IoU is computed (the paper's); "
-                                       f"{score}; "
-                                       f"{coupling.label(1e3 * image.width_m)}", 0.55)
+    return figure_from_matplotlib(
+        fig,
+        f"segmentation of frame {k}: detected and true jugular lumen on the B-mode "
+        f"image, outlined inside the true lumen's bounding box where the IoU is computed (the paper's); "
+        f"{score}; "
+        f"{coupling.label(1e3 * image.width_m)}",
+        0.55,
+    )

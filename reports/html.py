@@ -32,23 +32,26 @@ def _block(block) -> str:
         return f"<p>{html.escape(block.text)}</p>"
     if isinstance(block, Table):
         head = "".join(f"<th>{html.escape(h)}</th>" for h in block.header)
-        body = "".join("<tr>" + "".join(f"<td>{html.escape(str(c))}</td>" for c in row) + "</tr>"
-                       for row in block.rows)
+        body = "".join("<tr>" + "".join(f"<td>{html.escape(str(c))}</td>" for c in row) + "</tr>" for row in block.rows)
         cap = f"<caption>{html.escape(block.caption)}</caption>" if block.caption else ""
         return f"<table>{cap}<thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
     if isinstance(block, Figure):
         data = base64.b64encode(block.png).decode("ascii")
         width = f"{100 * block.width_frac:.0f}%"
         axes = html.escape(json.dumps(block.axes), quote=True)
-        return (f'<figure data-axes="{axes}"><img style="width:{width}" alt="{html.escape(block.caption)}" '
-                f'src="data:image/png;base64,{data}"><figcaption>{html.escape(block.caption)}'
-                f"</figcaption></figure>")
+        return (
+            f'<figure data-axes="{axes}"><img style="width:{width}" alt="{html.escape(block.caption)}" '
+            f'src="data:image/png;base64,{data}"><figcaption>{html.escape(block.caption)}'
+            f"</figcaption></figure>"
+        )
     raise TypeError(f"unknown report block {type(block).__name__}")
 
 
 def render_html(doc: Document) -> str:
-    parts = [f"<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'><title>{html.escape(doc.title)}"
-             f"</title><style>{_CSS}</style></head><body><h1>{html.escape(doc.title)}</h1>"]
+    parts = [
+        f"<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'><title>{html.escape(doc.title)}"
+        f"</title><style>{_CSS}</style></head><body><h1>{html.escape(doc.title)}</h1>"
+    ]
     if doc.subtitle:
         parts.append(f"<p class='subtitle'>{html.escape(doc.subtitle)}</p>")
     for section in doc.sections:

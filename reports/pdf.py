@@ -35,8 +35,15 @@ def render_pdf(doc: Document) -> bytes:
     small = styles["BodyText"].clone("small", fontSize=6, leading=7.2)
     caption = styles["BodyText"].clone("caption", fontSize=8, leading=10, textColor=colors.grey)
     buf = io.BytesIO()
-    page = SimpleDocTemplate(buf, pagesize=A4, leftMargin=16 * mm, rightMargin=16 * mm,
-                             topMargin=14 * mm, bottomMargin=14 * mm, title=doc.title)
+    page = SimpleDocTemplate(
+        buf,
+        pagesize=A4,
+        leftMargin=16 * mm,
+        rightMargin=16 * mm,
+        topMargin=14 * mm,
+        bottomMargin=14 * mm,
+        title=doc.title,
+    )
     width = page.width
     story = [RLParagraph(escape(doc.title), styles["Title"])]
     if doc.subtitle:
@@ -51,11 +58,15 @@ def render_pdf(doc: Document) -> bytes:
                 data = [[RLParagraph(f"<b>{escape(h)}</b>", style) for h in block.header]]
                 data += [[RLParagraph(escape(str(c)), style) for c in row] for row in block.rows]
                 t = RLTable(data, repeatRows=1, colWidths=_column_widths(block, width, regular, style.fontSize))
-                t.setStyle(TableStyle([
-                    ("GRID", (0, 0), (-1, -1), 0.4, colors.lightgrey),
-                    ("BACKGROUND", (0, 0), (-1, 0), colors.whitesmoke),
-                    ("VALIGN", (0, 0), (-1, -1), "TOP"),
-                ]))
+                t.setStyle(
+                    TableStyle(
+                        [
+                            ("GRID", (0, 0), (-1, -1), 0.4, colors.lightgrey),
+                            ("BACKGROUND", (0, 0), (-1, 0), colors.whitesmoke),
+                            ("VALIGN", (0, 0), (-1, -1), "TOP"),
+                        ]
+                    )
+                )
                 story.append(t)
                 if block.caption:
                     story.append(RLParagraph(escape(block.caption), caption))
@@ -67,8 +78,15 @@ def render_pdf(doc: Document) -> bytes:
                 h = w * ih / iw
                 if h > 200 * mm:
                     w, h = w * 200 * mm / h, 200 * mm
-                story.append(KeepTogether([Image(io.BytesIO(block.png), width=w, height=h),
-                                           RLParagraph(escape(block.caption), caption), Spacer(1, 3 * mm)]))
+                story.append(
+                    KeepTogether(
+                        [
+                            Image(io.BytesIO(block.png), width=w, height=h),
+                            RLParagraph(escape(block.caption), caption),
+                            Spacer(1, 3 * mm),
+                        ]
+                    )
+                )
             else:
                 raise TypeError(f"unknown report block {type(block).__name__}")
     from reportlab import rl_config
@@ -113,8 +131,11 @@ def _column_widths(table: Table, width: float, font: str = "DejaVuSans", size: f
     for i, head in enumerate(table.header):
         cells = [str(r[i]) for r in table.rows]
         texts = [w for c in cells for w in c.split()] + [c for c in cells if len(c) <= 18]
-        need = max([stringWidth(t, font, size) for t in texts]
-                   + [stringWidth(w, font + "-Bold", size) for w in head.split()] + [stringWidth("m" * 4, font, size)])
+        need = max(
+            [stringWidth(t, font, size) for t in texts]
+            + [stringWidth(w, font + "-Bold", size) for w in head.split()]
+            + [stringWidth("m" * 4, font, size)]
+        )
         weights.append(min(need, cap) + pad)
     return [n * width / sum(weights) for n in weights]
 

@@ -12,9 +12,26 @@ from .document import Table
 
 __all__ = ["package_versions", "fmu_checksums", "provenance_table"]
 
-_PACKAGES = ("robust-sim", "fmpy", "casadi", "control", "pin", "example-robot-data", "numpy", "scipy",
-             "opencv-python-headless", "matplotlib", "plyfile", "pynrrd", "reportlab", "dask", "distributed",
-             "rtamt", "nevergrad", "SALib")
+_PACKAGES = (
+    "robust-sim",
+    "fmpy",
+    "casadi",
+    "control",
+    "pin",
+    "example-robot-data",
+    "numpy",
+    "scipy",
+    "opencv-python-headless",
+    "matplotlib",
+    "plyfile",
+    "pynrrd",
+    "reportlab",
+    "dask",
+    "distributed",
+    "rtamt",
+    "nevergrad",
+    "SALib",
+)
 
 
 def package_versions() -> dict[str, str]:

@@ -121,9 +121,15 @@ def paper_comparison_rows(run: Path, params: SimParams) -> list[list[str]]:
     rf = RunFolder(run)
     m = _json(rf.metrics) or {}
     cal = _json(rf.paper_experiments) or _json(rf.calibration) or {}
-    return [*_setting_rows(params), *_force_rows(m, cal), *_loop_rows(_json(rf.analysis) or {}),
-            *_logging_rows(params), *_accuracy_rows(_json(rf.accuracy) or {}),
-            *_imaging_rows(params, _json(rf.segmentation) or {}), *_torque_rows(params)]
+    return [
+        *_setting_rows(params),
+        *_force_rows(m, cal),
+        *_loop_rows(_json(rf.analysis) or {}),
+        *_logging_rows(params),
+        *_accuracy_rows(_json(rf.accuracy) or {}),
+        *_imaging_rows(params, _json(rf.segmentation) or {}),
+        *_torque_rows(params),
+    ]
 
 
 def _setting_rows(params: SimParams) -> list[list[str]]:
@@ -132,11 +138,13 @@ def _setting_rows(params: SimParams) -> list[list[str]]:
     mp = MotionParams()
     return [
         _row("Kc (N/m, Nm/rad)", f"static {diag(KC_STATIC)}; moving {diag(KC_MOVING)}", diag(kc)),
-        _row("δz, g, switch radius",
-             f"{1e3 * mp.delta_z_m:g} mm (static) / {1e3 * DELTA_Z_MOVING_M:g} mm (moving), "
-             f"{1e3 * PlanningParams().g_m:g} mm, {1e3 * mp.switch_radius_m:g} mm",
-             f"{1e3 * params.motion.delta_z_m:g} mm, {1e3 * params.planning.g_m:g} mm, "
-             f"{1e3 * params.motion.switch_radius_m:g} mm"),
+        _row(
+            "δz, g, switch radius",
+            f"{1e3 * mp.delta_z_m:g} mm (static) / {1e3 * DELTA_Z_MOVING_M:g} mm (moving), "
+            f"{1e3 * PlanningParams().g_m:g} mm, {1e3 * mp.switch_radius_m:g} mm",
+            f"{1e3 * params.motion.delta_z_m:g} mm, {1e3 * params.planning.g_m:g} mm, "
+            f"{1e3 * params.motion.switch_radius_m:g} mm",
+        ),
     ]
 
 
@@ -151,34 +159,69 @@ def _force_rows(m: dict[str, Any], cal: dict[str, Any]) -> list[list[str]]:
         return "inside the range" if band.low <= v <= band.high else "OUTSIDE the range"
 
     if _static_scan(m, scenario) and "mean_force_N" in m:
-        rows.append(_row(f"mean normal force, this run ({scenario})", f"{band.low}-{band.high} N per surface",
-                         m["mean_force_N"], inside(m["mean_force_N"]), "N", _stat_kind(band.key)))
+        rows.append(
+            _row(
+                f"mean normal force, this run ({scenario})",
+                f"{band.low}-{band.high} N per surface",
+                m["mean_force_N"],
+                inside(m["mean_force_N"]),
+                "N",
+                _stat_kind(band.key),
+            )
+        )
     for name, s in (cal.get("static_surfaces") or {}).items():
-        rows.append(_row(f"mean normal force, {name}", f"{band.low}-{band.high} N per surface",
-                         s["mean_force_N"], inside(s["mean_force_N"]), "N", _stat_kind(band.key)))
+        rows.append(
+            _row(
+                f"mean normal force, {name}",
+                f"{band.low}-{band.high} N per surface",
+                s["mean_force_N"],
+                inside(s["mean_force_N"]),
+                "N",
+                _stat_kind(band.key),
+            )
+        )
     if cal.get("static_overall_mean_force_N") is not None:
         kind = _stat_kind(p.key)
         mean = cal["static_overall_mean_force_N"]
-        rows.append(_row("static overall mean force (4 surfaces)", f"{p.value} N", mean,
-                         _fitted_to(p.key) if kind == "calibrated" else _diff(mean, p.value), "N", kind))
+        rows.append(
+            _row(
+                "static overall mean force (4 surfaces)",
+                f"{p.value} N",
+                mean,
+                _fitted_to(p.key) if kind == "calibrated" else _diff(mean, p.value),
+                "N",
+                kind,
+            )
+        )
         std = cal.get("static_overall_std_force_N")
-        rows.append(_row("static std of the force (4 surfaces)", f"{p.spread} N", std,
-                         _diff(std, p.spread), "N", "predicted"))
+        rows.append(
+            _row("static std of the force (4 surfaces)", f"{p.spread} N", std, _diff(std, p.spread), "N", "predicted")
+        )
     moving = cal.get("moving") or {}
     if _moving(m, scenario) and not moving:
         moving = m
     pv = PAPER["moving_mean_force_N"]
     if moving.get("mean_force_N") is not None:
         sim = f"{_f(moving['mean_force_N'])} ± {_f(moving.get('std_force_N'))} N"
-        rows.append(_row("moving mean ± std force", f"{pv.value} ± {pv.spread} N", sim,
-                         _diff(moving["mean_force_N"], pv.value), kind=_stat_kind(pv.key)))
+        rows.append(
+            _row(
+                "moving mean ± std force",
+                f"{pv.value} ± {pv.spread} N",
+                sim,
+                _diff(moving["mean_force_N"], pv.value),
+                kind=_stat_kind(pv.key),
+            )
+        )
     else:
         rows.append(_row("moving mean ± std force", f"{pv.value} ± {pv.spread} N", None, kind=_stat_kind(pv.key)))
-    for key, label, stat in (("moving_min_force_N", "moving min force", "min_force_N"),
-                             ("moving_max_force_N", "moving max force", "max_force_N")):
+    for key, label, stat in (
+        ("moving_min_force_N", "moving min force", "min_force_N"),
+        ("moving_max_force_N", "moving max force", "max_force_N"),
+    ):
         pv = PAPER[key]
-        rows.append(_row(label, f"{pv.value} N", moving.get(stat), _diff(moving.get(stat), pv.value), "N",
-                         _stat_kind(key)))
+        rows.append(
+            _row(label, f"{pv.value} N", moving.get(stat), _diff(moving.get(stat), pv.value), "N", _stat_kind(key))
+        )
     return rows
 
 
@@ -187,68 +230,137 @@ def _loop_rows(a: dict[str, Any]) -> list[list[str]]:
     rows: list[list[str]] = []
     zeta = a.get("damping_ratio_eq8")
     if zeta:
-        rows.append(_row("ζ_z with Kd = 2 Kc^(1/2) (eq. 8)", "'critically damped' (ζ = 1)", zeta[2],
-                         _diff(zeta[2], 1.0), kind="predicted"))
+        rows.append(
+            _row(
+                "ζ_z with Kd = 2 Kc^(1/2) (eq. 8)",
+                "'critically damped' (ζ = 1)",
+                zeta[2],
+                _diff(zeta[2], 1.0),
+                kind="predicted",
+            )
+        )
     if a.get("steady_force_eq9_N") is not None:
-        rows.append(_row("steady force, eq. (9) as written", "F = Kz (δz − e)", a["steady_force_eq9_N"], "", "N",
-                         "predicted"))
-        rows.append(_row("steady force with tissue in series", "(not in the paper)", a.get("steady_force_compliant_N"),
-                         "", "N", "predicted"))
+        rows.append(
+            _row("steady force, eq. (9) as written", "F = Kz (δz − e)", a["steady_force_eq9_N"], "", "N", "predicted")
+        )
+        rows.append(
+            _row(
+                "steady force with tissue in series",
+                "(not in the paper)",
+                a.get("steady_force_compliant_N"),
+                "",
+                "N",
+                "predicted",
+            )
+        )
     if a.get("phase_margin_deg") is not None:
-        rows.append(_row("phase / gain / delay margin (static, in contact)", "(not in the paper)",
-                         f"{_f(a['phase_margin_deg'])}° / {_f(a.get('gain_margin_db'))} dB / "
-                         f"{_f(a.get('delay_margin_ms'))} ms", kind="predicted"))
+        rows.append(
+            _row(
+                "phase / gain / delay margin (static, in contact)",
+                "(not in the paper)",
+                f"{_f(a['phase_margin_deg'])}° / {_f(a.get('gain_margin_db'))} dB / {_f(a.get('delay_margin_ms'))} ms",
+                kind="predicted",
+            )
+        )
     own = a.get("this_setting")
     if own:
         m_own = own["margins_contact"]
-        rows.append(_row(f"this run's setting (Kz = {own['Kc'][2]:g} N/m, δz = {1e3 * own['delta_z_m']:g} mm, "
-                         f"{own['damping']} damping): ζ_z / phase margin / steady force", "(not in the paper)",
-                         f"{_f(own['damping_ratio_decoupled'][2])} / {_f(m_own.get('phase_margin_deg'))}° / "
-                         f"{_f(own['steady_force_full_robot_N'])} N", kind="predicted"))
+        rows.append(
+            _row(
+                f"this run's setting (Kz = {own['Kc'][2]:g} N/m, δz = {1e3 * own['delta_z_m']:g} mm, "
+                f"{own['damping']} damping): ζ_z / phase margin / steady force",
+                "(not in the paper)",
+                f"{_f(own['damping_ratio_decoupled'][2])} / {_f(m_own.get('phase_margin_deg'))}° / "
+                f"{_f(own['steady_force_full_robot_N'])} N",
+                kind="predicted",
+            )
+        )
     if a.get("predicted_moving_min_force_N") is not None:
         pv = PAPER["moving_min_force_N"]
-        rows.append(_row("predicted moving min force (linear analysis)", f"{pv.value} N",
-                         a["predicted_moving_min_force_N"], _diff(a["predicted_moving_min_force_N"], pv.value), "N",
-                         "predicted"))
+        rows.append(
+            _row(
+                "predicted moving min force (linear analysis)",
+                f"{pv.value} N",
+                a["predicted_moving_min_force_N"],
+                _diff(a["predicted_moving_min_force_N"], pv.value),
+                "N",
+                "predicted",
+            )
+        )
     return rows
 
 
 def _logging_rows(params: SimParams) -> list[list[str]]:
     pv = PAPER["force_log_rate_Hz"]
-    return [_row("force logging rate", f"{pv.value:g} Hz", params.image.frame_rate_Hz,
-                 _diff(params.image.frame_rate_Hz, pv.value), "Hz"),
-            _row("force resolution", f"< {PAPER['force_resolution_N'].value:g} N",
-                 params.impedance.force_resolution_N, "", "N")]
+    return [
+        _row(
+            "force logging rate",
+            f"{pv.value:g} Hz",
+            params.image.frame_rate_Hz,
+            _diff(params.image.frame_rate_Hz, pv.value),
+            "Hz",
+        ),
+        _row(
+            "force resolution",
+            f"< {PAPER['force_resolution_N'].value:g} N",
+            params.impedance.force_resolution_N,
+            "",
+            "N",
+        ),
+    ]
 
 
 def _accuracy_rows(acc: dict[str, Any]) -> list[list[str]]:
     if acc.get("mean_error_mm") is None:
         return []
     pv = PAPER["positioning_error_mm"]
-    return [_row("positioning accuracy (20 shafts)", f"{pv.value} ± {pv.spread} mm",
-                 f"{_f(acc['mean_error_mm'])} ± {_f(acc.get('std_error_mm'))}",
-                 _diff(acc["mean_error_mm"], pv.value), "mm", "predicted")]
+    return [
+        _row(
+            "positioning accuracy (20 shafts)",
+            f"{pv.value} ± {pv.spread} mm",
+            f"{_f(acc['mean_error_mm'])} ± {_f(acc.get('std_error_mm'))}",
+            _diff(acc["mean_error_mm"], pv.value),
+            "mm",
+            "predicted",
+        )
+    ]
 
 
 def _imaging_rows(params: SimParams, seg: dict[str, Any]) -> list[list[str]]:
     im = ImageParams()
-    rows = [_row("US image", f"{im.n_columns} × {im.n_rows} px = {1e3 * im.width_m:g} × {1e3 * im.depth_m:g} mm",
-                 f"{params.image.n_columns} × {params.image.n_rows} px = "
-                 f"{1e3 * params.image.width_m:g} × {1e3 * params.image.depth_m:g} mm")]
+    rows = [
+        _row(
+            "US image",
+            f"{im.n_columns} × {im.n_rows} px = {1e3 * im.width_m:g} × {1e3 * im.depth_m:g} mm",
+            f"{params.image.n_columns} × {params.image.n_rows} px = "
+            f"{1e3 * params.image.width_m:g} × {1e3 * params.image.depth_m:g} mm",
+        )
+    ]
     if seg.get("iou_jugular") is not None:
         pv = PAPER["best_jugular_iou"]
-        rows.append(_row(f"jugular IoU ({seg.get('setting', 'default setting')})", f"best {pv.value}",
-                         seg["iou_jugular"], _diff(seg["iou_jugular"], pv.value), kind="predicted"))
+        rows.append(
+            _row(
+                f"jugular IoU ({seg.get('setting', 'default setting')})",
+                f"best {pv.value}",
+                seg["iou_jugular"],
+                _diff(seg["iou_jugular"], pv.value),
+                kind="predicted",
+            )
+        )
     return rows
 
 
 def _torque_rows(params: SimParams) -> list[list[str]]:
     ip = ImpedanceParams()
-    return [_row("robot torque limits",
-                 f"{ip.torque_limit_Nm[0]:g} Nm (joints 1-4), {ip.torque_limit_Nm[-1]:g} Nm (5-7); "
-                 f"{ip.torque_rate_limit_Nm_per_s:g} Nm/s",
-                 f"{params.impedance.torque_limit_Nm[0]:g} / {params.impedance.torque_limit_Nm[-1]:g} Nm; "
-                 f"{params.impedance.torque_rate_limit_Nm_per_s:g} Nm/s")]
+    return [
+        _row(
+            "robot torque limits",
+            f"{ip.torque_limit_Nm[0]:g} Nm (joints 1-4), {ip.torque_limit_Nm[-1]:g} Nm (5-7); "
+            f"{ip.torque_rate_limit_Nm_per_s:g} Nm/s",
+            f"{params.impedance.torque_limit_Nm[0]:g} / {params.impedance.torque_limit_Nm[-1]:g} Nm; "
+            f"{params.impedance.torque_rate_limit_Nm_per_s:g} Nm/s",
+        )
+    ]
 
 
 def _force_section(doc: Document, rf: RunFolder, scenario: str) -> None:
@@ -268,8 +380,15 @@ def _force_section(doc: Document, rf: RunFolder, scenario: str) -> None:
     moving = _moving(m, scenario)
     band = PAPER["static_surface_mean_force_range_N"]
     probe_z = rec.frame_T_B_U[:, 2, 3] if moving else None
-    s.add(force_figure(rec.frame_t_s, fz, probe_z_m=probe_z, title=f"normal force along z_U, {scenario}",
-                       band_N=None if moving else (band.low, band.high)))
+    s.add(
+        force_figure(
+            rec.frame_t_s,
+            fz,
+            probe_z_m=probe_z,
+            title=f"normal force along z_U, {scenario}",
+            band_N=None if moving else (band.low, band.high),
+        )
+    )
 
 
 def _scan_sections(doc: Document, rf: RunFolder, m: dict[str, Any], scenario: str) -> None:
@@ -281,8 +400,11 @@ def _scan_sections(doc: Document, rf: RunFolder, m: dict[str, Any], scenario: st
     _force_section(doc, rf, scenario)
 
     s = doc.section("Path over the camera cloud")
-    fig = _png(rf.path_png, "planned probe poses (Fig. 3) over the simulated camera cloud (mm, base frame B)",
-               drawn_by="reports.figures")
+    fig = _png(
+        rf.path_png,
+        "planned probe poses (Fig. 3) over the simulated camera cloud (mm, base frame B)",
+        drawn_by="reports.figures",
+    )
     s.add(fig or Paragraph(f"No path picture ({rf.path_png.name}) in this run."))
 
 
@@ -299,23 +421,34 @@ def _imaging_section(doc: Document, rf: RunFolder, params: SimParams) -> None:
         t_s = float(rec.frame_t_s[k]) if rec is not None and k < rec.n_frames else None
         coupling = Coupling(rec.column_contact(image.n_columns)[k] if rec is not None and k < rec.n_frames else None)
         if panels is None:
-            s.add(Paragraph(f"Frame {k} ({path.name}) is not the documented four-panel layout of "
-                            f"{image.n_columns} x {image.n_rows} px; shown as the imaging stage wrote it."))
+            s.add(
+                Paragraph(
+                    f"Frame {k} ({path.name}) is not the documented four-panel layout of "
+                    f"{image.n_columns} x {image.n_rows} px; shown as the imaging stage wrote it."
+                )
+            )
             s.add(Figure(path.read_bytes(), f"frame {k} as written by the imaging stage (no axes)", 0.9))
             continue
         s.add(frame_panels_figure(k, t_s, panels, image, coupling))
         if 0 < i < len(frames) - 1 or len(frames) <= 2:  # the middle examples: scanning over the vessel
             s.add(segmentation_figure(k, t_s, panels, image, coupling))
     if not frames:
-        s.add(Paragraph(f"MISSING: no example frames ({rf.images_dir.name}/frame_*.png): the imaging stage did not "
-                        "run or wrote none."))
+        s.add(
+            Paragraph(
+                f"MISSING: no example frames ({rf.images_dir.name}/frame_*.png): the imaging stage did not "
+                "run or wrote none."
+            )
+        )
     if rf.volume.is_file():
         import nrrd
 
         vol, hdr = nrrd.read(str(rf.volume))
         spacing = np.linalg.norm(np.asarray(hdr.get("space directions"), dtype=float), axis=1)
-        s.add(volume_slices_figure(vol, spacing, "reconstructed volume: three central slices (axes in mm from the "
-                                                  "volume's corner)"))
+        s.add(
+            volume_slices_figure(
+                vol, spacing, "reconstructed volume: three central slices (axes in mm from the volume's corner)"
+            )
+        )
     else:
         s.add(Paragraph(f"MISSING: no reconstructed volume ({rf.volume.name})."))
     if seg:
@@ -335,10 +468,10 @@ def _record(rf: RunFolder):
 
 _ANALYSIS_CAPTIONS = {
     "bode_z.png": "Bode plot of the z loop broken at the z_U force command (1 kHz, zero-order hold, one-cycle "
-                  "delay): |L| in dB and phase in degrees over ω (rad/s)",
+    "delay): |L| in dB and phase in degrees over ω (rad/s)",
     "poles.png": "closed-loop poles: the continuous controller (s-plane, rad/s) and the sampled loop (z-plane)",
     "force_maps.png": "steady normal force F_zU (N) over δz, the registration error and the tissue stiffness, "
-                      "at the static setting, with the paper's band",
+    "at the static setting, with the paper's band",
     "moving_force.png": "linear prediction of the normal force F_zU (N) over time on the moving body",
     "feasible_region.png": "feasible (Kz, δz) region: the force stays in the design band over the tissue range",
     "margins_vs_tissue.png": "phase margin (deg) and delay margin (ms) over the tissue stiffness k_t (N/m)",
@@ -353,8 +486,13 @@ def _analysis_section(doc: Document, rf: RunFolder) -> None:
     if a:
         for p in sorted(rf.analysis_dir.glob("*.png")):
             s.add(_png(p, _ANALYSIS_CAPTIONS.get(p.name, p.stem.replace("_", " ")), 0.8, drawn_by="analysis.plots"))
-        s.add(Table(["quantity", "value"], [[k, _cell(v)] for k, v in a.items() if _is_summary_value(v)],
-                    f"the scalar entries of {where} (the file holds the full tables)"))
+        s.add(
+            Table(
+                ["quantity", "value"],
+                [[k, _cell(v)] for k, v in a.items() if _is_summary_value(v)],
+                f"the scalar entries of {where} (the file holds the full tables)",
+            )
+        )
     else:
         s.add(Paragraph(f"The analysis did not run (no {where})."))
 
@@ -373,14 +511,23 @@ def _warnings_section(doc: Document, rf: RunFolder, m: dict[str, Any], params: S
         s.add(Paragraph(f"WARNING: {w} (kind: {kind})."))
     if not warnings:
         done = " and the path was completed" if m.get("path_completed") else ""
-        s.add(Paragraph(f"No warnings: the force stayed within safety.max_force_N = {params.safety.max_force_N:g} N, "
-                        f"the probe touched the surface while scanning{done}." if m else
-                        f"Not checked: no {rf.metrics.name} (the scan did not run)."))
+        s.add(
+            Paragraph(
+                f"No warnings: the force stayed within safety.max_force_N = {params.safety.max_force_N:g} N, "
+                f"the probe touched the surface while scanning{done}."
+                if m
+                else f"Not checked: no {rf.metrics.name} (the scan did not run)."
+            )
+        )
     reached, planned = m.get("path_poses_reached"), m.get("path_poses")
     if m and not m.get("path_completed", True) and "path-incomplete" not in kinds_of(m) and planned:
-        s.add(Paragraph(f"Note: this fixed-duration run ended at {fmt.seconds(m.get('sim_time_s'))} with "
-                        f"{reached} of {planned} path poses reached (the scenario runs for a set time, not to the "
-                        "end of its path; not a warning)."))
+        s.add(
+            Paragraph(
+                f"Note: this fixed-duration run ended at {fmt.seconds(m.get('sim_time_s'))} with "
+                f"{reached} of {planned} path poses reached (the scenario runs for a set time, not to the "
+                "end of its path; not a warning)."
+            )
+        )
 
 
 def run_document(run_dir: str | os.PathLike) -> Document:
@@ -392,10 +539,15 @@ def run_document(run_dir: str | os.PathLike) -> Document:
 
     _warnings_section(doc, rf, m, params)
     s = doc.section("Paper vs this simulation")
-    s.add(Table(["quantity", "paper", "this simulation", "difference", "kind"], paper_comparison_rows(rf.root, params),
-                "Šuligoj et al., IEEE Access 9 (2021), Section III; 'not run' = this run did not compute it; kind: "
-                "input = a setting of the run, calibrated = a parameter was fitted to it (robust_core.fitted; "
-                "not agreement), predicted = nothing was fitted to it"))
+    s.add(
+        Table(
+            ["quantity", "paper", "this simulation", "difference", "kind"],
+            paper_comparison_rows(rf.root, params),
+            "Šuligoj et al., IEEE Access 9 (2021), Section III; 'not run' = this run did not compute it; kind: "
+            "input = a setting of the run, calibrated = a parameter was fitted to it (robust_core.fitted; "
+            "not agreement), predicted = nothing was fitted to it",
+        )
+    )
     if rf.validation.is_file():  # robust validate --out RUN/validation: the Monte Carlo's bands
         from .validation_report import add_validation_sections
 
@@ -405,8 +557,15 @@ def run_document(run_dir: str | os.PathLike) -> Document:
     _analysis_section(doc, rf)
 
     s = doc.section("Parameters")
-    s.add(Table(["parameter", "value"], [[k, _f(v, 6) if not isinstance(v, tuple) else
-                                          ", ".join(f"{x:g}" for x in v)] for k, v in params.flat().items()]))
+    s.add(
+        Table(
+            ["parameter", "value"],
+            [
+                [k, _f(v, 6) if not isinstance(v, tuple) else ", ".join(f"{x:g}" for x in v)]
+                for k, v in params.flat().items()
+            ],
+        )
+    )
     s = doc.section("Reproducibility")
     s.add(provenance_table((_json(rf.results_json) or {}).get("fmu_sha256")))
     return doc

@@ -28,8 +28,12 @@ _MAPS = [
     ("contact_loss", "contact loss (1 - contact fraction)"),
     ("iou_jugular", "jugular IoU"),
 ]
-_OVER_OTHER_AXES = {"mean_force_N": ("mean", np.mean), "min_force_N": ("min", np.min),
-                    "contact_loss": ("max", np.max), "iou_jugular": ("mean", np.mean)}
+_OVER_OTHER_AXES = {
+    "mean_force_N": ("mean", np.mean),
+    "min_force_N": ("min", np.min),
+    "contact_loss": ("max", np.max),
+    "iou_jugular": ("mean", np.mean),
+}
 """How a cell of a heat map combines the points that differ only in the third and later swept
 parameters: the worst case for the minimum force and the contact loss, the mean otherwise."""
 
@@ -85,19 +89,26 @@ def sweep_document(sweep_dir: str | os.PathLike) -> Document:
         if isinstance(r.get("contact_fraction"), float):
             r["contact_loss"] = 1.0 - r["contact_fraction"]
     keys = [a["key"] for a in meta["axes"]]
-    doc = Document(f"RobUSt-sim sweep: {meta['scenario']}",
-                   f"{len(rows)} points over {', '.join(keys)}")
+    doc = Document(f"RobUSt-sim sweep: {meta['scenario']}", f"{len(rows)} points over {', '.join(keys)}")
     s = doc.section("Summary")
     n_ok = sum(r["status"] == "ok" for r in rows)
-    s.add(Paragraph(f"{n_ok} of {len(rows)} points finished; "
-                    f"{sum(r['status'] == 'failed' for r in rows)} failed (their error is in the table)."))
+    s.add(
+        Paragraph(
+            f"{n_ok} of {len(rows)} points finished; "
+            f"{sum(r['status'] == 'failed' for r in rows)} failed (their error is in the table)."
+        )
+    )
     kinds: dict[str, int] = {}
     for r in rows:  # sweep.csv joins a point's warning sentences with "; "
         for kind in {kind_of_sentence(w.strip()) for w in str(r.get("warnings") or "").split("; ") if w.strip()}:
             kinds[kind] = kinds.get(kind, 0) + 1
     for kind, n in sorted(kinds.items(), key=lambda kv: (-kv[1], kv[0])):
-        s.add(Paragraph(f"WARNING {kind}: {n} of {len(rows)} points — "
-                        f"{WARNING_KINDS.get(kind, 'a warning of another kind')} (sweep.csv, column warnings)."))
+        s.add(
+            Paragraph(
+                f"WARNING {kind}: {n} of {len(rows)} points — "
+                f"{WARNING_KINDS.get(kind, 'a warning of another kind')} (sweep.csv, column warnings)."
+            )
+        )
     if meta.get("fixed"):
         s.add(Paragraph("Fixed at every point: " + ", ".join(f"{k} = {v}" for k, v in meta["fixed"].items())))
     if len(keys) >= 2:
@@ -122,8 +133,20 @@ def sweep_document(sweep_dir: str | os.PathLike) -> Document:
         ax.grid(alpha=0.3)
         ax.legend()
         plot.add(figure_from_matplotlib(fig, f"forces over {keys[0]}", 0.7))
-    table_cols = ["point", *keys, "mean_force_N", "std_force_N", "min_force_N", "max_force_N", "steady_force_N",
-                  "contact_fraction", "path_completed", "iou_jugular", "status", "error"]
+    table_cols = [
+        "point",
+        *keys,
+        "mean_force_N",
+        "std_force_N",
+        "min_force_N",
+        "max_force_N",
+        "steady_force_N",
+        "contact_fraction",
+        "path_completed",
+        "iou_jugular",
+        "status",
+        "error",
+    ]
     cols = [c for c in table_cols if any(c in r for r in rows)]
     t = doc.section("All points")
     t.add(Table(cols, [[_fmt(r.get(c, "")) for c in cols] for r in rows], "sweep.csv holds every metric"))

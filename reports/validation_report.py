@@ -48,13 +48,21 @@ def _describe(u: dict[str, Any]) -> str:
 def _paper_lines(name: str) -> list[tuple[float, str, str]]:
     if name.startswith("static"):
         p, r = PAPER["static_mean_force_N"], PAPER["static_surface_mean_force_range_N"]
-        return [(p.value, f"paper mean {p.value} N (calibrated)", "-"),
-                (p.value - p.spread, f"paper ± std {p.spread} N", ":"), (p.value + p.spread, "", ":"),
-                (r.low, f"paper per-surface means {r.low}-{r.high} N", "--"), (r.high, "", "--")]
+        return [
+            (p.value, f"paper mean {p.value} N (calibrated)", "-"),
+            (p.value - p.spread, f"paper ± std {p.spread} N", ":"),
+            (p.value + p.spread, "", ":"),
+            (r.low, f"paper per-surface means {r.low}-{r.high} N", "--"),
+            (r.high, "", "--"),
+        ]
     p = PAPER["moving_mean_force_N"]
-    return [(p.value, f"paper mean {p.value} N", "-"), (p.value - p.spread, f"paper ± std {p.spread} N", ":"),
-            (p.value + p.spread, "", ":"), (PAPER["moving_min_force_N"].value, "paper min / max", "--"),
-            (PAPER["moving_max_force_N"].value, "", "--")]
+    return [
+        (p.value, f"paper mean {p.value} N", "-"),
+        (p.value - p.spread, f"paper ± std {p.spread} N", ":"),
+        (p.value + p.spread, "", ":"),
+        (PAPER["moving_min_force_N"].value, "paper min / max", "--"),
+        (PAPER["moving_max_force_N"].value, "", "--"),
+    ]
 
 
 def _panels(bands: dict[str, np.ndarray], names: list[str]) -> list[dict]:
@@ -74,71 +82,174 @@ def add_validation_sections(doc: Document, directory: str | os.PathLike) -> None
     vdir = Path(directory)
     v = load_validation(vdir)
     s = doc.section("Validation against the paper (Monte Carlo)")
-    s.add(Paragraph(
-        f"{v['complete_samples']} complete Monte Carlo samples of {v['samples']} per branch (seed {v['seed']}); each "
-        "runs the paper's ten scans (4 static surfaces, 4 moving chest and 2 moving neck runs) and the 20-shaft "
-        "accuracy experiment. Only aleatory inputs are drawn; each branch (a modelling choice the sources do "
-        "not settle) is a run set of its own with the epistemic inputs at their nominal values, and its p-box "
-        "adds the epistemic corners. 'calibrated' rows are reproduced by construction (a parameter was fitted "
-        "to them): they are not agreement. 'predicted' rows use no data of their own. Verdict 'inside': the "
-        "paper's value inside the p-box of every plausible branch."))
-    rows = [[r["statistic"], r["kind"], f"{_g(r['paper'])} {r['unit']}", _g(r["median"]),
-             f"{_g(r['p05'])} - {_g(r['p95'])}", f"{_g(r.get('pbox_p05'))} - {_g(r.get('pbox_p95'))}",
-             _g(r.get("width_rel")), f"{_g(r.get('interval_score'))} / {_g(r.get('baseline_interval_score'))}",
-             "yes" if r["inside"] else "NO", r["note"]] for r in v["rows"]]
-    s.add(Table(["statistic", "kind", "paper", "median", "5-95 % band", "p-box", "width / paper",
-                 "interval score / baseline", "inside", "note"], rows,
-                "default branch: " + ", ".join(f"{k} = {x}" for b in v.get("branches", [])[:1]
-                                               for k, x in b["settings"].items())
-                + "; interval score of the 5-95 % band, alpha = 0.1 (lower is better); baseline: "
-                + str(v.get("baseline", ""))))
-    s.add(Table(["statistic", "definition (as the paper's)"], [[r["statistic"], r.get("definition", "")]
-                                                             for r in v["rows"]]))
+    s.add(
+        Paragraph(
+            f"{v['complete_samples']} complete Monte Carlo samples of {v['samples']} per branch (seed {v['seed']}); each "
+            "runs the paper's ten scans (4 static surfaces, 4 moving chest and 2 moving neck runs) and the 20-shaft "
+            "accuracy experiment. Only aleatory inputs are drawn; each branch (a modelling choice the sources do "
+            "not settle) is a run set of its own with the epistemic inputs at their nominal values, and its p-box "
+            "adds the epistemic corners. 'calibrated' rows are reproduced by construction (a parameter was fitted "
+            "to them): they are not agreement. 'predicted' rows use no data of their own. Verdict 'inside': the "
+            "paper's value inside the p-box of every plausible branch."
+        )
+    )
+    rows = [
+        [
+            r["statistic"],
+            r["kind"],
+            f"{_g(r['paper'])} {r['unit']}",
+            _g(r["median"]),
+            f"{_g(r['p05'])} - {_g(r['p95'])}",
+            f"{_g(r.get('pbox_p05'))} - {_g(r.get('pbox_p95'))}",
+            _g(r.get("width_rel")),
+            f"{_g(r.get('interval_score'))} / {_g(r.get('baseline_interval_score'))}",
+            "yes" if r["inside"] else "NO",
+            r["note"],
+        ]
+        for r in v["rows"]
+    ]
+    s.add(
+        Table(
+            [
+                "statistic",
+                "kind",
+                "paper",
+                "median",
+                "5-95 % band",
+                "p-box",
+                "width / paper",
+                "interval score / baseline",
+                "inside",
+                "note",
+            ],
+            rows,
+            "default branch: "
+            + ", ".join(f"{k} = {x}" for b in v.get("branches", [])[:1] for k, x in b["settings"].items())
+            + "; interval score of the 5-95 % band, alpha = 0.1 (lower is better); baseline: "
+            + str(v.get("baseline", "")),
+        )
+    )
+    s.add(
+        Table(
+            ["statistic", "definition (as the paper's)"], [[r["statistic"], r.get("definition", "")] for r in v["rows"]]
+        )
+    )
     for b in v.get("branches", []):
         name = ", ".join(f"{k} = {x}" for k, x in b["settings"].items()) or "(no branch inputs)"
-        s.add(Table(["statistic", "paper", "median", "5-95 % band", "p-box", "inside (nominal / p-box)",
-                     "interval score"],
-                    [[r["statistic"], _g(r["paper"]), _g(r["median"]), f"{_g(r['p05'])} - {_g(r['p95'])}",
-                      f"{_g(r.get('pbox_p05'))} - {_g(r.get('pbox_p95'))}",
-                      f"{'yes' if r['inside'] else 'no'} / {'yes' if r.get('inside_pbox') else 'no'}",
-                      _g(r.get("interval_score"))] for r in b["rows"]],
-                    f"branch {name} ({'plausible' if b['plausible'] else 'implausible'}); contact lost in "
-                    f"{b['contact_loss']['moving']['samples_with_loss']} of {b['contact_loss']['moving']['samples']} "
-                    "samples' moving runs"))
+        s.add(
+            Table(
+                ["statistic", "paper", "median", "5-95 % band", "p-box", "inside (nominal / p-box)", "interval score"],
+                [
+                    [
+                        r["statistic"],
+                        _g(r["paper"]),
+                        _g(r["median"]),
+                        f"{_g(r['p05'])} - {_g(r['p95'])}",
+                        f"{_g(r.get('pbox_p05'))} - {_g(r.get('pbox_p95'))}",
+                        f"{'yes' if r['inside'] else 'no'} / {'yes' if r.get('inside_pbox') else 'no'}",
+                        _g(r.get("interval_score")),
+                    ]
+                    for r in b["rows"]
+                ],
+                f"branch {name} ({'plausible' if b['plausible'] else 'implausible'}); contact lost in "
+                f"{b['contact_loss']['moving']['samples_with_loss']} of {b['contact_loss']['moving']['samples']} "
+                "samples' moving runs",
+            )
+        )
     if v.get("envelope"):
-        s.add(Table(["statistic", "paper", "envelope 5 % - 95 %", "inside"],
-                    [[r["statistic"], _g(r["paper"]), f"{_g(r['p05'])} - {_g(r['p95'])}",
-                      "yes" if r["inside"] else "no"] for r in v["envelope"]], v.get("envelope_method", "")))
+        s.add(
+            Table(
+                ["statistic", "paper", "envelope 5 % - 95 %", "inside"],
+                [
+                    [r["statistic"], _g(r["paper"]), f"{_g(r['p05'])} - {_g(r['p95'])}", "yes" if r["inside"] else "no"]
+                    for r in v["envelope"]
+                ],
+                v.get("envelope_method", ""),
+            )
+        )
     if v.get("closing_note"):
         s.add(Paragraph("Closing note: " + v["closing_note"]))
     if v.get("failures"):
-        s.add(Paragraph(f"{len(v['failures'])} sample(s) incomplete (a run failed) and left out: "
-                        + "; ".join(f"sample {f['sample']}: {', '.join(f['runs'])}" for f in v["failures"][:10])))
+        s.add(
+            Paragraph(
+                f"{len(v['failures'])} sample(s) incomplete (a run failed) and left out: "
+                + "; ".join(f"sample {f['sample']}: {', '.join(f['runs'])}" for f in v["failures"][:10])
+            )
+        )
     if any(r.get("vv20") for r in v["rows"]):
         s = doc.section("Comparison error (ASME V&V 20) and credibility (ASME V&V 40)")
-        s.add(Table(["statistic", "E = S - D", "u_num", "u_input", "u_D", "u_val", "verdict"],
-                    [[r["statistic"], _g(r["vv20"].get("E")), _g(r["vv20"].get("u_num")), _g(r["vv20"].get("u_input")),
-                      _g(r["vv20"].get("u_D")), _g(r["vv20"].get("u_val")), r["vv20"].get("verdict", "")]
-                     for r in v["rows"] if r.get("vv20")], v.get("vv20_method", "")))
-        s.add(Table(["V&V 40 factor", "evidence held", "gaps"],
-                    [[c["factor"], c["evidence"], c["gaps"]] for c in v.get("credibility", [])]))
+        s.add(
+            Table(
+                ["statistic", "E = S - D", "u_num", "u_input", "u_D", "u_val", "verdict"],
+                [
+                    [
+                        r["statistic"],
+                        _g(r["vv20"].get("E")),
+                        _g(r["vv20"].get("u_num")),
+                        _g(r["vv20"].get("u_input")),
+                        _g(r["vv20"].get("u_D")),
+                        _g(r["vv20"].get("u_val")),
+                        r["vv20"].get("verdict", ""),
+                    ]
+                    for r in v["rows"]
+                    if r.get("vv20")
+                ],
+                v.get("vv20_method", ""),
+            )
+        )
+        s.add(
+            Table(
+                ["V&V 40 factor", "evidence held", "gaps"],
+                [[c["factor"], c["evidence"], c["gaps"]] for c in v.get("credibility", [])],
+            )
+        )
     s = doc.section("Fitted parameters and their calibration set")
-    s.add(Table(["parameter", "value", "calibration set", "method", "posterior 5-95 %", "date"],
-                [[f["key"], f"{f['value']:g} {f['unit']}",
-                  "; ".join(f"{c['paper_key']} = {c['value']} {c['unit']} ({c['where']})" for c in f["calibration_set"]),
-                  f["method"], f"{_g((f.get('posterior') or {}).get('p05'))} - {_g((f.get('posterior') or {}).get('p95'))}",
-                  f["date"]] for f in v["fitted"]]))
+    s.add(
+        Table(
+            ["parameter", "value", "calibration set", "method", "posterior 5-95 %", "date"],
+            [
+                [
+                    f["key"],
+                    f"{f['value']:g} {f['unit']}",
+                    "; ".join(
+                        f"{c['paper_key']} = {c['value']} {c['unit']} ({c['where']})" for c in f["calibration_set"]
+                    ),
+                    f["method"],
+                    f"{_g((f.get('posterior') or {}).get('p05'))} - {_g((f.get('posterior') or {}).get('p95'))}",
+                    f["date"],
+                ]
+                for f in v["fitted"]
+            ],
+        )
+    )
     s = doc.section("Uncertain parameters")
-    s.add(Table(["parameter", "nature", "distribution / interval / branches", "scope", "source"],
-                [[u["key"], u.get("nature", ""), _describe(u), f"{u['scope']} ({u['applies_to']})", u["source"]]
-                 for u in v["uncertain"]]))
+    s.add(
+        Table(
+            ["parameter", "nature", "distribution / interval / branches", "scope", "source"],
+            [
+                [u["key"], u.get("nature", ""), _describe(u), f"{u['scope']} ({u['applies_to']})", u["source"]]
+                for u in v["uncertain"]
+            ],
+        )
+    )
     if v.get("inactive_uncertain"):
         s.add(Paragraph("Not in this build (inactive): " + ", ".join(u["key"] for u in v["inactive_uncertain"])))
     s = doc.section("Error budget")
     effects = sorted({e for r in v["rows"] for e in (r.get("variance_shares") or {})})
-    s.add(Table(["statistic", *effects, "R²"],
-                [[r["statistic"], *[_g((r.get("variance_shares") or {}).get(e)) for e in effects], _g(r.get("variance_r2"))]
-                 for r in v["rows"]], v["budget_method"]))
+    s.add(
+        Table(
+            ["statistic", *effects, "R²"],
+            [
+                [
+                    r["statistic"],
+                    *[_g((r.get("variance_shares") or {}).get(e)) for e in effects],
+                    _g(r.get("variance_r2")),
+                ]
+                for r in v["rows"]
+            ],
+            v["budget_method"],
+        )
+    )
     try:
         with np.load(vdir / VALIDATION_BANDS_NPZ) as z:
             bands = {k: z[k] for k in z.files}
@@ -148,13 +259,23 @@ def add_validation_sections(doc: Document, directory: str | os.PathLike) -> None
     static = _panels(bands, ["static-neck", "static-chest", "static-clavicle", "static-sternum"])
     moving = _panels(bands, ["moving-chest-1", "moving-neck-1"])
     if static:
-        s.add(band_figure(static, "Fig. 8: static surfaces",
-                          "force along z_U and probe height over time, four static scans: Monte Carlo 5-95 % band, "
-                          "median and the nominal run, with the paper's statistics"))
+        s.add(
+            band_figure(
+                static,
+                "Fig. 8: static surfaces",
+                "force along z_U and probe height over time, four static scans: Monte Carlo 5-95 % band, "
+                "median and the nominal run, with the paper's statistics",
+            )
+        )
     if moving:
-        s.add(band_figure(moving, "Fig. 9: moving body",
-                          "force along z_U and probe height, first moving chest and neck run (the band mixes "
-                          "the runs' random start phases), with the paper's statistics over its 6 runs"))
+        s.add(
+            band_figure(
+                moving,
+                "Fig. 9: moving body",
+                "force along z_U and probe height, first moving chest and neck run (the band mixes "
+                "the runs' random start phases), with the paper's statistics over its 6 runs",
+            )
+        )
     if not (static or moving):
         s.add(Paragraph("No bands (bands.npz missing or empty)."))
 

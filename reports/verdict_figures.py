@@ -67,12 +67,16 @@ def trace_figure(name: str, formula: str, unit: str, runs: list[tuple[str, Requi
     fig.suptitle(f"{name}: {formula}", fontsize=10)
     fig.tight_layout()
     shown = "; ".join(label.split("\n")[0] for label, _ in runs)
-    return figure_from_matplotlib(fig, f"{name}: signals and bounds (top), ρ(t) (bottom) of {shown}; red "
-                                       "shading: samples where ρ(t) < 0 inside the formula's window (dotted)")
+    return figure_from_matplotlib(
+        fig,
+        f"{name}: signals and bounds (top), ρ(t) (bottom) of {shown}; red "
+        "shading: samples where ρ(t) < 0 inside the formula's window (dotted)",
+    )
 
 
-def rho_histogram(name: str, rhos: list[float], unit: str, rho_nominal: float | None, n_inf: int,
-                  n_failed: int) -> Figure:
+def rho_histogram(
+    name: str, rhos: list[float], unit: str, rho_nominal: float | None, n_inf: int, n_failed: int
+) -> Figure:
     """Histogram of the finite ρ of the Monte Carlo samples, the threshold ρ = 0 and the nominal ρ."""
     plt = _plt()
     scale = fmt.display_scale(unit)
@@ -99,8 +103,11 @@ def rho_histogram(name: str, rhos: list[float], unit: str, rho_nominal: float | 
         extra.append(f"{n_inf} with ρ = ∞ not drawn")
     if n_failed:
         extra.append(f"{n_failed} failed runs (counted as violations) not drawn")
-    return figure_from_matplotlib(fig, f"{name}: distribution of ρ over the Monte Carlo samples"
-                                       + (f" ({'; '.join(extra)})" if extra else ""), 0.7)
+    return figure_from_matplotlib(
+        fig,
+        f"{name}: distribution of ρ over the Monte Carlo samples" + (f" ({'; '.join(extra)})" if extra else ""),
+        0.7,
+    )
 
 
 def sobol_figure(name: str, r: dict) -> Figure | None:
@@ -119,10 +126,24 @@ def sobol_figure(name: str, r: dict) -> Figure | None:
         v = fmt.as_number(d.get(k))
         return np.nan if v is None else v
 
-    ax.barh(y - 0.18, [num(first, k) for k in keys], 0.34, xerr=[num(fc, k) for k in keys], color="tab:blue",
-            capsize=3, label="first order S1")
-    ax.barh(y + 0.18, [num(total, k) for k in keys], 0.34, xerr=[num(tc, k) for k in keys], color="tab:orange",
-            capsize=3, label="total ST")
+    ax.barh(
+        y - 0.18,
+        [num(first, k) for k in keys],
+        0.34,
+        xerr=[num(fc, k) for k in keys],
+        color="tab:blue",
+        capsize=3,
+        label="first order S1",
+    )
+    ax.barh(
+        y + 0.18,
+        [num(total, k) for k in keys],
+        0.34,
+        xerr=[num(tc, k) for k in keys],
+        color="tab:orange",
+        capsize=3,
+        label="total ST",
+    )
     ax.set_yticks(y, keys, fontsize=8)
     ax.set_ylabel("uncertain parameter")
     ax.axvline(0.0, color="k", lw=0.6)

@@ -29,12 +29,18 @@ from .verdict_figures import rho_histogram, sobol_figure, trace_figure
 from .verdict_traces import local_path, requirement_trace
 from .warnings_summary import warning_counts, warnings_paragraphs
 
-__all__ = ["verdict_document", "write_verdict_report", "verdict_table", "requirement_verdict", "replay_command",
-           "verdict_lines"]
+__all__ = [
+    "verdict_document",
+    "write_verdict_report",
+    "verdict_table",
+    "requirement_verdict",
+    "replay_command",
+    "verdict_lines",
+]
 
 
 def requirement_verdict(r: dict[str, Any]) -> str:
-    """"holds", "violated" or "inconclusive": the engine's ``verdict``, else from ``holds``."""
+    """ "holds", "violated" or "inconclusive": the engine's ``verdict``, else from ``holds``."""
     v = r.get("verdict")
     if v in ("holds", "violated", "inconclusive"):
         return v
@@ -73,17 +79,35 @@ def verdict_table(verdict: dict[str, Any]) -> Table:
         cell = v.upper() if v == "violated" else v
         if v == "inconclusive" and r.get("samples_needed"):
             cell += f" (about {r['samples_needed']} samples would decide)"
-        rows.append([name, cell, r.get("quantifier") or "probabilistic", fmt.quantity(r.get("rho_nominal"), unit),
-                     _p_cell(r, verdict.get("confidence")), fmt.quantity(_worst(r), unit),
-                     r.get("most_sensitive") or ("none (ρ did not vary)" if r.get("sobol_total") else "not computed")])
+        rows.append(
+            [
+                name,
+                cell,
+                r.get("quantifier") or "probabilistic",
+                fmt.quantity(r.get("rho_nominal"), unit),
+                _p_cell(r, verdict.get("confidence")),
+                fmt.quantity(_worst(r), unit),
+                r.get("most_sensitive") or ("none (ρ did not vary)" if r.get("sobol_total") else "not computed"),
+            ]
+        )
     conf = fmt.as_number(verdict.get("confidence")) or 0.95
-    return Table(["requirement", "verdict", "quantifier", "ρ nominal", f"P(violation) [{100 * conf:.0f} % CI]",
-                  "worst ρ found", "most sensitive parameter"], rows,
-                 f"P(violation): {verdict.get('samples', 'no data')} Monte Carlo samples, "
-                 f"{_interval_words(verdict.get('interval'))}; threshold "
-                 f"{fmt.prob(verdict.get('probability_threshold'))}; worst ρ: the smaller of the Monte Carlo "
-                 "worst and the falsification's minimum; most sensitive: largest total Sobol index; "
-                 "lengths in mm")
+    return Table(
+        [
+            "requirement",
+            "verdict",
+            "quantifier",
+            "ρ nominal",
+            f"P(violation) [{100 * conf:.0f} % CI]",
+            "worst ρ found",
+            "most sensitive parameter",
+        ],
+        rows,
+        f"P(violation): {verdict.get('samples', 'no data')} Monte Carlo samples, "
+        f"{_interval_words(verdict.get('interval'))}; threshold "
+        f"{fmt.prob(verdict.get('probability_threshold'))}; worst ρ: the smaller of the Monte Carlo "
+        "worst and the falsification's minimum; most sensitive: largest total Sobol index; "
+        "lengths in mm",
+    )
 
 
 def replay_command(params_file: str, out_dir: str) -> str:
@@ -91,8 +115,7 @@ def replay_command(params_file: str, out_dir: str) -> str:
 
 
 def _missing(section: Section, what: str, where: str) -> None:
-    section.add(Paragraph(f"MISSING: {what} ({where} not found in this folder); the rest of the report is "
-                          "unaffected."))
+    section.add(Paragraph(f"MISSING: {what} ({where} not found in this folder); the rest of the report is unaffected."))
 
 
 def _rho_table(out: Path) -> list[dict[str, str]] | None:
@@ -116,23 +139,36 @@ def _traces(out: Path, v: dict[str, Any], name: str, r: dict[str, Any]) -> list[
     return runs
 
 
-def _requirement_section(doc: Document, out: Path, v: dict[str, Any], name: str, r: dict[str, Any],
-                         rho_rows: list[dict[str, str]] | None) -> None:
+def _requirement_section(
+    doc: Document, out: Path, v: dict[str, Any], name: str, r: dict[str, Any], rho_rows: list[dict[str, str]] | None
+) -> None:
     unit = r.get("unit", "")
     s = doc.section(f"Requirement {name}")
     verdict = requirement_verdict(r)
-    s.add(Paragraph(f"{r.get('kind', 'stl')}: {r.get('formula', 'no formula')}"
-                    + (f" — {r['description']}" if r.get("description") else "")))
+    s.add(
+        Paragraph(
+            f"{r.get('kind', 'stl')}: {r.get('formula', 'no formula')}"
+            + (f" — {r['description']}" if r.get("description") else "")
+        )
+    )
     n_v, n = r.get("n_violations"), r.get("n_samples")
-    s.add(Paragraph(f"Verdict: {verdict}. ρ nominal {fmt.quantity(r.get('rho_nominal'), unit)}; "
-                    f"P(violation) {_p_cell(r, v.get('confidence'))}"
-                    + (f" ({n_v} of {n} samples violated, {r.get('n_failed', 0)} failed)" if n is not None else "")
-                    + f"; worst ρ found {fmt.quantity(_worst(r), unit)}."))
+    s.add(
+        Paragraph(
+            f"Verdict: {verdict}. ρ nominal {fmt.quantity(r.get('rho_nominal'), unit)}; "
+            f"P(violation) {_p_cell(r, v.get('confidence'))}"
+            + (f" ({n_v} of {n} samples violated, {r.get('n_failed', 0)} failed)" if n is not None else "")
+            + f"; worst ρ found {fmt.quantity(_worst(r), unit)}."
+        )
+    )
     if r.get("kind", "stl") == "stl":
         _trace_block(s, out, v, name, r)
     else:
-        s.add(Paragraph("An analysis requirement: evaluated on the loop analysis at each sample's parameters "
-                        "(no signal over time)."))
+        s.add(
+            Paragraph(
+                "An analysis requirement: evaluated on the loop analysis at each sample's parameters "
+                "(no signal over time)."
+            )
+        )
     _distribution_block(s, out, name, r, rho_rows, v)
     _sobol_block(s, name, r, v)
     _replay_block(s, out, name, r)
@@ -194,14 +230,25 @@ def _sobol_block(s: Section, name: str, r: dict[str, Any], v: dict[str, Any]) ->
         unresolved = set(r.get("sobol_unresolved") or [])
     else:  # an older verdict.json: unresolved where the total index's interval reaches 0
         unresolved = {k for k in total if (fmt.as_number(tc.get(k)) or 0.0) >= abs(fmt.as_number(total[k]) or 0.0)}
-    rows = [[k, f"{fmt.sig(first.get(k), 2)} ± {fmt.sig(fc.get(k), 2)}",
-             f"{fmt.sig(total.get(k), 2)} ± {fmt.sig(tc.get(k), 2)}", "yes" if k in unresolved else "no"]
-            for k in total]
+    rows = [
+        [
+            k,
+            f"{fmt.sig(first.get(k), 2)} ± {fmt.sig(fc.get(k), 2)}",
+            f"{fmt.sig(total.get(k), 2)} ± {fmt.sig(tc.get(k), 2)}",
+            "yes" if k in unresolved else "no",
+        ]
+        for k in total
+    ]
     sens = v.get("sensitivity") or {}
-    s.add(Table(["parameter", "first order S1 ± 95 %", "total ST ± 95 %", "unresolved"], rows,
-                f"SALib Saltelli design, base N = {sens.get('sobol_n', 'no data')} "
-                f"({sens.get('cost_runs', 'no data')} runs); unresolved: the interval is too wide to rank "
-                "the parameter (more samples needed)"))
+    s.add(
+        Table(
+            ["parameter", "first order S1 ± 95 %", "total ST ± 95 %", "unresolved"],
+            rows,
+            f"SALib Saltelli design, base N = {sens.get('sobol_n', 'no data')} "
+            f"({sens.get('cost_runs', 'no data')} runs); unresolved: the interval is too wide to rank "
+            "the parameter (more samples needed)",
+        )
+    )
 
 
 def _replay_block(s: Section, out: Path, name: str, r: dict[str, Any]) -> None:
@@ -210,29 +257,47 @@ def _replay_block(s: Section, out: Path, name: str, r: dict[str, Any]) -> None:
     for i, w in enumerate(r.get("worst_params_files") or []):
         rows.append([f"worst Monte Carlo sample {i + 1}", w, replay_command(w, f"out/replay_{name}_worst{i}")])
     if rows:
-        s.add(Table(["run", "parameter file", "replay command"], rows,
-                    "each parameter file replays its run bit for bit"))
+        s.add(
+            Table(["run", "parameter file", "replay command"], rows, "each parameter file replays its run bit for bit")
+        )
     elif (r.get("falsification") or {}).get("n_evaluations"):
-        s.add(Paragraph(f"No counterexample: the falsification found none in "
-                        f"{r['falsification']['n_evaluations']} runs."))
+        s.add(
+            Paragraph(f"No counterexample: the falsification found none in {r['falsification']['n_evaluations']} runs.")
+        )
 
 
 def _spec_section(doc: Document, v: dict[str, Any]) -> None:
     spec = doc.section("Specification")
     duration = v.get("duration_s")
-    spec.add(Paragraph(f"Scenario {v.get('scenario', 'no data')}"
-                       + (f", run length {fmt.seconds(duration)}" if duration else "")
-                       + f"; seed {v.get('seed', 'no data')}; spec sha256 {str(v.get('spec_sha256', ''))[:16]}…"))
+    spec.add(
+        Paragraph(
+            f"Scenario {v.get('scenario', 'no data')}"
+            + (f", run length {fmt.seconds(duration)}" if duration else "")
+            + f"; seed {v.get('seed', 'no data')}; spec sha256 {str(v.get('spec_sha256', ''))[:16]}…"
+        )
+    )
     if v.get("fixed"):
         spec.add(Paragraph("Fixed: " + ", ".join(f"{k} = {fmt.cell(val)}" for k, val in v["fixed"].items())))
     params = v.get("parameters") or []
     if params:
         base = ("key", "distribution", "low", "high", "nominal")
-        spec.add(Table(["parameter", "distribution", "low", "high", "shape", "nominal"],
-                       [[p.get("key"), p.get("distribution"), fmt.cell(p.get("low")), fmt.cell(p.get("high")),
-                         ", ".join(f"{k} = {fmt.cell(p[k])}" for k in p if k not in base) or "none",
-                         fmt.cell(p.get("nominal"))] for p in params],
-                       "uncertain parameters (SI units as the keys say)"))
+        spec.add(
+            Table(
+                ["parameter", "distribution", "low", "high", "shape", "nominal"],
+                [
+                    [
+                        p.get("key"),
+                        p.get("distribution"),
+                        fmt.cell(p.get("low")),
+                        fmt.cell(p.get("high")),
+                        ", ".join(f"{k} = {fmt.cell(p[k])}" for k in p if k not in base) or "none",
+                        fmt.cell(p.get("nominal")),
+                    ]
+                    for p in params
+                ],
+                "uncertain parameters (SI units as the keys say)",
+            )
+        )
 
 
 def verdict_document(out_dir: str | os.PathLike) -> Document:
@@ -246,8 +311,10 @@ def verdict_document(out_dir: str | os.PathLike) -> Document:
         return doc
     reqs = v.get("requirements") or {}
     n_hold = sum(requirement_verdict(r) == "holds" for r in reqs.values())
-    doc = Document(f"RobUSt-sim verification: {v.get('scenario', 'no data')}",
-                   f"{Path(str(v.get('spec', 'spec'))).name} — {n_hold} of {len(reqs)} requirements hold")
+    doc = Document(
+        f"RobUSt-sim verification: {v.get('scenario', 'no data')}",
+        f"{Path(str(v.get('spec', 'spec'))).name} — {n_hold} of {len(reqs)} requirements hold",
+    )
     s = doc.section("Verdict")
     s.add(verdict_table(v))
     for p in warnings_paragraphs(*warning_counts(v, out)):
@@ -261,8 +328,11 @@ def verdict_document(out_dir: str | os.PathLike) -> Document:
         _requirement_section(doc, out, v, name, r, rho_rows)
     _spec_section(doc, v)
     prov = doc.section("Reproducibility")
-    prov.add(Paragraph("Timings: " + (", ".join(f"{k} {fmt.sig(t)}" for k, t in (v.get("timings") or {}).items())
-                                      or "no data")))
+    prov.add(
+        Paragraph(
+            "Timings: " + (", ".join(f"{k} {fmt.sig(t)}" for k, t in (v.get("timings") or {}).items()) or "no data")
+        )
+    )
     prov.add(provenance_table(None))
     return doc
 
@@ -274,9 +344,11 @@ def verdict_lines(verdict: dict[str, Any], out_dir: str | os.PathLike | None = N
     lines = []
     for name, r in (verdict.get("requirements") or {}).items():
         unit, v = r.get("unit", ""), requirement_verdict(r)
-        lines.append(f"{'PASS' if v == 'holds' else 'FAIL'} {name}: {v}; rho nominal "
-                     f"{fmt.quantity(r.get('rho_nominal'), unit)}, P(violation) "
-                     f"{_p_cell(r, verdict.get('confidence'))}, worst rho {fmt.quantity(_worst(r), unit)}")
+        lines.append(
+            f"{'PASS' if v == 'holds' else 'FAIL'} {name}: {v}; rho nominal "
+            f"{fmt.quantity(r.get('rho_nominal'), unit)}, P(violation) "
+            f"{_p_cell(r, verdict.get('confidence'))}, worst rho {fmt.quantity(_worst(r), unit)}"
+        )
     counts, n, noun, _ = warning_counts(verdict, None if out_dir is None else Path(out_dir))
     of = f" of {n}" if isinstance(n, int) and n > 0 else ""
     for kind, k in sorted((counts or {}).items(), key=lambda kv: (-kv[1], kv[0])):

@@ -98,14 +98,15 @@ def requirement_trace(formula: str, run_dir: Path) -> RequirementTrace:
             i, j = (int(x) for x in _windows_to_samples(m.group(1), trace.dt, (first, n - 1)).strip("[]").split(":"))
             window = (max(i, 0), min(j, n - 1))
         rho_t = _series(_windows_to_samples(body, trace.dt, (first, n - 1)), req.signals, data, n)
-        inside = rho_t[window[0]: window[1] + 1]
+        inside = rho_t[window[0] : window[1] + 1]
         rho = float(np.nanmin(inside)) if np.isfinite(inside).any() else float("nan")
     else:
         window = (0, n - 1)
         rho_t = _series(_windows_to_samples(formula, trace.dt, (first, n - 1)), req.signals, data, n)
         rho = float(rho_t[0])
-    return RequirementTrace(np.asarray(trace.t), {s: np.asarray(trace.values[s]) for s in req.signals}, rho_t,
-                            window, bool(m), rho)
+    return RequirementTrace(
+        np.asarray(trace.t), {s: np.asarray(trace.values[s]) for s in req.signals}, rho_t, window, bool(m), rho
+    )
 
 
 def violation_spans(rt: RequirementTrace) -> list[tuple[float, float]]:
@@ -115,7 +116,7 @@ def violation_spans(rt: RequirementTrace) -> list[tuple[float, float]]:
         return []
     i0, i1 = rt.window
     bad = np.zeros(len(rt.t_s), dtype=bool)
-    bad[i0: i1 + 1] = rt.rho_t[i0: i1 + 1] < 0
+    bad[i0 : i1 + 1] = rt.rho_t[i0 : i1 + 1] < 0
     spans = []
     dt = float(np.median(np.diff(rt.t_s))) if len(rt.t_s) > 1 else 0.05
     edges = np.flatnonzero(np.diff(np.r_[0, bad.astype(int), 0]))

@@ -20,8 +20,11 @@ from .document import Paragraph
 
 __all__ = ["kinds_of", "kind_of_sentence", "count_sample_warnings", "warning_counts", "warnings_paragraphs"]
 
-_OPENINGS = (("force above the limit", "force-limit"), ("no contact", "contact-loss"),
-             ("path not completed", "path-incomplete"))
+_OPENINGS = (
+    ("force above the limit", "force-limit"),
+    ("no contact", "contact-loss"),
+    ("path not completed", "path-incomplete"),
+)
 
 
 def kind_of_sentence(text: str) -> str:
@@ -68,8 +71,12 @@ def warning_counts(verdict: dict[str, Any], out: Path | None) -> tuple[dict[str,
     folder: verdict.json's ``warnings`` over its ``n_runs_seen`` runs (verify.engine), else counted
     here from the Monte Carlo points' metrics.json (an older verdict.json)."""
     if verdict.get("warnings") is not None:
-        return (verdict["warnings"], verdict.get("n_runs_seen"), "runs",
-                "verdict.json: every run of the verification, nominal, Monte Carlo, falsification and Sobol")
+        return (
+            verdict["warnings"],
+            verdict.get("n_runs_seen"),
+            "runs",
+            "verdict.json: every run of the verification, nominal, Monte Carlo, falsification and Sobol",
+        )
     found = None if out is None else count_sample_warnings(out / "montecarlo" / "points")
     if found is None:
         return None, None, "runs", ""
@@ -79,8 +86,9 @@ def warning_counts(verdict: dict[str, Any], out: Path | None) -> tuple[dict[str,
 def warnings_paragraphs(counts: dict[str, int] | None, n_total: Any, noun: str, source: str) -> list[Paragraph]:
     """The first screen's lines on the runs' warnings (``counts``: kind -> runs of ``n_total``)."""
     if counts is None:
-        return [Paragraph("Warnings of the runs: no data (neither verdict.json nor the Monte Carlo points "
-                          "record them).")]
+        return [
+            Paragraph("Warnings of the runs: no data (neither verdict.json nor the Monte Carlo points record them).")
+        ]
     if not counts:
         return [Paragraph(f"Warnings of the runs: none ({source}).")]
     of = f" of {n_total}" if isinstance(n_total, int) and n_total > 0 else ""

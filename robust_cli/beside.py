@@ -39,8 +39,13 @@ class Beside:
     restricted to a stage's folder; ``on_report(kind, name, info)`` is called in a thread of the parent for
     kind "start", "ok" (info: wall_s, outputs) and "failed" (info: error)."""
 
-    def __init__(self, stages: list, snapshot: Callable[[str], Any], outputs: Callable[[str, Any], dict],
-                 on_report: Callable[[str, str, dict], None]) -> None:
+    def __init__(
+        self,
+        stages: list,
+        snapshot: Callable[[str], Any],
+        outputs: Callable[[str, Any], dict],
+        on_report: Callable[[str, str, dict], None],
+    ) -> None:
         self.error: BaseException | None = None
         self._on_report = on_report
         ctx = multiprocessing.get_context("fork")
@@ -74,8 +79,9 @@ class Beside:
         self._thread.join()
         self._proc.join()
         if self.error is None and not self._reported_end:
-            self.error = RuntimeError(f"the process running stages beside the others ended with code "
-                                      f"{self._proc.exitcode} before it reported")
+            self.error = RuntimeError(
+                f"the process running stages beside the others ended with code {self._proc.exitcode} before it reported"
+            )
         if self.error is not None:
             raise self.error
 
@@ -97,7 +103,7 @@ class Beside:
 def _child(conn, stages, snapshot, outputs) -> None:
     from .options import SIGINT_SEEN
 
-    current = None   # the stage under way, if a Ctrl-C comes between its report and its run
+    current = None  # the stage under way, if a Ctrl-C comes between its report and its run
     try:
         for s in stages:
             current = s.name
@@ -109,9 +115,9 @@ def _child(conn, stages, snapshot, outputs) -> None:
                 if SIGINT_SEEN:
                     raise KeyboardInterrupt
             except BaseException as exc:
-                signal.signal(signal.SIGINT, signal.SIG_IGN)   # a second Ctrl-C must not cut the report
+                signal.signal(signal.SIGINT, signal.SIG_IGN)  # a second Ctrl-C must not cut the report
                 current = None
-                if SIGINT_SEEN and not isinstance(exc, KeyboardInterrupt):   # a library's own error for it
+                if SIGINT_SEEN and not isinstance(exc, KeyboardInterrupt):  # a library's own error for it
                     exc = KeyboardInterrupt()
                 what = "interrupted" if isinstance(exc, KeyboardInterrupt) else f"{type(exc).__name__}: {exc}"
                 conn.send(("failed", s.name, {"error": what, "exception": _picklable(exc)}))
@@ -119,7 +125,7 @@ def _child(conn, stages, snapshot, outputs) -> None:
             conn.send(("ok", s.name, {"wall_s": time.perf_counter() - ts, "outputs": outputs(s.folder, before)}))
             current = None
         conn.send(("done", "", {}))
-    except BaseException:   # a Ctrl-C outside a stage's run (its bookkeeping, the reports)
+    except BaseException:  # a Ctrl-C outside a stage's run (its bookkeeping, the reports)
         signal.signal(signal.SIGINT, signal.SIG_IGN)
         if current is not None:
             try:
@@ -127,7 +133,7 @@ def _child(conn, stages, snapshot, outputs) -> None:
             except OSError:
                 pass
     finally:
-        signal.signal(signal.SIGINT, signal.SIG_IGN)   # nothing left to interrupt: exit quietly
+        signal.signal(signal.SIGINT, signal.SIG_IGN)  # nothing left to interrupt: exit quietly
         conn.close()
 
 

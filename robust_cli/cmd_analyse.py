@@ -29,21 +29,40 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     band = ",".join(f"{v:g}" for v in d.force_band_N)
     krange = ",".join(f"{v:g}" for v in d.tissue_stiffness_range_N_per_m)
     parser.add_argument("--band", default=band, help=f"design force band F_lo,F_hi in N (default {band})")
-    parser.add_argument("--tissue-range", default=krange,
-                        help=f"design tissue stiffness range in N/m (default {krange})")
-    parser.add_argument("--reg-error-mm", type=float, default=d.registration_error_m * 1e3,
-                        help=f"design registration error ± (mm, default {d.registration_error_m * 1e3:g})")
-    parser.add_argument("--motion-mm", type=float, default=d.motion_amplitude_m * 1e3,
-                        help=f"design body-motion amplitude (mm, default {d.motion_amplitude_m * 1e3:g})")
-    parser.add_argument("--pm-deg", type=float, default=d.phase_margin_min_deg,
-                        help=f"design phase-margin floor (deg, default {d.phase_margin_min_deg:g})")
-    parser.add_argument("--zeta", type=float, default=d.zeta_min, help=f"design damping-ratio floor (default {d.zeta_min:g})")
+    parser.add_argument(
+        "--tissue-range", default=krange, help=f"design tissue stiffness range in N/m (default {krange})"
+    )
+    parser.add_argument(
+        "--reg-error-mm",
+        type=float,
+        default=d.registration_error_m * 1e3,
+        help=f"design registration error ± (mm, default {d.registration_error_m * 1e3:g})",
+    )
+    parser.add_argument(
+        "--motion-mm",
+        type=float,
+        default=d.motion_amplitude_m * 1e3,
+        help=f"design body-motion amplitude (mm, default {d.motion_amplitude_m * 1e3:g})",
+    )
+    parser.add_argument(
+        "--pm-deg",
+        type=float,
+        default=d.phase_margin_min_deg,
+        help=f"design phase-margin floor (deg, default {d.phase_margin_min_deg:g})",
+    )
+    parser.add_argument(
+        "--zeta", type=float, default=d.zeta_min, help=f"design damping-ratio floor (default {d.zeta_min:g})"
+    )
     from analysis.report_data import TISSUE_SWEEP_N_PER_M, TISSUE_SWEEP_RANGE_N_PER_M
 
     lo, hi = TISSUE_SWEEP_RANGE_N_PER_M
-    parser.add_argument("--tissue-points", type=int, default=len(TISSUE_SWEEP_N_PER_M),
-                        help=f"tissue stiffnesses ({lo:g}..{hi:g} N/m, log-spaced) in the margin sweep "
-                        f"(default {len(TISSUE_SWEEP_N_PER_M)})")
+    parser.add_argument(
+        "--tissue-points",
+        type=int,
+        default=len(TISSUE_SWEEP_N_PER_M),
+        help=f"tissue stiffnesses ({lo:g}..{hi:g} N/m, log-spaced) in the margin sweep "
+        f"(default {len(TISSUE_SWEEP_N_PER_M)})",
+    )
 
 
 def _pair(text: str, name: str) -> tuple[float, float]:
@@ -78,14 +97,23 @@ def run(args: argparse.Namespace) -> int:
     def say(msg: str) -> None:
         print(f"[{time.time() - t0:5.1f} s] {msg}", file=sys.stderr, flush=True)
 
-    spec = DesignSpec(force_band_N=band, tissue_stiffness_range_N_per_m=krange,
-                      registration_error_m=args.reg_error_mm * 1e-3, motion_amplitude_m=args.motion_mm * 1e-3,
-                      phase_margin_min_deg=args.pm_deg, zeta_min=args.zeta)
+    spec = DesignSpec(
+        force_band_N=band,
+        tissue_stiffness_range_N_per_m=krange,
+        registration_error_m=args.reg_error_mm * 1e-3,
+        motion_amplitude_m=args.motion_mm * 1e-3,
+        phase_margin_min_deg=args.pm_deg,
+        zeta_min=args.zeta,
+    )
     spec.validate()
     from analysis.loop import check_contact
 
-    check_contact(params.contact.tissue_stiffness_N_per_m, params.contact.tissue_damping_N_s_per_m,
-                  params.motion.delta_z_m, params.contact.registration_error_m)
+    check_contact(
+        params.contact.tissue_stiffness_N_per_m,
+        params.contact.tissue_damping_N_s_per_m,
+        params.motion.delta_z_m,
+        params.contact.registration_error_m,
+    )
     check_out_dir(args.out)
     _, written = analyse(args.out, params, spec, tissue_sweep_N_per_m=sweep, say=say)
     for p in written:

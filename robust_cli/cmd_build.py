@@ -7,11 +7,16 @@ import argparse
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--out", metavar="DIR", default=None,
-                        help="folder for the .fmu files (default: models/build/fmus/)")
+    parser.add_argument(
+        "--out", metavar="DIR", default=None, help="folder for the .fmu files (default: models/build/fmus/)"
+    )
     parser.add_argument("--force", action="store_true", help="rebuild even when up to date")
-    parser.add_argument("--fmi", choices=("2", "3", "both"), default="both",
-                        help="FMI version: 2.0 into DIR, 3.0 Co-Simulation into DIR/fmi3/, or both (default)")
+    parser.add_argument(
+        "--fmi",
+        choices=("2", "3", "both"),
+        default="both",
+        help="FMI version: 2.0 into DIR, 3.0 Co-Simulation into DIR/fmi3/, or both (default)",
+    )
 
 
 def run(args: argparse.Namespace) -> int:

@@ -20,16 +20,30 @@ MAX_POSES = 10_000
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     from robust_core.robot import calibration as cal
 
-    parser.add_argument("--poses", type=int, default=cal.HAND_EYE_POSES,
-                        help=f"hand-eye views (default {cal.HAND_EYE_POSES})")
-    parser.add_argument("--pivot-poses", type=int, default=cal.PIVOT_POSES,
-                        help=f"pivot orientations (default {cal.PIVOT_POSES})")
+    parser.add_argument(
+        "--poses", type=int, default=cal.HAND_EYE_POSES, help=f"hand-eye views (default {cal.HAND_EYE_POSES})"
+    )
+    parser.add_argument(
+        "--pivot-poses", type=int, default=cal.PIVOT_POSES, help=f"pivot orientations (default {cal.PIVOT_POSES})"
+    )
     cam = (cal.CAMERA_NOISE_M * 1e3, cal.CAMERA_NOISE_DEG)
     rob = (cal.ROBOT_NOISE_M * 1e3, cal.ROBOT_NOISE_DEG)
-    parser.add_argument("--camera-noise", type=float, nargs=2, default=cam, metavar=("MM", "DEG"),
-                        help=f"1-sigma noise of the camera's target pose per axis (default {cam[0]:g} mm {cam[1]:g} deg)")
-    parser.add_argument("--robot-noise", type=float, nargs=2, default=rob, metavar=("MM", "DEG"),
-                        help=f"1-sigma noise of the flange pose per axis (default {rob[0]:g} mm {rob[1]:g} deg)")
+    parser.add_argument(
+        "--camera-noise",
+        type=float,
+        nargs=2,
+        default=cam,
+        metavar=("MM", "DEG"),
+        help=f"1-sigma noise of the camera's target pose per axis (default {cam[0]:g} mm {cam[1]:g} deg)",
+    )
+    parser.add_argument(
+        "--robot-noise",
+        type=float,
+        nargs=2,
+        default=rob,
+        metavar=("MM", "DEG"),
+        help=f"1-sigma noise of the flange pose per axis (default {rob[0]:g} mm {rob[1]:g} deg)",
+    )
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", metavar="FILE.json", help="also write the results as JSON")
 
@@ -52,20 +66,36 @@ def calibrate(n_poses: int, n_pivot: int, camera_noise, robot_noise, seed: int =
     if n_poses < 3 or n_pivot < 3:
         raise UserError(f"--poses and --pivot-poses must be >= 3, got {n_poses} and {n_pivot}")
     tool = ToolParams()
-    he = simulate_hand_eye_data(tool, n_poses, seed, robot_noise_deg=robot_noise[1], robot_noise_m=robot_noise[0] * 1e-3,
-                                camera_noise_deg=camera_noise[1], camera_noise_m=camera_noise[0] * 1e-3)
+    he = simulate_hand_eye_data(
+        tool,
+        n_poses,
+        seed,
+        robot_noise_deg=robot_noise[1],
+        robot_noise_m=robot_noise[0] * 1e-3,
+        camera_noise_deg=camera_noise[1],
+        camera_noise_m=camera_noise[0] * 1e-3,
+    )
     T, _ = simulate_pivot_data(tool, n_pivot, seed, robot_noise_deg=robot_noise[1], robot_noise_m=robot_noise[0] * 1e-3)
     piv = pivot_calibration(T)
     return {
         "truth": {"p_F_C_mm": [v * 1e3 for v in tool.p_F_C_m], "p_F_U_mm": [v * 1e3 for v in tool.p_F_U_m]},
-        "hand_eye": [{
-            "method": r.method, "p_F_C_mm": (r.T_F_C[:3, 3] * 1e3).tolist(),
-            "rot_error_deg": r.rot_error_deg, "trans_error_mm": r.trans_error_m * 1e3,
-            "residual_rot_deg": r.residual_rot_deg, "residual_trans_mm": r.residual_trans_m * 1e3,
-        } for r in compare_hand_eye_methods(he)],
-        "pivot": {"p_F_U_mm": (piv.p_F_U * 1e3).tolist(),
-                  "error_mm": float(((piv.p_F_U - tool.p_F_U_m) ** 2).sum() ** 0.5 * 1e3),
-                  "residual_rms_mm": piv.rms_m * 1e3, "residual_max_mm": float(piv.residuals_m.max() * 1e3)},
+        "hand_eye": [
+            {
+                "method": r.method,
+                "p_F_C_mm": (r.T_F_C[:3, 3] * 1e3).tolist(),
+                "rot_error_deg": r.rot_error_deg,
+                "trans_error_mm": r.trans_error_m * 1e3,
+                "residual_rot_deg": r.residual_rot_deg,
+                "residual_trans_mm": r.residual_trans_m * 1e3,
+            }
+            for r in compare_hand_eye_methods(he)
+        ],
+        "pivot": {
+            "p_F_U_mm": (piv.p_F_U * 1e3).tolist(),
+            "error_mm": float(((piv.p_F_U - tool.p_F_U_m) ** 2).sum() ** 0.5 * 1e3),
+            "residual_rms_mm": piv.rms_m * 1e3,
+            "residual_max_mm": float(piv.residuals_m.max() * 1e3),
+        },
     }
 
 
@@ -80,16 +110,22 @@ def run(args: argparse.Namespace) -> int:
     if args.out:
         check_out_file(args.out)
     res = calibrate(args.poses, args.pivot_poses, tuple(args.camera_noise), tuple(args.robot_noise), args.seed)
-    print(f"hand-eye T_F_C from {args.poses} simulated views (truth p_F_C = "
-          f"{', '.join(f'{v:.1f}' for v in res['truth']['p_F_C_mm'])} mm):")
+    print(
+        f"hand-eye T_F_C from {args.poses} simulated views (truth p_F_C = "
+        f"{', '.join(f'{v:.1f}' for v in res['truth']['p_F_C_mm'])} mm):"
+    )
     print(f"  {'method':<11} {'rot err':>9} {'pos err':>9} {'resid rot':>10} {'resid pos':>10}")
     for r in res["hand_eye"]:
-        print(f"  {r['method']:<11} {r['rot_error_deg']:7.3f} ° {r['trans_error_mm']:6.3f} mm "
-              f"{r['residual_rot_deg']:8.3f} ° {r['residual_trans_mm']:7.3f} mm")
+        print(
+            f"  {r['method']:<11} {r['rot_error_deg']:7.3f} ° {r['trans_error_mm']:6.3f} mm "
+            f"{r['residual_rot_deg']:8.3f} ° {r['residual_trans_mm']:7.3f} mm"
+        )
     p = res["pivot"]
-    print(f"pivot p_F_U from {args.pivot_poses} orientations: "
-          f"({', '.join(f'{v:.3f}' for v in p['p_F_U_mm'])}) mm, error {p['error_mm']:.3f} mm, "
-          f"residual RMS {p['residual_rms_mm']:.3f} mm (max {p['residual_max_mm']:.3f} mm)")
+    print(
+        f"pivot p_F_U from {args.pivot_poses} orientations: "
+        f"({', '.join(f'{v:.3f}' for v in p['p_F_U_mm'])}) mm, error {p['error_mm']:.3f} mm, "
+        f"residual RMS {p['residual_rms_mm']:.3f} mm (max {p['residual_max_mm']:.3f} mm)"
+    )
     if args.out:
         print(atomic_write_text(Path(args.out), json.dumps(res, indent=2)))
     return 0

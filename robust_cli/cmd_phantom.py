@@ -15,8 +15,9 @@ from pathlib import Path
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", metavar="DIR", required=True, help="output folder (created if missing)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the camera's noise and dropouts (default 0)")
-    parser.add_argument("--spacing", type=float, default=1.0, metavar="MM",
-                        help="grid spacing of the surface files in mm (default 1)")
+    parser.add_argument(
+        "--spacing", type=float, default=1.0, metavar="MM", help="grid spacing of the surface files in mm (default 1)"
+    )
     parser.add_argument("--ascii", action="store_true", help="write the PLY as ASCII instead of binary")
 
 
@@ -43,8 +44,9 @@ def write_phantom_files(out: Path, seed: int = 0, spacing_m: float = 0.001, bina
     out = check_out_dir(out)
     cap = DepthCamera().capture(ph, default_capture_pose(), seed=seed)
     return {
-        "surface_cloud": write_ply(out / SURFACE_CLOUD_PLY, cap.points_B, cap.colors,
-                                   viewpoint=cap.viewpoint_B, binary=binary),
+        "surface_cloud": write_ply(
+            out / SURFACE_CLOUD_PLY, cap.points_B, cap.colors, viewpoint=cap.viewpoint_B, binary=binary
+        ),
         "surface": write_surface_file(out / "surface.hfield", surface),
         "gelatin": write_surface_file(out / "gelatin.hfield", gelatin),
     }

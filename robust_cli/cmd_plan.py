@@ -40,19 +40,38 @@ def parse_points_mm(text: str, flag: str, count: int | None = None) -> np.ndarra
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--cloud", metavar="FILE.ply", help="point cloud (metres); default: the default "
-                        "phantom's camera cloud in B")
-    parser.add_argument("--limits", metavar="X,Y,Z;...", help="the four limit points in mm, in the order "
-                        "row 1 start, row 1 end, last row end, last row start")
-    parser.add_argument("--region", metavar="NAME", help="use the default phantom's scan region NAME "
-                        "(neck, chest, clavicle, sternum) as limits (B frame)")
-    parser.add_argument("--g", type=float, metavar="MM", default=None,
-                        help="largest spacing between neighbouring path points and radius of the normal "
-                        "estimate, mm (default: planning.g_m = 30 mm)")
-    parser.add_argument("--viewpoint", metavar="X,Y,Z", help="where the cloud was seen from, mm "
-                        "(default: the PLY's viewpoint comment, else the origin)")
-    parser.add_argument("--min-neighbours", type=int, default=None,
-                        help="fewest cloud points within g for a normal (default: planning.min_normal_neighbours)")
+    parser.add_argument(
+        "--cloud", metavar="FILE.ply", help="point cloud (metres); default: the default phantom's camera cloud in B"
+    )
+    parser.add_argument(
+        "--limits",
+        metavar="X,Y,Z;...",
+        help="the four limit points in mm, in the order row 1 start, row 1 end, last row end, last row start",
+    )
+    parser.add_argument(
+        "--region",
+        metavar="NAME",
+        help="use the default phantom's scan region NAME (neck, chest, clavicle, sternum) as limits (B frame)",
+    )
+    parser.add_argument(
+        "--g",
+        type=float,
+        metavar="MM",
+        default=None,
+        help="largest spacing between neighbouring path points and radius of the normal "
+        "estimate, mm (default: planning.g_m = 30 mm)",
+    )
+    parser.add_argument(
+        "--viewpoint",
+        metavar="X,Y,Z",
+        help="where the cloud was seen from, mm (default: the PLY's viewpoint comment, else the origin)",
+    )
+    parser.add_argument(
+        "--min-neighbours",
+        type=int,
+        default=None,
+        help="fewest cloud points within g for a normal (default: planning.min_normal_neighbours)",
+    )
     parser.add_argument("--out", metavar="PATH.csv", required=True, help="path file to write")
 
 
@@ -69,8 +88,15 @@ def resolve_limits(limits: str | None, region: str | None) -> tuple[np.ndarray, 
     return np.array(SCAN_REGIONS[name].limits_B_m), f"region {name}"
 
 
-def plan_from_args(cloud: str | None, limits: str | None, region: str | None, g_mm: float | None,
-                   viewpoint: str | None, min_neighbours: int | None, seed: int = 0):
+def plan_from_args(
+    cloud: str | None,
+    limits: str | None,
+    region: str | None,
+    g_mm: float | None,
+    viewpoint: str | None,
+    min_neighbours: int | None,
+    seed: int = 0,
+):
     """The work of ``robust plan``: returns (points, viewpoint_m, ScanPath, source name)."""
     from robust_core.io.pointcloud import read_ply
     from robust_core.params import PlanningParams
@@ -87,6 +113,7 @@ def plan_from_args(cloud: str | None, limits: str | None, region: str | None, g_
         pc = read_ply(cloud, min_points=min_nb)
         if pc.n_dropped:
             import sys
+
             print(f"robust plan: dropped {pc.n_dropped} non-finite points of {cloud}", file=sys.stderr)
         points, vp, source = pc.points, pc.viewpoint, str(cloud)
     else:
@@ -102,8 +129,9 @@ def run(args: argparse.Namespace) -> int:
     from robust_core.io.outdir import check_out_file
 
     check_out_file(args.out)
-    _, _, path, source = plan_from_args(args.cloud, args.limits, args.region, args.g, args.viewpoint,
-                                        args.min_neighbours)
+    _, _, path, source = plan_from_args(
+        args.cloud, args.limits, args.region, args.g, args.viewpoint, args.min_neighbours
+    )
     out = path.to_csv(Path(args.out))
     print(f"planned {len(path)} poses ({path.n_rows} rows x {path.n_cols}) over {source} -> {out}")
     return 0

@@ -35,23 +35,40 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     from robust_core.imaging.reconstruction import CLOUD_STRIDE, VOXEL_SPACING_M
 
     parser.add_argument("--run", metavar="DIR", required=True, help="scan folder holding record.npz")
-    parser.add_argument("--setting", default="setting1",
-                        help="scanner setting: setting1, setting2, setting3 or all (default setting1)")
-    parser.add_argument("--spacing-mm", type=float, default=VOXEL_SPACING_M * 1e3,
-                        help=f"voxel size (default {VOXEL_SPACING_M * 1e3:g} mm)")
-    parser.add_argument("--cloud-stride", type=int, default=CLOUD_STRIDE,
-                        help=f"keep every n-th row and column in the PLY clouds (default {CLOUD_STRIDE}: "
-                        "~40 MB per cloud for 440 frames)")
-    parser.add_argument("--demo", action="store_true",
-                        help="first write DIR/record.npz from a sweep over the neck (no co-simulation)")
-    parser.add_argument("--demo-frames", type=int, default=440,
-                        help="frames of the --demo sweep (default 440: 22 s at 20 Hz)")
-    parser.add_argument("--no-ply", action="store_true",
-                        help="skip us_cloud.ply, multimodal.ply and segmentation.ply (most of the disk)")
+    parser.add_argument(
+        "--setting", default="setting1", help="scanner setting: setting1, setting2, setting3 or all (default setting1)"
+    )
+    parser.add_argument(
+        "--spacing-mm",
+        type=float,
+        default=VOXEL_SPACING_M * 1e3,
+        help=f"voxel size (default {VOXEL_SPACING_M * 1e3:g} mm)",
+    )
+    parser.add_argument(
+        "--cloud-stride",
+        type=int,
+        default=CLOUD_STRIDE,
+        help=f"keep every n-th row and column in the PLY clouds (default {CLOUD_STRIDE}: "
+        "~40 MB per cloud for 440 frames)",
+    )
+    parser.add_argument(
+        "--demo", action="store_true", help="first write DIR/record.npz from a sweep over the neck (no co-simulation)"
+    )
+    parser.add_argument(
+        "--demo-frames", type=int, default=440, help="frames of the --demo sweep (default 440: 22 s at 20 Hz)"
+    )
+    parser.add_argument(
+        "--no-ply",
+        action="store_true",
+        help="skip us_cloud.ply, multimodal.ply and segmentation.ply (most of the disk)",
+    )
     parser.add_argument("--no-progress", action="store_true", help="no progress on stderr")
-    parser.add_argument("--compress-jugular", action="store_true",
-                        help="image a living neck: the jugular collapses under the recorded force (tube law); "
-                             "default: the paper's anthropomorphic phantom, whose vessels stay open")
+    parser.add_argument(
+        "--compress-jugular",
+        action="store_true",
+        help="image a living neck: the jugular collapses under the recorded force (tube law); "
+        "default: the paper's anthropomorphic phantom, whose vessels stay open",
+    )
 
 
 MIN_VOXEL_SPACING_MM = 0.05
@@ -77,19 +94,29 @@ def run(args: argparse.Namespace) -> int:
     if args.cloud_stride < 1:
         raise UserError(f"--cloud-stride must be >= 1, got {args.cloud_stride}")
     if args.setting != "all":
-        get_settings(args.setting)          # a bad name fails before any work
+        get_settings(args.setting)  # a bad name fails before any work
     if args.demo:
         check_count("--demo-frames", args.demo_frames, 2, MAX_DEMO_FRAMES)
     elif not RunFolder(args.run).record.is_file():
-        raise UserError(f"--run {args.run}: no {RunFolder(args.run).record.name} there (run `robust scan` first, "
-                        "or --demo)")
+        raise UserError(
+            f"--run {args.run}: no {RunFolder(args.run).record.name} there (run `robust scan` first, or --demo)"
+        )
     out = check_out_dir(args.run, "--run")
     if args.demo:
         demo_neck_record(args.demo_frames).save(out)
-    summary = reconstruct_run(out, args.setting, spacing_m=args.spacing_mm * 1e-3, cloud_stride=args.cloud_stride,
-                              ply=not args.no_ply, progress=not args.no_progress,
-                              compress_jugular=args.compress_jugular, workers=os.cpu_count() or 1)
+    summary = reconstruct_run(
+        out,
+        args.setting,
+        spacing_m=args.spacing_mm * 1e-3,
+        cloud_stride=args.cloud_stride,
+        ply=not args.no_ply,
+        progress=not args.no_progress,
+        compress_jugular=args.compress_jugular,
+        workers=os.cpu_count() or 1,
+    )
     iou = "n/a" if summary["iou_jugular"] is None else f"{summary['iou_jugular']:.3f}"
-    print(f"{args.run}: {summary['n_frames']} frames, {summary['n_points']} points, "
-          f"{summary['zero_columns_dropped']} zero columns dropped, IoU jugular {iou} ({summary['setting']})")
+    print(
+        f"{args.run}: {summary['n_frames']} frames, {summary['n_points']} points, "
+        f"{summary['zero_columns_dropped']} zero columns dropped, IoU jugular {iou} ({summary['setting']})"
+    )
     return 0

@@ -20,23 +20,48 @@ from .options import add_set_option, add_strict_option, parse_sets, report_warni
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--list", action="store_true", help="list the built-in scenarios and exit")
-    p.add_argument("--scenario", metavar="NAME|FILE",
-                   help="a built-in scenario (see --list, robust scenarios list) or a scenario file (TOML; "
-                        "robust scenarios show NAME prints one to start from)")
+    p.add_argument(
+        "--scenario",
+        metavar="NAME|FILE",
+        help="a built-in scenario (see --list, robust scenarios list) or a scenario file (TOML; "
+        "robust scenarios show NAME prints one to start from)",
+    )
     p.add_argument("--out", type=Path, metavar="DIR", help="output folder")
-    p.add_argument("--params", type=Path, metavar="FILE", default=None,
-                   help="replay a parameter file robust verify wrote (worst samples, counterexamples): its "
-                        "scenario, run length, step and every parameter, bit for bit; --set applies on top")
+    p.add_argument(
+        "--params",
+        type=Path,
+        metavar="FILE",
+        default=None,
+        help="replay a parameter file robust verify wrote (worst samples, counterexamples): its "
+        "scenario, run length, step and every parameter, bit for bit; --set applies on top",
+    )
     add_set_option(p, "the scenario")
-    p.add_argument("--h", "--step-ms", dest="h", type=float, default=None, metavar="MS",
-                   help="communication step in ms (default: cosim.run.DEFAULT_STEP_S, 1 ms): a multiple or a divisor of the Panda's "
-                        "1 ms torque-loop period (the controller stays at 1 kHz either way)")
-    p.add_argument("--duration", type=float, default=None, metavar="S",
-                   help="run length in s (default: the scenario's; static scans end when the path is done)")
-    p.add_argument("--algorithm", choices=("gauss-seidel", "jacobi"), default="gauss-seidel",
-                   help="master algorithm (default gauss-seidel)")
-    p.add_argument("--fmi", choices=("2", "3"), default="2",
-                   help="FMI version of the FMUs the system is built from (default 2)")
+    p.add_argument(
+        "--h",
+        "--step-ms",
+        dest="h",
+        type=float,
+        default=None,
+        metavar="MS",
+        help="communication step in ms (default: cosim.run.DEFAULT_STEP_S, 1 ms): a multiple or a divisor of the Panda's "
+        "1 ms torque-loop period (the controller stays at 1 kHz either way)",
+    )
+    p.add_argument(
+        "--duration",
+        type=float,
+        default=None,
+        metavar="S",
+        help="run length in s (default: the scenario's; static scans end when the path is done)",
+    )
+    p.add_argument(
+        "--algorithm",
+        choices=("gauss-seidel", "jacobi"),
+        default="gauss-seidel",
+        help="master algorithm (default gauss-seidel)",
+    )
+    p.add_argument(
+        "--fmi", choices=("2", "3"), default="2", help="FMI version of the FMUs the system is built from (default 2)"
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     add_strict_option(p)
 
@@ -58,8 +83,9 @@ def run(args: argparse.Namespace) -> int:
 
         doc = read_params_file(args.params)
         if args.scenario and args.scenario not in (doc["scenario"], doc.get("scenario_source")):
-            raise UserError(f"--scenario {args.scenario} differs from the scenario {doc['scenario']!r} of "
-                            f"--params {args.params}")
+            raise UserError(
+                f"--scenario {args.scenario} differs from the scenario {doc['scenario']!r} of --params {args.params}"
+            )
         args.scenario = doc.get("scenario_source") or doc["scenario"]
         values = dict(doc["values"])
         duration = doc.get("duration_s") if duration is None else duration
@@ -80,12 +106,31 @@ def run(args: argparse.Namespace) -> int:
     except UserError as exc:
         raise UserError(str(exc).replace("communication step h", "--h", 1)) from None
     check_out_dir(args.out)
-    metrics = run_scenario(args.scenario, args.out, values, h=h_s,
-                           duration=duration, algorithm=args.algorithm,
-                           progress=not args.no_progress, fmi_version=int(args.fmi))
-    keys = ("mean_force_N", "std_force_N", "min_force_N", "max_force_N", "contact_fraction", "path_completed",
-            "max_tracking_error_mm", "steady_force_N", "expected_force_N", "force_error_pct",
-            "sim_time_s", "wall_time_s", "real_time_factor")
+    metrics = run_scenario(
+        args.scenario,
+        args.out,
+        values,
+        h=h_s,
+        duration=duration,
+        algorithm=args.algorithm,
+        progress=not args.no_progress,
+        fmi_version=int(args.fmi),
+    )
+    keys = (
+        "mean_force_N",
+        "std_force_N",
+        "min_force_N",
+        "max_force_N",
+        "contact_fraction",
+        "path_completed",
+        "max_tracking_error_mm",
+        "steady_force_N",
+        "expected_force_N",
+        "force_error_pct",
+        "sim_time_s",
+        "wall_time_s",
+        "real_time_factor",
+    )
     print(json.dumps({k: metrics[k] for k in keys if k in metrics}, indent=2))
     print(RunFolder(args.out).metrics)
     return report_warnings("scan", metrics.get("warnings", []), args.strict)

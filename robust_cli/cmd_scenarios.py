@@ -38,6 +38,6 @@ def run(args: argparse.Namespace) -> int:
         return 0
     sc = resolve_scenario(args.name)
     if sc.name not in SCENARIOS or SCENARIOS[sc.name] is not sc:
-        scenario_world(sc)   # a user file: its surface and region checked too, before it is printed
+        scenario_world(sc)  # a user file: its surface and region checked too, before it is printed
     print(Path(sc.file).read_text(encoding="utf-8"), end="")
     return 0

@@ -22,8 +22,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("study", choices=STUDIES, help="which study (all = every one but paper and armature)")
     parser.add_argument("--out", type=Path, default=Path("out/studies"), help="output folder (default out/studies)")
     parser.add_argument("--duration", type=float, default=4.0, help="step study: run length (s)")
-    parser.add_argument("--algorithm", choices=("gauss-seidel", "jacobi"), default="gauss-seidel",
-                        help="step study: master algorithm")
+    parser.add_argument(
+        "--algorithm", choices=("gauss-seidel", "jacobi"), default="gauss-seidel", help="step study: master algorithm"
+    )
 
 
 def _show(result: dict) -> None:

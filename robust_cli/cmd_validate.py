@@ -14,27 +14,59 @@ from robust_core.errors import UserError
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--out", type=Path, metavar="DIR",
-                   help="validation folder (a rerun with the same seed reuses finished runs); required unless "
-                        "--list-uncertain")
-    p.add_argument("--list-uncertain", action="store_true",
-                   help="print every uncertain input: key, nature, distribution/interval/branches, source; no run")
-    p.add_argument("--branch", action="append", default=[], metavar="KEY=VALUE",
-                   help="evaluate only this branch of a branch input (repeatable; booleans true/false); "
-                        "default: every plausible branch")
-    p.add_argument("--samples", type=int, default=200,
-                   help="Monte Carlo samples per branch; each runs the paper's 10 scans and one accuracy "
-                        "experiment (default 200)")
-    p.add_argument("--corners", type=int, default=4,
-                   help="epistemic corners per branch for the envelope (a balanced two-level design; default 4)")
-    p.add_argument("--corner-samples", type=int, default=None, metavar="N",
-                   help="Monte Carlo samples per epistemic corner (default samples // 10, at least 2)")
+    p.add_argument(
+        "--out",
+        type=Path,
+        metavar="DIR",
+        help="validation folder (a rerun with the same seed reuses finished runs); required unless --list-uncertain",
+    )
+    p.add_argument(
+        "--list-uncertain",
+        action="store_true",
+        help="print every uncertain input: key, nature, distribution/interval/branches, source; no run",
+    )
+    p.add_argument(
+        "--branch",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="evaluate only this branch of a branch input (repeatable; booleans true/false); "
+        "default: every plausible branch",
+    )
+    p.add_argument(
+        "--samples",
+        type=int,
+        default=200,
+        help="Monte Carlo samples per branch; each runs the paper's 10 scans and one accuracy experiment (default 200)",
+    )
+    p.add_argument(
+        "--corners",
+        type=int,
+        default=4,
+        help="epistemic corners per branch for the envelope (a balanced two-level design; default 4)",
+    )
+    p.add_argument(
+        "--corner-samples",
+        type=int,
+        default=None,
+        metavar="N",
+        help="Monte Carlo samples per epistemic corner (default samples // 10, at least 2)",
+    )
     p.add_argument("--seed", type=int, default=0, help="seed of the draws (default 0)")
     p.add_argument("--workers", type=int, default=2, help="local worker processes (default 2)")
-    p.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT",
-                   help="send the runs to this Dask distributed scheduler instead of local workers")
-    p.add_argument("--duration", type=float, default=None, metavar="S",
-                   help="cap every run at S seconds (default: the scenarios' own lengths; for quick checks)")
+    p.add_argument(
+        "--scheduler",
+        default=None,
+        metavar="tcp://HOST:PORT",
+        help="send the runs to this Dask distributed scheduler instead of local workers",
+    )
+    p.add_argument(
+        "--duration",
+        type=float,
+        default=None,
+        metavar="S",
+        help="cap every run at S seconds (default: the scenarios' own lengths; for quick checks)",
+    )
     p.add_argument("--no-report", action="store_true", help="skip the HTML/PDF report")
 
 
@@ -61,8 +93,10 @@ def list_uncertain() -> None:
     for u in on:
         print(f"{u.key:<36} {u.nature:<9} {u.summary():<46} {u.source}")
         for b in u.branches:
-            print(f"{'':<36} {'':<9} {'  = ' + str(b.value).lower() + (' plausible' if b.plausible else ' implausible'):<46}"
-                  f" {b.source}")
+            print(
+                f"{'':<36} {'':<9} {'  = ' + str(b.value).lower() + (' plausible' if b.plausible else ' implausible'):<46}"
+                f" {b.source}"
+            )
     for u in off:
         print(f"{u.key:<36} {u.nature:<9} {'(inactive: not a parameter of this build)':<46} {u.source}")
 
@@ -103,10 +137,19 @@ def run(args: argparse.Namespace) -> int:
         bar.refresh()
 
     try:
-        res, paths = validation(args.out, args.samples, seed=args.seed, workers=args.workers,
-                                scheduler=args.scheduler, duration_s=args.duration, progress=progress,
-                                report=not args.no_report, branches=branches, corners=args.corners,
-                                corner_samples=args.corner_samples)
+        res, paths = validation(
+            args.out,
+            args.samples,
+            seed=args.seed,
+            workers=args.workers,
+            scheduler=args.scheduler,
+            duration_s=args.duration,
+            progress=progress,
+            report=not args.no_report,
+            branches=branches,
+            corners=args.corners,
+            corner_samples=args.corner_samples,
+        )
     finally:
         bar.close()
     print(args.out / VALIDATION_JSON)
@@ -119,15 +162,19 @@ def run(args: argparse.Namespace) -> int:
         for row in br["rows"]:
             mark = "inside" if row["inside"] else "outside"
             box = "inside" if row.get("inside_pbox") else "OUTSIDE"
-            print(f"  {row['statistic']:<44} paper {row['paper']:<6g} {g(row['median'])} [{g(row['p05'])}, "
-                  f"{g(row['p95'])}] {mark:<7} p-box [{g(row.get('pbox_p05'))}, {g(row.get('pbox_p95'))}] {box:<7} "
-                  f"IS {g(row.get('interval_score'))} (baseline {g(row.get('baseline_interval_score'))}) "
-                  f"{row['unit']:<3} {row['kind']}" + ("" if row["n_samples"] else f"  {row['note']}"))
+            print(
+                f"  {row['statistic']:<44} paper {row['paper']:<6g} {g(row['median'])} [{g(row['p05'])}, "
+                f"{g(row['p95'])}] {mark:<7} p-box [{g(row.get('pbox_p05'))}, {g(row.get('pbox_p95'))}] {box:<7} "
+                f"IS {g(row.get('interval_score'))} (baseline {g(row.get('baseline_interval_score'))}) "
+                f"{row['unit']:<3} {row['kind']}" + ("" if row["n_samples"] else f"  {row['note']}")
+            )
     print("verdict (inside every plausible branch's p-box):")
     for row in res["rows"]:
         print(f"  {row['statistic']:<44} {'inside' if row['inside'] else 'OUTSIDE'}")
     for t in res["timing"]:
         per = "reused" if t.get("s_per_new_sample") is None else f"{t['s_per_new_sample']:.2f} s per new sample"
-        print(f"time {t['config']:<60} {t['role']:<6} {t['samples']:>4} samples, {t['runs_this_call']:>5} runs "
-              f"this call, {t['wall_time_s']:.1f} s ({per})")
+        print(
+            f"time {t['config']:<60} {t['role']:<6} {t['samples']:>4} samples, {t['runs_this_call']:>5} runs "
+            f"this call, {t['wall_time_s']:.1f} s ({per})"
+        )
     return 0 if res["complete_samples"] else 1

@@ -25,20 +25,48 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.epilog = EPILOG
     p.formatter_class = argparse.RawDescriptionHelpFormatter
     p.add_argument("spec", nargs="?", type=Path, help="requirements file (TOML; see verify/spec.py)")
-    p.add_argument("--out", type=Path, metavar="DIR", help="output folder (a rerun resumes; an earlier verdict's "
-                                                           "counterexamples and report are removed first)")
-    p.add_argument("--samples", type=_samples, default=None, metavar="N|auto",
-                   help="Monte Carlo samples, or 'auto': sample until every requirement is decided (default: the spec's)")
-    p.add_argument("--max-samples", type=int, default=None, metavar="N",
-                   help="with --samples auto: the most samples drawn (default: the spec's max_samples, 1000)")
+    p.add_argument(
+        "--out",
+        type=Path,
+        metavar="DIR",
+        help="output folder (a rerun resumes; an earlier verdict's counterexamples and report are removed first)",
+    )
+    p.add_argument(
+        "--samples",
+        type=_samples,
+        default=None,
+        metavar="N|auto",
+        help="Monte Carlo samples, or 'auto': sample until every requirement is decided (default: the spec's)",
+    )
+    p.add_argument(
+        "--max-samples",
+        type=int,
+        default=None,
+        metavar="N",
+        help="with --samples auto: the most samples drawn (default: the spec's max_samples, 1000)",
+    )
     p.add_argument("--seed", type=int, default=None, metavar="S", help="seed of the samples and the optimiser")
-    p.add_argument("--budget", type=int, default=None, metavar="B",
-                   help="falsification runs per requirement (default: the spec's; 0: off)")
-    p.add_argument("--sobol-n", type=int, default=None, metavar="N",
-                   help="Sobol base N, a power of 2 (costs N (D + 2) runs; default: the spec's; 0: off)")
+    p.add_argument(
+        "--budget",
+        type=int,
+        default=None,
+        metavar="B",
+        help="falsification runs per requirement (default: the spec's; 0: off)",
+    )
+    p.add_argument(
+        "--sobol-n",
+        type=int,
+        default=None,
+        metavar="N",
+        help="Sobol base N, a power of 2 (costs N (D + 2) runs; default: the spec's; 0: off)",
+    )
     p.add_argument("--workers", type=int, default=None, help="local worker processes (default: the spec's, 2)")
-    p.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT",
-                   help="run the co-simulations on this Dask distributed scheduler")
+    p.add_argument(
+        "--scheduler",
+        default=None,
+        metavar="tcp://HOST:PORT",
+        help="run the co-simulations on this Dask distributed scheduler",
+    )
     p.add_argument("--list-signals", action="store_true", help="list the signals and analysis quantities and exit")
     p.add_argument("--no-report", action="store_true", help="skip the HTML/PDF verdict report")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
@@ -62,7 +90,7 @@ def run(args: argparse.Namespace) -> int:
         from verify.signals import signal_table
 
         print(signal_table())
-        print("\nanalysis quantities (analysis = \"QUANTITY >= BOUND\"):")
+        print('\nanalysis quantities (analysis = "QUANTITY >= BOUND"):')
         for name, (unit, text, _) in QUANTITIES.items():
             print(f"  {name:<20} {unit:<4} {text}")
         return 0
@@ -75,8 +103,15 @@ def run(args: argparse.Namespace) -> int:
         from verify.engine import override
         from verify.spec import load_spec
 
-        spec = override(load_spec(args.spec), samples=args.samples, max_samples=args.max_samples, seed=args.seed,
-                        budget=args.budget, sobol_n=args.sobol_n, workers=args.workers)
+        spec = override(
+            load_spec(args.spec),
+            samples=args.samples,
+            max_samples=args.max_samples,
+            seed=args.seed,
+            budget=args.budget,
+            sobol_n=args.sobol_n,
+            workers=args.workers,
+        )
         check_out_dir(args.out)
     except SpecError as exc:
         for line in exc.errors:
@@ -107,8 +142,11 @@ def run(args: argparse.Namespace) -> int:
             log.write_text(traceback.format_exc())
         except OSError:
             log = None
-        print(f"robust verify: error: the tool failed: {type(exc).__name__}: {exc}"
-              + (f" (traceback in {log})" if log else ""), file=sys.stderr)
+        print(
+            f"robust verify: error: the tool failed: {type(exc).__name__}: {exc}"
+            + (f" (traceback in {log})" if log else ""),
+            file=sys.stderr,
+        )
         return EXIT_TOOL_FAILED
     print_verdict(verdict)
     print(args.out / "verdict.json")
@@ -133,10 +171,13 @@ def print_verdict(verdict: dict) -> None:
         if r.get("falsification_min_rho") is not None:
             rhos.append(f"falsifier {_num(r['falsification_min_rho'])} {unit}")
         need = r.get("samples_needed")
-        print(f"{r['verdict'].upper()} {name} ({r['quantifier']}): P(violation) in [{_num(r['p_lower'], 2)}, "
-              f"{_num(r['p_upper'], 2)}] (one-sided {_num(100 * r['confidence'], 3)} %) vs {_num(r['probability_threshold'], 2)}"
-              f"; rho {', '.join(rhos)}" + (f"; about {need} samples would decide it" if need else "")
-              + f"; {len(r.get('counterexamples') or [])} counterexample(s)")
+        print(
+            f"{r['verdict'].upper()} {name} ({r['quantifier']}): P(violation) in [{_num(r['p_lower'], 2)}, "
+            f"{_num(r['p_upper'], 2)}] (one-sided {_num(100 * r['confidence'], 3)} %) vs {_num(r['probability_threshold'], 2)}"
+            f"; rho {', '.join(rhos)}"
+            + (f"; about {need} samples would decide it" if need else "")
+            + f"; {len(r.get('counterexamples') or [])} counterexample(s)"
+        )
     n = verdict.get("n_runs_seen")
     for kind, k in sorted((verdict.get("warnings") or {}).items(), key=lambda kv: (-kv[1], kv[0])):
         print(f"warning {kind}: {k}" + (f" of {n} runs" if n else " runs"))

@@ -44,8 +44,11 @@ def _available() -> dict[str, str]:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="robust", allow_abbrev=False, description="RobUSt-sim: robotic ultrasound "
-                                     "modelling and verification on FMU co-simulation.")
+    parser = argparse.ArgumentParser(
+        prog="robust",
+        allow_abbrev=False,
+        description="RobUSt-sim: robotic ultrasound modelling and verification on FMU co-simulation.",
+    )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name, help_text in _available().items():
         p = sub.add_parser(name, help=help_text, description=help_text, allow_abbrev=False)

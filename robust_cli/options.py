@@ -20,9 +20,19 @@ import sys
 
 from robust_core.errors import UserError
 
-__all__ = ["add_set_option", "parse_sets", "add_strict_option", "report_warnings", "check_count",
-           "fmi_versions",
-           "EXIT_OK", "EXIT_ERROR", "EXIT_USAGE", "EXIT_WARNINGS", "EXIT_INTERRUPTED"]
+__all__ = [
+    "add_set_option",
+    "parse_sets",
+    "add_strict_option",
+    "report_warnings",
+    "check_count",
+    "fmi_versions",
+    "EXIT_OK",
+    "EXIT_ERROR",
+    "EXIT_USAGE",
+    "EXIT_WARNINGS",
+    "EXIT_INTERRUPTED",
+]
 
 EXIT_OK, EXIT_ERROR, EXIT_USAGE, EXIT_WARNINGS, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
 
@@ -34,10 +44,15 @@ completed run; the pipeline checks this between stages."""
 
 def add_set_option(parser: argparse.ArgumentParser, what: str = "the run") -> None:
     """``--set KEY=VALUE`` (repeatable): a dotted key of the parameter set, SI units as its name says."""
-    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                        help=f"override a parameter of {what}: a dotted key of the parameter set, SI units "
-                             "as its name says (e.g. contact.tissue_stiffness_N_per_m=600, impedance.Kz=100); "
-                             "repeatable")
+    parser.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help=f"override a parameter of {what}: a dotted key of the parameter set, SI units "
+        "as its name says (e.g. contact.tissue_stiffness_N_per_m=600, impedance.Kz=100); "
+        "repeatable",
+    )
 
 
 def parse_sets(items: list[str]) -> dict[str, str]:
@@ -52,9 +67,12 @@ def parse_sets(items: list[str]) -> dict[str, str]:
 
 
 def add_strict_option(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--strict", action="store_true",
-                        help=f"exit with code {EXIT_WARNINGS} when the run has warnings (force above "
-                             "safety.max_force_N, no contact, path not completed), for CI and scripts")
+    parser.add_argument(
+        "--strict",
+        action="store_true",
+        help=f"exit with code {EXIT_WARNINGS} when the run has warnings (force above "
+        "safety.max_force_N, no contact, path not completed), for CI and scripts",
+    )
 
 
 def report_warnings(command: str, warnings: list[str], strict: bool) -> int:

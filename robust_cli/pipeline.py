@@ -74,8 +74,9 @@ class _Stage:
     else: it may then run beside the scan and the reconstruction (module doc)."""
 
 
-def check_pipeline_args(out_dir: str | os.PathLike, scenario: str, setting: str,
-                        values: dict[str, Any] | None, with_analysis: bool = True):
+def check_pipeline_args(
+    out_dir: str | os.PathLike, scenario: str, setting: str, values: dict[str, Any] | None, with_analysis: bool = True
+):
     """Every argument of ``robust run`` and its folder, nothing computed: returns (scenario, params, out)."""
     from cosim.run import check_run_args
     from robust_core.imaging.ultrasound import get_settings
@@ -91,18 +92,31 @@ def check_pipeline_args(out_dir: str | os.PathLike, scenario: str, setting: str,
 
         a = SimParams().with_values(values or {})  # what the analysis stage gets
         try:
-            check_contact(a.contact.tissue_stiffness_N_per_m, a.contact.tissue_damping_N_s_per_m,
-                          a.motion.delta_z_m, a.contact.registration_error_m)
+            check_contact(
+                a.contact.tissue_stiffness_N_per_m,
+                a.contact.tissue_damping_N_s_per_m,
+                a.motion.delta_z_m,
+                a.contact.registration_error_m,
+            )
         except UserError as exc:
             raise UserError(f"the analysis stage: {exc} (or --no-analysis)") from None
     out = check_out_dir(out_dir, min_free_bytes=MIN_FREE_BYTES)
     return sc, params, out
 
 
-def run_pipeline(out_dir: str | Path, scenario: str = "static-neck", *, setting: str = "setting1",
-                 values: dict[str, Any] | None = None, with_paper_experiments: bool = True,
-                 with_accuracy: bool = True, with_analysis: bool = True, resume: bool = False,
-                 ply: bool = True, say: Callable[[str], None] | None = None) -> PipelineResult:
+def run_pipeline(
+    out_dir: str | Path,
+    scenario: str = "static-neck",
+    *,
+    setting: str = "setting1",
+    values: dict[str, Any] | None = None,
+    with_paper_experiments: bool = True,
+    with_accuracy: bool = True,
+    with_analysis: bool = True,
+    resume: bool = False,
+    ply: bool = True,
+    say: Callable[[str], None] | None = None,
+) -> PipelineResult:
     """Run every stage into ``out_dir``; returns the report paths and the time of each stage.
 
     values: dotted-key parameter overrides (``--set``) for the scan and the analysis; resume:
@@ -134,21 +148,35 @@ def run_pipeline(out_dir: str | Path, scenario: str = "static-neck", *, setting:
 
     # the scenario's content too: a scenario file (and its mesh) can change under its path
     scan_params = {"scenario": scenario, "scenario_sha256": scenario_digest(sc), "values": values, "fmus": fmu_sha}
-    stages = [_Stage("scan", lambda: run_scenario(scenario, out, values, progress=True), scan_params),
-              _Stage("path picture", lambda: path_picture(out, ply=ply), {"ply": ply}, ("scan",))]
-    if sc.anatomy:   # images need an anatomy under the surface (built-in or a label volume)
-        stages.append(_Stage("reconstruction", lambda: reconstruct_run(out, setting, ply=ply, progress=True,
-                                                                       workers=os.cpu_count() or 1),
-                             {"setting": setting, "ply": ply}, ("scan",)))
+    stages = [
+        _Stage("scan", lambda: run_scenario(scenario, out, values, progress=True), scan_params),
+        _Stage("path picture", lambda: path_picture(out, ply=ply), {"ply": ply}, ("scan",)),
+    ]
+    if sc.anatomy:  # images need an anatomy under the surface (built-in or a label volume)
+        stages.append(
+            _Stage(
+                "reconstruction",
+                lambda: reconstruct_run(out, setting, ply=ply, progress=True, workers=os.cpu_count() or 1),
+                {"setting": setting, "ply": ply},
+                ("scan",),
+            )
+        )
     rel = lambda p: p.relative_to(out).as_posix()
     if with_paper_experiments:
-        stages.append(_Stage("paper experiments", lambda: paper_experiments(out), {"fmus": fmu_sha},
-                             folder=rel(rf.paper_dir)))
+        stages.append(
+            _Stage("paper experiments", lambda: paper_experiments(out), {"fmus": fmu_sha}, folder=rel(rf.paper_dir))
+        )
     if with_accuracy:
         stages.append(_Stage("accuracy", lambda: accuracy(rf.accuracy_dir), {}, folder=rel(rf.accuracy_dir)))
     if with_analysis:
-        stages.append(_Stage("analysis", lambda: analyse(rf.analysis_dir, params, say=note),
-                             {"params": params.to_dict()}, folder=rel(rf.analysis_dir)))
+        stages.append(
+            _Stage(
+                "analysis",
+                lambda: analyse(rf.analysis_dir, params, say=note),
+                {"params": params.to_dict()},
+                folder=rel(rf.analysis_dir),
+            )
+        )
     names = [s.name for s in stages]
     stages.append(_Stage("report", lambda: write_run_report(out), {"stages": names}, tuple(names)))
 
@@ -170,10 +198,13 @@ def run_pipeline(out_dir: str | Path, scenario: str = "static-neck", *, setting:
     if "report" in redo:
         for p in (rf.report_html, rf.report_pdf):
             p.unlink(missing_ok=True)
-    walls = {k: v for k, v in state.items()  # the wall times of the stages kept from before
-             if k in result.skipped and isinstance(v, (int, float)) and not isinstance(v, bool)}
+    walls = {
+        k: v
+        for k, v in state.items()  # the wall times of the stages kept from before
+        if k in result.skipped and isinstance(v, (int, float)) and not isinstance(v, bool)
+    }
 
-    lock = threading.Lock()   # the records are written from the thread that hears the stages beside
+    lock = threading.Lock()  # the records are written from the thread that hears the stages beside
 
     def save(complete: bool) -> None:
         with lock:
@@ -181,22 +212,27 @@ def run_pipeline(out_dir: str | Path, scenario: str = "static-neck", *, setting:
 
     number = {s.name: i for i, s in enumerate(stages, 1)}
 
-    def heard(kind: str, name: str, info: dict) -> None:   # a report of a stage run beside
+    def heard(kind: str, name: str, info: dict) -> None:  # a report of a stage run beside
         if kind == "start":
             note(f"stage {number[name]}/{len(stages)}: {name} (beside the others)")
             return
         with lock:
             if kind == "ok":
                 walls[name] = result.stage_wall_s[name] = info["wall_s"]
-                records[name] = {"status": "ok", "key": keys[name], "wall_s": info["wall_s"], "outputs": info["outputs"]}
+                records[name] = {
+                    "status": "ok",
+                    "key": keys[name],
+                    "wall_s": info["wall_s"],
+                    "outputs": info["outputs"],
+                }
             else:
                 records[name] = {"status": "failed", "error": info["error"], "key": keys[name]}
         save(False)
 
     save(False)
     beside = None
-    aside: set[str] = set()   # the folders of the stages run beside, while they run
-    apart: set[str] = set()   # their names
+    aside: set[str] = set()  # the folders of the stages run beside, while they run
+    apart: set[str] = set()  # their names
     try:
         group = [t for t in stages if t.folder and t.name in redo] if "reconstruction" in redo else []
         if group:
@@ -232,11 +268,15 @@ def run_pipeline(out_dir: str | Path, scenario: str = "static-neck", *, setting:
             wall = time.perf_counter() - ts
             with lock:
                 walls[s.name] = result.stage_wall_s[s.name] = wall
-                records[s.name] = {"status": "ok", "key": keys[s.name], "wall_s": wall,
-                                   "outputs": _outputs(out, before, skip=aside)}
+                records[s.name] = {
+                    "status": "ok",
+                    "key": keys[s.name],
+                    "wall_s": wall,
+                    "outputs": _outputs(out, before, skip=aside),
+                }
             save(False)
             if beside is not None and beside.error is not None:
-                beside.wait()   # a stage beside failed: its error ends the run now, as in turn
+                beside.wait()  # a stage beside failed: its error ends the run now, as in turn
         if beside is not None:
             beside.wait()
     except BaseException as exc:

@@ -44,8 +44,16 @@ from .scene.phantom import GelatinPhantom, gelatin_phantom
 
 _PAPER_ERR = PAPER["positioning_error_mm"]
 
-__all__ = ["AccuracyParams", "AccuracyResult", "shaft_scan_poses", "find_shafts", "run_accuracy", "run_accuracy_repeats", "calibrated_T_F_U",
-           "perturb"]
+__all__ = [
+    "AccuracyParams",
+    "AccuracyResult",
+    "shaft_scan_poses",
+    "find_shafts",
+    "run_accuracy",
+    "run_accuracy_repeats",
+    "calibrated_T_F_U",
+    "perturb",
+]
 
 
 @dataclass(frozen=True)
@@ -76,17 +84,27 @@ class AccuracyParams:
             if not (np.isfinite(v) and v >= 0):
                 raise UserError(f"accuracy parameter {name} must be >= 0, got {v!r}")
         if not (np.isfinite(self.speed_of_sound_m_per_s) and self.speed_of_sound_m_per_s > 0):
-            raise UserError(f"accuracy parameter speed_of_sound_m_per_s must be > 0, got {self.speed_of_sound_m_per_s!r}")
+            raise UserError(
+                f"accuracy parameter speed_of_sound_m_per_s must be > 0, got {self.speed_of_sound_m_per_s!r}"
+            )
         if self.calibration not in ("foundation", "sigma", "none"):
-            raise UserError(f"accuracy parameter calibration must be 'foundation', 'sigma' or 'none', got {self.calibration!r}")
+            raise UserError(
+                f"accuracy parameter calibration must be 'foundation', 'sigma' or 'none', got {self.calibration!r}"
+            )
         get_settings(self.settings)
         return self
 
     @classmethod
     def ideal(cls, **kw) -> "AccuracyParams":
         """No pose noise, no calibration error, matched speed of sound (``kw`` overrides)."""
-        base = dict(pose_noise_m=0.0, pose_noise_rad=0.0, calib_error_m=0.0, calib_error_rad=0.0,
-                    calibration="none", speed_of_sound_m_per_s=SPEED_OF_SOUND_M_PER_S)
+        base = dict(
+            pose_noise_m=0.0,
+            pose_noise_rad=0.0,
+            calib_error_m=0.0,
+            calib_error_rad=0.0,
+            calibration="none",
+            speed_of_sound_m_per_s=SPEED_OF_SOUND_M_PER_S,
+        )
         base.update(kw)
         return cls(**base)
 
@@ -112,9 +130,15 @@ class AccuracyResult:
         return float(np.std(self.errors_m, ddof=1)) if self.errors_m.size > 1 else 0.0
 
     def summary(self) -> dict:
-        return {"mean_error_mm": self.mean_error_m * 1e3, "std_error_mm": self.std_error_m * 1e3,
-                "max_error_mm": float(np.max(self.errors_m)) * 1e3, "n_points": int(self.errors_m.size),
-                "n_expected": self.n_expected, "paper_mean_error_mm": _PAPER_ERR.value, "paper_std_error_mm": _PAPER_ERR.spread}
+        return {
+            "mean_error_mm": self.mean_error_m * 1e3,
+            "std_error_mm": self.std_error_m * 1e3,
+            "max_error_mm": float(np.max(self.errors_m)) * 1e3,
+            "n_points": int(self.errors_m.size),
+            "n_expected": self.n_expected,
+            "paper_mean_error_mm": _PAPER_ERR.value,
+            "paper_std_error_mm": _PAPER_ERR.spread,
+        }
 
 
 def perturb(T: np.ndarray, sigma_m: float, sigma_rad: float, rng: np.random.Generator) -> np.ndarray:
@@ -140,8 +164,9 @@ def shaft_scan_poses(phantom: GelatinPhantom, T_F_U: np.ndarray, press_m: float 
     return np.stack(poses), groups
 
 
-def find_shafts(img: np.ndarray, image: ImageParams = ImageParams(), diameter_m: float = 0.005,
-                smooth_px: float = 3.0) -> np.ndarray:
+def find_shafts(
+    img: np.ndarray, image: ImageParams = ImageParams(), diameter_m: float = 0.005, smooth_px: float = 3.0
+) -> np.ndarray:
     """(k, 2) centres (column, row), in pixels, of the anechoic discs in a B-mode image:
     Gaussian smoothing, a threshold at 40 % of each row's median grey (the background brightens
     or darkens with depth when TGC and the medium's attenuation differ), connected components
@@ -174,6 +199,7 @@ def calibrated_T_F_U(params: AccuracyParams, tool: ToolParams, rng: np.random.Ge
     if params.calibration == "sigma":
         return perturb(T_F_U, params.calib_error_m, params.calib_error_rad, rng)
     from .robot.calibration import calibrate_hand_eye, pivot_calibration, simulate_hand_eye_data, simulate_pivot_data
+
     he = simulate_hand_eye_data(tool, seed=params.seed)
     T_F_C_est = calibrate_hand_eye(he.T_B_F, he.T_C_T)
     T_B_F_piv, _ = simulate_pivot_data(tool, seed=params.seed + 1000)
@@ -194,9 +220,13 @@ def _axis_in_plane(phantom: GelatinPhantom, i: int, T_B_U: np.ndarray) -> np.nda
     return phantom.shaft_points_B(y)[i]
 
 
-def run_accuracy(params: AccuracyParams = AccuracyParams(), phantom: GelatinPhantom | None = None,
-                 tool: ToolParams = ToolParams(), image: ImageParams = ImageParams(),
-                 T_F_U_est: np.ndarray | None = None) -> AccuracyResult:
+def run_accuracy(
+    params: AccuracyParams = AccuracyParams(),
+    phantom: GelatinPhantom | None = None,
+    tool: ToolParams = ToolParams(),
+    image: ImageParams = ImageParams(),
+    T_F_U_est: np.ndarray | None = None,
+) -> AccuracyResult:
     """Run the Fig. 7 experiment; see the module doc for the error model."""
     params.validate()
     phantom = gelatin_phantom() if phantom is None else phantom
@@ -219,8 +249,9 @@ def run_accuracy(params: AccuracyParams = AccuracyParams(), phantom: GelatinPhan
         cr = find_shafts(img, image, phantom.diameter_m)
         if cr.size == 0:
             continue
-        p = pixel_to_base(T_meas, T_F_U_est, cr[:, 0], cr[:, 1], image.pixel_width_m,
-                          image.pixel_height_m, image.width_m)
+        p = pixel_to_base(
+            T_meas, T_F_U_est, cr[:, 0], cr[:, 1], image.pixel_width_m, image.pixel_height_m, image.width_m
+        )
         true_pts = np.stack([_axis_in_plane(phantom, i, T_B_U) for i in idx])
         # associate detections with shafts in the image (bookkeeping, not measurement): where
         # each true shaft appears, by the true pose and the displayed-depth scale
@@ -239,8 +270,13 @@ def run_accuracy(params: AccuracyParams = AccuracyParams(), phantom: GelatinPhan
     if not found:
         raise UserError("accuracy: no shaft was found in the images")
     found_a, truth_a = np.array(found), np.array(truth)
-    return AccuracyResult(errors_m=np.linalg.norm(found_a - truth_a, axis=1), found_B_m=found_a,
-                          truth_B_m=truth_a, n_expected=sum(len(g) for g in groups), images=imgs)
+    return AccuracyResult(
+        errors_m=np.linalg.norm(found_a - truth_a, axis=1),
+        found_B_m=found_a,
+        truth_B_m=truth_a,
+        n_expected=sum(len(g) for g in groups),
+        images=imgs,
+    )
 
 
 def run_accuracy_repeats(params: AccuracyParams = AccuracyParams(), repeats: int = 10, **kw) -> dict:
@@ -254,8 +290,11 @@ def run_accuracy_repeats(params: AccuracyParams = AccuracyParams(), repeats: int
         "mean_error_mm": float(np.mean(err)) * 1e3,
         "std_error_mm": float(np.std(err, ddof=1)) * 1e3 if err.size > 1 else 0.0,
         "max_error_mm": float(np.max(err)) * 1e3,
-        "n_points": int(err.size), "n_expected": int(sum(r.n_expected for r in runs)), "repeats": repeats,
+        "n_points": int(err.size),
+        "n_expected": int(sum(r.n_expected for r in runs)),
+        "repeats": repeats,
         "per_repeat_mean_error_mm": [r.mean_error_m * 1e3 for r in runs],
-        "paper_mean_error_mm": _PAPER_ERR.value, "paper_std_error_mm": _PAPER_ERR.spread,
+        "paper_mean_error_mm": _PAPER_ERR.value,
+        "paper_std_error_mm": _PAPER_ERR.spread,
         "params": {k: (float(v) if isinstance(v, float) else v) for k, v in params.__dict__.items()},
     }

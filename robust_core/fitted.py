@@ -27,8 +27,7 @@ import numpy as np
 from .paper_values import PAPER, PaperValue
 from .params import KC_STATIC, ContactParams
 
-__all__ = ["FITTED", "FittedParameter", "Posterior", "calibration_keys", "fitted", "is_calibrated",
-           "posterior"]
+__all__ = ["FITTED", "FittedParameter", "Posterior", "calibration_keys", "fitted", "is_calibrated", "posterior"]
 
 K_T_PRIOR_N_PER_M = (100.0, 10_000.0)
 """Log-uniform prior support of k_t (N/m). Assumption with its reason: under the 38 x 10 mm face a
@@ -51,8 +50,13 @@ class Posterior:
     method: str
 
     def as_dict(self) -> dict:
-        return {"median": self.median, "p05": self.p05, "p95": self.p95, "sigma_obs_N": self.sigma_obs,
-                "method": self.method}
+        return {
+            "median": self.median,
+            "p05": self.p05,
+            "p95": self.p95,
+            "sigma_obs_N": self.sigma_obs,
+            "method": self.method,
+        }
 
 
 SIMULATED_STATIC_MEAN_N = 6.1376
@@ -65,8 +69,13 @@ after it: 6.13757 (``robust validate --samples 2 --corners 0 --branch robot.fric
 :func:`posterior` to the simulation, not to the paper's number."""
 
 
-def posterior(paper: Mapping[str, PaperValue] = PAPER, k0: float | None = None, Kz: float = KC_STATIC[2],
-              n_grid: int = 4001, simulated_N: float = SIMULATED_STATIC_MEAN_N) -> Posterior:
+def posterior(
+    paper: Mapping[str, PaperValue] = PAPER,
+    k0: float | None = None,
+    Kz: float = KC_STATIC[2],
+    n_grid: int = 4001,
+    simulated_N: float = SIMULATED_STATIC_MEAN_N,
+) -> Posterior:
     """Posterior of k_t (N/m) from the calibration set only, by quadrature on a log grid.
 
     Observation model: F_obs = F(k) + ε, ε ~ N(0, σ²), with F(k) the series-spring law
@@ -87,10 +96,15 @@ def posterior(paper: Mapping[str, PaperValue] = PAPER, k0: float | None = None, 
     cdf = np.cumsum(w)
     cdf /= cdf[-1]
     q = [float(np.exp(np.interp(p, cdf, lnk))) for p in (0.05, 0.5, 0.95)]
-    return Posterior(median=q[1], p05=q[0], p95=q[2], sigma_obs=sigma,
-                     method="grid quadrature of the posterior of ln k_t (4001 points) under a log-uniform "
-                            "prior, Gaussian observation of the pooled static mean with σ² = accuracy² + "
-                            "resolution²/12 (paper Sec. II), series-spring law through the co-simulated point")
+    return Posterior(
+        median=q[1],
+        p05=q[0],
+        p95=q[2],
+        sigma_obs=sigma,
+        method="grid quadrature of the posterior of ln k_t (4001 points) under a log-uniform "
+        "prior, Gaussian observation of the pooled static mean with σ² = accuracy² + "
+        "resolution²/12 (paper Sec. II), series-spring law through the co-simulated point",
+    )
 
 
 @dataclass(frozen=True)
@@ -119,25 +133,38 @@ class FittedParameter:
         return math.log(p.p95 / p.p05) / (2 * 1.645)
 
     def as_dict(self) -> dict:
-        return {"key": self.key, "value": self.value, "unit": self.unit,
-                "calibration_set": [{"paper_key": k, "value": PAPER[k].value, "unit": PAPER[k].unit,
-                                     "where": PAPER[k].where} for k in self.calibration_set],
-                "method": self.method, "date": self.date, "study": self.study,
-                "rel_uncertainty": self.rel_uncertainty, "uncertainty_source": self.uncertainty_source,
-                "posterior": self.posterior.as_dict()}
+        return {
+            "key": self.key,
+            "value": self.value,
+            "unit": self.unit,
+            "calibration_set": [
+                {"paper_key": k, "value": PAPER[k].value, "unit": PAPER[k].unit, "where": PAPER[k].where}
+                for k in self.calibration_set
+            ],
+            "method": self.method,
+            "date": self.date,
+            "study": self.study,
+            "rel_uncertainty": self.rel_uncertainty,
+            "uncertainty_source": self.uncertainty_source,
+            "posterior": self.posterior.as_dict(),
+        }
 
 
 FITTED: tuple[FittedParameter, ...] = (
     FittedParameter(
-        key="contact.tissue_stiffness_N_per_m", value=ContactParams().tissue_stiffness_N_per_m, unit="N/m",
+        key="contact.tissue_stiffness_N_per_m",
+        value=ContactParams().tissue_stiffness_N_per_m,
+        unit="N/m",
         calibration_set=("static_mean_force_N",),
         method="closed form F = Kz k (δz - e)/(Kz + k) with e = 0 for the start, one refinement with "
-               "the effective e of the first co-simulated round, then secant; each round co-simulates the "
-               "four static scans (Fig. 8 settings, the robot's measurement chain at its defaults) and pools "
-               "their in-contact 20 Hz robot-reported |F_zU|",
-        date="2026-12-15", study="robust study calibrate",
+        "the effective e of the first co-simulated round, then secant; each round co-simulates the "
+        "four static scans (Fig. 8 settings, the robot's measurement chain at its defaults) and pools "
+        "their in-contact 20 Hz robot-reported |F_zU|",
+        date="2026-12-15",
+        study="robust study calibrate",
         uncertainty_source="robust_core.fitted.posterior: the calibration set and the datasheet's force "
-                           "accuracy and resolution only (paper Sec. II); no predicted row"),
+        "accuracy and resolution only (paper Sec. II); no predicted row",
+    ),
 )
 """The fitted parameters: each value is params.py's default (the number lives there, this says it
 was fitted and on what)."""

@@ -43,8 +43,7 @@ def _compile(source: Path, so: Path, flags: tuple[str, ...]) -> bool:
     fd, tmp = tempfile.mkstemp(dir=so.parent, suffix=".so.tmp")
     os.close(fd)
     try:
-        proc = subprocess.run([cc, *flags, "-o", tmp, str(source), "-lm"], capture_output=True, text=True,
-                              check=False)
+        proc = subprocess.run([cc, *flags, "-o", tmp, str(source), "-lm"], capture_output=True, text=True, check=False)
         if proc.returncode != 0:
             return False
         os.replace(tmp, so)

@@ -26,19 +26,45 @@ class PaperValue:
 
 
 _VALUES = [
-    PaperValue("static_mean_force_N", 6.11, "N", "Abstract",
-               "mean normal force over the four static surfaces (the Conclusion gives 6.17 ± 1.19 N; "
-               "the Abstract's value is used)", spread=1.18),
-    PaperValue("static_surface_mean_force_range_N", 6.12, "N", "Sec. III, Fig. 8",
-               "range of the per-surface mean normal force, static scans", low=5.31, high=6.93),
-    PaperValue("moving_mean_force_N", 6.63, "N", "Abstract, Sec. III, Fig. 9",
-               "mean normal force on the moving body", spread=2.18),
+    PaperValue(
+        "static_mean_force_N",
+        6.11,
+        "N",
+        "Abstract",
+        "mean normal force over the four static surfaces (the Conclusion gives 6.17 ± 1.19 N; "
+        "the Abstract's value is used)",
+        spread=1.18,
+    ),
+    PaperValue(
+        "static_surface_mean_force_range_N",
+        6.12,
+        "N",
+        "Sec. III, Fig. 8",
+        "range of the per-surface mean normal force, static scans",
+        low=5.31,
+        high=6.93,
+    ),
+    PaperValue(
+        "moving_mean_force_N",
+        6.63,
+        "N",
+        "Abstract, Sec. III, Fig. 9",
+        "mean normal force on the moving body",
+        spread=2.18,
+    ),
     PaperValue("moving_min_force_N", 1.58, "N", "Sec. III", "lowest force on the moving body"),
     PaperValue("moving_max_force_N", 11.86, "N", "Sec. III", "highest force on the moving body"),
-    PaperValue("positioning_error_mm", 1.19, "mm", "Abstract, Sec. III, Fig. 7",
-               "mean Euclidean positioning error, 20 shafts in gelatin", spread=0.76),
-    PaperValue("best_jugular_iou", 0.89, "", "Abstract, Sec. III, Fig. 10",
-               "best jugular-vein IoU over three US settings"),
+    PaperValue(
+        "positioning_error_mm",
+        1.19,
+        "mm",
+        "Abstract, Sec. III, Fig. 7",
+        "mean Euclidean positioning error, 20 shafts in gelatin",
+        spread=0.76,
+    ),
+    PaperValue(
+        "best_jugular_iou", 0.89, "", "Abstract, Sec. III, Fig. 10", "best jugular-vein IoU over three US settings"
+    ),
     PaperValue("force_accuracy_N", 0.8, "N", "Sec. II", "robot's relative force accuracy"),
     PaperValue("force_resolution_N", 0.05, "N", "Sec. II", "robot's force resolution (upper bound)"),
     PaperValue("force_log_rate_Hz", 20.0, "Hz", "Fig. 8", "force logging rate"),

@@ -138,60 +138,102 @@ def _check_finite(name: str, value: Any) -> None:
 class ImpedanceParams:
     """Cartesian impedance controller of eq. (6) in the probe frame U."""
 
-    Kc: tuple[float, ...] = field(default=KC_STATIC,
-        metadata=_fmu("PandaImpedance", "Kc",
-                      "stiffness diag(Kx, Ky, Kz, Ki, Kj, Kk) of eq. (7) in U",
-                      unit=("N/m", "N/m", "N/m", "N.m/rad", "N.m/rad", "N.m/rad"), min=0.0))
+    Kc: tuple[float, ...] = field(
+        default=KC_STATIC,
+        metadata=_fmu(
+            "PandaImpedance",
+            "Kc",
+            "stiffness diag(Kx, Ky, Kz, Ki, Kj, Kk) of eq. (7) in U",
+            unit=("N/m", "N/m", "N/m", "N.m/rad", "N.m/rad", "N.m/rad"),
+            min=0.0,
+        ),
+    )
     """Stiffness diag(Kx, Ky, Kz, Ki, Kj, Kk) of eq. (7): N/m for x y z, Nm/rad for i j k."""
-    damping: str = field(default="eq8",
-        metadata=_fmu("PandaImpedance", "damping_mode",
-                      "0: Kd = 2 Kc^(1/2) (eq. 8); 1: damping critical for the Cartesian inertia "
-                      "Lambda(q)",
-                      choices=("eq8", "critical")))
+    damping: str = field(
+        default="eq8",
+        metadata=_fmu(
+            "PandaImpedance",
+            "damping_mode",
+            "0: Kd = 2 Kc^(1/2) (eq. 8); 1: damping critical for the Cartesian inertia Lambda(q)",
+            choices=("eq8", "critical"),
+        ),
+    )
     """'eq8': Kd = 2 Kc^(1/2) element-wise (eq. 8, critical only for unit inertia);
     'critical': Kd critical for the actual Cartesian inertia Λ(q) (D = 2 Λ^(1/2)-type design)."""
-    damping_ratio: float = field(default=1.0,
-        metadata=_fmu("PandaImpedance", "damping_ratio",
-                      "damping ratio zeta for damping_mode 1",
-                      unit="1", min=0.0, min_open=True))
+    damping_ratio: float = field(
+        default=1.0,
+        metadata=_fmu(
+            "PandaImpedance", "damping_ratio", "damping ratio zeta for damping_mode 1", unit="1", min=0.0, min_open=True
+        ),
+    )
     """Target damping ratio ζ when damping == 'critical' (1 = critical)."""
-    nullspace_stiffness_Nm_per_rad: float = field(default=10.0,
-        metadata=_fmu("PandaImpedance", "nullspace_stiffness",
-                      "stiffness of the nullspace posture term towards q0",
-                      unit="N.m/rad", min=0.0))
+    nullspace_stiffness_Nm_per_rad: float = field(
+        default=10.0,
+        metadata=_fmu(
+            "PandaImpedance",
+            "nullspace_stiffness",
+            "stiffness of the nullspace posture term towards q0",
+            unit="N.m/rad",
+            min=0.0,
+        ),
+    )
     """Stiffness of the joint-space posture term projected into the Jacobian's nullspace."""
-    torque_limit_Nm: tuple[float, ...] = field(default=(87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0),
-        metadata=_fmu("PandaImpedance", "tau_max",
-                      "joint torque limit",
-                      unit="N.m", min=0.0, min_open=True))
+    torque_limit_Nm: tuple[float, ...] = field(
+        default=(87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0),
+        metadata=_fmu("PandaImpedance", "tau_max", "joint torque limit", unit="N.m", min=0.0, min_open=True),
+    )
     """Joint torque limits of the Panda (Franka datasheet)."""
-    torque_rate_limit_Nm_per_s: float = field(default=1000.0,
-        metadata=_fmu("PandaImpedance", "tau_rate_max",
-                      "torque-rate limit of the commanded torque",
-                      unit="N.m/s", min=0.0, min_open=True))
+    torque_rate_limit_Nm_per_s: float = field(
+        default=1000.0,
+        metadata=_fmu(
+            "PandaImpedance",
+            "tau_rate_max",
+            "torque-rate limit of the commanded torque",
+            unit="N.m/s",
+            min=0.0,
+            min_open=True,
+        ),
+    )
     """Joint torque-rate limit of the Panda (Franka datasheet: 1000 Nm/s)."""
-    control_period_s: float = field(default=0.001,
-        metadata=_fmu("PandaImpedance", "control_period",
-                      "period of the torque loop: the controller is evaluated at multiples of it "
-                      "and held in between (zero-order hold), whatever the communication step",
-                      unit="s", min=0.0, min_open=True))
+    control_period_s: float = field(
+        default=0.001,
+        metadata=_fmu(
+            "PandaImpedance",
+            "control_period",
+            "period of the torque loop: the controller is evaluated at multiples of it "
+            "and held in between (zero-order hold), whatever the communication step",
+            unit="s",
+            min=0.0,
+            min_open=True,
+        ),
+    )
     """Period of the torque loop (1 kHz, as on the real robot)."""
-    plant_step_s: float = field(default=0.001,
-        metadata=_fmu("PandaImpedance", "plant_step",
-                      "largest internal step of the plant (semi-implicit Euler), 0 < plant_step <="
-                      " control_period",
-                      unit="s", min=0.0, min_open=True))
+    plant_step_s: float = field(
+        default=0.001,
+        metadata=_fmu(
+            "PandaImpedance",
+            "plant_step",
+            "largest internal step of the plant (semi-implicit Euler), 0 < plant_step <= control_period",
+            unit="s",
+            min=0.0,
+            min_open=True,
+        ),
+    )
     """Largest internal step (s) of the Panda plant's semi-implicit Euler integration; each stretch
     between controller updates is cut into equal substeps of at most this. 0 < it <= control_period_s."""
-    force_resolution_N: float = field(default=0.05,
-        metadata=_fmu("PandaImpedance", "force_resolution",
-                      "quantum of the reported wrench F_meas (0 = none)",
-                      unit="N", min=0.0))
+    force_resolution_N: float = field(
+        default=0.05,
+        metadata=_fmu(
+            "PandaImpedance", "force_resolution", "quantum of the reported wrench F_meas (0 = none)", unit="N", min=0.0
+        ),
+    )
     """Resolution of the wrench the robot reports (paper: < 0.05 N)."""
-    joint_armature_kg_m2: tuple[float, ...] = field(default=(0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1),
-        metadata=_fmu("PandaImpedance", "joint_armature",
-                      "reflected rotor inertia of the joint",
-                      unit="kg.m2", min=0.0))
+    joint_armature_kg_m2: tuple[float, ...] = field(
+        default=(0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1),
+        metadata=_fmu(
+            "PandaImpedance", "joint_armature", "reflected rotor inertia of the joint", unit="kg.m2", min=0.0
+        ),
+    )
     """Reflected rotor inertia of each joint, added to the diagonal of M(q) in the plant and in
     the controller's model (the URDF has none; 0.1 as in MuJoCo Menagerie's Panda). Without it
     the bare link-7 inertia about z_U (Λ ≈ 5e-3 kg m²) makes Kd of eq. (8) unstable at 1 kHz."""
@@ -200,8 +242,10 @@ class ImpedanceParams:
         """Ranges, lengths and choices from the declarations (check_declared); then what relates fields."""
         check_declared("impedance", self)
         if self.plant_step_s > self.control_period_s * (1 + 1e-9):
-            raise ParameterError(f"impedance.plant_step_s = {self.plant_step_s!r} s must be <= "
-                                 f"impedance.control_period_s = {self.control_period_s!r} s")
+            raise ParameterError(
+                f"impedance.plant_step_s = {self.plant_step_s!r} s must be <= "
+                f"impedance.control_period_s = {self.control_period_s!r} s"
+            )
 
     @property
     def Kd_eq8(self) -> np.ndarray:
@@ -224,7 +268,9 @@ class ToolParams:
     holder and cable strain relief ~0.28 kg)."""
     com_F_m: tuple[float, float, float] = (0.0, 0.01, 0.07)
     """Centre of mass of the tool in F (m)."""
-    inertia_com_kg_m2: tuple[float, float, float] = field(default=(1.2e-3, 1.2e-3, 4.0e-4), metadata=_domain(min=0.0, min_open=True))
+    inertia_com_kg_m2: tuple[float, float, float] = field(
+        default=(1.2e-3, 1.2e-3, 4.0e-4), metadata=_domain(min=0.0, min_open=True)
+    )
     """Principal moments about the COM, axes parallel to F (kg m^2)."""
     p_F_U_m: tuple[float, float, float] = (0.0, 0.0, 0.165)
     """Position of the probe face centre in F (m)."""
@@ -272,36 +318,51 @@ class ToolParams:
 class MotionParams:
     """Motion generator of Fig. 4: internal model θm, damped pseudoinverse IK of eq. (5)."""
 
-    delta_z_m: float = field(default=0.040,
-        metadata=_fmu("MotionGenerator", "delta_z",
-                      "offset of the reference along z_U into the body (eq. 9)",
-                      unit="m"))
+    delta_z_m: float = field(
+        default=0.040,
+        metadata=_fmu(
+            "MotionGenerator", "delta_z", "offset of the reference along z_U into the body (eq. 9)", unit="m"
+        ),
+    )
     """Offset δz of the reference along z_U into the body (Fig. 8: 40 mm; Fig. 9: 80 mm)."""
-    switch_radius_m: float = field(default=0.003,
-        metadata=_fmu("MotionGenerator", "switch_radius",
-                      "switch to the next pose when the probe's xy error in U is below this",
-                      unit="m", min=0.0, min_open=True))
+    switch_radius_m: float = field(
+        default=0.003,
+        metadata=_fmu(
+            "MotionGenerator",
+            "switch_radius",
+            "switch to the next pose when the probe's xy error in U is below this",
+            unit="m",
+            min=0.0,
+            min_open=True,
+        ),
+    )
     """Switch to the next path pose once sqrt(x_U^2 + y_U^2) < this (Fig. 8: 3 mm)."""
-    ik_damping: float = field(default=1e-3,
-        metadata=_fmu("MotionGenerator", "psi",
-                      "damping psi of the pseudoinverse, eq. (5)",
-                      min=0.0, min_open=True))
+    ik_damping: float = field(
+        default=1e-3,
+        metadata=_fmu("MotionGenerator", "psi", "damping psi of the pseudoinverse, eq. (5)", min=0.0, min_open=True),
+    )
     """ψ of eq. (5), damping of the pseudoinverse (m^2-equivalent, dimensionless on the
     mixed twist)."""
-    max_speed_m_per_s: float = field(default=0.02,
-        metadata=_fmu("MotionGenerator", "v_max",
-                      "bound on the reference's linear speed",
-                      unit="m/s", min=0.0, min_open=True))
+    max_speed_m_per_s: float = field(
+        default=0.02,
+        metadata=_fmu(
+            "MotionGenerator", "v_max", "bound on the reference's linear speed", unit="m/s", min=0.0, min_open=True
+        ),
+    )
     """Bound on the reference's linear speed between path poses."""
-    max_angular_speed_rad_per_s: float = field(default=0.25,
-        metadata=_fmu("MotionGenerator", "w_max",
-                      "bound on the reference's angular speed",
-                      unit="rad/s", min=0.0, min_open=True))
+    max_angular_speed_rad_per_s: float = field(
+        default=0.25,
+        metadata=_fmu(
+            "MotionGenerator", "w_max", "bound on the reference's angular speed", unit="rad/s", min=0.0, min_open=True
+        ),
+    )
     """Bound on the reference's angular speed between path poses."""
-    approach_height_m: float = field(default=0.02,
-        metadata=_fmu("MotionGenerator", "approach_height",
-                      "first go to pose 0 lifted by this along -z_U",
-                      unit="m", min=0.0))
+    approach_height_m: float = field(
+        default=0.02,
+        metadata=_fmu(
+            "MotionGenerator", "approach_height", "first go to pose 0 lifted by this along -z_U", unit="m", min=0.0
+        ),
+    )
     """Start the scan this far above the first path point along -z_U (free space)."""
 
     def validate(self) -> None:
@@ -343,15 +404,28 @@ class CameraParams:
 class ContactParams:
     """Viscoelastic probe-to-tissue contact (PhantomContact FMU)."""
 
-    model: str = field(default="kelvin-voigt",
-        metadata=_fmu("PhantomContact", "model",
-                      "contact law: 0 Kelvin-Voigt, 1 Hunt-Crossley",
-                      choices=("kelvin-voigt", "hunt-crossley")))
+    model: str = field(
+        default="kelvin-voigt",
+        metadata=_fmu(
+            "PhantomContact",
+            "model",
+            "contact law: 0 Kelvin-Voigt, 1 Hunt-Crossley",
+            choices=("kelvin-voigt", "hunt-crossley"),
+        ),
+    )
     """'kelvin-voigt' (F = k d + c ḋ) or 'hunt-crossley' (F = k d^n (1 + α ḋ)); never pulling."""
-    tissue_stiffness_N_per_m: float = field(default=712.0,
-        metadata=_fmu("PhantomContact", "k",
-                      "stiffness under the whole face (Hunt-Crossley: N/m^n)",
-                      unit="N/m", min=0.0, min_open=True, variability="tunable"))
+    tissue_stiffness_N_per_m: float = field(
+        default=712.0,
+        metadata=_fmu(
+            "PhantomContact",
+            "k",
+            "stiffness under the whole face (Hunt-Crossley: N/m^n)",
+            unit="N/m",
+            min=0.0,
+            min_open=True,
+            variability="tunable",
+        ),
+    )
     """Stiffness k_t of the tissue under the whole probe face (N/m; for Hunt-Crossley, the
     coefficient in N/m^n); F = Kz k_t (δz - e)/(Kz + k_t) at steady state. FITTED, not predicted
     (robust_core.fitted.FITTED: its calibration set, method and uncertainty): by
@@ -362,65 +436,94 @@ class ContactParams:
     delay, Gaz friction, torque-sensor wrench estimate): closed-form start 646.6 N/m (e = 0) gave
     5.977 N; one refinement with the effective e of that round gave 712.2 N/m -> 6.115 N (698
     before the chain, 701 before the mounting change)."""
-    tissue_damping_N_s_per_m: float = field(default=15.0,
-        metadata=_fmu("PhantomContact", "c",
-                      "Kelvin-Voigt damping under the whole face",
-                      unit="N.s/m", min=0.0, variability="tunable"))
+    tissue_damping_N_s_per_m: float = field(
+        default=15.0,
+        metadata=_fmu(
+            "PhantomContact",
+            "c",
+            "Kelvin-Voigt damping under the whole face",
+            unit="N.s/m",
+            min=0.0,
+            variability="tunable",
+        ),
+    )
     """Kelvin-Voigt damping c of the tissue under the whole face (N s/m)."""
-    hunt_crossley_exponent: float = field(default=1.5,
-        metadata=_fmu("PhantomContact", "hc_n", "Hunt-Crossley exponent n", min=0.0, min_open=True))
+    hunt_crossley_exponent: float = field(
+        default=1.5, metadata=_fmu("PhantomContact", "hc_n", "Hunt-Crossley exponent n", min=0.0, min_open=True)
+    )
     """Exponent n of Hunt-Crossley (1.5 = Hertzian)."""
-    hunt_crossley_alpha_s_per_m: float = field(default=0.2,
-        metadata=_fmu("PhantomContact", "hc_alpha",
-                      "Hunt-Crossley damping alpha",
-                      unit="s/m", min=0.0))
+    hunt_crossley_alpha_s_per_m: float = field(
+        default=0.2, metadata=_fmu("PhantomContact", "hc_alpha", "Hunt-Crossley damping alpha", unit="s/m", min=0.0)
+    )
     """Hunt-Crossley damping α (s/m)."""
-    friction_coefficient: float = field(default=0.1,
-        metadata=_fmu("PhantomContact", "mu", "Coulomb friction coefficient", min=0.0,
-                      variability="tunable"))
+    friction_coefficient: float = field(
+        default=0.1,
+        metadata=_fmu("PhantomContact", "mu", "Coulomb friction coefficient", min=0.0, variability="tunable"),
+    )
     """Coulomb coefficient between probe and gel-covered skin."""
-    friction_velocity_m_per_s: float = field(default=1e-3,
-        metadata=_fmu("PhantomContact", "v_s",
-                      "friction regularisation velocity (tanh(|v_t|/v_s))",
-                      unit="m/s", min=0.0, min_open=True))
+    friction_velocity_m_per_s: float = field(
+        default=1e-3,
+        metadata=_fmu(
+            "PhantomContact",
+            "v_s",
+            "friction regularisation velocity (tanh(|v_t|/v_s))",
+            unit="m/s",
+            min=0.0,
+            min_open=True,
+        ),
+    )
     """Regularisation velocity of Coulomb friction (tanh(v/v_s))."""
-    n_face_samples: int = field(default=16,
-        metadata=_fmu("PhantomContact", "n_samples",
-                      "contact columns across the face width (two rows each, at y_U = -/+ "
-                      "face_thickness/2)",
-                      min=2, max=4096))
+    n_face_samples: int = field(
+        default=16,
+        metadata=_fmu(
+            "PhantomContact",
+            "n_samples",
+            "contact columns across the face width (two rows each, at y_U = -/+ face_thickness/2)",
+            min=2,
+            max=4096,
+        ),
+    )
     """Contact points sampled across the probe face width."""
-    face_width_m: float = field(default=PROBE_WIDTH_M,
-        metadata=_fmu("PhantomContact", "face_width",
-                      "probe face width along x_U",
-                      unit="m", min=0.0, min_open=True))
+    face_width_m: float = field(
+        default=PROBE_WIDTH_M,
+        metadata=_fmu("PhantomContact", "face_width", "probe face width along x_U", unit="m", min=0.0, min_open=True),
+    )
     """Width of the probe face along x_U (= the image width, PROBE_WIDTH_M)."""
-    face_thickness_m: float = field(default=0.010,
-        metadata=_fmu("PhantomContact", "face_thickness",
-                      "probe face thickness along y_U (0: a line face, which the FMU handles)",
-                      unit="m", min=0.0))
+    face_thickness_m: float = field(
+        default=0.010,
+        metadata=_fmu(
+            "PhantomContact",
+            "face_thickness",
+            "probe face thickness along y_U (0: a line face, which the FMU handles)",
+            unit="m",
+            min=0.0,
+        ),
+    )
     """Thickness of the probe face along y_U."""
-    registration_error_m: float = field(default=0.0,
-        metadata=_fmu("PhantomContact", "e_reg",
-                      "registration error e of eq. (9): the true skin lies e below the registered "
-                      "one (along -z_B)",
-                      unit="m"))
+    registration_error_m: float = field(
+        default=0.0,
+        metadata=_fmu(
+            "PhantomContact",
+            "e_reg",
+            "registration error e of eq. (9): the true skin lies e below the registered one (along -z_B)",
+            unit="m",
+        ),
+    )
     """e of eq. (9): the true skin lies this far below (+, vertically along -z_B) the one
     registered from the point cloud (on a level skin this is the inward normal)."""
-    motion_amplitude_m: float = field(default=0.0,
-        metadata=_fmu("PhantomContact", "amp",
-                      "vertical motion amplitude of the body",
-                      unit="m", min=0.0))
+    motion_amplitude_m: float = field(
+        default=0.0, metadata=_fmu("PhantomContact", "amp", "vertical motion amplitude of the body", unit="m", min=0.0)
+    )
     """Vertical amplitude of the body's motion (moving scans: 25 mm); 0 = static."""
-    motion_period_s: float = field(default=3.0,
-        metadata=_fmu("PhantomContact", "period",
-                      "period of the body's motion",
-                      unit="s", min=0.0, min_open=True))
+    motion_period_s: float = field(
+        default=3.0,
+        metadata=_fmu("PhantomContact", "period", "period of the body's motion", unit="s", min=0.0, min_open=True),
+    )
     """Period of the body's vertical motion (moving scans: 3 s)."""
-    motion_phase_rad: float = field(default=0.0,
-        metadata=_fmu("PhantomContact", "phase",
-                      "phase: offset = amp sin(2 pi t/period + phase)",
-                      unit="rad"))
+    motion_phase_rad: float = field(
+        default=0.0,
+        metadata=_fmu("PhantomContact", "phase", "phase: offset = amp sin(2 pi t/period + phase)", unit="rad"),
+    )
     """Phase of the body's vertical motion: z(t) = A sin(2π t/T + φ)."""
 
     def validate(self) -> None:
@@ -463,8 +566,15 @@ Panda robot with retrieval of feasible parameters using penalty-based optimizati
 Compiled into the Panda FMUs by models/codegen_panda.py (robot.friction_scale scales it at run time)."""
 GAZ_FRICTION_PHI2_S_PER_RAD: tuple[float, ...] = (5.1181, 9.0657, 10.136, 5.5903, 8.3469, 17.133, 10.336)
 """φ2 of the same friction model (s/rad), same source."""
-GAZ_FRICTION_PHI3_RAD_PER_S: tuple[float, ...] = (0.039533, 0.025882, -0.04607, 0.036194, 0.026226, -0.021047,
-                                                  0.0035526)
+GAZ_FRICTION_PHI3_RAD_PER_S: tuple[float, ...] = (
+    0.039533,
+    0.025882,
+    -0.04607,
+    0.036194,
+    0.026226,
+    -0.021047,
+    0.0035526,
+)
 """φ3 of the same friction model (rad/s), same source."""
 
 
@@ -473,15 +583,17 @@ def gaz_friction_Nm(dq_rad_per_s, scale: float = 1.0) -> np.ndarray:
     so the plant reads (M+A) q̈ + C q̇ + g + τ_f = τ + Jᵀ F_ext) of Gaz et al. 2019 at q̇ (7,) rad/s.
     τ_f(0) = 0: the model is smooth (no stiction)."""
     dq = np.asarray(dq_rad_per_s, dtype=float)
-    p1, p2, p3 = (np.asarray(a) for a in (GAZ_FRICTION_PHI1_NM, GAZ_FRICTION_PHI2_S_PER_RAD,
-                                            GAZ_FRICTION_PHI3_RAD_PER_S))
+    p1, p2, p3 = (
+        np.asarray(a) for a in (GAZ_FRICTION_PHI1_NM, GAZ_FRICTION_PHI2_S_PER_RAD, GAZ_FRICTION_PHI3_RAD_PER_S)
+    )
     return scale * (p1 / (1.0 + np.exp(-p2 * (dq + p3))) - p1 / (1.0 + np.exp(-p2 * p3)))
 
 
 def gaz_friction_slope_Nm_s_per_rad(scale: float = 1.0) -> np.ndarray:
     """dτ_f/dq̇ at q̇ = 0 (7,): the viscous damping the friction adds to a loop linearised at rest."""
-    p1, p2, p3 = (np.asarray(a) for a in (GAZ_FRICTION_PHI1_NM, GAZ_FRICTION_PHI2_S_PER_RAD,
-                                            GAZ_FRICTION_PHI3_RAD_PER_S))
+    p1, p2, p3 = (
+        np.asarray(a) for a in (GAZ_FRICTION_PHI1_NM, GAZ_FRICTION_PHI2_S_PER_RAD, GAZ_FRICTION_PHI3_RAD_PER_S)
+    )
     s = 1.0 / (1.0 + np.exp(-p2 * p3))
     return scale * p1 * p2 * s * (1.0 - s)
 
@@ -493,17 +605,31 @@ class RobotParams:
     estimates the wrench it reports. Each effect is switchable; the distributions for a Monte Carlo,
     with their sources, live once in robust_core.uncertainty.UNCERTAIN ("MC:" below points there)."""
 
-    torque_delay_ticks: int = field(default=1,
-        metadata=_fmu("PandaImpedance", "torque_delay",
-                      "controller ticks between the state a torque is computed from and the tick it "
-                      "acts from (0 or 1; the FCI loop: 1)", min=0, max=1))
+    torque_delay_ticks: int = field(
+        default=1,
+        metadata=_fmu(
+            "PandaImpedance",
+            "torque_delay",
+            "controller ticks between the state a torque is computed from and the tick it "
+            "acts from (0 or 1; the FCI loop: 1)",
+            min=0,
+            max=1,
+        ),
+    )
     """0 or 1: the torque computed from the state at tick k acts from tick k+1 (1, as the real 1 kHz
     FCI loop: libfranka receives the state of tick k and its command is applied at the next
     cycle; analysis/loop.py's sampled loop models the same one-cycle delay) or at once (0)."""
-    friction_scale: float = field(default=1.0,
-        metadata=_fmu("PandaImpedance", "friction_scale",
-                      "scale of the residual of the robot's friction compensation, in units of the joint "
-                      "friction identified by Gaz et al. (IEEE RA-L 2019) (0 = fully compensated)", unit="1", min=0.0))
+    friction_scale: float = field(
+        default=1.0,
+        metadata=_fmu(
+            "PandaImpedance",
+            "friction_scale",
+            "scale of the residual of the robot's friction compensation, in units of the joint "
+            "friction identified by Gaz et al. (IEEE RA-L 2019) (0 = fully compensated)",
+            unit="1",
+            min=0.0,
+        ),
+    )
     """Scale (dimensionless) of the residual r = friction_scale * τ_Gaz(dq) that the robot's own
     friction compensation leaves (GAZ_FRICTION_* give τ_Gaz). The real Panda compensates joint
     friction itself: libfranka's franka::Torques are "desired joint-level torques without gravity and
@@ -514,10 +640,15 @@ class RobotParams:
     issue #6). Derivation: models/fmu_src/PandaImpedance/model.c. Nominal 1; epistemic interval
     [0, 1.5] with its sources: robust_core.uncertainty.UNCERTAIN. The paper's controller (τ_c)
     compensates only the rigid-body model."""
-    friction_link_side: bool = field(default=True,
-        metadata=_fmu("PandaImpedance", "friction_link_side",
-                      "1: the friction residual acts between torque sensor and link (the sensors carry it, "
-                      "the wrench estimate inherits it); 0: between motor and sensor"))
+    friction_link_side: bool = field(
+        default=True,
+        metadata=_fmu(
+            "PandaImpedance",
+            "friction_link_side",
+            "1: the friction residual acts between torque sensor and link (the sensors carry it, "
+            "the wrench estimate inherits it); 0: between motor and sensor",
+        ),
+    )
     """Where the friction residual sits relative to the link-side torque sensors (a branch of the
     uncertainty model, never drawn at random). True: between sensor and link (bearing side): τ_J
     carries the torque the residual then takes away, the robot's estimate pinv(Jᵀ)(τ_model - τ_J)
@@ -526,23 +657,36 @@ class RobotParams:
     the report is friction-free and shows the true force's variation. The sources do not settle it
     (FrankaEmikaPandaDynModel issue #6 is unanswered): both branches are plausible and evaluated
     separately (robust_core.uncertainty.UNCERTAIN)."""
-    joint_limits: bool = field(default=True,
-        metadata=_fmu("PandaImpedance", "joint_limits",
-                      "inelastic stops at the URDF joint position limits"))
+    joint_limits: bool = field(
+        default=True,
+        metadata=_fmu("PandaImpedance", "joint_limits", "inelastic stops at the URDF joint position limits"),
+    )
     """Joint position limits of the URDF (= Franka's datasheet, e.g. joint 4 in [-3.0718, -0.0698]
     rad) as inelastic stops in the plant: a joint reaching a limit is held there and its velocity
     into the limit is removed."""
-    force_estimate: str = field(default="torque-sensors",
-        metadata=_fmu("PandaImpedance", "force_estimate",
-                      "0: F_meas = F_true rounded; 1: F_meas estimated from the joint torque sensors "
-                      "and the robot model through pinv(J^T)", choices=("ideal", "torque-sensors")))
+    force_estimate: str = field(
+        default="torque-sensors",
+        metadata=_fmu(
+            "PandaImpedance",
+            "force_estimate",
+            "0: F_meas = F_true rounded; 1: F_meas estimated from the joint torque sensors "
+            "and the robot model through pinv(J^T)",
+            choices=("ideal", "torque-sensors"),
+        ),
+    )
     """How the reported wrench (F_meas) is formed: 'torque-sensors' = the Panda's estimate,
     pinv(Jᵀ) (τ_model - τ_J,measured) with the sensor and tool-model errors below (then rounded to
     impedance.force_resolution_N); 'ideal' = the true contact wrench, rounded (no estimation)."""
-    torque_sensor_noise_Nm: float = field(default=0.05,
-        metadata=_fmu("PandaImpedance", "tau_sensor_noise",
-                      "standard deviation of the white noise of each joint torque sensor (1 kHz)",
-                      unit="N.m", min=0.0))
+    torque_sensor_noise_Nm: float = field(
+        default=0.05,
+        metadata=_fmu(
+            "PandaImpedance",
+            "tau_sensor_noise",
+            "standard deviation of the white noise of each joint torque sensor (1 kHz)",
+            unit="N.m",
+            min=0.0,
+        ),
+    )
     """Standard deviation of the white noise on each joint's link-side torque sensor, drawn at
     every 1 kHz tick (Nm). Derived, no joint-level figure being at hand: the Panda datasheet's force
     repeatability 0.15 N (as quoted in third-party summaries of the datasheet; the paper quotes its
@@ -550,49 +694,73 @@ class RobotParams:
     reported F_zU std at the static neck pose, 3.1 N/Nm (||row z of R^T pinv(Jᵀ)||, Pinocchio;
     3.0-3.5 N/Nm on neck, clavicle, sternum, 9.4 N/Nm on the chest): 0.15/3.1 ≈ 0.05 Nm.
     MC: robust_core.uncertainty.UNCERTAIN."""
-    torque_sensor_bias_Nm: tuple[float, ...] = field(default=(0.0,) * 7,
-        metadata=_fmu("PandaImpedance", "tau_sensor_bias", "constant offset of the joint torque sensor",
-                      unit="N.m"))
+    torque_sensor_bias_Nm: tuple[float, ...] = field(
+        default=(0.0,) * 7,
+        metadata=_fmu("PandaImpedance", "tau_sensor_bias", "constant offset of the joint torque sensor", unit="N.m"),
+    )
     """Constant offset of each joint torque sensor over a run (Nm). Default 0 (the median). MC:
     robust_core.uncertainty.UNCERTAIN (from the datasheet's 0.8 N relative force accuracy over the
     3.1 N/Nm map of torque_sensor_noise_Nm); one draw per run (per robot and warm-up state)."""
-    torque_sensor_resolution_Nm: float = field(default=0.0,
-        metadata=_fmu("PandaImpedance", "tau_sensor_resolution",
-                      "quantum of the joint torque readings (0 = none)", unit="N.m", min=0.0))
+    torque_sensor_resolution_Nm: float = field(
+        default=0.0,
+        metadata=_fmu(
+            "PandaImpedance",
+            "tau_sensor_resolution",
+            "quantum of the joint torque readings (0 = none)",
+            unit="N.m",
+            min=0.0,
+        ),
+    )
     """Quantum of each joint torque reading (Nm); 0 = none. Assumption (datasheet torque resolution
     order < 0.02 Nm, unverified). MC: robust_core.uncertainty.UNCERTAIN."""
-    tool_mass_error_kg: float = field(default=0.0,
-        metadata=_fmu("PandaImpedance", "tool_mass_error",
-                      "robot's tool model mass minus the real tool's", unit="kg"))
+    tool_mass_error_kg: float = field(
+        default=0.0,
+        metadata=_fmu("PandaImpedance", "tool_mass_error", "robot's tool model mass minus the real tool's", unit="kg"),
+    )
     """The robot's tool model (the load configured in Desk: mass) minus the real tool's mass (kg).
     It enters the robot's gravity compensation (so the true force) and its wrench estimate. MC:
     robust_core.uncertainty.UNCERTAIN (assumption: a 0.55 kg tool weighed to ~10 %)."""
-    tool_com_error_m: tuple[float, float, float] = field(default=(0.0, 0.0, 0.0),
-        metadata=_fmu("PandaImpedance", "tool_com_error",
-                      "robot's tool model COM minus the real tool's, in F", unit="m"))
+    tool_com_error_m: tuple[float, float, float] = field(
+        default=(0.0, 0.0, 0.0),
+        metadata=_fmu(
+            "PandaImpedance", "tool_com_error", "robot's tool model COM minus the real tool's, in F", unit="m"
+        ),
+    )
     """The robot's tool model's COM minus the real tool's COM, in F (m). MC:
     robust_core.uncertainty.UNCERTAIN (assumption: the COM of a hand-assembled holder known to ~1 cm)."""
-    force_offset_removed: bool = field(default=False,
-        metadata=_fmu("PandaImpedance", "force_offset_removed",
-                      "1: the wrench estimate at the start (at rest, free space) is subtracted from "
-                      "every later one"))
+    force_offset_removed: bool = field(
+        default=False,
+        metadata=_fmu(
+            "PandaImpedance",
+            "force_offset_removed",
+            "1: the wrench estimate at the start (at rest, free space) is subtracted from every later one",
+        ),
+    )
     """True: the reported wrench is zeroed at the start posture in free space (as a user does
     before a contact task), so a sensor offset or a tool-model error shows only through the change
     of its map with the posture. Default False: the paper does not say it zeroed the estimate. A
     branch of robust_core.uncertainty.UNCERTAIN (both values plausible, evaluated separately, never
     drawn at random)."""
-    noise_seed: int = field(default=0,
-        metadata=_fmu("PandaImpedance", "noise_seed",
-                      "seed of the torque sensor noise (equal seeds: bit-identical runs)", min=0,
-                      max=2**31 - 1))
+    noise_seed: int = field(
+        default=0,
+        metadata=_fmu(
+            "PandaImpedance",
+            "noise_seed",
+            "seed of the torque sensor noise (equal seeds: bit-identical runs)",
+            min=0,
+            max=2**31 - 1,
+        ),
+    )
     """Seed of the torque-sensor noise (splitmix64 + Box-Muller in the FMU): equal seeds give
     bit-identical runs."""
 
     def validate(self) -> None:
         check_declared("robot", self)  # every range from the fields' declarations; then what relates fields
         if self.tool_mass_error_kg <= -ToolParams().mass_kg:
-            raise ParameterError(f"robot.tool_mass_error_kg = {self.tool_mass_error_kg!r} would make the "
-                                 "robot's tool model massless or negative")
+            raise ParameterError(
+                f"robot.tool_mass_error_kg = {self.tool_mass_error_kg!r} would make the "
+                "robot's tool model massless or negative"
+            )
 
 
 PANDA_REFLEX_FORCE_N: float = 20.0
@@ -647,8 +815,10 @@ class SimParams:
         for key, value in values.items():
             group, _, name = key.partition(".")
             if not name or group not in {f.name for f in fields(self)}:
-                raise ParameterError(f"unknown parameter {key!r} (expected <group>.<field>, groups: "
-                                     f"{', '.join(f.name for f in fields(self))})")
+                raise ParameterError(
+                    f"unknown parameter {key!r} (expected <group>.<field>, groups: "
+                    f"{', '.join(f.name for f in fields(self))})"
+                )
             sub = getattr(self, group)
             known = {f.name: f for f in fields(sub)}
             if name not in known:

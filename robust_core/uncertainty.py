@@ -68,8 +68,9 @@ NATURES = ("aleatory", "epistemic", "branch")
 _DISTS = ("normal", "uniform", "lognormal", "loguniform", "randint", "triangular")
 
 
-def base_distribution(dist: str, a: float, b: float, low: float | None = None, high: float | None = None,
-                      key: str = "?"):
+def base_distribution(
+    dist: str, a: float, b: float, low: float | None = None, high: float | None = None, key: str = "?"
+):
     """The scipy distribution of ``dist`` before truncation, from its parameters (a, b):
     "normal" (mean, sd), "uniform" (low, high), "lognormal" (mu, sigma of ln x), "loguniform"
     (low, high), "randint" (low, high), "triangular" (mode, unused) on [low, high]. The one
@@ -160,8 +161,7 @@ class Uncertain:
             raise UserError(f"{where}: range low = {self.low!r} > high = {self.high!r} (or missing)")
         if self.nature == "epistemic":
             if self.nominal is not None and not self.low <= self.nominal <= self.high:
-                raise UserError(f"{where}: nominal {self.nominal!r} outside its interval "
-                                f"[{self.low:g}, {self.high:g}]")
+                raise UserError(f"{where}: nominal {self.nominal!r} outside its interval [{self.low:g}, {self.high:g}]")
             return
         if self.dist not in _DISTS:
             raise UserError(f"{where}: unknown distribution {self.dist!r} (one of {', '.join(_DISTS)})")
@@ -174,8 +174,10 @@ class Uncertain:
         d = self._base()
         lo, hi = d.cdf(self.low), d.cdf(self.high)
         if not hi > lo:
-            raise UserError(f"{where}: the truncation [{self.low:g}, {self.high:g}] holds no probability of "
-                            f"its {self.dist} distribution (outside its support)")
+            raise UserError(
+                f"{where}: the truncation [{self.low:g}, {self.high:g}] holds no probability of "
+                f"its {self.dist} distribution (outside its support)"
+            )
 
     def _base(self):
         return base_distribution(self.dist, self.a, self.b, self.low, self.high, self.key)
@@ -203,20 +205,42 @@ class Uncertain:
         return self.applies_to == kind or (self.applies_to == "all" and kind in ("static", "moving"))
 
     def describe(self) -> dict[str, Any]:
-        out: dict[str, Any] = {"key": self.key, "effect": self.effect, "nature": self.nature, "unit": self.unit,
-                               "scope": self.scope, "applies_to": self.applies_to, "source": self.source}
+        out: dict[str, Any] = {
+            "key": self.key,
+            "effect": self.effect,
+            "nature": self.nature,
+            "unit": self.unit,
+            "scope": self.scope,
+            "applies_to": self.applies_to,
+            "source": self.source,
+        }
         if self.nature == "aleatory":
             d = self._base()
             lo, hi = d.cdf(self.low), d.cdf(self.high)
-            out.update({"distribution": self.dist, "a": self.a, "b": self.b, "low": self.low, "high": self.high,
-                        "median": float(d.ppf(lo + 0.5 * (hi - lo))), "p05": self.ppf(BAND_LOW),
-                        "p95": self.ppf(BAND_HIGH)})
+            out.update(
+                {
+                    "distribution": self.dist,
+                    "a": self.a,
+                    "b": self.b,
+                    "low": self.low,
+                    "high": self.high,
+                    "median": float(d.ppf(lo + 0.5 * (hi - lo))),
+                    "p05": self.ppf(BAND_LOW),
+                    "p95": self.ppf(BAND_HIGH),
+                }
+            )
         elif self.nature == "epistemic":
             out.update({"distribution": "interval", "low": self.low, "high": self.high, "nominal": self.nominal})
         else:
-            out.update({"distribution": "branches", "default": self.default_branch,
-                        "branches": [{"value": b.value, "plausible": b.plausible, "source": b.source}
-                                     for b in self.branches]})
+            out.update(
+                {
+                    "distribution": "branches",
+                    "default": self.default_branch,
+                    "branches": [
+                        {"value": b.value, "plausible": b.plausible, "source": b.source} for b in self.branches
+                    ],
+                }
+            )
         return out
 
     def summary(self) -> str:
@@ -226,8 +250,11 @@ class Uncertain:
         if self.nature == "epistemic":
             nom = "scenario's" if self.nominal is None else f"{self.nominal:g}"
             return f"[{self.low:g}, {self.high:g}] nominal {nom}"
-        return " | ".join(f"{_fmt(b.value)}{'' if b.plausible else ' (implausible)'}"
-                          f"{' (default)' if b.value == self.default_branch else ''}" for b in self.branches)
+        return " | ".join(
+            f"{_fmt(b.value)}{'' if b.plausible else ' (implausible)'}"
+            f"{' (default)' if b.value == self.default_branch else ''}"
+            for b in self.branches
+        )
 
 
 def _fmt(v: Any) -> str:
@@ -237,35 +264,60 @@ def _fmt(v: Any) -> str:
 def _k_t_entry() -> Uncertain:
     f = fitted("contact.tissue_stiffness_N_per_m")
     p = f.posterior
-    return Uncertain(f.key, "tissue stiffness (calibrated)", "epistemic", "N/m",
-                     f"fitted (robust_core.fitted, {f.study}): {f.value:g} {f.unit} on the pooled static mean; "
-                     f"interval = the posterior's 5-95 % ({p.method}); its upper end is set by the prior "
-                     "(robust_core.fitted.K_T_PRIOR_N_PER_M)", low=p.p05, high=p.p95, nominal=f.value)
+    return Uncertain(
+        f.key,
+        "tissue stiffness (calibrated)",
+        "epistemic",
+        "N/m",
+        f"fitted (robust_core.fitted, {f.study}): {f.value:g} {f.unit} on the pooled static mean; "
+        f"interval = the posterior's 5-95 % ({p.method}); its upper end is set by the prior "
+        "(robust_core.fitted.K_T_PRIOR_N_PER_M)",
+        low=p.p05,
+        high=p.p95,
+        nominal=f.value,
+    )
 
 
 def _factor_of_two(key: str, label: str, default: float, unit: str, why: str, repeat: int = 1) -> Uncertain:
     """An interval of a factor of 2 either side of params.py's ``default`` (read from the
     parameter class, so the interval follows the default instead of copying it)."""
-    return Uncertain(key, label, "epistemic", unit,
-                     f"assumption: {why}; a factor of 2 either side of params.py's {default:g} {unit}.",
-                     low=default / 2, high=2 * default, nominal=default, repeat=repeat)
+    return Uncertain(
+        key,
+        label,
+        "epistemic",
+        unit,
+        f"assumption: {why}; a factor of 2 either side of params.py's {default:g} {unit}.",
+        low=default / 2,
+        high=2 * default,
+        nominal=default,
+        repeat=repeat,
+    )
 
 
 def _tissue_damping_entry() -> Uncertain:
-    return _factor_of_two("contact.tissue_damping_N_s_per_m", "tissue damping",
-                          ContactParams().tissue_damping_N_s_per_m, "N s/m",
-                          "Kelvin-Voigt c of the tissue under the face; no measurement of the phantom's loss "
-                          "factor")
+    return _factor_of_two(
+        "contact.tissue_damping_N_s_per_m",
+        "tissue damping",
+        ContactParams().tissue_damping_N_s_per_m,
+        "N s/m",
+        "Kelvin-Voigt c of the tissue under the face; no measurement of the phantom's loss factor",
+    )
 
 
 def _armature_entry() -> Uncertain:
     a = ImpedanceParams().joint_armature_kg_m2
     if len(set(a)) != 1:  # one scalar for all seven joints
         raise ValueError(f"impedance.joint_armature_kg_m2 default is not one value for all joints: {a}")
-    return _factor_of_two("impedance.joint_armature_kg_m2", "joint armature", a[0], "kg m²",
-                          "reflected rotor inertia of every joint, one scalar for all seven, about MuJoCo "
-                          "Menagerie's Panda (Franka publishes none). Below ~0.03 the delayed loop of "
-                          "analysis.loop loses stability", repeat=7)
+    return _factor_of_two(
+        "impedance.joint_armature_kg_m2",
+        "joint armature",
+        a[0],
+        "kg m²",
+        "reflected rotor inertia of every joint, one scalar for all seven, about MuJoCo "
+        "Menagerie's Panda (Franka publishes none). Below ~0.03 the delayed loop of "
+        "analysis.loop loses stability",
+        repeat=7,
+    )
 
 
 _FRICTION_SOURCE = (
@@ -278,96 +330,259 @@ _FRICTION_SOURCE = (
     "identified friction is 1-2 orders below other arms', read there as motor and gear friction already "
     "compensated; unconfirmed, the authors were referred to). A residual > 0 at low speed is what franka_ros "
     "issue #249 reports (commanded τ_J_d ≠ 0, no motion: 'the friction compensation is too weak'). High end "
-    "1.5: assumption: Gaz et al. identified one unit at one temperature")
+    "1.5: assumption: Gaz et al. identified one unit at one temperature"
+)
 
 _LINK_SIDE = (
-    Branch(True, True, "the residual acts between the link-side torque sensor and the link: the sensors read "
-                       "the torque before it, the wrench estimate inherits -r (FrankaEmikaPandaDynModel issue "
-                       "#6's reading: identified friction sits after the link-side sensor)"),
-    Branch(False, True, "the residual acts between motor and sensor (the torque loop's tracking error): the "
-                        "estimate is free of it. Not excluded by any source at hand (issue #6 is unanswered)"),
+    Branch(
+        True,
+        True,
+        "the residual acts between the link-side torque sensor and the link: the sensors read "
+        "the torque before it, the wrench estimate inherits -r (FrankaEmikaPandaDynModel issue "
+        "#6's reading: identified friction sits after the link-side sensor)",
+    ),
+    Branch(
+        False,
+        True,
+        "the residual acts between motor and sensor (the torque loop's tracking error): the "
+        "estimate is free of it. Not excluded by any source at hand (issue #6 is unanswered)",
+    ),
 )
 
 _OFFSET = (
-    Branch(False, True, "the reported wrench is used as the robot gives it: libfranka's O_F_ext_hat_K carries "
-                        "no automatic zeroing; the paper does not say it zeroed"),
-    Branch(True, True, "the wrench zeroed in free space before the scan, as users commonly do; the paper "
-                       "(Šuligoj et al. 2021) does not say either way"),
+    Branch(
+        False,
+        True,
+        "the reported wrench is used as the robot gives it: libfranka's O_F_ext_hat_K carries "
+        "no automatic zeroing; the paper does not say it zeroed",
+    ),
+    Branch(
+        True,
+        True,
+        "the wrench zeroed in free space before the scan, as users commonly do; the paper "
+        "(Šuligoj et al. 2021) does not say either way",
+    ),
 )
 
 
 UNCERTAIN: tuple[Uncertain, ...] = (
     _k_t_entry(),
-    Uncertain("contact.registration_error_m", "registration error", "aleatory", "m",
-              "e of eq. (9) per scanned surface (m). σ = 1.5 mm (assumption: summed in quadrature): the "
-              "hand-eye calibration's position error 0.6-0.7 mm and its 0.085 deg rotation error over the "
-              "~0.45 m camera-to-skin lever (0.67 mm), both from this repo's simulated calibration "
-              "(`robust calibrate`, robot 0.1 mm / camera 0.5 mm noise), and ~1 mm of SR305 depth bias at "
-              "0.4-0.5 m. Per surface because the error's normal component depends on where and how steeply "
-              "the skin is seen; truncated at 3 σ. The paper's own chain error, 1.19 ± 0.76 mm (Fig. 7), is "
-              "of the same size.", dist="normal", a=0.0, b=1.5e-3, low=-4.5e-3, high=4.5e-3, scope="run"),
-    Uncertain("contact.friction_coefficient", "probe-skin friction (gel)", "epistemic", "1",
-              "assumption: Coulomb μ between the probe face and gel-covered skin, from a well-lubricated "
-              "hydrogel contact (~0.02) up to partly dried gel (0.3), below dry skin on smooth polymer "
-              "(0.2-0.6, Derler & Gerhardt, Tribol. Lett. 45, 2012); params.py's 0.1 nominal.",
-              low=0.02, high=0.30, nominal=ContactParams().friction_coefficient),
+    Uncertain(
+        "contact.registration_error_m",
+        "registration error",
+        "aleatory",
+        "m",
+        "e of eq. (9) per scanned surface (m). σ = 1.5 mm (assumption: summed in quadrature): the "
+        "hand-eye calibration's position error 0.6-0.7 mm and its 0.085 deg rotation error over the "
+        "~0.45 m camera-to-skin lever (0.67 mm), both from this repo's simulated calibration "
+        "(`robust calibrate`, robot 0.1 mm / camera 0.5 mm noise), and ~1 mm of SR305 depth bias at "
+        "0.4-0.5 m. Per surface because the error's normal component depends on where and how steeply "
+        "the skin is seen; truncated at 3 σ. The paper's own chain error, 1.19 ± 0.76 mm (Fig. 7), is "
+        "of the same size.",
+        dist="normal",
+        a=0.0,
+        b=1.5e-3,
+        low=-4.5e-3,
+        high=4.5e-3,
+        scope="run",
+    ),
+    Uncertain(
+        "contact.friction_coefficient",
+        "probe-skin friction (gel)",
+        "epistemic",
+        "1",
+        "assumption: Coulomb μ between the probe face and gel-covered skin, from a well-lubricated "
+        "hydrogel contact (~0.02) up to partly dried gel (0.3), below dry skin on smooth polymer "
+        "(0.2-0.6, Derler & Gerhardt, Tribol. Lett. 45, 2012); params.py's 0.1 nominal.",
+        low=0.02,
+        high=0.30,
+        nominal=ContactParams().friction_coefficient,
+    ),
     _tissue_damping_entry(),
     _armature_entry(),
-    Uncertain("contact.motion_amplitude_m", "body motion amplitude", "epistemic", "m",
-              "the paper's 25 mm (Sec. III) read to its last digit (± 0.5 mm); the industrial robot "
-              "repeats to far better, so one fixed unknown value.", low=0.0245, high=0.0255, nominal=0.025,
-              applies_to="moving"),
-    Uncertain("contact.motion_period_s", "body motion period", "epistemic", "s",
-              "the paper's 3 s (Sec. III); assumption: ± 5 % for the second robot's programmed cycle "
-              "including its acceleration phases.", low=2.85, high=3.15, nominal=3.0, applies_to="moving"),
-    Uncertain("contact.motion_phase_rad", "motion phase at start", "aleatory", "rad",
-              "the paper's runs started at arbitrary points of the second robot's cycle (Sec. III).",
-              dist="uniform", a=0.0, b=2 * math.pi, low=0.0, high=2 * math.pi, scope="run", applies_to="moving"),
+    Uncertain(
+        "contact.motion_amplitude_m",
+        "body motion amplitude",
+        "epistemic",
+        "m",
+        "the paper's 25 mm (Sec. III) read to its last digit (± 0.5 mm); the industrial robot "
+        "repeats to far better, so one fixed unknown value.",
+        low=0.0245,
+        high=0.0255,
+        nominal=0.025,
+        applies_to="moving",
+    ),
+    Uncertain(
+        "contact.motion_period_s",
+        "body motion period",
+        "epistemic",
+        "s",
+        "the paper's 3 s (Sec. III); assumption: ± 5 % for the second robot's programmed cycle "
+        "including its acceleration phases.",
+        low=2.85,
+        high=3.15,
+        nominal=3.0,
+        applies_to="moving",
+    ),
+    Uncertain(
+        "contact.motion_phase_rad",
+        "motion phase at start",
+        "aleatory",
+        "rad",
+        "the paper's runs started at arbitrary points of the second robot's cycle (Sec. III).",
+        dist="uniform",
+        a=0.0,
+        b=2 * math.pi,
+        low=0.0,
+        high=2 * math.pi,
+        scope="run",
+        applies_to="moving",
+    ),
     # the robot's measurement chain (RobotParams): its docstrings point here, the ranges live here only
-    Uncertain("robot.friction_scale", "joint friction residual", "epistemic", "1", _FRICTION_SOURCE,
-              low=0.0, high=1.5, nominal=1.0),
-    Uncertain("robot.friction_link_side", "friction residual placement", "branch", "",
-              "where the friction residual sits relative to the link-side torque sensors; the sources do not "
-              "settle it (FrankaEmikaPandaDynModel issue #6, open)", branches=_LINK_SIDE, default_branch=True),
-    Uncertain("robot.force_offset_removed", "wrench zeroed at start", "branch", "",
-              "whether the reported wrench was zeroed in free space before the scan; the paper does not say",
-              branches=_OFFSET, default_branch=False),
-    Uncertain("robot.torque_sensor_noise_Nm", "torque-sensor noise", "epistemic", "N m",
-              "white noise std of each joint torque sensor at 1 kHz: assumption: 0.02-0.1 about the 0.05 Nm "
-              "derived in RobotParams.torque_sensor_noise_Nm (datasheet force repeatability 0.15 N over the "
-              "3.1 N/Nm map of a joint torque to F_zU at the neck pose).", low=0.02, high=0.1, nominal=0.05),
-    Uncertain("robot.noise_seed", "torque-sensor noise", "aleatory", "",
-              "seed of the sensor noise realisation, fresh per run (not a regressor of the budget).",
-              dist="randint", a=0, b=2 ** 31 - 1, low=0, high=2 ** 31 - 2, scope="run"),
-    Uncertain("camera.noise_seed", "camera noise (planned path)", "aleatory", "",
-              "seed of the depth camera's noise and dropouts in the capture a run's path is planned on, fresh "
-              "per run (assumption: every scan planned on a capture of its own, as the paper's pipeline "
-              "captures before it plans). Not a regressor of the budget.",
-              dist="randint", a=0, b=2 ** 31 - 1, low=0, high=2 ** 31 - 2, scope="run"),
-    Uncertain("robot.torque_sensor_bias_Nm", "torque-sensor bias", "aleatory", "N m",
-              "constant offset of each joint torque sensor over a run, independent per joint (a new warm-up "
-              "state per run): normal, std 0.25 Nm, the datasheet's 0.8 N relative force accuracy (paper Sec. "
-              "II) read as 1 sigma over the 3.1 N/Nm map at the neck pose; truncated at 3 σ.",
-              dist="normal", a=0.0, b=0.25, low=-0.75, high=0.75, scope="run", size=7),
-    Uncertain("robot.torque_sensor_resolution_Nm", "torque-sensor resolution", "epistemic", "N m",
-              "assumption: quantum of the joint torque readings, datasheet order < 0.02 Nm (unverified).",
-              low=0.0, high=0.02, nominal=0.0),
-    Uncertain("robot.tool_mass_error_kg", "tool-model error", "epistemic", "kg",
-              "assumption: the robot's tool-model mass minus the real tool's, a 0.55 kg tool weighed to ~10 % "
-              "(± 2 x 0.05 kg).", low=-0.1, high=0.1, nominal=0.0),
-    Uncertain("robot.tool_com_error_m", "tool-model error", "epistemic", "m",
-              "assumption: the robot's tool-model COM minus the real tool's, per axis of F, a hand-assembled "
-              "holder's COM known to ~1 cm (± 2 cm; one corner value for all three axes).",
-              low=-0.02, high=0.02, nominal=0.0, repeat=3),
-    Uncertain("accuracy.pose_noise_m", "robot pose error (accuracy)", "epistemic", "m",
-              "error of the reported flange pose per axis, 1 sigma: from the Panda's repeatability (± 0.1 mm, "
-              "Franka datasheet) up to a few tenths of a millimetre of absolute accuracy (assumption; "
-              "robust_core.accuracy's default 0.3 mm nominal).", low=1e-4, high=5e-4, nominal=3e-4,
-              applies_to="accuracy"),
-    Uncertain("accuracy.speed_of_sound_m_per_s", "speed of sound in gelatin (accuracy)", "epistemic", "m/s",
-              "assumption: true speed of sound of the gelatin-water phantom, bracketing gelatin phantoms of a "
-              "few to ~20 % gelatin at room temperature (the scanner assumes 1540; robust_core.accuracy's "
-              "default 1520 nominal).", low=1500.0, high=1580.0, nominal=1520.0, applies_to="accuracy"),
+    Uncertain(
+        "robot.friction_scale",
+        "joint friction residual",
+        "epistemic",
+        "1",
+        _FRICTION_SOURCE,
+        low=0.0,
+        high=1.5,
+        nominal=1.0,
+    ),
+    Uncertain(
+        "robot.friction_link_side",
+        "friction residual placement",
+        "branch",
+        "",
+        "where the friction residual sits relative to the link-side torque sensors; the sources do not "
+        "settle it (FrankaEmikaPandaDynModel issue #6, open)",
+        branches=_LINK_SIDE,
+        default_branch=True,
+    ),
+    Uncertain(
+        "robot.force_offset_removed",
+        "wrench zeroed at start",
+        "branch",
+        "",
+        "whether the reported wrench was zeroed in free space before the scan; the paper does not say",
+        branches=_OFFSET,
+        default_branch=False,
+    ),
+    Uncertain(
+        "robot.torque_sensor_noise_Nm",
+        "torque-sensor noise",
+        "epistemic",
+        "N m",
+        "white noise std of each joint torque sensor at 1 kHz: assumption: 0.02-0.1 about the 0.05 Nm "
+        "derived in RobotParams.torque_sensor_noise_Nm (datasheet force repeatability 0.15 N over the "
+        "3.1 N/Nm map of a joint torque to F_zU at the neck pose).",
+        low=0.02,
+        high=0.1,
+        nominal=0.05,
+    ),
+    Uncertain(
+        "robot.noise_seed",
+        "torque-sensor noise",
+        "aleatory",
+        "",
+        "seed of the sensor noise realisation, fresh per run (not a regressor of the budget).",
+        dist="randint",
+        a=0,
+        b=2**31 - 1,
+        low=0,
+        high=2**31 - 2,
+        scope="run",
+    ),
+    Uncertain(
+        "camera.noise_seed",
+        "camera noise (planned path)",
+        "aleatory",
+        "",
+        "seed of the depth camera's noise and dropouts in the capture a run's path is planned on, fresh "
+        "per run (assumption: every scan planned on a capture of its own, as the paper's pipeline "
+        "captures before it plans). Not a regressor of the budget.",
+        dist="randint",
+        a=0,
+        b=2**31 - 1,
+        low=0,
+        high=2**31 - 2,
+        scope="run",
+    ),
+    Uncertain(
+        "robot.torque_sensor_bias_Nm",
+        "torque-sensor bias",
+        "aleatory",
+        "N m",
+        "constant offset of each joint torque sensor over a run, independent per joint (a new warm-up "
+        "state per run): normal, std 0.25 Nm, the datasheet's 0.8 N relative force accuracy (paper Sec. "
+        "II) read as 1 sigma over the 3.1 N/Nm map at the neck pose; truncated at 3 σ.",
+        dist="normal",
+        a=0.0,
+        b=0.25,
+        low=-0.75,
+        high=0.75,
+        scope="run",
+        size=7,
+    ),
+    Uncertain(
+        "robot.torque_sensor_resolution_Nm",
+        "torque-sensor resolution",
+        "epistemic",
+        "N m",
+        "assumption: quantum of the joint torque readings, datasheet order < 0.02 Nm (unverified).",
+        low=0.0,
+        high=0.02,
+        nominal=0.0,
+    ),
+    Uncertain(
+        "robot.tool_mass_error_kg",
+        "tool-model error",
+        "epistemic",
+        "kg",
+        "assumption: the robot's tool-model mass minus the real tool's, a 0.55 kg tool weighed to ~10 % "
+        "(± 2 x 0.05 kg).",
+        low=-0.1,
+        high=0.1,
+        nominal=0.0,
+    ),
+    Uncertain(
+        "robot.tool_com_error_m",
+        "tool-model error",
+        "epistemic",
+        "m",
+        "assumption: the robot's tool-model COM minus the real tool's, per axis of F, a hand-assembled "
+        "holder's COM known to ~1 cm (± 2 cm; one corner value for all three axes).",
+        low=-0.02,
+        high=0.02,
+        nominal=0.0,
+        repeat=3,
+    ),
+    Uncertain(
+        "accuracy.pose_noise_m",
+        "robot pose error (accuracy)",
+        "epistemic",
+        "m",
+        "error of the reported flange pose per axis, 1 sigma: from the Panda's repeatability (± 0.1 mm, "
+        "Franka datasheet) up to a few tenths of a millimetre of absolute accuracy (assumption; "
+        "robust_core.accuracy's default 0.3 mm nominal).",
+        low=1e-4,
+        high=5e-4,
+        nominal=3e-4,
+        applies_to="accuracy",
+    ),
+    Uncertain(
+        "accuracy.speed_of_sound_m_per_s",
+        "speed of sound in gelatin (accuracy)",
+        "epistemic",
+        "m/s",
+        "assumption: true speed of sound of the gelatin-water phantom, bracketing gelatin phantoms of a "
+        "few to ~20 % gelatin at room temperature (the scanner assumes 1540; robust_core.accuracy's "
+        "default 1520 nominal).",
+        low=1500.0,
+        high=1580.0,
+        nominal=1520.0,
+        applies_to="accuracy",
+    ),
 )
 """The uncertainty table (module docstring); the moving entries bracket the paper's nominal
 amplitude and period, PAPER["moving_amplitude_m"] and PAPER["moving_period_s"] (a test checks)."""
@@ -421,8 +636,9 @@ def interval_score(obs: float, low: float, high: float, alpha: float = 1 - (BAND
     return float(sr.interval_score(obs, low, high, alpha))
 
 
-def active_entries(known_keys: Iterable[str], table: Sequence[Uncertain] = UNCERTAIN
-                   ) -> tuple[list[Uncertain], list[Uncertain]]:
+def active_entries(
+    known_keys: Iterable[str], table: Sequence[Uncertain] = UNCERTAIN
+) -> tuple[list[Uncertain], list[Uncertain]]:
     """(entries whose key the parameter set has, entries it does not have)."""
     known = set(known_keys)
     on = [u for u in table if u.key in known]
@@ -464,8 +680,14 @@ def band(values: Sequence[float], low: float = BAND_LOW, high: float = BAND_HIGH
         hi = int(stats.binom.ppf(0.95, n, q))
         return [float(x[max(lo - 1, 0)]), float(x[min(hi, n - 1)])]
 
-    return {"median": float(np.quantile(x, 0.5)), "p05": float(np.quantile(x, low)),
-            "p95": float(np.quantile(x, high)), "n": n, "p05_ci": ci(low), "p95_ci": ci(high)}
+    return {
+        "median": float(np.quantile(x, 0.5)),
+        "p05": float(np.quantile(x, low)),
+        "p95": float(np.quantile(x, high)),
+        "n": n,
+        "p05_ci": ci(low),
+        "p95_ci": ci(high),
+    }
 
 
 def inside_band(b: dict[str, Any], value: float) -> bool:
@@ -485,10 +707,14 @@ def pool_runs(runs: Sequence[dict[str, float]], prefix: str = "") -> dict[str, f
         nan = float("nan")
         return {"mean_force_N": nan, "std_force_N": nan, "min_force_N": nan, "max_force_N": nan, "n": 0}
     M = float((n * m).sum() / N)
-    var = float((n * (s ** 2 + m ** 2)).sum() / N - M ** 2)
-    return {"mean_force_N": M, "std_force_N": math.sqrt(max(var, 0.0)),
-            "min_force_N": float(min(r[f"{prefix}min_force_N"] for r in runs)),
-            "max_force_N": float(max(r[f"{prefix}max_force_N"] for r in runs)), "n": int(N)}
+    var = float((n * (s**2 + m**2)).sum() / N - M**2)
+    return {
+        "mean_force_N": M,
+        "std_force_N": math.sqrt(max(var, 0.0)),
+        "min_force_N": float(min(r[f"{prefix}min_force_N"] for r in runs)),
+        "max_force_N": float(max(r[f"{prefix}max_force_N"] for r in runs)),
+        "n": int(N),
+    }
 
 
 def variance_shares(y: Sequence[float], features: dict[str, np.ndarray]) -> dict[str, Any]:
@@ -511,8 +737,12 @@ def variance_shares(y: Sequence[float], features: dict[str, np.ndarray]) -> dict
     if not cols:
         return {"shares": {}, "r2": None, "n": n, "note": "no aleatory input acts on this statistic"}
     if n < n_cols + 3 or np.std(y[ok]) == 0:
-        return {"shares": {k: None for k in names}, "r2": None, "n": n,
-                "note": f"too few samples ({n}) for {n_cols} regressors, or y constant"}
+        return {
+            "shares": {k: None for k in names},
+            "r2": None,
+            "n": n,
+            "note": f"too few samples ({n}) for {n_cols} regressors, or y constant",
+        }
     X = np.hstack(cols)[ok]
     sd = X.std(axis=0)
     X = (X - X.mean(axis=0)) / np.where(sd > 0, sd, 1.0)
@@ -521,7 +751,7 @@ def variance_shares(y: Sequence[float], features: dict[str, np.ndarray]) -> dict
     var_y = float(np.var(yc))
     shares, j = {}, 0
     for k, c in zip(names, cols):
-        part = X[:, j:j + c.shape[1]] @ beta[j:j + c.shape[1]]
+        part = X[:, j : j + c.shape[1]] @ beta[j : j + c.shape[1]]
         shares[k] = float(np.var(part) / var_y)
         j += c.shape[1]
     fit = X @ beta[:-1]

@@ -17,7 +17,9 @@ from robust_core.io.run_folder import ACCURACY_IMAGES_PNG, ACCURACY_JSON
 __all__ = ["accuracy"]
 
 
-def accuracy(out_dir: str | os.PathLike, params: AccuracyParams = AccuracyParams(), repeats: int = 10) -> dict[str, Any]:
+def accuracy(
+    out_dir: str | os.PathLike, params: AccuracyParams = AccuracyParams(), repeats: int = 10
+) -> dict[str, Any]:
     """``repeats`` experiments pooled (robust_core.accuracy.run_accuracy_repeats) into
     out_dir/accuracy.json, and the four B-mode images of the first into accuracy_images.png
     (out_dir is a run folder's accuracy/ when ``robust run`` calls it). Returns the JSON's content."""

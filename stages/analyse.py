@@ -18,14 +18,24 @@ from robust_core.params import KC_STATIC, SimParams
 
 __all__ = ["analyse", "PLOT_FILES"]
 
-PLOT_FILES = ("bode_z.png", "poles.png", "force_maps.png", "moving_force.png", "feasible_region.png",
-              "margins_vs_tissue.png")
+PLOT_FILES = (
+    "bode_z.png",
+    "poles.png",
+    "force_maps.png",
+    "moving_force.png",
+    "feasible_region.png",
+    "margins_vs_tissue.png",
+)
 """The plots the stage writes beside analysis.json, in this order."""
 
 
-def analyse(out_dir: str | os.PathLike, params: SimParams = SimParams(), design=None,
-            tissue_sweep_N_per_m: tuple[float, ...] | None = None,
-            say: Callable[[str], None] | None = None) -> tuple[dict[str, Any], list[Path]]:
+def analyse(
+    out_dir: str | os.PathLike,
+    params: SimParams = SimParams(),
+    design=None,
+    tissue_sweep_N_per_m: tuple[float, ...] | None = None,
+    say: Callable[[str], None] | None = None,
+) -> tuple[dict[str, Any], list[Path]]:
     """Analyse the loop at ``params`` against ``design`` (analysis.design.DesignSpec; default its
     defaults) into out_dir/analysis.json and PLOT_FILES. The spec's inertia (the Cartesian z
     inertia at the neck scan pose), motion period, tissue damping and control period come from
@@ -36,9 +46,13 @@ def analyse(out_dir: str | os.PathLike, params: SimParams = SimParams(), design=
     from analysis.report_data import TISSUE_SWEEP_N_PER_M, analysis_summary
 
     lam = build_loop(scan_pose("neck", params).q_rad, Kc=KC_STATIC, contact=False, params=params).Lambda[2, 2]
-    spec = replace(design or DesignSpec(), inertia_kg=(float(lam),), motion_period_s=params.contact.motion_period_s,
-                   tissue_damping_N_s_per_m=params.contact.tissue_damping_N_s_per_m,
-                   control_period_s=params.impedance.control_period_s).validate()
+    spec = replace(
+        design or DesignSpec(),
+        inertia_kg=(float(lam),),
+        motion_period_s=params.contact.motion_period_s,
+        tissue_damping_N_s_per_m=params.contact.tissue_damping_N_s_per_m,
+        control_period_s=params.impedance.control_period_s,
+    ).validate()
     sweep = TISSUE_SWEEP_N_PER_M if tissue_sweep_N_per_m is None else tissue_sweep_N_per_m
     summary = analysis_summary(params, progress=say, spec=spec, tissue_sweep=sweep)
     out = Path(out_dir)
@@ -77,8 +91,10 @@ def _plots(summary: dict, spec, params: SimParams, out: Path) -> list[Path]:
             if contact:
                 modes[f"{dname}"] = axis_modes(lm)
                 modes[f"{dname} sampled"] = axis_modes(lm, discrete=True)
-    paper_band = (summary["paper"]["static_surface_mean_force_range_N"]["low"],
-                  summary["paper"]["static_surface_mean_force_range_N"]["high"])
+    paper_band = (
+        summary["paper"]["static_surface_mean_force_range_N"]["low"],
+        summary["paper"]["static_surface_mean_force_range_N"]["high"],
+    )
     bode, poles, force_maps, moving, feasible, margins = (out / name for name in PLOT_FILES)
     return [
         plots.plot_bode(loops, bode),

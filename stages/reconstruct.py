@@ -90,12 +90,13 @@ def _surface_for(rec, phantom, us_points, camera_seed: int = 0, scenario=None):
     elif rec.phantom == "default":
         from robust_core.scene.camera import default_capture
 
-        cap = default_capture(seed=camera_seed)   # cached per process and seed
+        cap = default_capture(seed=camera_seed)  # cached per process and seed
         keep = np.all((cap.points_B[:, :2] >= lo) & (cap.points_B[:, :2] <= hi), axis=1)
         if keep.any():
             return cap.points_B[keep], cap.colors[keep], "camera"
-    pts, col = surface_cloud(phantom, (lo[0], hi[0]), (lo[1], hi[1]),
-                             body_offset_z_m=float(np.median(rec.frame_body_offset_z_m)))
+    pts, col = surface_cloud(
+        phantom, (lo[0], hi[0]), (lo[1], hi[1]), body_offset_z_m=float(np.median(rec.frame_body_offset_z_m))
+    )
     return pts, col, "height field"
 
 
@@ -131,8 +132,9 @@ def _worker_count(workers: int, n_jobs: int) -> int:
     return min(int(workers), n_jobs)
 
 
-def _images_and_segmentation(rec, phantom, image: ImageParams, name: str, compress_jugular: bool, *,
-                             improved: bool, bar: bool = False, step=None):
+def _images_and_segmentation(
+    rec, phantom, image: ImageParams, name: str, compress_jugular: bool, *, improved: bool, bar: bool = False, step=None
+):
     """One image job: the images of ``name`` (jugular compressed or not), the paper's
     segmentation, with ``improved`` the improved one too; returns (images, labels, paper
     segmentation, result dict, timings)."""
@@ -143,8 +145,15 @@ def _images_and_segmentation(rec, phantom, image: ImageParams, name: str, compre
 
         pbar = tqdm(total=rec.n_frames, unit="frame", leave=False, desc=name)
     try:
-        imgs, labs = simulate_record(rec, name, phantom, image, with_labels=True, compress_jugular=compress_jugular,
-                                     progress=None if pbar is None else (lambda k: pbar.update(k + 1 - pbar.n)))
+        imgs, labs = simulate_record(
+            rec,
+            name,
+            phantom,
+            image,
+            with_labels=True,
+            compress_jugular=compress_jugular,
+            progress=None if pbar is None else (lambda k: pbar.update(k + 1 - pbar.n)),
+        )
     finally:
         if pbar is not None:
             pbar.close()
@@ -157,18 +166,23 @@ def _images_and_segmentation(rec, phantom, image: ImageParams, name: str, compre
     s = get_settings(name)
     has_jugular = bool((labs == LABELS["jugular_lumen"]).any())
     r_paper = jugular_iou(seg.classes, labs) if has_jugular else None
-    res = {"frequency_MHz": s.frequency_MHz, "dynamic_range_dB": s.dynamic_range_dB, "gain_dB": s.gain_dB,
-           "iou_jugular": r_paper["iou"] if r_paper else None}
+    res = {
+        "frequency_MHz": s.frequency_MHz,
+        "dynamic_range_dB": s.dynamic_range_dB,
+        "gain_dB": s.gain_dB,
+        "iou_jugular": r_paper["iou"] if r_paper else None,
+    }
     if improved:
-        impr = segment_improved(imgs, rec.frame_T_B_F, rec.T_F_U, image, dynamic_range_dB=s.dynamic_range_dB,
-                                paper=seg)
+        impr = segment_improved(imgs, rec.frame_T_B_F, rec.T_F_U, image, dynamic_range_dB=s.dynamic_range_dB, paper=seg)
         r_impr = jugular_iou(impr.classes, labs) if has_jugular else None
-        res.update({
-            "iou_jugular_mean_per_frame": r_paper["iou_mean_per_frame"] if r_paper else None,
-            "iou_jugular_improved": r_impr["iou"] if r_impr else None,
-            "n_frames_evaluated": r_paper["n_frames_evaluated"] if r_paper else 0,
-            "centroid_grey": (seg.centroids[:, 3:].mean(axis=1) * 255).round(1).tolist(),
-        })
+        res.update(
+            {
+                "iou_jugular_mean_per_frame": r_paper["iou_mean_per_frame"] if r_paper else None,
+                "iou_jugular_improved": r_impr["iou"] if r_impr else None,
+                "n_frames_evaluated": r_paper["n_frames_evaluated"] if r_paper else 0,
+                "centroid_grey": (seg.centroids[:, 3:].mean(axis=1) * 255).round(1).tolist(),
+            }
+        )
     return imgs, labs, seg, res, {"images_s": t_img, "segmentation_s": t_seg}
 
 
@@ -179,8 +193,9 @@ def _push_job() -> dict:
 
 def _job(name: str, compress_jugular: bool, improved: bool):
     """An image job in a forked worker: only the small results travel back."""
-    _, _, _, res, t = _images_and_segmentation(_SHARED["rec"], _SHARED["phantom"], _SHARED["image"], name,
-                                               compress_jugular, improved=improved)
+    _, _, _, res, t = _images_and_segmentation(
+        _SHARED["rec"], _SHARED["phantom"], _SHARED["image"], name, compress_jugular, improved=improved
+    )
     return res, t
 
 
@@ -250,11 +265,18 @@ def _volume_and_files(rf, rec, phantom, image, imgs, labs, seg, spacing_m, cloud
 
     io = ThreadPoolExecutor(3)
     try:
-        writes = [io.submit(write_volume_nrrd, rf.volume, vol), io.submit(write_mask_nrrd, rf.volume_mask, vol, vol.filled)]
-        writes.append(io.submit(write_mask_nrrd, rf.volume_labels, vol,
-                                label_volume(labs, vol, rec.frame_T_B_F, rec.T_F_U, imgs, image)))
-        pts, sp, source, examples = _clouds_and_pictures(rf, rec, phantom, image, imgs, zc, labs, seg, vol,
-                                                         cloud_stride, ply, step)
+        writes = [
+            io.submit(write_volume_nrrd, rf.volume, vol),
+            io.submit(write_mask_nrrd, rf.volume_mask, vol, vol.filled),
+        ]
+        writes.append(
+            io.submit(
+                write_mask_nrrd, rf.volume_labels, vol, label_volume(labs, vol, rec.frame_T_B_F, rec.T_F_U, imgs, image)
+            )
+        )
+        pts, sp, source, examples = _clouds_and_pictures(
+            rf, rec, phantom, image, imgs, zc, labs, seg, vol, cloud_stride, ply, step
+        )
         for w in writes:
             w.result()
     finally:
@@ -262,10 +284,19 @@ def _volume_and_files(rf, rec, phantom, image, imgs, labs, seg, spacing_m, cloud
     return vol, zc, pts, sp, source, examples, t_volume
 
 
-def reconstruct_run(run_dir: str | os.PathLike, setting: str = "setting1", spacing_m: float = VOXEL_SPACING_M,
-                    cloud_stride: int = CLOUD_STRIDE, image: ImageParams = ImageParams(), *,
-                    ply: bool = True, progress: bool = False, rigid_all_settings: bool = False,
-                    compress_jugular: bool = False, workers: int = 1) -> dict:
+def reconstruct_run(
+    run_dir: str | os.PathLike,
+    setting: str = "setting1",
+    spacing_m: float = VOXEL_SPACING_M,
+    cloud_stride: int = CLOUD_STRIDE,
+    image: ImageParams = ImageParams(),
+    *,
+    ply: bool = True,
+    progress: bool = False,
+    rigid_all_settings: bool = False,
+    compress_jugular: bool = False,
+    workers: int = 1,
+) -> dict:
     """The imaging stage of a run folder (what ``robust reconstruct`` does): read
     ``run_dir/record.npz``; form the images with ``setting`` ('setting1'..'setting3', or 'all' for
     the three of Fig. 10, volume and clouds then from setting1); write volume.nrrd,
@@ -296,7 +327,7 @@ def reconstruct_run(run_dir: str | os.PathLike, setting: str = "setting1", spaci
     for n in names:
         get_settings(n)
     rec = ScanRecord.load(out)
-    scenario = _run_scenario(rf)   # a scan over a user's label volume images that anatomy
+    scenario = _run_scenario(rf)  # a scan over a user's label volume images that anatomy
     if scenario is not None:
         from cosim.scenarios import scenario_phantom
 
@@ -308,9 +339,10 @@ def reconstruct_run(run_dir: str | os.PathLike, setting: str = "setting1", spaci
     def step(msg: str) -> None:
         if progress:
             print(f"[reconstruct {time.perf_counter() - t_start:6.1f} s] {msg}", file=sys.stderr, flush=True)
+
     timings: dict[str, float] = {}
     _, alpha = frame_phantoms(rec, phantom, image, compress_jugular=True)
-    would_collapse = bool((alpha < 1.0).any())   # a living vein, under this record's forces
+    would_collapse = bool((alpha < 1.0).any())  # a living vein, under this record's forces
     other = "without" if compress_jugular else "with"
     # (setting, jugular compressed, improved segmentation too): the first is formed here, since
     # its images go on to the volume; the others in forked workers meanwhile
@@ -331,12 +363,14 @@ def reconstruct_run(run_dir: str | os.PathLike, setting: str = "setting1", spaci
             step(f"{len(futures)} more image job(s) in {n_workers} worker process(es)")
         name = names[0]
         step(f"B-mode images of {rec.n_frames} frames, {name}")
-        imgs, labs, seg, res, t = _images_and_segmentation(rec, phantom, image, name, compress_jugular,
-                                                           improved=True, bar=progress, step=step)
+        imgs, labs, seg, res, t = _images_and_segmentation(
+            rec, phantom, image, name, compress_jugular, improved=True, bar=progress, step=step
+        )
         done[(name, compress_jugular)] = (res, t)
         # the volume and the files need only these images: made while the workers go on
         vol, zc, pts, sp, source, examples, t_volume = _volume_and_files(
-            rf, rec, phantom, image, imgs, labs, seg, spacing_m, cloud_stride, ply, step)
+            rf, rec, phantom, image, imgs, labs, seg, spacing_m, cloud_stride, ply, step
+        )
         for n, c, i in jobs[1:]:
             what = f"{n}" + ("" if c == compress_jugular else f", {other} the jugular's compression")
             if pool is not None:
@@ -347,7 +381,7 @@ def reconstruct_run(run_dir: str | os.PathLike, setting: str = "setting1", spaci
                 done[(n, c)] = _images_and_segmentation(rec, phantom, image, n, c, improved=i)[3:]
         push = push.result() if pool is not None else _push_summary(rec, phantom, image)
     except BaseException:
-        if pool is not None:   # the workers' jobs are of no use now: stop the processes started here
+        if pool is not None:  # the workers' jobs are of no use now: stop the processes started here
             for proc in list(getattr(pool, "_processes", {}).values()):
                 proc.terminate()
         raise
@@ -367,30 +401,46 @@ def reconstruct_run(run_dir: str | os.PathLike, setting: str = "setting1", spaci
     timings["volume_s"] = t_volume
     main = results[name]
     summary = {
-        "setting": name, "iou_jugular": main["iou_jugular"], "iou_jugular_improved": main["iou_jugular_improved"],
-        "iou_jugular_best": max((r["iou_jugular"] for r in results.values() if r["iou_jugular"] is not None),
-                                default=None),
-        "paper_best_iou_jugular": PAPER["best_jugular_iou"].value, "settings": results,
-        "n_frames": rec.n_frames, "n_points": int(seg.n_points),
-        "zero_columns_dropped": int(zc.sum()), "frames_without_contact": int(zc.all(axis=1).sum()),
-        "volume_shape": list(vol.data.shape), "voxel_spacing_mm": spacing_m * 1e3,
-        "volume_filled_fraction": float(vol.filled.mean()), "pixels_inserted": int(vol.n_pixels),
-        "cloud_stride": int(cloud_stride), "us_cloud_points": int(len(pts)),
-        "surface_cloud_points": int(len(sp)), "surface_cloud_source": source,
-        "phantom": rec.phantom, "timings_s": timings,
-        "volume_mask": rf.volume_mask.name, "volume_labels": rf.volume_labels.name,
+        "setting": name,
+        "iou_jugular": main["iou_jugular"],
+        "iou_jugular_improved": main["iou_jugular_improved"],
+        "iou_jugular_best": max(
+            (r["iou_jugular"] for r in results.values() if r["iou_jugular"] is not None), default=None
+        ),
+        "paper_best_iou_jugular": PAPER["best_jugular_iou"].value,
+        "settings": results,
+        "n_frames": rec.n_frames,
+        "n_points": int(seg.n_points),
+        "zero_columns_dropped": int(zc.sum()),
+        "frames_without_contact": int(zc.all(axis=1).sum()),
+        "volume_shape": list(vol.data.shape),
+        "voxel_spacing_mm": spacing_m * 1e3,
+        "volume_filled_fraction": float(vol.filled.mean()),
+        "pixels_inserted": int(vol.n_pixels),
+        "cloud_stride": int(cloud_stride),
+        "us_cloud_points": int(len(pts)),
+        "surface_cloud_points": int(len(sp)),
+        "surface_cloud_source": source,
+        "phantom": rec.phantom,
+        "timings_s": timings,
+        "volume_mask": rf.volume_mask.name,
+        "volume_labels": rf.volume_labels.name,
         **push,
         "push_note": "volume.nrrd and volume_labels.nrrd show the tissue where the probe pushed it: "
-                     "tissue_push_mm_median below the phantom's rest anatomy (robust_core.scene.phantom)",
+        "tissue_push_mm_median below the phantom's rest anatomy (robust_core.scene.phantom)",
         "jugular_compressed": bool(compress_jugular and would_collapse),
         "jugular_would_collapse_in_a_living_neck": would_collapse,
-        "jugular_area_fraction_min": float(alpha.min()), "jugular_area_fraction_median": float(np.median(alpha)),
-        "iou_jugular_without_compression": (main["iou_jugular"] if not compress_jugular
-                                            else main.get("iou_jugular_without_compression")),
-        "iou_jugular_with_compression": (main["iou_jugular"] if compress_jugular
-                                         else main.get("iou_jugular_with_compression")),
+        "jugular_area_fraction_min": float(alpha.min()),
+        "jugular_area_fraction_median": float(np.median(alpha)),
+        "iou_jugular_without_compression": (
+            main["iou_jugular"] if not compress_jugular else main.get("iou_jugular_without_compression")
+        ),
+        "iou_jugular_with_compression": (
+            main["iou_jugular"] if compress_jugular else main.get("iou_jugular_with_compression")
+        ),
         "segmentation_method": "EPF (RECURS_FILTER, sigma_s 60, sigma_r 0.15) + 3-means on XYZ (m) RGB (/255)",
-        "example_frames": examples, "ply_written": bool(ply),
+        "example_frames": examples,
+        "ply_written": bool(ply),
     }
     atomic_write_text(rf.segmentation, json.dumps(summary, indent=2))
     return summary

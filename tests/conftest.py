@@ -78,8 +78,12 @@ class LoggedSlave:
         self.callbacks.logger = self._logger
         self.callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
         self.callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-        self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=str(unzip_dir),
-                             modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=instance_name)
+        self.fmu = FMU2Slave(
+            guid=self.md.guid,
+            unzipDirectory=str(unzip_dir),
+            modelIdentifier=self.md.coSimulation.modelIdentifier,
+            instanceName=instance_name,
+        )
         self.fmu.instantiate(callbacks=self.callbacks, loggingOn=logging_on)
         self.freed = False
 
@@ -166,8 +170,12 @@ class LoggedSlave3(LoggedSlave):
         def _log(env, status, category, message):
             self.messages.append((status, message.decode("utf-8", "replace")))
 
-        slave = FMU3Slave(guid=self.md.guid, unzipDirectory=str(unzip_dir),
-                          modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=instance_name)
+        slave = FMU3Slave(
+            guid=self.md.guid,
+            unzipDirectory=str(unzip_dir),
+            modelIdentifier=self.md.coSimulation.modelIdentifier,
+            instanceName=instance_name,
+        )
         slave.instantiate(loggingOn=logging_on, logMessage=_log)
         self.fmu = _Fmi3Calls(slave)
         self.freed = False

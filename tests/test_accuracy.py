@@ -16,15 +16,15 @@ def test_zero_noise_localises_all_shafts_sub_pixel():
     r = run_accuracy(AccuracyParams.ideal())
     assert r.errors_m.size == 20
     assert r.errors_m.max() < 0.5e-3
-    assert r.mean_error_m < 0.15e-3          # a pixel is 0.15 mm
+    assert r.mean_error_m < 0.15e-3  # a pixel is 0.15 mm
 
 
 def test_known_calibration_offset_shows_up_in_full():
     T_F_U = ToolParams().T_F_U
-    est = T_F_U @ make_T(None, [0.001, 0.0, 0.0])   # calibration 1 mm off along x_U
+    est = T_F_U @ make_T(None, [0.001, 0.0, 0.0])  # calibration 1 mm off along x_U
     r = run_accuracy(AccuracyParams.ideal(), T_F_U_est=est)
     err = r.found_B_m - r.truth_B_m
-    np.testing.assert_allclose(err[:, 0], 1e-3, atol=1.5e-4)   # x_U = +x_B in these poses
+    np.testing.assert_allclose(err[:, 0], 1e-3, atol=1.5e-4)  # x_U = +x_B in these poses
     assert np.all(np.abs(err[:, 2]) < 1.5e-4)
 
 
@@ -34,7 +34,7 @@ def test_speed_of_sound_scales_depth():
     p = AccuracyParams.ideal(speed_of_sound_m_per_s=1480.0)
     r = run_accuracy(p, phantom=g)
     depth = (g.top_z_m - p.press_m) - r.truth_B_m[:, 2]
-    expected = depth * (SPEED_OF_SOUND_M_PER_S / 1480.0 - 1.0)     # shown too deep: z too low
+    expected = depth * (SPEED_OF_SOUND_M_PER_S / 1480.0 - 1.0)  # shown too deep: z too low
     np.testing.assert_allclose(r.truth_B_m[:, 2] - r.found_B_m[:, 2], expected, atol=1.5e-4)
 
 
@@ -53,7 +53,7 @@ def test_error_grows_with_noise():
 def test_defaults_near_the_paper():
     r = run_accuracy_repeats(AccuracyParams(), repeats=5)
     assert r["n_points"] == 100
-    assert 0.5 < r["mean_error_mm"] < 2.5      # the paper: 1.19 +- 0.76 mm
+    assert 0.5 < r["mean_error_mm"] < 2.5  # the paper: 1.19 +- 0.76 mm
 
 
 def test_find_shafts_empty_and_bad_params():
@@ -66,6 +66,7 @@ def test_cli_accuracy(tmp_path):
     import json
 
     from robust_cli.main import main
+
     assert main(["accuracy", "--out", str(tmp_path), "--repeats", "2"]) == 0
     js = json.loads((tmp_path / "accuracy.json").read_text())
     assert js["n_points"] == 40

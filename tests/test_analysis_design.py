@@ -89,8 +89,15 @@ def test_cli_analyse_writes_json_and_plots(tmp_path):
     for key in ("damping_ratio_eq8", "damping_ratio_critical", "lambda_diag_kg"):
         assert len(data[key]) == 6 and all(np.isfinite(data[key]))
     assert len(data["q_rad"]) == 7
-    for key in ("phase_margin_deg", "gain_margin_db", "delay_margin_ms", "steady_force_eq9_N",
-                "steady_force_compliant_N", "predicted_moving_min_force_N", "predicted_moving_force_amplitude_N"):
+    for key in (
+        "phase_margin_deg",
+        "gain_margin_db",
+        "delay_margin_ms",
+        "steady_force_eq9_N",
+        "steady_force_compliant_N",
+        "predicted_moving_min_force_N",
+        "predicted_moving_force_amplitude_N",
+    ):
         assert np.isfinite(data[key]), key
     assert data["design_optimum"]["Kz_N_per_m"] > 0
     # ζ(eq. 8) of an axis alone is 1/√Λ_ii (hand formula on the reported Λ)

@@ -26,7 +26,9 @@ def test_eq9_as_written():
 
 def test_hunt_crossley_with_unit_exponent_is_kelvin_voigt():
     for Kz, k, dz, e in ((200.0, 635.0, 0.04, 0.0), (100.0, 1500.0, 0.08, -0.005), (3000.0, 300.0, 0.01, 0.002)):
-        assert force_hunt_crossley(Kz, k, 1.0, dz, e) == pytest.approx(float(force_kelvin_voigt(Kz, k, dz, e)), rel=1e-9)
+        assert force_hunt_crossley(Kz, k, 1.0, dz, e) == pytest.approx(
+            float(force_kelvin_voigt(Kz, k, dz, e)), rel=1e-9
+        )
     # the HC root satisfies the spring balance it solves
     F = force_hunt_crossley(200.0, 2e4, 1.5, 0.04)
     d = (F / 2e4) ** (1 / 1.5)
@@ -44,7 +46,9 @@ def test_tissue_compliance_is_a_spring_in_series_with_kz():
         assert F == pytest.approx(k * d, rel=1e-9)
         # eq. (9) as written is the rigid-tissue limit, always above it
         assert F < float(force_eq9(KC_STATIC[2], 0.040))
-    assert float(force_kelvin_voigt(KC_STATIC[2], 1e9, 0.040)) == pytest.approx(float(force_eq9(KC_STATIC[2], 0.040)), rel=1e-6)
+    assert float(force_kelvin_voigt(KC_STATIC[2], 1e9, 0.040)) == pytest.approx(
+        float(force_eq9(KC_STATIC[2], 0.040)), rel=1e-6
+    )
 
 
 def test_sensitivity_matches_finite_differences_of_the_robot_equilibrium(neck):
@@ -169,8 +173,9 @@ def test_static_neck_force_along_the_real_path_matches_the_cosimulation(real_run
     pred = {}
     for i in np.unique(idx):
         q = posture_at(params, path, int(i), q0)
-        lm = build_loop(q, Kc=KC_STATIC, contact=True, delta_z_m=params.motion.delta_z_m, e_reg_m=0.0,
-                        params=params, q_posture=q0)
+        lm = build_loop(
+            q, Kc=KC_STATIC, contact=True, delta_z_m=params.motion.delta_z_m, e_reg_m=0.0, params=params, q_posture=q0
+        )
         pred[int(i)] = lm.F_eq_N
         assert np.real(np.linalg.eigvals(continuous_closed_loop(lm).A)).max() < 0
     dev = {i: F[idx == i].mean() / p - 1 for i, p in pred.items()}

@@ -113,8 +113,13 @@ def test_sampled_eq8_stability_matches_hand_criterion(neck, armature):
         assert not d.stable and "k" in d.unstable_axes
         zmax = np.max(np.abs(np.exp(d.all_eigenvalues * free.dt)))
         assert zmax == pytest.approx(np.sqrt(a), rel=0.1)
-        crit = build_loop(neck.q_rad, Kc=KC_STATIC, Kd=kd_critical(KC_STATIC, free.Lambda), contact=False,
-                          rotor_inertia_kg_m2=armature)
+        crit = build_loop(
+            neck.q_rad,
+            Kc=KC_STATIC,
+            Kd=kd_critical(KC_STATIC, free.Lambda),
+            contact=False,
+            rotor_inertia_kg_m2=armature,
+        )
         assert sampled_damper_stable(crit.Kd[5, 5], lam_k, crit.dt)
         assert axis_modes(crit, discrete=True).stable
 

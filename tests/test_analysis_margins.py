@@ -103,6 +103,7 @@ def test_one_crossing_search_picks_what_control_margin_picks(neck, contact):
     import control
 
     from analysis.margins import frequency_grid, smallest_margins
+
     Lam = build_loop(neck.q_rad, Kc=KC_MOVING, contact=False).Lambda
     lm = build_loop(neck.q_rad, Kc=KC_MOVING, Kd=kd_critical(KC_MOVING, Lam), contact=contact, delta_z_m=0.04)
     L = loop_broken_at_force(lm)
@@ -118,6 +119,7 @@ def test_batched_frequency_response_is_control_frd_to_the_bit(neck, contact):
     import control
 
     from analysis.margins import frequency_grid, loop_frd
+
     lm = build_loop(neck.q_rad, Kc=KC_STATIC, contact=contact, delta_z_m=0.04)
     L = loop_broken_at_force(lm)
     w = frequency_grid(L.dt)
@@ -134,6 +136,7 @@ def test_crossing_search_is_control_stability_margins_to_the_bit(neck, kc, conta
     import control
 
     from analysis.margins import crossings, frequency_grid, loop_frd
+
     Lam = build_loop(neck.q_rad, Kc=kc, contact=False).Lambda
     lm = build_loop(neck.q_rad, Kc=kc, Kd=kd_critical(kc, Lam), contact=contact, delta_z_m=0.04)
     L = loop_broken_at_force(lm)

@@ -50,8 +50,10 @@ def test_hand_eye_with_noise_all_methods_close_to_truth():
 def test_hand_eye_error_shrinks_with_more_views():
     err = []
     for n in (6, 60):
-        e = [compare_hand_eye_methods(simulate_hand_eye_data(seed=s, n_poses=n), ("tsai",))[0].trans_error_m
-             for s in range(5)]
+        e = [
+            compare_hand_eye_methods(simulate_hand_eye_data(seed=s, n_poses=n), ("tsai",))[0].trans_error_m
+            for s in range(5)
+        ]
         err.append(np.mean(e))
     assert err[1] < 0.6 * err[0]
 

@@ -20,8 +20,10 @@ _TILT = make_T(np.array([[1, 0, 0], [0, np.cos(0.35), -np.sin(0.35)], [0, np.sin
 CASES = {
     "down": (default_phantom, lambda: camera.default_capture_pose()),
     "tilted": (default_phantom, lambda: make_T(_DOWN, (0.45, 0.05, 0.5)) @ inv_T(TOOL.T_F_C) @ _TILT),
-    "gelatin": (GelatinPhantom, lambda: make_T(_DOWN, (*GelatinPhantom().centre_xy_m, GelatinPhantom().top_z_m + 0.3))
-                @ inv_T(TOOL.T_F_C)),
+    "gelatin": (
+        GelatinPhantom,
+        lambda: make_T(_DOWN, (*GelatinPhantom().centre_xy_m, GelatinPhantom().top_z_m + 0.3)) @ inv_T(TOOL.T_F_C),
+    ),
 }
 N_PIXELS = 300
 T_STEP_M = 1e-3
@@ -85,8 +87,10 @@ def test_c_ray_caster_matches_a_brute_force_ray_cast(case):
     where = np.full((cam.height_px, cam.width_px), -1)
     where[cap.pixels[:, 0], cap.pixels[:, 1]] = np.arange(len(cap.pixels))
     k = where[rows[clear], cols[clear]]
-    d_C = np.column_stack([(cols[clear] - cam.cx_px) / cam.fx_px, (rows[clear] - cam.cy_px) / cam.fy_px,
-                           np.ones(k.size)]) * got[clear][:, None]
+    d_C = (
+        np.column_stack([(cols[clear] - cam.cx_px) / cam.fx_px, (rows[clear] - cam.cy_px) / cam.fy_px, np.ones(k.size)])
+        * got[clear][:, None]
+    )
     np.testing.assert_allclose(cap.points_C[k], d_C, rtol=0, atol=1e-12)
     np.testing.assert_allclose(cap.points_B[k], d_C @ T_B_C[:3, :3].T + T_B_C[:3, 3], rtol=0, atol=1e-12)
     # no depth where the brute-force ray meets no surface in range

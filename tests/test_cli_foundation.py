@@ -53,8 +53,22 @@ def test_phantom_writes_cloud_and_surface_files(phantom_dir):
 def test_plan_over_the_phantom_cloud_in_mm(phantom_dir, tmp_path):
     L = np.array(SCAN_REGIONS["chest"].limits_B_m)
     out = tmp_path / "chest.csv"
-    assert main(["plan", "--cloud", str(phantom_dir / "surface_cloud.ply"), "--limits", _limits_arg(L),
-                 "--g", "30", "--out", str(out)]) == 0
+    assert (
+        main(
+            [
+                "plan",
+                "--cloud",
+                str(phantom_dir / "surface_cloud.ply"),
+                "--limits",
+                _limits_arg(L),
+                "--g",
+                "30",
+                "--out",
+                str(out),
+            ]
+        )
+        == 0
+    )
     assert out.read_text().splitlines()[0] == CSV_HEADER
     got = read_path_csv(out)
     pc = read_ply(phantom_dir / "surface_cloud.ply")
@@ -64,8 +78,24 @@ def test_plan_over_the_phantom_cloud_in_mm(phantom_dir, tmp_path):
     assert np.all(got.T[:, 2, 2] < 0)  # into the body: the PLY's viewpoint is above
     # --viewpoint overrides the PLY's: from below, z_U turns upwards
     out2 = tmp_path / "below.csv"
-    assert main(["plan", "--cloud", str(phantom_dir / "surface_cloud.ply"), "--region", "chest",
-                 "--g", "30", "--viewpoint", "500,0,-1000", "--out", str(out2)]) == 0
+    assert (
+        main(
+            [
+                "plan",
+                "--cloud",
+                str(phantom_dir / "surface_cloud.ply"),
+                "--region",
+                "chest",
+                "--g",
+                "30",
+                "--viewpoint",
+                "500,0,-1000",
+                "--out",
+                str(out2),
+            ]
+        )
+        == 0
+    )
     assert np.all(read_path_csv(out2).T[:, 2, 2] > 0)
 
 
@@ -80,15 +110,18 @@ def test_plan_defaults_to_the_neck_of_the_default_phantom(tmp_path, capsys):
     assert path.row.max() >= 1
 
 
-@pytest.mark.parametrize("argv, match", [
-    (["--limits", "1,2,3;4,5,6;7,8,9"], "--limits: expected 4 points"),
-    (["--limits", "1,2,3;4,5,6;7,8,9;1,2,x"], "--limits: point 4"),
-    (["--region", "elbow"], "--region: unknown region 'elbow'"),
-    (["--g", "0"], "--g: must be > 0"),
-    (["--g", "-5"], "--g: must be > 0"),
-    (["--viewpoint", "1,2"], "--viewpoint"),
-    (["--cloud", "/nonexistent/c.ply"], "/nonexistent/c.ply"),
-])
+@pytest.mark.parametrize(
+    "argv, match",
+    [
+        (["--limits", "1,2,3;4,5,6;7,8,9"], "--limits: expected 4 points"),
+        (["--limits", "1,2,3;4,5,6;7,8,9;1,2,x"], "--limits: point 4"),
+        (["--region", "elbow"], "--region: unknown region 'elbow'"),
+        (["--g", "0"], "--g: must be > 0"),
+        (["--g", "-5"], "--g: must be > 0"),
+        (["--viewpoint", "1,2"], "--viewpoint"),
+        (["--cloud", "/nonexistent/c.ply"], "/nonexistent/c.ply"),
+    ],
+)
 def test_plan_bad_input_is_one_line(tmp_path, capsys, argv, match):
     rc = main(["plan", "--out", str(tmp_path / "x.csv"), *argv])
     err = capsys.readouterr().err.strip()
@@ -99,8 +132,17 @@ def test_plan_bad_input_is_one_line(tmp_path, capsys, argv, match):
 def test_plan_limit_far_from_cloud_and_malformed_cloud(phantom_dir, tmp_path, capsys):
     L = np.array(SCAN_REGIONS["neck"].limits_B_m)
     L[1, 2] += 0.1  # 100 mm above the skin
-    rc = main(["plan", "--cloud", str(phantom_dir / "surface_cloud.ply"), "--limits", _limits_arg(L),
-               "--out", str(tmp_path / "x.csv")])
+    rc = main(
+        [
+            "plan",
+            "--cloud",
+            str(phantom_dir / "surface_cloud.ply"),
+            "--limits",
+            _limits_arg(L),
+            "--out",
+            str(tmp_path / "x.csv"),
+        ]
+    )
     assert rc == 1 and "limit 2" in capsys.readouterr().err
     bad = tmp_path / "bad.ply"
     bad.write_bytes(b"ply\nformat binary_little_endian 1.0\nelement vertex 10\nproperty float x\nend_header\n")

@@ -32,8 +32,22 @@ def _compile(out_dir):
     paths = generate(out_dir / "gen", ToolParams())
     assert {p.name for p in paths} == {C_SOURCE_NAME, C_HEADER_NAME}
     lib = out_dir / "libpanda_dynamics.so"
-    subprocess.run([cc, "-O1", "-fPIC", "-shared", "-Wall", "-Wextra", "-Werror", "-o", str(lib),
-                    str(out_dir / "gen" / C_SOURCE_NAME), "-lm"], check=True)
+    subprocess.run(
+        [
+            cc,
+            "-O1",
+            "-fPIC",
+            "-shared",
+            "-Wall",
+            "-Wextra",
+            "-Werror",
+            "-o",
+            str(lib),
+            str(out_dir / "gen" / C_SOURCE_NAME),
+            "-lm",
+        ],
+        check=True,
+    )
     return ctypes.CDLL(str(lib))
 
 
@@ -46,8 +60,7 @@ class _CFun:
         self.out_shapes = out_shapes
         n_w = ctypes.c_longlong()
         dummy = ctypes.c_longlong()
-        getattr(lib, f"{name}_work")(ctypes.byref(dummy), ctypes.byref(dummy), ctypes.byref(dummy),
-                                      ctypes.byref(n_w))
+        getattr(lib, f"{name}_work")(ctypes.byref(dummy), ctypes.byref(dummy), ctypes.byref(dummy), ctypes.byref(n_w))
         self.w = np.zeros(max(n_w.value, 1))
         self.iw = (ctypes.c_longlong * 1)()
 
@@ -100,24 +113,34 @@ def test_generated_c_matches_pinocchio(clib):
         p_c, R_c, TF_c = fk(q)
         JU_c, JW_c = jac(q)
         got = {
-            "fk.p": (p_c, T_U.translation), "fk.R": (R_c, T_U.rotation), "fk.T_B_F": (TF_c, T_F),
-            "J_U": (JU_c, J_U), "J_W": (JW_c, J_W), "M": (mass(q)[0], M),
-            "C dq": (cor(q, dq)[0], c), "g": (grav(q)[0], g),
+            "fk.p": (p_c, T_U.translation),
+            "fk.R": (R_c, T_U.rotation),
+            "fk.T_B_F": (TF_c, T_F),
+            "J_U": (JU_c, J_U),
+            "J_W": (JW_c, J_W),
+            "M": (mass(q)[0], M),
+            "C dq": (cor(q, dq)[0], c),
+            "g": (grav(q)[0], g),
         }
         for name, (a, b) in got.items():
             worst[name] = max(worst.get(name, 0.0), float(np.max(np.abs(a - b))))
         # ddq scales with M^-1 (up to ~1e3 rad/s^2 here): compare relative to its size.
-        worst["aba (rel)"] = max(worst.get("aba (rel)", 0.0),
-                                 float(np.max(np.abs(aba(q, dq, tau)[0] - ddq)) / max(1.0, np.max(np.abs(ddq)))))
-        for name, a, b in zip(["ctrl.p", "ctrl.R", "ctrl.J_U", "ctrl.J_W", "ctrl.M", "ctrl.C dq", "ctrl.g"],
-                              ctrl(q, dq), [T_U.translation, T_U.rotation, J_U, J_W, M, c, g]):
+        worst["aba (rel)"] = max(
+            worst.get("aba (rel)", 0.0), float(np.max(np.abs(aba(q, dq, tau)[0] - ddq)) / max(1.0, np.max(np.abs(ddq))))
+        )
+        for name, a, b in zip(
+            ["ctrl.p", "ctrl.R", "ctrl.J_U", "ctrl.J_W", "ctrl.M", "ctrl.C dq", "ctrl.g"],
+            ctrl(q, dq),
+            [T_U.translation, T_U.rotation, J_U, J_W, M, c, g],
+        ):
             worst[name] = max(worst.get(name, 0.0), float(np.max(np.abs(a - b))))
         for name, a, b in zip(["fkjac.p", "fkjac.R", "fkjac.J_W"], fkjac(q), [T_U.translation, T_U.rotation, J_W]):
             worst[name] = max(worst.get(name, 0.0), float(np.max(np.abs(a - b))))
     print("worst |C - Pinocchio|:", {k: f"{v:.1e}" for k, v in worst.items()})
     q_min, q_max = _CFun(clib, "panda_limits", [(7,), (7,)])()
-    worst["limits"] = float(max(np.max(np.abs(q_min - model.lowerPositionLimit)),
-                                np.max(np.abs(q_max - model.upperPositionLimit))))
+    worst["limits"] = float(
+        max(np.max(np.abs(q_min - model.lowerPositionLimit)), np.max(np.abs(q_max - model.upperPositionLimit)))
+    )
     bad = {k: v for k, v in worst.items() if not v < TOL}
     assert not bad, f"generated C differs from Pinocchio by more than {TOL}: {bad}"
 
@@ -128,8 +151,9 @@ def test_tool_parameters_reach_the_generated_code(clib, tmp_path):
     cc = shutil.which("cc") or shutil.which("gcc")
     generate(tmp_path / "gen", heavy)
     lib_path = tmp_path / "libheavy.so"
-    subprocess.run([cc, "-O0", "-fPIC", "-shared", "-o", str(lib_path), str(tmp_path / "gen" / C_SOURCE_NAME),
-                    "-lm"], check=True)
+    subprocess.run(
+        [cc, "-O0", "-fPIC", "-shared", "-o", str(lib_path), str(tmp_path / "gen" / C_SOURCE_NAME), "-lm"], check=True
+    )
     heavy_g = _CFun(ctypes.CDLL(str(lib_path)), "panda_g", [(7,)])
     light_g = _CFun(clib, "panda_g", [(7,)])
     q = np.array([0.1, -0.5, 0.2, -2.0, 0.1, 1.6, 0.7])

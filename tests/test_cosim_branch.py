@@ -19,10 +19,12 @@ SAMPLES = [{"k": 450.0, "c": 5.0}, {"k": 1300.0, "mu": 0.3}]
 
 
 def _fresh(tmp, fmus, values):
-    keys = {"k": "contact.tissue_stiffness_N_per_m", "c": "contact.tissue_damping_N_s_per_m",
-            "mu": "contact.friction_coefficient"}
-    prep = prepare_scenario("flat-press", tmp, {keys[n]: x for n, x in values.items()}, h=H, duration=T_END,
-                            fmus=fmus)
+    keys = {
+        "k": "contact.tissue_stiffness_N_per_m",
+        "c": "contact.tissue_damping_N_s_per_m",
+        "mu": "contact.friction_coefficient",
+    }
+    prep = prepare_scenario("flat-press", tmp, {keys[n]: x for n, x in values.items()}, h=H, duration=T_END, fmus=fmus)
     spec = read_system(prep.ssp)
     try:
         with Master(spec, MasterOptions(record=RECORD)) as m:

@@ -23,16 +23,31 @@ def _series_force(Kz, k, dz, e):
 
 @pytest.mark.parametrize("algorithm, e", [("gauss-seidel", 0.0), ("jacobi", 0.0), ("gauss-seidel", 0.006)])
 def test_flat_press_steady_force_matches_the_closed_form(fmus, tmp_path, algorithm, e):
-    m = run_scenario("flat-press", tmp_path, {"contact.registration_error_m": e}, duration=4.0,
-                     algorithm=algorithm, fmus=fmus)
+    m = run_scenario(
+        "flat-press", tmp_path, {"contact.registration_error_m": e}, duration=4.0, algorithm=algorithm, fmus=fmus
+    )
     p = SimParams()
     expected = _series_force(200.0, p.contact.tissue_stiffness_N_per_m, 0.040, e)  # Kz, δz of Fig. 8
     assert m["steady_force_N"] == pytest.approx(expected, rel=0.02)
     assert m["status"] == "complete" and m["contact_fraction"] == 1.0
     on_disk = json.loads((tmp_path / "metrics.json").read_text())
-    for key in ("mean_force_N", "std_force_N", "min_force_N", "max_force_N", "contact_fraction", "path_completed",
-                "max_tracking_error_mm", "sim_time_s", "wall_time_s", "real_time_factor", "steady_force_N",
-                "Kz_N_per_m", "tissue_stiffness_N_per_m", "delta_z_m", "registration_error_m"):
+    for key in (
+        "mean_force_N",
+        "std_force_N",
+        "min_force_N",
+        "max_force_N",
+        "contact_fraction",
+        "path_completed",
+        "max_tracking_error_mm",
+        "sim_time_s",
+        "wall_time_s",
+        "real_time_factor",
+        "steady_force_N",
+        "Kz_N_per_m",
+        "tissue_stiffness_N_per_m",
+        "delta_z_m",
+        "registration_error_m",
+    ):
         assert key in on_disk
     assert on_disk["Kz_N_per_m"] == 200.0 and on_disk["delta_z_m"] == 0.040
 
@@ -74,14 +89,21 @@ def test_decimated_recording_is_at_20_hz(fmus, tmp_path):
 def test_compiled_step_kernel_gives_the_python_kernels_run(fmus, tmp_path, fmi_version):
     # another implementation of the same loop: same FMI calls in the same order, so the same
     # numbers bit for bit, with a decimation that does not divide the run (a short last batch)
-    prep = prepare_scenario("moving-chest", tmp_path, h=1e-3, duration=1.234,
-                            fmus=fmus if fmi_version == 2 else None, fmi_version=fmi_version)
+    prep = prepare_scenario(
+        "moving-chest",
+        tmp_path,
+        h=1e-3,
+        duration=1.234,
+        fmus=fmus if fmi_version == 2 else None,
+        fmi_version=fmi_version,
+    )
     spec = read_system(prep.ssp)
     runs = {}
     try:
         for kernel in ("python", "c"):
-            opts = MasterOptions(record=[("Panda", "p"), ("Contact", "F"), ("Motion", "index")],
-                                 record_interval_s=0.05, kernel=kernel)
+            opts = MasterOptions(
+                record=[("Panda", "p"), ("Contact", "F"), ("Motion", "index")], record_interval_s=0.05, kernel=kernel
+            )
             with Master(spec, opts) as m:
                 runs[kernel] = m.run()
     finally:
@@ -97,8 +119,9 @@ def test_compiled_step_kernel_gives_the_python_kernels_run(fmus, tmp_path, fmi_v
 def test_the_signal_log_runs_through_the_c_kernel_and_equals_the_python_kernels(fmus, tmp_path, fmi_version):
     """record_signals (the whole signal array after every step) used to force the Python kernel;
     the C kernel now runs it one step per call: the same log bit for bit, and a log that moves."""
-    prep = prepare_scenario("flat-press", tmp_path, duration=0.3, fmus=fmus if fmi_version == 2 else None,
-                            fmi_version=fmi_version)
+    prep = prepare_scenario(
+        "flat-press", tmp_path, duration=0.3, fmus=fmus if fmi_version == 2 else None, fmi_version=fmi_version
+    )
     spec = read_system(prep.ssp)
     runs = {}
     try:
@@ -135,9 +158,13 @@ def test_an_fmu_failing_mid_run_stops_the_run_and_keeps_the_record(fmus, tmp_pat
     # Without armature, torque limits or rate limit, a stiff rotation about z_U makes the 1 kHz
     # impedance loop unstable on the bare link-7 inertia: the Panda's state diverges (without the
     # joint stops, which would otherwise hold the runaway joint at its limit).
-    values = {"robot.joint_limits": False, "impedance.joint_armature_kg_m2": "0,0,0,0,0,0,0",
-              "impedance.torque_limit_Nm": "1e9,1e9,1e9,1e9,1e9,1e9,1e9",
-              "impedance.torque_rate_limit_Nm_per_s": 1e15, "impedance.Kc": "3000,3000,200,150,10,20000"}
+    values = {
+        "robot.joint_limits": False,
+        "impedance.joint_armature_kg_m2": "0,0,0,0,0,0,0",
+        "impedance.torque_limit_Nm": "1e9,1e9,1e9,1e9,1e9,1e9,1e9",
+        "impedance.torque_rate_limit_Nm_per_s": 1e15,
+        "impedance.Kc": "3000,3000,200,150,10,20000",
+    }
     prep = prepare_scenario("flat-press", tmp_path, values, duration=2.0, fmus=fmus)
     spec = read_system(prep.ssp)
     try:
@@ -215,7 +242,7 @@ def test_a_freed_master_leaves_no_dangling_logger_behind(fmus, tmp_path):
         from cosim.run import prepare_scenario
         from cosim.system import read_system
 
-        fmus = {({k: str(v) for k, v in fmus.items()})!r}
+        fmus = { ({k: str(v) for k, v in fmus.items()})!r}
         prep = prepare_scenario("flat-press", {str(tmp_path)!r}, {{}}, duration=0.01, fmus=fmus)
         spec = read_system(prep.ssp)
         with Master(spec) as m:

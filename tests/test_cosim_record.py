@@ -33,11 +33,14 @@ def test_record_force_has_one_sign_with_or_without_the_robots_report(tmp_path):
     from cosim.recorder import write_scan_record
 
     n = 3
-    data = {"Panda.p": np.tile([0.5, 0.0, 0.1], (n, 1)),
-            "Panda.quat": np.tile([0.0, 1.0, 0.0, 0.0], (n, 1)),  # half turn about x_B
-            "Contact.F": np.tile([0.0, 0.0, 5.0, 0.0, 0.0, 0.0], (n, 1)),
-            "Contact.contact_first": np.zeros(n, int), "Contact.contact_last": np.full(n, 15),
-            "Contact.surface_offset": np.zeros(n)}
+    data = {
+        "Panda.p": np.tile([0.5, 0.0, 0.1], (n, 1)),
+        "Panda.quat": np.tile([0.0, 1.0, 0.0, 0.0], (n, 1)),  # half turn about x_B
+        "Contact.F": np.tile([0.0, 0.0, 5.0, 0.0, 0.0, 0.0], (n, 1)),
+        "Contact.contact_first": np.zeros(n, int),
+        "Contact.contact_last": np.full(n, 15),
+        "Contact.surface_offset": np.zeros(n),
+    }
     t = 0.05 * np.arange(n)
     forces = []
     for with_meas in (True, False):

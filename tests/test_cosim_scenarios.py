@@ -17,8 +17,15 @@ from robust_core.params import KC_MOVING, KC_STATIC, SimParams
 
 
 def test_scenarios_carry_the_papers_settings():
-    assert set(SCENARIOS) == {"static-neck", "static-chest", "static-clavicle", "static-sternum",
-                              "moving-chest", "moving-neck", "flat-press"}
+    assert set(SCENARIOS) == {
+        "static-neck",
+        "static-chest",
+        "static-clavicle",
+        "static-sternum",
+        "moving-chest",
+        "moving-neck",
+        "flat-press",
+    }
     s = SimParams().with_values(get_scenario("static-clavicle").values)
     assert s.impedance.Kc == KC_STATIC and s.motion.delta_z_m == 0.040 and s.planning.g_m == 0.030
     assert s.motion.switch_radius_m == 0.003 and s.contact.motion_amplitude_m == 0.0
@@ -57,8 +64,9 @@ def test_scan_bad_input_is_one_line(capsys, tmp_path):
 
 def test_short_static_scan_writes_metrics_and_the_scan_record(fmus, tmp_path, capsys):
     # a short static-neck run: the approach, the press-in and the first poses (3.5 s)
-    assert main(["scan", "--scenario", "static-neck", "--out", str(tmp_path), "--duration", "3.5",
-                 "--no-progress"]) == 0
+    assert (
+        main(["scan", "--scenario", "static-neck", "--out", str(tmp_path), "--duration", "3.5", "--no-progress"]) == 0
+    )
     m = json.loads((tmp_path / "metrics.json").read_text())
     assert m["scenario"] == "static-neck" and m["sim_time_s"] == pytest.approx(3.5)
     assert m["path_completed"] is False and m["path_poses"] > 1
@@ -79,9 +87,13 @@ def test_tangent_tracking_error_ignores_the_normal_offset():
     T = np.tile(np.eye(4), (2, 1, 1))
     T[:, :3, :3] = np.diag([1.0, -1.0, -1.0])  # z_U = -z_B, into a flat skin
     T[1, :3, 3] = [0.1, 0.0, 0.0]
-    p = np.array([[0.05, 0.0, -0.04],     # on the segment, pressed 40 mm in: 0
-                  [0.05, 0.002, 0.01],    # 2 mm aside, lifted: 2 mm
-                  [0.13, 0.0, 0.0]])      # 30 mm past the end: 30 mm
+    p = np.array(
+        [
+            [0.05, 0.0, -0.04],  # on the segment, pressed 40 mm in: 0
+            [0.05, 0.002, 0.01],  # 2 mm aside, lifted: 2 mm
+            [0.13, 0.0, 0.0],
+        ]
+    )  # 30 mm past the end: 30 mm
     assert tangent_tracking_error(p, T) == pytest.approx([0.0, 0.002, 0.03], abs=1e-12)
 
 
@@ -93,8 +105,12 @@ def test_scan_window_starts_after_the_first_pose():
 
 
 def _signals(F, p, v, w):
-    names = [f"Panda.p[{i}]" for i in (1, 2, 3)] + [f"Panda.v[{i}]" for i in (1, 2, 3)] + \
-            [f"Panda.w[{i}]" for i in (1, 2, 3)] + [f"Contact.F[{i}]" for i in range(1, 7)]
+    names = (
+        [f"Panda.p[{i}]" for i in (1, 2, 3)]
+        + [f"Panda.v[{i}]" for i in (1, 2, 3)]
+        + [f"Panda.w[{i}]" for i in (1, 2, 3)]
+        + [f"Contact.F[{i}]" for i in range(1, 7)]
+    )
     return np.hstack([p, v, w, F]), names
 
 
@@ -186,8 +202,13 @@ def test_camera_noise_seed_draws_the_capture_the_path_is_planned_on(fmus, tmp_pa
     for seed in (0, 5):
         prep = prepare_scenario("moving-chest", tmp_path / str(seed), {"camera.noise_seed": seed}, fmus=fmus)
         pts, vp = capture_default_cloud(seed=seed)
-        own = plan_path(pts, default_scan_region_limits("chest"), p.planning.g_m, viewpoint=vp,
-                        min_neighbours=p.planning.min_normal_neighbours)
+        own = plan_path(
+            pts,
+            default_scan_region_limits("chest"),
+            p.planning.g_m,
+            viewpoint=vp,
+            min_neighbours=p.planning.min_normal_neighbours,
+        )
         assert np.array_equal(prep.path.T, own.T)
         assert json.loads((tmp_path / str(seed) / "params.json").read_text())["camera"]["noise_seed"] == seed
         paths[seed] = prep.path.positions

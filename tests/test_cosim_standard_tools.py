@@ -26,8 +26,10 @@ TOL_N = 1e-9
 def presses(fmus, fmus3, tmp_path_factory):
     """FMI version -> the flat press's system.ssp, Jacobi, 1 ms, built from that version's FMUs."""
     out = tmp_path_factory.mktemp("press")
-    return {v: prepare_scenario("flat-press", out / f"fmi{v}", h=H, duration=T_END, algorithm="jacobi",
-                                fmus=f).ssp for v, f in ((2, fmus), (3, fmus3))}
+    return {
+        v: prepare_scenario("flat-press", out / f"fmi{v}", h=H, duration=T_END, algorithm="jacobi", fmus=f).ssp
+        for v, f in ((2, fmus), (3, fmus3))
+    }
 
 
 def _ours(ssp) -> np.ndarray:

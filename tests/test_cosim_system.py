@@ -22,8 +22,12 @@ SCHEMA_DIR = Path(os.path.dirname(fmpy.__file__)) / "ssp" / "schema"
 @pytest.fixture(scope="module")
 def prepared(fmus, tmp_path_factory):
     out = tmp_path_factory.mktemp("ssp")
-    values = {"impedance.Kc": KC_MOVING, "contact.tissue_stiffness_N_per_m": 700.0, "contact.n_face_samples": 12,
-              "motion.delta_z_m": 0.05}
+    values = {
+        "impedance.Kc": KC_MOVING,
+        "contact.tissue_stiffness_N_per_m": 700.0,
+        "contact.n_face_samples": 12,
+        "motion.delta_z_m": 0.05,
+    }
     return prepare_scenario("flat-press", out, values, h=2e-3, duration=1.5, fmus=fmus)
 
 
@@ -61,9 +65,11 @@ def test_every_unit_is_defined_and_connected_units_agree(prepared):
     torques on both sides, never "Nm")."""
     from models.variables import BASE_UNITS
 
-    ns = {"ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
-          "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
-          "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues"}
+    ns = {
+        "ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
+        "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
+        "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues",
+    }
     with zipfile.ZipFile(prepared.ssp) as zf:
         ssd = etree.fromstring(zf.read("SystemStructure.ssd"))
         ssvs = [etree.fromstring(zf.read(f"resources/{c}.ssv")) for c in ("Motion", "Panda", "Contact")]
@@ -144,8 +150,9 @@ def test_declared_dependencies_leave_no_algebraic_loop(prepared, tmp_path):
 
 
 def test_a_wrong_init_order_is_named(prepared, tmp_path):
-    bad = _patched_ssd(prepared.ssp, tmp_path / "init.ssp", b'initOrder="Panda Motion Contact"',
-                       b'initOrder="Contact Panda Motion"')
+    bad = _patched_ssd(
+        prepared.ssp, tmp_path / "init.ssp", b'initOrder="Panda Motion Contact"', b'initOrder="Contact Panda Motion"'
+    )
     with pytest.raises(SystemError_, match=r"initialisation order Contact Panda Motion: Contact\.F"):
         read_system(bad)
 
@@ -220,8 +227,9 @@ def test_a_parameter_the_fmu_lacks_is_named(prepared, fmus, tmp_path):
 def test_a_bad_loop_order_is_named_and_leaves_no_extracted_copy(prepared, tmp_path, monkeypatch):
     import tempfile
 
-    bad = _patched_ssd(prepared.ssp, tmp_path / "order.ssp", b'loopOrder="Motion Panda Contact"',
-                       b'loopOrder="Motion Panda Robot"')
+    bad = _patched_ssd(
+        prepared.ssp, tmp_path / "order.ssp", b'loopOrder="Motion Panda Contact"', b'loopOrder="Motion Panda Robot"'
+    )
     scratch = tmp_path / "scratch"
     scratch.mkdir()
     monkeypatch.setattr(tempfile, "tempdir", str(scratch))  # where read_system extracts

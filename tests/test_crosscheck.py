@@ -36,8 +36,13 @@ def test_every_case_has_the_cross_check_files(folder, v, model):
     from fmpy import read_model_description
 
     inp, ref, d = _case(folder, v, model)
-    assert {p.name for p in d.iterdir()} == {f"{model}.fmu", f"{model}_in.csv", f"{model}_ref.csv",
-                                             f"{model}_ref.opt", "README.md"}
+    assert {p.name for p in d.iterdir()} == {
+        f"{model}.fmu",
+        f"{model}_in.csv",
+        f"{model}_ref.csv",
+        f"{model}_ref.opt",
+        "README.md",
+    }
     opt = read_ref_opt_file(str(d / f"{model}_ref.opt"))
     assert opt["StopTime"] == CASES[model][0] and opt["StepSize"] == 1e-3
     assert len(ref) == len(inp) == int(round(opt["StopTime"] / opt["StepSize"])) + 1

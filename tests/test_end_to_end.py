@@ -50,10 +50,24 @@ def _fmt(v: float) -> str:
 
 
 def test_every_stage_left_its_files(run_dir):
-    for name in ("metrics.json", "params.json", "record.npz", "path.csv", "path.png", "surface_cloud.ply",
-                 "system.ssp", "volume.nrrd", "us_cloud.ply", "multimodal.ply", "segmentation.json",
-                 "accuracy/accuracy.json", "analysis/analysis.json", "paper/paper_experiments.json", "report.html",
-                 "report.pdf"):
+    for name in (
+        "metrics.json",
+        "params.json",
+        "record.npz",
+        "path.csv",
+        "path.png",
+        "surface_cloud.ply",
+        "system.ssp",
+        "volume.nrrd",
+        "us_cloud.ply",
+        "multimodal.ply",
+        "segmentation.json",
+        "accuracy/accuracy.json",
+        "analysis/analysis.json",
+        "paper/paper_experiments.json",
+        "report.html",
+        "report.pdf",
+    ):
         assert (run_dir / name).is_file(), name
     assert (run_dir / "path.png").read_bytes()[:8] == PNG_SIGNATURE
     assert len(read_path_csv(run_dir / "path.csv")) >= 6
@@ -71,8 +85,9 @@ def _series_force(run_dir) -> float:
     from cosim.metrics import expected_flat_force
 
     p = json.loads((run_dir / "params.json").read_text())
-    return expected_flat_force(p["impedance"]["Kc"][2], p["contact"]["tissue_stiffness_N_per_m"],
-                               p["motion"]["delta_z_m"], 0.0)
+    return expected_flat_force(
+        p["impedance"]["Kc"][2], p["contact"]["tissue_stiffness_N_per_m"], p["motion"]["delta_z_m"], 0.0
+    )
 
 
 def test_default_scan_keeps_contact_at_the_series_spring_force(run_dir):
@@ -120,9 +135,15 @@ def test_pdf_text_carries_the_tables_key_numbers(run_dir):
     pe = json.loads((run_dir / "paper" / "paper_experiments.json").read_text())
     assert "Paper vs this simulation" in text
     assert _fmt(pe["static_overall_mean_force_N"]) in text and _fmt(pe["moving"]["mean_force_N"]) in text
-    for number in (_fmt(m["mean_force_N"]), _fmt(a["damping_ratio_eq8"][2]), _fmt(a["phase_margin_deg"]),
-                   _fmt(seg["iou_jugular"]), _fmt(acc["mean_error_mm"]), f"{PAPER['best_jugular_iou'].value}",
-                   f"{PAPER['positioning_error_mm'].value}"):
+    for number in (
+        _fmt(m["mean_force_N"]),
+        _fmt(a["damping_ratio_eq8"][2]),
+        _fmt(a["phase_margin_deg"]),
+        _fmt(seg["iou_jugular"]),
+        _fmt(acc["mean_error_mm"]),
+        f"{PAPER['best_jugular_iou'].value}",
+        f"{PAPER['positioning_error_mm'].value}",
+    ):
         assert number in text, number
     sha = json.loads((run_dir / "results.json").read_text())["fmu_sha256"]["PandaImpedance"]
     assert sha[:16] in text.replace(" ", "")

@@ -35,11 +35,13 @@ from verify.equivalence import overshoot_from_zeta
 NAME = "PandaImpedance"
 
 
-@pytest.mark.parametrize("delay, friction, plant_step, rtol", [(1, 0.0, 1e-3, 0.05), (0, 0.0, 1e-3, 0.05),
-                                                                (1, 1.0, 6.25e-5, 0.03)])
+@pytest.mark.parametrize(
+    "delay, friction, plant_step, rtol", [(1, 0.0, 1e-3, 0.05), (0, 0.0, 1e-3, 0.05), (1, 1.0, 6.25e-5, 0.03)]
+)
 def test_smallest_stable_armature_fmu_equals_analysis(fmus, delay, friction, plant_step, rtol):
-    p = SimParams().with_values({"robot.torque_delay_ticks": delay, "robot.friction_scale": friction,
-                                 "impedance.plant_step_s": plant_step})
+    p = SimParams().with_values(
+        {"robot.torque_delay_ticks": delay, "robot.friction_scale": friction, "impedance.plant_step_s": plant_step}
+    )
     fmu = fmu_min_stable_armature(fmus[NAME], p, Q_READY, hi=0.05, tol=1e-4)
     ana = min_rotor_inertia_for_sampled_stability(Q_READY, KC_STATIC, params=p, hi_kg_m2=0.05, tol=1e-4)
     assert 0.005 < ana < 0.03
@@ -96,8 +98,13 @@ def test_steady_force_is_the_series_springs_reported_and_true(tmp_path):
 def test_moving_force_amplitude_cosim_equals_linear_analysis(tmp_path, friction, rtol):
     """The flat phantom moving 25 mm at the paper's 3 s period, the moving settings: the force's
     first harmonic over two periods after the press-in against |G| A of the sampled loop."""
-    values = {"impedance.Kc": KC_MOVING, "motion.delta_z_m": 0.08, "contact.motion_amplitude_m": 0.025,
-              "contact.motion_period_s": 3.0, "robot.friction_scale": friction}
+    values = {
+        "impedance.Kc": KC_MOVING,
+        "motion.delta_z_m": 0.08,
+        "contact.motion_amplitude_m": 0.025,
+        "contact.motion_period_s": 3.0,
+        "robot.friction_scale": friction,
+    }
     t, meas, true = _flat_run(tmp_path, values, 12.0)
     w = 2 * math.pi / 3.0
     sel = t >= 6.0

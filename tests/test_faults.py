@@ -38,8 +38,15 @@ def _default_sigint() -> None:
 
 def _robust(*args: str, **kw) -> subprocess.Popen:
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    return subprocess.Popen([sys.executable, "-m", "robust_cli", *args], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, env=env, preexec_fn=_default_sigint, **kw)
+    return subprocess.Popen(
+        [sys.executable, "-m", "robust_cli", *args],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=env,
+        preexec_fn=_default_sigint,
+        **kw,
+    )
 
 
 def _read_until(p: subprocess.Popen, done, timeout_s: float = 300.0) -> str:
@@ -55,8 +62,10 @@ def _read_until(p: subprocess.Popen, done, timeout_s: float = 300.0) -> str:
                 return seen
     finally:
         timer.cancel()
-    raise AssertionError(f"the process ended (or hung for {timeout_s:g} s and was killed) before the line "
-                         f"awaited; its stderr:\n{seen[-3000:]}")
+    raise AssertionError(
+        f"the process ended (or hung for {timeout_s:g} s and was killed) before the line "
+        f"awaited; its stderr:\n{seen[-3000:]}"
+    )
 
 
 def _one_error(capsys, *words: str) -> str:
@@ -72,20 +81,50 @@ def _one_error(capsys, *words: str) -> str:
 def _strict_json(path: Path):
     def refuse(name):
         raise AssertionError(f"{path}: {name} is not JSON")
+
     return json.loads(path.read_text(), parse_constant=refuse)
 
 
 # -- validate first ------------------------------------------------------------------------------
 
+
 def test_sweep_grid_is_bounded_before_anything_is_written(tmp_path, capsys):
     out = tmp_path / "sweep"
     t0 = time.perf_counter()
-    assert main(["sweep", "--scenario", "flat-press", "--param", "impedance.Kz=1:2:100000000",
-                 "--out", str(out), "--no-report"]) == 1
+    assert (
+        main(
+            [
+                "sweep",
+                "--scenario",
+                "flat-press",
+                "--param",
+                "impedance.Kz=1:2:100000000",
+                "--out",
+                str(out),
+                "--no-report",
+            ]
+        )
+        == 1
+    )
     _one_error(capsys, "100000000", str(MAX_SWEEP_POINTS))
     # two axes each under the limit, their product above it
-    assert main(["sweep", "--scenario", "flat-press", "--param", "impedance.Kz=1:2:200",
-                 "--param", "motion.delta_z_m=0.01:0.05:200", "--out", str(out), "--no-report"]) == 1
+    assert (
+        main(
+            [
+                "sweep",
+                "--scenario",
+                "flat-press",
+                "--param",
+                "impedance.Kz=1:2:200",
+                "--param",
+                "motion.delta_z_m=0.01:0.05:200",
+                "--out",
+                str(out),
+                "--no-report",
+            ]
+        )
+        == 1
+    )
     _one_error(capsys, "40000 points", str(MAX_SWEEP_POINTS))
     assert time.perf_counter() - t0 < 10 and not out.exists()
 
@@ -98,16 +137,22 @@ def test_phantom_spacing_is_bounded_before_any_file(tmp_path, capsys):
     assert time.perf_counter() - t0 < 5 and not out.exists()
 
 
-@pytest.mark.parametrize("argv, words", [
-    (["scan", "--scenario", "flat-press", "--h", "0.3"], ("--h", "0.3 ms", "multiple")),
-    (["scan", "--scenario", "flat-press", "--duration", "0"], ("--duration", "> 0")),
-    (["scan", "--scenario", "flat-press", "--h", "2", "--duration", "0.001"], ("shorter than one",)),
-    (["run", "--setting", "foo"], ("setting 'foo'", "setting1")),
-    (["run", "--scenario", "flat-press", "--set", "motion.delta_z_m=-0.05"], ("analysis", "delta_z", "--no-analysis")),
-    (["reconstruct", "--demo", "--spacing-mm", "0.001"], ("--spacing-mm", "limit")),
-    (["accuracy", "--repeats", "100000000"], ("--repeats", "limit")),
-    (["calibrate", "--poses", "100000000", "--out", "OUT/cal.json"], ("--poses", "limit")),
-])
+@pytest.mark.parametrize(
+    "argv, words",
+    [
+        (["scan", "--scenario", "flat-press", "--h", "0.3"], ("--h", "0.3 ms", "multiple")),
+        (["scan", "--scenario", "flat-press", "--duration", "0"], ("--duration", "> 0")),
+        (["scan", "--scenario", "flat-press", "--h", "2", "--duration", "0.001"], ("shorter than one",)),
+        (["run", "--setting", "foo"], ("setting 'foo'", "setting1")),
+        (
+            ["run", "--scenario", "flat-press", "--set", "motion.delta_z_m=-0.05"],
+            ("analysis", "delta_z", "--no-analysis"),
+        ),
+        (["reconstruct", "--demo", "--spacing-mm", "0.001"], ("--spacing-mm", "limit")),
+        (["accuracy", "--repeats", "100000000"], ("--repeats", "limit")),
+        (["calibrate", "--poses", "100000000", "--out", "OUT/cal.json"], ("--poses", "limit")),
+    ],
+)
 def test_bad_arguments_are_caught_before_anything_is_written(tmp_path, capsys, argv, words):
     out = tmp_path / "out"
     flag = "--run" if argv[0] == "reconstruct" else "--out"
@@ -122,6 +167,7 @@ def test_bad_arguments_are_caught_before_anything_is_written(tmp_path, capsys, a
 
 
 # -- broken output folders: one line naming the path, before any work ---------------------------
+
 
 def _read_only_dir(tmp_path: Path) -> Path:
     if os.geteuid() != 0:
@@ -182,12 +228,19 @@ def test_unreachable_scheduler_is_one_error_naming_the_address(tmp_path):
     address = f"tcp://127.0.0.1:{port}"
     t0 = time.perf_counter()
     with pytest.raises(UserError, match=re.escape(address) + ".*cannot connect"):
-        run_sweep("flat-press", [SweepAxis("impedance.Kz", (100.0,))], tmp_path / "s", scheduler=address,
-                  progress=False, scheduler_timeout_s=2.0)
+        run_sweep(
+            "flat-press",
+            [SweepAxis("impedance.Kz", (100.0,))],
+            tmp_path / "s",
+            scheduler=address,
+            progress=False,
+            scheduler_timeout_s=2.0,
+        )
     assert time.perf_counter() - t0 < 30
 
 
 # -- sweeps never lose a point -------------------------------------------------------------------
+
 
 @pytest.mark.slow
 def test_dask_scheduler_without_workers_times_out_with_a_message(tmp_path, fmus):
@@ -195,8 +248,14 @@ def test_dask_scheduler_without_workers_times_out_with_a_message(tmp_path, fmus)
 
     with distributed.LocalCluster(n_workers=0, processes=True, dashboard_address=None, host="127.0.0.1") as cluster:
         with pytest.raises(UserError, match=r"has no workers .*2 points left pending"):
-            run_sweep("flat-press", [SweepAxis("impedance.Kz", (100.0, 200.0))], tmp_path / "s",
-                      scheduler=cluster.scheduler_address, progress=False, no_workers_timeout_s=2.0)
+            run_sweep(
+                "flat-press",
+                [SweepAxis("impedance.Kz", (100.0, 200.0))],
+                tmp_path / "s",
+                scheduler=cluster.scheduler_address,
+                progress=False,
+                no_workers_timeout_s=2.0,
+            )
     rows = read_table(tmp_path / "s" / "sweep.csv")
     assert [r["status"] for r in rows] == ["pending", "pending"]
 
@@ -211,9 +270,12 @@ def test_dask_sweep_survives_a_killed_worker_with_a_relative_out(tmp_path, fmus,
 
     killed = []
     with dask.config.set({"distributed.scheduler.allowed-failures": 0}):
-        with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                      dashboard_address=None, host="127.0.0.1") as cluster, \
-                distributed.Client(cluster) as client:
+        with (
+            distributed.LocalCluster(
+                n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None, host="127.0.0.1"
+            ) as cluster,
+            distributed.Client(cluster) as client,
+        ):
             pids = client.run(os.getpid)
 
             def kill_one(pid_, result):
@@ -223,9 +285,15 @@ def test_dask_sweep_survives_a_killed_worker_with_a_relative_out(tmp_path, fmus,
                     killed.append(victim)
 
             monkeypatch.chdir(tmp_path)
-            res = run_sweep("flat-press", [SweepAxis("impedance.Kz", tuple(np.linspace(100, 290, 20)))], "rel",
-                            scheduler=cluster.scheduler_address, duration_s=float(SHORT_S), progress=False,
-                            on_point=kill_one)
+            res = run_sweep(
+                "flat-press",
+                [SweepAxis("impedance.Kz", tuple(np.linspace(100, 290, 20)))],
+                "rel",
+                scheduler=cluster.scheduler_address,
+                duration_s=float(SHORT_S),
+                progress=False,
+                on_point=kill_one,
+            )
     assert killed
     rows = read_table(tmp_path / "rel" / "sweep.csv")
     assert len(rows) == 20 and res.n_run == 20
@@ -245,8 +313,20 @@ def test_dask_sweep_survives_a_killed_worker_with_a_relative_out(tmp_path, fmus,
 @pytest.mark.slow
 def test_ctrl_c_on_a_local_sweep_stops_queued_points_and_rewrites_the_table(tmp_path, fmus):
     out = tmp_path / "sweep"
-    p = _robust("sweep", "--scenario", "flat-press", "--param", "impedance.Kz=100:450:40",
-                "--workers", "1", "--duration", "1", "--no-report", "--out", str(out))
+    p = _robust(
+        "sweep",
+        "--scenario",
+        "flat-press",
+        "--param",
+        "impedance.Kz=100:450:40",
+        "--workers",
+        "1",
+        "--duration",
+        "1",
+        "--no-report",
+        "--out",
+        str(out),
+    )
     # 40 points of ~0.2 s: the queued ones take several seconds, far longer than the signal
     # takes to arrive even on a loaded machine (with 8 points the sweep sometimes ended first)
     seen = _read_until(p, lambda text: "\n[sweep] 1/40" in "\n" + text)
@@ -265,9 +345,18 @@ def test_ctrl_c_on_a_local_sweep_stops_queued_points_and_rewrites_the_table(tmp_
 
 # -- run folders stay consistent -----------------------------------------------------------------
 
-DIVERGING = ["--set", "robot.joint_limits=false", "--set", "impedance.joint_armature_kg_m2=0,0,0,0,0,0,0",
-             "--set", "impedance.torque_limit_Nm=1e9,1e9,1e9,1e9,1e9,1e9,1e9",
-             "--set", "impedance.torque_rate_limit_Nm_per_s=1e15", "--set", "impedance.Kc=3000,3000,200,150,10,20000"]
+DIVERGING = [
+    "--set",
+    "robot.joint_limits=false",
+    "--set",
+    "impedance.joint_armature_kg_m2=0,0,0,0,0,0,0",
+    "--set",
+    "impedance.torque_limit_Nm=1e9,1e9,1e9,1e9,1e9,1e9,1e9",
+    "--set",
+    "impedance.torque_rate_limit_Nm_per_s=1e15",
+    "--set",
+    "impedance.Kc=3000,3000,200,150,10,20000",
+]
 """No joint stops, armature nor torque limits and a stiff rotation about z_U: the Panda FMU
 diverges mid-run (as in tests/test_cosim_master.py)."""
 
@@ -278,8 +367,10 @@ def test_failed_rerun_of_a_scan_leaves_no_earlier_result_looking_current(tmp_pat
     assert main(["scan", "--scenario", "flat-press", "--out", str(out), "--duration", SHORT_S, "--no-progress"]) == 0
     old = {n: (out / n).read_bytes() for n in ("metrics.json", "params.json", "results.npz")}
     capsys.readouterr()
-    assert main(["scan", "--scenario", "flat-press", "--out", str(out), "--duration", "2", "--no-progress",
-                 *DIVERGING]) == 1
+    assert (
+        main(["scan", "--scenario", "flat-press", "--out", str(out), "--duration", "2", "--no-progress", *DIVERGING])
+        == 1
+    )
     _one_error(capsys, "PandaImpedance")
     assert not (out / "metrics.json").exists()  # no metrics of the earlier scan beside this one's files
     assert "did not complete" in (out / "error.txt").read_text()
@@ -296,8 +387,9 @@ def test_failed_rerun_of_a_scan_leaves_no_earlier_result_looking_current(tmp_pat
 @pytest.mark.slow
 def test_ctrl_c_inside_a_run_stage_exits_130(tmp_path, fmus):
     out = tmp_path / "run"
-    p = _robust("run", "--scenario", "flat-press", "--no-paper-experiments", "--no-accuracy", "--no-ply",
-                "--out", str(out))
+    p = _robust(
+        "run", "--scenario", "flat-press", "--no-paper-experiments", "--no-accuracy", "--no-ply", "--out", str(out)
+    )
     seen = _read_until(p, lambda text: "margins at the static settings" in text)  # the analysis's own progress
     time.sleep(0.5)  # inside its margins table (CasADi, python-control: seconds of it)
     p.send_signal(signal.SIGINT)
@@ -330,7 +422,7 @@ def test_ctrl_c_while_the_analysis_runs_beside_the_reconstruction(tmp_path, fmus
     assert rec["analysis"]["status"] == "failed" and rec["analysis"]["error"] == "interrupted"
     assert rec["report"]["status"] == "pending" and not (out / "report.html").exists()
     assert not (out / "analysis" / "analysis.json").exists()
-    left = []   # the run's forked processes carry its command line
+    left = []  # the run's forked processes carry its command line
     for cmd in Path("/proc").glob("[0-9]*/cmdline"):
         try:
             if str(out).encode() in cmd.read_bytes():
@@ -347,8 +439,9 @@ def test_a_stage_failing_beside_the_others_ends_the_run_with_its_error(tmp_path,
     out = tmp_path / "run"
     out.mkdir()
     (out / "paper").write_text("a file where the paper experiments' folder goes")
-    assert main(["run", "--scenario", "static-neck", "--no-accuracy", "--no-analysis", "--no-ply",
-                 "--out", str(out)]) == 1
+    assert (
+        main(["run", "--scenario", "static-neck", "--no-accuracy", "--no-analysis", "--no-ply", "--out", str(out)]) == 1
+    )
     _one_error(capsys, "paper")
     rec = json.loads((out / "stages.json").read_text())
     assert rec["complete"] is False
@@ -362,8 +455,19 @@ def test_a_stage_failing_beside_the_others_ends_the_run_with_its_error(tmp_path,
 @pytest.mark.slow
 def test_run_resume_skips_up_to_date_stages_and_redoes_changed_ones(tmp_path, capsys, fmus):
     out = tmp_path / "run"
-    base = ["run", "--scenario", "flat-press", "--no-paper-experiments", "--no-accuracy", "--no-analysis",
-            "--no-ply", "--out", str(out), "--set", "motion.delta_z_m=-0.05"]
+    base = [
+        "run",
+        "--scenario",
+        "flat-press",
+        "--no-paper-experiments",
+        "--no-accuracy",
+        "--no-analysis",
+        "--no-ply",
+        "--out",
+        str(out),
+        "--set",
+        "motion.delta_z_m=-0.05",
+    ]
     assert main(base) == 0
     assert "WARNING: no contact" in (out / "report.html").read_text()  # the report flags it too
     mtimes = {n: (out / n).stat().st_mtime_ns for n in ("metrics.json", "path.png", "report.html")}
@@ -388,10 +492,21 @@ def test_run_resume_skips_up_to_date_stages_and_redoes_changed_ones(tmp_path, ca
 
 # -- nothing silent: NaN, warnings, --strict -----------------------------------------------------
 
+
 def test_no_contact_gives_valid_json_a_warning_and_strict_exit(tmp_path, capsys, fmus):
     out = tmp_path / "s"
-    argv = ["scan", "--scenario", "flat-press", "--out", str(out), "--duration", SHORT_S, "--no-progress",
-            "--set", "motion.delta_z_m=-0.05"]
+    argv = [
+        "scan",
+        "--scenario",
+        "flat-press",
+        "--out",
+        str(out),
+        "--duration",
+        SHORT_S,
+        "--no-progress",
+        "--set",
+        "motion.delta_z_m=-0.05",
+    ]
     assert main(argv) == 0
     m = _strict_json(out / "metrics.json")
     assert m["mean_force_N"] is None and m["n_force_samples"] == 0
@@ -402,11 +517,40 @@ def test_no_contact_gives_valid_json_a_warning_and_strict_exit(tmp_path, capsys,
 
 
 def test_zero_stiffness_and_an_incomplete_path_are_warned(tmp_path, capsys, fmus):
-    assert main(["scan", "--scenario", "flat-press", "--out", str(tmp_path / "kz0"), "--duration", SHORT_S,
-                 "--no-progress", "--set", "impedance.Kz=0"]) == 0
+    assert (
+        main(
+            [
+                "scan",
+                "--scenario",
+                "flat-press",
+                "--out",
+                str(tmp_path / "kz0"),
+                "--duration",
+                SHORT_S,
+                "--no-progress",
+                "--set",
+                "impedance.Kz=0",
+            ]
+        )
+        == 0
+    )
     assert any(w.startswith("no contact") for w in _strict_json(tmp_path / "kz0" / "metrics.json")["warnings"])
-    assert main(["scan", "--scenario", "static-neck", "--out", str(tmp_path / "neck"), "--duration", "1",
-                 "--no-progress", "--strict"]) == 3
+    assert (
+        main(
+            [
+                "scan",
+                "--scenario",
+                "static-neck",
+                "--out",
+                str(tmp_path / "neck"),
+                "--duration",
+                "1",
+                "--no-progress",
+                "--strict",
+            ]
+        )
+        == 3
+    )
     m = _strict_json(tmp_path / "neck" / "metrics.json")
     assert [w for w in m["warnings"] if w.startswith("path not completed")], m["warnings"]
     assert "warning: path not completed" in capsys.readouterr().err
@@ -419,8 +563,20 @@ def test_force_above_the_reflex_limit_is_flagged_and_the_limit_is_configurable(t
     p = SimParams()
     f = expected_flat_force(3000.0, p.contact.tissue_stiffness_N_per_m, 0.15, 0.0)
     assert f > PANDA_REFLEX_FORCE_N  # the closed form says this press is above the reflex
-    argv = ["scan", "--scenario", "flat-press", "--out", str(tmp_path / "hard"), "--duration", "10",
-            "--no-progress", "--set", "impedance.Kz=3000", "--set", "motion.delta_z_m=0.15"]
+    argv = [
+        "scan",
+        "--scenario",
+        "flat-press",
+        "--out",
+        str(tmp_path / "hard"),
+        "--duration",
+        "10",
+        "--no-progress",
+        "--set",
+        "impedance.Kz=3000",
+        "--set",
+        "motion.delta_z_m=0.15",
+    ]
     assert main(argv) == 0
     m = _strict_json(tmp_path / "hard" / "metrics.json")
     assert m["max_force_N"] > PANDA_REFLEX_FORCE_N
@@ -431,6 +587,7 @@ def test_force_above_the_reflex_limit_is_flagged_and_the_limit_is_configurable(t
 
 
 # -- usability -----------------------------------------------------------------------------------
+
 
 @pytest.fixture(scope="module")
 def neck_scan(tmp_path_factory, fmus):
@@ -487,7 +644,7 @@ def test_numpy_reprs_never_reach_a_message():
 
 def test_readme_lists_the_exit_codes_and_the_disk_a_run_needs():
     text = (ROOT / "README.md").read_text()
-    section = text[text.index("## Exit codes"):]
+    section = text[text.index("## Exit codes") :]
     for code in ("| 0 ", "| 1 ", "| 2 ", "| 3 ", "| 130 "):
         assert code in section
     assert "--no-ply" in text and "Python 3.11" in text

@@ -42,8 +42,13 @@ def _sensing(**kw):
 
 def test_noise_is_reproducible_bit_for_bit_and_follows_the_seed(fmus, open_slave):
     def run(seed):
-        r = Robot(open_slave, fmus, params=_sensing(tau_sensor_noise=0.05),
-                  int_params={"force_estimate": 1, "noise_seed": seed, "torque_delay": 1}, chain=True)
+        r = Robot(
+            open_slave,
+            fmus,
+            params=_sensing(tau_sensor_noise=0.05),
+            int_params={"force_estimate": 1, "noise_seed": seed, "torque_delay": 1},
+            chain=True,
+        )
         out = []
         for _ in range(200):
             r.step()
@@ -59,8 +64,7 @@ def test_noise_spread_maps_through_the_pseudo_inverse(fmus, open_slave, panda):
     """At rest, white torque noise σ per joint gives a reported wrench with std σ ||row of
     R^T pinv(J^T)|| (Box-Muller normal, one draw per 1 kHz tick); 3000 samples: within 7 %."""
     sigma = 0.1
-    r = Robot(open_slave, fmus, params=_sensing(tau_sensor_noise=sigma), int_params={"force_estimate": 1},
-              chain=True)
+    r = Robot(open_slave, fmus, params=_sensing(tau_sensor_noise=sigma), int_params={"force_estimate": 1}, chain=True)
     n = 3000
     F = np.empty((n, 6))
     for k in range(n):
@@ -91,8 +95,13 @@ def test_offset_removed_at_the_start_leaves_only_the_maps_change(fmus, open_slav
     """force_offset_removed: the report at the start is zero; later it is F_true plus the offsets'
     map at the current posture minus the map at the start posture."""
     b = np.array([0.3, -0.2, 0.1, 0.25, -0.05, 0.04, -0.02])
-    r = Robot(open_slave, fmus, params=_sensing(tau_sensor_bias=b),
-              int_params={"force_estimate": 1, "force_offset_removed": True}, chain=True)
+    r = Robot(
+        open_slave,
+        fmus,
+        params=_sensing(tau_sensor_bias=b),
+        int_params={"force_estimate": 1, "force_offset_removed": True},
+        chain=True,
+    )
     np.testing.assert_allclose(r.get("F_meas", 6), 0.0, atol=1e-12)
     r.set("p_ref", r.get("p", 3) + np.array([0.05, -0.03, 0.02]))
     r.set("F_ext", [0.0, 0.0, 2.0, 0.0, 0.0, 0.0])
@@ -123,8 +132,13 @@ def test_friction_enters_the_estimate_with_the_published_formula(fmus, open_slav
 def test_motor_side_friction_is_not_in_the_estimate(fmus, open_slave):
     """friction_link_side off: the friction acts before the sensors, the moving robot's report is
     the true wrench (no sensor errors, no rounding), while the motion still feels the friction."""
-    r = Robot(open_slave, fmus, params=_sensing(friction_scale=1.0),
-              int_params={"force_estimate": 1, "friction_link_side": False}, chain=True)
+    r = Robot(
+        open_slave,
+        fmus,
+        params=_sensing(friction_scale=1.0),
+        int_params={"force_estimate": 1, "friction_link_side": False},
+        chain=True,
+    )
     r.set("F_ext", [0.3, 0.2, 3.0, 0.0, 0.0, 0.0])
     r.set("p_ref", r.get("p", 3) + np.array([0.03, 0.02, -0.02]))
     r.step(120)
@@ -138,9 +152,15 @@ def test_residual_placement_changes_what_the_sensors_see_never_the_motion(fmus, 
     the report. Same reference step and load on both branches: q, dq and F_true equal to rounding,
     F_meas differs while moving; with the residual at 0 (the vendor's full compensation) the two
     reports are equal as well."""
+
     def run(link_side, scale):
-        r = Robot(open_slave, fmus, params=_sensing(friction_scale=scale),
-                  int_params={"force_estimate": 1, "friction_link_side": link_side}, chain=True)
+        r = Robot(
+            open_slave,
+            fmus,
+            params=_sensing(friction_scale=scale),
+            int_params={"force_estimate": 1, "friction_link_side": link_side},
+            chain=True,
+        )
         r.set("F_ext", [0.3, 0.2, 3.0, 0.0, 0.0, 0.0])
         r.set("p_ref", r.get("p", 3) + np.array([0.03, 0.02, -0.02]))
         r.step(120)
@@ -158,8 +178,9 @@ def test_published_friction_is_passive():
     """Gaz et al.'s τ_f(q̇) = φ1/(1+e^(-φ2 (q̇+φ3))) - φ1/(1+e^(-φ2 φ3)) never adds energy: τ_f q̇ ≥ 0
     for every joint and speed (it is increasing and zero at rest), so any residual scale ≥ 0 is a
     dissipative plant."""
-    p1, p2, p3 = (np.array(a)[:, None] for a in (GAZ_FRICTION_PHI1_NM, GAZ_FRICTION_PHI2_S_PER_RAD,
-                                                 GAZ_FRICTION_PHI3_RAD_PER_S))
+    p1, p2, p3 = (
+        np.array(a)[:, None] for a in (GAZ_FRICTION_PHI1_NM, GAZ_FRICTION_PHI2_S_PER_RAD, GAZ_FRICTION_PHI3_RAD_PER_S)
+    )
     dq = np.linspace(-2.5, 2.5, 2001)[None, :]
     tau = p1 / (1 + np.exp(-p2 * (dq + p3))) - p1 / (1 + np.exp(-p2 * p3))
     assert (tau * dq >= -1e-15).all()
@@ -189,8 +210,13 @@ def test_tool_model_error_is_a_point_load(fmus, open_slave, panda):
     not, without friction); the true wrench is zero."""
     tool = ToolParams()
     dm, dc = 0.08, np.array([0.01, -0.02, 0.015])
-    r = Robot(open_slave, fmus, params=_sensing(tool_mass_error=dm, tool_com_error=dc),
-              int_params={"force_estimate": 1}, chain=True)
+    r = Robot(
+        open_slave,
+        fmus,
+        params=_sensing(tool_mass_error=dm, tool_com_error=dc),
+        int_params={"force_estimate": 1},
+        chain=True,
+    )
     r.step(2000)
     q = r.get("q", 7)
     T_F = panda.fk(q, "flange")
@@ -201,8 +227,7 @@ def test_tool_model_error_is_a_point_load(fmus, open_slave, panda):
     x_hat = T_F[:3, 3] + T_F[:3, :3] @ (c + dc)
     x = T_F[:3, 3] + T_F[:3, :3] @ c
     wrench = np.concatenate([f_hat - f, np.cross(x_hat - p, f_hat) - np.cross(x - p, f)])
-    np.testing.assert_allclose(r.get("F_meas", 6), -np.concatenate([R.T @ wrench[:3], R.T @ wrench[3:]]),
-                               atol=1e-6)
+    np.testing.assert_allclose(r.get("F_meas", 6), -np.concatenate([R.T @ wrench[:3], R.T @ wrench[3:]]), atol=1e-6)
     np.testing.assert_allclose(r.get("F_true", 6), 0.0, atol=1e-12)
     # the over-compensation lifts the probe: up by about dm g / K along z_B
     assert r.get("p", 3)[2] > panda.fk(Q_READY)[2, 3] + 1e-4
@@ -247,12 +272,19 @@ def test_joint_stop_at_the_urdf_limit(fmus, open_slave, panda):
             assert q4[0] > q_max[3] + 0.03  # the controller then pulls it back towards the reference
 
 
-@pytest.mark.parametrize("kind, name, value", [("Integer", "torque_delay", 2), ("Integer", "force_estimate", -1),
-                                                ("Integer", "torque_delay", -1), ("Integer", "noise_seed", -4),
-                                                ("Real", "tau_sensor_noise", -0.1),
-                                                ("Real", "friction_scale", float("nan")),
-                                                ("Real", "tau_sensor_bias[3]", float("inf")),
-                                                ("Real", "tool_com_error[2]", float("nan"))])
+@pytest.mark.parametrize(
+    "kind, name, value",
+    [
+        ("Integer", "torque_delay", 2),
+        ("Integer", "force_estimate", -1),
+        ("Integer", "torque_delay", -1),
+        ("Integer", "noise_seed", -4),
+        ("Real", "tau_sensor_noise", -0.1),
+        ("Real", "friction_scale", float("nan")),
+        ("Real", "tau_sensor_bias[3]", float("inf")),
+        ("Real", "tool_com_error[2]", float("nan")),
+    ],
+)
 def test_bad_chain_parameters_are_refused_by_name(fmus, open_slave, kind, name, value):
     s = open_slave(fmus[NAME])
     with pytest.raises(FMICallException):

@@ -45,8 +45,14 @@ def _fails(s, call, *args, expect: str | None = None):
 BOTH = [pytest.param(v, n, id=f"fmi{v}-{n}") for v in (2, 3) for n in ALL_FMUS]
 """(FMI version, FMU): every abuse case runs on both builds of each model.c."""
 
-FMI3_NAMES = {"GetReal": "GetFloat64", "SetReal": "SetFloat64", "GetInteger": "GetInt32",
-              "SetInteger": "SetInt32", "GetFMUstate": "GetFMUState", "SetFMUstate": "SetFMUState"}
+FMI3_NAMES = {
+    "GetReal": "GetFloat64",
+    "SetReal": "SetFloat64",
+    "GetInteger": "GetInt32",
+    "SetInteger": "SetInt32",
+    "GetFMUstate": "GetFMUState",
+    "SetFMUstate": "SetFMUState",
+}
 
 
 def fn(version: int, name: str) -> str:
@@ -133,8 +139,9 @@ def test_call_sequence_violations(fmu_sets, version, name, open_slave):
         _fails(s, f.setupExperiment, None, 0.0, None, expect="fmi2SetupExperiment: illegal call")
     _fails(s, f.doStep, 0.0, 1e-3, expect="illegal call in state InitializationMode")
     f.exitInitializationMode()
-    _fails(s, f.exitInitializationMode,
-           expect=f"illegal call in state {'StepComplete' if version == 2 else 'StepMode'}")
+    _fails(
+        s, f.exitInitializationMode, expect=f"illegal call in state {'StepComplete' if version == 2 else 'StepMode'}"
+    )
     f.doStep(0.0, 1e-3)
     f.terminate()
     _fails(s, f.doStep, 1e-3, 1e-3, expect="illegal call in state Terminated")
@@ -197,6 +204,7 @@ def test_communication_steps_at_the_fixed_step(fmu_sets, version, name, open_sla
         last = f.doStep(n * 1e-3, 1e-3)
     if version == 2:
         from fmpy.fmi2 import fmi2LastSuccessfulTime
+
         assert f.getRealStatus(fmi2LastSuccessfulTime) == pytest.approx(0.05, abs=1e-15)
     else:  # lastSuccessfulTime, and the independent variable time (value reference after the declared)
         assert last[3] == pytest.approx(0.05, abs=1e-15) and last[:3] == (False, False, False)
@@ -220,6 +228,7 @@ def test_time_comes_from_the_step_counter(fmu_sets, version, name, open_slave):
     # the FMU's time is exactly startTime + n h, not the accumulated sum
     if version == 2:
         from fmpy.fmi2 import fmi2LastSuccessfulTime
+
         assert f.getRealStatus(fmi2LastSuccessfulTime) == 0.25 + 1000 * h
     else:
         assert last[3] == 0.25 + 1000 * h
@@ -233,30 +242,61 @@ def test_unsupported_and_bad_arguments(fmu_sets, version, name, open_slave):
     f = s.fmu
     if version == 2:
         _fails(s, f.cancelStep, expect="fmi2CancelStep: illegal call in state StepComplete")
-        _fails(s, f.fmi2GetDirectionalDerivative, f.component, None, 0, None, 0, None, None,
-               expect="fmi2GetDirectionalDerivative: not supported")
+        _fails(
+            s,
+            f.fmi2GetDirectionalDerivative,
+            f.component,
+            None,
+            0,
+            None,
+            0,
+            None,
+            None,
+            expect="fmi2GetDirectionalDerivative: not supported",
+        )
         # NULL arrays with nvr > 0, through the raw C entry points
         _fails(s, f.fmi2GetReal, f.component, None, 1, None, expect="NULL")
         _fails(s, f.fmi2SetReal, f.component, None, 2, None, expect="NULL")
         _fails(s, f.fmi2GetFMUstate, f.component, None, expect="NULL")
     else:
         _fails(s, f.fmi3EnterEventMode, f.component, expect="fmi3EnterEventMode: not supported")
-        _fails(s, f.fmi3GetNumberOfContinuousStates, f.component, ctypes.byref(c_size_t()),
-               expect="not supported")
+        _fails(s, f.fmi3GetNumberOfContinuousStates, f.component, ctypes.byref(c_size_t()), expect="not supported")
         _fails(s, f.fmi3GetFloat64, f.component, None, 1, None, 1, expect="NULL")
         _fails(s, f.fmi3SetFloat64, f.component, None, 2, None, 2, expect="NULL")
         vr = (ctypes.c_uint * 1)(next(iter(s.vr.values())))
-        _fails(s, f.fmi3GetFloat64, f.component, vr, 1, (ctypes.c_double * 2)(), 2,
-               expect="nValues = 2 differs from nValueReferences = 1")
+        _fails(
+            s,
+            f.fmi3GetFloat64,
+            f.component,
+            vr,
+            1,
+            (ctypes.c_double * 2)(),
+            2,
+            expect="nValues = 2 differs from nValueReferences = 1",
+        )
         _fails(s, f.fmi3DoStep, f.component, 0.0, 1e-3, False, None, None, None, None, expect="is NULL")
     # a state that is not one of ours
     junk = ctypes.create_string_buffer(b"x" * 200)
     if version == 2:
-        _fails(s, f.fmi2DeSerializeFMUstate, f.component, junk, 200, ctypes.byref(ctypes.c_void_p()),
-               expect="not a state of this FMU")
+        _fails(
+            s,
+            f.fmi2DeSerializeFMUstate,
+            f.component,
+            junk,
+            200,
+            ctypes.byref(ctypes.c_void_p()),
+            expect="not a state of this FMU",
+        )
     else:
-        _fails(s, f.fmi3DeserializeFMUState, f.component, ctypes.cast(junk, ctypes.POINTER(ctypes.c_ubyte)), 200,
-               ctypes.byref(ctypes.c_void_p()), expect="not a state of this FMU")
+        _fails(
+            s,
+            f.fmi3DeserializeFMUState,
+            f.component,
+            ctypes.cast(junk, ctypes.POINTER(ctypes.c_ubyte)),
+            200,
+            ctypes.byref(ctypes.c_void_p()),
+            expect="not a state of this FMU",
+        )
     # an unknown value reference
     unknown = max(s.vr.values()) + 1000
     _fails(s, f.getReal, [unknown], expect=str(unknown))
@@ -278,8 +318,7 @@ def test_outputs_and_wrong_types_are_refused_by_the_shared_accessors(fmu_sets, v
 
 
 @pytest.mark.parametrize("version,name", BOTH)
-def test_outputs_do_not_feed_through_inputs_they_are_declared_independent_of(fmu_sets, version, name,
-                                                                               open_slave):
+def test_outputs_do_not_feed_through_inputs_they_are_declared_independent_of(fmu_sets, version, name, open_slave):
     """ModelStructure/Outputs: an input set after a step leaves every output whose declared
     dependencies omit it bit for bit unchanged (an output without the attribute depends on all)."""
     s = _initialised(open_slave, fmu_sets[version][name])
@@ -319,8 +358,9 @@ def test_initial_unknowns_do_not_depend_on_inputs_they_are_declared_independent_
     deps = {}
     for u in root.findall("ModelStructure/InitialUnknowns/Unknown"):
         d = u.get("dependencies")
-        deps[svs[int(u.get("index")) - 1].get("name")] = None if d is None else \
-            {svs[int(i) - 1].get("name") for i in d.split()}
+        deps[svs[int(u.get("index")) - 1].get("name")] = (
+            None if d is None else {svs[int(i) - 1].get("name") for i in d.split()}
+        )
 
     def initial(changed=None):
         s = open_slave(fmus[name])
@@ -356,12 +396,17 @@ def test_fixed_parameters_cannot_change_after_initialisation(fmu_sets, version, 
     f = s.fmu
     fixed = [v for v in s.md.modelVariables if v.causality == "parameter" and v.variability == "fixed"]
     assert fixed
-    setter = {"Real": (f.setReal, float), "Integer": (f.setInteger, int), "Boolean": (f.setBoolean, bool),
-              "String": (f.setString, str)}
+    setter = {
+        "Real": (f.setReal, float),
+        "Integer": (f.setInteger, int),
+        "Boolean": (f.setBoolean, bool),
+        "String": (f.setString, str),
+    }
     for v in fixed:
         setter_fn, conv = setter[v.type]
-        _fails(s, setter_fn, [v.valueReference], [conv(v.start if v.start is not None else 0)],
-               expect="fixed parameter")
+        _fails(
+            s, setter_fn, [v.valueReference], [conv(v.start if v.start is not None else 0)], expect="fixed parameter"
+        )
 
 
 @pytest.mark.parametrize("name", ALL_FMUS)
@@ -371,15 +416,18 @@ def test_wrong_guid_and_type_are_refused(fmus, name, open_slave, tmp_path):
 
     md = read_model_description(str(fmus[name]))
     d = extract(str(fmus[name]), unzipdir=str(tmp_path / "x"))
-    bad = FMU2Slave(guid="{00000000-0000-0000-0000-000000000000}", unzipDirectory=d,
-                    modelIdentifier=md.coSimulation.modelIdentifier, instanceName="bad")
+    bad = FMU2Slave(
+        guid="{00000000-0000-0000-0000-000000000000}",
+        unzipDirectory=d,
+        modelIdentifier=md.coSimulation.modelIdentifier,
+        instanceName="bad",
+    )
     with pytest.raises(Exception, match="Failed to instantiate"):
         bad.instantiate()
     # Model Exchange is refused (raw call: fmpy's FMU2Model needs the ME entry points)
     from fmpy.fmi2 import defaultCallbacks, fmi2ModelExchange
 
-    comp = bad.fmi2Instantiate(b"me", fmi2ModelExchange, md.guid.encode(), b"", ctypes.byref(defaultCallbacks),
-                               0, 0)
+    comp = bad.fmi2Instantiate(b"me", fmi2ModelExchange, md.guid.encode(), b"", ctypes.byref(defaultCallbacks), 0, 0)
     assert comp is None
     bad.freeLibrary()
 
@@ -392,8 +440,12 @@ def test_wrong_token_and_interface_are_refused_fmi3(fmus3, name, tmp_path):
     md = read_model_description(str(fmus3[name]))
     d = extract(str(fmus3[name]), unzipdir=str(tmp_path / "x"))
     log = []
-    bad = FMU3Slave(guid="{00000000-0000-0000-0000-000000000000}", unzipDirectory=d,
-                    modelIdentifier=md.coSimulation.modelIdentifier, instanceName="bad")
+    bad = FMU3Slave(
+        guid="{00000000-0000-0000-0000-000000000000}",
+        unzipDirectory=d,
+        modelIdentifier=md.coSimulation.modelIdentifier,
+        instanceName="bad",
+    )
     with pytest.raises(Exception, match="Failed to instantiate"):
         bad.instantiate(logMessage=lambda env, status, cat, msg: log.append(msg))
     assert any(b"instantiation token" in m for m in log)
@@ -442,8 +494,9 @@ def test_parameters_start_at_the_parameter_set_defaults(fmus, name, open_slave):
     f.setupExperiment(startTime=0.0)
     f.enterInitializationMode()
     params = {v.name: v for v in s.md.modelVariables if v.causality == "parameter"}
-    assert set(params) - set(fed) <= ({f"q0[{i}]" for i in range(1, 8)}
-                                      | {"path_file", "surface_file", "motion_file", "stop_delay"})
+    assert set(params) - set(fed) <= (
+        {f"q0[{i}]" for i in range(1, 8)} | {"path_file", "surface_file", "motion_file", "stop_delay"}
+    )
     for pname, want in fed.items():
         v = params[pname]
         if v.type == "Boolean":  # parameter_values gives 0.0 / 1.0, the description "true" / "false"
@@ -470,7 +523,8 @@ def test_reset_restores_start_values(fmu_sets, version, name, open_slave):
     assert f.getReal([v.valueReference])[0] == start
 
 
-_CHILD = {2: """
+_CHILD = {
+    2: """
 from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, \\
     fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE
 from fmpy.fmi1 import calloc, free
@@ -480,11 +534,13 @@ cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
 cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
 f = FMU2Slave(guid=md.guid, unzipDirectory=d, modelIdentifier=md.coSimulation.modelIdentifier, instanceName='x')
 f.instantiate(callbacks=cb)
-""", 3: """
+""",
+    3: """
 from fmpy.fmi3 import FMU3Slave
 f = FMU3Slave(guid=md.guid, unzipDirectory=d, modelIdentifier=md.coSimulation.modelIdentifier, instanceName='x')
 f.instantiate(logMessage=lambda e, s, c, m: log.append(m))
-"""}
+""",
+}
 
 
 @pytest.mark.parametrize("version,name", BOTH)
@@ -495,7 +551,7 @@ import sys
 from fmpy import read_model_description, extract
 p = {str(fmu_sets[version][name])!r}
 md = read_model_description(p)
-d = extract(p, unzipdir={str(tmp_path / 'u')!r})
+d = extract(p, unzipdir={str(tmp_path / "u")!r})
 log = []
 {_CHILD[version]}
 try:
@@ -515,6 +571,7 @@ sys.stderr.write(str(len(log)))
 
 # -- the build ------------------------------------------------------------------------------------
 
+
 @pytest.mark.slow
 def test_build_skips_up_to_date_and_rebuilds_stale(tmp_path):
     import os
@@ -530,8 +587,9 @@ def test_build_skips_up_to_date_and_rebuilds_stale(tmp_path):
     assert rebuilt.stat().st_mtime > 1_000_000
     assert validate_fmu(str(rebuilt)) == []
     forced_before = rebuilt.stat().st_mtime_ns
-    assert build_fmus(tmp_path, names=["PhantomContact"], force=True)["PhantomContact"].stat().st_mtime_ns \
-        >= forced_before
+    assert (
+        build_fmus(tmp_path, names=["PhantomContact"], force=True)["PhantomContact"].stat().st_mtime_ns >= forced_before
+    )
 
 
 def test_a_source_edited_during_the_build_leaves_the_fmu_stale(tmp_path, monkeypatch):
@@ -572,7 +630,9 @@ def test_cli_build_prints_one_path_per_line(tmp_path, capsys):
 
     assert main(["build", "--out", str(tmp_path)]) == 0  # both FMI versions by default
     lines = capsys.readouterr().out.splitlines()
-    assert lines == ([str(tmp_path / f"{n}.fmu") for n in available_fmus()]
-                     + [str(tmp_path / "fmi3" / f"{n}.fmu") for n in available_fmus()])
+    assert lines == (
+        [str(tmp_path / f"{n}.fmu") for n in available_fmus()]
+        + [str(tmp_path / "fmi3" / f"{n}.fmu") for n in available_fmus()]
+    )
     for line in lines:
         assert zipfile.is_zipfile(line)

@@ -94,6 +94,7 @@ def _fails_with(c_or_slave, call, *args, expect):
 
 # -- parameters ---------------------------------------------------------------------------------
 
+
 def test_surface_file_starts_empty(fmus):
     """The built-in flat skin by default; the other parameters' starts are the parameter set's
     defaults (test_fmu_common)."""
@@ -113,6 +114,7 @@ def test_parameter_set_before_initialisation_is_honoured(contact):
 
 
 # -- normal force laws on a flat skin -------------------------------------------------------------
+
 
 @pytest.mark.parametrize("d", [1e-4, 0.003, 0.02])
 def test_kelvin_voigt_static_is_k_d(contact, flat_file, d):
@@ -194,6 +196,7 @@ def test_registration_error_shifts_the_true_skin_down(contact, flat_file):
 
 # -- moving skin ---------------------------------------------------------------------------------
 
+
 def test_moving_surface_follows_its_sinusoid(contact, flat_file):
     amp, period, phase, k, cd, h = 0.025, 3.0, 0.3, 635.0, 15.0, 1e-3
     z_probe = H0 - 0.03  # deep enough to stay in contact through the whole motion
@@ -216,6 +219,7 @@ def test_moving_surface_follows_its_sinusoid(contact, flat_file):
 
 
 # -- geometry ------------------------------------------------------------------------------------
+
 
 def test_tilted_probe_touches_with_part_of_its_face(contact):
     """Rolled by θ about y_U over the flat skin z = 0: sample k at x_k sits at
@@ -304,16 +308,20 @@ def test_border_is_clamped(contact, tmp_path):
 
 # -- bad input -----------------------------------------------------------------------------------
 
-@pytest.mark.parametrize("name,value,expect", [
-    ("k", -1.0, "parameter k = -1 is invalid"),
-    ("k", float("nan"), "parameter k = nan is invalid"),
-    ("c", -0.5, "parameter c = -0.5"),
-    ("v_s", 0.0, "parameter v_s = 0"),
-    ("period", float("inf"), "parameter period = inf"),
-    ("face_width", -0.01, "parameter face_width"),
-    ("n_samples", 1, "parameter n_samples = 1 is invalid"),
-    ("model", 2, "parameter model = 2 is invalid"),
-])
+
+@pytest.mark.parametrize(
+    "name,value,expect",
+    [
+        ("k", -1.0, "parameter k = -1 is invalid"),
+        ("k", float("nan"), "parameter k = nan is invalid"),
+        ("c", -0.5, "parameter c = -0.5"),
+        ("v_s", 0.0, "parameter v_s = 0"),
+        ("period", float("inf"), "parameter period = inf"),
+        ("face_width", -0.01, "parameter face_width"),
+        ("n_samples", 1, "parameter n_samples = 1 is invalid"),
+        ("model", 2, "parameter model = 2 is invalid"),
+    ],
+)
 def test_bad_parameter_is_refused_when_set(fmus, open_slave, name, value, expect):
     c = Contact(open_slave(fmus["PhantomContact"]))
     setter = c.f.setInteger if c.s.var[name].type == "Integer" else c.f.setReal
@@ -356,6 +364,7 @@ def test_malformed_surface_files(fmus, open_slave, tmp_path, flat_file):
     tiny.write_bytes(good[:30])
     _init_fails(fmus, open_slave, tiny, expect="bad header")
     import struct
+
     grid = tmp_path / "grid.hf"
     grid.write_bytes(SURFACE_MAGIC + struct.pack("<ii4d", 1, 5, 0.0, 0.0, 0.01, 0.01) + bytes(40))
     _init_fails(fmus, open_slave, grid, expect="bad grid nx=1")

@@ -45,8 +45,9 @@ def law():
     q_ns, k_ns = ca.SX.sym("q_ns", 7), ca.SX.sym("k_ns")
     e = pose_error(x.p_B_U, x.R_B_U, p_ref, R_ref)
     tau_r, _ = impedance_torque(x.J_U, e, x.q, x.dq, Kc, Kd, q_ns, k_ns, x.Cdq)
-    tau_ns, _ = impedance_torque(x.J_U, ca.SX.zeros(6), x.q, x.dq, ca.SX.zeros(6), ca.SX.zeros(6, 6), q_ns, k_ns,
-                                 ca.SX.zeros(7))
+    tau_ns, _ = impedance_torque(
+        x.J_U, ca.SX.zeros(6), x.q, x.dq, ca.SX.zeros(6), ca.SX.zeros(6, 6), q_ns, k_ns, ca.SX.zeros(7)
+    )
     kd8 = ca.Function("kd8", [Kc], [kd_eq8_sx(Kc)])
     f = ca.Function("law", [x.q, x.dq, p_ref, R_ref, Kc, Kd, q_ns, k_ns], [tau_r + x.g, tau_ns, e])
     mj = ca.Function("MJ", [x.q], [x.M, x.J_U])
@@ -92,8 +93,9 @@ def _compare_run(open_slave, fmus, law, rng, damping_mode):
             Kd = np.asarray(kd8(Kc))
         else:
             M, J = (np.asarray(a) for a in mj(q))
-            Kd = kd_critical(Kc, np.linalg.inv(J @ np.linalg.solve(M + np.diag(arm), J.T)),
-                             fmu.getReal([s.vr["damping_ratio"]])[0])
+            Kd = kd_critical(
+                Kc, np.linalg.inv(J @ np.linalg.solve(M + np.diag(arm), J.T)), fmu.getReal([s.vr["damping_ratio"]])[0]
+            )
         want, tau_ns, e = (np.asarray(a).ravel() for a in f_law(q, dq, p_ref, R_from_quat(q_ref), Kc, Kd, q0, k_ns))
         if np.any(np.abs(want) > 0.99 * tau_max):
             continue  # the FMU clamps to its torque limits there (tests/test_fmu_panda.py checks them)
@@ -128,8 +130,10 @@ def test_rotation_error_is_the_quaternion_error_of_the_frames_module():
         qa = rng.normal(size=4)
         axis = rng.normal(size=3)
         angle = rng.uniform(0.0, 3.0)
-        qb = quat_mul(qa / np.linalg.norm(qa), np.concatenate([[np.cos(angle / 2)],
-                                                               np.sin(angle / 2) * axis / np.linalg.norm(axis)]))
+        qb = quat_mul(
+            qa / np.linalg.norm(qa),
+            np.concatenate([[np.cos(angle / 2)], np.sin(angle / 2) * axis / np.linalg.norm(axis)]),
+        )
         Ra, Rb = R_from_quat(qa), R_from_quat(qb)
         got = np.asarray(e(np.zeros(3), Ra, np.zeros(3), Rb)).ravel()[3:]
         want = 2.0 * quat_error_vec(quat_from_R(Rb), quat_from_R(Ra))

@@ -49,7 +49,7 @@ def _skin(path, shift=0.0):
     between samples, so the sampling decides the largest penetration."""
     x = np.linspace(-0.1, 0.1, 401)
     X, Y = np.meshgrid(x, x)
-    write_surface_file(path, HeightField(-0.1, -0.1, 0.0005, 0.0005, 0.02 * X + 0.03 * Y - 20 * X ** 2 + shift))
+    write_surface_file(path, HeightField(-0.1, -0.1, 0.0005, 0.0005, 0.02 * X + 0.03 * Y - 20 * X**2 + shift))
     return str(path)
 
 
@@ -63,8 +63,10 @@ def _tilted(angle_x: float, angle_y: float) -> list[float]:
 
 def _path(path, dx=0.0):
     """Two poses, the first tilted (its xy frame then sees a change of the actual height too)."""
-    poses = [((P_READY[0] + 0.004 + dx, P_READY[1] + 0.002, P_READY[2]), _tilted(0.2, 0.1)),
-             ((P_READY[0] + 0.02, P_READY[1], P_READY[2]), QUAT_READY)]
+    poses = [
+        ((P_READY[0] + 0.004 + dx, P_READY[1] + 0.002, P_READY[2]), _tilted(0.2, 0.1)),
+        ((P_READY[0] + 0.02, P_READY[1], P_READY[2]), QUAT_READY),
+    ]
     lines = [CSV_HEADER] + [f"{i},0," + ",".join(f"{v:.12g}" for v in (*p, *q)) for i, (p, q) in enumerate(poses)]
     path.write_text("\n".join(lines) + "\n")
     return str(path)
@@ -81,29 +83,66 @@ def _base(name, tmp_path) -> tuple[dict, dict]:
     """(base values of the knowns that differ from their starts, perturbed values of those a
     generic step would not move: strings, quantised or thresholded ones)."""
     if name == "PhantomContact":  # part of the face touches: the contact columns can move
-        base = {"surface_file": _skin(tmp_path / "skin.bin"), "p[1]": 0.01, "p[2]": -0.005, "p[3]": CONTACT_Z_M,
-                "v[1]": 0.01, "v[2]": 0.005, "v[3]": -0.003, "w[1]": 0.05, "w[2]": 0.03, "w[3]": 0.02,
-                "amp": 0.004, "phase": 0.3, "period": 2.0, "e_reg": 0.0005,
-                **{f"quat[{i + 1}]": x for i, x in enumerate(_tilted(0.2, 0.1))}}
-        steps = {"surface_file": _skin(tmp_path / "skin2.bin", shift=0.001), "motion_file": _motion(tmp_path),
-                 "p[1]": 0.013, "p[2]": 0.0,
-                 "p[3]": CONTACT_Z_M - 0.0005, "face_width": 0.05, "face_thickness": 0.03, "e_reg": 0.0015,
-                 "amp": 0.005, "phase": 0.5, "period": 3.0}
+        base = {
+            "surface_file": _skin(tmp_path / "skin.bin"),
+            "p[1]": 0.01,
+            "p[2]": -0.005,
+            "p[3]": CONTACT_Z_M,
+            "v[1]": 0.01,
+            "v[2]": 0.005,
+            "v[3]": -0.003,
+            "w[1]": 0.05,
+            "w[2]": 0.03,
+            "w[3]": 0.02,
+            "amp": 0.004,
+            "phase": 0.3,
+            "period": 2.0,
+            "e_reg": 0.0005,
+            **{f"quat[{i + 1}]": x for i, x in enumerate(_tilted(0.2, 0.1))},
+        }
+        steps = {
+            "surface_file": _skin(tmp_path / "skin2.bin", shift=0.001),
+            "motion_file": _motion(tmp_path),
+            "p[1]": 0.013,
+            "p[2]": 0.0,
+            "p[3]": CONTACT_Z_M - 0.0005,
+            "face_width": 0.05,
+            "face_thickness": 0.03,
+            "e_reg": 0.0015,
+            "amp": 0.005,
+            "phase": 0.5,
+            "period": 3.0,
+        }
         return base, steps
     if name == "MotionGenerator":
         base = {"path_file": _path(tmp_path / "path.csv"), "p[1]": P_READY[0] + 0.001}
         return base, {"path_file": ""}  # no path: done at once
-    base = {"F_ext[1]": 1.0, "F_ext[2]": 2.0, "F_ext[3]": 5.0, "F_ext[4]": 0.1, "F_ext[5]": 0.2, "F_ext[6]": 0.05,
-            "tool_mass_error": 0.5, "tool_com_error[1]": 0.01, "tool_com_error[2]": 0.005,
-            "tool_com_error[3]": 0.02, "force_offset_removed": False,
-            "q0[6]": 1.2,  # the flange tilted: a tool-model error along z_F has a lever arm
-
-            **{f"tau_sensor_bias[{i}]": b for i, b in enumerate((0.2, -0.1, 0.15, 0.05, -0.05, 0.1, 0.02), 1)}}
+    base = {
+        "F_ext[1]": 1.0,
+        "F_ext[2]": 2.0,
+        "F_ext[3]": 5.0,
+        "F_ext[4]": 0.1,
+        "F_ext[5]": 0.2,
+        "F_ext[6]": 0.05,
+        "tool_mass_error": 0.5,
+        "tool_com_error[1]": 0.01,
+        "tool_com_error[2]": 0.005,
+        "tool_com_error[3]": 0.02,
+        "force_offset_removed": False,
+        "q0[6]": 1.2,  # the flange tilted: a tool-model error along z_F has a lever arm
+        **{f"tau_sensor_bias[{i}]": b for i, b in enumerate((0.2, -0.1, 0.15, 0.05, -0.05, 0.1, 0.02), 1)},
+    }
     steps = {f"F_ext[{i}]": base[f"F_ext[{i}]"] + (1.0 if i <= 3 else 0.5) for i in range(1, 7)}
     steps.update({f"tool_com_error[{i}]": base[f"tool_com_error[{i}]"] + 0.1 for i in (1, 2, 3)})
-    steps.update({"force_resolution": 0.3, "tau_sensor_resolution": 0.07, "plant_step": 0.0005,
-                  "control_period": 0.002,
-                  **{f"tau_sensor_bias[{i}]": base[f"tau_sensor_bias[{i}]"] + 0.5 for i in range(1, 8)}})
+    steps.update(
+        {
+            "force_resolution": 0.3,
+            "tau_sensor_resolution": 0.07,
+            "plant_step": 0.0005,
+            "control_period": 0.002,
+            **{f"tau_sensor_bias[{i}]": base[f"tau_sensor_bias[{i}]"] + 0.5 for i in range(1, 8)},
+        }
+    )
     return base, steps
 
 
@@ -163,8 +202,12 @@ def _initial(open_slave, path, values: dict, start_time: float):
     return during
 
 
-GROUPS = {"contact_fraction": "contact", "contact_first": "contact", "contact_last": "contact",
-          "penetration": "contact"}
+GROUPS = {
+    "contact_fraction": "contact",
+    "contact_first": "contact",
+    "contact_last": "contact",
+    "penetration": "contact",
+}
 """Outputs checked together for "moves": the face's contact geometry. The column indices and the
 fraction (steps of 1/N) move only when a sample crosses the skin, which a perturbation of one
 known need not do; the largest penetration moves with each of them (the "does not move" check
@@ -183,11 +226,15 @@ def test_initial_unknowns_move_with_their_listed_knowns_only(fmu_sets, version, 
     base, steps = _base(name, tmp_path)
     knowns = [v for v in md.modelVariables if v.causality in ("input", "parameter")]
     values = {v.name: base.get(v.name, _start(v)) for v in knowns}
-    deps = {u.variable.name: None if u.dependencies is None else {d.name for d in u.dependencies}
-            for u in md.initialUnknowns}
+    deps = {
+        u.variable.name: None if u.dependencies is None else {d.name for d in u.dependencies}
+        for u in md.initialUnknowns
+    }
     reference = _initial(open_slave, path, values, START_S)
-    cases = [(v.name, {**values, v.name: steps[v.name] if v.name in steps else _step(v, values[v.name])}, START_S)
-             for v in knowns]
+    cases = [
+        (v.name, {**values, v.name: steps[v.name] if v.name in steps else _step(v, values[v.name])}, START_S)
+        for v in knowns
+    ]
     time = next((v.name for v in md.modelVariables if v.causality == "independent"), None)
     if time is not None:  # FMI 3.0: the start time is the independent variable's known value
         cases.append((time, values, START_S + TIME_STEP_S))

@@ -199,6 +199,7 @@ def test_closed_loop_with_the_panda_reaches_and_switches_poses(fmus, open_slave,
 
 # ---- bad input ---------------------------------------------------------------------------
 
+
 def _exit_init_fails(s, needle):
     with pytest.raises(FMICallException):
         s.fmu.exitInitializationMode()
@@ -222,15 +223,18 @@ def test_missing_path_file(fmus, open_slave, tmp_path):
 GOOD_ROW = "0.5,0.1,0.2,1,0,0,0"
 
 
-@pytest.mark.parametrize("rows, needle", [
-    ([f"0,0,{GOOD_ROW}", f"1,0,{GOOD_ROW}", "2,0,0.5,0.1,0.2,1,0,0"], "line 4 (path row 2): expected 9"),
-    ([f"0,0,{GOOD_ROW}", "1,0,0.5,abc,0.2,1,0,0,0"], "line 3 (path row 1): field 4 is not a number"),
-    ([f"0,0,{GOOD_ROW}", "1,0,0.5,nan,0.2,1,0,0,0"], "line 3 (path row 1): field 4 is NaN"),
-    ([f"0,0,{GOOD_ROW}", "1,0,0.5,0.1,0.2,2,0,0,0"], "line 3 (path row 1): quaternion norm"),
-    ([f"0,0,{GOOD_ROW}", f"5,0,{GOOD_ROW}"], "line 3 (path row 1): index 5, expected 1"),
-    ([f"0,0,{GOOD_ROW},7"], "line 2 (path row 0): expected 9 comma-separated fields, got more"),
-    ([], "no poses after the header"),
-])
+@pytest.mark.parametrize(
+    "rows, needle",
+    [
+        ([f"0,0,{GOOD_ROW}", f"1,0,{GOOD_ROW}", "2,0,0.5,0.1,0.2,1,0,0"], "line 4 (path row 2): expected 9"),
+        ([f"0,0,{GOOD_ROW}", "1,0,0.5,abc,0.2,1,0,0,0"], "line 3 (path row 1): field 4 is not a number"),
+        ([f"0,0,{GOOD_ROW}", "1,0,0.5,nan,0.2,1,0,0,0"], "line 3 (path row 1): field 4 is NaN"),
+        ([f"0,0,{GOOD_ROW}", "1,0,0.5,0.1,0.2,2,0,0,0"], "line 3 (path row 1): quaternion norm"),
+        ([f"0,0,{GOOD_ROW}", f"5,0,{GOOD_ROW}"], "line 3 (path row 1): index 5, expected 1"),
+        ([f"0,0,{GOOD_ROW},7"], "line 2 (path row 0): expected 9 comma-separated fields, got more"),
+        ([], "no poses after the header"),
+    ],
+)
 def test_malformed_csv_row_is_named(fmus, open_slave, tmp_path, rows, needle):
     f = tmp_path / "bad.csv"
     f.write_text("\n".join([CSV_HEADER] + rows) + "\n")
@@ -252,8 +256,17 @@ def test_bad_header_and_empty_file(fmus, open_slave, tmp_path):
     _exit_init_fails(s2, "file is empty")
 
 
-@pytest.mark.parametrize("name, value", [("switch_radius", -0.003), ("psi", 0.0), ("v_max", float("nan")),
-                                          ("w_max", -1.0), ("approach_height", -0.01), ("delta_z", float("inf"))])
+@pytest.mark.parametrize(
+    "name, value",
+    [
+        ("switch_radius", -0.003),
+        ("psi", 0.0),
+        ("v_max", float("nan")),
+        ("w_max", -1.0),
+        ("approach_height", -0.01),
+        ("delta_z", float("inf")),
+    ],
+)
 def test_bad_parameters_are_refused_by_name(fmus, open_slave, name, value):
     s = open_slave(fmus[NAME])
     with pytest.raises(FMICallException):

@@ -65,7 +65,7 @@ def test_a_table_is_interpolated_linearly_and_its_slope_is_the_skin_velocity(fmu
     table = MotionTable((0.0, 0.4, 1.0), (0.0, 0.010, 0.0), False)
     path = write_motion_file(tmp_path / "tri.csv", table)
     k, c = 635.0, 15.0
-    s = _open(fmus, open_slave, path, surface, k=k, c=c, mu=0.0, amp=0.02)   # amp ignored: the file wins
+    s = _open(fmus, open_slave, path, surface, k=k, c=c, mu=0.0, amp=0.02)  # amp ignored: the file wins
     t, off, Fz = _run(s, 1500)
     by_hand = np.where(t <= 0.4, 0.010 * t / 0.4, np.where(t <= 1.0, 0.010 * (1.0 - t) / 0.6, 0.0))
     assert np.allclose(off, by_hand, rtol=0, atol=1e-15)
@@ -80,11 +80,11 @@ def test_a_periodic_lujan_profile_repeats_and_matches_its_closed_form(fmus, open
     b, n, tau, phi = -0.012, 2, 1.5, 0.4
     path = write_motion_file(tmp_path / "lujan.csv", lujan_table(b, n, tau, phi))
     s = _open(fmus, open_slave, path, surface, mu=0.0)
-    t, off, _ = _run(s, 4000)   # 2.7 cycles
+    t, off, _ = _run(s, 4000)  # 2.7 cycles
     closed = -b * np.cos(np.pi * t / tau - phi) ** (2 * n)
     # linear between 1 ms samples: the error bound of body_motion.LUJAN_SAMPLE_S
     assert np.max(np.abs(off - closed)) < 1e-7
-    assert np.max(np.abs(off - closed)) > 0   # it is the table, not the formula
+    assert np.max(np.abs(off - closed)) > 0  # it is the table, not the formula
 
 
 def test_a_restored_state_keeps_the_profile(fmus, open_slave, surface, tmp_path):
@@ -109,13 +109,16 @@ def test_a_restored_state_keeps_the_profile(fmus, open_slave, surface, tmp_path)
     assert again == ref and max(ref) > 0.009
 
 
-@pytest.mark.parametrize("text, expect", [
-    ("t_s,dz_m\n0,0\n1,0\n", "bad header"),
-    ("ROBUST-MOTION 1 periodic=0\nt_s,dz_m\n0,0\n", "rows (need 2"),
-    ("ROBUST-MOTION 1 periodic=0\nt_s,dz_m\n0,0\n1,0\n0.5,0\n", "time not increasing"),
-    ("ROBUST-MOTION 1 periodic=0\nt_s,dz_m\n0,0\n1,nan\n", "NaN or infinity"),
-    ("ROBUST-MOTION 1 periodic=0\nt_s,dz_m\n0,0\n1;0\n", "expected 't,dz'"),
-])
+@pytest.mark.parametrize(
+    "text, expect",
+    [
+        ("t_s,dz_m\n0,0\n1,0\n", "bad header"),
+        ("ROBUST-MOTION 1 periodic=0\nt_s,dz_m\n0,0\n", "rows (need 2"),
+        ("ROBUST-MOTION 1 periodic=0\nt_s,dz_m\n0,0\n1,0\n0.5,0\n", "time not increasing"),
+        ("ROBUST-MOTION 1 periodic=0\nt_s,dz_m\n0,0\n1,nan\n", "NaN or infinity"),
+        ("ROBUST-MOTION 1 periodic=0\nt_s,dz_m\n0,0\n1;0\n", "expected 't,dz'"),
+    ],
+)
 def test_a_bad_motion_file_is_an_error_with_its_name(fmus, open_slave, surface, tmp_path, text, expect):
     path = tmp_path / "bad.csv"
     path.write_text(text)

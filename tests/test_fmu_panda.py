@@ -285,10 +285,19 @@ def test_torque_and_torque_rate_limits(fmus, open_slave, panda):
     assert saturated.any()
 
 
-@pytest.mark.parametrize("name, value", [("Kc[3]", -1.0), ("Kc[5]", float("nan")),
-                                          ("damping_ratio", 0.0), ("tau_max[2]", -5.0),
-                                          ("joint_armature[7]", -0.1), ("tau_rate_max", float("inf")),
-                                          ("plant_step", 0.0), ("plant_step", -1e-4)])
+@pytest.mark.parametrize(
+    "name, value",
+    [
+        ("Kc[3]", -1.0),
+        ("Kc[5]", float("nan")),
+        ("damping_ratio", 0.0),
+        ("tau_max[2]", -5.0),
+        ("joint_armature[7]", -0.1),
+        ("tau_rate_max", float("inf")),
+        ("plant_step", 0.0),
+        ("plant_step", -1e-4),
+    ],
+)
 def test_bad_parameters_are_refused_by_name(fmus, open_slave, name, value):
     s = open_slave(fmus[NAME])
     with pytest.raises(FMICallException):
@@ -313,9 +322,16 @@ def test_bad_damping_mode_and_inputs(fmus, open_slave):
     assert "q_ref" in s.errors()
 
 
-@pytest.mark.parametrize("h, needle", [(0.0, "communicationStepSize"), (-1e-3, "communicationStepSize"),
-                                       (0.0015, "control_period"), (0.0003, "h = 0.0003"),
-                                       (0.0003, "control_period = 0.001")])
+@pytest.mark.parametrize(
+    "h, needle",
+    [
+        (0.0, "communicationStepSize"),
+        (-1e-3, "communicationStepSize"),
+        (0.0015, "control_period"),
+        (0.0003, "h = 0.0003"),
+        (0.0003, "control_period = 0.001"),
+    ],
+)
 def test_bad_communication_steps(fmus, open_slave, h, needle):
     s = open_slave(fmus[NAME])
     s.fmu.setupExperiment(startTime=0.0)
@@ -374,7 +390,7 @@ def test_controller_rate_does_not_depend_on_the_communication_step(fmus, open_sl
     coarse, _ = _run_free(open_slave, fmus, 0.001, T, {"plant_step": 0.00025}, "h1")
     assert np.max(np.abs(fine[3::4] - coarse)) < 1e-12
     dtau = np.abs(np.diff(tau_fine, axis=0)).max(axis=1)  # dtau[j]: the change made by step j + 1
-    updates = np.arange(1, len(tau_fine)) % 4 == 0         # steps that start at a multiple of 1 ms
+    updates = np.arange(1, len(tau_fine)) % 4 == 0  # steps that start at a multiple of 1 ms
     assert np.all(dtau[~updates] == 0.0)
     assert np.all(dtau[updates] > 0.0)
     fast, _ = _run_free(open_slave, fmus, 0.00025, T, {"plant_step": 0.00025, "control_period": 0.00025}, "c025")

@@ -16,8 +16,10 @@ import numpy as np
 import pytest
 from fmpy import simulate_fmu
 
-CASES = [pytest.param(2, "PhantomContact", id="fmi2-PhantomContact"),
-         pytest.param(3, "MotionGenerator", id="fmi3-MotionGenerator")]
+CASES = [
+    pytest.param(2, "PhantomContact", id="fmi2-PhantomContact"),
+    pytest.param(3, "MotionGenerator", id="fmi3-MotionGenerator"),
+]
 
 
 @pytest.mark.slow
@@ -64,12 +66,23 @@ def test_every_source_is_strict_c99(fmu_sets, version):
 
     for name in fmu_sets[version]:
         folder = SRC_DIR / name
-        sources = sorted(folder.glob("*.c")) + [SRC_DIR / "common" / "cosimulation.c",
-                                                SRC_DIR / "common" / f"fmi{version}Functions.c",
-                                                VARS_DIR / name / "model_variables.c"]
+        sources = sorted(folder.glob("*.c")) + [
+            SRC_DIR / "common" / "cosimulation.c",
+            SRC_DIR / "common" / f"fmi{version}Functions.c",
+            VARS_DIR / name / "model_variables.c",
+        ]
         includes = [folder, VARS_DIR / name, SRC_DIR / "common", GEN_DIR, Path(fmpy.__file__).parent / "c-code"]
         for src in sources:
-            cmd = ["gcc", "-std=c99", "-pedantic", "-Wall", "-Wextra", "-Werror", "-fsyntax-only",
-                   *(f"-I{d}" for d in includes), str(src)]
+            cmd = [
+                "gcc",
+                "-std=c99",
+                "-pedantic",
+                "-Wall",
+                "-Wextra",
+                "-Werror",
+                "-fsyntax-only",
+                *(f"-I{d}" for d in includes),
+                str(src),
+            ]
             proc = subprocess.run(cmd, capture_output=True, text=True)
             assert proc.returncode == 0, f"{src}:\n{proc.stderr}"

@@ -18,8 +18,11 @@ from fmpy.fmi1 import FMICallException
 from models.variables import P_READY, QUAT_READY
 from robust_core.scene.phantom import HeightField, write_surface_file
 
-BOTH = [pytest.param(v, n, id=f"fmi{v}-{n}") for v in (2, 3)
-        for n in ("PhantomContact", "PandaImpedance", "MotionGenerator")]
+BOTH = [
+    pytest.param(v, n, id=f"fmi{v}-{n}")
+    for v in (2, 3)
+    for n in ("PhantomContact", "PandaImpedance", "MotionGenerator")
+]
 CSV_HEADER = "index,row,x_m,y_m,z_m,qw,qx,qy,qz"
 H = 1e-3
 
@@ -46,9 +49,11 @@ def _files(s, name) -> dict[str, str]:
     return {}
 
 
-INPUTS = {"PhantomContact": {"p[3]": -0.002, "v[1]": 0.01, "w[2]": 0.1},
-          "PandaImpedance": {"F_ext[3]": 5.0, "F_ext[4]": 0.2},
-          "MotionGenerator": {}}
+INPUTS = {
+    "PhantomContact": {"p[3]": -0.002, "v[1]": 0.01, "w[2]": 0.1},
+    "PandaImpedance": {"F_ext[3]": 5.0, "F_ext[4]": 0.2},
+    "MotionGenerator": {},
+}
 
 
 def _init(s, files=None):
@@ -100,8 +105,7 @@ def test_a_serialised_state_continues_bit_for_bit_in_a_fresh_instance(fmu_sets, 
 
 
 @pytest.mark.parametrize("version,name", [p for p in BOTH if p.values[1] != "PandaImpedance"])
-def test_relative_file_names_open_in_the_resources_folder(fmu_sets, version, name, open_slave, tmp_path,
-                                                          monkeypatch):
+def test_relative_file_names_open_in_the_resources_folder(fmu_sets, version, name, open_slave, tmp_path, monkeypatch):
     """The SSP's "path.csv" / "surface.bin": the FMU opens them in the resources folder its
     importer passes (FMI 2.0 a file URI, FMI 3.0 a path), not in the working directory."""
     s = open_slave(fmu_sets[version][name])
@@ -138,7 +142,7 @@ def test_a_corrupt_state_is_refused_not_used(fmu_sets, version, open_slave):
     blob = s.fmu.serializeFMUstate(state)
     size_at = 8 + 40  # StateHeader: magic[8], token[40], uint64 size
     for bad in (blob[:-8], blob + b"\0" * 8):
-        bad = bad[:size_at] + struct.pack("<Q", len(bad)) + bad[size_at + 8:]
+        bad = bad[:size_at] + struct.pack("<Q", len(bad)) + bad[size_at + 8 :]
         restored = s.fmu.deSerializeFMUstate(bad)
         with pytest.raises(FMICallException):
             s.fmu.setFMUstate(restored)
@@ -180,8 +184,10 @@ def test_fmusim_restores_a_serialised_state_into_a_fresh_instance(fmu_sets, tmp_
 
     exe = shutil.which("fmusim")
     if exe is None:
-        pytest.skip("fmusim (modelica/Reference-FMUs) is not installed: it is on no package registry; "
-                    "build it from Reference-FMUs and put it on PATH to run this test")
+        pytest.skip(
+            "fmusim (modelica/Reference-FMUs) is not installed: it is on no package registry; "
+            "build it from Reference-FMUs and put it on PATH to run this test"
+        )
     path = fmu_sets[3]["PandaImpedance"]
     a = open_slave(path, instance_name="a")
     _init(a)
@@ -191,9 +197,27 @@ def test_fmusim_restores_a_serialised_state_into_a_fresh_instance(fmu_sets, tmp_
     (tmp_path / "state.bin").write_bytes(a.fmu.serializeFMUstate(state))
     want = _outputs_over(a, range(20, 50))
     out = tmp_path / "out.csv"
-    subprocess.run([exe, "--interface-type", "cs", "--initial-fmu-state-file", str(tmp_path / "state.bin"),
-                    "--start-time", repr(20 * H), "--stop-time", repr(50 * H), "--output-interval", repr(H),
-                    "--output-file", str(out), str(path)], check=True, capture_output=True, timeout=120)
+    subprocess.run(
+        [
+            exe,
+            "--interface-type",
+            "cs",
+            "--initial-fmu-state-file",
+            str(tmp_path / "state.bin"),
+            "--start-time",
+            repr(20 * H),
+            "--stop-time",
+            repr(50 * H),
+            "--output-interval",
+            repr(H),
+            "--output-file",
+            str(out),
+            str(path),
+        ],
+        check=True,
+        capture_output=True,
+        timeout=120,
+    )
     got = np.genfromtxt(out, delimiter=",", names=True)  # columns time, q[1] (read as "q1"), ...
     col = [v.name for v in a.md.modelVariables if v.causality == "output" and v.type == "Real"].index("q[1]")
     assert np.array_equal(got["q1"][-30:], want[:, col])

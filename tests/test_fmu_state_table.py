@@ -108,10 +108,20 @@ CONDITIONS_3 = {
     "e": "Initialization Mode: variability != constant and initial = exact (inputs and parameters)",
     "s": "Step Mode: causality = input, or causality = parameter and variability = tunable",
 }
-NEVER_3 = ("fmi3EnterEventMode", "fmi3EnterStepMode", "fmi3EnterConfigurationMode", "fmi3ExitConfigurationMode",
-           "fmi3GetDirectionalDerivative", "fmi3GetAdjointDerivative", "fmi3GetOutputDerivatives",
-           "fmi3GetNumberOfContinuousStates", "fmi3GetNumberOfEventIndicators", "fmi3GetContinuousStates",
-           "fmi3EnterContinuousTimeMode", "fmi3GetNumberOfVariableDependencies")
+NEVER_3 = (
+    "fmi3EnterEventMode",
+    "fmi3EnterStepMode",
+    "fmi3EnterConfigurationMode",
+    "fmi3ExitConfigurationMode",
+    "fmi3GetDirectionalDerivative",
+    "fmi3GetAdjointDerivative",
+    "fmi3GetOutputDerivatives",
+    "fmi3GetNumberOfContinuousStates",
+    "fmi3GetNumberOfEventIndicators",
+    "fmi3GetContinuousStates",
+    "fmi3EnterContinuousTimeMode",
+    "fmi3GetNumberOfVariableDependencies",
+)
 """Capabilities the FMUs declare absent (hasEventMode, structural parameters, derivatives, per-
 element dependencies, Model Exchange): "must not be called", so fmi3Error in every state."""
 
@@ -126,6 +136,7 @@ def _table(text: str, states: tuple[str, ...]) -> dict[str, dict[str, str]]:
 
 
 # ---- bringing a fresh instance into a state --------------------------------------------------
+
 
 def _into(s, version: int, state: str) -> None:
     """Drive the fresh instance ``s`` into ``state`` through legal calls."""
@@ -161,6 +172,7 @@ def _reachable(name: str, state: str) -> bool:
 
 # ---- the variables a cell's call acts on -----------------------------------------------------
 
+
 def _pick(s, type_: str, kind: str):
     """A variable of FMI type ``type_`` (FMI 2.0 names): kind 'output', 'input', 'fixed' or
     'tunable' (parameters), or None when the FMU has none."""
@@ -176,8 +188,14 @@ def _pick(s, type_: str, kind: str):
 
 _C = {"Real": c_double, "Integer": c_int, "Boolean": c_int, "String": c_char_p}
 _C3 = {"Real": c_double, "Integer": ctypes.c_int32, "Boolean": c_bool, "String": c_char_p}
-_TYPE_OF = {"Real": "Real", "Integer": "Integer", "Boolean": "Boolean", "String": "String",
-            "Float64": "Real", "Int32": "Integer"}
+_TYPE_OF = {
+    "Real": "Real",
+    "Integer": "Integer",
+    "Boolean": "Boolean",
+    "String": "String",
+    "Float64": "Real",
+    "Int32": "Integer",
+}
 
 
 def _value(v, ctype):
@@ -190,6 +208,7 @@ def _value(v, ctype):
 
 
 # ---- one call ----------------------------------------------------------------------------------
+
 
 def _raw(s, fn):
     dll = s.fmu.dll if s.version == 2 else s.fmu.slave.dll
@@ -228,8 +247,12 @@ def _call(s, fn: str, var, donor) -> int:
     if base in ("SerializedFMUstateSize", "SerializedFMUStateSize"):
         return f(c, state, byref(c_size_t()))
     size = c_size_t()
-    assert _raw(s, f"fmi{s.version}SerializedFMUstateSize" if not v3 else "fmi3SerializedFMUStateSize")(
-        c, state, byref(size)) == 0
+    assert (
+        _raw(s, f"fmi{s.version}SerializedFMUstateSize" if not v3 else "fmi3SerializedFMUStateSize")(
+            c, state, byref(size)
+        )
+        == 0
+    )
     data = ctypes.create_string_buffer(size.value)
     if base in ("SerializeFMUstate", "SerializeFMUState"):
         return f(c, state, data, size)
@@ -239,15 +262,21 @@ def _call(s, fn: str, var, donor) -> int:
     if base == "DoStep":
         t = c_double(H if s.fmu_time else 0.0)
         if v3:
-            return f(c, t, c_double(H), c_bool(True), byref(c_bool()), byref(c_bool()), byref(c_bool()),
-                     byref(c_double()))
+            return f(
+                c, t, c_double(H), c_bool(True), byref(c_bool()), byref(c_bool()), byref(c_bool()), byref(c_double())
+            )
         return f(c, t, c_double(H), c_int(1))
     if base == "GetDirectionalDerivative":
         return f(c, None, c_size_t(0), None, c_size_t(0), None, None)
     if base in ("SetRealInputDerivatives", "GetRealOutputDerivatives"):
         return f(c, None, c_size_t(0), None, None)
-    kinds = {"GetStatus": (0, c_int), "GetRealStatus": (2, c_double), "GetIntegerStatus": (0, c_int),
-             "GetBooleanStatus": (3, c_int), "GetStringStatus": (1, c_char_p)}
+    kinds = {
+        "GetStatus": (0, c_int),
+        "GetRealStatus": (2, c_double),
+        "GetIntegerStatus": (0, c_int),
+        "GetBooleanStatus": (3, c_int),
+        "GetStringStatus": (1, c_char_p),
+    }
     if base in kinds:  # fmi2DoStepStatus 0, fmi2PendingStatus 1, fmi2LastSuccessfulTime 2, fmi2Terminated 3
         kind, ctype = kinds[base]
         return f(c, c_int(kind), byref(ctype()))
@@ -284,7 +313,7 @@ def _expected(version: int, fn: str, cell: str, var) -> int:
     if fn in UNAVAILABLE_2:
         return DISCARD
     if cell == "1":  # instantiated: condition 1 leaves inputs out (no initial attribute), but it
-        return OK    # binds the master: fmpy sets inputs there, Reference-FMUs and ours take them
+        return OK  # binds the master: fmpy sets inputs there, Reference-FMUs and ours take them
     if cell in ("6", "s"):  # inputs and tunable parameters
         return OK if var.causality == "input" or var.variability == "tunable" else ERROR
     return OK
@@ -303,8 +332,14 @@ def _variables_of(s, fn: str):
 
 
 def _state_name(version: int, state: str) -> str:
-    return {"instantiated": "Instantiated", "initialization": "InitializationMode", "stepComplete": "StepComplete",
-            "stepFailed": "StepFailed", "terminated": "Terminated", "error": "Error"}.get(state, state)
+    return {
+        "instantiated": "Instantiated",
+        "initialization": "InitializationMode",
+        "stepComplete": "StepComplete",
+        "stepFailed": "StepFailed",
+        "terminated": "Terminated",
+        "error": "Error",
+    }.get(state, state)
 
 
 def _check_table(fmu_sets, version, name, open_slave, table, states):
@@ -340,7 +375,8 @@ def _check_table(fmu_sets, version, name, open_slave, table, states):
                 if got != want:
                     wrong.append(f"{what}: status {got}, the table says {want} ({logged})")
                 elif cells[state] == "." and not any(
-                        f"{fn}: illegal call in state {_state_name(version, state)}" in t for t in logged):
+                    f"{fn}: illegal call in state {_state_name(version, state)}" in t for t in logged
+                ):
                     wrong.append(f"{what}: refused without naming the function and the state: {logged}")
                 elif got == ERROR and not any(fn in t for t in logged):
                     wrong.append(f"{what}: error without a message naming {fn}: {logged}")

@@ -28,8 +28,9 @@ H = 1e-3
 @pytest.mark.parametrize("delay", (0.0, 0.25, 0.3004))
 def test_fmpy_stops_the_motion_generator_at_its_stop_delay(fmu_sets, version, delay):
     """No path: done from t = 0, so the simulation ends at round(delay / h) h, not at stop_time."""
-    res = simulate_fmu(str(fmu_sets[version]["MotionGenerator"]), stop_time=2.0, output_interval=H,
-                       start_values={"stop_delay": delay})
+    res = simulate_fmu(
+        str(fmu_sets[version]["MotionGenerator"]), stop_time=2.0, output_interval=H, start_values={"stop_delay": delay}
+    )
     # the request comes at the end of a step: the first step at the soonest (delay 0)
     assert res["time"][-1] == pytest.approx(max(1, round(delay / H)) * H, abs=1e-12)
     assert res["done"].all()
@@ -45,8 +46,7 @@ def test_a_negative_stop_delay_never_ends_the_run(fmu_sets, version):
 def neck(fmu_sets, tmp_path_factory):
     """FMI version -> (the static neck scan's Prepared, Jacobi), the stop delay from the scenario."""
     out = tmp_path_factory.mktemp("neck")
-    return {v: prepare_scenario("static-neck", out / f"fmi{v}", algorithm="jacobi", fmus=fmu_sets[v])
-            for v in (2, 3)}
+    return {v: prepare_scenario("static-neck", out / f"fmi{v}", algorithm="jacobi", fmus=fmu_sets[v]) for v in (2, 3)}
 
 
 def _ours(ssp, kernel: str = "auto") -> tuple[float, float]:

@@ -16,13 +16,29 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 MAX_LINES = 60
-PY_FILES = sorted([*ROOT.glob("models/*.py"), ROOT / "cosim/master.py", ROOT / "cosim/kernel.py",
-                   ROOT / "cosim/system.py", ROOT / "cosim/panda_alone.py", ROOT / "verify/equivalence.py", ROOT / "robust_core/native.py",
-                   ROOT / "robust_core/scene/camera_kernels.py",
-                   *(p for p in ROOT.glob("analysis/*.py") if p.name != "moving.py")])
-C_FILES = sorted([ROOT / "models/fmu_src/PandaImpedance/model.c", ROOT / "models/fmu_src/MotionGenerator/model.c",
-                  *ROOT.glob("models/fmu_src/common/*.c"), *ROOT.glob("models/fmu_src/*/*.h"),
-                  ROOT / "cosim/step_kernel.c", ROOT / "robust_core/scene/camera_kernels.c"])
+PY_FILES = sorted(
+    [
+        *ROOT.glob("models/*.py"),
+        ROOT / "cosim/master.py",
+        ROOT / "cosim/kernel.py",
+        ROOT / "cosim/system.py",
+        ROOT / "cosim/panda_alone.py",
+        ROOT / "verify/equivalence.py",
+        ROOT / "robust_core/native.py",
+        ROOT / "robust_core/scene/camera_kernels.py",
+        *(p for p in ROOT.glob("analysis/*.py") if p.name != "moving.py"),
+    ]
+)
+C_FILES = sorted(
+    [
+        ROOT / "models/fmu_src/PandaImpedance/model.c",
+        ROOT / "models/fmu_src/MotionGenerator/model.c",
+        *ROOT.glob("models/fmu_src/common/*.c"),
+        *ROOT.glob("models/fmu_src/*/*.h"),
+        ROOT / "cosim/step_kernel.c",
+        ROOT / "robust_core/scene/camera_kernels.c",
+    ]
+)
 _C_DEF = re.compile(r"^[A-Za-z_][^;=]*\)\s*\{\s*$")
 
 

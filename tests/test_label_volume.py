@@ -26,7 +26,7 @@ def write_layers(path, voxel_mm=1.0):
     """Layers under a level skin at TOP_Z_M over x 0.40..0.60, y -0.10..0.00 (B, mm voxels)."""
     import nrrd
 
-    nx, ny, nz = 200, 100, 40          # 1 mm voxels; z from TOP_Z_M - 40 mm up to the skin
+    nx, ny, nz = 200, 100, 40  # 1 mm voxels; z from TOP_Z_M - 40 mm up to the skin
     z_mm = (TOP_Z_M * 1e3 - 40.0) + np.arange(nz) * voxel_mm
     depth = TOP_Z_M * 1e3 - z_mm
     col = np.zeros(nz, dtype=np.uint8)
@@ -35,16 +35,27 @@ def write_layers(path, voxel_mm=1.0):
         col[(depth >= lo) & (depth < bottom)] = value
         lo = bottom
     data = np.broadcast_to(col, (nx, ny, nz)).copy()
-    header = {"space dimension": 3, "space directions": np.eye(3) * voxel_mm,
-              "space origin": np.array([400.0, -100.0, z_mm[0]]), "space units": ["mm", "mm", "mm"]}
+    header = {
+        "space dimension": 3,
+        "space directions": np.eye(3) * voxel_mm,
+        "space origin": np.array([400.0, -100.0, z_mm[0]]),
+        "space units": ["mm", "mm", "mm"],
+    }
     nrrd.write(str(path), data, header)
     return path
 
 
 def test_labels_are_the_volumes_tissues_where_written(tmp_path):
     vol = load_label_volume(write_layers(tmp_path / "l.nrrd"), {1: "fat", 2: "muscle", 3: "bone"})
-    p = np.array([[0.5, -0.05, TOP_Z_M - 0.002], [0.5, -0.05, TOP_Z_M - 0.010], [0.45, -0.02, TOP_Z_M - 0.020],
-                  [0.5, -0.05, TOP_Z_M - 0.035], [0.7, -0.05, TOP_Z_M - 0.010]])
+    p = np.array(
+        [
+            [0.5, -0.05, TOP_Z_M - 0.002],
+            [0.5, -0.05, TOP_Z_M - 0.010],
+            [0.45, -0.02, TOP_Z_M - 0.020],
+            [0.5, -0.05, TOP_Z_M - 0.035],
+            [0.7, -0.05, TOP_Z_M - 0.010],
+        ]
+    )
     codes, inside = vol.codes_at(p)
     assert inside.tolist() == [True, True, True, True, False]
     assert codes[:4].tolist() == [LABELS["fat"], LABELS["muscle"], LABELS["bone"], LABELS["tissue"]]
@@ -87,9 +98,12 @@ def test_a_scan_over_a_label_volume_is_imaged_with_its_tissues(fmus, tmp_path):
     m = run_scenario(sc, tmp_path / "run", fmus=fmus)
     assert m["path_completed"] and m["contact_fraction"] == 1.0
     summary = reconstruct_run(tmp_path / "run", "setting1", ply=False)
-    assert summary["iou_jugular"] is None                     # no jugular in this anatomy
+    assert summary["iou_jugular"] is None  # no jugular in this anatomy
     labs, _ = nrrd.read(str(tmp_path / "run" / "volume_labels.nrrd"))
     present = set(np.unique(labs).tolist())
     assert {LABELS["fat"], LABELS["muscle"], LABELS["bone"]} <= present, present
     assert not present & {LABELS["jugular_lumen"], LABELS["carotid_lumen"], LABELS["skin"]}
-    assert json.loads((tmp_path / "run" / "segmentation.json").read_text())["surface_cloud_source"] in ("camera", "none")
+    assert json.loads((tmp_path / "run" / "segmentation.json").read_text())["surface_cloud_source"] in (
+        "camera",
+        "none",
+    )

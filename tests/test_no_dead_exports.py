@@ -51,8 +51,10 @@ def test_every_exported_name_is_used_somewhere():
 def test_the_check_names_an_export_nobody_uses():
     """The scan on a made-up tree: a module exporting three names, one called in the module, one
     imported by a test, one used nowhere; only the last is named."""
-    mod = ('__all__ = ["helper_in_module", "helper_in_test", "helper_nowhere"]\n\n'
-           "def helper_in_module():\n    pass\n\n\ndef helper_in_test():\n    pass\n\n\n"
-           "def helper_nowhere():\n    helper_in_module()\n")
+    mod = (
+        '__all__ = ["helper_in_module", "helper_in_test", "helper_nowhere"]\n\n'
+        "def helper_in_module():\n    pass\n\n\ndef helper_in_test():\n    pass\n\n\n"
+        "def helper_nowhere():\n    helper_in_module()\n"
+    )
     texts = {Path("pkg/mod.py"): mod, Path("tests/test_mod.py"): "from pkg.mod import helper_in_test\n"}
     assert _dead_exports(texts, [Path("pkg/mod.py")]) == ["mod.py: helper_nowhere"]

@@ -26,8 +26,9 @@ def test_defaults_are_the_papers_static_scan_settings():
 
 def test_eq8_damping_by_hand():
     Kd = SimParams().impedance.Kd_eq8
-    np.testing.assert_allclose(Kd, [2 * 3000 ** 0.5, 2 * 3000 ** 0.5, 2 * 200 ** 0.5, 2 * 150 ** 0.5,
-                                    2 * 10 ** 0.5, 2 * 150 ** 0.5])
+    np.testing.assert_allclose(
+        Kd, [2 * 3000**0.5, 2 * 3000**0.5, 2 * 200**0.5, 2 * 150**0.5, 2 * 10**0.5, 2 * 150**0.5]
+    )
     assert Kd[2] == pytest.approx(28.2843, abs=1e-4)
 
 
@@ -48,9 +49,15 @@ def test_tool_transforms():
 
 def test_with_values_coerces_and_leaves_the_original():
     base = SimParams()
-    p = base.with_values({"impedance.Kc": "1,2,3,4,5,6", "motion.delta_z_m": "0.08",
-                          "planning.min_normal_neighbours": "12", "contact.model": "hunt-crossley",
-                          "tool.p_F_U_m": [0.0, 0.0, 0.2]})
+    p = base.with_values(
+        {
+            "impedance.Kc": "1,2,3,4,5,6",
+            "motion.delta_z_m": "0.08",
+            "planning.min_normal_neighbours": "12",
+            "contact.model": "hunt-crossley",
+            "tool.p_F_U_m": [0.0, 0.0, 0.2],
+        }
+    )
     assert p.impedance.Kc == (1.0, 2.0, 3.0, 4.0, 5.0, 6.0)
     assert p.motion.delta_z_m == 0.08 and isinstance(p.motion.delta_z_m, float)
     assert p.planning.min_normal_neighbours == 12 and isinstance(p.planning.min_normal_neighbours, int)
@@ -70,26 +77,29 @@ def test_json_round_trip():
     assert back == p
 
 
-@pytest.mark.parametrize("values, match", [
-    ({"nope.x": 1}, "unknown parameter 'nope.x'"),
-    ({"impedance": 1}, "unknown parameter 'impedance'"),
-    ({"impedance.Kq": 1}, "unknown parameter 'impedance.Kq'; impedance has"),
-    ({"impedance.Kc": "1,2,3"}, "impedance.Kc needs 6 values, got 3"),
-    ({"impedance.Kc": "1,2,3,4,5,x"}, "impedance.Kc"),
-    ({"impedance.Kc": [1, 2, 3, 4, 5, -6]}, "impedance.Kc must be >= 0"),
-    ({"impedance.damping": "heavy"}, "impedance.damping must be 'eq8' or 'critical'"),
-    ({"planning.g_m": 0}, "planning.g_m must be > 0"),
-    ({"planning.g_m": "nan"}, "planning.g_m must be finite"),
-    ({"planning.min_normal_neighbours": 2.5}, "planning.min_normal_neighbours must be an integer"),
-    ({"planning.min_normal_neighbours": 2}, "planning.min_normal_neighbours must be >= 3"),
-    ({"motion.switch_radius_m": "abc"}, "motion.switch_radius_m must be a number"),
-    ({"contact.n_face_samples": 1}, "contact.n_face_samples must be >= 2"),
-    ({"tool.mass_kg": -1}, "tool.mass_kg must be > 0"),
-    ({"camera.noise_seed": -1}, "camera.noise_seed must be >= 0, got -1"),
-    ({"camera.noise_seed": 2**31}, "camera.noise_seed must be <= 2147483647, got 2147483648"),
-    ({"contact.n_face_samples": 4097}, "contact.n_face_samples must be <= 4096, got 4097"),
-    ({"camera.noise_seed": 1.5}, "camera.noise_seed must be an integer, got 1.5"),
-])
+@pytest.mark.parametrize(
+    "values, match",
+    [
+        ({"nope.x": 1}, "unknown parameter 'nope.x'"),
+        ({"impedance": 1}, "unknown parameter 'impedance'"),
+        ({"impedance.Kq": 1}, "unknown parameter 'impedance.Kq'; impedance has"),
+        ({"impedance.Kc": "1,2,3"}, "impedance.Kc needs 6 values, got 3"),
+        ({"impedance.Kc": "1,2,3,4,5,x"}, "impedance.Kc"),
+        ({"impedance.Kc": [1, 2, 3, 4, 5, -6]}, "impedance.Kc must be >= 0"),
+        ({"impedance.damping": "heavy"}, "impedance.damping must be 'eq8' or 'critical'"),
+        ({"planning.g_m": 0}, "planning.g_m must be > 0"),
+        ({"planning.g_m": "nan"}, "planning.g_m must be finite"),
+        ({"planning.min_normal_neighbours": 2.5}, "planning.min_normal_neighbours must be an integer"),
+        ({"planning.min_normal_neighbours": 2}, "planning.min_normal_neighbours must be >= 3"),
+        ({"motion.switch_radius_m": "abc"}, "motion.switch_radius_m must be a number"),
+        ({"contact.n_face_samples": 1}, "contact.n_face_samples must be >= 2"),
+        ({"tool.mass_kg": -1}, "tool.mass_kg must be > 0"),
+        ({"camera.noise_seed": -1}, "camera.noise_seed must be >= 0, got -1"),
+        ({"camera.noise_seed": 2**31}, "camera.noise_seed must be <= 2147483647, got 2147483648"),
+        ({"contact.n_face_samples": 4097}, "contact.n_face_samples must be <= 4096, got 4097"),
+        ({"camera.noise_seed": 1.5}, "camera.noise_seed must be an integer, got 1.5"),
+    ],
+)
 def test_bad_values_name_the_key(values, match):
     with pytest.raises(ParameterError, match=match.replace("(", r"\(").replace(")", r"\)")):
         SimParams().with_values(values)
@@ -98,9 +108,10 @@ def test_bad_values_name_the_key(values, match):
 
 def test_a_flag_that_is_neither_true_nor_false_is_refused():
     from robust_core.params import _coerce
+
     assert _coerce("x.flag", False, "Yes") is True and _coerce("x.flag", True, " off ") is False
     with pytest.raises(ParameterError, match="x.flag must be true or false, got 'ture'"):
-        _coerce("x.flag", False, "ture")   # was silently False
+        _coerce("x.flag", False, "ture")  # was silently False
 
 
 def test_camera_noise_seed_defaults_to_the_one_capture_and_takes_sweep_values():
@@ -108,7 +119,10 @@ def test_camera_noise_seed_defaults_to_the_one_capture_and_takes_sweep_values():
     # a sweep axis hands floats, --set strings
     assert SimParams().with_values({"camera.noise_seed": 7.0}).camera.noise_seed == 7
     assert SimParams().with_values({"camera.noise_seed": "12"}).camera.noise_seed == 12
-    assert SimParams.from_dict(json.loads(SimParams().with_values({"camera.noise_seed": 3}).to_json())).camera.noise_seed == 3
+    assert (
+        SimParams.from_dict(json.loads(SimParams().with_values({"camera.noise_seed": 3}).to_json())).camera.noise_seed
+        == 3
+    )
 
 
 def _declared():

@@ -113,8 +113,10 @@ def test_labels_from_the_geometry():
     lab = PH.labels(pts)
     assert lab[0] == LABELS["air"] and lab[1] == LABELS["skin"]
     # vessels: centre of the lumen, and just inside the wall, laterally
-    for tube, lumen, wall in ((PH.tubes[0], "jugular_lumen", "jugular_wall"),
-                              (PH.tubes[1], "carotid_lumen", "carotid_wall")):
+    for tube, lumen, wall in (
+        (PH.tubes[0], "jugular_lumen", "jugular_wall"),
+        (PH.tubes[1], "carotid_lumen", "carotid_wall"),
+    ):
         yv = 0.12
         xc, zc = tube.centre(np.array(yv), PH.height)
         xw = xc + tube.a_m + tube.wall_m / 2
@@ -127,8 +129,9 @@ def test_labels_from_the_geometry():
     jug, car = PH.tubes
     assert jug.x_at_y0_m > car.x_at_y0_m and jug.depth_m < car.depth_m
     # the body moves rigidly: a point and its label travel together
-    p = np.array([[PH.tubes[0].centre(np.array(0.1), PH.height)[0], 0.1,
-                   PH.tubes[0].centre(np.array(0.1), PH.height)[1]]])
+    p = np.array(
+        [[PH.tubes[0].centre(np.array(0.1), PH.height)[0], 0.1, PH.tubes[0].centre(np.array(0.1), PH.height)[1]]]
+    )
     assert PH.labels(p + [0, 0, 0.025], body_offset_z_m=0.025)[0] == LABELS["jugular_lumen"]
     assert PH.labels(p + [0, 0, 0.025])[0] != LABELS["jugular_lumen"]
 
@@ -178,6 +181,7 @@ def test_boussinesq_and_tube_law_against_closed_forms():
         collapsed_ellipse,
         jugular_area_fraction,
     )
+
     assert boussinesq_rect_stress(1.0, 0.0, 0.01, 0.0, 0.01, 0.0, 0.0, 0.01) == pytest.approx(0.1752, abs=2e-4)
     assert boussinesq_rect_stress(1000.0, -1, 1, -1, 1, 0.0, 0.0, 0.01) == pytest.approx(1000.0, rel=1e-4)
     a, b = collapsed_ellipse(0.006, 0.0042, 0.3)
@@ -197,7 +201,7 @@ def test_boussinesq_and_tube_law_against_closed_forms():
     sigma = boussinesq_rect_stress(F / (0.038 * 0.010), -0.019, 0.019, -0.005, 0.005, 0.0, 0.0, jug.depth_m)
     want = max((1 + (sigma - c.venous_pressure_Pa) / c.bending_stiffness_Pa) ** (-2 / 3), c.min_area_fraction)
     assert jugular_area_fraction(ph, T, F, span) == pytest.approx(want, rel=1e-6)
-    assert jugular_area_fraction(ph, T, 0.5, span) == 1.0        # below the venous pressure: round
+    assert jugular_area_fraction(ph, T, 0.5, span) == 1.0  # below the venous pressure: round
 
 
 @pytest.mark.parametrize("y_band", [(-0.26, 0.23), (0.06, 0.20), (-0.24, -0.01), (-0.02, 0.07)])
@@ -206,6 +210,7 @@ def test_compiled_labels_are_the_numpy_definitions_bit_for_bit(y_band):
     (labels_numpy, phantom.height), on random points of the whole body, neck-only, chest-only and
     the blend between them (the kernel skips the terms whose weight is exactly 0 per batch)."""
     from robust_core.scene._phantom_kernels import height_exact
+
     rng = np.random.default_rng(7)
     n = 200_000
     x = rng.uniform(0.27, 0.73, n)
@@ -215,12 +220,16 @@ def test_compiled_labels_are_the_numpy_definitions_bit_for_bit(y_band):
     assert np.array_equal(h.view(np.int64), he.view(np.int64))
     assert np.array_equal(h.view(np.int64), PH.height_1d(x, y).view(np.int64))
     p = np.stack([x, y, h - rng.uniform(-0.005, 0.05, n)], axis=-1)
-    for ph, off in ((PH, 0.0), (PH.with_jugular_area(0.3), 0.0), (PH, 0.012),
-                    (PH.with_jugular_area(0.2, [0.64, 0.0, -0.77]), 0.0)):
+    for ph, off in (
+        (PH, 0.0),
+        (PH.with_jugular_area(0.3), 0.0),
+        (PH, 0.012),
+        (PH.with_jugular_area(0.2, [0.64, 0.0, -0.77]), 0.0),
+    ):
         q = p + [0.0, 0.0, off]
         fast, ref = ph.labels(q, off), ph.labels_numpy(q, off)
         np.testing.assert_array_equal(fast, ref)
-        assert len(np.unique(ref)) >= 5          # the points reach several tissues
+        assert len(np.unique(ref)) >= 5  # the points reach several tissues
     # shapes pass through, as numpy's broadcasting did
     assert PH.labels(p[:12].reshape(3, 4, 3)).shape == (3, 4)
     with pytest.raises(UserError, match="shape"):
@@ -233,6 +242,7 @@ def test_squeezed_ellipse_keeps_area_and_wall_and_lies_across_the_push():
     any fraction (symmetry), a push along the vertical is collapsed_ellipse, and the far side
     along d stays where it was (the support of the ellipse along d, computed from its points)."""
     from robust_core.scene.phantom import _ellipse_perimeter, collapsed_ellipse, squeezed_ellipse
+
     a0, b0 = 0.006, 0.0042
     for tilt in (0.0, 25.0, 40.0, -60.0):
         t = np.radians(tilt)
@@ -248,7 +258,7 @@ def test_squeezed_ellipse_keeps_area_and_wall_and_lies_across_the_push():
             new = np.array([[c, -s_], [s_, c]]) @ np.stack([a * np.cos(phi), b * np.sin(phi)]) + shift[:, None]
             assert (new.T @ d).max() == pytest.approx((rest.T @ d).max(), abs=1e-8)
             r = squeezed_ellipse(0.005, 0.005, 0.0, f, d)
-            assert np.degrees(abs(((r[2] - t) + np.pi / 2) % np.pi - np.pi / 2)) < 1e-6   # a' across d
+            assert np.degrees(abs(((r[2] - t) + np.pi / 2) % np.pi - np.pi / 2)) < 1e-6  # a' across d
     a, b, ang, shift = squeezed_ellipse(a0, b0, 0.0, 0.3, (0.0, -1.0))
     assert (a, b) == pytest.approx(collapsed_ellipse(a0, b0, 0.3), rel=1e-9)
     assert ang == pytest.approx(0.0, abs=1e-12)

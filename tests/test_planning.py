@@ -45,8 +45,14 @@ def cylinder():
     dist = lambda p: np.abs(np.hypot(p[:, 0], p[:, 2]) - R)
     normal = lambda p: -np.column_stack([p[:, 0], 0 * p[:, 0], p[:, 2]]) / np.hypot(p[:, 0], p[:, 2])[:, None]
     t = 0.6
-    lim = np.array([(-R * np.sin(t), -0.06, R * np.cos(t)), (R * np.sin(t), -0.06, R * np.cos(t)),
-                    (R * np.sin(t), 0.06, R * np.cos(t)), (-R * np.sin(t), 0.06, R * np.cos(t))])
+    lim = np.array(
+        [
+            (-R * np.sin(t), -0.06, R * np.cos(t)),
+            (R * np.sin(t), -0.06, R * np.cos(t)),
+            (R * np.sin(t), 0.06, R * np.cos(t)),
+            (-R * np.sin(t), 0.06, R * np.cos(t)),
+        ]
+    )
     return pts, dist, normal, lim
 
 
@@ -56,14 +62,16 @@ def sphere():
     k = np.arange(n_full) + 0.5
     zc = 1 - 2 * k / n_full
     keep = zc > np.cos(np.radians(65))
-    phi = np.pi * (1 + 5 ** 0.5) * k[keep]
+    phi = np.pi * (1 + 5**0.5) * k[keep]
     zc = zc[keep]
     r = np.sqrt(1 - zc * zc)
     pts = R * np.column_stack([r * np.cos(phi), r * np.sin(phi), zc])
     dist = lambda p: np.abs(np.linalg.norm(p, axis=1) - R)
     normal = lambda p: -p / np.linalg.norm(p, axis=1, keepdims=True)
+
     def on(x, y):
         return (x, y, np.sqrt(R * R - x * x - y * y))
+
     lim = np.array([on(-0.05, -0.035), on(0.05, -0.035), on(0.05, 0.035), on(-0.05, 0.035)])
     return pts, dist, normal, lim
 
@@ -79,6 +87,7 @@ def saddle():
     def up(p):
         n = np.column_stack([-2 * p[:, 0] / c, 2 * p[:, 1] / c, np.ones(len(p))])
         return n / np.linalg.norm(n, axis=1, keepdims=True)
+
     dist = lambda p: np.abs(p[:, 2] - f(p[:, 0], p[:, 1])) * up(p)[:, 2]  # first order
     normal = lambda p: -up(p)
     lim = np.array([(x, y, f(x, y)) for x, y in ((-0.07, -0.05), (0.07, -0.05), (0.07, 0.05), (-0.07, 0.05))])
@@ -183,8 +192,14 @@ def test_curved_surface_refines_grid_so_path_spacing_stays_within_g():
     TH, Y = np.meshgrid(th, ys)
     pts = np.column_stack([(R * np.sin(TH)).ravel(), Y.ravel(), (R * np.cos(TH)).ravel()])
     t = np.radians(70)
-    lim = np.array([(-R * np.sin(t), -0.02, R * np.cos(t)), (R * np.sin(t), -0.02, R * np.cos(t)),
-                    (R * np.sin(t), 0.02, R * np.cos(t)), (-R * np.sin(t), 0.02, R * np.cos(t))])
+    lim = np.array(
+        [
+            (-R * np.sin(t), -0.02, R * np.cos(t)),
+            (R * np.sin(t), -0.02, R * np.cos(t)),
+            (R * np.sin(t), 0.02, R * np.cos(t)),
+            (-R * np.sin(t), 0.02, R * np.cos(t)),
+        ]
+    )
     path = plan_path(pts, lim, G, viewpoint=VIEW)
     chord_cols, _ = grid_counts(lim, G)
     assert path.n_cols > chord_cols
@@ -202,8 +217,11 @@ def test_eq3_cells_match_bruteforce():
 
     n = limits_plane_normal(lim)
     sigma = grid_points(lim, path.n_cols, path.n_rows)
-    order = [(r, c) for r in range(path.n_rows)
-             for c in (range(path.n_cols) if r % 2 == 0 else range(path.n_cols - 1, -1, -1))]
+    order = [
+        (r, c)
+        for r in range(path.n_rows)
+        for c in (range(path.n_cols) if r % 2 == 0 else range(path.n_cols - 1, -1, -1))
+    ]
     s = np.array([sigma[r, c] for r, c in order])
     j = project_eq3_bruteforce(pts, s, n)
     dist_tree = np.linalg.norm(np.cross(path.positions - s, n), axis=1)
@@ -222,8 +240,9 @@ def test_eq4_neighbourhoods_match_bruteforce():
     lim = np.array([[-0.06, -0.05, 0.01], [0.06, -0.05, 0.012], [0.06, 0.05, 0.01], [-0.06, 0.05, 0.008]])
     g = 0.03
     path = plan_path(pts, lim, g, viewpoint=[0, 0, 0.5], min_neighbours=3)
-    inside = np.all((path.positions[:, :2] >= lim[:, :2].min(axis=0)) &
-                    (path.positions[:, :2] <= lim[:, :2].max(axis=0)), axis=1)
+    inside = np.all(
+        (path.positions[:, :2] >= lim[:, :2].min(axis=0)) & (path.positions[:, :2] <= lim[:, :2].max(axis=0)), axis=1
+    )
     assert inside.sum() >= len(path) // 3
     d = np.linalg.norm(pts[None, :, :] - path.positions[inside, None, :], axis=2)
     np.testing.assert_array_equal(path.n_neighbours[inside], (d < g).sum(axis=1))
@@ -254,16 +273,19 @@ def test_csv_round_trip(tmp_path):
     np.testing.assert_array_equal(back.row, path.row)
 
 
-@pytest.mark.parametrize("content, match", [
-    ("", "empty"),
-    ("a,b,c\n", "header"),
-    (CSV_HEADER + "\n", "no poses"),
-    (CSV_HEADER + "\n0,0,1,2,3,1,0,0\n", "line 2: expected 9 fields"),
-    (CSV_HEADER + "\n0,0,1,2,x,1,0,0,0\n", "line 2: not a number"),
-    (CSV_HEADER + "\n0,0,1,2,3,2,0,0,0\n", "line 2: quaternion norm"),
-    (CSV_HEADER + "\n0,0,1,2,nan,1,0,0,0\n", "line 2: NaN"),
-    (CSV_HEADER + "\n0,0,1,2,3,1,0,0,0\n5,0,1,2,3,1,0,0,0\n", "line 3: index 5"),
-])
+@pytest.mark.parametrize(
+    "content, match",
+    [
+        ("", "empty"),
+        ("a,b,c\n", "header"),
+        (CSV_HEADER + "\n", "no poses"),
+        (CSV_HEADER + "\n0,0,1,2,3,1,0,0\n", "line 2: expected 9 fields"),
+        (CSV_HEADER + "\n0,0,1,2,x,1,0,0,0\n", "line 2: not a number"),
+        (CSV_HEADER + "\n0,0,1,2,3,2,0,0,0\n", "line 2: quaternion norm"),
+        (CSV_HEADER + "\n0,0,1,2,nan,1,0,0,0\n", "line 2: NaN"),
+        (CSV_HEADER + "\n0,0,1,2,3,1,0,0,0\n5,0,1,2,3,1,0,0,0\n", "line 3: index 5"),
+    ],
+)
 def test_bad_csv(tmp_path, content, match):
     f = tmp_path / "bad.csv"
     f.write_text(content)

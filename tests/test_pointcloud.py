@@ -33,8 +33,9 @@ def test_round_trip_points_colours_viewpoint(tmp_path, binary):
 
 def test_file_written_by_plyfile_directly_is_read(tmp_path):
     # An independent writer (plain plyfile, doubles, no viewpoint, extra property).
-    arr = np.array([(1.0, 2.0, 3.0, 7), (4.0, 5.0, 6.0, 8)],
-                   dtype=[("x", "f8"), ("y", "f8"), ("z", "f8"), ("intensity", "i4")])
+    arr = np.array(
+        [(1.0, 2.0, 3.0, 7), (4.0, 5.0, 6.0, 8)], dtype=[("x", "f8"), ("y", "f8"), ("z", "f8"), ("intensity", "i4")]
+    )
     PlyData([PlyElement.describe(arr, "vertex")], text=True).write(str(tmp_path / "p.ply"))
     pc = read_ply(tmp_path / "p.ply")
     np.testing.assert_array_equal(pc.points, [[1, 2, 3], [4, 5, 6]])

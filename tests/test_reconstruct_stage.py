@@ -34,8 +34,17 @@ stress at which it starts to collapse."""
 
 
 def _frames(rec: ScanRecord, idx: np.ndarray) -> ScanRecord:
-    per_frame = {f: getattr(rec, f)[idx] for f in ("frame_t_s", "frame_T_B_F", "frame_contact_first",
-                                                   "frame_contact_last", "frame_body_offset_z_m", "frame_force_U_N")}
+    per_frame = {
+        f: getattr(rec, f)[idx]
+        for f in (
+            "frame_t_s",
+            "frame_T_B_F",
+            "frame_contact_first",
+            "frame_contact_last",
+            "frame_body_offset_z_m",
+            "frame_force_U_N",
+        )
+    }
     if rec.frame_true_force_U_N is not None:
         per_frame["frame_true_force_U_N"] = rec.frame_true_force_U_N[idx]
     return replace(rec, **per_frame)
@@ -53,7 +62,7 @@ def contact_record(tmp_path_factory, fmus):
     y = rec.frame_T_B_U[:, 1, 3]
     F = rec.frame_force_U_N[:, 2]
     over = (rec.frame_contact_first >= 0) & (y >= jug.y_min_m) & (y <= jug.y_max_m) & (F > 0)
-    ok = np.nonzero(over & (F >= 0.8 * np.median(F[over])))[0]   # settled contact, not the touch-down
+    ok = np.nonzero(over & (F >= 0.8 * np.median(F[over])))[0]  # settled contact, not the touch-down
     assert ok.size >= N_FRAMES, f"only {ok.size} frames in contact over the jugular"
     return _frames(rec, ok[np.linspace(0, ok.size - 1, N_FRAMES).round().astype(int)])
 
@@ -81,7 +90,7 @@ def test_compress_jugular_switch_on_a_contact_record(contact_record, tmp_path):
 
     assert off["jugular_would_collapse_in_a_living_neck"] and on["jugular_would_collapse_in_a_living_neck"]
     assert on["jugular_compressed"] is True and off["jugular_compressed"] is False
-    assert on["jugular_area_fraction_min"] < 0.5          # flattened, not merely dented
+    assert on["jugular_area_fraction_min"] < 0.5  # flattened, not merely dented
     # both cases' IoU in both runs; each case's the same whichever run (and process) formed it
     for s in (off, on):
         assert s["iou_jugular_with_compression"] is not None and s["iou_jugular_without_compression"] is not None
@@ -120,12 +129,12 @@ def test_the_skin_cloud_is_the_capture_the_run_planned_on(tmp_path):
 
     rf = RunFolder(tmp_path)
     rec = type("Rec", (), {"phantom": "default", "frame_body_offset_z_m": np.zeros(1)})()
-    footprint = default_capture(seed=0).points_B[::5000]   # any patch of the skin
+    footprint = default_capture(seed=0).points_B[::5000]  # any patch of the skin
     rf.params.write_text(json.dumps({"camera": {"noise_seed": 7}}))
     pts7, _, source = _surface_for(rec, default_phantom(), footprint, _camera_seed(rf))
     assert source == "camera"
     of = lambda seed: set(map(tuple, default_capture(seed=seed).points_B))
     assert set(map(tuple, pts7)) <= of(7)
-    assert not set(map(tuple, pts7)) & of(0)   # another noise draw: no point in common
+    assert not set(map(tuple, pts7)) & of(0)  # another noise draw: no point in common
     rf.params.write_text(json.dumps({"impedance": {}}))
     assert _camera_seed(rf) == 0

@@ -34,7 +34,7 @@ def coded():
     whose anatomy is known, so the volume can be checked voxel by voxel against the phantom."""
     ph = default_phantom()
     rec = sweep_record(ph, 0.533, 0.11, 0.13, 60, T_F_U, press_m=0.002)
-    labs = label_record(rec, ph, push_tissue=False)   # anatomy exactly where the phantom has it
+    labs = label_record(rec, ph, push_tissue=False)  # anatomy exactly where the phantom has it
     contact = rec.column_contact(256)
     imgs = (20 * labs + 15).astype(np.uint8)
     imgs[~np.broadcast_to(contact[:, None, :], imgs.shape)] = 0
@@ -65,8 +65,8 @@ def test_volume_matches_anatomy_voxel_by_voxel(coded):
     ijk = np.argwhere(vol.count > 0)
     truth = ph.labels(vol.centres_B(ijk))
     got = vol.data[tuple(ijk.T)]
-    pure = (got.astype(int) - 15) % 20 == 0      # voxels not mixed by compounding across a border
-    agree = (got == 20 * truth + 15)
+    pure = (got.astype(int) - 15) % 20 == 0  # voxels not mixed by compounding across a border
+    agree = got == 20 * truth + 15
     assert agree.mean() > 0.9
     assert agree[pure].mean() > 0.93
     lumen = truth == LABELS["jugular_lumen"]
@@ -85,6 +85,7 @@ def test_hole_filling_fills_between_frames_only_near_data(coded):
 
 def test_nrrd_header_in_mm_read_back(coded, tmp_path):
     import nrrd
+
     _, rec, imgs, _ = coded
     vol = reconstruct_volume(imgs, rec.frame_T_B_F, T_F_U, spacing_m=5e-4)
     path = write_volume_nrrd(tmp_path / "volume.nrrd", vol)
@@ -92,7 +93,7 @@ def test_nrrd_header_in_mm_read_back(coded, tmp_path):
     np.testing.assert_array_equal(data, vol.data)
     assert hdr["space"] == "right-anterior-superior"
     dirs = np.asarray(hdr["space directions"], dtype=float)
-    np.testing.assert_allclose(np.abs(dirs).sum(axis=1), 0.5)          # 0.5 mm voxels
+    np.testing.assert_allclose(np.abs(dirs).sum(axis=1), 0.5)  # 0.5 mm voxels
     np.testing.assert_allclose(dirs, (R_RAS_B * 0.5).T)
     # a voxel's world position from the header equals its B position in mm, rotated to RAS
     ijk = np.array([10, 20, 30])
@@ -109,7 +110,7 @@ def test_point_cloud_and_multimodal_ply(coded, tmp_path):
     assert len(pts) == len(val) == sum(len(range(0, 460, 4)) * (contact[k][::4]).sum() for k in range(rec.n_frames))
     write_us_cloud(tmp_path / "us.ply", pts, val)
     back = read_ply(tmp_path / "us.ply")
-    np.testing.assert_allclose(back.points, pts, atol=1e-6)   # float32 metres
+    np.testing.assert_allclose(back.points, pts, atol=1e-6)  # float32 metres
     np.testing.assert_array_equal(back.colors[:, 0], val)
     sp, sc = surface_cloud(ph, (0.50, 0.56), (0.10, 0.14))
     write_multimodal(tmp_path / "mm.ply", sp, sc, pts, val)
@@ -145,6 +146,7 @@ def test_cli_reconstruct_demo(tmp_path):
     import nrrd
 
     from robust_cli.main import main
+
     assert main(["reconstruct", "--run", str(tmp_path), "--demo", "--demo-frames", "24", "--spacing-mm", "0.5"]) == 0
     for f in ("record.npz", "volume.nrrd", "us_cloud.ply", "multimodal.ply", "segmentation.json"):
         assert (tmp_path / f).is_file(), f
@@ -158,8 +160,9 @@ def test_cli_reconstruct_demo(tmp_path):
 
 def test_cli_reconstruct_errors(tmp_path, capsys):
     from robust_cli.main import main
+
     assert main(["reconstruct", "--run", str(tmp_path)]) == 1
-    assert "no record.npz there" in capsys.readouterr().err        # the CLI's early folder check
+    assert "no record.npz there" in capsys.readouterr().err  # the CLI's early folder check
     assert main(["reconstruct", "--run", str(tmp_path), "--demo", "--demo-frames", "4", "--setting", "nope"]) == 1
     assert "setting 'nope'" in capsys.readouterr().err
 
@@ -171,6 +174,7 @@ def test_reconstruct_run_on_the_gelatin_block(tmp_path):
     from robust_core.geometry.frames import make_T
     from robust_core.scene.phantom import gelatin_phantom
     from stages.reconstruct import reconstruct_run
+
     g = gelatin_phantom()
     R = np.diag([1.0, -1.0, -1.0])
     P = np.stack([make_T(R, [0.50, -0.06 + 0.001 * k, g.top_z_m - 5e-4]) @ np.linalg.inv(T_F_U) for k in range(8)])
@@ -188,6 +192,7 @@ def test_nrrd_world_is_the_patients_ras(coded, tmp_path):
     import nrrd
 
     from robust_core.scene.phantom import MIDLINE_X_M, SCAN_REGIONS
+
     _, rec, imgs, _ = coded
     vol = reconstruct_volume(imgs, rec.frame_T_B_F, T_F_U, spacing_m=5e-4, fill=False)
     _, hdr = nrrd.read(str(write_volume_nrrd(tmp_path / "v.nrrd", vol)), index_order="F")
@@ -222,9 +227,15 @@ def _reference_insertion(images, T_B_U, lo, shape, spacing_m):
         row_t = ((p - lo)[:, None] + R[:, 2:3] * rows[None, :]) / spacing_m
         col_t = (R[:, 0:1] * colx[None, :]) / spacing_m
         col_t = col_t[:, c]
-        lin = (np.rint(row_t[0][:, None] + col_t[0][None, :]) * float(ny * nz)
-               + np.rint(row_t[1][:, None] + col_t[1][None, :]) * float(nz)
-               + np.rint(row_t[2][:, None] + col_t[2][None, :])).ravel().astype(np.intp)
+        lin = (
+            (
+                np.rint(row_t[0][:, None] + col_t[0][None, :]) * float(ny * nz)
+                + np.rint(row_t[1][:, None] + col_t[1][None, :]) * float(nz)
+                + np.rint(row_t[2][:, None] + col_t[2][None, :])
+            )
+            .ravel()
+            .astype(np.intp)
+        )
         np.add.at(total, lin, images[k][:, c].ravel().astype(np.float32))
         np.add.at(count, lin, 1.0)
     return total.reshape(shape), count.reshape(shape)
@@ -250,6 +261,7 @@ def test_mask_and_label_volumes_read_by_simpleitk_with_the_volume_geometry(coded
     import SimpleITK as sitk
 
     from robust_core.imaging.reconstruction import label_volume, write_mask_nrrd
+
     ph, rec, imgs, _ = coded
     labs = label_record(rec, ph, push_tissue=False)
     vol = reconstruct_volume(imgs, rec.frame_T_B_F, T_F_U, spacing_m=5e-4)
@@ -265,7 +277,7 @@ def test_mask_and_label_volumes_read_by_simpleitk_with_the_volume_geometry(coded
     # ITK works in LPS: its origin is the RAS origin with x and y negated
     ras = R_RAS_B @ vol.origin_B_m * 1e3
     np.testing.assert_allclose(v.GetOrigin(), [-ras[0], -ras[1], ras[2]], atol=1e-6)
-    mask = sitk.GetArrayFromImage(m).transpose(2, 1, 0)      # ITK arrays are (k, j, i)
+    mask = sitk.GetArrayFromImage(m).transpose(2, 1, 0)  # ITK arrays are (k, j, i)
     np.testing.assert_array_equal(mask.astype(bool), vol.filled)
     lab = sitk.GetArrayFromImage(L).transpose(2, 1, 0)
     # anechoic lumen voxels are covered (mask 1) though dark, and labelled as lumen

@@ -30,8 +30,15 @@ def test_round_trip(tmp_path):
     rec.save(tmp_path)
     back = ScanRecord.load(tmp_path)
     assert back.phantom == "gelatin" and back.n_face_samples == 16
-    for k in ("frame_t_s", "frame_T_B_F", "T_F_U", "frame_contact_first", "frame_contact_last",
-              "frame_body_offset_z_m", "frame_force_U_N"):
+    for k in (
+        "frame_t_s",
+        "frame_T_B_F",
+        "T_F_U",
+        "frame_contact_first",
+        "frame_contact_last",
+        "frame_body_offset_z_m",
+        "frame_force_U_N",
+    ):
         np.testing.assert_array_equal(getattr(back, k), getattr(rec, k))
     np.testing.assert_allclose(np.diff(back.frame_t_s), 0.05)
 
@@ -79,6 +86,7 @@ def test_tilted_face_touches_with_one_edge_row():
     """A face tilted about x_U: only one long edge (y_U = +t/2 or -t/2) reaches the gel, yet
     every column counts as touching, as in the contact FMU."""
     from scipy.spatial.transform import Rotation
+
     g = gelatin_phantom()
     R = np.diag([1.0, -1.0, -1.0]) @ Rotation.from_rotvec([np.deg2rad(10), 0, 0]).as_matrix()
     T_B_U = make_T(R, [0.50, -0.05, g.top_z_m + 0.0003])

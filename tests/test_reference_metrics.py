@@ -64,7 +64,10 @@ def test_differences_sees_what_the_tolerance_does_not_allow():
     far = 0.1 * (1 + 2 * REL_TOL)
     assert _differences(ref, {"a": [1.0, {"b": far}], "s": "x", "n": 3}) == [f".a[1].b: {far!r} != reference 0.1"]
     assert _differences(ref, {"a": [1.0], "s": "y", "n": 4}) == [
-        ".a: length 1 != 2", ".s: 'y' != reference 'x'", ".n: 4 != reference 3"]
+        ".a: length 1 != 2",
+        ".s: 'y' != reference 'x'",
+        ".n: 4 != reference 3",
+    ]
 
 
 @pytest.mark.parametrize("run", ref_tool.RUNS, ids=[ref_tool.run_key(*r) for r in ref_tool.RUNS])

@@ -81,8 +81,7 @@ def run_dir(tmp_path_factory, fmus):
     out = tmp_path_factory.mktemp("run") / "scan"
     assert main(["scan", "--scenario", "static-neck", "--out", str(out), "--no-progress"]) == 0
     # the images of a short sweep over the neck (the scan's own 540 frames take half a minute)
-    assert main(["reconstruct", "--run", str(out), "--demo", "--demo-frames", "60", "--no-ply",
-                 "--no-progress"]) == 0
+    assert main(["reconstruct", "--run", str(out), "--demo", "--demo-frames", "60", "--no-ply", "--no-progress"]) == 0
     from reports.run_report import write_run_report
 
     write_run_report(out)
@@ -93,12 +92,31 @@ def run_dir(tmp_path_factory, fmus):
 def sweep_dir(tmp_path_factory, fmus):
     out = tmp_path_factory.mktemp("sweep") / "sw"
     # a 0.5 N limit every press exceeds: each point warns
-    assert main(["sweep", "--scenario", "flat-press", "--param", "impedance.Kz=100:200:2", "--duration", "2",
-                 "--set", "safety.max_force_N=0.5", "--out", str(out), "--workers", "1"]) == 0
+    assert (
+        main(
+            [
+                "sweep",
+                "--scenario",
+                "flat-press",
+                "--param",
+                "impedance.Kz=100:200:2",
+                "--duration",
+                "2",
+                "--set",
+                "safety.max_force_N=0.5",
+                "--out",
+                str(out),
+                "--workers",
+                "1",
+            ]
+        )
+        == 0
+    )
     return out
 
 
 # -- reading a report's HTML ---------------------------------------------------------------------
+
 
 class _Figures(HTMLParser):
     """(caption, axes, png bytes) of each <figure>, and the text before the second <h2>."""
@@ -206,10 +224,23 @@ def _browser_check(html_path: Path, tmp_path: Path) -> dict:
         pytest.skip("no Chromium on PATH: install the Debian package `chromium` (.ci/run does, as root)")
     page = tmp_path / f"probe_{html_path.name}"
     page.write_text(html_path.read_text().replace("<head>", "<head>" + _PROBE, 1))
-    proc = subprocess.run([exe, "--headless", "--no-sandbox", "--disable-gpu", "--virtual-time-budget=20000",
-                           "--window-size=1280,1000",
-                           "--enable-logging=stderr", "--v=0", "--dump-dom", page.as_uri()],
-                          capture_output=True, text=True, timeout=180)
+    proc = subprocess.run(
+        [
+            exe,
+            "--headless",
+            "--no-sandbox",
+            "--disable-gpu",
+            "--virtual-time-budget=20000",
+            "--window-size=1280,1000",
+            "--enable-logging=stderr",
+            "--v=0",
+            "--dump-dom",
+            page.as_uri(),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=180,
+    )
     m = re.search(r"PROBE(.*?)EBORP", proc.stdout, re.S)
     assert m, f"the page's probe did not report (chromium exit {proc.returncode}):\n{proc.stderr[-2000:]}"
     import html as html_mod
@@ -262,6 +293,7 @@ def _headings(html_path: Path) -> list[str]:
 
 # -- the verdict report --------------------------------------------------------------------------
 
+
 @pytest.mark.slow
 def test_verdict_report_renders_in_chromium_and_its_pdf_reads_back(verify_dir, tmp_path):
     html = verify_dir / "verdict.html"
@@ -280,8 +312,10 @@ def test_verdict_first_screen_has_the_table_and_the_warnings(verify_dir):
     m = re.search(r"WARNING force-limit: (\d+) of (\d+) (runs|Monte Carlo samples)", first)
     assert m, first[-1500:]
     # at least every Monte Carlo sample whose peak force, read from its metrics.json, is over the 6 N limit
-    peaks = [max(x for x in (json.loads(p.read_text()).get(k) for k in ("max_force_N", "true_max_force_N"))
-                 if x is not None) for p in (verify_dir / "montecarlo" / "points").glob("*/metrics.json")]
+    peaks = [
+        max(x for x in (json.loads(p.read_text()).get(k) for k in ("max_force_N", "true_max_force_N")) if x is not None)
+        for p in (verify_dir / "montecarlo" / "points").glob("*/metrics.json")
+    ]
     over = sum(pk > 6.0 for pk in peaks)
     assert len(peaks) == 6 and over >= 1 and over <= int(m[1]) <= int(m[2])
     assert "VIOLATED" in first and "P(violation)" in first
@@ -314,8 +348,11 @@ def test_verdict_signal_figure_holds_the_three_runs_and_rho_t_is_the_stl_semanti
     v = json.loads((verify_dir / "verdict.json").read_text())
     r = v["requirements"]["force_cap"]
     assert r["counterexample"], "the falsification should find the stiff corner"
-    runs = {"nominal": (v["nominal_trace"], r["rho_nominal"]), "worst": (r["worst_trace"], r["worst_rho"]),
-            "counterexample": (r["falsification"]["trace"], r["falsification"]["min_rho"])}
+    runs = {
+        "nominal": (v["nominal_trace"], r["rho_nominal"]),
+        "worst": (r["worst_trace"], r["worst_rho"]),
+        "counterexample": (r["falsification"]["trace"], r["falsification"]["min_rho"]),
+    }
     for label, (trace, rho) in runs.items():
         folder = local_path(verify_dir, trace)
         rt = requirement_trace(r["formula"], folder)
@@ -373,8 +410,16 @@ def test_an_old_verdict_json_without_the_new_fields_renders(verify_dir, tmp_path
     for k in ("exit_code", "warnings", "confidence", "nominal_trace"):
         v.pop(k, None)
     for r in v["requirements"].values():
-        for k in ("verdict", "quantifier", "p_lower", "p_upper", "counterexamples", "sobol_unresolved",
-                  "worst_trace", "falsification"):
+        for k in (
+            "verdict",
+            "quantifier",
+            "p_lower",
+            "p_upper",
+            "counterexamples",
+            "sobol_unresolved",
+            "worst_trace",
+            "falsification",
+        ):
             r.pop(k, None)
     (folder / "verdict.json").write_text(json.dumps(v))
     doc = verdict_document(folder)
@@ -386,6 +431,7 @@ def test_an_old_verdict_json_without_the_new_fields_renders(verify_dir, tmp_path
 
 
 # -- the run report ------------------------------------------------------------------------------
+
 
 @pytest.mark.slow
 def test_run_report_renders_in_chromium_and_its_pdf_reads_back(run_dir, tmp_path):
@@ -433,8 +479,9 @@ def test_a_partially_coupled_frame_is_marked(tmp_path):
 
     image = ImageParams()
     rng = np.random.default_rng(0)
-    panels = [np.repeat(rng.integers(0, 255, (image.n_rows, image.n_columns, 1), dtype=np.uint8), 3, axis=2)
-              for _ in range(4)]
+    panels = [
+        np.repeat(rng.integers(0, 255, (image.n_rows, image.n_columns, 1), dtype=np.uint8), 3, axis=2) for _ in range(4)
+    ]
     cols = np.zeros(image.n_columns, dtype=bool)
     cols[: image.n_columns // 2] = True
     fig = frame_panels_figure(7, 0.35, panels, image, Coupling(cols))
@@ -456,6 +503,7 @@ def test_a_run_folder_missing_the_imaging_stage_says_so_and_renders(run_dir, tmp
 
 
 # -- the sweep report ----------------------------------------------------------------------------
+
 
 @pytest.mark.slow
 def test_sweep_report_renders_in_chromium_and_its_pdf_reads_back(sweep_dir, tmp_path):
@@ -490,8 +538,15 @@ def test_new_verdict_fields_are_shown_for_people(verify_dir, tmp_path):
 
     v = json.loads((verify_dir / "verdict.json").read_text())
     r = v["requirements"]["phase_margin"]
-    r.update(verdict="inconclusive", quantifier="probabilistic", p_lower=0.0, p_upper=0.3934, confidence=0.95,
-             samples_needed=59, rho_nominal="inf")
+    r.update(
+        verdict="inconclusive",
+        quantifier="probabilistic",
+        p_lower=0.0,
+        p_upper=0.3934,
+        confidence=0.95,
+        samples_needed=59,
+        rho_nominal="inf",
+    )
     row = next(row for row in verdict_table(v).rows if row[0] == "phase_margin")
     assert row[1] == "inconclusive (about 59 samples would decide)"
     assert row[3] == "∞"
@@ -510,8 +565,11 @@ def test_verdict_lines_for_the_terminal_are_rounded_and_carry_the_warnings(verif
 
     lo, hi = beta.ppf(0.025, k, n - k + 1), beta.ppf(0.975, k + 1, n - k)
     assert 0 < k < n
-    m = re.match(r"FAIL force_cap: violated; rho nominal (-?[0-9.]+) N, P\(violation\) ([0-9.]+) "
-                 r"\[([0-9.]+), ([0-9.]+)\]", lines[0])
+    m = re.match(
+        r"FAIL force_cap: violated; rho nominal (-?[0-9.]+) N, P\(violation\) ([0-9.]+) "
+        r"\[([0-9.]+), ([0-9.]+)\]",
+        lines[0],
+    )
     assert m, lines[0]
     assert len(m[1].lstrip("-0.").replace(".", "")) == 3  # a force: 3 significant digits
     assert all(len(x.lstrip("0.").replace(".", "")) <= 2 for x in m.groups()[1:])  # probabilities: 2

@@ -48,7 +48,9 @@ def half_cylinder_stl(path, radius_mm=120.0, length_mm=300.0, n_theta=181, n_y=6
     V = np.column_stack([(radius_mm * np.cos(T)).ravel(), Y.ravel(), (radius_mm * np.sin(T)).ravel()])
     j, i = np.meshgrid(np.arange(n_y - 1), np.arange(n_theta - 1), indexing="ij")
     a = (j * n_theta + i).ravel()
-    F = np.concatenate([np.column_stack([a, a + n_theta + 1, a + 1]), np.column_stack([a, a + n_theta, a + n_theta + 1])])
+    F = np.concatenate(
+        [np.column_stack([a, a + n_theta + 1, a + 1]), np.column_stack([a, a + n_theta, a + n_theta + 1])]
+    )
     trimesh.Trimesh(V, F, process=False).export(path)
     return path
 
@@ -66,8 +68,15 @@ def torso_dir(tmp_path):
 
 
 def test_builtins_are_files_with_the_papers_settings():
-    assert list(SCENARIOS) == ["static-neck", "static-chest", "static-clavicle", "static-sternum",
-                               "moving-chest", "moving-neck", "flat-press"]
+    assert list(SCENARIOS) == [
+        "static-neck",
+        "static-chest",
+        "static-clavicle",
+        "static-sternum",
+        "moving-chest",
+        "moving-neck",
+        "flat-press",
+    ]
     assert sorted(p.stem for p in BUILTIN_DIR.glob("*.toml")) == sorted(SCENARIOS)
     for name in ("static-neck", "static-chest", "static-clavicle", "static-sternum"):
         p = SimParams().with_values(SCENARIOS[name].values)
@@ -100,8 +109,13 @@ def test_show_prints_a_builtin_that_scan_accepts_unchanged(capsys, tmp_path):
     text = capsys.readouterr().out
     (tmp_path / "fp.toml").write_text(text)
     a, b = resolve_scenario(tmp_path / "fp.toml"), SCENARIOS["flat-press"]
-    assert (a.name, a.surface_spec, a.overrides, a.press_xy_B_m, a.duration_s) == (b.name, b.surface_spec, b.overrides,
-                                                                             b.press_xy_B_m, b.duration_s)
+    assert (a.name, a.surface_spec, a.overrides, a.press_xy_B_m, a.duration_s) == (
+        b.name,
+        b.surface_spec,
+        b.overrides,
+        b.press_xy_B_m,
+        b.duration_s,
+    )
     assert main(["scenarios", "list"]) == 0
     out = capsys.readouterr().out.splitlines()
     assert [ln.split()[0] for ln in out] == list(SCENARIOS)
@@ -132,25 +146,35 @@ def test_each_mistake_is_one_error_naming_its_line(tmp_path):
     assert errs[0].startswith("s.toml:2: colour: unknown key")
     assert any(e.startswith("s.toml:9: probe.face_width_mm: given twice") and "line 11" in e for e in errs)
     assert any(e.startswith('s.toml:12: overrides."contact.nope"') and "unknown parameter" in e for e in errs)
-    errs = _errors("""\
+    errs = _errors(
+        """\
         name = "x"
         [surface]
         mesh = "missing.stl"
         units = "mm"
         [region]
         corners_B_m = [[0.4, 0.0], [0.4, 0.1]]
-        """, tmp_path)
+        """,
+        tmp_path,
+    )
     assert errs[0].startswith("s.toml:3: surface.mesh: mesh file") and "does not exist" in errs[0]
     assert errs[1].startswith("s.toml:6: region.corners_B_m: must be four")
     (tmp_path / "b.csv").write_text("t_s,dz_m\n0,0\n1,0.01\n0.5,0\n")
-    errs = _errors("""\
+    errs = _errors(
+        """\
         name = "x"
         [surface]
         builtin = "neck"
         [body_motion]
         profile_csv = "b.csv"
-        """, tmp_path)
-    assert len(errs) == 1 and errs[0].startswith("s.toml:5: body_motion.profile_csv:") and "not increasing at line 4" in errs[0]
+        """,
+        tmp_path,
+    )
+    assert (
+        len(errs) == 1
+        and errs[0].startswith("s.toml:5: body_motion.profile_csv:")
+        and "not increasing at line 4" in errs[0]
+    )
 
 
 def _scan_fails(capsys, out, scenario, *match):
@@ -160,7 +184,7 @@ def _scan_fails(capsys, out, scenario, *match):
     assert err.startswith("robust scan: error:") and "Traceback" not in err, err
     for m in match:
         assert m in err, err
-    assert not out.exists() or not any(out.iterdir())   # nothing written
+    assert not out.exists() or not any(out.iterdir())  # nothing written
     return err
 
 
@@ -179,8 +203,11 @@ def test_bad_user_inputs_each_one_clear_error_and_nothing_written(capsys, torso_
     _scan_fails(capsys, out, s, "s.toml:14: body_motion.profile_csv", "line 3 holds NaN")
     s.write_text(ISSUE_FORM.replace("[probe]", 'stop = "often"\n[probe]'))
     _scan_fails(capsys, out, s, "unknown key")
-    s.write_text(ISSUE_FORM.replace('"impedance.Kz" = 300.0', '"impedance.Kz" = 300.0\n"contact.face_thickness_m" = 0.01')
-                 .replace("face_width_mm = 38.0", "face_width_mm = 38.0\nface_thickness_mm = 10.0"))
+    s.write_text(
+        ISSUE_FORM.replace(
+            '"impedance.Kz" = 300.0', '"impedance.Kz" = 300.0\n"contact.face_thickness_m" = 0.01'
+        ).replace("face_width_mm = 38.0", "face_width_mm = 38.0\nface_thickness_mm = 10.0")
+    )
     _scan_fails(capsys, out, s, "probe.face_thickness_mm: given twice")
     _scan_fails(capsys, out, torso_dir / "nope.toml", "scenario file", "no such file")
 
@@ -188,11 +215,15 @@ def test_bad_user_inputs_each_one_clear_error_and_nothing_written(capsys, torso_
 def test_a_region_out_of_reach_or_off_the_plane_is_named(tmp_path):
     from cosim.scenarios import scenario_world
 
-    far = scenario_from_text('name = "far"\nduration_s = 6.0\n[surface]\nplane_z_m = 0.1\nextent_B_m = [[0.0, 2.0], [-1.0, 1.0]]\n'
-                             '[region]\npress_B_m = [1.5, 0.0]\n')
+    far = scenario_from_text(
+        'name = "far"\nduration_s = 6.0\n[surface]\nplane_z_m = 0.1\nextent_B_m = [[0.0, 2.0], [-1.0, 1.0]]\n'
+        "[region]\npress_B_m = [1.5, 0.0]\n"
+    )
     with pytest.raises(UserError, match=r"\(1500\.0, 0\.0, 100\.0\) mm in B is out of the Panda's reach"):
         scenario_world(far)
-    off = scenario_from_text('name = "off"\nduration_s = 6.0\n[surface]\nplane_z_m = 0.1\n[region]\npress_B_m = [0.7, 0.0]\n')
+    off = scenario_from_text(
+        'name = "off"\nduration_s = 6.0\n[surface]\nplane_z_m = 0.1\n[region]\npress_B_m = [0.7, 0.0]\n'
+    )
     with pytest.raises(UserError, match=r"\(700\.0, 0\.0\) mm is off the plane"):
         scenario_world(off)
 
@@ -240,5 +271,5 @@ def test_the_my_torso_example_resolves_with_its_generated_mesh_and_anatomy(tmp_p
     exact = 0.03 + 1e-3 * make_torso.skin_height_mm((x - 0.50) * 1e3, (y + 0.05) * 1e3)
     assert np.max(np.abs(w.contact.height(x, y) - exact)) < 1e-4 and w.deviation_m < 1e-4
     ph = scenario_phantom(sc)
-    below = np.column_stack([x, y, exact - 0.004])     # 4 mm under the skin: fat (1.5-6 mm)
+    below = np.column_stack([x, y, exact - 0.004])  # 4 mm under the skin: fat (1.5-6 mm)
     assert set(ph.labels(below).tolist()) == {LABELS["fat"]}

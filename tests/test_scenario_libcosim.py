@@ -30,14 +30,15 @@ tau_s = 1.0
 
 def test_libcosim_runs_a_breathing_press_from_the_archive_alone(fmus, tmp_path):
     (tmp_path / "s.toml").write_text(SCENARIO)
-    prep = prepare_scenario(resolve_scenario(tmp_path / "s.toml"), tmp_path / "run", h=H, duration=T_END,
-                            algorithm="jacobi", fmus=fmus)
-    (tmp_path / "run" / "motion.csv").unlink()   # only the archive's copy is left
+    prep = prepare_scenario(
+        resolve_scenario(tmp_path / "s.toml"), tmp_path / "run", h=H, duration=T_END, algorithm="jacobi", fmus=fmus
+    )
+    (tmp_path / "run" / "motion.csv").unlink()  # only the archive's copy is left
     elsewhere = tmp_path / "elsewhere"
     elsewhere.mkdir()
     ours, theirs = _ours(prep.ssp), _libcosim(prep.ssp, elsewhere)
     k = min(len(ours), len(theirs))
     assert k >= int(round(T_END / H))
-    pressed = np.abs(ours[: k, 2]) > 1.0
-    assert pressed.sum() > 500 and np.std(ours[:k, 2][pressed]) > 0.1   # in contact, and the body moves
+    pressed = np.abs(ours[:k, 2]) > 1.0
+    assert pressed.sum() > 500 and np.std(ours[:k, 2][pressed]) > 0.1  # in contact, and the body moves
     assert np.abs(theirs[:k] - ours[:k]).max() <= TOL_N

@@ -25,9 +25,9 @@ def test_iou_of_known_masks():
     truth = np.zeros((2, 20, 20), dtype=np.uint8)
     truth[:, 5:15, 5:15] = LABELS["jugular_lumen"]
     cls = np.full((2, 20, 20), 2, dtype=np.int8)
-    cls[0, 5:15, 5:10] = 0              # half the mask: IoU 1/2
+    cls[0, 5:15, 5:10] = 0  # half the mask: IoU 1/2
     cls[1, 5:15, 5:15] = 0
-    cls[1, 0:5, :] = 0                  # outside the rectangle: not counted
+    cls[1, 0:5, :] = 0  # outside the rectangle: not counted
     r = jugular_iou(cls, truth)
     assert r["iou"] == pytest.approx(150 / 200)
     assert r["iou_mean_per_frame"] == pytest.approx(0.75)
@@ -47,7 +47,7 @@ def test_paper_pipeline_on_setting1(scan1):
     assert np.all(seg.classes.transpose(0, 2, 1)[zero] == -1)
     r = jugular_iou(seg.classes, labs)
     assert r["n_frames_evaluated"] == 16
-    assert r["iou"] > 0.8          # measured 0.86 on the 120-frame sweep; the paper's best is 0.89
+    assert r["iou"] > 0.8  # measured 0.86 on the 120-frame sweep; the paper's best is 0.89
     # the anechoic lumens (blood at -30 dB) fall into the darkest cluster; it is not only lumen
     # over the whole image, since the TGC's residual loss makes deep tissue dark too (issue 16)
     lum = seg.classes == 0
@@ -69,12 +69,13 @@ def test_compiled_assignment_equals_the_numpy_nearest_centroid(scan1):
     segment_paper used before its loop was compiled), bit for bit; the improved segmentation
     from a given paper segmentation equals the one that segments again."""
     from robust_core.imaging.reconstruction import frame_pixels_B, zero_columns
+
     rec, imgs, _ = scan1
     seg = segment_paper(imgs, rec.frame_T_B_F, T_F_U, keep_filtered=True)
     T_B_U = rec.frame_T_B_F @ T_F_U
     valid = ~zero_columns(imgs)
     order = np.argsort(seg.centroids[:, 3:].mean(axis=1))
-    assert list(order) == [0, 2, 1]            # ordered lumen, wall, tissue: darkest, brightest, middle
+    assert list(order) == [0, 2, 1]  # ordered lumen, wall, tissue: darkest, brightest, middle
     c = seg.centroids.astype(np.float32)
     for k in range(imgs.shape[0]):
         P = frame_pixels_B(T_B_U[k], valid_columns=valid[k]).astype(np.float32).reshape(-1, 3)
@@ -87,5 +88,5 @@ def test_compiled_assignment_equals_the_numpy_nearest_centroid(scan1):
     again = segment_improved(imgs, rec.frame_T_B_F, T_F_U, dynamic_range_dB=dr)
     reused = segment_improved(imgs, rec.frame_T_B_F, T_F_U, dynamic_range_dB=dr, paper=seg)
     np.testing.assert_array_equal(again.classes, reused.classes)
-    np.testing.assert_array_equal(seg.classes, before)        # the paper's segmentation is left as it was
+    np.testing.assert_array_equal(seg.classes, before)  # the paper's segmentation is left as it was
     assert not np.array_equal(reused.classes, before)

@@ -29,9 +29,14 @@ def test_parse_axis_forms_and_errors():
     a = parse_axis("impedance.Kz=50:200:4")
     assert a.key == "impedance.Kz" and np.allclose(a.values, [50, 100, 150, 200])
     assert parse_axis("motion.delta_z_m=0.02,0.04").values == (0.02, 0.04)
-    for bad, word in (("impedance.Kz", "expected"), ("impedance.Kz=1:2", "three"), ("nope.x=1:2:3", "unknown"),
-                      ("impedance.Kz=-1:5:2", "impedance.Kc"), ("impedance.Kz=a,b", "could not convert"),
-                      ("impedance.Kz=1:2:0", "N must be")):
+    for bad, word in (
+        ("impedance.Kz", "expected"),
+        ("impedance.Kz=1:2", "three"),
+        ("nope.x=1:2:3", "unknown"),
+        ("impedance.Kz=-1:5:2", "impedance.Kc"),
+        ("impedance.Kz=a,b", "could not convert"),
+        ("impedance.Kz=1:2:0", "N must be"),
+    ):
         with pytest.raises(UserError, match=word):
             parse_axis(bad)
 
@@ -48,8 +53,10 @@ def test_grid_is_the_full_product_last_axis_fastest():
 @pytest.mark.slow
 def test_local_sweep_matches_closed_form_resumes_and_keeps_failures(tmp_path, fmus):
     out = tmp_path / "sweep"
-    axes = [SweepAxis("impedance.Kz", (100.0, 300.0)),
-            SweepAxis("contact.tissue_stiffness_N_per_m", (600.0, -5.0))]  # -5 fails inside its worker
+    axes = [
+        SweepAxis("impedance.Kz", (100.0, 300.0)),
+        SweepAxis("contact.tissue_stiffness_N_per_m", (600.0, -5.0)),
+    ]  # -5 fails inside its worker
     res = run_sweep("flat-press", axes, out, workers=2, duration_s=PRESS_S, progress=False)
     assert (res.n_run, res.n_skipped, res.n_failed) == (4, 0, 2)
     rows = read_table(res.table_path)
@@ -100,25 +107,40 @@ def test_a_rerun_with_other_settings_is_refused_not_resumed(tmp_path):
     # run length into the same folder would take the old points' metrics as its own
     out = tmp_path / "sweep"
     out.mkdir()
-    (out / "sweep.json").write_text(json.dumps({"scenario": "flat-press", "fixed": {"contact.registration_error_m": 0.0},
-                                                "imaging": False, "duration_s": None}))
+    (out / "sweep.json").write_text(
+        json.dumps(
+            {
+                "scenario": "flat-press",
+                "fixed": {"contact.registration_error_m": 0.0},
+                "imaging": False,
+                "duration_s": None,
+            }
+        )
+    )
     axes = [SweepAxis("impedance.Kz", (100.0,))]
     with pytest.raises(UserError, match=r"fixed = .*registration_error_m.*choose another output folder"):
         run_sweep("flat-press", axes, out, fixed={"contact.registration_error_m": 0.004}, progress=False)
     with pytest.raises(UserError, match=r"duration_s = None, this one has 2\.0"):
-        run_sweep("flat-press", axes, out, fixed={"contact.registration_error_m": 0.0}, duration_s=2.0,
-                  progress=False)
+        run_sweep("flat-press", axes, out, fixed={"contact.registration_error_m": 0.0}, duration_s=2.0, progress=False)
     assert not (out / "points").exists()  # refused before any work
 
 
 @pytest.mark.slow
 def test_the_same_sweep_on_a_dask_scheduler(tmp_path, fmus):
     import distributed
-    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True,
-                                  dashboard_address=None, host="127.0.0.1") as cluster:
+
+    with distributed.LocalCluster(
+        n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None, host="127.0.0.1"
+    ) as cluster:
         assert cluster.scheduler_address.startswith("tcp://127.0.0.1:")
-        res = run_sweep("flat-press", [SweepAxis("impedance.Kz", (150.0, 250.0))], tmp_path / "dask",
-                        scheduler=cluster.scheduler_address, duration_s=PRESS_S, progress=False)
+        res = run_sweep(
+            "flat-press",
+            [SweepAxis("impedance.Kz", (150.0, 250.0))],
+            tmp_path / "dask",
+            scheduler=cluster.scheduler_address,
+            duration_s=PRESS_S,
+            progress=False,
+        )
     assert (res.n_run, res.n_failed) == (2, 0)
     p = SimParams()
     for r in read_table(res.table_path):
@@ -131,16 +153,22 @@ def test_heat_map_of_a_three_axis_sweep_shows_the_worst_case_not_the_last_point(
     show the worst of them, the mean force their mean (before, the last point overwrote the cell)."""
     from reports.sweep_report import heatmap_grid
 
-    rows = [{"a": a, "b": 1.0, "c": c, "min_force_N": m, "mean_force_N": f, "contact_loss": loss, "status": "ok"}
-            for a, c, m, f, loss in ((1.0, 0.0, 3.0, 6.0, 0.0), (1.0, 1.0, 0.5, 8.0, 0.2), (1.0, 2.0, 2.0, 7.0, 0.1),
-                                     (2.0, 0.0, 4.0, 5.0, 0.0))]
+    rows = [
+        {"a": a, "b": 1.0, "c": c, "min_force_N": m, "mean_force_N": f, "contact_loss": loss, "status": "ok"}
+        for a, c, m, f, loss in (
+            (1.0, 0.0, 3.0, 6.0, 0.0),
+            (1.0, 1.0, 0.5, 8.0, 0.2),
+            (1.0, 2.0, 2.0, 7.0, 0.1),
+            (2.0, 0.0, 4.0, 5.0, 0.0),
+        )
+    ]
     rows.append({"a": 2.0, "b": 1.0, "c": 1.0, "min_force_N": -1.0, "status": "failed"})  # not counted
     xs, ys, grid, how = heatmap_grid(rows, "a", "b", "min_force_N")
     assert xs == [1.0, 2.0] and ys == [1.0] and how == "min"
     np.testing.assert_array_equal(grid, [[0.5, 4.0]])
     assert heatmap_grid(rows, "a", "b", "mean_force_N")[2].tolist() == [[7.0, 5.0]]
     assert heatmap_grid(rows, "a", "b", "contact_loss")[2].tolist() == [[0.2, 0.0]]
-    assert heatmap_grid(rows[3:4], "a", "b", "min_force_N")[3] == ""   # one point per cell: nothing combined
+    assert heatmap_grid(rows[3:4], "a", "b", "min_force_N")[3] == ""  # one point per cell: nothing combined
 
 
 def test_warm_caches_prepares_the_first_point_and_falls_back_to_the_fixed_values(fmus):

@@ -65,11 +65,11 @@ def test_zero_columns_exactly_where_face_is_off_skin(neck):
     assert (~contact).any() and contact.any(), "the sweep should include partial contact"
     n_gap = 0
     for k in range(rec.n_frames):
-        coupled = contact[k] & (labs[k][0] != LABELS["air"])     # no air between face and skin
+        coupled = contact[k] & (labs[k][0] != LABELS["air"])  # no air between face and skin
         n_gap += int((contact[k] & ~coupled).sum())
         assert np.all(imgs[k][:, ~coupled] == 0)
-        assert np.all(imgs[k][:, coupled].max(axis=0) > 0)      # every coupled column has echoes
-    assert n_gap < 0.05 * contact.sum()                          # the record's contact is nearly exact
+        assert np.all(imgs[k][:, coupled].max(axis=0) > 0)  # every coupled column has echoes
+    assert n_gap < 0.05 * contact.sum()  # the record's contact is nearly exact
 
 
 def test_tissue_push_keeps_the_skin_at_the_face(neck):
@@ -96,14 +96,15 @@ def test_lumen_darker_than_tissue_wall_brighter(neck):
     assert wall > tissue + 10
 
 
-R_DOWN = np.diag([1.0, -1.0, -1.0])   # z_U down, x_U = +x_B
+R_DOWN = np.diag([1.0, -1.0, -1.0])  # z_U down, x_U = +x_B
 
 
 @functools.cache
 def _bench():
     """benchmarks/bench_imaging.py, whose speckle and PSF measurements these tests assert on."""
     spec = importlib.util.spec_from_file_location(
-        "bench_imaging", Path(__file__).resolve().parents[1] / "benchmarks" / "bench_imaging.py")
+        "bench_imaging", Path(__file__).resolve().parents[1] / "benchmarks" / "bench_imaging.py"
+    )
     bench = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(bench)
     return bench
@@ -116,7 +117,7 @@ def test_speckle_is_fixed_to_the_body():
     d = 0.0123
     a = sim.frame(make_T(R_DOWN, [0.48, -0.05, g.top_z_m]), 0.0).astype(int)
     b = sim.frame(make_T(R_DOWN, [0.48, -0.05, g.top_z_m + d]), d).astype(int)
-    assert np.mean(np.abs(a - b) <= 1) > 0.999      # round-off of the shifted cell indices only
+    assert np.mean(np.abs(a - b) <= 1) > 0.999  # round-off of the shifted cell indices only
 
 
 def _beam_lateral_correlation(probe, z_m: float, frequency_Hz: float, shift_m: float) -> float:
@@ -126,6 +127,7 @@ def _beam_lateral_correlation(probe, z_m: float, frequency_Hz: float, shift_m: f
     (Goodman 2007 sec. 4.4 with Parseval over the echo's time axis); the beam from
     Probe.lateral_psf_grid (tested against the Fresnel closed form below)."""
     from robust_core.imaging.ultrasound import iq_filter_gain, pulse_spectrum
+
     n, dx = 2048, 1.0e-5
     f, S = pulse_spectrum(frequency_Hz, probe.fractional_bandwidth, probe.transmit_cycles)
     fq = np.linspace(f[S >= 0.1 * S.max()][0], f[S >= 0.1 * S.max()][-1], 21)
@@ -142,6 +144,7 @@ def test_decorrelation_with_lateral_shift_follows_the_psf(shift_m):
     of the probe's rect-aperture beam over the pulse's band, per row (23-46 mm), averaged.
     (Before issue 25 the same test against the Gaussian PSF's exp(-shift^2 / 4 s^2).)"""
     from robust_core.imaging.ultrasound import rayleigh_envelope_correlation
+
     ph = TissueSlab()
     sim = BModeSimulator(ph, ImagingSettings(noise_dB=-300.0), push_tissue=False)
     rows, cols = slice(150, 300), slice(20, 236)
@@ -151,8 +154,14 @@ def test_decorrelation_with_lateral_shift_follows_the_psf(shift_m):
         b = sim.envelope(make_T(R_DOWN, [0.48 + shift_m, y, ph.top_m]))[rows, cols]
         got.append(np.corrcoef(a.ravel(), b.ravel())[0, 1])
     f = sim.settings.frequency_MHz * 1e6
-    theory = np.mean([rayleigh_envelope_correlation(_beam_lateral_correlation(sim.settings.probe, r * IM.pixel_height_m,
-                                                                              f, shift_m)) for r in range(150, 300, 15)])
+    theory = np.mean(
+        [
+            rayleigh_envelope_correlation(
+                _beam_lateral_correlation(sim.settings.probe, r * IM.pixel_height_m, f, shift_m)
+            )
+            for r in range(150, 300, 15)
+        ]
+    )
     assert abs(np.mean(got) - theory) < 0.03, (np.mean(got), theory)
 
 
@@ -164,6 +173,7 @@ def test_decorrelation_with_elevation_shift_follows_the_beam(band_m):
     focus at 18 mm, the far field beyond), averaged over the rows, within 0.05. The former
     +-0.4 mm slab gave 0.06 / 0.14 at 0.5 mm where the beam gives 0.21 / 0.87."""
     from robust_core.imaging.ultrasound import rayleigh_envelope_correlation
+
     ph = TissueSlab()
     sim = BModeSimulator(ph, ImagingSettings(noise_dB=-300.0), push_tissue=False)
     rows = slice(int(band_m[0] / IM.pixel_height_m), int(band_m[1] / IM.pixel_height_m))
@@ -176,7 +186,7 @@ def test_decorrelation_with_elevation_shift_follows_the_beam(band_m):
                 b = sim.envelope(make_T(R_DOWN, [x, y + d, ph.top_m]))[rows, cols]
                 got.append(np.corrcoef(a.ravel(), b.ravel())[0, 1])
         sig = sim.sigma_elev_m[rows]
-        theory = float(np.mean(rayleigh_envelope_correlation(np.exp(-d ** 2 / (4 * sig ** 2)))))
+        theory = float(np.mean(rayleigh_envelope_correlation(np.exp(-(d**2) / (4 * sig**2)))))
         assert abs(np.mean(got) - theory) < 0.05, (d, np.mean(got), theory)
 
 
@@ -210,6 +220,7 @@ def test_presets_brightness_ordered_as_their_gains(neck):
     mean grey is ordered as the presets' gains; DR alone scales the tissue's median distance
     from mid grey by 60/40 (echo levels in dB map linearly onto grey) and widens the spread."""
     from dataclasses import replace
+
     _, rec, _, labs = neck
     contact = rec.column_contact(256)
     mean = {}
@@ -223,9 +234,10 @@ def test_presets_brightness_ordered_as_their_gains(neck):
     tissue = labs[k] == LABELS["tissue"]
     g60 = BModeSimulator(default_phantom(), "setting1").frame(T, 0.0, contact[k], k)[tissue]
     g40 = BModeSimulator(default_phantom(), replace(PRESETS["setting1"], dynamic_range_dB=40.0)).frame(
-        T, 0.0, contact[k], k)[tissue]
+        T, 0.0, contact[k], k
+    )[tissue]
     assert np.median(g40.astype(float)) - 128 == pytest.approx(1.5 * (np.median(g60) - 128), abs=3)
-    assert g40.std() > 1.2 * g60.std()          # 1.5 without the clipping at grey 0
+    assert g40.std() > 1.2 * g60.std()  # 1.5 without the clipping at grey 0
 
 
 def test_probe_psf_widths():
@@ -235,6 +247,7 @@ def test_probe_psf_widths():
     from scipy.signal import hilbert
 
     from robust_core.imaging.ultrasound import Probe, pulse_echo
+
     pymust = pytest.importorskip("pymust")
     p = pymust.getparam("L11-5v")
     p.fs = 4 * p.fc
@@ -280,7 +293,7 @@ def _pose_over_jugular(ph, tilt_deg: float, y_m: float, press_m: float = 0.003) 
     R = np.array([[np.cos(t), 0, np.sin(t)], [0, 1, 0], [-np.sin(t), 0, np.cos(t)]]) @ np.diag([1.0, -1.0, -1.0])
     xc, zc = ph.tubes[0].centre(np.array(y_m), ph.height)
     c, ez = np.array([float(xc), y_m, float(zc)]), R[:, 2]
-    lo, hi = 0.0, 0.05                         # distance back along the beam to the skin
+    lo, hi = 0.0, 0.05  # distance back along the beam to the skin
     for _ in range(60):
         m = (lo + hi) / 2
         q = c - m * ez
@@ -306,7 +319,7 @@ def test_jugular_collapses_across_the_probe_axis_at_any_tilt(tilt_deg, y_m):
         w, v = np.linalg.eigh(np.cov(np.stack([c * IM.pixel_width_m, r * IM.pixel_height_m])))
         angles.append(np.degrees(np.arctan2(v[1, 1], v[0, 1])) % 180.0)
         px.append((r.size, w[1] / w[0]))
-    assert px[1][0] < 0.2 * px[0][0] and px[1][1] > 10 ** 2, px       # collapsed and flat
+    assert px[1][0] < 0.2 * px[0][0] and px[1][1] > 10**2, px  # collapsed and flat
     off = min(angles[1], 180.0 - angles[1])
     assert off < 10.0, angles
 
@@ -323,8 +336,8 @@ def test_shadow_under_bone():
     cols = np.nonzero((lab == LABELS["bone"]).any(axis=0))[0]
     c = cols[len(cols) // 2]
     bottom = np.nonzero(lab[:, c] == LABELS["bone"])[0].max()
-    below = img[bottom + 10:, c - 2:c + 3].mean()
-    beside = img[bottom + 10:, :20].mean() if not (lab[:, :20] == LABELS["bone"]).any() else None
+    below = img[bottom + 10 :, c - 2 : c + 3].mean()
+    beside = img[bottom + 10 :, :20].mean() if not (lab[:, :20] == LABELS["bone"]).any() else None
     assert below < 20
     if beside is not None:
         assert beside > below + 40
@@ -338,10 +351,13 @@ def test_frequency_changes_speckle_size():
     T = make_T(R_DOWN, [0.48, -0.05, g.top_m])
 
     def grain(f):
-        img = BModeSimulator(g, ImagingSettings(frequency_MHz=f, noise_dB=-300), push_tissue=False).frame(T).astype(float)
+        img = (
+            BModeSimulator(g, ImagingSettings(frequency_MHz=f, noise_dB=-300), push_tissue=False).frame(T).astype(float)
+        )
         x = img[40:300, 20:236]
-        x = x - x.mean(axis=1, keepdims=True)                  # depth trend out
+        x = x - x.mean(axis=1, keepdims=True)  # depth trend out
         return np.mean(x[:, :-2] * x[:, 2:]) / np.mean(x * x)  # lateral autocorrelation at 2 px
+
     assert grain(6.0) > grain(13.0) + 0.1
 
 
@@ -364,18 +380,20 @@ def test_psf_within_25_percent_of_pymust_for_the_l11_5v(focused):
     from dataclasses import replace
 
     from robust_core.imaging.ultrasound import Probe
+
     pytest.importorskip("pymust")
     bench = _bench()
     pr = Probe() if focused else replace(Probe(), transmit_focus_m=np.inf)
     assert not focused or pr.transmit_focus_m == 0.020
     depths = (0.010, 0.020, 0.035)
-    got = bench.pymust_psf(depths, pr.transmit_focus_m, pr.f_number_rx, n_lateral=9, half_m=0.6e-3,
-                           f_number_tx=pr.f_number_tx)
+    got = bench.pymust_psf(
+        depths, pr.transmit_focus_m, pr.f_number_rx, n_lateral=9, half_m=0.6e-3, f_number_tx=pr.f_number_tx
+    )
     k = 2 * np.sqrt(2 * np.log(2))
     for z, (lat, ax) in zip(depths, got):
         assert k * float(pr.sigma_lateral_m(z, 7.6e6)) == pytest.approx(lat, rel=0.25), z
         assert k * pr.sigma_axial_m(7.6e6) == pytest.approx(ax, rel=0.25), z
-    if focused:      # the focus narrows PyMUST's beam and the model's alike
+    if focused:  # the focus narrows PyMUST's beam and the model's alike
         assert got[1][0] < 0.85 * min(got[0][0], got[2][0])
         assert pr.sigma_lateral_m(0.020, 7.6e6) < 0.85 * min(pr.sigma_lateral_m(np.array([0.010, 0.035]), 7.6e6))
         # and the simulated images' speckle grain (intensity autocovariance -6 dB widths of
@@ -403,6 +421,7 @@ def test_speckle_grain_within_5_percent_of_pymust(focused):
     from dataclasses import replace
 
     from robust_core.imaging.ultrasound import Probe
+
     pytest.importorskip("pymust")
     bench = _bench()
     pr = Probe() if focused else replace(Probe(), transmit_focus_m=np.inf)
@@ -422,6 +441,7 @@ def test_lateral_beam_is_the_fresnel_closed_form():
     times the receive sinc (Goodman, Fourier Optics, eq. 4-17); with the directivity the beam
     widens (the aperture's edges weigh less)."""
     from robust_core.imaging.ultrasound import Probe
+
     pr = Probe()
     lam = pr.wavelength_m(7.6e6)
     n, dx = 1024, 3.7e-5
@@ -431,11 +451,20 @@ def test_lateral_beam_is_the_fresnel_closed_form():
     for z in (0.010, 0.020, 0.035):
         closed = pr.lateral_psf(x, z, 7.6e6)
         assert np.max(np.abs(pr.lateral_psf_grid(n, dx, z, lam, directivity=False) - closed)) < 2e-3
-        xs = x[n // 2 - 40:n // 2 + 41:8]
-        tx = np.array([np.trapezoid(np.exp(1j * np.pi * xi ** 2 * (1 / z - 1 / zf) / lam
-                                           - 2j * np.pi * v * xi / (lam * z)), xi) for v in xs]) / D
+        xs = x[n // 2 - 40 : n // 2 + 41 : 8]
+        tx = (
+            np.array(
+                [
+                    np.trapezoid(
+                        np.exp(1j * np.pi * xi**2 * (1 / z - 1 / zf) / lam - 2j * np.pi * v * xi / (lam * z)), xi
+                    )
+                    for v in xs
+                ]
+            )
+            / D
+        )
         D_rx = z / pr.f_number_rx * pr.rx_aperture_fraction
-        quad = tx * np.sinc(D_rx * xs / (lam * z)) * np.exp(2j * np.pi * xs ** 2 / (lam * z))
+        quad = tx * np.sinc(D_rx * xs / (lam * z)) * np.exp(2j * np.pi * xs**2 / (lam * z))
         np.testing.assert_allclose(pr.lateral_psf(xs, z, 7.6e6), quad, atol=1e-6)
         wide = np.abs(pr.lateral_psf_grid(n, dx, z, lam))
         assert bench_fwhm(x, wide) > bench_fwhm(x, np.abs(closed))
@@ -466,6 +495,7 @@ def test_compiled_pixel_points_equal_numpy_bit_for_bit():
     from scipy.spatial.transform import Rotation
 
     from robust_core.imaging.ultrasound import _points_rc, _points_rc_numpy
+
     rng = np.random.default_rng(0)
     for k in range(6):
         T = make_T(Rotation.random(random_state=k).as_matrix(), rng.uniform(-1, 1, 3))

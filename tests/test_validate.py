@@ -61,8 +61,16 @@ def test_band_matches_scipy_quantiles_of_a_known_distribution():
 def test_pooled_statistics_equal_those_of_the_concatenated_samples():
     rng = np.random.default_rng(3)
     parts = [rng.normal(m, s, n) for m, s, n in ((5.0, 0.3, 400), (6.5, 1.1, 250), (6.0, 0.1, 90))]
-    runs = [{"n_force_samples": p.size, "mean_force_N": p.mean(), "std_force_N": p.std(), "min_force_N": p.min(),
-             "max_force_N": p.max()} for p in parts]
+    runs = [
+        {
+            "n_force_samples": p.size,
+            "mean_force_N": p.mean(),
+            "std_force_N": p.std(),
+            "min_force_N": p.min(),
+            "max_force_N": p.max(),
+        }
+        for p in parts
+    ]
     allx = np.concatenate(parts)
     got = pool_runs(runs)
     assert got["mean_force_N"] == pytest.approx(allx.mean(), rel=1e-12)
@@ -111,7 +119,10 @@ def test_every_uncertain_input_has_a_nature_a_source_and_a_valid_range():
             SimParams().with_values({u.key: value})
     assert sum(u.key in keys for u in UNCERTAIN) >= 8
     by = {u.key: u for u in UNCERTAIN}
-    for key, paper in (("contact.motion_amplitude_m", "moving_amplitude_m"), ("contact.motion_period_s", "moving_period_s")):
+    for key, paper in (
+        ("contact.motion_amplitude_m", "moving_amplitude_m"),
+        ("contact.motion_period_s", "moving_period_s"),
+    ):
         assert by[key].low < PAPER[paper].value < by[key].high
     # the switches of issue 21 are branches, never random events
     assert by["robot.friction_link_side"].nature == "branch" and by["robot.force_offset_removed"].nature == "branch"
@@ -130,18 +141,23 @@ def test_truncated_distributions_match_scipy_truncnorm():
         assert ln.ppf(u) == pytest.approx(np.exp(stats.truncnorm(zl, zh, loc=0.5, scale=0.4).ppf(u)), rel=1e-9)
 
 
-@pytest.mark.parametrize("kw, match", [
-    (dict(nature="aleatory", dist="normal", a=0.0, b=1.0, low=2.0, high=1.0), "low = 2.0 > high = 1.0"),
-    (dict(nature="epistemic", low=3.0, high=1.0), "low = 3.0 > high"),
-    (dict(nature="aleatory", dist="loguniform", a=1.0, b=2.0, low=5.0, high=6.0), "outside its support"),
-    (dict(nature="aleatory", dist="lognormal", a=0.0, b=1.0, low=-2.0, high=-1.0), "outside its support"),
-    (dict(nature="aleatory", dist="gamma", a=1.0, b=2.0, low=0.0, high=1.0), "unknown distribution"),
-    (dict(nature="random"), "nature"),
-    (dict(nature="epistemic", low=0.0, high=1.0, source=" "), "empty source"),
-    (dict(nature="epistemic", low=0.0, high=1.0, nominal=2.0), "outside its interval"),
-    (dict(nature="branch", branches=(Branch(True, False, "s"), Branch(False, False, "s")), default_branch=True),
-     "one plausible"),
-])
+@pytest.mark.parametrize(
+    "kw, match",
+    [
+        (dict(nature="aleatory", dist="normal", a=0.0, b=1.0, low=2.0, high=1.0), "low = 2.0 > high = 1.0"),
+        (dict(nature="epistemic", low=3.0, high=1.0), "low = 3.0 > high"),
+        (dict(nature="aleatory", dist="loguniform", a=1.0, b=2.0, low=5.0, high=6.0), "outside its support"),
+        (dict(nature="aleatory", dist="lognormal", a=0.0, b=1.0, low=-2.0, high=-1.0), "outside its support"),
+        (dict(nature="aleatory", dist="gamma", a=1.0, b=2.0, low=0.0, high=1.0), "unknown distribution"),
+        (dict(nature="random"), "nature"),
+        (dict(nature="epistemic", low=0.0, high=1.0, source=" "), "empty source"),
+        (dict(nature="epistemic", low=0.0, high=1.0, nominal=2.0), "outside its interval"),
+        (
+            dict(nature="branch", branches=(Branch(True, False, "s"), Branch(False, False, "s")), default_branch=True),
+            "one plausible",
+        ),
+    ],
+)
 def test_bad_uncertain_inputs_give_one_clear_error(kw, match):
     args = {"key": "robot.friction_scale", "effect": "e", "unit": "1", "source": "assumption: test"} | kw
     with pytest.raises(UserError, match=match):
@@ -151,14 +167,19 @@ def test_bad_uncertain_inputs_give_one_clear_error(kw, match):
 def test_branch_arguments_are_parsed_or_refused():
     assert parse_branch("robot.friction_link_side=false") == ("robot.friction_link_side", False)
     assert parse_branch("robot.force_offset_removed=TRUE") == ("robot.force_offset_removed", True)
-    for text, match in (("robot.nope=true", "no uncertain input"), ("robot.friction_scale=1", "not a branch"),
-                        ("robot.friction_link_side=maybe", "not one of its branches"), ("x", "KEY=VALUE")):
+    for text, match in (
+        ("robot.nope=true", "no uncertain input"),
+        ("robot.friction_scale=1", "not a branch"),
+        ("robot.friction_link_side=maybe", "not one of its branches"),
+        ("x", "KEY=VALUE"),
+    ):
         with pytest.raises(UserError, match=match):
             parse_branch(text)
 
 
 def test_interval_score_is_gneiting_raftery_eq_43():
     """IS_α(l, u; x) = (u - l) + 2/α (l - x) 1{x < l} + 2/α (x - u) 1{x > u}, written out here."""
+
     def ref(x, lo, hi, a):
         return (hi - lo) + 2 / a * max(lo - x, 0.0) + 2 / a * max(x - hi, 0.0)
 
@@ -175,8 +196,20 @@ def test_draws_do_not_depend_on_the_number_of_samples():
     assert draw_run(UNCERTAIN, 7, 0, 0) != draw_run(UNCERTAIN, 8, 0, 0)
     s = Uncertain("x.s", "s", "aleatory", "1", "test", dist="uniform", a=0.0, b=1.0, low=0.0, high=1.0)
     assert draw_sample([s], 7, 0) != draw_sample([s], 8, 0) and draw_sample([s], 7, 1) == draw_sample([s], 7, 1)
-    vec = Uncertain("robot.torque_sensor_bias_Nm", "bias", "aleatory", "N m", "test", dist="normal", a=0.0, b=0.3,
-                    low=-1.0, high=1.0, scope="run", size=7)
+    vec = Uncertain(
+        "robot.torque_sensor_bias_Nm",
+        "bias",
+        "aleatory",
+        "N m",
+        "test",
+        dist="normal",
+        a=0.0,
+        b=0.3,
+        low=-1.0,
+        high=1.0,
+        scope="run",
+        size=7,
+    )
     v = vec.value(draw_run([vec], 7, 0, 0)[vec.key])
     assert len(v) == 7 and len(set(v)) == 7  # independent per element
     # epistemic and branch inputs are never drawn
@@ -190,14 +223,23 @@ def test_vv20_comparison_error_by_hand():
     1.2533 σ/√n (the median's asymptotic SE under a normal spread)."""
     from cosim.vv import comparison_error, data_uncertainty
 
-    row = {"key": "moving_mean", "paper": 6.63, "median": 7.0, "p05": 6.5, "p95": 7.5, "pbox_p05": 6.0,
-           "pbox_p95": 8.0, "n_samples": 100, "kind": "predicted"}
+    row = {
+        "key": "moving_mean",
+        "paper": 6.63,
+        "median": 7.0,
+        "p05": 6.5,
+        "p95": 7.5,
+        "pbox_p05": 6.0,
+        "pbox_p95": 8.0,
+        "n_samples": 100,
+        "kind": "predicted",
+    }
     got = comparison_error(row)
     u_D = 2.18 / np.sqrt(6)
     u_in = 2.0 / (2 * 1.645)
     u_num = 1.2533 * (1.0 / (2 * 1.645)) / 10
     assert got["E"] == pytest.approx(0.37) and got["u_D"] == pytest.approx(u_D)
-    assert got["u_val"] == pytest.approx(np.sqrt(u_D ** 2 + u_in ** 2 + u_num ** 2))
+    assert got["u_val"] == pytest.approx(np.sqrt(u_D**2 + u_in**2 + u_num**2))
     assert got["verdict"].startswith("model error not resolved")
     assert comparison_error(dict(row, median=12.0))["verdict"].startswith("model error resolved")
     assert data_uncertainty("static_surface_low")[0] == pytest.approx((6.93 - 5.31) / 2.059)
@@ -209,8 +251,15 @@ def test_contact_loss_is_an_outcome_not_a_zero_minimum():
     from cosim.validation import EXPERIMENTS, _per_sample, no_data_reasons, statistics_of_sample
 
     def run(m, kept=True):
-        return {"status": "ok", "n_force_samples": 100, "mean_force_N": m, "std_force_N": 0.5, "min_force_N": m - 1,
-                "max_force_N": m + 1, "contact_fraction": 1.0 if kept else 0.93}
+        return {
+            "status": "ok",
+            "n_force_samples": 100,
+            "mean_force_N": m,
+            "std_force_N": 0.5,
+            "min_force_N": m - 1,
+            "max_force_N": m + 1,
+            "contact_fraction": 1.0 if kept else 0.93,
+        }
 
     runs = {e.name: run(6.0 + 0.1 * i) for i, e in enumerate(EXPERIMENTS)}
     s = statistics_of_sample(runs)
@@ -227,8 +276,18 @@ def test_contact_loss_is_an_outcome_not_a_zero_minimum():
     ci = stats.binomtest(1, 3).proportion_ci(0.95, method="exact")
     assert loss["moving"]["p_sample_ci95"] == pytest.approx([ci.low, ci.high], rel=1e-9)
     # no scan window at all: no data, never a TypeError
-    empty = {e.name: {"status": "ok", "n_force_samples": 0, "mean_force_N": None, "std_force_N": None,
-                      "min_force_N": None, "max_force_N": None, "contact_fraction": 0.0} for e in EXPERIMENTS}
+    empty = {
+        e.name: {
+            "status": "ok",
+            "n_force_samples": 0,
+            "mean_force_N": None,
+            "std_force_N": None,
+            "min_force_N": None,
+            "max_force_N": None,
+            "contact_fraction": 0.0,
+        }
+        for e in EXPERIMENTS
+    }
     s3 = statistics_of_sample(empty)
     assert all(np.isnan(s3[k]) for k in ("static_mean", "moving_min"))
     assert "no in-contact sample" in no_data_reasons(empty)["static"]
@@ -309,8 +368,15 @@ def short_validation(tmp_path_factory, fmus):
 
     out = tmp_path_factory.mktemp("validate")
     calls = []
-    res = validate(out, samples=3, duration_s=6.0, progress=lambda d, t: calls.append((d, t)),
-                   branches=DEFAULT_BRANCH, corners=1, corner_samples=2)
+    res = validate(
+        out,
+        samples=3,
+        duration_s=6.0,
+        progress=lambda d, t: calls.append((d, t)),
+        branches=DEFAULT_BRANCH,
+        corners=1,
+        corner_samples=2,
+    )
     return out, res, calls
 
 
@@ -322,8 +388,21 @@ def test_validation_json_contract(short_validation):
     v = json.loads((out / "validation.json").read_text())
     assert len(v["rows"]) == len(STATISTICS)
     for row in v["rows"]:
-        assert {"statistic", "paper", "median", "p05", "p95", "inside", "kind", "note", "definition", "width_rel",
-                "interval_score", "baseline_interval_score", "inside_branches"} <= set(row)
+        assert {
+            "statistic",
+            "paper",
+            "median",
+            "p05",
+            "p95",
+            "inside",
+            "kind",
+            "note",
+            "definition",
+            "width_rel",
+            "interval_score",
+            "baseline_interval_score",
+            "inside_branches",
+        } <= set(row)
         assert isinstance(row["inside"], bool) and row["kind"] in ("calibrated", "predicted")
         assert isinstance(row["note"], str) and row["note"] and row["definition"]
         assert row["p05"] <= row["median"] <= row["p95"], row["statistic"]
@@ -388,8 +467,11 @@ def test_each_branch_reports_its_own_bands(tmp_path, fmus):
     kw = dict(samples=2, duration_s=6.0, corners=0, accuracy=False)
     alone = {}
     for side in (True, False):
-        r = validate(tmp_path / f"alone-{side}", branches={"robot.friction_link_side": side,
-                                                          "robot.force_offset_removed": False}, **kw)
+        r = validate(
+            tmp_path / f"alone-{side}",
+            branches={"robot.friction_link_side": side, "robot.force_offset_removed": False},
+            **kw,
+        )
         alone[side] = r["rows"]
     both = validate(tmp_path / "both", branches={"robot.force_offset_removed": False}, **kw)
     got = {b["settings"]["robot.friction_link_side"]: b["rows"] for b in both["branches"]}
@@ -411,8 +493,27 @@ def test_quick_check_gives_no_data_rows_not_a_traceback(tmp_path, fmus):
     from robust_cli.main import main
 
     out = tmp_path / "q"
-    assert main(["validate", "--out", str(out), "--samples", "1", "--duration", "3", "--no-report", "--corners", "0",
-                 "--branch", "robot.friction_link_side=true", "--branch", "robot.force_offset_removed=false"]) == 0
+    assert (
+        main(
+            [
+                "validate",
+                "--out",
+                str(out),
+                "--samples",
+                "1",
+                "--duration",
+                "3",
+                "--no-report",
+                "--corners",
+                "0",
+                "--branch",
+                "robot.friction_link_side=true",
+                "--branch",
+                "robot.force_offset_removed=false",
+            ]
+        )
+        == 0
+    )
     v = json.loads((out / "validation.json").read_text())
     force = [r for r in v["rows"] if r["unit"] == "N"]
     assert force and all(r["n_samples"] == 0 and r["note"].startswith("no data: ") for r in force)
@@ -440,9 +541,12 @@ def test_run_report_embeds_the_validation_and_marks_each_row(short_validation, t
 
     run = tmp_path / "run"
     shutil.copytree(short_validation[0], run / "validation", ignore=shutil.ignore_patterns("runs", "nominal"))
-    pe = {"static_overall_mean_force_N": 6.2, "static_overall_std_force_N": 0.3,
-          "static_surfaces": {"static-neck": {"mean_force_N": 6.0}, "static-chest": {"mean_force_N": 6.4}},
-          "moving": {"mean_force_N": 6.9, "std_force_N": 1.1, "min_force_N": 3.9, "max_force_N": 10.5}}
+    pe = {
+        "static_overall_mean_force_N": 6.2,
+        "static_overall_std_force_N": 0.3,
+        "static_surfaces": {"static-neck": {"mean_force_N": 6.0}, "static-chest": {"mean_force_N": 6.4}},
+        "moving": {"mean_force_N": 6.9, "std_force_N": 1.1, "min_force_N": 3.9, "max_force_N": 10.5},
+    }
     (run / "paper").mkdir()
     (run / "paper" / "paper_experiments.json").write_text(json.dumps(pe))
     rows = paper_comparison_rows(run, SimParams())
@@ -459,9 +563,12 @@ def test_run_report_embeds_the_validation_and_marks_each_row(short_validation, t
 def test_paper_experiment_rows_mark_calibrated_and_predicted():
     from cosim.validation import paper_experiment_rows
 
-    pe = {"static_overall_mean_force_N": 6.2, "static_overall_std_force_N": 0.3,
-          "static_surfaces": {"a": {"mean_force_N": 6.0}, "b": {"mean_force_N": 6.4}},
-          "moving": {"mean_force_N": 6.9, "std_force_N": 1.1, "min_force_N": 3.9, "max_force_N": 10.5}}
+    pe = {
+        "static_overall_mean_force_N": 6.2,
+        "static_overall_std_force_N": 0.3,
+        "static_surfaces": {"a": {"mean_force_N": 6.0}, "b": {"mean_force_N": 6.4}},
+        "moving": {"mean_force_N": 6.9, "std_force_N": 1.1, "min_force_N": 3.9, "max_force_N": 10.5},
+    }
     rows = {r["key"]: r for r in paper_experiment_rows(pe)}
     assert rows["static_mean"]["kind"] == "calibrated" and rows["static_mean"]["value"] == 6.2
     assert rows["static_surface_low"]["value"] == 6.0 and rows["static_surface_high"]["value"] == 6.4
@@ -482,21 +589,48 @@ def _seed_with_one_bad_sample(table):
 def test_failed_samples_are_reported_and_retried_finished_runs_reused(tmp_path, fmus):
     from cosim.validation import EXPERIMENTS, validate
 
-    table = (Uncertain("contact.tissue_stiffness_N_per_m", "tissue", "aleatory", "N/m",
-                       "test: a negative stiffness is refused by the parameter check inside the run",
-                       dist="uniform", a=-1000.0, b=1600.0, low=-1000.0, high=1600.0),)
+    table = (
+        Uncertain(
+            "contact.tissue_stiffness_N_per_m",
+            "tissue",
+            "aleatory",
+            "N/m",
+            "test: a negative stiffness is refused by the parameter check inside the run",
+            dist="uniform",
+            a=-1000.0,
+            b=1600.0,
+            low=-1000.0,
+            high=1600.0,
+        ),
+    )
     seed = _seed_with_one_bad_sample(table)
     calls = []
-    res = validate(tmp_path, samples=2, seed=seed, duration_s=4.0, table=table, accuracy=False,
-                   progress=lambda d, t: calls.append(d), corners=0)
+    res = validate(
+        tmp_path,
+        samples=2,
+        seed=seed,
+        duration_s=4.0,
+        table=table,
+        accuracy=False,
+        progress=lambda d, t: calls.append(d),
+        corners=0,
+    )
     assert res["complete_samples"] == 1 and [f["sample"] for f in res["failures"]] == [1]
     assert set(res["failures"][0]["runs"]) == {e.name for e in EXPERIMENTS}
     assert "tissue_stiffness" in next(iter(res["failures"][0]["runs"].values()))
     assert all(r["n_samples"] in (0, 1) for r in res["rows"])
     # rerun: the 10 finished runs of sample 0 and the nominal ones are reused, the failed ones tried again
     calls.clear()
-    res2 = validate(tmp_path, samples=2, seed=seed, duration_s=4.0, table=table, accuracy=False,
-                    progress=lambda d, t: calls.append(d), corners=0)
+    res2 = validate(
+        tmp_path,
+        samples=2,
+        seed=seed,
+        duration_s=4.0,
+        table=table,
+        accuracy=False,
+        progress=lambda d, t: calls.append(d),
+        corners=0,
+    )
     assert len(calls) == len(EXPERIMENTS) and res2["complete_samples"] == 1
     with pytest.raises(UserError, match="seed"):
         validate(tmp_path, samples=2, seed=seed + 1, duration_s=4.0, table=table, accuracy=False)

@@ -119,24 +119,34 @@ probability_threshold = 0.5
     doc = json.loads(Path(r["worst_params_files"][0]).read_text())  # replayable though it wrote no params.json
     assert doc["values"]["motion.approach_height_m"] > 0.55
     # declared policy "exclude": the failed sample leaves n
-    code, v, _ = _verify(tmp_path, text.replace("samples = 20", 'samples = 20\nsample_failures = "exclude"'),
-                         name="exclude.toml")
+    code, v, _ = _verify(
+        tmp_path, text.replace("samples = 20", 'samples = 20\nsample_failures = "exclude"'), name="exclude.toml"
+    )
     r = v["requirements"]["bounded"]
     assert r["n_samples"] == 19 and r["n_violations"] == 0 and r["n_failed"] == 1
 
 
-@pytest.mark.parametrize("old, new, message", [
-    ('budget = 10', 'budget = 10\noptimizer = "Simplex"', "unknown optimizer 'Simplex'"),
-    ('quantifier = "worst-case"', 'quantifier = "always"', "quantifier: must be one of"),
-    ('distribution = "uniform"\nlow = 0.02\nhigh = 0.06', 'nature = "epistemic"\nlow = 0.06\nhigh = 0.02',
-     "need finite low < high"),
-    ('always[5.0:6.0] (F_true <= 9.8)', 'always[5.0:30.0] (F_true <= 9.8)', "past the run's end"),
-    ('always[5.0:6.0] (F_true <= 9.8)', 'always[scan] (F_zU + 3.0)', "not a boolean formula"),
-    ('quantifier = "worst-case"', 'probability_threshold = 1.0', "strictly between 0 and 1"),
-    ('quantifier = "worst-case"', 'probability_threshold = 0', "strictly between 0 and 1"),
-    ('distribution = "uniform"\nlow = 0.02\nhigh = 0.06', 'nature = "epistemic"\ndistribution = "uniform"\n'
-                                                          'low = 0.02\nhigh = 0.06', "an epistemic parameter is an interval"),
-])
+@pytest.mark.parametrize(
+    "old, new, message",
+    [
+        ("budget = 10", 'budget = 10\noptimizer = "Simplex"', "unknown optimizer 'Simplex'"),
+        ('quantifier = "worst-case"', 'quantifier = "always"', "quantifier: must be one of"),
+        (
+            'distribution = "uniform"\nlow = 0.02\nhigh = 0.06',
+            'nature = "epistemic"\nlow = 0.06\nhigh = 0.02',
+            "need finite low < high",
+        ),
+        ("always[5.0:6.0] (F_true <= 9.8)", "always[5.0:30.0] (F_true <= 9.8)", "past the run's end"),
+        ("always[5.0:6.0] (F_true <= 9.8)", "always[scan] (F_zU + 3.0)", "not a boolean formula"),
+        ('quantifier = "worst-case"', "probability_threshold = 1.0", "strictly between 0 and 1"),
+        ('quantifier = "worst-case"', "probability_threshold = 0", "strictly between 0 and 1"),
+        (
+            'distribution = "uniform"\nlow = 0.02\nhigh = 0.06',
+            'nature = "epistemic"\ndistribution = "uniform"\nlow = 0.02\nhigh = 0.06',
+            "an epistemic parameter is an interval",
+        ),
+    ],
+)
 def test_bad_specs_give_one_error_naming_the_line_and_exit_2(tmp_path, capsys, old, new, message):
     assert old in CORNER
     code, v, out = _verify(tmp_path, CORNER.replace(old, new))
@@ -167,7 +177,9 @@ def test_a_reused_out_keeps_no_counterexample_of_an_earlier_run(tmp_path):
 def test_sequential_sampling_stops_at_the_first_look_that_decides(tmp_path):
     # the flat press keeps contact for every stiffness in the box: 0 violations; p = 0.2 is decided at the
     # first look of 32 samples (upper bound 1 - (0.05 / 6)^(1/32) = 0.139 < 0.2), long before max_samples
-    code, v, out = _verify(tmp_path, TOUCHING.format(head='duration_s = 3.0\nsamples = "auto"\nmax_samples = 1000', p=0.2))
+    code, v, out = _verify(
+        tmp_path, TOUCHING.format(head='duration_s = 3.0\nsamples = "auto"\nmax_samples = 1000', p=0.2)
+    )
     r = v["requirements"]["touching"]
     assert code == 0 and r["verdict"] == "holds" and r["n_samples"] == 32
     assert v["looks"] == [32, 64, 128, 256, 512, 1000]
@@ -239,8 +251,9 @@ budget = 2
 """
     code, local, _ = _verify(tmp_path, text)
     assert local["scenario"] == str((tmp_path / "plane.toml").resolve())
-    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True,
-                                  dashboard_address=None, host="127.0.0.1") as cluster:
+    with distributed.LocalCluster(
+        n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None, host="127.0.0.1"
+    ) as cluster:
         code2, remote, _ = _verify(tmp_path, text, "--scheduler", cluster.scheduler_address, name="dask.toml")
     a, b = local["requirements"]["late"], remote["requirements"]["late"]
     assert code == code2 == 0 and a["verdict"] == b["verdict"] == "holds"

@@ -72,8 +72,10 @@ def test_analysis_requirements_read_robust_analyses_setting_summary(tmp_path, fm
     analysis = "6 <= steady_force_N <= 7"
     """)
     v = run_verify(spec, tmp_path, progress=False, fmus=fmus)
-    s = setting_summary(SimParams.from_dict(json.loads(next((tmp_path / "nominal" / "points").glob("*/params.json"))
-                                                       .read_text())), "neck")
+    s = setting_summary(
+        SimParams.from_dict(json.loads(next((tmp_path / "nominal" / "points").glob("*/params.json")).read_text())),
+        "neck",
+    )
     assert s["k_t_N_per_m"] == 900.0
     r = v["requirements"]
     assert r["phase_margin"]["rho_nominal"] == pytest.approx(s["margins_contact"]["phase_margin_deg"] - 30.0, abs=1e-9)
@@ -111,7 +113,9 @@ def test_the_worst_sample_replays_bit_for_bit_with_scan_params(known_answer, tmp
     from verify.signals import load_trace
     from verify.stl import parse_stl, robustness
 
-    assert robustness(parse_stl(spec.requirements["late_force"].text), load_trace(tmp_path / "replay")) == r["worst_rho"]
+    assert (
+        robustness(parse_stl(spec.requirements["late_force"].text), load_trace(tmp_path / "replay")) == r["worst_rho"]
+    )
 
 
 def test_falsification_finds_the_corner_and_nothing_where_nothing_is(tmp_path, fmus):
@@ -158,10 +162,10 @@ def test_the_same_spec_on_a_dask_scheduler_gives_the_same_rho(tmp_path, fmus):
     stl = "always[2.0:3.0] (F_true <= 6.0)"
     """)
     local = run_verify(spec, tmp_path / "local", progress=False, fmus=fmus)
-    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True,
-                                  dashboard_address=None, host="127.0.0.1") as cluster:
-        remote = run_verify(spec, tmp_path / "dask", scheduler=cluster.scheduler_address, progress=False,
-                            fmus=fmus)
+    with distributed.LocalCluster(
+        n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None, host="127.0.0.1"
+    ) as cluster:
+        remote = run_verify(spec, tmp_path / "dask", scheduler=cluster.scheduler_address, progress=False, fmus=fmus)
     a, b = local["requirements"]["late"], remote["requirements"]["late"]
     for key in ("rho_nominal", "p_violation", "worst_rho", "ci_low", "ci_high"):
         assert a[key] == b[key], key

@@ -19,16 +19,16 @@ def test_sobol_indices_of_ishigami_match_the_analytic_values():
     # Ishigami: y = sin x1 + a sin² x2 + b x3⁴ sin x1, x_i ~ U(-π, π), a = 7, b = 0.1
     a, b = 7.0, 0.1
     params = [Parameter(f"x{i}", "uniform", -math.pi, math.pi) for i in (1, 2, 3)]
-    V = a ** 2 / 8 + b * math.pi ** 4 / 5 + b ** 2 * math.pi ** 8 / 18 + 0.5
-    V1 = 0.5 * (1 + b * math.pi ** 4 / 5) ** 2
-    V2 = a ** 2 / 8
-    V13 = b ** 2 * math.pi ** 8 * (1 / 18 - 1 / 50)
+    V = a**2 / 8 + b * math.pi**4 / 5 + b**2 * math.pi**8 / 18 + 0.5
+    V1 = 0.5 * (1 + b * math.pi**4 / 5) ** 2
+    V2 = a**2 / 8
+    V13 = b**2 * math.pi**8 * (1 / 18 - 1 / 50)
     S1 = [V1 / V, V2 / V, 0.0]
     ST = [(V1 + V13) / V, V2 / V, V13 / V]
 
     def ishigami(p):
         x1, x2, x3 = p["x1"], p["x2"], p["x3"]
-        return {"y": math.sin(x1) + a * math.sin(x2) ** 2 + b * x3 ** 4 * math.sin(x1)}
+        return {"y": math.sin(x1) + a * math.sin(x2) ** 2 + b * x3**4 * math.sin(x1)}
 
     problem, points = sobol_points(params, 2048, seed=3)
     assert len(points) == 2048 * (3 + 2)
@@ -83,13 +83,11 @@ def _steady_force(p):
 
 def test_falsification_finds_a_corner_only_violation_and_none_where_none_exists():
     # F > 9.8 N only where k > 891 N/m and δz > 57 mm: about 2 % of the box, in one corner
-    hit = falsify(BOX, FunctionEvaluator(lambda p: {"r": 9.8 - _steady_force(p)}), "r", 30, None,
-                  start=CENTRE)
+    hit = falsify(BOX, FunctionEvaluator(lambda p: {"r": 9.8 - _steady_force(p)}), "r", 30, None, start=CENTRE)
     assert hit.falsified and hit.min_rho < 0
     assert _steady_force(hit.best.values) > 9.8
     # the largest force in the box is 10.286 N: a 10.5 N limit holds everywhere
-    miss = falsify(BOX, FunctionEvaluator(lambda p: {"r": 10.5 - _steady_force(p)}), "r", 30, None,
-                   start=CENTRE)
+    miss = falsify(BOX, FunctionEvaluator(lambda p: {"r": 10.5 - _steady_force(p)}), "r", 30, None, start=CENTRE)
     assert not miss.falsified and miss.n_evaluations == 30
     assert miss.min_rho == pytest.approx(10.5 - 200 * 1200 * 0.06 / 1400, abs=1e-9)  # found the corner
 
@@ -98,7 +96,8 @@ def test_engine_on_a_function_writes_verdict_and_junit(tmp_path):
     import json
     import xml.etree.ElementTree as ET
 
-    spec = spec_from_text("""
+    spec = spec_from_text(
+        """
         scenario = "flat-press"
         samples = 400
         probability_threshold = 0.1
@@ -112,7 +111,8 @@ def test_engine_on_a_function_writes_verdict_and_junit(tmp_path):
         stl = "always (F_true <= 100.0)"
         [sensitivity]
         sobol_n = 64
-    """.replace("\n        ", "\n"))
+    """.replace("\n        ", "\n")
+    )
     # closed-form stand-in for the co-simulation: violated iff k_t > 1000 N/m, P = 0.25
     ev = FunctionEvaluator(lambda p: {"soft": 1000.0 - p["contact.tissue_stiffness_N_per_m"], "never": 1.0})
     v = run_verify(spec, tmp_path, evaluator=ev, progress=False)
@@ -123,7 +123,10 @@ def test_engine_on_a_function_writes_verdict_and_junit(tmp_path):
     assert soft["rho_nominal"] == pytest.approx(1000.0 - k_nominal) and soft["holds"] is False
     assert v["requirements"]["never"]["holds"] is True and v["requirements"]["never"]["p_violation"] == 0.0
     assert v["exit_code"] == 1
-    assert json.loads((tmp_path / "verdict.json").read_text())["requirements"]["soft"]["p_violation"] == soft["p_violation"]
+    assert (
+        json.loads((tmp_path / "verdict.json").read_text())["requirements"]["soft"]["p_violation"]
+        == soft["p_violation"]
+    )
     suite = ET.parse(tmp_path / "junit.xml").getroot()
     assert suite.get("tests") == "2" and suite.get("failures") == "1"
     assert [c.get("name") for c in suite.iter("testcase") if c.find("failure") is not None] == ["soft"]

@@ -34,7 +34,9 @@ def test_the_issue_form_is_read():
 
 
 def test_every_distribution_and_the_kc_alias():
-    spec = spec_from_text(ISSUE_FORM + textwrap.dedent("""\
+    spec = spec_from_text(
+        ISSUE_FORM
+        + textwrap.dedent("""\
         [parameters."impedance.Kz"]
         distribution = "normal"
         mean = 100.0
@@ -52,26 +54,57 @@ def test_every_distribution_and_the_kc_alias():
         sigma = 0.3
         low = 5.0
         high = 40.0
-        """))
+        """)
+    )
     nominal = {p.key: p.nominal for p in spec.parameters}
     assert nominal["impedance.Kz"] == KC_MOVING[2]  # the moving scenario's Kz
     assert nominal["contact.registration_error_m"] == 0.0
 
 
 BAD = [
-    ("unknown signal", 'stl = "always[scan] (F_zU >= 3.0 and F_zU <= 10.0)"', 'stl = "always[scan] (F_z >= 3.0)"',
-     8, "unknown signal(s) 'F_z'"),
-    ("unknown parameter", '[parameters."contact.tissue_stiffness_N_per_m"]', '[parameters."contact.stiffness"]',
-     3, "unknown parameter 'contact.stiffness'"),
-    ("malformed formula", 'stl = "always[scan] (F_zU >= 3.0 and F_zU <= 10.0)"',
-     'stl = "always[scan] (F_zU >= 3.0 and"', 8, "malformed formula"),
-    ("distribution outside bounds", 'distribution = "uniform"',
-     'distribution = "normal"\nmean = 1500.0\nstd = 100.0', 3, "mean 1500.0 is outside its bounds"),
+    (
+        "unknown signal",
+        'stl = "always[scan] (F_zU >= 3.0 and F_zU <= 10.0)"',
+        'stl = "always[scan] (F_z >= 3.0)"',
+        8,
+        "unknown signal(s) 'F_z'",
+    ),
+    (
+        "unknown parameter",
+        '[parameters."contact.tissue_stiffness_N_per_m"]',
+        '[parameters."contact.stiffness"]',
+        3,
+        "unknown parameter 'contact.stiffness'",
+    ),
+    (
+        "malformed formula",
+        'stl = "always[scan] (F_zU >= 3.0 and F_zU <= 10.0)"',
+        'stl = "always[scan] (F_zU >= 3.0 and"',
+        8,
+        "malformed formula",
+    ),
+    (
+        "distribution outside bounds",
+        'distribution = "uniform"',
+        'distribution = "normal"\nmean = 1500.0\nstd = 100.0',
+        3,
+        "mean 1500.0 is outside its bounds",
+    ),
     ("N <= 0", "samples = 200", "samples = 0", 2, "samples: must be >= 1"),
-    ("bound outside the parameter's domain", "low = 400.0", "low = -5.0", 5,
-     "contact.tissue_stiffness_N_per_m must be > 0"),
-    ("unknown analysis quantity", 'analysis = "phase_margin_deg >= 45"', 'analysis = "phase_margn_deg >= 45"', 10,
-     "unknown analysis quantity"),
+    (
+        "bound outside the parameter's domain",
+        "low = 400.0",
+        "low = -5.0",
+        5,
+        "contact.tissue_stiffness_N_per_m must be > 0",
+    ),
+    (
+        "unknown analysis quantity",
+        'analysis = "phase_margin_deg >= 45"',
+        'analysis = "phase_margn_deg >= 45"',
+        10,
+        "unknown analysis quantity",
+    ),
 ]
 
 
@@ -118,6 +151,11 @@ def test_two_mistakes_two_errors():
 def test_list_signals(capsys):
     assert main(["verify", "--list-signals"]) == 0
     out = capsys.readouterr().out
-    for name, unit in (("F_zU", "N"), ("F_true", "N"), ("contact", "bool"), ("tracking_error", "m"),
-                       ("phase_margin_deg", "deg")):
+    for name, unit in (
+        ("F_zU", "N"),
+        ("F_true", "N"),
+        ("contact", "bool"),
+        ("tracking_error", "m"),
+        ("phase_margin_deg", "deg"),
+    ):
         assert any(line.split()[:2] == [name, unit] for line in out.splitlines()), name

@@ -25,9 +25,9 @@ def _trace(F, scan_first=0, **others):
 
 def test_band_violated_by_its_excess_inside_the_scan_window_only():
     F = np.full(100, 6.0)
-    F[5] = 0.5      # before the scanning window: must not count
-    F[40] = 12.5    # 2.5 N above the band's top
-    F[70] = 1.8     # 1.2 N below its bottom
+    F[5] = 0.5  # before the scanning window: must not count
+    F[40] = 12.5  # 2.5 N above the band's top
+    F[70] = 1.8  # 1.2 N below its bottom
     req = parse_stl("always[scan] (F_zU >= 3.0 and F_zU <= 10.0)")
     assert req.unit == "N"
     assert robustness(req, _trace(F, scan_first=20)) == pytest.approx(-2.5, abs=1e-12)
@@ -72,13 +72,16 @@ def test_contact_loss_and_penetration():
     assert robustness(parse_stl("always[scan] contact"), tr2) == 1.0
 
 
-@pytest.mark.parametrize("formula, word", [
-    ("always[scan] (F_z >= 3)", "unknown signal"),
-    ("always[scan] (F_zU >= 3", "malformed formula"),
-    ("always[fast] (F_zU >= 3)", "unknown window"),
-    ("always[2:1] (F_zU >= 3)", "need 0 <= a <= b"),
-    ("", "empty"),
-])
+@pytest.mark.parametrize(
+    "formula, word",
+    [
+        ("always[scan] (F_z >= 3)", "unknown signal"),
+        ("always[scan] (F_zU >= 3", "malformed formula"),
+        ("always[fast] (F_zU >= 3)", "unknown window"),
+        ("always[2:1] (F_zU >= 3)", "need 0 <= a <= b"),
+        ("", "empty"),
+    ],
+)
 def test_bad_formulas_name_the_problem(formula, word):
     with pytest.raises(FormulaError, match=word):
         parse_stl(formula)

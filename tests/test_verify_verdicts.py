@@ -170,8 +170,7 @@ def test_subset_simulation_estimates_a_known_gaussian_tail_in_a_fraction_of_the_
     [rare_event]
     samples_per_level = 1000
     """)
-    fn = lambda p: {"tail": beta - (p["contact.registration_error_m"] + p["motion.delta_z_m"])
-                            / math.sqrt(2)}
+    fn = lambda p: {"tail": beta - (p["contact.registration_error_m"] + p["motion.delta_z_m"]) / math.sqrt(2)}
     v = _run(spec, fn, tmp_path)
     r = v["requirements"]["tail"]
     rare = r["rare_event"]
@@ -225,7 +224,7 @@ def test_synthesis_brackets_a_known_boundary(tmp_path):
     # next to it 3000 samples cannot decide (inconclusive), so the region that holds starts a little above
     pts = s["points"]
     assert max(p["value"] for p in pts if p["verdict"] == "violated") < 1.645 <= iv["inner"][0] < 1.645 + 0.2
-    assert iv["inner"][0] - iv["outer"][0] <= 4.0 / 4 / 2 ** 4 + 1e-9  # bisected to the grid's 1/16
+    assert iv["inner"][0] - iv["outer"][0] <= 4.0 / 4 / 2**4 + 1e-9  # bisected to the grid's 1/16
 
 
 def test_infinite_rho_is_written_as_a_string_and_failures_are_counted(tmp_path):
@@ -263,8 +262,15 @@ def test_falsification_restarts_wall_time_and_the_random_baseline():
     r = falsify(ps, ev, "r", 50, None, restarts=4, max_wall_s=1e-9)
     assert r.stopped_by == "wall time" and r.n_evaluations == 2  # one batch of 2, then the clock
     # the random baseline runs on the same code path and finds a half-box violation
-    r = falsify(ps, FunctionEvaluator(lambda p: {"r": p["x"] - 0.5}), "r", 20, None, optimizer="RandomSearch",
-                start={"x": 0.9, "y": 0.5})
+    r = falsify(
+        ps,
+        FunctionEvaluator(lambda p: {"r": p["x"] - 0.5}),
+        "r",
+        20,
+        None,
+        optimizer="RandomSearch",
+        start={"x": 0.9, "y": 0.5},
+    )
     assert r.falsified and r.best.values["x"] < 0.5
 
 

@@ -26,6 +26,7 @@ def _margin(key: str) -> Callable[[dict], float]:
     def get(summary: dict) -> float:
         v = summary["margins_contact"][key]
         return math.inf if v is None else float(v)
+
     return get
 
 
@@ -33,10 +34,16 @@ QUANTITIES: dict[str, tuple[str, str, Callable[[dict], float]]] = {
     "phase_margin_deg": ("deg", "phase margin of the z loop in contact", _margin("phase_margin_deg")),
     "gain_margin_db": ("dB", "gain margin of the z loop in contact", _margin("gain_margin_db")),
     "delay_margin_ms": ("ms", "delay margin of the z loop in contact", _margin("delay_margin_ms")),
-    "least_damping_ratio": ("1", "least decoupled damping ratio over the six axes (Kd_ii / 2 sqrt(Kc_i Lambda_ii))",
-                            lambda s: float(min(s["damping_ratio_decoupled"]))),
-    "steady_force_N": ("N", "steady normal force of the full robot model on the tissue",
-                       lambda s: float(s["steady_force_full_robot_N"])),
+    "least_damping_ratio": (
+        "1",
+        "least decoupled damping ratio over the six axes (Kd_ii / 2 sqrt(Kc_i Lambda_ii))",
+        lambda s: float(min(s["damping_ratio_decoupled"])),
+    ),
+    "steady_force_N": (
+        "N",
+        "steady normal force of the full robot model on the tissue",
+        lambda s: float(s["steady_force_full_robot_N"]),
+    ),
 }
 """name -> (unit, description, getter from setting_summary's dict)."""
 
@@ -70,8 +77,10 @@ def parse_analysis(text: str) -> AnalysisRequirement:
         if low > high:
             raise UserError(f"analysis requirement {text!r}: the band's low end {low} is above its high end {high}")
     else:
-        raise UserError(f"malformed analysis requirement {text!r}: expected 'QUANTITY >= BOUND', "
-                        "'QUANTITY <= BOUND' or 'LOW <= QUANTITY <= HIGH'")
+        raise UserError(
+            f"malformed analysis requirement {text!r}: expected 'QUANTITY >= BOUND', "
+            "'QUANTITY <= BOUND' or 'LOW <= QUANTITY <= HIGH'"
+        )
     if q not in QUANTITIES:
         raise UserError(f"unknown analysis quantity {q!r} in {text!r}; known: {', '.join(QUANTITIES)}")
     return AnalysisRequirement(text, q, low, high)

@@ -53,12 +53,26 @@ class VerifyResult(Mapping[str, RequirementResult]):
     def __init__(self, verdict: dict[str, Any], out: Path) -> None:
         self.verdict, self.out = verdict, out
         num = lambda x: None if x is None else float(x)  # verdict.json writes infinities as "inf"
-        self._reqs = {n: RequirementResult(n, r["holds"], num(r["rho_nominal"]), num(r["p_violation"]),
-                                           num(r["ci_low"]), num(r["ci_high"]), num(r["worst_rho"]),
-                                           r["counterexample"], r["sobol_total"], r["unit"], r,
-                                           r.get("verdict", "holds" if r["holds"] else "violated"),
-                                           num(r.get("p_lower")), num(r.get("p_upper")), r.get("samples_needed"))
-                      for n, r in verdict["requirements"].items()}
+        self._reqs = {
+            n: RequirementResult(
+                n,
+                r["holds"],
+                num(r["rho_nominal"]),
+                num(r["p_violation"]),
+                num(r["ci_low"]),
+                num(r["ci_high"]),
+                num(r["worst_rho"]),
+                r["counterexample"],
+                r["sobol_total"],
+                r["unit"],
+                r,
+                r.get("verdict", "holds" if r["holds"] else "violated"),
+                num(r.get("p_lower")),
+                num(r.get("p_upper")),
+                r.get("samples_needed"),
+            )
+            for n, r in verdict["requirements"].items()
+        }
 
     def __getitem__(self, name: str) -> RequirementResult:
         try:
@@ -97,7 +111,12 @@ def code_version() -> str:
     for pkg in _CODE_PACKAGES:
         for f in sorted((root / pkg).rglob("*")):
             rel = f.relative_to(root)
-            if f.is_file() and f.suffix in _CODE_SUFFIXES and "build" not in rel.parts and "__pycache__" not in rel.parts:
+            if (
+                f.is_file()
+                and f.suffix in _CODE_SUFFIXES
+                and "build" not in rel.parts
+                and "__pycache__" not in rel.parts
+            ):
                 h.update(str(rel).encode() + b"\0" + f.read_bytes() + b"\0")
     return h.hexdigest()
 
@@ -121,22 +140,37 @@ def cache_key(spec, fmus: dict[str, Path] | None = None) -> str:
     the FMUs ``fmus`` (default: built now) and the scenario's content."""
     from cosim.scenarios import resolve_scenario, scenario_digest
 
-    opts = {"samples": spec.samples, "sequential": spec.sequential, "max_samples": spec.max_samples,
-            "seed": spec.seed, "budget": spec.falsification_budget, "sobol_n": spec.sobol_n,
-            "code": code_version(), "fmus": fmu_checksums(fmus),
-            "scenario": scenario_digest(resolve_scenario(spec.scenario))}  # a file can change under its path
+    opts = {
+        "samples": spec.samples,
+        "sequential": spec.sequential,
+        "max_samples": spec.max_samples,
+        "seed": spec.seed,
+        "budget": spec.falsification_budget,
+        "sobol_n": spec.sobol_n,
+        "code": code_version(),
+        "fmus": fmu_checksums(fmus),
+        "scenario": scenario_digest(resolve_scenario(spec.scenario)),
+    }  # a file can change under its path
     return hashlib.sha256((spec.sha256 + json.dumps(opts, sort_keys=True)).encode()).hexdigest()[:16]
 
 
-def verify(spec_path: str | os.PathLike, out: str | os.PathLike | None = None, *, samples: int | None = None,
-           seed: int | None = None, budget: int | None = None, sobol_n: int | None = None,
-           workers: int | None = None, scheduler: str | None = None, progress: bool = False) -> VerifyResult:
+def verify(
+    spec_path: str | os.PathLike,
+    out: str | os.PathLike | None = None,
+    *,
+    samples: int | None = None,
+    seed: int | None = None,
+    budget: int | None = None,
+    sobol_n: int | None = None,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    progress: bool = False,
+) -> VerifyResult:
     """Verify the spec at ``spec_path`` (or read its cached verdict); see ``verify.engine``."""
     from .engine import VERDICT_JSON, override, run_verify
     from .spec import load_spec
 
-    spec = override(load_spec(spec_path), samples=samples, seed=seed, budget=budget, sobol_n=sobol_n,
-                    workers=workers)
+    spec = override(load_spec(spec_path), samples=samples, seed=seed, budget=budget, sobol_n=sobol_n, workers=workers)
     fmus = built_fmus()  # the one build: the key's checksums and every co-simulation use these
     key = cache_key(spec, fmus)
     folder = Path(out) if out is not None else cache_dir() / key

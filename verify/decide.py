@@ -30,8 +30,15 @@ from dataclasses import dataclass
 
 from .distributions import one_sided_bounds
 
-__all__ = ["QUANTIFIERS", "Decision", "decide_probabilistic", "decide_worst_case", "samples_needed",
-           "combine_outer", "exit_code"]
+__all__ = [
+    "QUANTIFIERS",
+    "Decision",
+    "decide_probabilistic",
+    "decide_worst_case",
+    "samples_needed",
+    "combine_outer",
+    "exit_code",
+]
 
 QUANTIFIERS = ("probabilistic", "worst-case")
 MAX_SAMPLES_NEEDED = 10_000_000
@@ -49,27 +56,47 @@ class Decision:
     reason: str
 
 
-def decide_probabilistic(k: int, n: int, threshold: float, confidence: float, *, looks: int = 1,
-                         outer: int = 1) -> Decision:
+def decide_probabilistic(
+    k: int, n: int, threshold: float, confidence: float, *, looks: int = 1, outer: int = 1
+) -> Decision:
     """Verdict on P(violation) <= ``threshold`` from ``k`` violations in ``n`` samples."""
     alpha_up, alpha_lo = (1.0 - confidence) / looks, (1.0 - confidence) / (looks * outer)
     lo = one_sided_bounds(k, n, 1.0 - alpha_lo)[0]
     up = one_sided_bounds(k, n, 1.0 - alpha_up)[1]
     c_txt = f"{100 * confidence:g} %"
     if n == 0:
-        return Decision("inconclusive", 0.0, 1.0, samples_needed(0, 0, threshold, confidence),
-                        "no sample to judge it by")
+        return Decision(
+            "inconclusive", 0.0, 1.0, samples_needed(0, 0, threshold, confidence), "no sample to judge it by"
+        )
     if lo > threshold:
-        return Decision("violated", lo, up, None, f"P(violation) > {threshold:g} with {c_txt} confidence "
-                                                  f"(lower bound {lo:.3g}; {k}/{n} samples violate it)")
+        return Decision(
+            "violated",
+            lo,
+            up,
+            None,
+            f"P(violation) > {threshold:g} with {c_txt} confidence (lower bound {lo:.3g}; {k}/{n} samples violate it)",
+        )
     if up < threshold:
-        return Decision("holds", lo, up, None, f"P(violation) < {threshold:g} with {c_txt} confidence "
-                                               f"(upper bound {up:.3g}; {k}/{n} samples violate it)")
+        return Decision(
+            "holds",
+            lo,
+            up,
+            None,
+            f"P(violation) < {threshold:g} with {c_txt} confidence (upper bound {up:.3g}; {k}/{n} samples violate it)",
+        )
     need = samples_needed(k, n, threshold, 1.0 - alpha_up)
-    more = "no finite number of samples decides it at the observed rate" if need is None else \
-        f"about {need} samples would decide it at the observed rate"
-    return Decision("inconclusive", lo, up, need, f"{k}/{n} samples violate it: the one-sided {c_txt} bounds "
-                                                  f"[{lo:.3g}, {up:.3g}] straddle {threshold:g}; {more}")
+    more = (
+        "no finite number of samples decides it at the observed rate"
+        if need is None
+        else f"about {need} samples would decide it at the observed rate"
+    )
+    return Decision(
+        "inconclusive",
+        lo,
+        up,
+        need,
+        f"{k}/{n} samples violate it: the one-sided {c_txt} bounds [{lo:.3g}, {up:.3g}] straddle {threshold:g}; {more}",
+    )
 
 
 def samples_needed(k: int, n: int, threshold: float, confidence: float) -> int | None:
@@ -108,8 +135,14 @@ def decide_worst_case(counterexamples: int, searched: bool, search_text: str, bo
         return Decision("violated", lo, up, None, f"{counterexamples} counterexample(s) found ({search_text})")
     if searched:
         return Decision("holds", lo, up, None, f"no counterexample found ({search_text}); a search, not a proof")
-    return Decision("inconclusive", lo, up, None, "a worst-case requirement needs the box searched: set "
-                                                  "[falsification] budget > 0 (no counterexample among the samples)")
+    return Decision(
+        "inconclusive",
+        lo,
+        up,
+        None,
+        "a worst-case requirement needs the box searched: set "
+        "[falsification] budget > 0 (no counterexample among the samples)",
+    )
 
 
 def combine_outer(decisions: list[Decision]) -> Decision:
@@ -123,13 +156,23 @@ def combine_outer(decisions: list[Decision]) -> Decision:
     for verdict in ("violated", "inconclusive"):
         hit = [d for d in decisions if d.verdict == verdict]
         if hit:
-            worst = max(hit, key=lambda d: (d.p_lower if verdict == "violated" else d.p_upper))
+            worst = max(hit, key=lambda d: d.p_lower if verdict == "violated" else d.p_upper)
             needs = [d.samples_needed for d in hit if d.samples_needed is not None]
             need = max(needs) if needs and len(needs) == len(hit) else None
-            return Decision(verdict, lo, up, need if verdict == "inconclusive" else None,
-                            f"{len(hit)} of {len(decisions)} epistemic corners {verdict}; worst: {worst.reason}")
-    return Decision("holds", lo, up, None, f"holds at every one of the {len(decisions)} epistemic corners "
-                                           f"(upper probability <= {up:.3g})")
+            return Decision(
+                verdict,
+                lo,
+                up,
+                need if verdict == "inconclusive" else None,
+                f"{len(hit)} of {len(decisions)} epistemic corners {verdict}; worst: {worst.reason}",
+            )
+    return Decision(
+        "holds",
+        lo,
+        up,
+        None,
+        f"holds at every one of the {len(decisions)} epistemic corners (upper probability <= {up:.3g})",
+    )
 
 
 def exit_code(verdicts: list[str]) -> int:

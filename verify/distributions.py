@@ -77,8 +77,10 @@ class Parameter:
             if not s["sigma"] > 0:
                 raise UserError(f"parameter {k!r}: sigma must be > 0, got {s['sigma']!r}")
             if not lo <= np.exp(s["mu"]) <= hi:
-                raise UserError(f"parameter {k!r}: the median exp(mu) = {np.exp(s['mu']):.6g} is outside its "
-                                f"bounds [{lo!r}, {hi!r}]")
+                raise UserError(
+                    f"parameter {k!r}: the median exp(mu) = {np.exp(s['mu']):.6g} is outside its "
+                    f"bounds [{lo!r}, {hi!r}]"
+                )
         elif self.distribution == "triangular":
             if not lo <= s["mode"] <= hi:
                 raise UserError(f"parameter {k!r}: mode {s['mode']!r} is outside its bounds [{lo!r}, {hi!r}]")
@@ -89,9 +91,12 @@ class Parameter:
     def _args(self) -> tuple[float, float]:
         """(a, b) of ``uncertainty.base_distribution`` for this distribution."""
         s = self.shape
-        return {"uniform": (self.low, self.high), "normal": (s.get("mean", 0.0), s.get("std", 1.0)),
-                "lognormal": (s.get("mu", 0.0), s.get("sigma", 1.0)),
-                "triangular": (s.get("mode", self.low), 0.0)}[self.distribution]
+        return {
+            "uniform": (self.low, self.high),
+            "normal": (s.get("mean", 0.0), s.get("std", 1.0)),
+            "lognormal": (s.get("mu", 0.0), s.get("sigma", 1.0)),
+            "triangular": (s.get("mode", self.low), 0.0),
+        }[self.distribution]
 
     def _dist(self):
         return base_distribution(self.distribution, *self._args(), self.low, self.high, self.key)
@@ -107,11 +112,23 @@ class Parameter:
         """This parameter in the one model of uncertain inputs (robust_core.uncertainty)."""
         source = self.source or "assumption: the verify spec gives no source for this range"
         if self.epistemic:
-            return Uncertain(self.key, self.key, "epistemic", "", source, low=self.low, high=self.high,
-                             nominal=self.nominal)
+            return Uncertain(
+                self.key, self.key, "epistemic", "", source, low=self.low, high=self.high, nominal=self.nominal
+            )
         a, b = self._args()
-        return Uncertain(self.key, self.key, "aleatory", "", source, dist=self.distribution, a=a, b=b, low=self.low,
-                         high=self.high, nominal=self.nominal)
+        return Uncertain(
+            self.key,
+            self.key,
+            "aleatory",
+            "",
+            source,
+            dist=self.distribution,
+            a=a,
+            b=b,
+            low=self.low,
+            high=self.high,
+            nominal=self.nominal,
+        )
 
 
 def sample_unit(n: int, dim: int, seed: int) -> np.ndarray:
@@ -123,6 +140,8 @@ def to_points(params: list[Parameter], u: np.ndarray) -> list[dict[str, float]]:
     """Parameter points (key -> value) from unit-cube rows u (n, len(params)); an epistemic
     parameter maps u linearly onto its interval (used only by the box searches and the Sobol
     design, which state that they treat an interval as uniform)."""
-    cols = [p.low + np.asarray(u[:, i], dtype=float) * (p.high - p.low) if p.epistemic else p.ppf(u[:, i])
-            for i, p in enumerate(params)]
+    cols = [
+        p.low + np.asarray(u[:, i], dtype=float) * (p.high - p.low) if p.epistemic else p.ppf(u[:, i])
+        for i, p in enumerate(params)
+    ]
     return [{p.key: float(c[j]) for p, c in zip(params, cols)} for j in range(u.shape[0])]

@@ -64,9 +64,16 @@ def _say(progress: bool, msg: str) -> None:
         print(f"[verify] {msg}", file=sys.stderr)
 
 
-def override(spec: Spec, *, samples: int | str | None = None, max_samples: int | None = None,
-             seed: int | None = None, budget: int | None = None, sobol_n: int | None = None,
-             workers: int | None = None) -> Spec:
+def override(
+    spec: Spec,
+    *,
+    samples: int | str | None = None,
+    max_samples: int | None = None,
+    seed: int | None = None,
+    budget: int | None = None,
+    sobol_n: int | None = None,
+    workers: int | None = None,
+) -> Spec:
     """The spec with the command line's overrides, each checked (SpecError naming the option).
     ``samples`` may be "auto" (sequential sampling up to ``max_samples``)."""
     errors = []
@@ -86,12 +93,20 @@ def override(spec: Spec, *, samples: int | str | None = None, max_samples: int |
     if workers is not None and workers < 1:
         errors.append(f"--workers must be >= 1, got {workers}")
     if (budget or sobol_n) and not spec.parameters:
-        errors.append(f"{spec.path}: falsification and Sobol indices need at least one [parameters.\"KEY\"]")
+        errors.append(f'{spec.path}: falsification and Sobol indices need at least one [parameters."KEY"]')
     if errors:
         raise SpecError(errors)
-    changes: dict[str, Any] = {k: v for k, v in (("seed", seed), ("falsification_budget", budget),
-                                                 ("sobol_n", sobol_n), ("workers", workers),
-                                                 ("max_samples", max_samples)) if v is not None}
+    changes: dict[str, Any] = {
+        k: v
+        for k, v in (
+            ("seed", seed),
+            ("falsification_budget", budget),
+            ("sobol_n", sobol_n),
+            ("workers", workers),
+            ("max_samples", max_samples),
+        )
+        if v is not None
+    }
     if samples is not None:
         changes.update(sequential=sequential, samples=0 if sequential else samples)
     if budget and not spec.falsify:
@@ -99,8 +114,15 @@ def override(spec: Spec, *, samples: int | str | None = None, max_samples: int |
     return dataclasses.replace(spec, **changes)
 
 
-def run_verify(spec: Spec, out_dir: str | Path, *, scheduler: str | None = None, progress: bool = True,
-               evaluator=None, fmus: dict[str, Path] | None = None) -> dict[str, Any]:
+def run_verify(
+    spec: Spec,
+    out_dir: str | Path,
+    *,
+    scheduler: str | None = None,
+    progress: bool = True,
+    evaluator=None,
+    fmus: dict[str, Path] | None = None,
+) -> dict[str, Any]:
     """Verify ``spec`` into ``out_dir``; returns the verdict (also DIR/verdict.json).
 
     ``fmus``: the built system the co-simulations run (``models.build.build_fmus()``, called once
@@ -131,10 +153,18 @@ class _Verification:
         self.cosim = isinstance(ev, CosimEvaluator)
         self.names = list(spec.requirements)
         self.reqs: dict[str, dict[str, Any]] = {
-            n: {"kind": r.kind, "formula": r.text, "unit": r.unit, "description": r.description,
-                "quantifier": r.quantifier, "probability_threshold": r.probability_threshold,
-                "confidence": r.confidence, "counterexamples": []}
-            for n, r in spec.requirements.items()}
+            n: {
+                "kind": r.kind,
+                "formula": r.text,
+                "unit": r.unit,
+                "description": r.description,
+                "quantifier": r.quantifier,
+                "probability_threshold": r.probability_threshold,
+                "confidence": r.confidence,
+                "counterexamples": [],
+            }
+            for n, r in spec.requirements.items()
+        }
         self.timings: dict[str, float] = {}
         self.seen: dict[Any, Sample] = {}
         self.nominal: Sample | None = None
@@ -147,9 +177,12 @@ class _Verification:
         self.synthesis: dict[str, Any] | None = None
 
     # -- evaluation ---------------------------------------------------------------------------
-    def evaluate(self, points: list[dict[str, Any]], folder: Path, keep: bool = False,
-                 scenario: str | None = None) -> list[Sample]:
-        samples = self.ev(points, folder, keep) if scenario is None else self.ev(points, folder, keep, scenario=scenario)
+    def evaluate(
+        self, points: list[dict[str, Any]], folder: Path, keep: bool = False, scenario: str | None = None
+    ) -> list[Sample]:
+        samples = (
+            self.ev(points, folder, keep) if scenario is None else self.ev(points, folder, keep, scenario=scenario)
+        )
         for s in samples:
             self.seen[str(s.dir) if s.dir is not None else id(s)] = s
         return samples
@@ -183,15 +216,20 @@ class _Verification:
         nom = self.evaluate([dict(self.spec.nominal)], self.out / "nominal", True)[0]
         self.nominal = nom
         for n in self.names:
-            self.reqs[n].update(rho_nominal=None if nom.rho is None else nom.rho[n],
-                                holds_nominal=not violated(nom, n), nominal_flags=nom.flags.get(n, []))
+            self.reqs[n].update(
+                rho_nominal=None if nom.rho is None else nom.rho[n],
+                holds_nominal=not violated(nom, n),
+                nominal_flags=nom.flags.get(n, []),
+            )
             if violated(nom, n):
                 self._counterexample(n, nom, "nominal", self.out / "counterexamples" / f"{n}_nominal.params.json")
         if nom.rho is None:
             _say(self.progress, f"nominal run FAILED: {nom.error}")
         else:
-            _say(self.progress, "nominal: " + ", ".join(f"{n} rho = {_g(nom.rho[n])} {self.reqs[n]['unit']}"
-                                                        for n in self.names))
+            _say(
+                self.progress,
+                "nominal: " + ", ".join(f"{n} rho = {_g(nom.rho[n])} {self.reqs[n]['unit']}" for n in self.names),
+            )
 
     def _montecarlo(self) -> None:
         spec = self.spec
@@ -199,21 +237,36 @@ class _Verification:
         m = len(corners)
         if spec.sequential:
             self.plan = looks(spec.max_samples)
-        _say(self.progress, f"Monte Carlo: {'sequential, up to ' + str(spec.max_samples) if spec.sequential else spec.samples}"
-                            f" samples{'' if m == 1 else f' at each of {m} epistemic corners'}")
+        _say(
+            self.progress,
+            f"Monte Carlo: {'sequential, up to ' + str(spec.max_samples) if spec.sequential else spec.samples}"
+            f" samples{'' if m == 1 else f' at each of {m} epistemic corners'}",
+        )
         for j, corner in enumerate(corners):
             folder = self.out / "montecarlo" / ("" if m == 1 else f"corner{j}")
             samples, n_look = self._sample_corner(corner, folder, m)
             mc = monte_carlo(samples, self.names, failures=spec.sample_failures)
-            entry = {"values": corner, "samples": len(samples), "n_failed": sum(s.rho is None for s in samples),
-                     "looks": self.plan[:n_look], "requirements": {}}
+            entry = {
+                "values": corner,
+                "samples": len(samples),
+                "n_failed": sum(s.rho is None for s in samples),
+                "looks": self.plan[:n_look],
+                "requirements": {},
+            }
             for n, r in mc.items():
                 req = spec.requirements[n]
-                d = decide_probabilistic(r.n_violations, r.n, req.probability_threshold, req.confidence,
-                                         looks=len(self.plan), outer=m)
+                d = decide_probabilistic(
+                    r.n_violations, r.n, req.probability_threshold, req.confidence, looks=len(self.plan), outer=m
+                )
                 self.corner_decisions[n].append(d)
-                entry["requirements"][n] = {"n_violations": r.n_violations, "n": r.n, "p_violation": r.p_violation,
-                                            "p_lower": d.p_lower, "p_upper": d.p_upper, "verdict": d.verdict}
+                entry["requirements"][n] = {
+                    "n_violations": r.n_violations,
+                    "n": r.n,
+                    "p_violation": r.p_violation,
+                    "p_lower": d.p_lower,
+                    "p_upper": d.p_upper,
+                    "verdict": d.verdict,
+                }
             self.outer.append(entry)
             self.samples.extend(samples)
             _write_rho_table(folder / "rho.csv", samples, self.names)
@@ -231,11 +284,20 @@ class _Verification:
         for i, n in enumerate(self.plan, start=1):
             samples = self.evaluate(points[:n], folder)
             mc = monte_carlo(samples, self.names, failures=spec.sample_failures)
-            undecided = [q for q in probabilistic if decide_probabilistic(
-                mc[q].n_violations, mc[q].n, spec.requirements[q].probability_threshold,
-                spec.requirements[q].confidence, looks=len(self.plan), outer=m).verdict == "inconclusive"]
-            _say(self.progress, f"  look {i}/{len(self.plan)}: {n} samples, "
-                                f"{len(undecided)} requirement(s) undecided")
+            undecided = [
+                q
+                for q in probabilistic
+                if decide_probabilistic(
+                    mc[q].n_violations,
+                    mc[q].n,
+                    spec.requirements[q].probability_threshold,
+                    spec.requirements[q].confidence,
+                    looks=len(self.plan),
+                    outer=m,
+                ).verdict
+                == "inconclusive"
+            ]
+            _say(self.progress, f"  look {i}/{len(self.plan)}: {n} samples, {len(undecided)} requirement(s) undecided")
             if not undecided:
                 break
         return samples, i
@@ -246,46 +308,79 @@ class _Verification:
         for n, r in mc.items():
             worst = r.worst[0] if r.worst else None
             flags = Counter(f for s in samples for f in s.flags.get(n, []))
-            self.reqs[n].update(p_violation=r.p_violation, ci_low=r.ci_low, ci_high=r.ci_high, n_samples=r.n,
-                                n_violations=r.n_violations, n_failed=r.n_failed,
-                                worst_rho=None if worst is None or worst.rho is None else worst.rho[n],
-                                worst_values=worst.values if worst else None,
-                                worst_error=worst.error if worst is not None and worst.rho is None else None,
-                                flags=dict(flags))
+            self.reqs[n].update(
+                p_violation=r.p_violation,
+                ci_low=r.ci_low,
+                ci_high=r.ci_high,
+                n_samples=r.n,
+                n_violations=r.n_violations,
+                n_failed=r.n_failed,
+                worst_rho=None if worst is None or worst.rho is None else worst.rho[n],
+                worst_values=worst.values if worst else None,
+                worst_error=worst.error if worst is not None and worst.rho is None else None,
+                flags=dict(flags),
+            )
             bad = [s for s in r.worst if violated(s, n)]
             for rank, s in enumerate(bad):
                 self._counterexample(n, s, "montecarlo", self.out / "counterexamples" / f"{n}_mc{rank}.params.json")
             if self.cosim and r.worst:
-                files = [str(self._params_file(self.out / "worst" / f"{n}_{rank}.params.json", s, n))
-                         for rank, s in enumerate(r.worst)]
+                files = [
+                    str(self._params_file(self.out / "worst" / f"{n}_{rank}.params.json", s, n))
+                    for rank, s in enumerate(r.worst)
+                ]
                 self.reqs[n]["worst_params_files"] = files
                 self.reqs[n].update(self._replay(self.out / "worst" / n, files[0], n, self.reqs[n]["worst_rho"]))
-            _say(self.progress, f"{n}: {r.n_violations}/{r.n} samples violate it ({r.n_failed} failed), "
-                                f"worst rho {_g(self.reqs[n]['worst_rho'])} {self.reqs[n]['unit']}")
+            _say(
+                self.progress,
+                f"{n}: {r.n_violations}/{r.n} samples violate it ({r.n_failed} failed), "
+                f"worst rho {_g(self.reqs[n]['worst_rho'])} {self.reqs[n]['unit']}",
+            )
 
     def _falsification(self) -> None:
         spec = self.spec
         for n in spec.falsify:
             ranked = sorted(self.samples, key=lambda s: -math.inf if s.rho is None else s.rho[n])
-            worst = [s.values for s in ranked[:spec.seed_from_montecarlo]]
-            res = falsify(spec.parameters, lambda pts, folder, keep=True: self.evaluate(pts, folder, keep), n,
-                          spec.falsification_budget, self.out / "falsification" / n, optimizer=spec.optimizer,
-                          seed=spec.seed, stop_at_violation=spec.stop_at_violation,
-                          batch=getattr(self.ev, "workers", 2), start=spec.nominal, restarts=spec.restarts,
-                          max_wall_s=spec.max_wall_s, worst=worst)
-            entry = {"budget": res.budget, "n_evaluations": res.n_evaluations, "min_rho": res.min_rho,
-                     "falsified": res.falsified, "optimizer": spec.optimizer, "restarts": res.restarts,
-                     "stopped_by": res.stopped_by, "values": res.best.values if res.best else None,
-                     "error": res.best.error if res.best is not None and res.best.rho is None else None}
+            worst = [s.values for s in ranked[: spec.seed_from_montecarlo]]
+            res = falsify(
+                spec.parameters,
+                lambda pts, folder, keep=True: self.evaluate(pts, folder, keep),
+                n,
+                spec.falsification_budget,
+                self.out / "falsification" / n,
+                optimizer=spec.optimizer,
+                seed=spec.seed,
+                stop_at_violation=spec.stop_at_violation,
+                batch=getattr(self.ev, "workers", 2),
+                start=spec.nominal,
+                restarts=spec.restarts,
+                max_wall_s=spec.max_wall_s,
+                worst=worst,
+            )
+            entry = {
+                "budget": res.budget,
+                "n_evaluations": res.n_evaluations,
+                "min_rho": res.min_rho,
+                "falsified": res.falsified,
+                "optimizer": spec.optimizer,
+                "restarts": res.restarts,
+                "stopped_by": res.stopped_by,
+                "values": res.best.values if res.best else None,
+                "error": res.best.error if res.best is not None and res.best.rho is None else None,
+            }
             cex = None
             if res.falsified and res.best is not None:
-                cex = self._counterexample(n, res.best, "falsification", self.out / "counterexamples" / f"{n}.params.json")
+                cex = self._counterexample(
+                    n, res.best, "falsification", self.out / "counterexamples" / f"{n}.params.json"
+                )
                 if res.best.dir is not None:
                     entry["trace"] = str(res.best.dir)
             self.falsified[n] = res.falsified
             self.reqs[n].update(falsification=entry, counterexample=cex, falsification_min_rho=res.min_rho)
-            _say(self.progress, f"{n}: falsification {'FOUND' if res.falsified else 'found no'} violation; "
-                                f"smallest rho {_g(res.min_rho)} in {res.n_evaluations} runs ({res.stopped_by})")
+            _say(
+                self.progress,
+                f"{n}: falsification {'FOUND' if res.falsified else 'found no'} violation; "
+                f"smallest rho {_g(res.min_rho)} in {res.n_evaluations} runs ({res.stopped_by})",
+            )
 
     def _rare_events(self) -> None:
         from .rare import plain_mc_runs_for_bound, subset_simulation
@@ -295,15 +390,27 @@ class _Verification:
         for n in cfg["requirements"]:
             req = spec.requirements[n]
             ev = lambda pts, folder, keep=False: self.evaluate([{**epi_nominal, **p} for p in pts], folder, keep)
-            r = subset_simulation(spec.parameters, ev, n, self.out / "rare_event" / n, seed=spec.seed,
-                                  samples_per_level=cfg["samples_per_level"],
-                                  conditional_probability=cfg["conditional_probability"],
-                                  max_levels=cfg["max_levels"], confidence=req.confidence)
-            self.rare[n] = {**dataclasses.asdict(r), "epistemic_at": epi_nominal,
-                            "plain_mc_runs_for_same_upper_bound": plain_mc_runs_for_bound(max(r.p_upper, 1e-12),
-                                                                                           req.confidence)}
-            _say(self.progress, f"{n}: subset simulation P(violation) = {_g(r.p_violation)} "
-                                f"[{_g(r.p_lower)}, {_g(r.p_upper)}] in {r.n_evaluations} runs")
+            r = subset_simulation(
+                spec.parameters,
+                ev,
+                n,
+                self.out / "rare_event" / n,
+                seed=spec.seed,
+                samples_per_level=cfg["samples_per_level"],
+                conditional_probability=cfg["conditional_probability"],
+                max_levels=cfg["max_levels"],
+                confidence=req.confidence,
+            )
+            self.rare[n] = {
+                **dataclasses.asdict(r),
+                "epistemic_at": epi_nominal,
+                "plain_mc_runs_for_same_upper_bound": plain_mc_runs_for_bound(max(r.p_upper, 1e-12), req.confidence),
+            }
+            _say(
+                self.progress,
+                f"{n}: subset simulation P(violation) = {_g(r.p_violation)} "
+                f"[{_g(r.p_lower)}, {_g(r.p_upper)}] in {r.n_evaluations} runs",
+            )
 
     def _sobol(self) -> None:
         spec = self.spec
@@ -311,12 +418,18 @@ class _Verification:
         _say(self.progress, f"Sobol: {len(points)} runs (N = {spec.sobol_n}, D = {len(spec.parameters)})")
         ss = self.evaluate(points, self.out / "sobol")
         for n, r in sobol(problem, ss, self.names, spec.sobol_n, spec.seed).items():
-            self.reqs[n].update(sobol_first=r.first, sobol_total=r.total, sobol_first_conf=r.first_conf,
-                                sobol_total_conf=r.total_conf, sobol_n_evaluations=r.n_evaluations,
-                                sobol_n_failed=r.n_failed, sobol_unresolved=r.unresolved,
-                                sobol_n_base_needed=r.n_base_needed,
-                                # none when ρ did not vary (every index 0): no parameter is to blame
-                                most_sensitive=max(r.total, key=r.total.get) if any(r.total.values()) else None)
+            self.reqs[n].update(
+                sobol_first=r.first,
+                sobol_total=r.total,
+                sobol_first_conf=r.first_conf,
+                sobol_total_conf=r.total_conf,
+                sobol_n_evaluations=r.n_evaluations,
+                sobol_n_failed=r.n_failed,
+                sobol_unresolved=r.unresolved,
+                sobol_n_base_needed=r.n_base_needed,
+                # none when ρ did not vary (every index 0): no parameter is to blame
+                most_sensitive=max(r.total, key=r.total.get) if any(r.total.values()) else None,
+            )
 
     def _synthesis(self) -> None:
         from .synthesis import synthesize
@@ -332,16 +445,25 @@ class _Verification:
                 folder = self.out / "synthesis" / f"{cfg['parameter']}={value:.6g}" / f"corner{j}"
                 samples = self.evaluate([{**p, **corner, cfg["parameter"]: value} for p in base], folder)
                 r = monte_carlo(samples, [req.name], failures=spec.sample_failures)[req.name]
-                ds.append(decide_probabilistic(r.n_violations, r.n, req.probability_threshold, req.confidence,
-                                               outer=len(corners)))
+                ds.append(
+                    decide_probabilistic(
+                        r.n_violations, r.n, req.probability_threshold, req.confidence, outer=len(corners)
+                    )
+                )
             return combine_outer(ds)
 
         res = synthesize(decide_at, cfg["parameter"], req.name, cfg["low"], cfg["high"], cfg["points"], cfg["refine"])
-        self.synthesis = {**dataclasses.asdict(res), "samples_per_value": cfg["samples"],
-                          "probability_threshold": req.probability_threshold, "confidence": req.confidence}
-        _say(self.progress, f"synthesis of {cfg['parameter']} for {req.name}: holds on "
-                            + (", ".join(f"[{_g(i['inner'][0])}, {_g(i['inner'][1])}]" for i in res.intervals)
-                               or "no value searched"))
+        self.synthesis = {
+            **dataclasses.asdict(res),
+            "samples_per_value": cfg["samples"],
+            "probability_threshold": req.probability_threshold,
+            "confidence": req.confidence,
+        }
+        _say(
+            self.progress,
+            f"synthesis of {cfg['parameter']} for {req.name}: holds on "
+            + (", ".join(f"[{_g(i['inner'][0])}, {_g(i['inner'][1])}]" for i in res.intervals) or "no value searched"),
+        )
 
     def _motion_search(self) -> None:
         from .motion import falsify_motion
@@ -349,20 +471,39 @@ class _Verification:
         spec, cfg = self.spec, self.spec.motion_search
         for n in cfg["requirements"]:
             evaluate = lambda pts, folder, keep=True, scenario=None: self.evaluate(pts, folder, keep, scenario)
-            r = falsify_motion(evaluate, spec.scenario, n, self.out / "motion_search" / n,
-                               duration_s=cfg["duration_s"], control_points=cfg["control_points"],
-                               max_abs_m=cfg["max_abs_m"], max_rate_m_per_s=cfg["max_rate_m_per_s"],
-                               budget=cfg["budget"], optimizer=cfg["optimizer"], seed=spec.seed,
-                               batch=getattr(self.ev, "workers", 2), point=spec.nominal)
-            entry = {"n_evaluations": r.n_evaluations, "min_rho": r.min_rho, "falsified": r.falsified,
-                     "scenario_file": r.scenario_file, "knots_t_s": r.knots_t_s, "knots_dz_m": r.knots_dz_m,
-                     "bounds": {k: cfg[k] for k in ("control_points", "max_abs_m", "max_rate_m_per_s")},
-                     "replay": f"robust scan --scenario {r.scenario_file} --out DIR" if r.scenario_file else None}
+            r = falsify_motion(
+                evaluate,
+                spec.scenario,
+                n,
+                self.out / "motion_search" / n,
+                duration_s=cfg["duration_s"],
+                control_points=cfg["control_points"],
+                max_abs_m=cfg["max_abs_m"],
+                max_rate_m_per_s=cfg["max_rate_m_per_s"],
+                budget=cfg["budget"],
+                optimizer=cfg["optimizer"],
+                seed=spec.seed,
+                batch=getattr(self.ev, "workers", 2),
+                point=spec.nominal,
+            )
+            entry = {
+                "n_evaluations": r.n_evaluations,
+                "min_rho": r.min_rho,
+                "falsified": r.falsified,
+                "scenario_file": r.scenario_file,
+                "knots_t_s": r.knots_t_s,
+                "knots_dz_m": r.knots_dz_m,
+                "bounds": {k: cfg[k] for k in ("control_points", "max_abs_m", "max_rate_m_per_s")},
+                "replay": f"robust scan --scenario {r.scenario_file} --out DIR" if r.scenario_file else None,
+            }
             self.reqs[n]["motion_search"] = entry
             if r.falsified:
                 self.reqs[n]["counterexamples"].append(r.scenario_file)
-            _say(self.progress, f"{n}: motion search {'FOUND' if r.falsified else 'found no'} violation; smallest "
-                                f"rho {_g(r.min_rho)} in {r.n_evaluations} runs")
+            _say(
+                self.progress,
+                f"{n}: motion search {'FOUND' if r.falsified else 'found no'} violation; smallest "
+                f"rho {_g(r.min_rho)} in {r.n_evaluations} runs",
+            )
 
     # -- verdicts -----------------------------------------------------------------------------
     def _decide(self) -> None:
@@ -373,29 +514,61 @@ class _Verification:
             if req.quantifier == "worst-case":
                 found = len(r["counterexamples"])
                 searched = (n in spec.falsify and spec.falsification_budget > 0) or not spec.parameters
-                what = f"nominal, {len(self.samples)} Monte Carlo samples" + (
-                    f", falsification of {r['falsification']['n_evaluations']} runs" if "falsification" in r else "") + (
-                    f", a motion search of {r['motion_search']['n_evaluations']} runs" if "motion_search" in r else "")
+                what = (
+                    f"nominal, {len(self.samples)} Monte Carlo samples"
+                    + (f", falsification of {r['falsification']['n_evaluations']} runs" if "falsification" in r else "")
+                    + (
+                        f", a motion search of {r['motion_search']['n_evaluations']} runs"
+                        if "motion_search" in r
+                        else ""
+                    )
+                )
                 d = decide_worst_case(found, searched, what, (mc.p_lower, mc.p_upper))
             else:
                 d = mc
                 rare = self.rare.get(n)
                 if d.verdict == "inconclusive" and rare is not None and not spec.epistemic:
                     if rare["p_upper"] < req.probability_threshold:
-                        d = Decision("holds", rare["p_lower"], rare["p_upper"], None,
-                                     f"subset simulation: P(violation) <= {rare['p_upper']:.3g} < "
-                                     f"{req.probability_threshold:g} ({rare['interval']})")
+                        d = Decision(
+                            "holds",
+                            rare["p_lower"],
+                            rare["p_upper"],
+                            None,
+                            f"subset simulation: P(violation) <= {rare['p_upper']:.3g} < "
+                            f"{req.probability_threshold:g} ({rare['interval']})",
+                        )
                     elif rare["p_lower"] > req.probability_threshold:
-                        d = Decision("violated", rare["p_lower"], rare["p_upper"], None,
-                                     f"subset simulation: P(violation) >= {rare['p_lower']:.3g} > "
-                                     f"{req.probability_threshold:g} ({rare['interval']})")
-            r.update(verdict=d.verdict, holds=d.verdict == "holds", p_lower=d.p_lower, p_upper=d.p_upper,
-                     samples_needed=d.samples_needed if d.verdict == "inconclusive" else None,
-                     samples_more=(max(0, d.samples_needed - min(o["samples"] for o in self.outer))
-                                   if d.verdict == "inconclusive" and d.samples_needed is not None else None),
-                     reason=d.reason, rare_event=self.rare.get(n))
-            for key in ("counterexample", "sobol_total", "p_violation", "ci_low", "ci_high", "worst_rho",
-                        "falsification_min_rho"):
+                        d = Decision(
+                            "violated",
+                            rare["p_lower"],
+                            rare["p_upper"],
+                            None,
+                            f"subset simulation: P(violation) >= {rare['p_lower']:.3g} > "
+                            f"{req.probability_threshold:g} ({rare['interval']})",
+                        )
+            r.update(
+                verdict=d.verdict,
+                holds=d.verdict == "holds",
+                p_lower=d.p_lower,
+                p_upper=d.p_upper,
+                samples_needed=d.samples_needed if d.verdict == "inconclusive" else None,
+                samples_more=(
+                    max(0, d.samples_needed - min(o["samples"] for o in self.outer))
+                    if d.verdict == "inconclusive" and d.samples_needed is not None
+                    else None
+                ),
+                reason=d.reason,
+                rare_event=self.rare.get(n),
+            )
+            for key in (
+                "counterexample",
+                "sobol_total",
+                "p_violation",
+                "ci_low",
+                "ci_high",
+                "worst_rho",
+                "falsification_min_rho",
+            ):
                 r.setdefault(key, None)
 
     def _write(self) -> dict[str, Any]:
@@ -403,38 +576,71 @@ class _Verification:
         verdicts = [self.reqs[n]["verdict"] for n in self.names]
         warnings = Counter(k for s in self.seen.values() for k in set(s.warnings))
         verdict = {
-            "spec": spec.path, "spec_sha256": spec.sha256, "scenario": spec.scenario, "duration_s": spec.duration_s,
-            "samples": spec.samples, "sequential": spec.sequential, "max_samples": spec.max_samples if spec.sequential else None,
-            "looks": self.plan if spec.sequential else None, "seed": spec.seed,
-            "probability_threshold": spec.probability_threshold, "confidence": spec.confidence,
+            "spec": spec.path,
+            "spec_sha256": spec.sha256,
+            "scenario": spec.scenario,
+            "duration_s": spec.duration_s,
+            "samples": spec.samples,
+            "sequential": spec.sequential,
+            "max_samples": spec.max_samples if spec.sequential else None,
+            "looks": self.plan if spec.sequential else None,
+            "seed": spec.seed,
+            "probability_threshold": spec.probability_threshold,
+            "confidence": spec.confidence,
             "sample_failures": spec.sample_failures,
             "interval": "exact one-sided Clopper-Pearson bounds at each requirement's confidence (Bonferroni over "
-                        "sequential looks and, for the lower bound, over epistemic corners); ci_low/ci_high: the "
-                        "two-sided 95 % interval",
-            "fixed": spec.fixed, "nominal": spec.nominal,
+            "sequential looks and, for the lower bound, over epistemic corners); ci_low/ci_high: the "
+            "two-sided 95 % interval",
+            "fixed": spec.fixed,
+            "nominal": spec.nominal,
             "nominal_trace": str(self.nominal.dir) if self.nominal is not None and self.nominal.dir else None,
-            "parameters": [{"key": p.key, "nature": p.nature, "distribution": p.distribution, "low": p.low,
-                            "high": p.high, **p.shape, "nominal": p.nominal, "source": p.to_uncertain().source}
-                           for p in spec.parameters],
+            "parameters": [
+                {
+                    "key": p.key,
+                    "nature": p.nature,
+                    "distribution": p.distribution,
+                    "low": p.low,
+                    "high": p.high,
+                    **p.shape,
+                    "nominal": p.nominal,
+                    "source": p.to_uncertain().source,
+                }
+                for p in spec.parameters
+            ],
             "epistemic": {"design": "corners", "points": self.outer},
-            "falsification": {"budget": spec.falsification_budget, "optimizer": spec.optimizer,
-                              "restarts": spec.restarts, "max_wall_s": spec.max_wall_s,
-                              "seed_from_montecarlo": spec.seed_from_montecarlo,
-                              "stop_at_violation": spec.stop_at_violation},
-            "sensitivity": {"sobol_n": spec.sobol_n,
-                            "cost_runs": spec.sobol_n * (len(spec.parameters) + 2) if spec.sobol_n else 0},
-            "montecarlo": {"samples": len(self.samples), "n_failed": sum(s.rho is None for s in self.samples),
-                           "samples_per_s": (len(self.samples) / self.timings["montecarlo_s"]
-                                             if self.timings.get("montecarlo_s") else None)},
+            "falsification": {
+                "budget": spec.falsification_budget,
+                "optimizer": spec.optimizer,
+                "restarts": spec.restarts,
+                "max_wall_s": spec.max_wall_s,
+                "seed_from_montecarlo": spec.seed_from_montecarlo,
+                "stop_at_violation": spec.stop_at_violation,
+            },
+            "sensitivity": {
+                "sobol_n": spec.sobol_n,
+                "cost_runs": spec.sobol_n * (len(spec.parameters) + 2) if spec.sobol_n else 0,
+            },
+            "montecarlo": {
+                "samples": len(self.samples),
+                "n_failed": sum(s.rho is None for s in self.samples),
+                "samples_per_s": (
+                    len(self.samples) / self.timings["montecarlo_s"] if self.timings.get("montecarlo_s") else None
+                ),
+            },
             "synthesis": self.synthesis,
-            "requirements": self.reqs, "verdicts": dict(Counter(verdicts)), "holds": all(v == "holds" for v in verdicts),
-            "exit_code": exit_code(verdicts), "warnings": dict(warnings), "n_runs_seen": len(self.seen),
-            "timings": self.timings, "n_runs": getattr(self.ev, "n_run", None),
+            "requirements": self.reqs,
+            "verdicts": dict(Counter(verdicts)),
+            "holds": all(v == "holds" for v in verdicts),
+            "exit_code": exit_code(verdicts),
+            "warnings": dict(warnings),
+            "n_runs_seen": len(self.seen),
+            "timings": self.timings,
+            "n_runs": getattr(self.ev, "n_run", None),
             "rule": "probabilistic: violated if the lower one-sided bound on P(violation) exceeds the threshold, holds "
-                    "if the upper is below it, else inconclusive; worst-case: violated by any counterexample (nominal, "
-                    "Monte Carlo, falsification), holds if none is found in a searched box; epistemic parameters: the "
-                    "worst corner decides; failed runs count by sample_failures; rho in the requirement's unit, "
-                    "\"inf\"/\"-inf\" infinite, null not computed",
+            "if the upper is below it, else inconclusive; worst-case: violated by any counterexample (nominal, "
+            "Monte Carlo, falsification), holds if none is found in a searched box; epistemic parameters: the "
+            "worst corner decides; failed runs count by sample_failures; rho in the requirement's unit, "
+            '"inf"/"-inf" infinite, null not computed',
         }
         text = json.dumps(encode_json(verdict), indent=2)
         atomic_write_text(self.out / VERDICT_JSON, text)
@@ -443,9 +649,19 @@ class _Verification:
 
     # -- files --------------------------------------------------------------------------------
     def _params_file(self, path: Path, s: Sample, n: str) -> Path:
-        return write_params_file(path, self.spec.scenario, self.spec.duration_s, s.dir,
-                                 {"requirement": n, "rho": encode_rho(None if s.rho is None else s.rho[n]),
-                                  "error": s.error, "source": str(s.dir)}, point={**self.spec.fixed, **s.values})
+        return write_params_file(
+            path,
+            self.spec.scenario,
+            self.spec.duration_s,
+            s.dir,
+            {
+                "requirement": n,
+                "rho": encode_rho(None if s.rho is None else s.rho[n]),
+                "error": s.error,
+                "source": str(s.dir),
+            },
+            point={**self.spec.fixed, **s.values},
+        )
 
     def _counterexample(self, n: str, s: Sample, found_by: str, path: Path) -> str | None:
         """Record a counterexample of requirement n (its replayable file when co-simulated)."""
@@ -458,8 +674,11 @@ class _Verification:
         doc = json.loads(Path(params_file).read_text())
         s = self.evaluate([doc["values"]], folder, True)[0]
         got = None if s.rho is None else s.rho[name]
-        return {"worst_trace": str(s.dir) if s.dir else None, "worst_replay_rho": got,
-                "worst_replay_identical": (got == rho) if rho is not None else s.rho is None}
+        return {
+            "worst_trace": str(s.dir) if s.dir else None,
+            "worst_replay_rho": got,
+            "worst_replay_identical": (got == rho) if rho is not None else s.rho is None,
+        }
 
 
 def encode_json(x: Any) -> Any:
@@ -498,7 +717,13 @@ def _write_rho_table(path: Path, samples: list[Sample], names: list[str]) -> Non
     w = csv.writer(buf)
     w.writerow(["sample", *keys, *(f"rho_{n}" for n in names), "error"])
     for i, s in enumerate(samples):
-        w.writerow([i, *(repr(s.values.get(k)) for k in keys),
-                    *(("" if s.rho is None else repr(s.rho[n])) for n in names), s.error])
+        w.writerow(
+            [
+                i,
+                *(repr(s.values.get(k)) for k in keys),
+                *(("" if s.rho is None else repr(s.rho[n])) for n in names),
+                s.error,
+            ]
+        )
     path.parent.mkdir(parents=True, exist_ok=True)
     atomic_write_text(path, buf.getvalue())

@@ -23,8 +23,18 @@ from typing import Any
 
 from robust_core.errors import atomic_write_text
 
-__all__ = ["Sample", "CosimEvaluator", "FunctionEvaluator", "evaluate_point", "write_params_file",
-           "read_params_file", "analysis_region", "BULKY_FILES", "encode_rho", "decode_rho"]
+__all__ = [
+    "Sample",
+    "CosimEvaluator",
+    "FunctionEvaluator",
+    "evaluate_point",
+    "write_params_file",
+    "read_params_file",
+    "analysis_region",
+    "BULKY_FILES",
+    "encode_rho",
+    "decode_rho",
+]
 
 BULKY_FILES = ("system_ssp", "surface_bin", "results_npz", "record")
 """RunFolder files of a point removed after its evaluation unless traces are kept (~2.8 MB a point)."""
@@ -59,8 +69,14 @@ def rho_file(requirements: tuple[tuple[str, str, str], ...]) -> str:
     return f"rho_{hashlib.sha1(json.dumps(requirements).encode()).hexdigest()[:10]}.json"
 
 
-def evaluate_point(point_dir: str, metrics: dict[str, Any], *, requirements: tuple[tuple[str, str, str], ...],
-                   region: str, keep_traces: bool) -> None:
+def evaluate_point(
+    point_dir: str,
+    metrics: dict[str, Any],
+    *,
+    requirements: tuple[tuple[str, str, str], ...],
+    region: str,
+    keep_traces: bool,
+) -> None:
     """ρ of each (name, kind, text) requirement on the co-simulation in ``point_dir``: its rho file."""
     from robust_core.io.run_folder import RunFolder
     from robust_core.params import SimParams
@@ -87,8 +103,14 @@ def evaluate_point(point_dir: str, metrics: dict[str, Any], *, requirements: tup
             flags[name] = ["no-crossover"] if rho[name] == math.inf else []
     warnings = list(metrics.get("warnings") or [])
     kinds = list(metrics.get("warning_kinds") or ["unclassified"] * len(warnings))
-    doc = {"requirements": requirements, "rho": {k: encode_rho(v) for k, v in rho.items()}, "analysis": values,
-           "flags": flags, "warning_kinds": kinds, "warnings": warnings}
+    doc = {
+        "requirements": requirements,
+        "rho": {k: encode_rho(v) for k, v in rho.items()},
+        "analysis": values,
+        "flags": flags,
+        "warning_kinds": kinds,
+        "warnings": warnings,
+    }
     atomic_write_text(out / rho_file(requirements), json.dumps(doc, indent=2))
     if not keep_traces:
         for f in BULKY_FILES:
@@ -104,8 +126,15 @@ class CosimEvaluator:
     context manager), forked after the scenario's path and posture and the analysis's models are
     warm, so an optimiser's small batches do not pay a pool start each."""
 
-    def __init__(self, spec, *, fmus: dict[str, Path], workers: int | None = None, scheduler: str | None = None,
-                 progress: bool = True):
+    def __init__(
+        self,
+        spec,
+        *,
+        fmus: dict[str, Path],
+        workers: int | None = None,
+        scheduler: str | None = None,
+        progress: bool = True,
+    ):
         self.spec, self.scheduler, self.progress = spec, scheduler, progress
         self.fmus = dict(fmus)
         self.workers = workers or spec.workers
@@ -126,8 +155,9 @@ class CosimEvaluator:
 
                 from .analysis_req import analysis_values
 
-                analysis_values(SimParams().with_values({**get_scenario(self.spec.scenario).values,
-                                                         **self.spec.fixed}), self.region)
+                analysis_values(
+                    SimParams().with_values({**get_scenario(self.spec.scenario).values, **self.spec.fixed}), self.region
+                )
             self._pool = ProcessPoolExecutor(max_workers=self.workers, mp_context=FORK)
         return self._pool
 
@@ -142,8 +172,9 @@ class CosimEvaluator:
     def __exit__(self, *exc) -> None:
         self.close()
 
-    def __call__(self, points: list[dict[str, Any]], folder: Path, keep_traces: bool = False,
-                 scenario: str | None = None) -> list[Sample]:
+    def __call__(
+        self, points: list[dict[str, Any]], folder: Path, keep_traces: bool = False, scenario: str | None = None
+    ) -> list[Sample]:
         """One Sample per point; ``scenario``: another scenario file than the spec's (a body-motion
         candidate of verify.motion)."""
         from cosim.sweep import run_points
@@ -151,18 +182,36 @@ class CosimEvaluator:
         spec = self.spec
         reqs = tuple((r.name, r.kind, r.text) for r in spec.requirements.values())
         post = functools.partial(evaluate_point, requirements=reqs, region=self.region, keep_traces=keep_traces)
-        res = run_points(scenario or spec.scenario, points, folder, workers=self.workers, scheduler=self.scheduler,
-                         fixed=spec.fixed, duration_s=spec.duration_s, progress=self.progress, post_point=post,
-                         done_file=rho_file(reqs), manifest={"verify_spec": spec.path}, pool=self._ensure_pool(),
-                         fmus=self.fmus)
+        res = run_points(
+            scenario or spec.scenario,
+            points,
+            folder,
+            workers=self.workers,
+            scheduler=self.scheduler,
+            fixed=spec.fixed,
+            duration_s=spec.duration_s,
+            progress=self.progress,
+            post_point=post,
+            done_file=rho_file(reqs),
+            manifest={"verify_spec": spec.path},
+            pool=self._ensure_pool(),
+            fmus=self.fmus,
+        )
         self.n_run += res.n_run
         out = []
         for p, row in zip(points, res.rows):
             d = Path(folder) / "points" / row["point"]
             if row["status"] == "ok":
                 doc = json.loads((d / rho_file(reqs)).read_text())
-                out.append(Sample(p, {k: decode_rho(v) for k, v in doc["rho"].items()}, d,
-                                  warnings=tuple(doc.get("warning_kinds", ())), flags=doc.get("flags", {})))
+                out.append(
+                    Sample(
+                        p,
+                        {k: decode_rho(v) for k, v in doc["rho"].items()},
+                        d,
+                        warnings=tuple(doc.get("warning_kinds", ())),
+                        flags=doc.get("flags", {}),
+                    )
+                )
             else:
                 out.append(Sample(p, None, d, str(row.get("error", "")) or "not run"))
         return out
@@ -175,7 +224,9 @@ class FunctionEvaluator:
         self.fn = fn
         self.n_run = 0
 
-    def __call__(self, points: list[dict[str, Any]], folder: Path | None = None, keep_traces: bool = False) -> list[Sample]:
+    def __call__(
+        self, points: list[dict[str, Any]], folder: Path | None = None, keep_traces: bool = False
+    ) -> list[Sample]:
         out = []
         for p in points:
             self.n_run += 1
@@ -211,8 +262,14 @@ def rho_or_nan(sample: Sample, name: str) -> float:
     return math.nan if sample.rho is None else sample.rho[name]
 
 
-def write_params_file(path: Path, scenario: str, duration_s: float | None, point_dir: Path,
-                      extra: dict[str, Any] | None = None, point: dict[str, Any] | None = None) -> Path:
+def write_params_file(
+    path: Path,
+    scenario: str,
+    duration_s: float | None,
+    point_dir: Path,
+    extra: dict[str, Any] | None = None,
+    point: dict[str, Any] | None = None,
+) -> Path:
     """A replayable parameter file of the co-simulated point in ``point_dir``: the scenario, its
     run length and every parameter of the run as it was (params.json); ``robust scan --params
     FILE`` reruns it bit for bit."""
@@ -225,8 +282,13 @@ def write_params_file(path: Path, scenario: str, duration_s: float | None, point
         values = {f"{g}.{k}": v for g, d in params.items() for k, v in d.items()}
     else:  # the run failed before it wrote its parameters: its scenario's changes replay it
         values = dict(point or {})
-    doc = {"scenario": scenario, "duration_s": duration_s, "step_size_s": DEFAULT_STEP_S, "values": values,
-           **(extra or {})}
+    doc = {
+        "scenario": scenario,
+        "duration_s": duration_s,
+        "step_size_s": DEFAULT_STEP_S,
+        "values": values,
+        **(extra or {}),
+    }
     return atomic_write_text(path, json.dumps(doc, indent=2))
 
 

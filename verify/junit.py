@@ -21,18 +21,27 @@ def junit_xml(verdict: dict[str, Any]) -> str:
     reqs = verdict["requirements"]
     failures = sum(r.get("verdict") == "violated" for r in reqs.values())
     skipped = sum(r.get("verdict") == "inconclusive" for r in reqs.values())
-    suite = ET.Element("testsuite", name="robust verify", tests=str(len(reqs)), failures=str(failures),
-                       errors="0", skipped=str(skipped), time=f"{verdict['timings'].get('total_s', 0.0):.3f}")
+    suite = ET.Element(
+        "testsuite",
+        name="robust verify",
+        tests=str(len(reqs)),
+        failures=str(failures),
+        errors="0",
+        skipped=str(skipped),
+        time=f"{verdict['timings'].get('total_s', 0.0):.3f}",
+    )
     props = ET.SubElement(suite, "properties")
     for k in ("spec", "spec_sha256", "scenario", "samples", "seed", "probability_threshold", "confidence"):
         ET.SubElement(props, "property", name=k, value=_fmt(verdict.get(k)))
     for name, r in reqs.items():
         case = ET.SubElement(suite, "testcase", classname=f"verify.{verdict['scenario']}", name=name)
-        text = (f"{r['kind']} ({r.get('quantifier')}): {r['formula']}; verdict {r.get('verdict')}: {r.get('reason')}; "
-                f"rho nominal {_fmt(r['rho_nominal'])} {r['unit']}; P(violation) {_fmt(r['p_violation'])}, one-sided "
-                f"{_fmt(r.get('confidence'))} bounds [{_fmt(r.get('p_lower'))}, {_fmt(r.get('p_upper'))}] against "
-                f"{_fmt(r.get('probability_threshold'))}; worst rho {_fmt(r['worst_rho'])}; falsification min rho "
-                f"{_fmt(r.get('falsification_min_rho'))}")
+        text = (
+            f"{r['kind']} ({r.get('quantifier')}): {r['formula']}; verdict {r.get('verdict')}: {r.get('reason')}; "
+            f"rho nominal {_fmt(r['rho_nominal'])} {r['unit']}; P(violation) {_fmt(r['p_violation'])}, one-sided "
+            f"{_fmt(r.get('confidence'))} bounds [{_fmt(r.get('p_lower'))}, {_fmt(r.get('p_upper'))}] against "
+            f"{_fmt(r.get('probability_threshold'))}; worst rho {_fmt(r['worst_rho'])}; falsification min rho "
+            f"{_fmt(r.get('falsification_min_rho'))}"
+        )
         if r.get("verdict") == "violated":
             ET.SubElement(case, "failure", message=str(r.get("reason")), type="RequirementViolated").text = text
         elif r.get("verdict") == "inconclusive":

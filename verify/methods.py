@@ -24,8 +24,19 @@ from .distributions import Parameter, clopper_pearson, sample_unit, to_points
 from .evaluate import Sample, rho_or_nan, violated
 from .spec import DEFAULT_OPTIMIZER
 
-__all__ = ["McResult", "monte_carlo", "FalsificationResult", "falsify", "surrogate", "start_points", "SobolResult",
-           "sobol", "mc_points", "sobol_points", "epistemic_corners"]
+__all__ = [
+    "McResult",
+    "monte_carlo",
+    "FalsificationResult",
+    "falsify",
+    "surrogate",
+    "start_points",
+    "SobolResult",
+    "sobol",
+    "mc_points",
+    "sobol_points",
+    "epistemic_corners",
+]
 
 
 @dataclass
@@ -53,8 +64,9 @@ def epistemic_corners(params: list[Parameter]) -> list[dict[str, float]]:
     import itertools
 
     epi = [p for p in params if p.epistemic]
-    return [{p.key: (p.low, p.high)[b] for p, b in zip(epi, bits)}
-            for bits in itertools.product((0, 1), repeat=len(epi))]
+    return [
+        {p.key: (p.low, p.high)[b] for p, b in zip(epi, bits)} for bits in itertools.product((0, 1), repeat=len(epi))
+    ]
 
 
 def monte_carlo(samples: list[Sample], names, n_worst: int = 3, failures: str = "violation") -> dict[str, McResult]:
@@ -69,8 +81,9 @@ def monte_carlo(samples: list[Sample], names, n_worst: int = 3, failures: str = 
         k = sum(violated(s, name) for s in counted)
         lo, hi = clopper_pearson(k, n)
         order = sorted(samples, key=lambda s: -math.inf if s.rho is None else s.rho[name])
-        out[name] = McResult(n, k, n_failed, k / n if n else math.nan, lo, hi, order[:n_worst],
-                             [rho_or_nan(s, name) for s in samples])
+        out[name] = McResult(
+            n, k, n_failed, k / n if n else math.nan, lo, hi, order[:n_worst], [rho_or_nan(s, name) for s in samples]
+        )
     return out
 
 
@@ -102,8 +115,9 @@ def surrogate(rho: float) -> float:
     return max(-SURROGATE_BIG, min(SURROGATE_BIG, rho))
 
 
-def start_points(params: list[Parameter], budget: int, start: dict[str, float] | None,
-                 worst: list[dict[str, float]] = ()) -> list[np.ndarray]:
+def start_points(
+    params: list[Parameter], budget: int, start: dict[str, float] | None, worst: list[dict[str, float]] = ()
+) -> list[np.ndarray]:
     """The searches' first candidates in the unit cube: the nominal point, the worst Monte Carlo
     samples, and the box's corners: all 2^D of them when they take at most half the budget (ρ is
     often monotone in a parameter, so its extremes sit in corners; Breach and S-TaLiRo seed
@@ -126,10 +140,22 @@ def start_points(params: list[Parameter], budget: int, start: dict[str, float] |
     return out
 
 
-def falsify(params: list[Parameter], evaluate, name: str, budget: int, folder: Path | None, *,
-            optimizer: str = DEFAULT_OPTIMIZER, seed: int = 0, stop_at_violation: bool = True, batch: int = 2,
-            start: dict[str, float] | None = None, restarts: int = 1, max_wall_s: float | None = None,
-            worst: list[dict[str, float]] = ()) -> FalsificationResult:
+def falsify(
+    params: list[Parameter],
+    evaluate,
+    name: str,
+    budget: int,
+    folder: Path | None,
+    *,
+    optimizer: str = DEFAULT_OPTIMIZER,
+    seed: int = 0,
+    stop_at_violation: bool = True,
+    batch: int = 2,
+    start: dict[str, float] | None = None,
+    restarts: int = 1,
+    max_wall_s: float | None = None,
+    worst: list[dict[str, float]] = (),
+) -> FalsificationResult:
     """Minimise requirement ``name``'s ρ over the box of ``params`` with nevergrad.
 
     ``restarts`` independent searches of ``budget`` evaluations each (seeds ``seed``, ``seed`` + 1,
@@ -168,8 +194,10 @@ def falsify(params: list[Parameter], evaluate, name: str, budget: int, folder: P
                     opt.suggest(seeds.pop(0))
                 cands.append(opt.ask())
             asked += k
-            points.extend({p.key: float(lo[i] + np.clip(c.value[i], 0, 1) * (hi[i] - lo[i]))
-                           for i, p in enumerate(params)} for c in cands)
+            points.extend(
+                {p.key: float(lo[i] + np.clip(c.value[i], 0, 1) * (hi[i] - lo[i])) for i, p in enumerate(params)}
+                for c in cands
+            )
             results = evaluate(points, folder, True)[-k:]
             for c, s in zip(cands, results):
                 r = -math.inf if s.rho is None else s.rho[name]
@@ -249,10 +277,19 @@ def sobol(problem: dict, samples: list[Sample], names, n_base: int, seed: int = 
             zero = {k: 0.0 for k in keys}
             out[name] = SobolResult(keys, zero, dict(zero), dict(zero), dict(zero), n_base, len(y), int(bad.sum()))
             continue
-        si = sobol_analyze.analyze(problem, y, calc_second_order=False, print_to_console=False,
-                                   seed=_bootstrap_seed(seed))
-        r = SobolResult(keys, _d(keys, si["S1"]), _d(keys, si["ST"]), _d(keys, si["S1_conf"]),
-                        _d(keys, si["ST_conf"]), n_base, len(y), int(bad.sum()))
+        si = sobol_analyze.analyze(
+            problem, y, calc_second_order=False, print_to_console=False, seed=_bootstrap_seed(seed)
+        )
+        r = SobolResult(
+            keys,
+            _d(keys, si["S1"]),
+            _d(keys, si["ST"]),
+            _d(keys, si["S1_conf"]),
+            _d(keys, si["ST_conf"]),
+            n_base,
+            len(y),
+            int(bad.sum()),
+        )
         r.unresolved = [k for k in keys if _unresolved(r, k)]
         if r.unresolved:
             widest = max(max(r.first_conf[k], r.total_conf[k]) for k in r.unresolved)
@@ -264,8 +301,13 @@ def sobol(problem: dict, samples: list[Sample], names, n_base: int, seed: int = 
 
 def _unresolved(r: SobolResult, k: str) -> bool:
     s1, st, c1, ct = r.first[k], r.total[k], r.first_conf[k], r.total_conf[k]
-    return (not (math.isfinite(c1) and math.isfinite(ct)) or max(c1, ct) > SOBOL_CONF_MAX or s1 - c1 > st + ct
-            or s1 + c1 < 0 or st + ct < 0)
+    return (
+        not (math.isfinite(c1) and math.isfinite(ct))
+        or max(c1, ct) > SOBOL_CONF_MAX
+        or s1 - c1 > st + ct
+        or s1 + c1 < 0
+        or st + ct < 0
+    )
 
 
 def _d(keys, arr) -> dict[str, float]:

@@ -51,13 +51,27 @@ def motion_table(u: np.ndarray, duration_s: float, max_abs_m: float, max_rate_m_
     for i, ui in enumerate(u):
         raw = (2.0 * ui - 1.0) * max_abs_m
         dz[i] = raw if i == 0 else float(np.clip(raw, dz[i - 1] - step, dz[i - 1] + step))
-    return piecewise_linear_table(t, np.clip(dz, -max_abs_m, max_abs_m), max_abs_m=max_abs_m,
-                                  max_rate_m_per_s=max_rate_m_per_s)
+    return piecewise_linear_table(
+        t, np.clip(dz, -max_abs_m, max_abs_m), max_abs_m=max_abs_m, max_rate_m_per_s=max_rate_m_per_s
+    )
 
 
-def falsify_motion(evaluate, scenario: str, name: str, folder: Path, *, duration_s: float, control_points: int,
-                   max_abs_m: float, max_rate_m_per_s: float, budget: int, optimizer: str = "CMA", seed: int = 0,
-                   batch: int = 2, point: dict | None = None) -> MotionSearchResult:
+def falsify_motion(
+    evaluate,
+    scenario: str,
+    name: str,
+    folder: Path,
+    *,
+    duration_s: float,
+    control_points: int,
+    max_abs_m: float,
+    max_rate_m_per_s: float,
+    budget: int,
+    optimizer: str = "CMA",
+    seed: int = 0,
+    batch: int = 2,
+    point: dict | None = None,
+) -> MotionSearchResult:
     """Minimise requirement ``name``'s ρ over admissible body motions of ``scenario``.
 
     ``evaluate(points, folder, keep, scenario=FILE)`` runs one point on a scenario file (the
@@ -69,8 +83,7 @@ def falsify_motion(evaluate, scenario: str, name: str, folder: Path, *, duration
     from cosim.scenarios import write_motion_variant
 
     folder = Path(folder)
-    seeds = [0.5 * np.ones(control_points), np.arange(control_points) % 2 * 1.0,
-             1.0 - np.arange(control_points) % 2]
+    seeds = [0.5 * np.ones(control_points), np.arange(control_points) % 2 * 1.0, 1.0 - np.arange(control_points) % 2]
     par = ng.p.Array(init=seeds[0]).set_mutation(sigma=1.0 / 6.0).set_bounds(0.0, 1.0)
     par.random_state = np.random.RandomState(seed)
     opt = ng.optimizers.registry[optimizer](parametrization=par, budget=budget, num_workers=max(1, batch))
@@ -80,8 +93,9 @@ def falsify_motion(evaluate, scenario: str, name: str, folder: Path, *, duration
     def run(i_c):
         i, cand = i_c
         table = motion_table(cand.value, duration_s, max_abs_m, max_rate_m_per_s)
-        path = write_motion_variant(scenario, table, folder / "candidates" / f"c{i:04d}.toml",
-                                    name=f"motion-candidate-{i}")
+        path = write_motion_variant(
+            scenario, table, folder / "candidates" / f"c{i:04d}.toml", name=f"motion-candidate-{i}"
+        )
         s = evaluate([dict(point or {})], folder / "runs" / f"c{i:04d}", True, scenario=str(path))[0]
         return (-math.inf if s.rho is None else s.rho[name]), str(path), table
 
@@ -104,5 +118,6 @@ def falsify_motion(evaluate, scenario: str, name: str, folder: Path, *, duration
             if best[0] < 0:
                 break
     rho, path, table = best
-    return MotionSearchResult(name, done, rho, rho < 0, path, list(table.t_s) if table else [],
-                              list(table.dz_m) if table else [], history)
+    return MotionSearchResult(
+        name, done, rho, rho < 0, path, list(table.t_s) if table else [], list(table.dz_m) if table else [], history
+    )

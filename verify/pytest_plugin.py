@@ -29,8 +29,10 @@ def verify_spec(request, tmp_path_factory):
         from .engine import override
         from .spec import load_spec
 
-        spec = override(load_spec(spec_path), **{k: options[k] for k in ("samples", "seed", "budget", "sobol_n",
-                                                                            "workers") if k in options})
+        spec = override(
+            load_spec(spec_path),
+            **{k: options[k] for k in ("samples", "seed", "budget", "sobol_n", "workers") if k in options},
+        )
         return verify(spec_path, root / cache_key(spec), **options)
 
     return run

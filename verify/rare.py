@@ -48,8 +48,10 @@ class RareEventResult:
     levels: int
     thresholds: list[float]
     """ρ threshold of each level (the last is 0)."""
-    interval: str = ("lognormal approximation from OpenTURNS' coefficient of variation (approximate: "
-                     "one-sided coverage measured 0.90 at a nominal 0.95)")
+    interval: str = (
+        "lognormal approximation from OpenTURNS' coefficient of variation (approximate: "
+        "one-sided coverage measured 0.90 at a nominal 0.95)"
+    )
 
 
 def plain_mc_runs_for_bound(p: float, confidence: float = 0.95) -> int:
@@ -57,9 +59,19 @@ def plain_mc_runs_for_bound(p: float, confidence: float = 0.95) -> int:
     return int(np.floor(np.log(1.0 - confidence) / np.log1p(-p))) + 1
 
 
-def subset_simulation(params: list[Parameter], evaluate, name: str, folder: Path | None, *, seed: int = 0,
-                      samples_per_level: int = 1000, conditional_probability: float = 0.1, max_levels: int = 8,
-                      confidence: float = 0.95, batch: int = 100) -> RareEventResult:
+def subset_simulation(
+    params: list[Parameter],
+    evaluate,
+    name: str,
+    folder: Path | None,
+    *,
+    seed: int = 0,
+    samples_per_level: int = 1000,
+    conditional_probability: float = 0.1,
+    max_levels: int = 8,
+    confidence: float = 0.95,
+    batch: int = 100,
+) -> RareEventResult:
     """P(ρ_name < 0) over the aleatory ``params`` by subset simulation; ``evaluate`` is a verify
     evaluator (a batch of points in, Samples out), called with ``batch`` points at a time."""
     import openturns as ot
@@ -89,13 +101,13 @@ def subset_simulation(params: list[Parameter], evaluate, name: str, folder: Path
     algo.setMaximumOuterSampling(int(np.ceil(samples_per_level / block)))
     algo.setBlockSize(block)
     algo.setConditionalProbability(conditional_probability)
-    algo.setMinimumProbability(conditional_probability ** max_levels)
+    algo.setMinimumProbability(conditional_probability**max_levels)
     algo.run()
     res = algo.getResult()
     p = float(res.getProbabilityEstimate())
     cov = float(res.getCoefficientOfVariation()) if p > 0 else float("inf")
     z = float(stats.norm.ppf(confidence))
-    s_log = float(np.sqrt(np.log1p(cov ** 2))) if np.isfinite(cov) else np.inf
+    s_log = float(np.sqrt(np.log1p(cov**2))) if np.isfinite(cov) else np.inf
     lower = p * float(np.exp(-z * s_log)) if np.isfinite(s_log) else 0.0
     upper = min(1.0, p * float(np.exp(z * s_log))) if np.isfinite(s_log) else 1.0
     thresholds = [float(t) for t in algo.getThresholdPerStep()]

@@ -32,8 +32,14 @@ def looks(max_samples: int, first: int = FIRST_LOOK) -> list[int]:
     return [*out, max_samples]
 
 
-def sequential_decision(count: Callable[[int], int], threshold: float, confidence: float, max_samples: int,
-                        first: int = FIRST_LOOK, outer: int = 1) -> tuple[Decision, int]:
+def sequential_decision(
+    count: Callable[[int], int],
+    threshold: float,
+    confidence: float,
+    max_samples: int,
+    first: int = FIRST_LOOK,
+    outer: int = 1,
+) -> tuple[Decision, int]:
     """The decision on one requirement and the samples it took: ``count(n)`` is the number of
     violations among the first n samples (it may draw them)."""
     plan = looks(max_samples, first)

@@ -49,25 +49,56 @@ class _Arrays:
         return self._forces
 
 
-SIGNALS: dict[str, Signal] = {s.name: s for s in (
-    Signal("F_zU", "N", "normal force |F_zU| the robot reports (the force of metrics.json's force "
-           "statistics; cosim.metrics.normal_forces)", lambda a: a.forces[0]),
-    Signal("F_true", "N", "true normal contact force |F_zU| (the contact FMU's wrench rotated into U)",
-           lambda a: a.forces[1]),
-    Signal("contact", "bool", "+1 while any part of the probe face touches the skin "
-           "(Contact.contact_fraction > 0), -1 otherwise; `always[scan] contact` has rho -1 if contact is lost",
-           lambda a: np.where(a["Contact.contact_fraction"] > 0, 1.0, -1.0)),
-    Signal("face_contact", "1", "share of the probe face's columns touching the skin (0..1)",
-           lambda a: a["Contact.contact_fraction"]),
-    Signal("penetration", "m", "largest penetration of the face into the skin (negative: the gap to it); "
-           "`always[scan] (penetration > 0)` is the quantitative form of `contact`",
-           lambda a: a["Contact.penetration"]),
-    Signal("tracking_error", "m", "tangent-plane distance of the probe to the planned path "
-           "(metrics.json's tracking error, at every sample)",
-           lambda a: tangent_tracking_error(a["Panda.p"], a.path_T)),
-    Signal("body_offset", "m", "vertical displacement of the body's skin (the moving body's motion)",
-           lambda a: a["Contact.surface_offset"]),
-)}
+SIGNALS: dict[str, Signal] = {
+    s.name: s
+    for s in (
+        Signal(
+            "F_zU",
+            "N",
+            "normal force |F_zU| the robot reports (the force of metrics.json's force "
+            "statistics; cosim.metrics.normal_forces)",
+            lambda a: a.forces[0],
+        ),
+        Signal(
+            "F_true",
+            "N",
+            "true normal contact force |F_zU| (the contact FMU's wrench rotated into U)",
+            lambda a: a.forces[1],
+        ),
+        Signal(
+            "contact",
+            "bool",
+            "+1 while any part of the probe face touches the skin "
+            "(Contact.contact_fraction > 0), -1 otherwise; `always[scan] contact` has rho -1 if contact is lost",
+            lambda a: np.where(a["Contact.contact_fraction"] > 0, 1.0, -1.0),
+        ),
+        Signal(
+            "face_contact",
+            "1",
+            "share of the probe face's columns touching the skin (0..1)",
+            lambda a: a["Contact.contact_fraction"],
+        ),
+        Signal(
+            "penetration",
+            "m",
+            "largest penetration of the face into the skin (negative: the gap to it); "
+            "`always[scan] (penetration > 0)` is the quantitative form of `contact`",
+            lambda a: a["Contact.penetration"],
+        ),
+        Signal(
+            "tracking_error",
+            "m",
+            "tangent-plane distance of the probe to the planned path (metrics.json's tracking error, at every sample)",
+            lambda a: tangent_tracking_error(a["Panda.p"], a.path_T),
+        ),
+        Signal(
+            "body_offset",
+            "m",
+            "vertical displacement of the body's skin (the moving body's motion)",
+            lambda a: a["Contact.surface_offset"],
+        ),
+    )
+}
 """Every signal a formula may name, with its unit (rho of a comparison is in that unit)."""
 
 
@@ -85,8 +116,9 @@ class Trace:
         return float(np.median(np.diff(self.t))) if len(self.t) > 1 else 1.0
 
 
-def trace_from_arrays(t: np.ndarray, data: dict[str, np.ndarray], path_T: np.ndarray,
-                      names: Iterable[str] | None = None) -> Trace:
+def trace_from_arrays(
+    t: np.ndarray, data: dict[str, np.ndarray], path_T: np.ndarray, names: Iterable[str] | None = None
+) -> Trace:
     """A Trace from recorded arrays (keys ``Component.variable``) and the path poses, holding the
     signals ``names`` (default: all)."""
     arrays = _Arrays(data, path_T)
@@ -116,7 +148,9 @@ def signal_table() -> str:
     width = max(map(len, SIGNALS))
     lines = [f"{'signal':<{width}}  unit  description"]
     lines += [f"{s.name:<{width}}  {s.unit:<4}  {s.description}" for s in SIGNALS.values()]
-    lines.append("windows: [scan] = the scanning window of metrics.json's definitions "
-                 "(from the first sample with Motion.index >= 1, or the first touch on a one-pose path, "
-                 "to the end); [a:b] = a..b s after the start of the run")
+    lines.append(
+        "windows: [scan] = the scanning window of metrics.json's definitions "
+        "(from the first sample with Motion.index >= 1, or the first touch on a one-pose path, "
+        "to the end); [a:b] = a..b s after the start of the run"
+    )
     return "\n".join(lines)

@@ -106,9 +106,14 @@ class SpecError(UserError):
         super().__init__("\n".join(self.errors))
 
 
-OPTIMIZERS = {"CMA": "CMA-ES (Hansen)", "DE": "differential evolution", "TwoPointsDE": "DE, two-point crossover",
-              "PSO": "particle swarm", "OnePlusOne": "(1+1) evolution strategy",
-              "RandomSearch": "uniform random search (the baseline)"}
+OPTIMIZERS = {
+    "CMA": "CMA-ES (Hansen)",
+    "DE": "differential evolution",
+    "TwoPointsDE": "DE, two-point crossover",
+    "PSO": "particle swarm",
+    "OnePlusOne": "(1+1) evolution strategy",
+    "RandomSearch": "uniform random search (the baseline)",
+}
 """The nevergrad optimisers a spec may name: the ones that run with the installed nevergrad/numpy
 (NGOpt hangs, the scipy-based ones fail to start; see DEFAULT_OPTIMIZER)."""
 
@@ -187,12 +192,27 @@ class Spec:
 
 _BROKEN = {"NGOpt", "NelderMead", "Powell", "Cobyla", "SQP", "MetaModel"}
 
-_TOP = {"scenario", "samples", "max_samples", "seed", "duration_s", "probability_threshold", "confidence",
-        "sample_failures", "workers", "set", "parameters", "requirements", "falsification", "sensitivity",
-        "rare_event", "synthesis", "motion_search"}
+_TOP = {
+    "scenario",
+    "samples",
+    "max_samples",
+    "seed",
+    "duration_s",
+    "probability_threshold",
+    "confidence",
+    "sample_failures",
+    "workers",
+    "set",
+    "parameters",
+    "requirements",
+    "falsification",
+    "sensitivity",
+    "rare_event",
+    "synthesis",
+    "motion_search",
+}
 _REQ = {"stl", "analysis", "description", "quantifier", "probability_threshold", "confidence"}
-_FALS = {"budget", "optimizer", "stop_at_violation", "requirements", "restarts", "max_wall_s",
-         "seed_from_montecarlo"}
+_FALS = {"budget", "optimizer", "stop_at_violation", "requirements", "restarts", "max_wall_s", "seed_from_montecarlo"}
 _SENS = {"sobol_n"}
 _RARE = {"requirements", "samples_per_level", "conditional_probability", "max_levels"}
 _SYNTH = {"parameter", "low", "high", "requirement", "points", "refine", "samples"}
@@ -231,25 +251,49 @@ def spec_from_text(text: str, name: str = "<spec>") -> Spec:
     if sobol_n and (sobol_n & (sobol_n - 1)):
         c.err(("sensitivity", "sobol_n"), f"must be a power of 2 (Sobol' sequence balance), got {sobol_n}")
     if sobol_n and not params:
-        c.err(("sensitivity", "sobol_n"), "Sobol indices need at least one [parameters.\"KEY\"]")
+        c.err(("sensitivity", "sobol_n"), 'Sobol indices need at least one [parameters."KEY"]')
     rare = _rare_event(c, names, params)
     synth = _synthesis(c, names, base, fixed, top)
     motion = _motion_search(c, names, top)
     n_epi = sum(p.epistemic for p in params)
-    if 2 ** n_epi > MAX_EPISTEMIC_CORNERS:
-        c.err(("parameters",), f"{n_epi} epistemic parameters make {2 ** n_epi} corners, above the limit of "
-                               f"{MAX_EPISTEMIC_CORNERS} (each corner is a whole Monte Carlo): keep the ones that "
-                               "matter by the Sobol indices and fix the rest")
+    if 2**n_epi > MAX_EPISTEMIC_CORNERS:
+        c.err(
+            ("parameters",),
+            f"{n_epi} epistemic parameters make {2**n_epi} corners, above the limit of "
+            f"{MAX_EPISTEMIC_CORNERS} (each corner is a whole Monte Carlo): keep the ones that "
+            "matter by the Sobol indices and fix the rest",
+        )
     if c.errors:
         raise SpecError(c.errors)
-    return Spec(path=name, sha256=hashlib.sha256(text.encode()).hexdigest(), scenario=top["scenario"],
-                samples=top["samples"], seed=top["seed"], duration_s=top["duration_s"],
-                probability_threshold=top["threshold"], workers=top["workers"], fixed=dict(fixed), parameters=params,
-                requirements=reqs, falsification_budget=fals["budget"], optimizer=fals["optimizer"],
-                stop_at_violation=fals["stop"], falsify=tuple(fals["which"]), sobol_n=sobol_n, nominal=nominal,
-                confidence=top["confidence"], sequential=top["sequential"], max_samples=top["max_samples"],
-                sample_failures=top["failures"], restarts=fals["restarts"], max_wall_s=fals["max_wall_s"],
-                seed_from_montecarlo=fals["seed_mc"], rare_event=rare, synthesis=synth, motion_search=motion)
+    return Spec(
+        path=name,
+        sha256=hashlib.sha256(text.encode()).hexdigest(),
+        scenario=top["scenario"],
+        samples=top["samples"],
+        seed=top["seed"],
+        duration_s=top["duration_s"],
+        probability_threshold=top["threshold"],
+        workers=top["workers"],
+        fixed=dict(fixed),
+        parameters=params,
+        requirements=reqs,
+        falsification_budget=fals["budget"],
+        optimizer=fals["optimizer"],
+        stop_at_violation=fals["stop"],
+        falsify=tuple(fals["which"]),
+        sobol_n=sobol_n,
+        nominal=nominal,
+        confidence=top["confidence"],
+        sequential=top["sequential"],
+        max_samples=top["max_samples"],
+        sample_failures=top["failures"],
+        restarts=fals["restarts"],
+        max_wall_s=fals["max_wall_s"],
+        seed_from_montecarlo=fals["seed_mc"],
+        rare_event=rare,
+        synthesis=synth,
+        motion_search=motion,
+    )
 
 
 class _Checker:
@@ -311,14 +355,20 @@ def _top_level(c: _Checker) -> dict[str, Any]:
         c.err(("max_samples",), 'is only read with samples = "auto" (sequential sampling)')
     duration = c.number(("duration_s",), doc.get("duration_s"), minimum=0, strict=True)
     run_length = duration if duration is not None else (sc.duration_s if sc is not None else None)
-    return {"scenario": scenario, "scenario_obj": sc, "sequential": sequential, "samples": samples,
-            "max_samples": max_samples,
-            "seed": c.number(("seed",), doc.get("seed"), integer=True, default=0, minimum=0),
-            "duration_s": None if duration is None else float(duration), "run_length_s": run_length,
-            "threshold": c.fraction(("probability_threshold",), doc.get("probability_threshold"), 0.05),
-            "confidence": c.fraction(("confidence",), doc.get("confidence"), 0.95),
-            "failures": c.choice(("sample_failures",), doc.get("sample_failures"), SAMPLE_FAILURES, "violation"),
-            "workers": c.number(("workers",), doc.get("workers"), integer=True, default=2, minimum=1)}
+    return {
+        "scenario": scenario,
+        "scenario_obj": sc,
+        "sequential": sequential,
+        "samples": samples,
+        "max_samples": max_samples,
+        "seed": c.number(("seed",), doc.get("seed"), integer=True, default=0, minimum=0),
+        "duration_s": None if duration is None else float(duration),
+        "run_length_s": run_length,
+        "threshold": c.fraction(("probability_threshold",), doc.get("probability_threshold"), 0.05),
+        "confidence": c.fraction(("confidence",), doc.get("confidence"), 0.95),
+        "failures": c.choice(("sample_failures",), doc.get("sample_failures"), SAMPLE_FAILURES, "violation"),
+        "workers": c.number(("workers",), doc.get("workers"), integer=True, default=2, minimum=1),
+    }
 
 
 def _scenario(c: _Checker, scenario):
@@ -390,13 +440,18 @@ def _parameter(c: _Checker, key, path, d, fixed, base, flat) -> Parameter | None
     dist, shape_keys = form
     missing = [k for k in ("low", "high", *shape_keys) if k not in d]
     for k in missing:
-        c.err(path, f"missing key {k!r} (a{'n' if dist == 'interval' else ''} {dist} needs low, high"
-                    + "".join(f", {s}" for s in shape_keys) + ")")
+        c.err(
+            path,
+            f"missing key {k!r} (a{'n' if dist == 'interval' else ''} {dist} needs low, high"
+            + "".join(f", {s}" for s in shape_keys)
+            + ")",
+        )
     vals = {k: c.number(path + (k,), d[k]) for k in ("low", "high", *shape_keys) if k in d}
     if missing or any(v is None for v in vals.values()):
         return None
-    par = Parameter(key, dist, float(vals["low"]), float(vals["high"]), {k: float(vals[k]) for k in shape_keys},
-                    nature=nature)
+    par = Parameter(
+        key, dist, float(vals["low"]), float(vals["high"]), {k: float(vals[k]) for k in shape_keys}, nature=nature
+    )
     try:
         par.check()
     except UserError as exc:
@@ -415,13 +470,17 @@ def _parameter(c: _Checker, key, path, d, fixed, base, flat) -> Parameter | None
     if nom is None:
         return None
     if not par.low <= nom <= par.high:
-        c.err(path + (("nominal",) if "nominal" in d else ()),
-              f"nominal value {nom!r} is outside the bounds [{par.low!r}, {par.high!r}]"
-              + ("" if "nominal" in d else " (it is the scenario's value; set 'nominal' or widen the bounds)"))
+        c.err(
+            path + (("nominal",) if "nominal" in d else ()),
+            f"nominal value {nom!r} is outside the bounds [{par.low!r}, {par.high!r}]"
+            + ("" if "nominal" in d else " (it is the scenario's value; set 'nominal' or widen the bounds)"),
+        )
         return None
     source = d.get("source", "")
     if not isinstance(source, str):
-        c.err(path + ("source",), f"must be a text (a citation, a measurement, or 'assumption: reason'), got {source!r}")
+        c.err(
+            path + ("source",), f"must be a text (a citation, a measurement, or 'assumption: reason'), got {source!r}"
+        )
         return None
     return Parameter(key, dist, par.low, par.high, par.shape, float(nom), nature, source.strip())
 
@@ -432,8 +491,11 @@ def _form(c: _Checker, path, d: dict, nature: str) -> tuple[str, tuple[str, ...]
     if nature == "epistemic":
         for k in d:
             if k not in ("nature", "low", "high", "nominal", "source"):
-                c.err(path + (k,), "an epistemic parameter is an interval: low, high (and nominal) only, "
-                                   "no distribution (a fixed value nobody knows is never drawn at random)")
+                c.err(
+                    path + (k,),
+                    "an epistemic parameter is an interval: low, high (and nominal) only, "
+                    "no distribution (a fixed value nobody knows is never drawn at random)",
+                )
                 return None
         return "interval", ()
     dist = d.get("distribution")
@@ -449,17 +511,22 @@ def _form(c: _Checker, path, d: dict, nature: str) -> tuple[str, tuple[str, ...]
 
 def _requirements(c: _Checker, top: dict[str, Any], flat) -> dict[str, Requirement]:
     reqs: dict[str, Requirement] = {}
-    rtable = _section(c.doc, "requirements", c.err,
-                      "at least one [requirements.NAME] with stl = \"...\" or analysis = \"...\" is needed",
-                      required=True)
-    for rname, path, r in _entries(rtable, "requirements", c.err,
-                                   "must be a table with stl = \"...\" or analysis = \"...\""):
+    rtable = _section(
+        c.doc,
+        "requirements",
+        c.err,
+        'at least one [requirements.NAME] with stl = "..." or analysis = "..." is needed',
+        required=True,
+    )
+    for rname, path, r in _entries(
+        rtable, "requirements", c.err, 'must be a table with stl = "..." or analysis = "..."'
+    ):
         for k in r:
             if k not in _REQ:
                 c.err(path + (k,), f"unknown key; allowed: {', '.join(sorted(_REQ))}")
         kinds = [k for k in ("stl", "analysis") if k in r]
         if len(kinds) != 1:
-            c.err(path, "needs exactly one of stl = \"...\" or analysis = \"...\"")
+            c.err(path, 'needs exactly one of stl = "..." or analysis = "..."')
             continue
         kind = kinds[0]
         quantifier = c.choice(path + ("quantifier",), r.get("quantifier"), QUANTIFIERS, "probabilistic")
@@ -472,8 +539,9 @@ def _requirements(c: _Checker, top: dict[str, Any], flat) -> dict[str, Requireme
             continue
         if threshold is None or confidence is None:
             continue
-        reqs[rname] = Requirement(rname, kind, r[kind], check, str(r.get("description", "")), quantifier,
-                                  threshold, confidence)
+        reqs[rname] = Requirement(
+            rname, kind, r[kind], check, str(r.get("description", "")), quantifier, threshold, confidence
+        )
     return reqs
 
 
@@ -495,13 +563,19 @@ def _falsification(c: _Checker, names: list[str], params: list[Parameter]) -> di
         c.err(p + ("requirements",), f"must list requirement names of this file ({', '.join(names)}), got {which!r}")
         which = []
     if budget and not params:
-        c.err(p + ("budget",), "falsification needs at least one [parameters.\"KEY\"] to search over")
+        c.err(p + ("budget",), 'falsification needs at least one [parameters."KEY"] to search over')
     wall = c.number(p + ("max_wall_s",), fals.get("max_wall_s"), minimum=0, strict=True)
-    return {"budget": budget, "optimizer": optimizer, "stop": stop, "which": which,
-            "restarts": c.number(p + ("restarts",), fals.get("restarts"), integer=True, default=1, minimum=1),
-            "max_wall_s": None if wall is None else float(wall),
-            "seed_mc": c.number(p + ("seed_from_montecarlo",), fals.get("seed_from_montecarlo"), integer=True,
-                                default=3, minimum=0)}
+    return {
+        "budget": budget,
+        "optimizer": optimizer,
+        "stop": stop,
+        "which": which,
+        "restarts": c.number(p + ("restarts",), fals.get("restarts"), integer=True, default=1, minimum=1),
+        "max_wall_s": None if wall is None else float(wall),
+        "seed_mc": c.number(
+            p + ("seed_from_montecarlo",), fals.get("seed_from_montecarlo"), integer=True, default=3, minimum=0
+        ),
+    }
 
 
 def _rare_event(c: _Checker, names: list[str], params: list[Parameter]) -> dict[str, Any]:
@@ -513,13 +587,16 @@ def _rare_event(c: _Checker, names: list[str], params: list[Parameter]) -> dict[
     if not isinstance(which, list) or not which or any(w not in names for w in which):
         c.err(p + ("requirements",), f"must list requirement names of this file ({', '.join(names)}), got {which!r}")
     if not any(not q.epistemic for q in params):
-        c.err(p, "a rare-event estimate needs at least one aleatory [parameters.\"KEY\"] with a distribution")
+        c.err(p, 'a rare-event estimate needs at least one aleatory [parameters."KEY"] with a distribution')
     cond = c.fraction(p + ("conditional_probability",), t.get("conditional_probability"), 0.1)
-    return {"requirements": list(which) if isinstance(which, list) else [],
-            "samples_per_level": c.number(p + ("samples_per_level",), t.get("samples_per_level"), integer=True,
-                                          default=1000, minimum=10),
-            "conditional_probability": cond,
-            "max_levels": c.number(p + ("max_levels",), t.get("max_levels"), integer=True, default=8, minimum=1)}
+    return {
+        "requirements": list(which) if isinstance(which, list) else [],
+        "samples_per_level": c.number(
+            p + ("samples_per_level",), t.get("samples_per_level"), integer=True, default=1000, minimum=10
+        ),
+        "conditional_probability": cond,
+        "max_levels": c.number(p + ("max_levels",), t.get("max_levels"), integer=True, default=8, minimum=1),
+    }
 
 
 def _motion_search(c: _Checker, names: list[str], top) -> dict[str, Any]:
@@ -536,14 +613,17 @@ def _motion_search(c: _Checker, names: list[str], top) -> dict[str, Any]:
     optimizer = t.get("optimizer", DEFAULT_OPTIMIZER)
     if optimizer not in OPTIMIZERS:
         c.err(p + ("optimizer",), f"unknown optimizer {optimizer!r}; known: {', '.join(OPTIMIZERS)}")
-    return {"requirements": list(which) if isinstance(which, list) else [],
-            "control_points": c.number(p + ("control_points",), t.get("control_points"), integer=True, default=9,
-                                       minimum=2),
-            "max_abs_m": c.number(p + ("max_abs_m",), t.get("max_abs_m"), minimum=0, strict=True),
-            "max_rate_m_per_s": c.number(p + ("max_rate_m_per_s",), t.get("max_rate_m_per_s"), minimum=0,
-                                         strict=True),
-            "budget": c.number(p + ("budget",), t.get("budget"), integer=True, default=20, minimum=1),
-            "optimizer": optimizer, "duration_s": top["run_length_s"]}
+    return {
+        "requirements": list(which) if isinstance(which, list) else [],
+        "control_points": c.number(
+            p + ("control_points",), t.get("control_points"), integer=True, default=9, minimum=2
+        ),
+        "max_abs_m": c.number(p + ("max_abs_m",), t.get("max_abs_m"), minimum=0, strict=True),
+        "max_rate_m_per_s": c.number(p + ("max_rate_m_per_s",), t.get("max_rate_m_per_s"), minimum=0, strict=True),
+        "budget": c.number(p + ("budget",), t.get("budget"), integer=True, default=20, minimum=1),
+        "optimizer": optimizer,
+        "duration_s": top["run_length_s"],
+    }
 
 
 def _synthesis(c: _Checker, names: list[str], base, fixed, top) -> dict[str, Any]:
@@ -569,11 +649,15 @@ def _synthesis(c: _Checker, names: list[str], base, fixed, top) -> dict[str, Any
             except UserError as exc:
                 c.err(p + ("parameter",), str(exc))
                 break
-    return {"parameter": key, "requirement": req, "low": lo, "high": hi,
-            "points": c.number(p + ("points",), t.get("points"), integer=True, default=5, minimum=2),
-            "refine": c.number(p + ("refine",), t.get("refine"), integer=True, default=3, minimum=0),
-            "samples": c.number(p + ("samples",), t.get("samples"), integer=True,
-                                default=top["samples"] or 100, minimum=1)}
+    return {
+        "parameter": key,
+        "requirement": req,
+        "low": lo,
+        "high": hi,
+        "points": c.number(p + ("points",), t.get("points"), integer=True, default=5, minimum=2),
+        "refine": c.number(p + ("refine",), t.get("refine"), integer=True, default=3, minimum=0),
+        "samples": c.number(p + ("samples",), t.get("samples"), integer=True, default=top["samples"] or 100, minimum=1),
+    }
 
 
 def _section(doc: dict, name: str, err, message: str, required: bool = False) -> dict:

@@ -35,17 +35,54 @@ from robust_core.errors import UserError
 
 from .signals import SIGNALS, Trace
 
-__all__ = ["StlRequirement", "parse_stl", "robustness", "monitor", "robustness_series", "windows_to_samples",
-           "FormulaError", "FLAGS"]
+__all__ = [
+    "StlRequirement",
+    "parse_stl",
+    "robustness",
+    "monitor",
+    "robustness_series",
+    "windows_to_samples",
+    "FormulaError",
+    "FLAGS",
+]
 
 FLAGS = ("empty-window", "window-past-end", "vacuous")
 """The flags :func:`monitor` may raise on a run (see the module doc)."""
 
 _WINDOW = re.compile(r"\[\s*([^\]:]*?)\s*(?::\s*([^\]]*?)\s*)?\]")
 _IDENT = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
-_KEYWORDS = {"always", "eventually", "historically", "once", "until", "since", "and", "or", "not", "implies",
-             "iff", "xor", "abs", "sqrt", "exp", "pow", "rise", "fall", "next", "prev", "true", "false", "G", "F",
-             "H", "O", "U", "S", "X", "inf"}
+_KEYWORDS = {
+    "always",
+    "eventually",
+    "historically",
+    "once",
+    "until",
+    "since",
+    "and",
+    "or",
+    "not",
+    "implies",
+    "iff",
+    "xor",
+    "abs",
+    "sqrt",
+    "exp",
+    "pow",
+    "rise",
+    "fall",
+    "next",
+    "prev",
+    "true",
+    "false",
+    "G",
+    "F",
+    "H",
+    "O",
+    "U",
+    "S",
+    "X",
+    "inf",
+}
 
 
 class FormulaError(UserError):
@@ -133,8 +170,10 @@ def parse_stl(formula: str, run_length_s: float | None = None) -> StlRequirement
     names = [n for n in _IDENT.findall(stripped) if n not in _KEYWORDS]
     unknown = sorted({n for n in names if n not in SIGNALS})
     if unknown:
-        raise FormulaError(f"unknown signal(s) {', '.join(map(repr, unknown))} in {formula!r}; "
-                           f"signals: {', '.join(SIGNALS)} (robust verify --list-signals)")
+        raise FormulaError(
+            f"unknown signal(s) {', '.join(map(repr, unknown))} in {formula!r}; "
+            f"signals: {', '.join(SIGNALS)} (robust verify --list-signals)"
+        )
     text = _windows_to_samples(formula, 1.0, None)
     spec = _spec(text, SIGNALS)
     try:
@@ -145,8 +184,10 @@ def parse_stl(formula: str, run_length_s: float | None = None) -> StlRequirement
     ends = _window_ends(formula)
     end = max(ends, default=0.0)
     if run_length_s is not None and end > run_length_s + 1e-9:
-        raise FormulaError(f"{formula!r}: a window ends at {end:g} s, past the run's end at {run_length_s:g} s "
-                           "(the scenario's duration or duration_s); it would be judged on no sample")
+        raise FormulaError(
+            f"{formula!r}: a window ends at {end:g} s, past the run's end at {run_length_s:g} s "
+            "(the scenario's duration or duration_s); it would be judged on no sample"
+        )
     return StlRequirement(formula, tuple(dict.fromkeys(names)), end)
 
 
@@ -164,12 +205,16 @@ def _check_boolean(node, formula: str, want_bool: bool = True) -> None:
     kind = _kind(node)
     if kind == "var":
         if want_bool and SIGNALS[node.name].unit != "bool":
-            raise FormulaError(f"{formula!r}: {node.name!r} is a number ({SIGNALS[node.name].unit}) where a truth "
-                               f"value is needed; compare it, e.g. {node.name} >= 0")
+            raise FormulaError(
+                f"{formula!r}: {node.name!r} is a number ({SIGNALS[node.name].unit}) where a truth "
+                f"value is needed; compare it, e.g. {node.name} >= 0"
+            )
         return
     if want_bool and kind == "arith":
-        raise FormulaError(f"{formula!r} is not a boolean formula: {node.name!r} is a number; a requirement "
-                           "needs comparisons (e.g. F_zU <= 10.0) joined by and/or/implies under always/eventually")
+        raise FormulaError(
+            f"{formula!r} is not a boolean formula: {node.name!r} is a number; a requirement "
+            "needs comparisons (e.g. F_zU <= 10.0) joined by and/or/implies under always/eventually"
+        )
     if not want_bool and kind == "bool":
         raise FormulaError(f"{formula!r}: {node.name!r} is a truth value used as a number")
     child_bool = want_bool and type(node).__name__ != "Predicate"
@@ -221,14 +266,14 @@ def monitor(req: StlRequirement, trace: Trace) -> tuple[float, list[str]]:
     return rho, flags
 
 
-_TEMPORAL = {"Always": "always", "TimedAlways": "always", "Eventually": "eventually",
-             "TimedEventually": "eventually"}
+_TEMPORAL = {"Always": "always", "TimedAlways": "always", "Eventually": "eventually", "TimedEventually": "eventually"}
 
 
 def _vacuous(root, names, data) -> bool:
     """True if some implication's antecedent is never true where the formula evaluates it: the
     antecedent under ``eventually`` with the interval of every temporal operator above it has
     ρ < 0 at the start."""
+
     def walk(node, wraps):
         if type(node).__name__ == "Implies":
             ante = node.children[0].name

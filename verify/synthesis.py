@@ -32,8 +32,15 @@ class SynthesisResult:
     """Each region that holds: inner [a, b] and outer [a', b'] (None at the search's ends)."""
 
 
-def synthesize(decide_at: Callable[[float], Decision], parameter: str, requirement: str, low: float, high: float,
-               points: int = 5, refine: int = 3) -> SynthesisResult:
+def synthesize(
+    decide_at: Callable[[float], Decision],
+    parameter: str,
+    requirement: str,
+    low: float,
+    high: float,
+    points: int = 5,
+    refine: int = 3,
+) -> SynthesisResult:
     """Search [low, high] for the values of ``parameter`` at which ``decide_at(value)`` holds."""
     judged: dict[float, Decision] = {}
 
@@ -46,15 +53,23 @@ def synthesize(decide_at: Callable[[float], Decision], parameter: str, requireme
     judge(np.linspace(low, high, points))
     for _ in range(refine):
         xs = sorted(judged)
-        mids = [0.5 * (a + b) for a, b in zip(xs, xs[1:])
-                if (judged[a].verdict == "holds") != (judged[b].verdict == "holds")]
+        mids = [
+            0.5 * (a + b)
+            for a, b in zip(xs, xs[1:])
+            if (judged[a].verdict == "holds") != (judged[b].verdict == "holds")
+        ]
         if not mids:
             break
         judge(mids)
     xs = sorted(judged)
-    res = SynthesisResult(parameter, requirement, [{"value": x, "verdict": judged[x].verdict,
-                                                    "p_lower": judged[x].p_lower, "p_upper": judged[x].p_upper}
-                                                   for x in xs])
+    res = SynthesisResult(
+        parameter,
+        requirement,
+        [
+            {"value": x, "verdict": judged[x].verdict, "p_lower": judged[x].p_lower, "p_upper": judged[x].p_upper}
+            for x in xs
+        ],
+    )
     i = 0
     while i < len(xs):
         if judged[xs[i]].verdict != "holds":
@@ -63,7 +78,8 @@ def synthesize(decide_at: Callable[[float], Decision], parameter: str, requireme
         j = i
         while j + 1 < len(xs) and judged[xs[j + 1]].verdict == "holds":
             j += 1
-        res.intervals.append({"inner": [xs[i], xs[j]],
-                              "outer": [xs[i - 1] if i > 0 else None, xs[j + 1] if j + 1 < len(xs) else None]})
+        res.intervals.append(
+            {"inner": [xs[i], xs[j]], "outer": [xs[i - 1] if i > 0 else None, xs[j + 1] if j + 1 < len(xs) else None]}
+        )
         i = j + 1
     return res

@@ -45,8 +45,8 @@ def torso_mesh(n_theta: int = 241, n_y: int = 201):
     T, Y = np.meshgrid(th, ys)
     X = A_MM * np.cos(T)
     Z = B_MM * np.sin(T)
-    bump = BUMP_H_MM * np.exp(-((X - BUMP_X_MM) ** 2 + (Y - BUMP_Y_MM) ** 2) / BUMP_W_MM ** 2)
-    Z = Z + bump * np.sin(T)     # the bump follows the skin, zero at the sides
+    bump = BUMP_H_MM * np.exp(-((X - BUMP_X_MM) ** 2 + (Y - BUMP_Y_MM) ** 2) / BUMP_W_MM**2)
+    Z = Z + bump * np.sin(T)  # the bump follows the skin, zero at the sides
     V = np.column_stack([X.ravel(), Y.ravel(), Z.ravel()])
     j, i = np.meshgrid(np.arange(n_y - 1), np.arange(n_theta - 1), indexing="ij")
     a = (j * n_theta + i).ravel()
@@ -63,7 +63,7 @@ def skin_height_mm(x, y):
     """The mesh's skin height (mm) over (x, y) (mm), inside the ellipse's span."""
     t = np.clip(1.0 - (x / A_MM) ** 2, 0.0, 1.0)
     s = np.sqrt(t)
-    bump = BUMP_H_MM * np.exp(-((x - BUMP_X_MM) ** 2 + (y - BUMP_Y_MM) ** 2) / BUMP_W_MM ** 2)
+    bump = BUMP_H_MM * np.exp(-((x - BUMP_X_MM) ** 2 + (y - BUMP_Y_MM) ** 2) / BUMP_W_MM**2)
     return B_MM * s + bump * s
 
 
@@ -90,8 +90,17 @@ def write_labels(path: Path) -> Path:
     import nrrd
 
     lab, origin = torso_labels()
-    nrrd.write(str(path), lab, {"space dimension": 3, "space directions": np.eye(3), "space origin": origin,
-                                "space units": ["mm", "mm", "mm"], "encoding": "gzip"})
+    nrrd.write(
+        str(path),
+        lab,
+        {
+            "space dimension": 3,
+            "space directions": np.eye(3),
+            "space origin": origin,
+            "space units": ["mm", "mm", "mm"],
+            "encoding": "gzip",
+        },
+    )
     return path
 
 
@@ -112,8 +121,10 @@ def write_torso(path: Path) -> Path:
 
 def write_breath(path: Path) -> Path:
     t, dz = breath_rows()
-    head = (f"# Lujan et al. (Med. Phys. 1999): dz = -b cos^{2 * BREATH_N}(pi t / tau - pi/2), b = {BREATH_B_M} m, "
-            f"tau = {BREATH_TAU_S} s; examples/my_torso/make_torso.py --breath\n")
+    head = (
+        f"# Lujan et al. (Med. Phys. 1999): dz = -b cos^{2 * BREATH_N}(pi t / tau - pi/2), b = {BREATH_B_M} m, "
+        f"tau = {BREATH_TAU_S} s; examples/my_torso/make_torso.py --breath\n"
+    )
     path.write_text(head + "t_s,dz_m\n" + "".join(f"{a:.3f},{b:.9f}\n" for a, b in zip(t, dz)))
     return path
 

@@ -87,6 +87,7 @@ def check_rigid(T: np.ndarray, name: str = "transform", tol: float = 1e-6) -> np
 # array code (numpy's short reductions add left to right, ((a0 + a1) + a2) + a3), so both give
 # the same bits (tests/test_frames.py checks it against the batch path).
 
+
 def _normalize4(w: float, x: float, y: float, z: float) -> np.ndarray:
     n = math.sqrt(((w * w + x * x) + y * y) + z * z)
     if not (math.isfinite(w) and math.isfinite(x) and math.isfinite(y) and math.isfinite(z)) or n < 1e-12:
@@ -117,8 +118,14 @@ def _quat_from_R1(R: np.ndarray) -> np.ndarray:
 def _quat_mul1(a, b) -> np.ndarray:
     aw, ax, ay, az = a
     bw, bx, by, bz = b
-    return np.array([aw * bw - ax * bx - ay * by - az * bz, aw * bx + ax * bw + ay * bz - az * by,
-                     aw * by - ax * bz + ay * bw + az * bx, aw * bz + ax * by - ay * bx + az * bw])
+    return np.array(
+        [
+            aw * bw - ax * bx - ay * by - az * bz,
+            aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw,
+        ]
+    )
 
 
 def quat_normalize(q: np.ndarray) -> np.ndarray:
@@ -186,12 +193,15 @@ def quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
         return _quat_mul1(a.tolist(), b.tolist())
     aw, ax, ay, az = np.moveaxis(a, -1, 0)
     bw, bx, by, bz = np.moveaxis(b, -1, 0)
-    return np.stack([
-        aw * bw - ax * bx - ay * by - az * bz,
-        aw * bx + ax * bw + ay * bz - az * by,
-        aw * by - ax * bz + ay * bw + az * bx,
-        aw * bz + ax * by - ay * bx + az * bw,
-    ], axis=-1)
+    return np.stack(
+        [
+            aw * bw - ax * bx - ay * by - az * bz,
+            aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw,
+        ],
+        axis=-1,
+    )
 
 
 def quat_error_vec(q_ref: np.ndarray, q: np.ndarray) -> np.ndarray:
@@ -230,8 +240,15 @@ def camera_to_base(T_B_F: np.ndarray, T_F_C: np.ndarray, p_C: np.ndarray) -> np.
     return transform_points(T_B_F @ T_F_C, p_C)
 
 
-def pixel_to_base(T_B_F: np.ndarray, T_F_U: np.ndarray, c: np.ndarray, r: np.ndarray,
-                  pixel_width_m: float, pixel_height_m: float, probe_width_m: float) -> np.ndarray:
+def pixel_to_base(
+    T_B_F: np.ndarray,
+    T_F_U: np.ndarray,
+    c: np.ndarray,
+    r: np.ndarray,
+    pixel_width_m: float,
+    pixel_height_m: float,
+    probe_width_m: float,
+) -> np.ndarray:
     """Eq. (2): image pixel (column c, row r) -> position in the robot base B.
 
     p = T_B_F T_F_U [c w - v/2, 0, r h, 1]^T, with w, h the pixel width and height and v the

@@ -8,18 +8,25 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-__all__ = ["accumulate_down", "hash_u64", "insert_frame", "lateral_filter", "mean_and_grey", "pixel_points_rc",
-           "splat_scatterers"]
+__all__ = [
+    "accumulate_down",
+    "hash_u64",
+    "insert_frame",
+    "lateral_filter",
+    "mean_and_grey",
+    "pixel_points_rc",
+    "splat_scatterers",
+]
 
 _M1 = np.uint64(0x9E3779B97F4A7C15)
 _M2 = np.uint64(0xC2B2AE3D27D4EB4F)
 _M3 = np.uint64(0x165667B19E3779F9)
 _F1 = np.uint64(0xBF58476D1CE4E5B9)
 _F2 = np.uint64(0x94D049BB133111EB)
-_INV32 = 2.0 ** -32
+_INV32 = 2.0**-32
 _MASK16 = np.uint64((1 << 16) - 1)
-_INV16 = 2.0 ** -16
-_INV24 = 2.0 ** -24
+_INV16 = 2.0**-16
+_INV24 = 2.0**-24
 # the carrier phase exp(-i 2 k z) from a table (4096 steps per turn, linear between them: error
 # < 1.2e-6 of the amplitude, below float32's resolution of the accumulated field): np.cos and
 # np.sin were ~40 % of the splat's time
@@ -32,7 +39,7 @@ _SIN = np.sin(np.arange(_NPH + 1) * 2.0 * np.pi / _NPH)
 @njit(cache=True, inline="always")
 def hash_u64(i, j, k, seed):
     """splitmix64 finaliser of a lattice point (i, j, k) and a seed: 64 well-mixed bits."""
-    x = (np.uint64(i) * _M1 + np.uint64(j) * _M2 + np.uint64(k) * _M3 + np.uint64(seed))
+    x = np.uint64(i) * _M1 + np.uint64(j) * _M2 + np.uint64(k) * _M3 + np.uint64(seed)
     x ^= x >> np.uint64(30)
     x *= _F1
     x ^= x >> np.uint64(27)
@@ -42,9 +49,37 @@ def hash_u64(i, j, k, seed):
 
 
 @njit(cache=True, fastmath=True)
-def splat_scatterers(o, ex, ey, ez, push_px, cell_m, cell_a_m, half_slab_m, slab_row, slab_env, keep_row, seed, axis,
-                     lo, hi, n_rows, n_cols, pix_w, pix_h, width_m, gain, elev_sigma_m, elev_norm,
-                     pad, two_k, elev_table, amp, ax_pad, out):
+def splat_scatterers(
+    o,
+    ex,
+    ey,
+    ez,
+    push_px,
+    cell_m,
+    cell_a_m,
+    half_slab_m,
+    slab_row,
+    slab_env,
+    keep_row,
+    seed,
+    axis,
+    lo,
+    hi,
+    n_rows,
+    n_cols,
+    pix_w,
+    pix_h,
+    width_m,
+    gain,
+    elev_sigma_m,
+    elev_norm,
+    pad,
+    two_k,
+    elev_table,
+    amp,
+    ax_pad,
+    out,
+):
     """Add every body-fixed scatterer of the elevation slab |y_U| <= slab_row[row] to the
     complex field (``half_slab_m``: the largest of slab_row; ``slab_env[r]``: the largest
     slab_row over the rows a column of cells crossing the plane at row r reaches).
@@ -122,8 +157,11 @@ def splat_scatterers(o, ex, ey, ez, push_px, cell_m, cell_a_m, half_slab_m, slab
             # the column's own reach in the image (its cells lie within reach along a, within
             # a cell's (u, v) extent across): skip it if that misses the image
             off = reach + cell_a_m
-            if abs(xm) > x_in + ex_a * off + 2.0 * cell_m or zm < z_in_lo - ez_a * off - 2.0 * cell_m \
-                    or zm > z_in_hi + ez_a * off + 2.0 * cell_m:
+            if (
+                abs(xm) > x_in + ex_a * off + 2.0 * cell_m
+                or zm < z_in_lo - ez_a * off - 2.0 * cell_m
+                or zm > z_in_hi + ez_a * off + 2.0 * cell_m
+            ):
                 continue
             ia0 = int(np.floor((a_mid - reach) / cell_a_m))
             ia1 = int(np.floor((a_mid + reach) / cell_a_m))
@@ -148,7 +186,7 @@ def splat_scatterers(o, ex, ey, ez, push_px, cell_m, cell_a_m, half_slab_m, slab
                     # the keep uniform: the hash's bits remixed (a multiply's top 24 bits)
                     if np.int64((h1 * _F2) >> np.uint64(40)) * _INV24 >= pq:
                         continue
-                fu = np.int64(h1 & _MASK16) * _INV16        # int64: a one-instruction conversion
+                fu = np.int64(h1 & _MASK16) * _INV16  # int64: a one-instruction conversion
                 fv = np.int64((h1 >> np.uint64(16)) & _MASK16) * _INV16
                 # the quarter: ia's 2-bit digits folded by xor, so that every stride's cells
                 # visit the four quarters in each aligned run of four (stratified at any l)
@@ -235,14 +273,14 @@ def lateral_filter(g, k, row_half, pad, k_ax, ax_pad, noise_scale, noise_re, noi
     over the half-rows."""
     n_rows, n_cols = out.shape[0], out.shape[1]
     half = (k.shape[1] - 1) // 2
-    n_half = g.shape[1] // 4                    # 2 n_cols + 2 pad half-px columns x (re, im)
+    n_half = g.shape[1] // 4  # 2 n_cols + 2 pad half-px columns x (re, im)
     par_re = np.zeros((2, n_half), dtype=np.float32)
     par_im = np.zeros((2, n_half), dtype=np.float32)
     acc_re = np.zeros(n_cols, dtype=np.float32)
     acc_im = np.zeros(n_cols, dtype=np.float32)
     nc = np.uint64(n_cols)
     half_ax = (k_ax.size - 1) // 2
-    n_flat = g.shape[1]                         # g: (half-rows, 2 x half-pixel columns) flat
+    n_flat = g.shape[1]  # g: (half-rows, 2 x half-pixel columns) flat
     row = np.zeros(n_flat, dtype=np.float32)
     for r in range(n_rows):
         # axial first, over the contiguous half-rows (one multiply-add per tap and value)
@@ -261,7 +299,7 @@ def lateral_filter(g, k, row_half, pad, k_ax, ax_pad, noise_scale, noise_re, noi
         acc_im[:] = 0.0
         hk = row_half[r]
         for t in range(half - hk, half + hk + 1):
-            off = pad + t - half                # half-pixel index 2 c + off, off >= 0
+            off = pad + t - half  # half-pixel index 2 c + off, off >= 0
             src_re = par_re[off & 1]
             src_im = par_im[off & 1]
             s0 = np.uint64(off >> 1)

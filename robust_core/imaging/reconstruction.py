@@ -30,10 +30,26 @@ from ..geometry.frames import FrameError, check_rigid
 from ..params import ImageParams
 
 __all__ = [
-    "ReconstructionError", "zero_columns", "check_images", "frame_pixels_B", "Volume",
-    "reconstruct_volume", "fill_holes", "us_point_cloud", "write_us_cloud", "write_volume_nrrd",
-    "read_volume_nrrd", "multimodal_cloud", "write_multimodal", "R_RAS_B", "volume_bytes_needed",
-    "surface_cloud", "VOXEL_SPACING_M", "CLOUD_STRIDE", "write_mask_nrrd", "label_volume",
+    "ReconstructionError",
+    "zero_columns",
+    "check_images",
+    "frame_pixels_B",
+    "Volume",
+    "reconstruct_volume",
+    "fill_holes",
+    "us_point_cloud",
+    "write_us_cloud",
+    "write_volume_nrrd",
+    "read_volume_nrrd",
+    "multimodal_cloud",
+    "write_multimodal",
+    "R_RAS_B",
+    "volume_bytes_needed",
+    "surface_cloud",
+    "VOXEL_SPACING_M",
+    "CLOUD_STRIDE",
+    "write_mask_nrrd",
+    "label_volume",
 ]
 
 R_RAS_B = np.array([[-1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, 1.0, 0.0]])
@@ -89,8 +105,8 @@ def _affine_terms(T_B_U: np.ndarray, image: ImageParams, origin_m: np.ndarray, s
     rows = np.arange(image.n_rows) * image.pixel_height_m
     cols = np.arange(image.n_columns) * image.pixel_width_m - image.width_m / 2
     R, p = T_B_U[:3, :3], T_B_U[:3, 3]
-    row_t = ((p - origin_m)[:, None] + R[:, 2:3] * rows[None, :]) / spacing_m   # (3, n_rows)
-    col_t = (R[:, 0:1] * cols[None, :]) / spacing_m                              # (3, n_columns)
+    row_t = ((p - origin_m)[:, None] + R[:, 2:3] * rows[None, :]) / spacing_m  # (3, n_rows)
+    col_t = (R[:, 0:1] * cols[None, :]) / spacing_m  # (3, n_columns)
     return row_t, col_t
 
 
@@ -154,9 +170,15 @@ class Volume:
         return self.origin_B_m + np.asarray(ijk, dtype=float) * self.spacing_m
 
 
-def reconstruct_volume(images: np.ndarray, T_B_F: np.ndarray, T_F_U: np.ndarray, spacing_m: float = VOXEL_SPACING_M,
-                       image: ImageParams = ImageParams(), fill: bool = True,
-                       max_bytes: int | None = None) -> Volume:
+def reconstruct_volume(
+    images: np.ndarray,
+    T_B_F: np.ndarray,
+    T_F_U: np.ndarray,
+    spacing_m: float = VOXEL_SPACING_M,
+    image: ImageParams = ImageParams(),
+    fill: bool = True,
+    max_bytes: int | None = None,
+) -> Volume:
     """Nearest-neighbour insertion of all valid pixels with mean compounding, then hole filling.
 
     ``max_bytes`` caps the working memory (default: half the available memory); a volume that
@@ -179,16 +201,18 @@ def reconstruct_volume(images: np.ndarray, T_B_F: np.ndarray, T_F_U: np.ndarray,
     if need > limit:
         raise ReconstructionError(
             f"volume of {shape[0]} x {shape[1]} x {shape[2]} voxels at {spacing_m * 1e3:.3g} mm needs "
-            f"{need / 2**30:.2f} GiB, more than the {limit / 2**30:.2f} GiB allowed; use a larger voxel spacing")
+            f"{need / 2**30:.2f} GiB, more than the {limit / 2**30:.2f} GiB allowed; use a larger voxel spacing"
+        )
     nx, ny, nz = shape
     nvox = nx * ny * nz
     # float32 accumulators are exact here (integer sums < 2^24); the voxel index per axis is
     # rint(row term + column term) in float64, the linear index exact below 2^53
     from ._kernels import insert_frame
+
     total = np.zeros(nvox, dtype=np.float32)
     count = np.zeros(nvox, dtype=np.float32)
     n_pixels = 0
-    strides = np.array([float(ny * nz), float(nz), 1.0])   # C order of (i, j, k)
+    strides = np.array([float(ny * nz), float(nz), 1.0])  # C order of (i, j, k)
     for k in range(T_B_U.shape[0]):
         cols = valid[k]
         if not cols.any():
@@ -197,6 +221,7 @@ def reconstruct_volume(images: np.ndarray, T_B_F: np.ndarray, T_F_U: np.ndarray,
         idx = np.nonzero(cols)[0]
         n_pixels += insert_frame(row_t, np.ascontiguousarray(col_t[:, idx]), idx, images[k], strides, total, count)
     from ._kernels import mean_and_grey
+
     filled = count > 0
     mean = np.empty(nvox, dtype=np.float32)
     grey = np.empty(nvox, dtype=np.uint8)
@@ -209,12 +234,24 @@ def reconstruct_volume(images: np.ndarray, T_B_F: np.ndarray, T_F_U: np.ndarray,
     else:
         filled_after = filled
         data = grey.reshape(shape)
-    return Volume(data=data, count=count.reshape(shape), filled=filled_after,
-                  origin_B_m=lo, spacing_m=float(spacing_m), n_pixels=n_pixels)
+    return Volume(
+        data=data,
+        count=count.reshape(shape),
+        filled=filled_after,
+        origin_B_m=lo,
+        spacing_m=float(spacing_m),
+        n_pixels=n_pixels,
+    )
 
 
-def label_volume(labels: np.ndarray, vol: Volume, T_B_F: np.ndarray, T_F_U: np.ndarray,
-                 images: np.ndarray, image: ImageParams = ImageParams()) -> np.ndarray:
+def label_volume(
+    labels: np.ndarray,
+    vol: Volume,
+    T_B_F: np.ndarray,
+    T_F_U: np.ndarray,
+    images: np.ndarray,
+    image: ImageParams = ImageParams(),
+) -> np.ndarray:
     """(nx, ny, nz) uint8 ground-truth labels in ``vol``'s grid: each frame's label image
     inserted by the same nearest-neighbour map as its B-mode image (valid columns only); a voxel
     several frames reach keeps the largest label (deterministic; label values are names, not
@@ -229,9 +266,15 @@ def label_volume(labels: np.ndarray, vol: Volume, T_B_F: np.ndarray, T_F_U: np.n
             continue
         row_t, col_t = _affine_terms(T_B_U[k], image, vol.origin_B_m, vol.spacing_m)
         col_t = col_t[:, cols]
-        lin = (np.rint(row_t[0][:, None] + col_t[0][None, :]) * float(ny * nz)
-               + np.rint(row_t[1][:, None] + col_t[1][None, :]) * float(nz)
-               + np.rint(row_t[2][:, None] + col_t[2][None, :])).ravel().astype(np.intp)
+        lin = (
+            (
+                np.rint(row_t[0][:, None] + col_t[0][None, :]) * float(ny * nz)
+                + np.rint(row_t[1][:, None] + col_t[1][None, :]) * float(nz)
+                + np.rint(row_t[2][:, None] + col_t[2][None, :])
+            )
+            .ravel()
+            .astype(np.intp)
+        )
         np.maximum.at(out, lin, np.asarray(labels[k])[:, cols].ravel())
     return out.reshape(vol.data.shape)
 
@@ -240,6 +283,7 @@ def fill_holes(values: np.ndarray, filled: np.ndarray, kernels=(3, 5), min_fract
     """PLUS-style hole filling: an empty voxel whose cubic neighbourhood (size 3, then 5) has at
     least ``min_fraction`` filled voxels takes their mean. Returns (values, filled)."""
     from scipy.ndimage import uniform_filter
+
     values = values.astype(np.float32, copy=True)
     filled = filled.copy()
     for size in kernels:
@@ -252,8 +296,9 @@ def fill_holes(values: np.ndarray, filled: np.ndarray, kernels=(3, 5), min_fract
     return values, filled
 
 
-def us_point_cloud(images: np.ndarray, T_B_F: np.ndarray, T_F_U: np.ndarray,
-                   image: ImageParams = ImageParams(), stride: int = 1) -> tuple[np.ndarray, np.ndarray]:
+def us_point_cloud(
+    images: np.ndarray, T_B_F: np.ndarray, T_F_U: np.ndarray, image: ImageParams = ImageParams(), stride: int = 1
+) -> tuple[np.ndarray, np.ndarray]:
     """The 3D intensity point cloud: (M, 3) positions in B (m) of the valid pixels (every
     ``stride``-th row and column) and their (M,) uint8 intensities."""
     T_B_F = np.asarray(T_B_F, dtype=float)
@@ -279,6 +324,7 @@ def us_point_cloud(images: np.ndarray, T_B_F: np.ndarray, T_F_U: np.ndarray,
 def write_us_cloud(path: str | os.PathLike, points: np.ndarray, intensity: np.ndarray) -> Path:
     """PLY (metres) of the US cloud, intensity as grey RGB (the foundation's PLY writer)."""
     from ..io.pointcloud import write_ply
+
     g = np.asarray(intensity, dtype=np.uint8)
     return write_ply(path, points, np.column_stack([g, g, g]))
 
@@ -286,11 +332,16 @@ def write_us_cloud(path: str | os.PathLike, points: np.ndarray, intensity: np.nd
 def nrrd_header(vol: Volume) -> dict:
     """NRRD header: RAS space, millimetres; voxel axes along x_B, y_B, z_B (see module doc)."""
     s_mm = vol.spacing_m * 1e3
-    dirs = (R_RAS_B * s_mm).T   # row a = direction of voxel axis a in RAS mm
+    dirs = (R_RAS_B * s_mm).T  # row a = direction of voxel axis a in RAS mm
     return {
-        "type": "uint8", "dimension": 3, "space": "right-anterior-superior",
-        "space directions": dirs, "space origin": R_RAS_B @ vol.origin_B_m * 1e3,
-        "kinds": ["domain", "domain", "domain"], "encoding": "gzip", "space units": ["mm", "mm", "mm"],
+        "type": "uint8",
+        "dimension": 3,
+        "space": "right-anterior-superior",
+        "space directions": dirs,
+        "space origin": R_RAS_B @ vol.origin_B_m * 1e3,
+        "kinds": ["domain", "domain", "domain"],
+        "encoding": "gzip",
+        "space units": ["mm", "mm", "mm"],
     }
 
 
@@ -303,6 +354,7 @@ def write_mask_nrrd(path: str | os.PathLike, vol: Volume, data: np.ndarray) -> P
     """Write a uint8 array in ``vol``'s grid (a coverage mask or a label volume) as NRRD with the
     volume's header (same space, directions, origin), atomically."""
     import nrrd
+
     data = np.asarray(data)
     if data.shape != vol.data.shape:
         raise ReconstructionError(f"{path}: array of shape {data.shape} is not the volume's {vol.data.shape}")
@@ -310,8 +362,9 @@ def write_mask_nrrd(path: str | os.PathLike, vol: Volume, data: np.ndarray) -> P
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     try:
-        nrrd.write(str(tmp), data.astype(np.uint8), nrrd_header(vol), index_order="F",
-                   compression_level=NRRD_GZIP_LEVEL)
+        nrrd.write(
+            str(tmp), data.astype(np.uint8), nrrd_header(vol), index_order="F", compression_level=NRRD_GZIP_LEVEL
+        )
         os.replace(tmp, path)
     finally:
         tmp.unlink(missing_ok=True)
@@ -320,6 +373,7 @@ def write_mask_nrrd(path: str | os.PathLike, vol: Volume, data: np.ndarray) -> P
 
 def read_volume_nrrd(path: str | os.PathLike) -> tuple[np.ndarray, dict]:
     import nrrd
+
     path = Path(path)
     if not path.is_file():
         raise ReconstructionError(f"volume {path}: file not found")
@@ -341,8 +395,9 @@ def surface_cloud(phantom, x_range_m, y_range_m, spacing_m: float = 1e-3, body_o
     return pts, col
 
 
-def multimodal_cloud(surface_points: np.ndarray, surface_colors: np.ndarray | None,
-                     us_points: np.ndarray, us_intensity: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def multimodal_cloud(
+    surface_points: np.ndarray, surface_colors: np.ndarray | None, us_points: np.ndarray, us_intensity: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """Fig. 5(c): the surface cloud (RGB) and the US cloud (grey) in B, one array pair."""
     sp = np.asarray(surface_points, dtype=float)
     if surface_colors is None:
@@ -355,5 +410,6 @@ def multimodal_cloud(surface_points: np.ndarray, surface_colors: np.ndarray | No
 
 def write_multimodal(path: str | os.PathLike, surface_points, surface_colors, us_points, us_intensity) -> Path:
     from ..io.pointcloud import write_ply
+
     pts, col = multimodal_cloud(surface_points, surface_colors, us_points, us_intensity)
     return write_ply(path, pts, col)

@@ -41,8 +41,17 @@ from ..params import ImageParams
 from ..scene.phantom import LABELS
 from .reconstruction import _affine_terms, check_images, zero_columns
 
-__all__ = ["EPF_SIGMA_S", "EPF_SIGMA_R", "CLASS_NAMES", "epf", "Segmentation", "segment_paper",
-           "segment_improved", "jugular_iou", "CLASS_RGB"]
+__all__ = [
+    "EPF_SIGMA_S",
+    "EPF_SIGMA_R",
+    "CLASS_NAMES",
+    "epf",
+    "Segmentation",
+    "segment_paper",
+    "segment_improved",
+    "jugular_iou",
+    "CLASS_RGB",
+]
 
 EPF_SIGMA_S = 60.0
 """Neighbourhood size sigma_s of the EPF (Section III)."""
@@ -55,8 +64,9 @@ CLASS_RGB = np.array([[220, 40, 40], [40, 200, 60], [50, 90, 230]], dtype=np.uin
 """Segmentation colours: lumen red, wall green, tissue blue (those of Fig. 6d)."""
 
 
-def epf(image: np.ndarray, sigma_s: float = EPF_SIGMA_S, sigma_r: float = EPF_SIGMA_R,
-        flags: int = EPF_FLAGS) -> np.ndarray:
+def epf(
+    image: np.ndarray, sigma_s: float = EPF_SIGMA_S, sigma_r: float = EPF_SIGMA_R, flags: int = EPF_FLAGS
+) -> np.ndarray:
     """Grey (rows, cols) uint8 -> RGB -> OpenCV edge-preserving filter; (rows, cols, 3) uint8."""
     rgb = cv2.cvtColor(np.ascontiguousarray(image), cv2.COLOR_GRAY2BGR)
     return cv2.edgePreservingFilter(rgb, flags=flags, sigma_s=sigma_s, sigma_r=sigma_r)
@@ -74,8 +84,15 @@ class Segmentation:
     """(N, rows, cols) uint8 grey of the EPF output (its three channels are equal)."""
 
 
-def _fit_features(filt: np.ndarray, T_B_U: np.ndarray, cols: np.ndarray, image: ImageParams, sel: np.ndarray,
-                  colour_scale: float, position_scale: float) -> np.ndarray:
+def _fit_features(
+    filt: np.ndarray,
+    T_B_U: np.ndarray,
+    cols: np.ndarray,
+    image: ImageParams,
+    sel: np.ndarray,
+    colour_scale: float,
+    position_scale: float,
+) -> np.ndarray:
     """(len(sel), 6) float32 XYZRGB features of one frame's valid pixels numbered ``sel`` (row
     major over rows x valid columns ``cols``): eq. (2) positions, the EPF grey thrice."""
     row_t, col_t = _affine_terms(T_B_U, image, np.zeros(3), 1.0)
@@ -85,12 +102,22 @@ def _fit_features(filt: np.ndarray, T_B_U: np.ndarray, cols: np.ndarray, image: 
     return np.concatenate([P, np.repeat(g, 3, axis=1)], axis=1)
 
 
-def segment_paper(images: np.ndarray, T_B_F: np.ndarray, T_F_U: np.ndarray,
-                  image: ImageParams = ImageParams(), *, n_fit: int = 200_000, seed: int = 0,
-                  colour_scale: float = 1.0 / 255.0, position_scale: float = 1.0,
-                  attempts: int = 3, keep_filtered: bool = False) -> Segmentation:
+def segment_paper(
+    images: np.ndarray,
+    T_B_F: np.ndarray,
+    T_F_U: np.ndarray,
+    image: ImageParams = ImageParams(),
+    *,
+    n_fit: int = 200_000,
+    seed: int = 0,
+    colour_scale: float = 1.0 / 255.0,
+    position_scale: float = 1.0,
+    attempts: int = 3,
+    keep_filtered: bool = False,
+) -> Segmentation:
     """The paper's segmentation (module doc): EPF -> eq. (2) -> 3-means on XYZRGB -> names."""
     from ._segkernels import assign_frame
+
     T_B_F = np.asarray(T_B_F, dtype=float)
     images = check_images(images, T_B_F.shape[0], image)
     T_B_U = T_B_F @ np.asarray(T_F_U, dtype=float)
@@ -112,33 +139,50 @@ def segment_paper(images: np.ndarray, T_B_F: np.ndarray, T_F_U: np.ndarray,
     for k in np.nonzero(per_frame)[0]:
         sel = pick[(pick >= starts[k]) & (pick < starts[k + 1])] - starts[k]
         if sel.size:
-            fit.append(_fit_features(filt[k], T_B_U[k], np.nonzero(valid[k])[0], image, sel,
-                                     colour_scale, position_scale))
+            fit.append(
+                _fit_features(filt[k], T_B_U[k], np.nonzero(valid[k])[0], image, sel, colour_scale, position_scale)
+            )
     data = np.concatenate(fit).astype(np.float32)
     cv2.setRNGSeed(seed)
     crit = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 100, 1e-6)
     _, _, centres = cv2.kmeans(data, 3, None, crit, attempts, cv2.KMEANS_PP_CENTERS)
-    order = np.argsort(centres[:, 3:].mean(axis=1))            # dark -> bright
+    order = np.argsort(centres[:, 3:].mean(axis=1))  # dark -> bright
     named = np.empty(3, dtype=int)
-    named[order[0]], named[order[2]], named[order[1]] = 0, 1, 2   # lumen, wall, tissue
+    named[order[0]], named[order[2]], named[order[1]] = 0, 1, 2  # lumen, wall, tissue
     classes = np.full(images.shape, -1, dtype=np.int8)
     # every valid pixel to its nearest centroid (squared distance in float32, a compiled loop)
     c32 = np.ascontiguousarray(centres, dtype=np.float32)
     for k in np.nonzero(per_frame)[0]:
         row_t, col_t = _affine_terms(T_B_U[k], image, np.zeros(3), 1.0)
         cols = np.nonzero(valid[k])[0]
-        assign_frame(row_t, np.ascontiguousarray(col_t[:, cols]), cols, filt[k], c32, named.astype(np.int8),
-                     np.float32(colour_scale), float(position_scale), classes[k])
+        assign_frame(
+            row_t,
+            np.ascontiguousarray(col_t[:, cols]),
+            cols,
+            filt[k],
+            c32,
+            named.astype(np.int8),
+            np.float32(colour_scale),
+            float(position_scale),
+            classes[k],
+        )
     ordered = np.empty_like(centres)
     for c in range(3):
         ordered[named[c]] = centres[c]
-    return Segmentation(classes=classes, centroids=ordered, n_points=n_valid,
-                        filtered=filt if keep_filtered else None)
+    return Segmentation(classes=classes, centroids=ordered, n_points=n_valid, filtered=filt if keep_filtered else None)
 
 
-def segment_improved(images: np.ndarray, T_B_F: np.ndarray, T_F_U: np.ndarray,
-                     image: ImageParams = ImageParams(), *, dynamic_range_dB: float = 60.0,
-                     open_px: int = 5, paper: Segmentation | None = None, **kw) -> Segmentation:
+def segment_improved(
+    images: np.ndarray,
+    T_B_F: np.ndarray,
+    T_F_U: np.ndarray,
+    image: ImageParams = ImageParams(),
+    *,
+    dynamic_range_dB: float = 60.0,
+    open_px: int = 5,
+    paper: Segmentation | None = None,
+    **kw,
+) -> Segmentation:
     """The paper's pipeline with two changes (reported separately from it):
 
     1. The lumen/tissue decision is moved from the midpoint of the two centroids' grey levels
@@ -157,8 +201,9 @@ def segment_improved(images: np.ndarray, T_B_F: np.ndarray, T_F_U: np.ndarray,
     else:
         if paper.filtered is None or paper.classes.shape != np.shape(images):
             raise UserError("segment_improved: 'paper' must be segment_paper of these images with keep_filtered=True")
-        seg = Segmentation(classes=paper.classes.copy(), centroids=paper.centroids, n_points=paper.n_points,
-                           filtered=paper.filtered)
+        seg = Segmentation(
+            classes=paper.classes.copy(), centroids=paper.centroids, n_points=paper.n_points, filtered=paper.filtered
+        )
     g_lumen, g_tissue = seg.centroids[0, 3:].mean() * 255.0, seg.centroids[2, 3:].mean() * 255.0
     amp = lambda g: 10.0 ** (np.asarray(g, dtype=float) * dynamic_range_dB / (255.0 * 20.0))
     g_cut = 255.0 * 20.0 / dynamic_range_dB * np.log10(0.5 * (amp(g_lumen) + amp(g_tissue)))
@@ -173,8 +218,9 @@ def segment_improved(images: np.ndarray, T_B_F: np.ndarray, T_F_U: np.ndarray,
     return seg
 
 
-def jugular_iou(classes: np.ndarray, truth_labels: np.ndarray, margin_px: int = 0,
-                lumen_label: int = LABELS["jugular_lumen"]) -> dict:
+def jugular_iou(
+    classes: np.ndarray, truth_labels: np.ndarray, margin_px: int = 0, lumen_label: int = LABELS["jugular_lumen"]
+) -> dict:
     """The paper's IoU: per frame, in the bounding rectangle (grown by ``margin_px``) of the true
     jugular lumen mask, segmented-lumen pixels vs the mask. Returns the volume IoU (sums over
     frames), the mean of per-frame IoUs and the number of frames evaluated."""
@@ -198,6 +244,8 @@ def jugular_iou(classes: np.ndarray, truth_labels: np.ndarray, margin_px: int = 
         inter += i
         union += u
         per.append(i / u if u else 0.0)
-    return {"iou": inter / union if union else float("nan"),
-            "iou_mean_per_frame": float(np.mean(per)) if per else float("nan"),
-            "n_frames_evaluated": len(per)}
+    return {
+        "iou": inter / union if union else float("nan"),
+        "iou_mean_per_frame": float(np.mean(per)) if per else float("nan"),
+        "n_frames_evaluated": len(per),
+    }

@@ -54,9 +54,20 @@ from ..params import ImageParams
 from ..scene.phantom import LABELS
 
 __all__ = [
-    "ImagingSettings", "Probe", "PRESETS", "TISSUE", "get_settings", "BModeSimulator", "label_image",
-    "pixel_points_B", "simulate_record", "label_record", "SPEED_OF_SOUND_M_PER_S", "frame_phantoms",
-    "rayleigh_envelope_correlation", "pulse_echo",
+    "ImagingSettings",
+    "Probe",
+    "PRESETS",
+    "TISSUE",
+    "get_settings",
+    "BModeSimulator",
+    "label_image",
+    "pixel_points_B",
+    "simulate_record",
+    "label_record",
+    "SPEED_OF_SOUND_M_PER_S",
+    "frame_phantoms",
+    "rayleigh_envelope_correlation",
+    "pulse_echo",
 ]
 
 SPEED_OF_SOUND_M_PER_S = 1540.0
@@ -121,7 +132,7 @@ def iq_filter_gain(f_Hz, frequency_Hz: float, fractional_bandwidth: float) -> np
     rf2iq with the probe's bandwidth, scipy.signal.butter(5, B f0 / fs) + filtfilt; a
     scanner's demodulator is such a band-limit)."""
     d = (np.asarray(f_Hz, dtype=float) - frequency_Hz) / (0.5 * fractional_bandwidth * frequency_Hz)
-    return 1.0 / (1.0 + d ** 10)
+    return 1.0 / (1.0 + d**10)
 
 
 @lru_cache(maxsize=64)
@@ -191,9 +202,19 @@ class Probe:
 
     def validate(self) -> "Probe":
         if not (self.transmit_focus_m > 0):
-            raise UserError(f"probe setting transmit_focus_m must be > 0 (inf: unfocused), got {self.transmit_focus_m!r}")
-        for name in ("pitch_m", "fractional_bandwidth", "element_height_m", "elevation_focus_m",
-                     "f_number_tx", "f_number_rx", "transmit_cycles", "rx_aperture_fraction"):
+            raise UserError(
+                f"probe setting transmit_focus_m must be > 0 (inf: unfocused), got {self.transmit_focus_m!r}"
+            )
+        for name in (
+            "pitch_m",
+            "fractional_bandwidth",
+            "element_height_m",
+            "elevation_focus_m",
+            "f_number_tx",
+            "f_number_rx",
+            "transmit_cycles",
+            "rx_aperture_fraction",
+        ):
             v = getattr(self, name)
             if not (np.isfinite(v) and v > 0):
                 raise UserError(f"probe setting {name} must be > 0, got {v!r}")
@@ -205,7 +226,7 @@ class Probe:
     # Szabo 2014 ch. 6-7: a focused rectangular aperture's one-way -6 dB beam width is
     # 1.206 lambda z / D at its focus; out of focus the geometric cone D |z - z_f| / z_f adds in
     # quadrature (its rms width /sqrt(12)); two-way = product of the transmit and receive beams.
-    _K6 = 1.206 / (2.0 * np.sqrt(2.0 * np.log(2.0)))   # -6 dB full width -> sigma of amplitude
+    _K6 = 1.206 / (2.0 * np.sqrt(2.0 * np.log(2.0)))  # -6 dB full width -> sigma of amplitude
 
     def sigma_axial_m(self, frequency_Hz: float) -> float:
         """Axial sigma (m) of the pulse-echo envelope (:func:`pulse_echo`; FWHM / 2.355)."""
@@ -222,7 +243,7 @@ class Probe:
         if not np.isfinite(z_f):
             return np.full_like(np.asarray(z, dtype=float), np.inf)
         geo = D * np.abs(z - z_f) / z_f / np.sqrt(12.0)
-        return np.sqrt(diff ** 2 + geo ** 2)
+        return np.sqrt(diff**2 + geo**2)
 
     def sigma_lateral_m(self, z_m, frequency_Hz: float) -> np.ndarray:
         """Two-way lateral sigma at depth z (m): fixed transmit focus x dynamic receive, of a
@@ -231,12 +252,12 @@ class Probe:
         z = np.asarray(z_m, dtype=float)
         lam = self.wavelength_m(frequency_Hz)
         D_rx = np.minimum(np.maximum(z, 1e-4) / self.f_number_rx, self.aperture_m)
-        s_rx = self._K6 * lam * np.maximum(z, 1e-4) / D_rx      # always in focus
+        s_rx = self._K6 * lam * np.maximum(z, 1e-4) / D_rx  # always in focus
         if not np.isfinite(self.transmit_focus_m):
             return s_rx
         D_tx = min(self.transmit_focus_m / self.f_number_tx, self.aperture_m)
         s_tx = self._one_way(z, lam, D_tx, self.transmit_focus_m)
-        return 1.0 / np.sqrt(1.0 / s_tx ** 2 + 1.0 / s_rx ** 2)
+        return 1.0 / np.sqrt(1.0 / s_tx**2 + 1.0 / s_rx**2)
 
     def lateral_psf(self, x_m, z_m: float, frequency_Hz: float, wavelength_m: float | None = None) -> np.ndarray:
         """Two-way lateral amplitude (complex, 1 on the axis at the focus) at lateral offset
@@ -251,19 +272,20 @@ class Probe:
         phase exp(i pi x^2 / (lambda z)).
         lambda: ``wavelength_m``, by default the echo's peak wavelength (:meth:`wavelength_m`)."""
         from scipy.special import fresnel
+
         x = np.asarray(x_m, dtype=float)
         z = max(float(z_m), 1e-4)
         lam = self.wavelength_m(frequency_Hz) if wavelength_m is None else float(wavelength_m)
         D_rx = min(z / self.f_number_rx, self.aperture_m) * self.rx_aperture_fraction
-        path = np.exp(1j * np.pi * x ** 2 / (lam * z))
+        path = np.exp(1j * np.pi * x**2 / (lam * z))
         rx = np.sinc(D_rx * x / (lam * z)) * path
         if not np.isfinite(self.transmit_focus_m):
             return rx
         zf = self.transmit_focus_m
         D = min(zf / self.f_number_tx, self.aperture_m)
-        a = np.pi * (1.0 / z - 1.0 / zf) / lam             # quadratic phase across the aperture
+        a = np.pi * (1.0 / z - 1.0 / zf) / lam  # quadratic phase across the aperture
         b = 2.0 * np.pi * x / (lam * z)
-        if abs(a) * (D / 2) ** 2 < 1e-3:                  # in focus: the Fraunhofer sinc
+        if abs(a) * (D / 2) ** 2 < 1e-3:  # in focus: the Fraunhofer sinc
             tx = np.sinc(D * x / (lam * z)) * path
         else:
             # int_{-D/2}^{D/2} exp(i (a xi^2 - b xi)) d xi = exp(-i b^2 / 4a) sqrt(pi / 2|a|)
@@ -273,7 +295,7 @@ class Probe:
             C1, S1 = fresnel(k * (D / 2 - x0))[::-1]
             C0, S0 = fresnel(k * (-D / 2 - x0))[::-1]
             F = (C1 - C0) + 1j * np.sign(a) * (S1 - S0)
-            tx = np.exp(-1j * b ** 2 / (4.0 * a)) * np.sqrt(np.pi / (2.0 * abs(a))) * F / D * path
+            tx = np.exp(-1j * b**2 / (4.0 * a)) * np.sqrt(np.pi / (2.0 * abs(a))) * F / D * path
         return tx * rx
 
     def element_directivity(self, sin_theta, wavelength_m: float) -> np.ndarray:
@@ -281,10 +303,11 @@ class Probe:
         / lambda), w = the element width (pitch - kerf), a soft baffle (PyMUST's default,
         pfield's obliquity factor and its directivity at one frequency)."""
         st = np.asarray(sin_theta, dtype=float)
-        return np.sqrt(np.maximum(1.0 - st ** 2, 0.0)) * np.sinc((self.pitch_m - self.kerf_m) * st / wavelength_m)
+        return np.sqrt(np.maximum(1.0 - st**2, 0.0)) * np.sinc((self.pitch_m - self.kerf_m) * st / wavelength_m)
 
-    def lateral_psf_grid(self, n: int, dx_m: float, z_m: float, wavelength_m: float,
-                         directivity: bool = True) -> np.ndarray:
+    def lateral_psf_grid(
+        self, n: int, dx_m: float, z_m: float, wavelength_m: float, directivity: bool = True
+    ) -> np.ndarray:
         """:meth:`lateral_psf` (at ``wavelength_m``) on the grid x = (i - n/2) dx, i < n, with
         the elements' directivity toward the line's focal point (theta = atan(xi / z) for the
         element at xi; ``directivity`` False: none, then equal to :meth:`lateral_psf`'s closed
@@ -296,13 +319,13 @@ class Probe:
         dxi = lam * z / (n * dx_m)
         xi = (np.arange(n) - n // 2) * dxi
         x = (np.arange(n) - n // 2) * dx_m
-        path = np.exp(1j * np.pi * x ** 2 / (lam * z))
+        path = np.exp(1j * np.pi * x**2 / (lam * z))
         dirv = self.element_directivity(xi / np.hypot(xi, z), lam) if directivity else np.ones(n)
 
         def field(D, a):
             # the aperture samples, the half-samples at its edges weighted 1/2 (trapezoid)
             w = np.clip((D / 2 - np.abs(xi)) / dxi + 0.5, 0.0, 1.0)
-            g = w * dirv * np.exp(1j * a * xi ** 2)
+            g = w * dirv * np.exp(1j * a * xi**2)
             # sum_m g_m exp(-i 2 pi x_n xi_m / (lambda z)), centred indices
             F = np.fft.fftshift(np.fft.fft(np.fft.ifftshift(g)))
             return F * dxi / D * path
@@ -387,8 +410,15 @@ class ImagingSettings:
     """Seed of the scatterer hash (a different phantom realisation) and the noise."""
 
     def validate(self) -> "ImagingSettings":
-        for name in ("frequency_MHz", "dynamic_range_dB", "scatterer_cell_m", "slab_half_m",
-                     "display_sigma_px", "elevation_extent_sigmas", "elevation_kept_thickness_m"):
+        for name in (
+            "frequency_MHz",
+            "dynamic_range_dB",
+            "scatterer_cell_m",
+            "slab_half_m",
+            "display_sigma_px",
+            "elevation_extent_sigmas",
+            "elevation_kept_thickness_m",
+        ):
             v = getattr(self, name)
             if not (np.isfinite(v) and v > 0):
                 raise UserError(f"imaging setting {name} must be > 0, got {v!r}")
@@ -429,13 +459,18 @@ def rayleigh_envelope_correlation(rho_complex) -> np.ndarray:
     [E(k) - (1 - k^2) K(k) / 2 - pi/4] / (1 - pi/4), k = |rho| (E, K complete elliptic integrals
     of parameter k^2); ~ |rho|^2 to within 0.02."""
     from scipy.special import ellipe, ellipk
+
     k2 = np.clip(np.abs(np.asarray(rho_complex, dtype=float)) ** 2, 0.0, 1.0 - 1e-15)
     return (ellipe(k2) - (1 - k2) * ellipk(k2) / 2 - np.pi / 4) / (1 - np.pi / 4)
 
 
-def pixel_points_B(T_B_U: np.ndarray, image: ImageParams = ImageParams(),
-                   rows: np.ndarray | None = None, cols: np.ndarray | None = None,
-                   push_m: np.ndarray | None = None) -> np.ndarray:
+def pixel_points_B(
+    T_B_U: np.ndarray,
+    image: ImageParams = ImageParams(),
+    rows: np.ndarray | None = None,
+    cols: np.ndarray | None = None,
+    push_m: np.ndarray | None = None,
+) -> np.ndarray:
     """(n_rows, n_cols, 3) positions in B of the pixels (eq. 2 with T_B_U = T_B_F T_F_U).
 
     ``push_m`` (n_columns,): tissue displacement along z_U per image column (see
@@ -453,26 +488,38 @@ def pixel_points_B(T_B_U: np.ndarray, image: ImageParams = ImageParams(),
         R = T_B_U[:3, :3]
         return T_B_U[:3, 3] + z_U[:, :, None] * R[:, 2] + x_U[None, :, None] * R[:, 0]
     R = T_B_U[:3, :3]
-    return (T_B_U[:3, 3] + z_U[:, None, None] * R[:, 2] + x_U[None, :, None] * R[:, 0])
+    return T_B_U[:3, 3] + z_U[:, None, None] * R[:, 2] + x_U[None, :, None] * R[:, 0]
 
 
-def _points_rc(T_B_U: np.ndarray, image: ImageParams, r: np.ndarray, c: np.ndarray,
-               push_m: np.ndarray | None) -> np.ndarray:
+def _points_rc(
+    T_B_U: np.ndarray, image: ImageParams, r: np.ndarray, c: np.ndarray, push_m: np.ndarray | None
+) -> np.ndarray:
     """(M, 3) B positions of the pixels (r[i], c[i]) (as pixel_points_B, for a subset); compiled
     (_kernels.pixel_points_rc, bit for bit :func:`_points_rc_numpy`'s)."""
     from ._kernels import pixel_points_rc
+
     T = np.asarray(T_B_U, dtype=float)
     out = np.empty((r.size, 3))
     has_push = push_m is not None
     push = np.ascontiguousarray(push_m, dtype=float) if has_push else np.zeros(1)
-    pixel_points_rc(np.ascontiguousarray(T[:3, 3]), np.ascontiguousarray(T[:3, :3]), float(image.pixel_width_m),
-                    float(image.pixel_height_m), float(image.width_m), np.ascontiguousarray(r, dtype=np.int64),
-                    np.ascontiguousarray(c, dtype=np.int64), push, has_push, out)
+    pixel_points_rc(
+        np.ascontiguousarray(T[:3, 3]),
+        np.ascontiguousarray(T[:3, :3]),
+        float(image.pixel_width_m),
+        float(image.pixel_height_m),
+        float(image.width_m),
+        np.ascontiguousarray(r, dtype=np.int64),
+        np.ascontiguousarray(c, dtype=np.int64),
+        push,
+        has_push,
+        out,
+    )
     return out
 
 
-def _points_rc_numpy(T_B_U: np.ndarray, image: ImageParams, r: np.ndarray, c: np.ndarray,
-                     push_m: np.ndarray | None) -> np.ndarray:
+def _points_rc_numpy(
+    T_B_U: np.ndarray, image: ImageParams, r: np.ndarray, c: np.ndarray, push_m: np.ndarray | None
+) -> np.ndarray:
     """:func:`_points_rc` in numpy (the reference its test compares with)."""
     x_U = c * image.pixel_width_m - image.width_m / 2
     z_U = r * image.pixel_height_m
@@ -482,9 +529,15 @@ def _points_rc_numpy(T_B_U: np.ndarray, image: ImageParams, r: np.ndarray, c: np
     return T_B_U[:3, 3] + z_U[:, None] * R[:, 2] + x_U[:, None] * R[:, 0]
 
 
-def label_image(phantom, T_B_U: np.ndarray, body_offset_z_m: float = 0.0,
-                image: ImageParams = ImageParams(), columns: np.ndarray | None = None,
-                cell: int = 4, push_m: np.ndarray | None = None) -> np.ndarray:
+def label_image(
+    phantom,
+    T_B_U: np.ndarray,
+    body_offset_z_m: float = 0.0,
+    image: ImageParams = ImageParams(),
+    columns: np.ndarray | None = None,
+    cell: int = 4,
+    push_m: np.ndarray | None = None,
+) -> np.ndarray:
     """(n_rows, n_columns) uint8 phantom labels of the image pixels, equal to
     ``phantom.labels(pixel_points_B(T_B_U, push_m=push_m), offset)`` but computed coarse-to-fine.
 
@@ -576,7 +629,7 @@ def _axial_kernel(probe: Probe, frequency_Hz: float, pixel_h_m: float, display_s
     u = np.clip((np.abs(k) / nyq - 0.8) / 0.2, 0.0, 1.0)
     aa = 0.5 * (1.0 + np.cos(np.pi * u)) * np.exp(-2.0 * (np.pi * display_sigma_px * pixel_h_m * k) ** 2)
     A = np.sqrt(Pk) * aa / np.maximum(np.sinc(k * step) ** 2, 1e-3)
-    kern = np.fft.fftshift(np.real(np.fft.ifft(A)))[n // 2 % 4::4]     # the half-rows' samples
+    kern = np.fft.fftshift(np.real(np.fft.ifft(A)))[n // 2 % 4 :: 4]  # the half-rows' samples
     mid = int(np.argmax(kern))
     kern = kern / kern[mid]
     # the ringing of the band edges beyond 1.5 % of the peak kept, the rest tapered off: the
@@ -585,12 +638,13 @@ def _axial_kernel(probe: Probe, frequency_Hz: float, pixel_h_m: float, display_s
     h = int(max(mid - big[0], big[-1] - mid))
     t = np.abs(np.arange(-h, h + 1)) / (h + 1.0)
     taper = np.where(t < 0.5, 1.0, 0.5 * (1.0 + np.cos(np.pi * (t - 0.5) * 2.0)))
-    return kern[mid - h:mid + h + 1] * taper
+    return kern[mid - h : mid + h + 1] * taper
 
 
 @lru_cache(maxsize=16)
-def _lateral_kernels(probe: Probe, n_rows: int, pixel_h_m: float, step_m: float,
-                     frequency_Hz: float) -> tuple[np.ndarray, np.ndarray]:
+def _lateral_kernels(
+    probe: Probe, n_rows: int, pixel_h_m: float, step_m: float, frequency_Hz: float
+) -> tuple[np.ndarray, np.ndarray]:
     """Per image row (depth r pixel_h, at least 0.5 mm) the real, even lateral kernel on the
     grid of pitch ``step_m`` (the half-pixel splat grid) whose speckle equals that of the probe's
     two-way beam :meth:`Probe.lateral_psf`, and each row's half-width in taps:
@@ -608,10 +662,10 @@ def _lateral_kernels(probe: Probe, n_rows: int, pixel_h_m: float, step_m: float,
     ~ 2.4 cycles/mm at 7.6 MHz, is well below the grid's 6.8). Each row keeps its kernel over
     +-5 taps per tap of its half width at half maximum (~3 side lobes of the receive sinc), the
     outer third tapered by a raised cosine."""
-    n_fine = 1024                                       # samples at step / 2: +-19 mm at 74 um
+    n_fine = 1024  # samples at step / 2: +-19 mm at 74 um
     dx = step_m / 2.0
     f = np.fft.fftfreq(n_fine, dx)
-    lift = np.sinc(f * step_m) ** 2                    # the linear interpolant's spectrum
+    lift = np.sinc(f * step_m) ** 2  # the linear interpolant's spectrum
     band = np.abs(f) < 0.5 / step_m
     # the pulse's band: |S|^2-weighted wavelengths (lateral speckle of a broadband pulse: the
     # lateral power spectra of its frequencies, each weighted by its echo power)
@@ -623,16 +677,18 @@ def _lateral_kernels(probe: Probe, n_rows: int, pixel_h_m: float, step_m: float,
     rows = []
     for r in range(n_rows):
         z = max(r * pixel_h_m, 0.5e-3)
-        P = sum(w_ * np.abs(np.fft.fft(np.fft.ifftshift(probe.lateral_psf_grid(n_fine, dx, z, 1540.0 / f_))))
-                ** 2 for f_, w_ in zip(fq, wq))
+        P = sum(
+            w_ * np.abs(np.fft.fft(np.fft.ifftshift(probe.lateral_psf_grid(n_fine, dx, z, 1540.0 / f_)))) ** 2
+            for f_, w_ in zip(fq, wq)
+        )
         H = np.sqrt(P)
         A = np.where(band, H / np.maximum(lift, 1e-3), 0.0)
-        rows.append(np.fft.fftshift(np.real(np.fft.ifft(A)))[n_fine // 2 % 2::2])   # the grid's samples
+        rows.append(np.fft.fftshift(np.real(np.fft.ifft(A)))[n_fine // 2 % 2 :: 2])  # the grid's samples
     K = np.array(rows)
-    c = K.shape[1] // 2                                 # the centre (x = 0) column
-    K /= K[:, c:c + 1]
+    c = K.shape[1] // 2  # the centre (x = 0) column
+    K /= K[:, c : c + 1]
     # per row: +-5 half widths at half maximum
-    w6 = np.argmax(np.abs(K[:, c:]) < 0.5, axis=1)     # first tap below half the peak
+    w6 = np.argmax(np.abs(K[:, c:]) < 0.5, axis=1)  # first tap below half the peak
     row_half = np.maximum(np.ceil(5.0 * w6).astype(np.int64), 2)
     half = int(row_half.max())
     t = np.arange(-half, half + 1)
@@ -641,7 +697,7 @@ def _lateral_kernels(probe: Probe, n_rows: int, pixel_h_m: float, step_m: float,
         hk = row_half[r]
         u = np.abs(t) / (hk + 1.0)
         taper = np.where(u < 2.0 / 3.0, 1.0, 0.5 * (1.0 + np.cos(np.pi * (u - 2.0 / 3.0) * 3.0)))
-        seg = K[r, c - half:c + half + 1] if c >= half else np.pad(K[r], (half - c, half - c))[: 2 * half + 1]
+        seg = K[r, c - half : c + half + 1] if c >= half else np.pad(K[r], (half - c, half - c))[: 2 * half + 1]
         out[r] = np.where(np.abs(t) <= hk, seg * taper, 0.0)
     out.setflags(write=False)
     row_half.setflags(write=False)
@@ -660,7 +716,7 @@ def _frame_noise(shape, frame_index: int, seed: int) -> tuple[np.ndarray, np.nda
         bank = np.concatenate([bank, bank], axis=1)
         _NOISE_BANKS[key] = bank
     shift = (frame_index * 104729) % n
-    return bank[0, n - shift:2 * n - shift].reshape(shape), bank[1, n - shift:2 * n - shift].reshape(shape)
+    return bank[0, n - shift : 2 * n - shift].reshape(shape), bank[1, n - shift : 2 * n - shift].reshape(shape)
 
 
 _NOISE_BANKS: dict = {}
@@ -674,9 +730,15 @@ class BModeSimulator:
     (compiled, robust_core.imaging._kernels), specular echoes, the axial filter, compression.
     """
 
-    def __init__(self, phantom, settings: ImagingSettings | str = "setting1",
-                 image: ImageParams = ImageParams(), push_tissue: bool | None = None) -> None:
+    def __init__(
+        self,
+        phantom,
+        settings: ImagingSettings | str = "setting1",
+        image: ImageParams = ImageParams(),
+        push_tissue: bool | None = None,
+    ) -> None:
         from ..scene.phantom import GelatinPhantom
+
         self.phantom = phantom
         self.push_tissue = (not isinstance(phantom, GelatinPhantom)) if push_tissue is None else bool(push_tissue)
         """Displace the soft tissue under the face by the penetration (default: yes for the
@@ -695,16 +757,18 @@ class BModeSimulator:
         k = k.copy()
         half = (k.shape[1] - 1) // 2
         # unit mean energy at the pixel centres of a source at a uniform random half-px position
-        f = np.arange(32) / 16.0                                  # [0, 2) half-px: both parities
+        f = np.arange(32) / 16.0  # [0, 2) half-px: both parities
         j0 = np.floor(f).astype(int)
         fc = f - j0
         c = np.arange(-(half + 2), half + 3)
-        d0 = 2 * c[None, :] - j0[:, None]                         # kernel offsets (32, n_c)
+        d0 = 2 * c[None, :] - j0[:, None]  # kernel offsets (32, n_c)
+
         def kval(d):
             inside = np.abs(d) <= half
             return np.where(inside[None], k[:, np.clip(d + half, 0, 2 * half)], 0.0)
+
         resp = (1 - fc)[None, :, None] * kval(d0) + fc[None, :, None] * kval(d0 - 1)
-        k /= np.sqrt(np.mean(np.sum(resp ** 2, axis=2), axis=1))[:, None]
+        k /= np.sqrt(np.mean(np.sum(resp**2, axis=2), axis=1))[:, None]
         self._k_lat = k
         self._pad = half + 2
         # axial: the PSF's Gaussian, sigma max(sigma_z, the display's anti-aliasing), on the
@@ -715,15 +779,16 @@ class BModeSimulator:
         # energy 2x with its sub-row position; at half-rows +-5 %)
         ka = _axial_kernel(pr, f_Hz, im.pixel_height_m, s.display_sigma_px)
         ha = (ka.size - 1) // 2
-        fa = np.arange(32) / 16.0                                 # [0, 2) half-rows
+        fa = np.arange(32) / 16.0  # [0, 2) half-rows
         ja = np.floor(fa).astype(int)
         ca = np.arange(-(ha + 2), ha + 3)
         da = 2 * ca[None, :] - ja[:, None]
 
         def kaval(d):
             return np.where(np.abs(d) <= ha, ka[np.clip(d + ha, 0, 2 * ha)], 0.0)
+
         resp_a = (1 - (fa - ja))[:, None] * kaval(da) + (fa - ja)[:, None] * kaval(da - 1)
-        self._k_ax = (ka / np.sqrt(np.mean(np.sum(resp_a ** 2, axis=1)))).astype(np.float32)
+        self._k_ax = (ka / np.sqrt(np.mean(np.sum(resp_a**2, axis=1)))).astype(np.float32)
         self._ax_pad = ha + 2
         # a specular echo is one source at its boundary's row: scaled so that its peak there is
         # its amplitude (re. the rms diffuse echo, ImagingSettings.specular_gain)
@@ -732,6 +797,7 @@ class BModeSimulator:
         # thinned by p(z) = min(1, t_kept / t(z)), t = int w^2 dy the beam's effective thickness
         # (_kernels.splat_scatterers); E|sum|^2 = density * t (the thinning keeps the mean)
         from scipy.special import erf
+
         sig_e = self.sigma_elev_m
         self._slab_row = np.maximum(s.slab_half_m, s.elevation_extent_sigmas * sig_e)
         t_eff = sig_e * np.sqrt(np.pi) * erf(self._slab_row / sig_e)
@@ -740,14 +806,15 @@ class BModeSimulator:
         # than across it was measured to gain < 0.01 of SNR at 3:1, so the cube stays)
         self._cell_uv_m = self._cell_a_m = s.scatterer_cell_m
         cell = s.scatterer_cell_m
-        dens = 1.0 / cell ** 3 * (im.pixel_width_m * im.pixel_height_m)   # scatterers / (px area * m)
+        dens = 1.0 / cell**3 * (im.pixel_width_m * im.pixel_height_m)  # scatterers / (px area * m)
         self._elev_norm = np.sqrt(dens * t_eff)
         dz_cm = im.pixel_height_m * 100.0
         self._att_per_alpha = np.float32(2.0 * s.frequency_MHz * dz_cm / 20.0 * np.log(10.0))
-        self.tgc = (10.0 ** (2.0 * s.tgc_dB_per_cm_MHz * s.frequency_MHz * self.depth_m * 100.0 / 20.0)
-                    ).astype(np.float32)[:, None]
+        self.tgc = (10.0 ** (2.0 * s.tgc_dB_per_cm_MHz * s.frequency_MHz * self.depth_m * 100.0 / 20.0)).astype(
+            np.float32
+        )[:, None]
         self.noise_amp = np.float32(10.0 ** (s.noise_dB / 20.0) / np.sqrt(2.0))
-        self._noise_scale = np.ascontiguousarray((self.noise_amp * self.tgc)[:, 0])   # per row, TGC'd
+        self._noise_scale = np.ascontiguousarray((self.noise_amp * self.tgc)[:, 0])  # per row, TGC'd
         self._two_k = 2.0 * 2.0 * np.pi / pr.wavelength_m(f_Hz)
         # the scatterers' complex amplitudes: circular Gaussian, per seed, scaled to a mean |a|^2
         # of exactly 1; (4096, 2) float32, re and im of an entry side by side. 4096 entries (32 KB,
@@ -777,7 +844,7 @@ class BModeSimulator:
         x_U = np.arange(im.n_columns) * im.pixel_width_m - im.width_m / 2
         p0 = T_B_U[:3, 3] + x_U[:, None] * T_B_U[:3, 0]
         ez = T_B_U[:3, 2]
-        down = max(-float(ez[2]), 0.2)           # beam's downward component (clamped)
+        down = max(-float(ez[2]), 0.2)  # beam's downward component (clamped)
         # t: distance back along the beam from the face to the skin, h(p0 - t ez) = z(p0 - t ez),
         # by a few fixed-point steps of the vertical gap (the skin's slope is small per step)
         t = np.zeros(im.n_columns)
@@ -789,8 +856,9 @@ class BModeSimulator:
         # a micrometre less than t, so the face pixel lands inside the skin despite round-off
         return np.where(t > 1e-6, t - 1e-6, 0.0)
 
-    def labels(self, T_B_U: np.ndarray, body_offset_z_m: float = 0.0, columns=None,
-               push_m: np.ndarray | None = None) -> np.ndarray:
+    def labels(
+        self, T_B_U: np.ndarray, body_offset_z_m: float = 0.0, columns=None, push_m: np.ndarray | None = None
+    ) -> np.ndarray:
         if push_m is None:
             push_m = self.tissue_push(T_B_U, body_offset_z_m)
         return label_image(self.phantom, T_B_U, body_offset_z_m, self.image, columns, push_m=push_m)
@@ -811,9 +879,9 @@ class BModeSimulator:
         gxx, gzz = gx[br, bc] + gx[rows, bc], gz[br, bc] + gz[rows, bc]
         cos_i = np.abs(gzz) / np.maximum(np.hypot(gxx, gzz), 1e-30)
         cos_i = np.where(np.hypot(gxx, gzz) > 0, cos_i, 1.0)
-        sin_t = c2 / np.maximum(c1, 1.0) * np.sqrt(np.maximum(1.0 - cos_i ** 2, 0.0))
+        sin_t = c2 / np.maximum(c1, 1.0) * np.sqrt(np.maximum(1.0 - cos_i**2, 0.0))
         tir = sin_t >= 1.0
-        cos_t = np.sqrt(np.maximum(1.0 - sin_t ** 2, 0.0))
+        cos_t = np.sqrt(np.maximum(1.0 - sin_t**2, 0.0))
         den = Z2 * cos_i + Z1 * cos_t
         r = np.where(den > 0, (Z2 * cos_i - Z1 * cos_t) / np.where(den > 0, den, 1.0), 1.0)
         r = np.where(tir, 1.0, r)
@@ -822,6 +890,7 @@ class BModeSimulator:
         # own): running sums and products down the columns (compiled: np.cumsum/np.cumprod
         # along axis 0 stride through the array, 8x slower; the same float32 sequence)
         from ._kernels import accumulate_down
+
         trans = np.ones((im.n_rows + 1, im.n_columns), dtype=np.float32)
         trans[rows + 1, bc] = (1.0 - R).astype(np.float32)
         att = cv2.LUT(lab, _ALPHA_LUT)
@@ -829,23 +898,31 @@ class BModeSimulator:
         loss = np.exp(-self._att_per_alpha * att)
         loss *= trans[:-1]
         theta = np.arccos(np.clip(cos_i, 0.0, 1.0))
-        catch = np.exp(-(2.0 * theta / self._aperture_half_angle) ** 2)
+        catch = np.exp(-((2.0 * theta / self._aperture_half_angle) ** 2))
         amp = s.specular_gain * np.abs(r) * catch * loss[rows, bc] * self.tgc[rows, 0]
         return loss, rows.astype(np.int64), bc.astype(np.int64), amp.astype(np.float64)
 
-    def envelope(self, T_B_U: np.ndarray, body_offset_z_m: float = 0.0, frame_index: int = 0,
-                 labels: np.ndarray | None = None, columns=None, *,
-                 push_m: np.ndarray | None = None) -> np.ndarray:
+    def envelope(
+        self,
+        T_B_U: np.ndarray,
+        body_offset_z_m: float = 0.0,
+        frame_index: int = 0,
+        labels: np.ndarray | None = None,
+        columns=None,
+        *,
+        push_m: np.ndarray | None = None,
+    ) -> np.ndarray:
         """(n_rows, n_columns) float32 echo envelope |IQ| (before compression), 1 = the rms
         echo of unit-echogenicity tissue without loss. ``push_m``: :meth:`tissue_push` of this
         pose if the caller has it already (None: computed here)."""
         from scipy.ndimage import maximum_filter1d
 
         from ._kernels import lateral_filter, splat_scatterers
+
         im, s = self.image, self.settings
         push = self.tissue_push(T_B_U, body_offset_z_m) if push_m is None else push_m
         lab = self.labels(T_B_U, body_offset_z_m, columns, push_m=push) if labels is None else labels
-        lab = np.ascontiguousarray(lab, dtype=np.uint8)      # cv2.LUT's input (labels are < 256)
+        lab = np.ascontiguousarray(lab, dtype=np.uint8)  # cv2.LUT's input (labels are < 256)
         loss, sr, sc, samp = self._loss_and_specular(lab)
         gain = cv2.LUT(lab, _ECHO_LUT) * loss * self.tgc
         o = np.asarray(T_B_U[:3, 3], dtype=float) - np.array([0.0, 0.0, body_offset_z_m])
@@ -864,37 +941,83 @@ class BModeSimulator:
         # a column of cells along B's axis spans +-slab in elevation and so +-slab |ez_a / ey_a|
         # in depth: each crossing row takes the widest slab of the rows its cells reach
         reach_rows = int(np.ceil(float(self._slab_row.max()) * abs(ez[axis] / ey[axis]) / im.pixel_height_m))
-        slab_env = self._slab_row if reach_rows == 0 else \
-            maximum_filter1d(self._slab_row, 2 * reach_rows + 1, mode="nearest")
+        slab_env = (
+            self._slab_row if reach_rows == 0 else maximum_filter1d(self._slab_row, 2 * reach_rows + 1, mode="nearest")
+        )
         cell, cell_a = self._cell_uv_m, self._cell_a_m
         lo = np.floor(corners[:, [au, av]].min(axis=0) / cell).astype(np.int64)
         hi = np.floor(corners[:, [au, av]].max(axis=0) / cell).astype(np.int64)
         pad = self._pad
         g = np.zeros((2 * im.n_rows + 2 * self._ax_pad, 2 * im.n_columns + 2 * pad, 2), dtype=np.float32)
-        splat_scatterers(o, ex, ey, ez, push_px, cell, cell_a, float(self._slab_row.max()), self._slab_row, slab_env,
-                         self._keep_row, np.uint64(s.seed * 0x27D4EB2F165667C5 % 2**64),
-                         axis, lo, hi, im.n_rows, im.n_columns, im.pixel_width_m, im.pixel_height_m,
-                         im.width_m, gain, self.sigma_elev_m, self._elev_norm, pad, self._two_k,
-                         _ELEV_TABLE, self._amp, self._ax_pad, g)
+        splat_scatterers(
+            o,
+            ex,
+            ey,
+            ez,
+            push_px,
+            cell,
+            cell_a,
+            float(self._slab_row.max()),
+            self._slab_row,
+            slab_env,
+            self._keep_row,
+            np.uint64(s.seed * 0x27D4EB2F165667C5 % 2**64),
+            axis,
+            lo,
+            hi,
+            im.n_rows,
+            im.n_columns,
+            im.pixel_width_m,
+            im.pixel_height_m,
+            im.width_m,
+            gain,
+            self.sigma_elev_m,
+            self._elev_norm,
+            pad,
+            self._two_k,
+            _ELEV_TABLE,
+            self._amp,
+            self._ax_pad,
+            g,
+        )
         if sr.size:
             np.add.at(g[..., 0], (2 * sr + self._ax_pad, 2 * sc + pad), samp * self._k_ax_peak_inv)
         field = np.empty((im.n_rows, im.n_columns, 2), dtype=np.float32)
         nre, nim = _frame_noise((im.n_rows, im.n_columns), frame_index, s.seed)
-        lateral_filter(g.reshape(g.shape[0], -1), self._k_lat, self._row_half, pad, self._k_ax, self._ax_pad,
-                       self._noise_scale, nre, nim, field)
+        lateral_filter(
+            g.reshape(g.shape[0], -1),
+            self._k_lat,
+            self._row_half,
+            pad,
+            self._k_ax,
+            self._ax_pad,
+            self._noise_scale,
+            nre,
+            nim,
+            field,
+        )
         return np.sqrt(field[..., 0] ** 2 + field[..., 1] ** 2)
 
     def compress(self, env: np.ndarray) -> np.ndarray:
         """Log compression (module doc, 7): uint8 grey."""
         s = self.settings
         a = np.float32(255.0 / s.dynamic_range_dB)
-        grey = np.float32(128.0) + (np.float32(20.0 / np.log(10.0)) * np.log(np.maximum(env, 1e-15))
-                                    + np.float32(s.gain_dB - s.ref_dB)) * a
+        grey = (
+            np.float32(128.0)
+            + (np.float32(20.0 / np.log(10.0)) * np.log(np.maximum(env, 1e-15)) + np.float32(s.gain_dB - s.ref_dB)) * a
+        )
         return np.clip(grey, 0, 255).astype(np.uint8)
 
-    def frame(self, T_B_U: np.ndarray, body_offset_z_m: float = 0.0, contact_columns=None,
-              frame_index: int = 0, labels: np.ndarray | None = None, *,
-              push_m: np.ndarray | None = None) -> np.ndarray:
+    def frame(
+        self,
+        T_B_U: np.ndarray,
+        body_offset_z_m: float = 0.0,
+        contact_columns=None,
+        frame_index: int = 0,
+        labels: np.ndarray | None = None,
+        *,
+        push_m: np.ndarray | None = None,
+    ) -> np.ndarray:
         """One (n_rows, n_columns) uint8 B-mode image. ``contact_columns`` (bool, n_columns):
         columns over skin-touching face samples (None = all); the others are 0. ``push_m``: as
         in :meth:`envelope`."""
@@ -917,8 +1040,9 @@ class BModeSimulator:
         return out
 
 
-def frame_phantoms(record, phantom, image: ImageParams = ImageParams(), compress_jugular: bool = True,
-                   compliance=None) -> tuple[list, np.ndarray]:
+def frame_phantoms(
+    record, phantom, image: ImageParams = ImageParams(), compress_jugular: bool = True, compliance=None
+) -> tuple[list, np.ndarray]:
     """Per frame of a ScanRecord the phantom as the probe deforms it, and the jugular's area
     fraction alpha: the contact pressure F_z / (contact width x face thickness) collapses the
     jugular (robust_core.scene.phantom.jugular_area_fraction), squeezed along the probe's axis
@@ -926,6 +1050,7 @@ def frame_phantoms(record, phantom, image: ImageParams = ImageParams(), compress
     ``compress_jugular`` is False or the phantom has no compressible jugular."""
     from ..params import ContactParams
     from ..scene.phantom import JugularCompliance, jugular_area_fraction
+
     n = record.n_frames
     alpha = np.ones(n)
     if not compress_jugular or not hasattr(phantom, "with_jugular_area"):
@@ -940,21 +1065,36 @@ def frame_phantoms(record, phantom, image: ImageParams = ImageParams(), compress
         cols = np.nonzero(contact[k])[0]
         if cols.size:
             span = (x_U[cols[0]] - image.pixel_width_m / 2, x_U[cols[-1]] + image.pixel_width_m / 2)
-            alpha[k] = jugular_area_fraction(phantom, T[k], float(record.frame_force_U_N[k, 2]), span,
-                                             float(record.frame_body_offset_z_m[k]), cp.face_thickness_m, comp)
+            alpha[k] = jugular_area_fraction(
+                phantom,
+                T[k],
+                float(record.frame_force_U_N[k, 2]),
+                span,
+                float(record.frame_body_offset_z_m[k]),
+                cp.face_thickness_m,
+                comp,
+            )
         # squeezed along the probe's push, its z_U (the stress is the probe's, in its frame)
         out.append(phantom.with_jugular_area(alpha[k], T[k][:3, 2]) if alpha[k] < 1.0 else phantom)
     return out, alpha
 
 
-def simulate_record(record, settings: ImagingSettings | str = "setting1", phantom=None,
-                    image: ImageParams = ImageParams(), with_labels: bool = False, progress=None,
-                    push_tissue: bool | None = None, compress_jugular: bool = True):
+def simulate_record(
+    record,
+    settings: ImagingSettings | str = "setting1",
+    phantom=None,
+    image: ImageParams = ImageParams(),
+    with_labels: bool = False,
+    progress=None,
+    push_tissue: bool | None = None,
+    compress_jugular: bool = True,
+):
     """B-mode images (N, n_rows, n_columns) uint8 of every frame of a ScanRecord; with
     ``with_labels`` also the ground-truth label images (N, n_rows, n_columns) uint8 (air outside
     the contact columns). ``compress_jugular``: the jugular collapses under the recorded contact
     force (:func:`frame_phantoms`), the labels with it."""
     from ..io.record import phantom_by_name
+
     if phantom is None:
         phantom = phantom_by_name(record.phantom)
     sim = BModeSimulator(phantom, settings, image, push_tissue)
@@ -969,7 +1109,7 @@ def simulate_record(record, settings: ImagingSettings | str = "setting1", phanto
         if not contact[k].any():
             continue
         sim.phantom = phantoms[k]
-        push = sim.tissue_push(T_B_U[k], off)      # once per frame: the labels and the echo share it
+        push = sim.tissue_push(T_B_U[k], off)  # once per frame: the labels and the echo share it
         lab = sim.labels(T_B_U[k], off, contact[k], push_m=push)
         imgs[k] = sim.frame(T_B_U[k], off, contact[k], frame_index=k, labels=lab, push_m=push)
         if with_labels:
@@ -980,11 +1120,17 @@ def simulate_record(record, settings: ImagingSettings | str = "setting1", phanto
     return (imgs, labs) if with_labels else imgs
 
 
-def label_record(record, phantom=None, image: ImageParams = ImageParams(),
-                 push_tissue: bool | None = None, compress_jugular: bool = True) -> np.ndarray:
+def label_record(
+    record,
+    phantom=None,
+    image: ImageParams = ImageParams(),
+    push_tissue: bool | None = None,
+    compress_jugular: bool = True,
+) -> np.ndarray:
     """Ground-truth label images (N, n_rows, n_columns) uint8 of a record (contact columns only),
     with the same tissue push and jugular compression as :func:`simulate_record`."""
     from ..io.record import phantom_by_name
+
     if phantom is None:
         phantom = phantom_by_name(record.phantom)
     sim = BModeSimulator(phantom, "setting1", image, push_tissue)

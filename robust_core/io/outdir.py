@@ -20,8 +20,15 @@ from typing import Any
 
 from ..errors import UserError
 
-__all__ = ["check_out_dir", "check_out_file", "os_error_message", "json_safe", "dumps_json", "read_json",
-           "MIN_FREE_BYTES"]
+__all__ = [
+    "check_out_dir",
+    "check_out_file",
+    "os_error_message",
+    "json_safe",
+    "dumps_json",
+    "read_json",
+    "MIN_FREE_BYTES",
+]
 
 MIN_FREE_BYTES = 300 * 1024 * 1024
 """Free space an output folder needs before a run starts (B): a default ``robust run`` writes
@@ -49,8 +56,9 @@ def check_out_dir(path: str | os.PathLike, flag: str = "--out", *, min_free_byte
     if min_free_bytes:
         free = shutil.disk_usage(p).free
         if free < min_free_bytes:
-            raise UserError(f"{flag} {p}: only {free / 2**20:.0f} MB free, a run needs about "
-                            f"{min_free_bytes / 2**20:.0f} MB")
+            raise UserError(
+                f"{flag} {p}: only {free / 2**20:.0f} MB free, a run needs about {min_free_bytes / 2**20:.0f} MB"
+            )
     return p
 
 
@@ -66,11 +74,17 @@ def check_out_file(path: str | os.PathLike, flag: str = "--out") -> Path:
     return p
 
 
-_REASONS = {errno.ENOSPC: "no space left on the disk", errno.EDQUOT: "disk quota exceeded",
-            errno.EROFS: "read-only file system", errno.EACCES: "permission denied",
-            errno.EPERM: "operation not permitted", errno.EEXIST: "exists already",
-            errno.ENOTDIR: "a part of the path is a file, not a folder", errno.EISDIR: "is a folder",
-            errno.ENOENT: "no such file or folder"}
+_REASONS = {
+    errno.ENOSPC: "no space left on the disk",
+    errno.EDQUOT: "disk quota exceeded",
+    errno.EROFS: "read-only file system",
+    errno.EACCES: "permission denied",
+    errno.EPERM: "operation not permitted",
+    errno.EEXIST: "exists already",
+    errno.ENOTDIR: "a part of the path is a file, not a folder",
+    errno.EISDIR: "is a folder",
+    errno.ENOENT: "no such file or folder",
+}
 
 
 def os_error_message(exc: OSError, path: str | os.PathLike | None = None) -> str:

@@ -49,8 +49,14 @@ class PointCloud:
         return int(self.points.shape[0])
 
 
-def write_ply(path: str | os.PathLike, points: np.ndarray, colors: np.ndarray | None = None,
-              viewpoint: np.ndarray | None = None, *, binary: bool = True) -> Path:
+def write_ply(
+    path: str | os.PathLike,
+    points: np.ndarray,
+    colors: np.ndarray | None = None,
+    viewpoint: np.ndarray | None = None,
+    *,
+    binary: bool = True,
+) -> Path:
     """Write points (N, 3) in metres (float32 x, y, z; uchar red, green, blue if ``colors``)
     to a PLY file, binary little-endian or ASCII, atomically (temporary file + rename).
 
@@ -77,8 +83,7 @@ def write_ply(path: str | os.PathLike, points: np.ndarray, colors: np.ndarray | 
         if not np.all(np.isfinite(vp)):
             raise PointCloudError(f"{path}: viewpoint must be finite, got {vp}")
         comments.append(f"{VIEWPOINT_COMMENT} {vp[0]:.9g} {vp[1]:.9g} {vp[2]:.9g}")
-    ply = PlyData([PlyElement.describe(arr, "vertex")], text=not binary,
-                  byte_order="<", comments=comments)
+    ply = PlyData([PlyElement.describe(arr, "vertex")], text=not binary, byte_order="<", comments=comments)
     buf = io.BytesIO()
     ply.write(buf)
     return atomic_write_bytes(path, buf.getvalue())
@@ -93,8 +98,9 @@ def _viewpoint_from_comments(path: Path, comments: list[str]) -> np.ndarray | No
             except ValueError:
                 vp = np.array([])
             if vp.shape != (3,) or not np.all(np.isfinite(vp)):
-                raise PointCloudError(f"{path}: malformed viewpoint comment {c!r} "
-                                      f"(expected 'viewpoint x y z' in metres)")
+                raise PointCloudError(
+                    f"{path}: malformed viewpoint comment {c!r} (expected 'viewpoint x y z' in metres)"
+                )
             return vp
     return None
 
@@ -127,8 +133,9 @@ def read_ply(path: str | os.PathLike, *, min_points: int = 1) -> PointCloud:
     props = v.dtype.names or ()
     missing = [p for p in ("x", "y", "z") if p not in props]
     if missing:
-        raise PointCloudError(f"point cloud {path}: vertex element lacks {', '.join(missing)} "
-                              f"(has: {', '.join(props) or 'none'})")
+        raise PointCloudError(
+            f"point cloud {path}: vertex element lacks {', '.join(missing)} (has: {', '.join(props) or 'none'})"
+        )
     try:
         pts = np.column_stack([np.asarray(v[p], dtype=float) for p in ("x", "y", "z")])
     except (TypeError, ValueError) as exc:

@@ -30,8 +30,16 @@ from .atomic import atomic_write_bytes
 from .run_folder import RECORD_NPZ
 
 __all__ = [
-    "RecordError", "ScanRecord", "record_from_poses", "face_sample_x_U", "column_contact_mask",
-    "RECORD_FILE", "PHANTOM_NAMES", "phantom_by_name", "sweep_flange_poses", "sweep_record",
+    "RecordError",
+    "ScanRecord",
+    "record_from_poses",
+    "face_sample_x_U",
+    "column_contact_mask",
+    "RECORD_FILE",
+    "PHANTOM_NAMES",
+    "phantom_by_name",
+    "sweep_flange_poses",
+    "sweep_record",
     "demo_neck_record",
 ]
 
@@ -49,6 +57,7 @@ class RecordError(UserError):
 def phantom_by_name(name: str):
     """The phantom object a record's ``phantom`` string names."""
     from ..scene.phantom import default_phantom, gelatin_phantom
+
     if name == "default":
         return default_phantom()
     if name == "gelatin":
@@ -63,14 +72,14 @@ def face_sample_x_U(n_face_samples: int, face_width_m: float) -> np.ndarray:
     return np.linspace(-face_width_m / 2, face_width_m / 2, n_face_samples)
 
 
-def column_contact_mask(first: np.ndarray, last: np.ndarray, n_face_samples: int,
-                        n_columns: int) -> np.ndarray:
+def column_contact_mask(first: np.ndarray, last: np.ndarray, n_face_samples: int, n_columns: int) -> np.ndarray:
     """(N, n_columns) bool: image columns whose nearest face-sample column touches, per frame."""
     first = np.atleast_1d(np.asarray(first, dtype=np.int64))
     last = np.atleast_1d(np.asarray(last, dtype=np.int64))
     sample_of_col = np.floor(np.arange(n_columns) * (n_face_samples - 1) / n_columns + 0.5).astype(np.int64)
-    return (first[:, None] >= 0) & (sample_of_col[None, :] >= first[:, None]) & \
-        (sample_of_col[None, :] <= last[:, None])
+    return (
+        (first[:, None] >= 0) & (sample_of_col[None, :] >= first[:, None]) & (sample_of_col[None, :] <= last[:, None])
+    )
 
 
 @dataclass
@@ -114,6 +123,7 @@ class ScanRecord:
 
     def validate(self, source: str = "scan record") -> "ScanRecord":
         """Coerce dtypes and check shapes, rigidity and index ranges; RecordError naming the field."""
+
         def arr(name, dtype):
             value = getattr(self, name)
             if value is None:
@@ -130,8 +140,11 @@ class ScanRecord:
             raise RecordError(f"{source}: frame_t_s must have shape (N,) with N >= 1 (no poses?), got {t.shape}")
         n = t.shape[0]
         expected = {
-            "frame_T_B_F": (n, 4, 4), "frame_contact_first": (n,), "frame_contact_last": (n,),
-            "frame_body_offset_z_m": (n,), "frame_force_U_N": (n, 3),
+            "frame_T_B_F": (n, 4, 4),
+            "frame_contact_first": (n,),
+            "frame_contact_last": (n,),
+            "frame_body_offset_z_m": (n,),
+            "frame_force_U_N": (n, 3),
         }
         T = arr("frame_T_B_F", float)
         if T.ndim == 3 and T.shape[0] == 0:
@@ -146,7 +159,9 @@ class ScanRecord:
         if getattr(self, "frame_true_force_U_N", None) is not None:
             a = arr("frame_true_force_U_N", float)
             if a.shape != (n, 3):
-                raise RecordError(f"{source}: frame_true_force_U_N must have shape {(n, 3)} for {n} frames, got {a.shape}")
+                raise RecordError(
+                    f"{source}: frame_true_force_U_N must have shape {(n, 3)} for {n} frames, got {a.shape}"
+                )
             if not np.all(np.isfinite(a)):
                 raise RecordError(f"{source}: frame_true_force_U_N contains NaN or infinity")
         for name in ("frame_t_s", "frame_body_offset_z_m", "frame_force_U_N"):
@@ -181,8 +196,7 @@ class ScanRecord:
 
     def column_contact(self, n_columns: int) -> np.ndarray:
         """(N, n_columns) bool: image columns over touching face samples."""
-        return column_contact_mask(self.frame_contact_first, self.frame_contact_last,
-                                   self.n_face_samples, n_columns)
+        return column_contact_mask(self.frame_contact_first, self.frame_contact_last, self.n_face_samples, n_columns)
 
     def save(self, directory: str | os.PathLike) -> Path:
         """Write ``directory/record.npz`` (temporary file + rename); returns its path."""
@@ -190,11 +204,19 @@ class ScanRecord:
         path = Path(directory) / RECORD_FILE
         buf = io.BytesIO()
         extra = {} if self.frame_true_force_U_N is None else {"frame_true_force_U_N": self.frame_true_force_U_N}
-        np.savez(buf, frame_t_s=self.frame_t_s, frame_T_B_F=self.frame_T_B_F, T_F_U=self.T_F_U,
-                 frame_contact_first=self.frame_contact_first, frame_contact_last=self.frame_contact_last,
-                 n_face_samples=np.int64(self.n_face_samples),
-                 frame_body_offset_z_m=self.frame_body_offset_z_m,
-                 frame_force_U_N=self.frame_force_U_N, phantom=np.array(self.phantom), **extra)
+        np.savez(
+            buf,
+            frame_t_s=self.frame_t_s,
+            frame_T_B_F=self.frame_T_B_F,
+            T_F_U=self.T_F_U,
+            frame_contact_first=self.frame_contact_first,
+            frame_contact_last=self.frame_contact_last,
+            n_face_samples=np.int64(self.n_face_samples),
+            frame_body_offset_z_m=self.frame_body_offset_z_m,
+            frame_force_U_N=self.frame_force_U_N,
+            phantom=np.array(self.phantom),
+            **extra,
+        )
         return atomic_write_bytes(path, buf.getvalue())
 
     @classmethod
@@ -210,8 +232,17 @@ class ScanRecord:
                 data = {k: z[k] for k in z.files}
         except Exception as exc:  # a truncated or foreign file: zipfile, OSError, ValueError ...
             raise RecordError(f"scan record {path}: not a readable .npz file ({exc.__class__.__name__})") from None
-        names = ("frame_t_s", "frame_T_B_F", "T_F_U", "frame_contact_first", "frame_contact_last",
-                 "n_face_samples", "frame_body_offset_z_m", "frame_force_U_N", "phantom")
+        names = (
+            "frame_t_s",
+            "frame_T_B_F",
+            "T_F_U",
+            "frame_contact_first",
+            "frame_contact_last",
+            "n_face_samples",
+            "frame_body_offset_z_m",
+            "frame_force_U_N",
+            "phantom",
+        )
         missing = [k for k in names if k not in data]
         if missing:
             raise RecordError(f"scan record {path}: missing field(s) {', '.join(missing)}")
@@ -235,12 +266,21 @@ def _first_non_rigid(T: np.ndarray) -> int:
     return -1
 
 
-def record_from_poses(T_B_F: np.ndarray, T_F_U: np.ndarray, phantom=None, *, phantom_name: str | None = None,
-                      frame_rate_Hz: float | None = None, t0_s: float = 0.0, n_face_samples: int | None = None,
-                      face_width_m: float | None = None, face_thickness_m: float | None = None,
-                      body_offset_z_m: float | np.ndarray = 0.0,
-                      force_U_N: np.ndarray | None = None,
-                      tolerance_m: float = CONTACT_TOLERANCE_M) -> ScanRecord:
+def record_from_poses(
+    T_B_F: np.ndarray,
+    T_F_U: np.ndarray,
+    phantom=None,
+    *,
+    phantom_name: str | None = None,
+    frame_rate_Hz: float | None = None,
+    t0_s: float = 0.0,
+    n_face_samples: int | None = None,
+    face_width_m: float | None = None,
+    face_thickness_m: float | None = None,
+    body_offset_z_m: float | np.ndarray = 0.0,
+    force_U_N: np.ndarray | None = None,
+    tolerance_m: float = CONTACT_TOLERANCE_M,
+) -> ScanRecord:
     """A scan record from flange poses alone, contact computed geometrically.
 
     Face sample (i, row) of frame k is at p = T_B_F[k] T_F_U (x_i, +-t/2, 0) in B (the contact
@@ -254,6 +294,7 @@ def record_from_poses(T_B_F: np.ndarray, T_F_U: np.ndarray, phantom=None, *, pha
     """
     from ..params import ContactParams, ImageParams
     from ..scene.phantom import GelatinPhantom, default_phantom
+
     cp = ContactParams()
     frame_rate_Hz = ImageParams().frame_rate_Hz if frame_rate_Hz is None else frame_rate_Hz
     n_face_samples = cp.n_face_samples if n_face_samples is None else n_face_samples
@@ -278,7 +319,7 @@ def record_from_poses(T_B_F: np.ndarray, T_F_U: np.ndarray, phantom=None, *, pha
     T_B_U = T_B_F @ np.asarray(T_F_U, dtype=float)
     xs = face_sample_x_U(n_face_samples, face_width_m)
     ys = np.array([-face_thickness_m / 2, face_thickness_m / 2])
-    p_U = np.stack([np.tile(xs, 2), np.repeat(ys, xs.size), np.zeros(2 * xs.size)], axis=-1)   # (2S, 3)
+    p_U = np.stack([np.tile(xs, 2), np.repeat(ys, xs.size), np.zeros(2 * xs.size)], axis=-1)  # (2S, 3)
     p_B = np.einsum("nij,sj->nsi", T_B_U[:, :3, :3], p_U) + T_B_U[:, None, :3, 3]  # (N, 2S, 3)
     skin = phantom.height(p_B[..., 0], p_B[..., 1]) + offset[:, None]
     touch_rows = (skin >= p_B[..., 2] - tolerance_m).reshape(n, 2, n_face_samples)
@@ -289,14 +330,21 @@ def record_from_poses(T_B_F: np.ndarray, T_F_U: np.ndarray, phantom=None, *, pha
     if force_U_N is None:
         force_U_N = np.zeros((n, 3))
     return ScanRecord(
-        frame_t_s=t0_s + np.arange(n) / frame_rate_Hz, frame_T_B_F=T_B_F, T_F_U=np.asarray(T_F_U, dtype=float),
-        frame_contact_first=first, frame_contact_last=last, n_face_samples=n_face_samples,
-        frame_body_offset_z_m=offset, frame_force_U_N=np.asarray(force_U_N, dtype=float),
-        phantom=phantom_name)
+        frame_t_s=t0_s + np.arange(n) / frame_rate_Hz,
+        frame_T_B_F=T_B_F,
+        T_F_U=np.asarray(T_F_U, dtype=float),
+        frame_contact_first=first,
+        frame_contact_last=last,
+        n_face_samples=n_face_samples,
+        frame_body_offset_z_m=offset,
+        frame_force_U_N=np.asarray(force_U_N, dtype=float),
+        phantom=phantom_name,
+    )
 
 
-def sweep_flange_poses(phantom, x_m: float, y_start_m: float, y_end_m: float, n_frames: int,
-                       T_F_U: np.ndarray, press_m: float = 0.0) -> np.ndarray:
+def sweep_flange_poses(
+    phantom, x_m: float, y_start_m: float, y_end_m: float, n_frames: int, T_F_U: np.ndarray, press_m: float = 0.0
+) -> np.ndarray:
     """(n_frames, 4, 4) flange poses of a straight sweep along y_B at x_B = ``x_m``: the probe
     face centre on the skin (pressed ``press_m`` into it along the normal), z_U = -skin normal,
     x_U across the body (x_B projected onto the face plane), y_U = z_U x x_U.
@@ -314,14 +362,17 @@ def sweep_flange_poses(phantom, x_m: float, y_start_m: float, y_end_m: float, n_
     T_B_U[:, :3, 0], T_B_U[:, :3, 1], T_B_U[:, :3, 2] = x_U, y_U, z_U
     T_B_U[:, :3, 3] = np.column_stack([xs, ys, phantom.height(xs, ys)]) - press_m * nrm
     from ..geometry.frames import inv_T
+
     return T_B_U @ inv_T(np.asarray(T_F_U, dtype=float))
 
 
-def sweep_record(phantom, x_m: float, y_start_m: float, y_end_m: float, n_frames: int, T_F_U: np.ndarray,
-                 press_m: float = 0.0) -> ScanRecord:
+def sweep_record(
+    phantom, x_m: float, y_start_m: float, y_end_m: float, n_frames: int, T_F_U: np.ndarray, press_m: float = 0.0
+) -> ScanRecord:
     """The record of :func:`sweep_flange_poses` (same arguments), contact computed geometrically."""
-    return record_from_poses(sweep_flange_poses(phantom, x_m, y_start_m, y_end_m, n_frames, T_F_U, press_m),
-                             T_F_U, phantom)
+    return record_from_poses(
+        sweep_flange_poses(phantom, x_m, y_start_m, y_end_m, n_frames, T_F_U, press_m), T_F_U, phantom
+    )
 
 
 def demo_neck_record(n_frames: int = 440) -> ScanRecord:
@@ -330,8 +381,10 @@ def demo_neck_record(n_frames: int = 440) -> ScanRecord:
     the face pressed 2 mm into the skin, contact computed geometrically."""
     from ..params import ToolParams
     from ..scene.phantom import SCAN_REGIONS, default_phantom
+
     ph = default_phantom()
     lim = np.array(SCAN_REGIONS["neck"].limits_B_m)
     T_F_U = ToolParams().T_F_U
-    return sweep_record(ph, float(lim[:, 0].mean()), float(lim[:, 1].min()), float(lim[:, 1].max()),
-                        n_frames, T_F_U, press_m=0.002)
+    return sweep_record(
+        ph, float(lim[:, 0].mean()), float(lim[:, 1].min()), float(lim[:, 1].max()), n_frames, T_F_U, press_m=0.002
+    )

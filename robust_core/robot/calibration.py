@@ -28,10 +28,23 @@ from ..geometry.frames import inv_T, make_T
 from ..params import ToolParams
 
 __all__ = [
-    "HAND_EYE_METHODS", "HandEyeData", "HandEyeResult", "PivotResult", "simulate_hand_eye_data",
-    "calibrate_hand_eye", "compare_hand_eye_methods", "simulate_pivot_data", "pivot_calibration",
-    "rotation_angle_deg", "CalibrationError", "HAND_EYE_POSES", "PIVOT_POSES", "ROBOT_NOISE_M",
-    "ROBOT_NOISE_DEG", "CAMERA_NOISE_M", "CAMERA_NOISE_DEG",
+    "HAND_EYE_METHODS",
+    "HandEyeData",
+    "HandEyeResult",
+    "PivotResult",
+    "simulate_hand_eye_data",
+    "calibrate_hand_eye",
+    "compare_hand_eye_methods",
+    "simulate_pivot_data",
+    "pivot_calibration",
+    "rotation_angle_deg",
+    "CalibrationError",
+    "HAND_EYE_POSES",
+    "PIVOT_POSES",
+    "ROBOT_NOISE_M",
+    "ROBOT_NOISE_DEG",
+    "CAMERA_NOISE_M",
+    "CAMERA_NOISE_DEG",
 ]
 
 HAND_EYE_POSES = 15
@@ -102,10 +115,15 @@ class HandEyeData:
     T_F_C_true: np.ndarray
 
 
-def simulate_hand_eye_data(tool: ToolParams | None = None, n_poses: int = HAND_EYE_POSES, seed: int = 0,
-                           robot_noise_deg: float = ROBOT_NOISE_DEG, robot_noise_m: float = ROBOT_NOISE_M,
-                           camera_noise_deg: float = CAMERA_NOISE_DEG,
-                           camera_noise_m: float = CAMERA_NOISE_M) -> HandEyeData:
+def simulate_hand_eye_data(
+    tool: ToolParams | None = None,
+    n_poses: int = HAND_EYE_POSES,
+    seed: int = 0,
+    robot_noise_deg: float = ROBOT_NOISE_DEG,
+    robot_noise_m: float = ROBOT_NOISE_M,
+    camera_noise_deg: float = CAMERA_NOISE_DEG,
+    camera_noise_m: float = CAMERA_NOISE_M,
+) -> HandEyeData:
     """Pose pairs of a hand-eye calibration: camera 0.3-0.5 m from a target on the bed, viewed
     from directions up to 35 deg off vertical with random roll (noise: 1-sigma per axis)."""
     tool = tool or ToolParams()
@@ -134,11 +152,16 @@ def calibrate_hand_eye(T_B_F: np.ndarray, T_C_T: np.ndarray, method: str = "tsai
     T_B_F = np.asarray(T_B_F, float)
     T_C_T = np.asarray(T_C_T, float)
     if T_B_F.shape != T_C_T.shape or T_B_F.ndim != 3 or len(T_B_F) < 3:
-        raise CalibrationError(f"hand-eye: need at least 3 matching pose pairs, got {len(T_B_F)} "
-                               f"flange and {len(T_C_T)} camera poses")
-    R, t = cv2.calibrateHandEye([T[:3, :3] for T in T_B_F], [T[:3, 3] for T in T_B_F],
-                                [T[:3, :3] for T in T_C_T], [T[:3, 3] for T in T_C_T],
-                                method=HAND_EYE_METHODS[method])
+        raise CalibrationError(
+            f"hand-eye: need at least 3 matching pose pairs, got {len(T_B_F)} flange and {len(T_C_T)} camera poses"
+        )
+    R, t = cv2.calibrateHandEye(
+        [T[:3, :3] for T in T_B_F],
+        [T[:3, 3] for T in T_B_F],
+        [T[:3, :3] for T in T_C_T],
+        [T[:3, 3] for T in T_C_T],
+        method=HAND_EYE_METHODS[method],
+    )
     return make_T(R, np.asarray(t).reshape(3))
 
 
@@ -161,7 +184,7 @@ def _residuals(data: HandEyeData, X: np.ndarray) -> tuple[float, float]:
     p = T[:, :3, 3]
     R_mean = Rotation.from_matrix(T[:, :3, :3]).mean().as_matrix()
     ang = rotation_angle_deg(np.swapaxes(T[:, :3, :3], 1, 2) @ R_mean)
-    return float(np.sqrt(np.mean(ang ** 2))), float(np.sqrt(np.mean(np.sum((p - p.mean(0)) ** 2, axis=1))))
+    return float(np.sqrt(np.mean(ang**2))), float(np.sqrt(np.mean(np.sum((p - p.mean(0)) ** 2, axis=1))))
 
 
 def compare_hand_eye_methods(data: HandEyeData, methods=tuple(HAND_EYE_METHODS)) -> list[HandEyeResult]:
@@ -170,19 +193,29 @@ def compare_hand_eye_methods(data: HandEyeData, methods=tuple(HAND_EYE_METHODS))
     for m in methods:
         X = calibrate_hand_eye(data.T_B_F, data.T_C_T, m)
         rr, rt = _residuals(data, X)
-        out.append(HandEyeResult(
-            method=m, T_F_C=X,
-            rot_error_deg=float(rotation_angle_deg(X[:3, :3].T @ data.T_F_C_true[:3, :3])),
-            trans_error_m=float(np.linalg.norm(X[:3, 3] - data.T_F_C_true[:3, 3])),
-            residual_rot_deg=rr, residual_trans_m=rt))
+        out.append(
+            HandEyeResult(
+                method=m,
+                T_F_C=X,
+                rot_error_deg=float(rotation_angle_deg(X[:3, :3].T @ data.T_F_C_true[:3, :3])),
+                trans_error_m=float(np.linalg.norm(X[:3, 3] - data.T_F_C_true[:3, 3])),
+                residual_rot_deg=rr,
+                residual_trans_m=rt,
+            )
+        )
     return out
 
 
 # -- pivot calibration ---------------------------------------------------------------------------
-def simulate_pivot_data(tool: ToolParams | None = None, n_poses: int = PIVOT_POSES, seed: int = 0,
-                        max_tilt_deg: float = 30.0, robot_noise_deg: float = ROBOT_NOISE_DEG,
-                        robot_noise_m: float = ROBOT_NOISE_M,
-                        pivot_B_m=(0.5, 0.0, 0.15)) -> tuple[np.ndarray, np.ndarray]:
+def simulate_pivot_data(
+    tool: ToolParams | None = None,
+    n_poses: int = PIVOT_POSES,
+    seed: int = 0,
+    max_tilt_deg: float = 30.0,
+    robot_noise_deg: float = ROBOT_NOISE_DEG,
+    robot_noise_m: float = ROBOT_NOISE_M,
+    pivot_B_m=(0.5, 0.0, 0.15),
+) -> tuple[np.ndarray, np.ndarray]:
     """Flange poses (n, 4, 4) with the probe tip held at ``pivot_B_m``: probe pointing down,
     tilted up to ``max_tilt_deg`` in random directions with random spin. Returns (T_B_F, p_B)."""
     tool = tool or ToolParams()
@@ -194,8 +227,11 @@ def simulate_pivot_data(tool: ToolParams | None = None, n_poses: int = PIVOT_POS
     for _ in range(n_poses):
         tilt = np.radians(rng.uniform(0.3, 1.0) * max_tilt_deg)
         az = rng.uniform(0, 2 * np.pi)
-        R = (Rotation.from_rotvec(tilt * np.array([np.cos(az), np.sin(az), 0.0])).as_matrix() @ down
-             @ Rotation.from_rotvec([0, 0, rng.uniform(-np.pi, np.pi)]).as_matrix())
+        R = (
+            Rotation.from_rotvec(tilt * np.array([np.cos(az), np.sin(az), 0.0])).as_matrix()
+            @ down
+            @ Rotation.from_rotvec([0, 0, rng.uniform(-np.pi, np.pi)]).as_matrix()
+        )
         T = make_T(R, p_B - R @ p_tip)
         out.append(_perturb(T, rng, robot_noise_deg, robot_noise_m))
     return np.array(out), p_B
@@ -212,7 +248,7 @@ class PivotResult:
 
     @property
     def rms_m(self) -> float:
-        return float(np.sqrt(np.mean(self.residuals_m ** 2)))
+        return float(np.sqrt(np.mean(self.residuals_m**2)))
 
 
 def pivot_calibration(T_B_F: np.ndarray) -> PivotResult:
@@ -224,13 +260,14 @@ def pivot_calibration(T_B_F: np.ndarray) -> PivotResult:
     A = np.zeros((3 * n, 6))
     b = np.zeros(3 * n)
     for i, Ti in enumerate(T):
-        A[3 * i:3 * i + 3, :3] = Ti[:3, :3]
-        A[3 * i:3 * i + 3, 3:] = -np.eye(3)
-        b[3 * i:3 * i + 3] = -Ti[:3, 3]
+        A[3 * i : 3 * i + 3, :3] = Ti[:3, :3]
+        A[3 * i : 3 * i + 3, 3:] = -np.eye(3)
+        b[3 * i : 3 * i + 3] = -Ti[:3, 3]
     sv = np.linalg.svd(A, compute_uv=False)
     if sv[-1] < 1e-6 * sv[0]:
-        raise CalibrationError("pivot calibration: the flange orientations do not vary enough "
-                               "(rotate about at least two axes)")
+        raise CalibrationError(
+            "pivot calibration: the flange orientations do not vary enough (rotate about at least two axes)"
+        )
     x, *_ = np.linalg.lstsq(A, b, rcond=None)
     p, pB = x[:3], x[3:]
     res = np.linalg.norm(np.einsum("nij,j->ni", T[:, :3, :3], p) + T[:, :3, 3] - pB, axis=1)

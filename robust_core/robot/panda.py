@@ -52,11 +52,13 @@ def _urdf_link_inertia(urdf: Path, link: str) -> pin.Inertia:
     xyz = np.array([float(v) for v in origin.get("xyz", "0 0 0").split()]) if origin is not None else np.zeros(3)
     rpy = np.array([float(v) for v in origin.get("rpy", "0 0 0").split()]) if origin is not None else np.zeros(3)
     i = node.find("inertia").attrib
-    I = np.array([
-        [float(i["ixx"]), float(i["ixy"]), float(i["ixz"])],
-        [float(i["ixy"]), float(i["iyy"]), float(i["iyz"])],
-        [float(i["ixz"]), float(i["iyz"]), float(i["izz"])],
-    ])
+    I = np.array(
+        [
+            [float(i["ixx"]), float(i["ixy"]), float(i["ixz"])],
+            [float(i["ixy"]), float(i["iyy"]), float(i["iyz"])],
+            [float(i["ixz"]), float(i["iyz"]), float(i["izz"])],
+        ]
+    )
     R = pin.rpy.rpyToMatrix(rpy)
     return pin.Inertia(mass, xyz, R @ I @ R.T)
 
@@ -88,13 +90,13 @@ class PandaModel:
 
     def jacobian_probe_local(self, q: np.ndarray) -> np.ndarray:
         """Geometric Jacobian (6x7) of the probe frame U, twist [v; ω] expressed in U."""
-        return pin.computeFrameJacobian(self.model, self.data, np.asarray(q, dtype=float),
-                                        self.probe_id, pin.LOCAL)
+        return pin.computeFrameJacobian(self.model, self.data, np.asarray(q, dtype=float), self.probe_id, pin.LOCAL)
 
     def jacobian_probe_world(self, q: np.ndarray) -> np.ndarray:
         """Jacobian (6x7) of the probe frame's origin velocity and angular velocity, both in B."""
-        return pin.computeFrameJacobian(self.model, self.data, np.asarray(q, dtype=float),
-                                        self.probe_id, pin.LOCAL_WORLD_ALIGNED)
+        return pin.computeFrameJacobian(
+            self.model, self.data, np.asarray(q, dtype=float), self.probe_id, pin.LOCAL_WORLD_ALIGNED
+        )
 
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
         """Joint-space inertia M(q) (7x7, kg m^2), rotor inertia included, as the FMU's plant has it."""
@@ -107,8 +109,16 @@ class PandaModel:
         Minv = np.linalg.inv(self.mass_matrix(q))
         return np.linalg.inv(J @ Minv @ J.T)
 
-    def ik(self, T_B_U: np.ndarray, q0: np.ndarray | None = None, *, damping: float = 1e-4,
-           tol_m: float = 1e-6, tol_rad: float = 1e-6, max_iter: int = 500) -> np.ndarray:
+    def ik(
+        self,
+        T_B_U: np.ndarray,
+        q0: np.ndarray | None = None,
+        *,
+        damping: float = 1e-4,
+        tol_m: float = 1e-6,
+        tol_rad: float = 1e-6,
+        max_iter: int = 500,
+    ) -> np.ndarray:
         """Joint angles placing the probe frame U at T_B_U, by damped least squares (eq. 5).
 
         Steps q += J^T (J J^T + ψ I)^-1 e with the pose error e in U; stays inside the joint
@@ -129,8 +139,10 @@ class PandaModel:
             J = self.jacobian_probe_local(q)
             dq = J.T @ np.linalg.solve(J @ J.T + damping * np.eye(6), e)
             q = np.clip(q + dq, lo, hi)
-        raise IKError(f"IK did not converge: position error {np.linalg.norm(e_p) * 1e3:.3f} mm, "
-                      f"orientation error {np.degrees(np.linalg.norm(e_o)):.3f} deg after {max_iter} iterations")
+        raise IKError(
+            f"IK did not converge: position error {np.linalg.norm(e_p) * 1e3:.3f} mm, "
+            f"orientation error {np.degrees(np.linalg.norm(e_o)):.3f} deg after {max_iter} iterations"
+        )
 
 
 @functools.lru_cache(maxsize=8)
@@ -165,5 +177,6 @@ def load_panda(tool: ToolParams | None = None, armature_kg_m2=None) -> PandaMode
     model, f, p, c = _build(tool)
     model = model.copy()
     arm = np.zeros(model.nv) if armature_kg_m2 is None else np.asarray(armature_kg_m2, dtype=float).reshape(model.nv)
-    return PandaModel(model=model, data=model.createData(), tool=tool, flange_id=f, probe_id=p, camera_id=c,
-                      armature_kg_m2=arm)
+    return PandaModel(
+        model=model, data=model.createData(), tool=tool, flange_id=f, probe_id=p, camera_id=c, armature_kg_m2=arm
+    )

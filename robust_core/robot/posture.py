@@ -31,8 +31,17 @@ from ..geometry.frames import quat_error_vec, quat_from_R
 from ..params import SimParams
 from .panda import Q_READY, IKError, PandaModel, load_panda
 
-__all__ = ["POSTURE_MARGIN_RAD", "CHAIN_STEP_M", "Posture", "reference_chain", "joint_margin", "chain_margin",
-           "ik_near", "start_posture", "posture_at"]
+__all__ = [
+    "POSTURE_MARGIN_RAD",
+    "CHAIN_STEP_M",
+    "Posture",
+    "reference_chain",
+    "joint_margin",
+    "chain_margin",
+    "ik_near",
+    "start_posture",
+    "posture_at",
+]
 
 POSTURE_MARGIN_RAD = 0.15
 """A start posture is kept if following the whole reference stays this far (rad) from every joint
@@ -54,8 +63,9 @@ class Posture:
     """'ready' (IK from Q_READY) or 'search seed k' (fallback seed k)."""
 
 
-def reference_chain(path_T: np.ndarray, delta_z_m: float, approach_height_m: float,
-                    step_m: float = CHAIN_STEP_M) -> list[np.ndarray]:
+def reference_chain(
+    path_T: np.ndarray, delta_z_m: float, approach_height_m: float, step_m: float = CHAIN_STEP_M
+) -> list[np.ndarray]:
     """Probe poses T_B_U the MotionGenerator's reference passes through: the approach pose, then
     every path pose offset by δz along z_U, with points every ``step_m`` between them (positions
     interpolated, orientation that of the pose ahead)."""
@@ -82,8 +92,9 @@ def joint_margin(robot: PandaModel, q: np.ndarray) -> np.ndarray:
     return np.minimum(q - lo, hi - q)
 
 
-def chain_margin(robot: PandaModel, q0: np.ndarray, refs: list[np.ndarray], *,
-                 per_joint: bool = False) -> float | np.ndarray:
+def chain_margin(
+    robot: PandaModel, q0: np.ndarray, refs: list[np.ndarray], *, per_joint: bool = False
+) -> float | np.ndarray:
     """Smallest joint-limit margin (rad) while following ``refs[1:]`` from q0 by IK, each pose
     seeded from the last; -1 if a pose cannot be reached. per_joint: the (7,) minimum per joint
     instead (all -1 if the chain breaks)."""
@@ -97,8 +108,15 @@ def chain_margin(robot: PandaModel, q0: np.ndarray, refs: list[np.ndarray], *,
     return worst if per_joint else float(np.min(worst))
 
 
-def ik_near(robot: PandaModel, T_B_U: np.ndarray, q_rest: np.ndarray, *, gain: float = 0.2,
-            damping: float = 1e-4, max_iter: int = 2000) -> np.ndarray:
+def ik_near(
+    robot: PandaModel,
+    T_B_U: np.ndarray,
+    q_rest: np.ndarray,
+    *,
+    gain: float = 0.2,
+    damping: float = 1e-4,
+    max_iter: int = 2000,
+) -> np.ndarray:
     """IK of T_B_U from q_rest with a nullspace pull (gain per iteration) towards q_rest, then
     polished by PandaModel.ik. Raises IKError if the pose is not reached."""
     q_rest = np.asarray(q_rest, dtype=float)
@@ -163,8 +181,10 @@ def start_posture(params: SimParams, path_T: np.ndarray, n_seeds: int = 40) -> P
             if best.margin_rad >= POSTURE_MARGIN_RAD:
                 break
     if best is None:
-        raise UserError(f"start pose above the first path point {np.round(refs[0][:3, 3], 4).tolist()} m "
-                        f"is unreachable: {last_error}")
+        raise UserError(
+            f"start pose above the first path point {np.round(refs[0][:3, 3], 4).tolist()} m "
+            f"is unreachable: {last_error}"
+        )
     _CACHE[key] = best
     return _copy(best)
 
@@ -179,8 +199,10 @@ def posture_at(params: SimParams, path_T: np.ndarray, index: int = 0, q0: np.nda
     try:
         return load_panda(params.tool).ik(path_T[index], q0)
     except IKError as exc:
-        raise UserError(f"path pose {index} at {np.round(path_T[index][:3, 3], 4).tolist()} m is not "
-                        f"reachable from the start posture: {exc}") from None
+        raise UserError(
+            f"path pose {index} at {np.round(path_T[index][:3, 3], 4).tolist()} m is not "
+            f"reachable from the start posture: {exc}"
+        ) from None
 
 
 def _copy(p: Posture) -> Posture:

@@ -90,12 +90,12 @@ def _height_combine(x, y, midline, bed_z, y_lo, y_hi, f, out):
         top = 0.115 * (1 - s) + 0.088 * s + 0.008 * (1 - s) * _ss(-yy / 0.2)
         z = top * f[7, i]
         chest = 1.0 - s
-        if chest != 0.0:            # (else f[0..2], f[8] may not have been taken)
+        if chest != 0.0:  # (else f[0..2], f[8] may not have been taken)
             z += chest * (-0.0035 * f[0, i])
             z += chest * 0.006 * f[1, i] * f[2, i]
             z += chest * 0.0012 * f[8, i] * _ss((au - 0.02) / 0.03) * _ss(-yy / 0.04)
         z += 0.0055 * f[3, i] * _ss((au - 0.02) / 0.015) * _ss((0.17 - au) / 0.03)
-        if s != 0.0:                # (else f[4..6])
+        if s != 0.0:  # (else f[4..6])
             z += s * 0.007 * f[4, i] * f[5, i]
             z += s * 0.0035 * f[6, i] * _ss((0.2 - yy) / 0.03)
         inside = (r < 1.0) and (yy >= y_lo) and (yy <= y_hi)
@@ -161,8 +161,12 @@ def _layers(x, y, z, h, midline, bed_z, skin_m, fat_m, muscle_m, tubes, codes, l
                     lab[i] = codes[5]
         for t in range(tubes.shape[0]):
             xc0 = tubes[t, 0] + tubes[t, 1] * yi
-            near[t, i] = inside and yi >= tubes[t, 7] and yi <= tubes[t, 8] and \
-                abs(xi - xc0) <= max(tubes[t, 3], tubes[t, 4]) + tubes[t, 5]
+            near[t, i] = (
+                inside
+                and yi >= tubes[t, 7]
+                and yi <= tubes[t, 8]
+                and abs(xi - xc0) <= max(tubes[t, 3], tubes[t, 4]) + tubes[t, 5]
+            )
             cx[t, i] = xc0
 
 

@@ -30,8 +30,18 @@ import numpy as np
 
 from ..errors import UserError, atomic_write_text
 
-__all__ = ["MotionTable", "read_profile_csv", "lujan_table", "piecewise_linear_table", "sine_table",
-           "write_motion_file", "write_profile_csv", "MOTION_MAGIC", "MAX_MOTION_ROWS", "LUJAN_SAMPLE_S"]
+__all__ = [
+    "MotionTable",
+    "read_profile_csv",
+    "lujan_table",
+    "piecewise_linear_table",
+    "sine_table",
+    "write_motion_file",
+    "write_profile_csv",
+    "MOTION_MAGIC",
+    "MAX_MOTION_ROWS",
+    "LUJAN_SAMPLE_S",
+]
 
 MOTION_MAGIC = "ROBUST-MOTION 1"
 MAX_MOTION_ROWS = 1_000_000
@@ -80,8 +90,10 @@ def _check(t: np.ndarray, dz: np.ndarray, periodic: bool, what: str, lines: list
         k = step[0]
         raise UserError(f"{what}: time is not increasing at {at(k + 1)} (t = {t[k + 1]:g} s after {t[k]:g} s)")
     if periodic and abs(dz[-1] - dz[0]) > PERIODIC_CLOSE_M:
-        raise UserError(f"{what}: periodic, but its last dz ({dz[-1]:g} m) is not its first ({dz[0]:g} m); "
-                        "end the cycle with a row at t_first + period holding the first dz")
+        raise UserError(
+            f"{what}: periodic, but its last dz ({dz[-1]:g} m) is not its first ({dz[0]:g} m); "
+            "end the cycle with a row at t_first + period holding the first dz"
+        )
 
 
 def read_profile_csv(path: str | os.PathLike, periodic: bool) -> MotionTable:
@@ -104,7 +116,9 @@ def read_profile_csv(path: str | os.PathLike, periodic: bool) -> MotionTable:
             dz.append(float(cells[1]))
             where.append(no)
         except ValueError:
-            raise UserError(f"body motion profile {p}:{no}: expected two numbers 't_s,dz_m', got {ln.strip()!r}") from None
+            raise UserError(
+                f"body motion profile {p}:{no}: expected two numbers 't_s,dz_m', got {ln.strip()!r}"
+            ) from None
     t_a, dz_a = np.array(t), np.array(dz)
     _check(t_a, dz_a, periodic, f"body motion profile {p}", where)
     return MotionTable(tuple(t_a.tolist()), tuple(dz_a.tolist()), periodic, str(p))
@@ -123,9 +137,13 @@ def lujan_table(b_m: float, n: int, tau_s: float, phase_rad: float = 0.0, z0_m: 
     k = max(2, int(math.ceil(tau_s / LUJAN_SAMPLE_S)))
     t = np.linspace(0.0, tau_s, k + 1)
     dz = z0_m - b_m * np.cos(np.pi * t / tau_s - phase_rad) ** (2 * n)
-    dz[-1] = dz[0]   # cos^{2n} has period tau: close the cycle exactly
-    return MotionTable(tuple(t.tolist()), tuple(dz.tolist()), True,
-                       f"lujan(b_m={b_m:g}, n={n}, tau_s={tau_s:g}, phase_rad={phase_rad:g}, z0_m={z0_m:g})")
+    dz[-1] = dz[0]  # cos^{2n} has period tau: close the cycle exactly
+    return MotionTable(
+        tuple(t.tolist()),
+        tuple(dz.tolist()),
+        True,
+        f"lujan(b_m={b_m:g}, n={n}, tau_s={tau_s:g}, phase_rad={phase_rad:g}, z0_m={z0_m:g})",
+    )
 
 
 def sine_table(amplitude_m: float, period_s: float, phase_rad: float = 0.0, dt_s: float = 0.01) -> MotionTable:
@@ -137,8 +155,9 @@ def sine_table(amplitude_m: float, period_s: float, phase_rad: float = 0.0, dt_s
     return MotionTable(tuple(t.tolist()), tuple(dz.tolist()), True, f"sine(A={amplitude_m:g}, T={period_s:g})")
 
 
-def piecewise_linear_table(t_s, dz_m, *, max_abs_m: float | None = None, max_rate_m_per_s: float | None = None,
-                           periodic: bool = False) -> MotionTable:
+def piecewise_linear_table(
+    t_s, dz_m, *, max_abs_m: float | None = None, max_rate_m_per_s: float | None = None, periodic: bool = False
+) -> MotionTable:
     """A profile through control points (t_s increasing, dz_m), linear between them: the body
     motion a falsification searches over. ``max_abs_m``, ``max_rate_m_per_s``: the signal's
     bounds (|dz| and |d dz/dt|), checked; UserError naming the first point outside them."""
@@ -153,8 +172,10 @@ def piecewise_linear_table(t_s, dz_m, *, max_abs_m: float | None = None, max_rat
         rate = np.abs(np.diff(dz) / np.diff(t))
         if np.any(rate > max_rate_m_per_s * (1 + 1e-12)):
             k = int(np.argmax(rate))
-            raise UserError(f"piecewise-linear motion: rate {rate[k]:g} m/s between t = {t[k]:g} and {t[k + 1]:g} s "
-                            f"exceeds {max_rate_m_per_s:g} m/s")
+            raise UserError(
+                f"piecewise-linear motion: rate {rate[k]:g} m/s between t = {t[k]:g} and {t[k + 1]:g} s "
+                f"exceeds {max_rate_m_per_s:g} m/s"
+            )
     return MotionTable(tuple(t.tolist()), tuple(dz.tolist()), periodic, "piecewise-linear")
 
 

@@ -49,8 +49,17 @@ from ..params import ToolParams
 from .phantom import SCAN_REGIONS, HeightField, default_phantom
 
 __all__ = [
-    "DepthCamera", "Capture", "Scene", "default_capture", "default_capture_pose", "default_capture_joints",
-    "capture_default_cloud", "DEFAULT_CAMERA_B_M", "default_scan_region_limits", "cached_scene", "SCENE_CACHE_SIZE",
+    "DepthCamera",
+    "Capture",
+    "Scene",
+    "default_capture",
+    "default_capture_pose",
+    "default_capture_joints",
+    "capture_default_cloud",
+    "DEFAULT_CAMERA_B_M",
+    "default_scan_region_limits",
+    "cached_scene",
+    "SCENE_CACHE_SIZE",
 ]
 
 _SKIN_RGB = np.array([224.0, 172.0, 150.0])
@@ -136,8 +145,10 @@ class DepthCamera:
     @property
     def fov_deg(self) -> tuple[float, float]:
         """Horizontal and vertical field of view (deg)."""
-        return (2 * np.degrees(np.arctan(self.width_px / 2 / self.fx_px)),
-                2 * np.degrees(np.arctan(self.height_px / 2 / self.fy_px)))
+        return (
+            2 * np.degrees(np.arctan(self.width_px / 2 / self.fx_px)),
+            2 * np.degrees(np.arctan(self.height_px / 2 / self.fy_px)),
+        )
 
     def depth_noise_sigma_m(self, z_m: np.ndarray) -> np.ndarray:
         """Standard deviation of the depth at depth z (m): k z^2."""
@@ -146,12 +157,18 @@ class DepthCamera:
     def rays_C(self) -> np.ndarray:
         """(H, W, 3) ray direction of every pixel in C, scaled to z_C = 1 (so t = depth)."""
         c, r = np.meshgrid(np.arange(self.width_px), np.arange(self.height_px))
-        return np.stack([(c - self.cx_px) / self.fx_px, (r - self.cy_px) / self.fy_px,
-                         np.ones(c.shape)], axis=-1)
+        return np.stack([(c - self.cx_px) / self.fx_px, (r - self.cy_px) / self.fy_px, np.ones(c.shape)], axis=-1)
 
     # -- capture -------------------------------------------------------------------------------
-    def capture(self, surface, T_B_F: np.ndarray, T_F_C: np.ndarray | None = None, seed: int = 0,
-                noise: bool = True, scene: Scene | None = None) -> Capture:
+    def capture(
+        self,
+        surface,
+        T_B_F: np.ndarray,
+        T_F_C: np.ndarray | None = None,
+        seed: int = 0,
+        noise: bool = True,
+        scene: Scene | None = None,
+    ) -> Capture:
         """Ray-cast ``surface`` (anything with ``height(x, y)`` in B) from the camera on the
         flange at T_B_F; T_F_C defaults to ToolParams().T_F_C. ``seed`` fixes noise and dropouts.
         ``scene``: ``sample_scene(surface, T_B_F @ T_F_C)``, when the caller keeps it for several
@@ -173,8 +190,9 @@ class DepthCamera:
         # the frame's random draws, in their fixed order, in a second thread while the rays are
         # cast (numpy's generator and the C kernels both release the GIL): same numbers, less wall
         draws = _Draws(rng, H * W, noise)
-        hit_t, coarse = zbuffer(*grid, scene.cell_error_m, float(self.refine_above_m), R, o, *intrinsics, d_B, W, H,
-                                1e-4, 1e-3)
+        hit_t, coarse = zbuffer(
+            *grid, scene.cell_error_m, float(self.refine_above_m), R, o, *intrinsics, d_B, W, H, 1e-4, 1e-3
+        )
         # where the 1 mm grid bends too much to stand for the surface, one secant step on the
         # exact height (as the ray marcher before it did everywhere)
         coarse = np.flatnonzero(coarse)
@@ -184,17 +202,25 @@ class DepthCamera:
         # more or less) does not shift the noise of the others
         u, normal = draws.result()
         cos_max = float(np.cos(np.radians(self.max_incidence_deg)))
-        idx, t, cos_inc, counts = select(hit_t, cos_all, u, float(self.min_range_m), float(self.max_range_m), cos_max,
-                                         float(self.dropout_fraction))
+        idx, t, cos_inc, counts = select(
+            hit_t, cos_all, u, float(self.min_range_m), float(self.max_range_m), cos_max, float(self.dropout_fraction)
+        )
         missing = dict(zip(("no_hit", "range", "grazing", "dropout"), map(int, counts)))
         if noise:
             dt = self.depth_noise_sigma_m(t)
             dt *= normal[idx]
             t += dt
         depth, points_C, points_B, pixels, colors = emit(idx, t, cos_inc, R, o, *intrinsics, W, H, _SKIN_RGB)
-        return Capture(depth_m=depth, points_C=points_C, points_B=points_B, colors=colors,
-                       pixels=pixels, T_B_F=np.asarray(T_B_F, float).copy(), T_F_C=T_F_C.copy(),
-                       missing=missing)
+        return Capture(
+            depth_m=depth,
+            points_C=points_C,
+            points_B=points_B,
+            colors=colors,
+            pixels=pixels,
+            T_B_F=np.asarray(T_B_F, float).copy(),
+            T_F_C=T_F_C.copy(),
+            missing=missing,
+        )
 
     def sample_scene(self, surface, T_B_C: np.ndarray, spacing: float = 0.001) -> Scene:
         """``surface`` sampled on a 1 mm grid over what the rays from the camera at T_B_C can
@@ -221,8 +247,14 @@ class DepthCamera:
 
         R = np.ascontiguousarray(T_B_C[:3, :3], dtype=float)
         rays = _kernels()[0](R, float(self.fx_px), float(self.fy_px), float(self.cx_px), float(self.cy_px), W, H)
-        return Scene(HeightField(xs[0], ys[0], spacing, spacing, Z), np.ascontiguousarray(gx),
-                     np.ascontiguousarray(gy), (corners(d2x) + corners(d2y)) / 8, np.array(T_B_C, dtype=float), rays)
+        return Scene(
+            HeightField(xs[0], ys[0], spacing, spacing, Z),
+            np.ascontiguousarray(gx),
+            np.ascontiguousarray(gy),
+            (corners(d2x) + corners(d2y)) / 8,
+            np.array(T_B_C, dtype=float),
+            rays,
+        )
 
     @staticmethod
     def _refine(surface, o, d, t, delta=2e-4) -> np.ndarray:
@@ -278,9 +310,9 @@ def cached_scene(camera: DepthCamera, surface, T_B_C: np.ndarray) -> Scene:
             return scene
     scene = camera.sample_scene(surface, T_B_C)
     if key[1][0] != "value":
-        try:   # an entry keyed by the object lives no longer than it (another object may reuse its id)
+        try:  # an entry keyed by the object lives no longer than it (another object may reuse its id)
             weakref.finalize(surface, _forget, id(surface))
-        except TypeError:   # not weak-referenceable: not kept
+        except TypeError:  # not weak-referenceable: not kept
             return scene
     with _scenes_lock:
         _scenes[key] = scene
@@ -313,8 +345,9 @@ class _Draws(threading.Thread):
         return self._out
 
 
-def slab_grid(surface, o: np.ndarray, d_B: np.ndarray, ends_B: np.ndarray, max_range_m: float,
-              spacing: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, float, float]:
+def slab_grid(
+    surface, o: np.ndarray, d_B: np.ndarray, ends_B: np.ndarray, max_range_m: float, spacing: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, float, float]:
     """``surface`` sampled ``spacing`` (m) apart over the footprint of the rays o + t d_B within
     the slab [z_lo, z_hi] of its heights: (xs, ys, Z (heights, rows along y), z_lo, z_hi) (m).
 
@@ -348,8 +381,9 @@ def _kernels():
 
     k = camera_kernels.kernels()
     if k is None:
-        raise UserError("the depth camera needs a C compiler (cc or gcc on PATH) to compile "
-                        "robust_core/scene/camera_kernels.c")
+        raise UserError(
+            "the depth camera needs a C compiler (cc or gcc on PATH) to compile robust_core/scene/camera_kernels.c"
+        )
     return k
 
 

@@ -34,8 +34,10 @@ def _f64(a) -> np.ndarray:
 
 _SIGNATURES = {
     "camera_pixel_rays": ([_P, _D, _D, _D, _D, _L, _L, _P], None),
-    "camera_zbuffer": ([_P, _L, _L, _D, _D, _D, _D, _P, _D, _P, _P, _D, _D, _D, _D, _P, _L, _L, _D, _D,
-                        _P, _P, _P, _P, _P], None),
+    "camera_zbuffer": (
+        [_P, _L, _L, _D, _D, _D, _D, _P, _D, _P, _P, _D, _D, _D, _D, _P, _L, _L, _D, _D, _P, _P, _P, _P, _P],
+        None,
+    ),
     "camera_incidence": ([_L, _L, _D, _D, _D, _D, _P, _P, _P, _P, _P, _L, _P], None),
     "camera_select": ([_P, _P, _P, _L, _D, _D, _D, _D, _P, _P, _P, _P], c_long),
     "camera_emit": ([_P, _P, _P, _L, _P, _P, _D, _D, _D, _D, _L, _P, _P, _P, _P, _P, _P], None),
@@ -53,9 +55,13 @@ def kernels():
     for name, (argtypes, restype) in _SIGNATURES.items():
         fns[name] = getattr(lib, name)
         fns[name].argtypes, fns[name].restype = argtypes, restype
-    return (functools.partial(_pixel_rays, fns["camera_pixel_rays"]), functools.partial(_zbuffer, fns["camera_zbuffer"]),
-            functools.partial(_incidence, fns["camera_incidence"]), functools.partial(_select, fns["camera_select"]),
-            functools.partial(_emit, fns["camera_emit"]))
+    return (
+        functools.partial(_pixel_rays, fns["camera_pixel_rays"]),
+        functools.partial(_zbuffer, fns["camera_zbuffer"]),
+        functools.partial(_incidence, fns["camera_incidence"]),
+        functools.partial(_select, fns["camera_select"]),
+        functools.partial(_emit, fns["camera_emit"]),
+    )
 
 
 def _pixel_rays(c_rays, R, fx, fy, cx, cy, W, H):
@@ -74,8 +80,33 @@ def _zbuffer(c_zbuf, z, x0, y0, dx, dy, cell_err, err_max, R, o, fx, fy, cx, cy,
     u, v, zc = np.empty((ny, nx)), np.empty((ny, nx)), np.empty((ny, nx))
     t = np.empty(H * W)
     coarse = np.empty(H * W, dtype=np.bool_)
-    c_zbuf(_ptr(z), ny, nx, x0, y0, dx, dy, _ptr(cell_err), err_max, _ptr(R), _ptr(o), fx, fy, cx, cy, _ptr(d),
-           W, H, t_min, z_near, _ptr(u), _ptr(v), _ptr(zc), _ptr(t), _ptr(coarse))
+    c_zbuf(
+        _ptr(z),
+        ny,
+        nx,
+        x0,
+        y0,
+        dx,
+        dy,
+        _ptr(cell_err),
+        err_max,
+        _ptr(R),
+        _ptr(o),
+        fx,
+        fy,
+        cx,
+        cy,
+        _ptr(d),
+        W,
+        H,
+        t_min,
+        z_near,
+        _ptr(u),
+        _ptr(v),
+        _ptr(zc),
+        _ptr(t),
+        _ptr(coarse),
+    )
     return t, coarse
 
 
@@ -95,8 +126,20 @@ def _select(c_sel, t, cos_inc, u, t_lo, t_hi, cos_max, p_drop):
     keep = np.empty(t.size, dtype=np.int64)
     t_out, cos_out = np.empty(t.size), np.empty(t.size)
     counts = np.empty(4, dtype=np.int64)
-    n = c_sel(_ptr(t), _ptr(cos_inc), _ptr(u), t.size, t_lo, t_hi, cos_max, p_drop, _ptr(keep), _ptr(t_out),
-              _ptr(cos_out), _ptr(counts))
+    n = c_sel(
+        _ptr(t),
+        _ptr(cos_inc),
+        _ptr(u),
+        t.size,
+        t_lo,
+        t_hi,
+        cos_max,
+        p_drop,
+        _ptr(keep),
+        _ptr(t_out),
+        _ptr(cos_out),
+        _ptr(counts),
+    )
     return keep[:n], t_out[:n], cos_out[:n], tuple(int(c) for c in counts)  # views: no 3 x 2.4 MB copies
 
 
@@ -109,6 +152,23 @@ def _emit(c_emit, idx, t, cos_inc, R, o, fx, fy, cx, cy, W, H, skin):
     p_C, p_B = np.empty((n, 3)), np.empty((n, 3))
     pixels = np.empty((n, 2), dtype=np.int64)
     colors = np.empty((n, 3), dtype=np.uint8)
-    c_emit(_ptr(idx), _ptr(t), _ptr(cos_inc), n, _ptr(R), _ptr(o), fx, fy, cx, cy, W, _ptr(skin), _ptr(depth),
-           _ptr(p_C), _ptr(p_B), _ptr(pixels), _ptr(colors))
+    c_emit(
+        _ptr(idx),
+        _ptr(t),
+        _ptr(cos_inc),
+        n,
+        _ptr(R),
+        _ptr(o),
+        fx,
+        fy,
+        cx,
+        cy,
+        W,
+        _ptr(skin),
+        _ptr(depth),
+        _ptr(p_C),
+        _ptr(p_B),
+        _ptr(pixels),
+        _ptr(colors),
+    )
     return depth.reshape(H, W), p_C, p_B, pixels, colors

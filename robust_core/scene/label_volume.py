@@ -51,8 +51,14 @@ class LabelVolume:
         return out, inside
 
 
-def load_label_volume(path: str | os.PathLike, tissues: dict[int, str], *, units: str | None = None,
-                      origin_B_m=(0.0, 0.0, 0.0), rpy_deg=(0.0, 0.0, 0.0)) -> LabelVolume:
+def load_label_volume(
+    path: str | os.PathLike,
+    tissues: dict[int, str],
+    *,
+    units: str | None = None,
+    origin_B_m=(0.0, 0.0, 0.0),
+    rpy_deg=(0.0, 0.0, 0.0),
+) -> LabelVolume:
     """The NRRD label volume at ``path`` with ``tissues`` (label value -> a phantom.LABELS name),
     placed in B; ``units`` of its space (default: the header's ``space units``, else mm).
     UserError naming the file for a missing or unreadable file, a volume that is not 3-D
@@ -87,8 +93,10 @@ def load_label_volume(path: str | os.PathLike, tissues: dict[int, str], *, units
         raise UserError(f"label volume {p}: negative label {int(present.min())}")
     missing = [int(v) for v in present if int(v) not in tissues and int(v) != 0]
     if missing:
-        raise UserError(f"label volume {p}: label(s) {', '.join(map(str, missing[:10]))} have no tissue in the "
-                        "table (0, if not given, is soft tissue)")
+        raise UserError(
+            f"label volume {p}: label(s) {', '.join(map(str, missing[:10]))} have no tissue in the "
+            "table (0, if not given, is soft tissue)"
+        )
     lut = np.full(int(present.max()) + 1 if present.size else 1, LABELS["tissue"], dtype=np.uint8)
     for v, name in tissues.items():
         if 0 <= v < len(lut):

@@ -30,8 +30,15 @@ import numpy as np
 from ..errors import UserError
 from .phantom import HeightField, check_grid_size
 
-__all__ = ["load_mesh", "mesh_height_field", "MeshHeightField", "rpy_matrix", "vertical_hits",
-           "MAX_DEVIATION_M", "MM_AS_M_EXTENT_M"]
+__all__ = [
+    "load_mesh",
+    "mesh_height_field",
+    "MeshHeightField",
+    "rpy_matrix",
+    "vertical_hits",
+    "MAX_DEVIATION_M",
+    "MM_AS_M_EXTENT_M",
+]
 
 MAX_DEVIATION_M = 1e-4
 """Largest accepted difference between the height field's bilinear interpolation and the mesh
@@ -79,17 +86,17 @@ def load_mesh(path: str | os.PathLike, units: str, origin_B_m=(0.0, 0.0, 0.0), r
         raise UserError(f"surface mesh {p}: the mesh is empty (no triangles)")
     extent = float(np.max(mesh.bounds[1] - mesh.bounds[0]))
     if units == "m" and extent > MM_AS_M_EXTENT_M:
-        raise UserError(f"surface mesh {p}: declared in m but spans {extent:g} m; is it in mm? "
-                        f"(set units = \"mm\")")
+        raise UserError(f'surface mesh {p}: declared in m but spans {extent:g} m; is it in mm? (set units = "mm")')
     scale = 1e-3 if units == "mm" else 1.0
     if extent * scale < MIN_EXTENT_M:
-        raise UserError(f"surface mesh {p}: spans {extent * scale * 1e3:g} mm in {units}; is it in m? "
-                        f"(set units = \"m\")")
+        raise UserError(
+            f'surface mesh {p}: spans {extent * scale * 1e3:g} mm in {units}; is it in m? (set units = "m")'
+        )
     T = np.eye(4)
     T[:3, :3] = rpy_matrix(rpy_deg) * scale
     T[:3, 3] = np.asarray(origin_B_m, dtype=float)
     mesh.apply_transform(T)
-    mesh.fix_normals()   # consistent winding (outward when the mesh is closed)
+    mesh.fix_normals()  # consistent winding (outward when the mesh is closed)
     if not mesh.is_watertight:
         tri = mesh.triangles
         a2 = _cross2(tri[:, 1, :2] - tri[:, 0, :2], tri[:, 2, :2] - tri[:, 0, :2])
@@ -154,13 +161,13 @@ def _top_and_layers(triangles, xs, ys):
     n = len(xs) * len(ys)
     top = np.full(n, -np.inf)
     np.maximum.at(top, node, z)
-    order = np.lexsort((-z, node))            # per node, highest crossing first
+    order = np.lexsort((-z, node))  # per node, highest crossing first
     node, z, up = node[order], z[order], up[order]
     first = np.ones(len(node), bool)
     first[1:] = node[1:] != node[:-1]
     top_up = np.zeros(n, bool)
     top_up[node[first]] = up[first]
-    new = first.copy()                          # a crossing distinct from the one above it
+    new = first.copy()  # a crossing distinct from the one above it
     new[1:] |= np.abs(z[1:] - z[:-1]) > _LAYER_TOL_M
     layers = np.zeros(n, np.int64)
     np.add.at(layers, node[new & up], 1)
@@ -183,8 +190,9 @@ class MeshHeightField:
         return self.grid.height(x, y)
 
 
-def mesh_height_field(mesh, check_lo_B_m, check_hi_B_m, margin_m: float, spacing_m: float,
-                      name: str = "surface mesh") -> MeshHeightField:
+def mesh_height_field(
+    mesh, check_lo_B_m, check_hi_B_m, margin_m: float, spacing_m: float, name: str = "surface mesh"
+) -> MeshHeightField:
     """The mesh's skin on a ``spacing_m`` grid over the box [check_lo, check_hi] (x, y in B, m)
     widened by ``margin_m`` (clipped to the mesh's footprint; nodes there off the mesh get its
     lowest height). The box itself must be a height field of the mesh (module docstring);
@@ -195,9 +203,11 @@ def mesh_height_field(mesh, check_lo_B_m, check_hi_B_m, margin_m: float, spacing
     glo = np.maximum(lo - margin_m, blo)
     ghi = np.minimum(hi + margin_m, bhi)
     if np.any(lo < blo - 1e-9) or np.any(hi > bhi + 1e-9):
-        raise UserError(f"{name}: the region (widened by half the probe face: x {lo[0] * 1e3:.1f}..{hi[0] * 1e3:.1f} mm, "
-                        f"y {lo[1] * 1e3:.1f}..{hi[1] * 1e3:.1f} mm in B) runs off the mesh, which spans "
-                        f"x {blo[0] * 1e3:.1f}..{bhi[0] * 1e3:.1f} mm, y {blo[1] * 1e3:.1f}..{bhi[1] * 1e3:.1f} mm")
+        raise UserError(
+            f"{name}: the region (widened by half the probe face: x {lo[0] * 1e3:.1f}..{hi[0] * 1e3:.1f} mm, "
+            f"y {lo[1] * 1e3:.1f}..{hi[1] * 1e3:.1f} mm in B) runs off the mesh, which spans "
+            f"x {blo[0] * 1e3:.1f}..{bhi[0] * 1e3:.1f} mm, y {blo[1] * 1e3:.1f}..{bhi[1] * 1e3:.1f} mm"
+        )
     check_grid_size((glo[0], ghi[0]), (glo[1], ghi[1]), spacing_m)
     # the grid's nodes on the spacing lattice through glo: the check box is covered by nodes
     nx = int(math.floor((ghi[0] - glo[0]) / spacing_m + 1e-9)) + 1
@@ -216,12 +226,16 @@ def mesh_height_field(mesh, check_lo_B_m, check_hi_B_m, margin_m: float, spacing
 
     hole = box & np.isnan(top)
     if hole.any():
-        raise UserError(f"{name}: not a surface over the region: a hole (no skin) at {where(hole)}; the probe "
-                        "face needs skin over the region widened by half its width")
+        raise UserError(
+            f"{name}: not a surface over the region: a hole (no skin) at {where(hole)}; the probe "
+            "face needs skin over the region widened by half its width"
+        )
     over = box & ((layers > 1) | ~top_up)
     if over.any():
-        raise UserError(f"{name}: not a height field over the region: an overhang (the vertical line meets the "
-                        f"skin more than once, or its underside first) at {where(over)}")
+        raise UserError(
+            f"{name}: not a height field over the region: an overhang (the vertical line meets the "
+            f"skin more than once, or its underside first) at {where(over)}"
+        )
     z_bottom = float(mesh.bounds[0][2])
     Z = np.where(np.isnan(top), z_bottom, top)
     grid = HeightField(float(xs[0]), float(ys[0]), spacing_m, spacing_m, Z)
@@ -238,7 +252,9 @@ def mesh_height_field(mesh, check_lo_B_m, check_hi_B_m, margin_m: float, spacing
         if np.isfinite(diff).any():
             dev = max(dev, float(np.nanmax(diff)))
     if dev > MAX_DEVIATION_M:
-        raise UserError(f"{name}: its height field at {spacing_m * 1e3:g} mm deviates from the mesh by "
-                        f"{dev * 1e3:.3f} mm, more than {MAX_DEVIATION_M * 1e3:g} mm (MAX_DEVIATION_M); "
-                        "give a finer [surface] grid_mm")
+        raise UserError(
+            f"{name}: its height field at {spacing_m * 1e3:g} mm deviates from the mesh by "
+            f"{dev * 1e3:.3f} mm, more than {MAX_DEVIATION_M * 1e3:g} mm (MAX_DEVIATION_M); "
+            "give a finer [surface] grid_mm"
+        )
     return MeshHeightField(grid, dev, z_bottom)

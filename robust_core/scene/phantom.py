@@ -40,17 +40,42 @@ from ..io.atomic import atomic_write_bytes
 from ..params import ContactParams
 
 __all__ = [
-    "LABELS", "MIDLINE_X_M", "BED_Z_M", "Tube", "AnthropomorphicPhantom", "GelatinPhantom",
-    "ScanRegion", "SCAN_REGIONS", "TissueSlab", "default_phantom", "gelatin_phantom",
-    "write_surface_file", "read_surface_file", "SurfaceFileError", "HeightField",
-    "JugularCompliance", "jugular_area_fraction", "boussinesq_rect_stress", "collapsed_ellipse",
+    "LABELS",
+    "MIDLINE_X_M",
+    "BED_Z_M",
+    "Tube",
+    "AnthropomorphicPhantom",
+    "GelatinPhantom",
+    "ScanRegion",
+    "SCAN_REGIONS",
+    "TissueSlab",
+    "default_phantom",
+    "gelatin_phantom",
+    "write_surface_file",
+    "read_surface_file",
+    "SurfaceFileError",
+    "HeightField",
+    "JugularCompliance",
+    "jugular_area_fraction",
+    "boussinesq_rect_stress",
+    "collapsed_ellipse",
     "squeezed_ellipse",
 ]
 
 LABELS = {
-    "air": 0, "tissue": 1, "skin": 2, "jugular_wall": 3, "jugular_lumen": 4,
-    "carotid_wall": 5, "carotid_lumen": 6, "bone": 7, "gelatin": 8, "shaft": 9,
-    "fat": 10, "muscle": 11, "thyroid": 12,
+    "air": 0,
+    "tissue": 1,
+    "skin": 2,
+    "jugular_wall": 3,
+    "jugular_lumen": 4,
+    "carotid_wall": 5,
+    "carotid_lumen": 6,
+    "bone": 7,
+    "gelatin": 8,
+    "shaft": 9,
+    "fat": 10,
+    "muscle": 11,
+    "thyroid": 12,
 }
 MIDLINE_X_M = 0.50
 """x_B of the body's midline (m)."""
@@ -122,10 +147,32 @@ class AnthropomorphicPhantom:
         # Supine, head at +y, anterior +z: +x is the patient's LEFT (RAS: R = -x_B). These are
         # the left internal jugular vein and common carotid; the jugular lies lateral to the carotid.
         self.tubes = (
-            Tube("jugular", x0 + 0.028, 0.04, 0.0145, 0.0060, 0.0042, 0.0010, -0.01, 0.21,
-                 LABELS["jugular_wall"], LABELS["jugular_lumen"]),
-            Tube("carotid", x0 + 0.016, 0.02, 0.0235, 0.0036, 0.0036, 0.0012, -0.01, 0.21,
-                 LABELS["carotid_wall"], LABELS["carotid_lumen"]),
+            Tube(
+                "jugular",
+                x0 + 0.028,
+                0.04,
+                0.0145,
+                0.0060,
+                0.0042,
+                0.0010,
+                -0.01,
+                0.21,
+                LABELS["jugular_wall"],
+                LABELS["jugular_lumen"],
+            ),
+            Tube(
+                "carotid",
+                x0 + 0.016,
+                0.02,
+                0.0235,
+                0.0036,
+                0.0036,
+                0.0012,
+                -0.01,
+                0.21,
+                LABELS["carotid_wall"],
+                LABELS["carotid_lumen"],
+            ),
         )
 
     # -- skin ----------------------------------------------------------------------------------
@@ -144,12 +191,21 @@ class AnthropomorphicPhantom:
         chest = 1.0 - s
         z += chest * (-0.0035 * _gauss(u / 0.014))
         z += chest * 0.006 * _gauss((np.abs(u) - 0.075) / 0.04) * _gauss((y + 0.11) / 0.07)
-        z += chest * 0.0012 * np.cos(2 * np.pi * (y + 0.02) / 0.026) * _smoothstep((np.abs(u) - 0.02) / 0.03) \
+        z += (
+            chest
+            * 0.0012
+            * np.cos(2 * np.pi * (y + 0.02) / 0.026)
+            * _smoothstep((np.abs(u) - 0.02) / 0.03)
             * _smoothstep(-y / 0.04)
+        )
         # clavicles: ridges rising laterally from the sternal notch
         clav_y = 0.004 + 0.12 * np.maximum(np.abs(u) - 0.025, 0.0)
-        z += 0.0055 * _gauss((y - clav_y) / 0.007) * _smoothstep((np.abs(u) - 0.02) / 0.015) \
+        z += (
+            0.0055
+            * _gauss((y - clav_y) / 0.007)
+            * _smoothstep((np.abs(u) - 0.02) / 0.015)
             * _smoothstep((0.17 - np.abs(u)) / 0.03)
+        )
         # neck relief: thyroid cartilage and sternocleidomastoid ridges
         z += s * 0.007 * _gauss(u / 0.011) * _gauss((y - 0.115) / 0.018)
         scm_x = 0.012 + 0.22 * np.maximum(0.17 - y, 0.0)
@@ -162,8 +218,14 @@ class AnthropomorphicPhantom:
         for bit the same: for the per-frame callers (the imaging's tissue push evaluates 256
         points 6 times a frame, where numpy's ~60 array operations cost 0.1 ms a call)."""
         from ._phantom_kernels import height_exact
-        return height_exact(np.ascontiguousarray(x, dtype=float).ravel(), np.ascontiguousarray(y, dtype=float).ravel(),
-                            MIDLINE_X_M, BED_Z_M, self.y_range_m)
+
+        return height_exact(
+            np.ascontiguousarray(x, dtype=float).ravel(),
+            np.ascontiguousarray(y, dtype=float).ravel(),
+            MIDLINE_X_M,
+            BED_Z_M,
+            self.y_range_m,
+        )
 
     def normal(self, x: np.ndarray, y: np.ndarray, eps: float = 1e-5) -> np.ndarray:
         """Outward unit skin normal (..., 3) by central differences of h."""
@@ -183,6 +245,7 @@ class AnthropomorphicPhantom:
         numpy's own exp/pow/cos), bit for bit :meth:`labels_numpy`, the definition, ~5x faster:
         the B-mode simulator labels ~10^4 points a frame."""
         from ._phantom_kernels import CODE_ORDER, labels_exact
+
         p = np.asarray(p_B, dtype=float)
         if p.shape[-1:] != (3,):
             raise UserError(f"phantom labels: points must have shape (..., 3), got {p.shape}")
@@ -190,11 +253,39 @@ class AnthropomorphicPhantom:
         x = np.ascontiguousarray(flat[:, 0])
         y = np.ascontiguousarray(flat[:, 1])
         z = flat[:, 2] - body_offset_z_m
-        tubes = np.array([[t.x_at_y0_m, t.x_slope, t.depth_m, t.a_m, t.b_m, t.wall_m, t.wall_label,
-                           t.y_min_m, t.y_max_m, t.lumen_label, np.cos(t.angle_rad), np.sin(t.angle_rad)]
-                          for t in self.tubes], dtype=float).reshape(-1, 12)
-        lab = labels_exact(x, y, z, MIDLINE_X_M, BED_Z_M, self.y_range_m, SKIN_THICKNESS_M, FAT_BOTTOM_M,
-                           MUSCLE_BOTTOM_M, tubes, np.array([LABELS[n] for n in CODE_ORDER], dtype=np.int64))
+        tubes = np.array(
+            [
+                [
+                    t.x_at_y0_m,
+                    t.x_slope,
+                    t.depth_m,
+                    t.a_m,
+                    t.b_m,
+                    t.wall_m,
+                    t.wall_label,
+                    t.y_min_m,
+                    t.y_max_m,
+                    t.lumen_label,
+                    np.cos(t.angle_rad),
+                    np.sin(t.angle_rad),
+                ]
+                for t in self.tubes
+            ],
+            dtype=float,
+        ).reshape(-1, 12)
+        lab = labels_exact(
+            x,
+            y,
+            z,
+            MIDLINE_X_M,
+            BED_Z_M,
+            self.y_range_m,
+            SKIN_THICKNESS_M,
+            FAT_BOTTOM_M,
+            MUSCLE_BOTTOM_M,
+            tubes,
+            np.array([LABELS[n] for n in CODE_ORDER], dtype=np.int64),
+        )
         return lab.reshape(p.shape[:-1])
 
     def labels_numpy(self, p_B: np.ndarray, body_offset_z_m: float = 0.0) -> np.ndarray:
@@ -205,7 +296,7 @@ class AnthropomorphicPhantom:
         h = self.height(x, y)
         inside = z <= h
         body = inside & (h > BED_Z_M)
-        d = h - z                                   # depth below the skin surface
+        d = h - z  # depth below the skin surface
         lab = np.where(inside, LABELS["tissue"], LABELS["air"]).astype(np.uint8)
         u = x - MIDLINE_X_M
         # muscle: sternocleidomastoid over the neck vessels (10-48 mm lateral, neck), pectoralis
@@ -229,8 +320,12 @@ class AnthropomorphicPhantom:
         for tube in self.tubes:
             # only points laterally within reach of the tube need its centre (a height call)
             xc0 = tube.x_at_y0_m + tube.x_slope * y
-            near = inside & (y >= tube.y_min_m) & (y <= tube.y_max_m) & \
-                (np.abs(x - xc0) <= max(tube.a_m, tube.b_m) + tube.wall_m)
+            near = (
+                inside
+                & (y >= tube.y_min_m)
+                & (y <= tube.y_max_m)
+                & (np.abs(x - xc0) <= max(tube.a_m, tube.b_m) + tube.wall_m)
+            )
             if not near.any():
                 continue
             xn, yn, zn = x[near], y[near], z[near]
@@ -286,14 +381,17 @@ class AnthropomorphicPhantom:
             dxz = v[[0, 2]]
             if np.hypot(*dxz) > 1e-6 * max(np.linalg.norm(v), 1e-300):
                 d = dxz / np.hypot(*dxz)
-        if d[1] > 0:                              # the sense into the body (down)
+        if d[1] > 0:  # the sense into the body (down)
             d = -d
         a, b, ang, shift = squeezed_ellipse(jug.a_m, jug.b_m, jug.angle_rad, f, d)
         new = object.__new__(type(self))
         new.__dict__.update(self.__dict__)
         # the centre moves by shift (x, z); z through the depth below the skin over the centre
-        new.tubes = (replace(jug, a_m=a, b_m=b, angle_rad=ang, x_at_y0_m=jug.x_at_y0_m + shift[0],
-                             depth_m=jug.depth_m - shift[1]),) + tuple(self.tubes[1:])
+        new.tubes = (
+            replace(
+                jug, a_m=a, b_m=b, angle_rad=ang, x_at_y0_m=jug.x_at_y0_m + shift[0], depth_m=jug.depth_m - shift[1]
+            ),
+        ) + tuple(self.tubes[1:])
         return new
 
     def surface_grid(self, spacing_m: float = 0.001) -> "HeightField":
@@ -318,8 +416,10 @@ def check_grid_size(x_range_m, y_range_m, spacing_m: float) -> int:
         raise UserError(f"surface spacing must be > 0 m, got {spacing_m:g}")
     n = int((x_range_m[1] - x_range_m[0]) / spacing_m + 1.5) * int((y_range_m[1] - y_range_m[0]) / spacing_m + 1.5)
     if n > MAX_SURFACE_NODES:
-        raise UserError(f"surface spacing {spacing_m * 1e3:g} mm gives {n} grid nodes, above the limit of "
-                        f"{MAX_SURFACE_NODES} (MAX_SURFACE_NODES)")
+        raise UserError(
+            f"surface spacing {spacing_m * 1e3:g} mm gives {n} grid nodes, above the limit of "
+            f"{MAX_SURFACE_NODES} (MAX_SURFACE_NODES)"
+        )
     return n
 
 
@@ -335,6 +435,7 @@ def collapsed_ellipse(a_m: float, b_m: float, area_fraction: float) -> tuple[flo
     thin-walled vein collapses by bending, not stretching (Shapiro 1977): the vessel widens as
     it flattens."""
     from scipy.optimize import brentq
+
     P0 = _ellipse_perimeter(a_m, b_m)
     A = area_fraction * np.pi * a_m * b_m
     if area_fraction >= 1.0:
@@ -345,8 +446,9 @@ def collapsed_ellipse(a_m: float, b_m: float, area_fraction: float) -> tuple[flo
     return float(A / (np.pi * bb)), float(bb)
 
 
-def squeezed_ellipse(a_m: float, b_m: float, angle_rad: float, area_fraction: float,
-                     push_dir_xz) -> tuple[float, float, float, np.ndarray]:
+def squeezed_ellipse(
+    a_m: float, b_m: float, angle_rad: float, area_fraction: float, push_dir_xz
+) -> tuple[float, float, float, np.ndarray]:
     """An elliptical lumen (semi-axes a, b, a axis at ``angle_rad`` from +x towards +z)
     squeezed along the unit direction ``push_dir_xz`` (x, z) to ``area_fraction`` of its area,
     with its perimeter kept (Shapiro 1977: a thin-walled vein collapses by bending, not
@@ -359,17 +461,18 @@ def squeezed_ellipse(a_m: float, b_m: float, angle_rad: float, area_fraction: fl
     axis of the ellipse this is :func:`collapsed_ellipse`. Returns (a', b', angle', centre
     shift (x, z) in m), a' >= b' (a' across the push)."""
     from scipy.optimize import brentq
+
     d = np.asarray(push_dir_xz, dtype=float)
     d = d / np.hypot(*d)
     c, s_ = np.cos(angle_rad), np.sin(angle_rad)
     R = np.array([[c, -s_], [s_, c]])
-    M = R @ np.diag([1.0 / a_m ** 2, 1.0 / b_m ** 2]) @ R.T
+    M = R @ np.diag([1.0 / a_m**2, 1.0 / b_m**2]) @ R.T
     P0 = _ellipse_perimeter(a_m, b_m)
     D = np.outer(d, d)
     I2 = np.eye(2)
 
     def shape(sq):
-        Si = D / sq + (I2 - D) * sq / area_fraction          # S^-1 (w = alpha / s)
+        Si = D / sq + (I2 - D) * sq / area_fraction  # S^-1 (w = alpha / s)
         lam, vec = np.linalg.eigh(Si.T @ M @ Si)
         return 1.0 / np.sqrt(lam[0]), 1.0 / np.sqrt(lam[1]), vec[:, 0], Si.T @ M @ Si
 
@@ -381,7 +484,7 @@ def squeezed_ellipse(a_m: float, b_m: float, angle_rad: float, area_fraction: fl
     sq = brentq(lambda q: _ellipse_perimeter(*shape(q)[:2]) - P0, s_lo, area_fraction, xtol=1e-15)
     a2, b2, v, M2 = shape(sq)
     ang = float(np.arctan2(v[1], v[0]))
-    ang = (ang + np.pi / 2) % np.pi - np.pi / 2             # an axis: mod pi, in [-pi/2, pi/2)
+    ang = (ang + np.pi / 2) % np.pi - np.pi / 2  # an axis: mod pi, in [-pi/2, pi/2)
     h0 = np.sqrt(d @ np.linalg.solve(M, d))
     h1 = np.sqrt(d @ np.linalg.solve(M2, d))
     return float(a2), float(b2), ang, (h0 - h1) * d
@@ -398,12 +501,17 @@ def boussinesq_rect_stress(pressure_Pa, x0_m, x1_m, y0_m, y1_m, px_m, py_m, dept
         m, n = np.abs(bx) / z, np.abs(by) / z
         s2 = m * m + n * n + 1.0
         r = np.sqrt(s2)
-        I = (2 * m * n * r / (s2 + m * m * n * n) * (s2 + 1) / s2
-             + np.arctan2(2 * m * n * r, s2 - m * m * n * n)) / (4 * np.pi)
+        I = (2 * m * n * r / (s2 + m * m * n * n) * (s2 + 1) / s2 + np.arctan2(2 * m * n * r, s2 - m * m * n * n)) / (
+            4 * np.pi
+        )
         return np.sign(bx) * np.sign(by) * I
 
-    return pressure_Pa * (corner(x1_m - px_m, y1_m - py_m) - corner(x0_m - px_m, y1_m - py_m)
-                          - corner(x1_m - px_m, y0_m - py_m) + corner(x0_m - px_m, y0_m - py_m))
+    return pressure_Pa * (
+        corner(x1_m - px_m, y1_m - py_m)
+        - corner(x0_m - px_m, y1_m - py_m)
+        - corner(x1_m - px_m, y0_m - py_m)
+        + corner(x0_m - px_m, y0_m - py_m)
+    )
 
 
 @dataclass(frozen=True)
@@ -426,10 +534,15 @@ class JugularCompliance:
     """Floor of alpha: the opposite walls touch, a slit lumen remains (1)."""
 
 
-def jugular_area_fraction(phantom, T_B_U: np.ndarray, force_z_N: float, contact_x_U_m: tuple[float, float],
-                          body_offset_z_m: float = 0.0,
-                          face_thickness_m: float = ContactParams.face_thickness_m,
-                          compliance: JugularCompliance = JugularCompliance()) -> float:
+def jugular_area_fraction(
+    phantom,
+    T_B_U: np.ndarray,
+    force_z_N: float,
+    contact_x_U_m: tuple[float, float],
+    body_offset_z_m: float = 0.0,
+    face_thickness_m: float = ContactParams.face_thickness_m,
+    compliance: JugularCompliance = JugularCompliance(),
+) -> float:
     """alpha = A/A_0 of the jugular in the image plane of the probe pose ``T_B_U`` pressing with
     ``force_z_N`` (N, along z_U) over the face span ``contact_x_U_m`` (x_U from, to, m) times
     ``face_thickness_m`` (default: params.ContactParams', the contact FMU's): uniform contact
@@ -474,15 +587,23 @@ def _region(name: str, x_lo: float, x_hi: float, y_lo: float, y_hi: float, descr
 
 _X0 = MIDLINE_X_M
 SCAN_REGIONS: dict[str, ScanRegion] = {
-    r.name: r for r in (
-        _region("neck", _X0 + 0.008, _X0 + 0.045, 0.060, 0.180,
-                "left side of the neck over the internal jugular vein and the carotid artery"),
-        _region("chest", _X0 - 0.110, _X0 - 0.040, -0.190, -0.060,
-                "right upper chest over the pectoral swell and ribs"),
-        _region("clavicle", _X0 + 0.030, _X0 + 0.090, -0.045, 0.020,
-                "left clavicle: an uneven ridge between chest and neck"),
-        _region("sternum", _X0 - 0.030, _X0 + 0.030, -0.200, -0.080,
-                "the sternum and its groove along the midline"),
+    r.name: r
+    for r in (
+        _region(
+            "neck",
+            _X0 + 0.008,
+            _X0 + 0.045,
+            0.060,
+            0.180,
+            "left side of the neck over the internal jugular vein and the carotid artery",
+        ),
+        _region(
+            "chest", _X0 - 0.110, _X0 - 0.040, -0.190, -0.060, "right upper chest over the pectoral swell and ribs"
+        ),
+        _region(
+            "clavicle", _X0 + 0.030, _X0 + 0.090, -0.045, 0.020, "left clavicle: an uneven ridge between chest and neck"
+        ),
+        _region("sternum", _X0 - 0.030, _X0 + 0.030, -0.200, -0.080, "the sternum and its groove along the midline"),
     )
 }
 """The four static-scan surfaces (Fig. 8); 'neck' and 'chest' are also the moving scans (Fig. 9)."""
@@ -494,8 +615,12 @@ class GelatinPhantom:
 
     diameter_m = 0.005
 
-    def __init__(self, centre_xy_m: tuple[float, float] = (0.50, -0.05), top_z_m: float = 0.12,
-                 size_m: tuple[float, float, float] = (0.14, 0.12, 0.08)) -> None:
+    def __init__(
+        self,
+        centre_xy_m: tuple[float, float] = (0.50, -0.05),
+        top_z_m: float = 0.12,
+        size_m: tuple[float, float, float] = (0.14, 0.12, 0.08),
+    ) -> None:
         self.centre_xy_m = centre_xy_m
         self.top_z_m = top_z_m
         self.size_m = size_m
@@ -516,8 +641,9 @@ class GelatinPhantom:
     def height(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         x = np.asarray(x, dtype=float)
         y = np.asarray(y, dtype=float)
-        inside = (x >= self.x_range_m[0]) & (x <= self.x_range_m[1]) & \
-                 (y >= self.y_range_m[0]) & (y <= self.y_range_m[1])
+        inside = (
+            (x >= self.x_range_m[0]) & (x <= self.x_range_m[1]) & (y >= self.y_range_m[0]) & (y <= self.y_range_m[1])
+        )
         return np.where(inside, self.top_z_m, self.top_z_m - self.size_m[2])
 
     def normal(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
@@ -541,8 +667,11 @@ class GelatinPhantom:
         return np.column_stack([self.shafts_xz_m[:, 0], np.full(20, y_m), self.shafts_xz_m[:, 1]])
 
     def surface_grid(self, spacing_m: float = 0.001) -> "HeightField":
-        check_grid_size((self.x_range_m[0] - 0.01, self.x_range_m[1] + 0.01),
-                        (self.y_range_m[0] - 0.01, self.y_range_m[1] + 0.01), spacing_m)
+        check_grid_size(
+            (self.x_range_m[0] - 0.01, self.x_range_m[1] + 0.01),
+            (self.y_range_m[0] - 0.01, self.y_range_m[1] + 0.01),
+            spacing_m,
+        )
         xs = np.arange(self.x_range_m[0] - 0.01, self.x_range_m[1] + 0.01 + spacing_m / 2, spacing_m)
         ys = np.arange(self.y_range_m[0] - 0.01, self.y_range_m[1] + 0.01 + spacing_m / 2, spacing_m)
         X, Y = np.meshgrid(xs, ys)
@@ -602,8 +731,12 @@ class HeightField:
         tx = fx - i
         ty = fy - j
         z = self.z_m
-        return ((1 - tx) * (1 - ty) * z[j, i] + tx * (1 - ty) * z[j, i + 1]
-                + (1 - tx) * ty * z[j + 1, i] + tx * ty * z[j + 1, i + 1])
+        return (
+            (1 - tx) * (1 - ty) * z[j, i]
+            + tx * (1 - ty) * z[j, i + 1]
+            + (1 - tx) * ty * z[j + 1, i]
+            + tx * ty * z[j + 1, i + 1]
+        )
 
 
 def write_surface_file(path: str | os.PathLike, hf: HeightField) -> Path:

@@ -45,8 +45,15 @@ from ..geometry.frames import R_from_quat, make_T, quat_from_R
 from ..io.atomic import atomic_write_text
 
 __all__ = [
-    "PlanningError", "ScanPath", "plan_path", "read_path_csv", "CSV_HEADER",
-    "grid_counts", "grid_points", "limits_plane_normal", "project_eq3_bruteforce",
+    "PlanningError",
+    "ScanPath",
+    "plan_path",
+    "read_path_csv",
+    "CSV_HEADER",
+    "grid_counts",
+    "grid_points",
+    "limits_plane_normal",
+    "project_eq3_bruteforce",
     "pca_normal",
 ]
 
@@ -154,7 +161,7 @@ def grid_points(limits: np.ndarray, n_cols: int, n_rows: int) -> np.ndarray:
     L = np.asarray(limits, dtype=float)
     u = np.linspace(0.0, 1.0, n_cols)[None, :, None]
     v = (np.linspace(0.0, 1.0, n_rows) if n_rows > 1 else np.zeros(1))[:, None, None]
-    return ((1 - u) * (1 - v) * L[0] + u * (1 - v) * L[1] + u * v * L[2] + (1 - u) * v * L[3])
+    return (1 - u) * (1 - v) * L[0] + u * (1 - v) * L[1] + u * v * L[2] + (1 - u) * v * L[3]
 
 
 def limits_plane_normal(limits: np.ndarray) -> np.ndarray:
@@ -200,8 +207,10 @@ class _Cells:
         cell = np.floor((points - self.lo) / self.size).astype(np.int64)
         self.shape = [int(n) for n in cell.max(axis=0) + 1]
         if math.prod(self.shape) >= 2**62:
-            raise PlanningError(f"g = {size:g} m is too small for a cloud spanning "
-                                f"{_mm(points.max(axis=0) - self.lo)} (more than 2^62 cells)")
+            raise PlanningError(
+                f"g = {size:g} m is too small for a cloud spanning "
+                f"{_mm(points.max(axis=0) - self.lo)} (more than 2^62 cells)"
+            )
         key = np.ravel_multi_index(cell.T, self.shape)
         self.order = np.argsort(key, kind="stable")
         self.keys = key[self.order]
@@ -267,8 +276,10 @@ def _check_inputs(points, limits, g_m, viewpoint, min_neighbours, source):
     if not ok.all():
         pts = pts[ok]
     if len(pts) < max(3, min_neighbours):
-        raise PlanningError(f"{source}: only {len(pts)} finite points "
-                            f"({int((~ok).sum())} NaN/inf dropped); need at least {max(3, min_neighbours)}")
+        raise PlanningError(
+            f"{source}: only {len(pts)} finite points "
+            f"({int((~ok).sum())} NaN/inf dropped); need at least {max(3, min_neighbours)}"
+        )
     L = np.asarray(limits, dtype=float)
     if L.ndim != 2 or L.shape[1] != 3:
         raise PlanningError(f"limits: expected 4 points (x, y, z), got an array of shape {L.shape}")
@@ -290,8 +301,15 @@ def _check_inputs(points, limits, g_m, viewpoint, min_neighbours, source):
     return pts, L, g, vp, int(min_neighbours)
 
 
-def plan_path(points: np.ndarray, limits: np.ndarray, g_m: float, viewpoint: np.ndarray | None = None,
-              min_neighbours: int = 10, *, source: str = "point cloud") -> ScanPath:
+def plan_path(
+    points: np.ndarray,
+    limits: np.ndarray,
+    g_m: float,
+    viewpoint: np.ndarray | None = None,
+    min_neighbours: int = 10,
+    *,
+    source: str = "point cloud",
+) -> ScanPath:
     """Plan the scan path of Fig. 3 over a point cloud.
 
     points: (N, 3) cloud {κ} (m); limits: (4, 3) ι in the order row-start/row-end of the first
@@ -305,8 +323,9 @@ def plan_path(points: np.ndarray, limits: np.ndarray, g_m: float, viewpoint: np.
 
     sv = np.linalg.svd(L - L.mean(axis=0), compute_uv=False)
     if sv[1] < 1e-6 * max(sv[0], 1e-12) or sv[0] < 1e-9:
-        raise PlanningError(f"limits: the four limits {', '.join(_mm(p) for p in L)} are collinear or "
-                            f"coincide; they must span an area")
+        raise PlanningError(
+            f"limits: the four limits {', '.join(_mm(p) for p in L)} are collinear or coincide; they must span an area"
+        )
     n = limits_plane_normal(L)
     centre = L.mean(axis=0)
     if np.dot(n, centre - vp) < 0:
@@ -314,8 +333,10 @@ def plan_path(points: np.ndarray, limits: np.ndarray, g_m: float, viewpoint: np.
     e1 = (L[1] - L[0]) + (L[2] - L[3])
     e1 = e1 - np.dot(e1, n) * n
     if np.linalg.norm(e1) < 1e-9:
-        raise PlanningError("limits: the rows (limit 1 -> 2, limit 4 -> 3) have no length or run along "
-                            "the plane normal; no scan direction")
+        raise PlanningError(
+            "limits: the rows (limit 1 -> 2, limit 4 -> 3) have no length or run along "
+            "the plane normal; no scan direction"
+        )
     e1 /= np.linalg.norm(e1)
     e2 = np.cross(n, e1)
 
@@ -332,8 +353,10 @@ def plan_path(points: np.ndarray, limits: np.ndarray, g_m: float, viewpoint: np.
     near = (u >= lo[0]) & (u <= hi[0]) & (v >= lo[1]) & (v <= hi[1])
     sub = pts[near]
     if len(sub) == 0:
-        raise PlanningError(f"{source}: no cloud point lies within g = {g * 1e3:.1f} mm of the "
-                            f"area between the limits {', '.join(_mm(p) for p in L)}")
+        raise PlanningError(
+            f"{source}: no cloud point lies within g = {g * 1e3:.1f} mm of the "
+            f"area between the limits {', '.join(_mm(p) for p in L)}"
+        )
     uv = uv_all[near]
     # cells of g / 4 in the plane (eq. 3's nearest point is mostly within one), g / 2 in 3-D
     # (eq. 4's neighbourhood of g): fewer points to test than cells of g
@@ -345,8 +368,10 @@ def plan_path(points: np.ndarray, limits: np.ndarray, g_m: float, viewpoint: np.
         if d > g:  # the crop holds every point within g of a limit; beyond that ask the whole cloud
             d = float(np.sqrt(np.min(np.sum((pts - L[k]) ** 2, axis=1))))
         if not d <= 2.0 * g:
-            raise PlanningError(f"limits: limit {k + 1} at {_mm(L[k])} is {d * 1e3:.1f} mm from the nearest "
-                                f"point of {source}, farther than 2*g = {2 * g * 1e3:.1f} mm")
+            raise PlanningError(
+                f"limits: limit {k + 1} at {_mm(L[k])} is {d * 1e3:.1f} mm from the nearest "
+                f"point of {source}, farther than 2*g = {2 * g * 1e3:.1f} mm"
+            )
 
     n_cols, n_rows = grid_counts(L, g)
     for _ in range(_MAX_REFINE):
@@ -354,8 +379,10 @@ def plan_path(points: np.ndarray, limits: np.ndarray, g_m: float, viewpoint: np.
         d_ray, j = cells2.nearest((sigma.reshape(-1, 3) - centre) @ basis, g)
         worst = int(np.argmax(d_ray))
         if d_ray[worst] > g:
-            raise PlanningError(f"{source}: grid point {_mm(sigma.reshape(-1, 3)[worst])} has no cloud point "
-                                f"within g = {g * 1e3:.1f} mm of its projection ray (a hole in the cloud?)")
+            raise PlanningError(
+                f"{source}: grid point {_mm(sigma.reshape(-1, 3)[worst])} has no cloud point "
+                f"within g = {g * 1e3:.1f} mm of its projection ray (a hole in the cloud?)"
+            )
         rho = sub[j].reshape(n_rows, n_cols, 3)
         step_row = np.linalg.norm(np.diff(rho, axis=1), axis=2).max(initial=0.0)
         step_col = np.linalg.norm(np.diff(rho, axis=0), axis=2).max(initial=0.0)
@@ -365,8 +392,10 @@ def plan_path(points: np.ndarray, limits: np.ndarray, g_m: float, viewpoint: np.
         n_cols += int(step_row > g_tol)
         n_rows += int(step_col > g_tol)
     else:
-        raise PlanningError(f"{source}: could not keep neighbouring path points within g = {g * 1e3:.1f} mm "
-                            f"(cloud too sparse for this g?)")
+        raise PlanningError(
+            f"{source}: could not keep neighbouring path points within g = {g * 1e3:.1f} mm "
+            f"(cloud too sparse for this g?)"
+        )
 
     # scan order: serpentine, odd rows return
     order = []
@@ -383,9 +412,11 @@ def plan_path(points: np.ndarray, limits: np.ndarray, g_m: float, viewpoint: np.
     counts = np.array([len(ix) for ix in nbrs], dtype=int)
     for i, ix in enumerate(nbrs):
         if counts[i] < min_nb:
-            raise PlanningError(f"{source}: path point {i} (row {rows[i]}) at {_mm(P[i])} has only {counts[i]} "
-                                f"cloud points within g = {g * 1e3:.1f} mm; a surface normal (eq. 4) needs "
-                                f"at least {min_nb}")
+            raise PlanningError(
+                f"{source}: path point {i} (row {rows[i]}) at {_mm(P[i])} has only {counts[i]} "
+                f"cloud points within g = {g * 1e3:.1f} mm; a surface normal (eq. 4) needs "
+                f"at least {min_nb}"
+            )
         z = pca_normal(sub[ix])
         Z[i] = z if np.dot(z, P[i] - vp) > 0 else -z
 
@@ -404,12 +435,15 @@ def plan_path(points: np.ndarray, limits: np.ndarray, g_m: float, viewpoint: np.
             y = d - np.dot(d, Z[i]) * Z[i]
             ny = np.linalg.norm(y)
             if ny < 1e-9:
-                raise PlanningError(f"{source}: path points {i} and {i + 1} coincide or lie along the normal; "
-                                    f"no scan direction (g = {g * 1e3:.1f} mm too small for the cloud?)")
+                raise PlanningError(
+                    f"{source}: path points {i} and {i + 1} coincide or lie along the normal; "
+                    f"no scan direction (g = {g * 1e3:.1f} mm too small for the cloud?)"
+                )
             y /= ny
             Rs[i] = np.column_stack([np.cross(y, Z[i]), y, Z[i]])
         start = stop
     quat = quat_from_R(Rs)
     T = np.array([make_T(R, p) for R, p in zip(Rs, P)])
-    return ScanPath(positions=P, T=T, quat=quat, row=rows, plane_normal=n, n_cols=n_cols, n_rows=n_rows,
-                    n_neighbours=counts)
+    return ScanPath(
+        positions=P, T=T, quat=quat, row=rows, plane_normal=n, n_cols=n_cols, n_rows=n_rows, n_neighbours=counts
+    )

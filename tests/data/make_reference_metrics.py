@@ -27,9 +27,20 @@ REF_DIR = Path(__file__).resolve().parent / "reference_metrics"
 WALL_CLOCK_KEYS = ("wall_time_s", "real_time_factor")
 """Metrics that measure this machine, not the simulation: left out of the references."""
 RUNS: tuple[tuple[str, int, str], ...] = tuple(
-    [(name, 2, "gauss-seidel") for name in ("static-neck", "static-chest", "static-clavicle", "static-sternum",
-                                            "moving-chest", "moving-neck", "flat-press")]
-    + [("flat-press", 3, "gauss-seidel"), ("flat-press", 2, "jacobi")])
+    [
+        (name, 2, "gauss-seidel")
+        for name in (
+            "static-neck",
+            "static-chest",
+            "static-clavicle",
+            "static-sternum",
+            "moving-chest",
+            "moving-neck",
+            "flat-press",
+        )
+    ]
+    + [("flat-press", 3, "gauss-seidel"), ("flat-press", 2, "jacobi")]
+)
 """(scenario, FMI version, algorithm) of every reference run."""
 
 
@@ -44,9 +55,14 @@ def _signal_summary(npz: Path) -> dict[str, Any]:
             if key in ("signal_names",):
                 continue
             a = np.asarray(z[key], dtype=float)
-            out[key] = {"n": int(a.shape[0]), "first": a[0].tolist(), "last": a[-1].tolist(),
-                        "min": a.min(axis=0).tolist(), "max": a.max(axis=0).tolist(),
-                        "mean": a.mean(axis=0).tolist()}
+            out[key] = {
+                "n": int(a.shape[0]),
+                "first": a[0].tolist(),
+                "last": a[-1].tolist(),
+                "min": a.min(axis=0).tolist(),
+                "max": a.max(axis=0).tolist(),
+                "mean": a.mean(axis=0).tolist(),
+            }
     return out
 
 
@@ -59,8 +75,11 @@ def reference_run(name: str, fmi_version: int, algorithm: str, fmus: dict | None
         metrics = run_scenario(name, d, algorithm=algorithm, fmus=fmus, fmi_version=fmi_version)
         signals = _signal_summary(RunFolder(Path(d)).results_npz)
     metrics = {k: v for k, v in metrics.items() if k not in WALL_CLOCK_KEYS}
-    return {"run": {"scenario": name, "fmi_version": fmi_version, "algorithm": algorithm},
-            "metrics": json.loads(json.dumps(metrics)), "signals": signals}
+    return {
+        "run": {"scenario": name, "fmi_version": fmi_version, "algorithm": algorithm},
+        "metrics": json.loads(json.dumps(metrics)),
+        "signals": signals,
+    }
 
 
 def main() -> int:
