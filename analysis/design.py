@@ -184,6 +184,8 @@ def evaluate_design(spec: DesignSpec, Kz: float, delta_z: float, d_z: float) -> 
     }
 
 
+# long: one NLP read top to bottom (scaled unknowns, the damping and Nyquist constraints per inertia,
+# tissue and frequency, the solve, the result); ruff format spreads its calls over more lines
 def design_stiffness(spec: DesignSpec | None = None) -> DesignResult:
     """Solve the NLP of the module doc with ipopt."""
     spec = (spec or DesignSpec()).validate()

@@ -224,6 +224,8 @@ def check_contact(k_t: float, c_t: float, delta_z_m: float, e_reg_m: float) -> N
         )
 
 
+# long: about 40 lines of logic; ruff format puts each of its 13 keyword arguments and each field
+# of the LoopModel it returns on a line of its own
 def build_loop(
     q_surface: np.ndarray,
     *,

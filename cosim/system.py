@@ -385,6 +385,8 @@ simulation after the rule's delay (FMI 3.0 terminateSimulation, FMI 2.0 fmi2Disc
 fmi2Terminated), set from the StopRule by :func:`write_ssp`."""
 
 
+# long: ruff format puts each of its keyword arguments and each entry of the SSP's file list on a
+# line of its own; the logic is the archive's members written in order
 def write_ssp(
     path: str | os.PathLike,
     fmus: dict[str, Path],

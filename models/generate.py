@@ -285,6 +285,8 @@ def _c_num(x: Any, typ: str) -> str:
     return str(int(x))
 
 
+# long: the two generated C files side by side, so the header's enum and the .c's table cannot
+# drift; ruff format puts each line of the header's template on a line of its own
 def c_sources(decl: FmuDeclaration, guid: str) -> tuple[str, str]:
     """(model_variables.h, model_variables.c) text."""
     vrs = decl.value_references()
