@@ -14,7 +14,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-from robust_core.errors import atomic_write_bytes
+from robust_core.io.atomic import atomic_write_bytes
 
 from .design import DesignSpec, feasible_map
 from .margins import frequency_grid

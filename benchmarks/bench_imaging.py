@@ -67,9 +67,9 @@ def _child(n_frames: int, images: Path, volume_out: Path, frames_out: Path) -> d
     ``frames_out``: every setting's images, to compare the trees'."""
     from robust_core.imaging.reconstruction import reconstruct_volume
     from robust_core.imaging.ultrasound import simulate_record
-    from robust_core.io.record import sweep_record
     from robust_core.params import ToolParams
     from robust_core.scene.phantom import default_phantom
+    from robust_core.scene.sweeps import sweep_record
 
     T_F_U = ToolParams().T_F_U
     ph = default_phantom()

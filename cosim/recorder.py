@@ -20,8 +20,9 @@ from typing import Any
 
 import numpy as np
 
-from robust_core.errors import UserError, atomic_write_bytes, atomic_write_text
+from robust_core.errors import UserError
 from robust_core.geometry.frames import R_from_quat, inv_T
+from robust_core.io.atomic import atomic_write_bytes, atomic_write_text
 from robust_core.io.outdir import json_safe
 from robust_core.io.run_folder import RESULTS_JSON, RESULTS_NPZ  # re-exported
 

@@ -32,7 +32,8 @@ from typing import Any
 
 import numpy as np
 
-from robust_core.errors import UserError, atomic_write_text
+from robust_core.errors import UserError
+from robust_core.io.atomic import atomic_write_text
 from robust_core.io.outdir import check_out_dir, dumps_json
 from robust_core.io.run_folder import (
     METRICS_JSON,

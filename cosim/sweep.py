@@ -34,7 +34,8 @@ from typing import Any
 
 import numpy as np
 
-from robust_core.errors import UserError, atomic_write_text
+from robust_core.errors import UserError
+from robust_core.io.atomic import atomic_write_text
 from robust_core.io.run_folder import RunFolder
 from robust_core.params import SimParams
 

@@ -65,8 +65,9 @@ from typing import Any
 
 import numpy as np
 
-from robust_core.errors import UserError, atomic_write_bytes, atomic_write_text
+from robust_core.errors import UserError
 from robust_core.fitted import FITTED, is_calibrated
+from robust_core.io.atomic import atomic_write_bytes, atomic_write_text
 from robust_core.io.run_folder import (
     RECORD_NPZ,
     SURFACE_BIN,

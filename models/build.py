@@ -35,7 +35,8 @@ from collections.abc import Iterable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
-from robust_core.errors import UserError, atomic_write_bytes
+from robust_core.errors import UserError
+from robust_core.io.atomic import atomic_write_bytes
 
 __all__ = [
     "BuildError",

@@ -39,7 +39,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from robust_core.errors import atomic_write_text
+from robust_core.io.atomic import atomic_write_text
 from robust_core.params import ToolParams
 
 from .panda_symbolic import GRAVITY_M_PER_S2, NULLSPACE_REGULARISATION, impedance_law_function, panda_expressions

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from robust_core.errors import atomic_write_bytes
+from robust_core.io.atomic import atomic_write_bytes
 
 from .document import Figure, figure_from_matplotlib
 

@@ -8,7 +8,7 @@ import json
 import os
 from pathlib import Path
 
-from robust_core.errors import atomic_write_text
+from robust_core.io.atomic import atomic_write_text
 
 from .document import Document, Figure, Paragraph, Table
 

@@ -8,7 +8,7 @@ import os
 from pathlib import Path
 from xml.sax.saxutils import escape
 
-from robust_core.errors import atomic_write_bytes
+from robust_core.io.atomic import atomic_write_bytes
 
 from .document import Document, Figure, Paragraph, Table
 

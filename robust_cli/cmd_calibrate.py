@@ -100,7 +100,7 @@ def calibrate(n_poses: int, n_pivot: int, camera_noise, robot_noise, seed: int =
 
 
 def run(args: argparse.Namespace) -> int:
-    from robust_core.errors import atomic_write_text
+    from robust_core.io.atomic import atomic_write_text
     from robust_core.io.outdir import check_out_file
 
     from .options import check_count

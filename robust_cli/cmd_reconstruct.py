@@ -81,8 +81,8 @@ MAX_DEMO_FRAMES = 20_000
 def run(args: argparse.Namespace) -> int:
     from robust_core.imaging.ultrasound import get_settings
     from robust_core.io.outdir import check_out_dir
-    from robust_core.io.record import demo_neck_record
     from robust_core.io.run_folder import RunFolder
+    from robust_core.scene.sweeps import demo_neck_record
     from stages.reconstruct import reconstruct_run
 
     from .options import check_count

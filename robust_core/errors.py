@@ -2,9 +2,7 @@
 
 from __future__ import annotations
 
-__all__ = ["UserError", "atomic_write_bytes", "atomic_write_text"]
-
-from .io.atomic import atomic_write_bytes, atomic_write_text  # re-exported: the import path many writers use
+__all__ = ["UserError"]
 
 
 class UserError(ValueError):

@@ -33,11 +33,12 @@ from robust_core.imaging.segmentation import CLASS_RGB, jugular_iou, segment_imp
 from robust_core.imaging.ultrasound import PRESETS, BModeSimulator, frame_phantoms, get_settings, simulate_record
 from robust_core.io.atomic import atomic_write_bytes, atomic_write_text
 from robust_core.io.pointcloud import write_ply
-from robust_core.io.record import ScanRecord, phantom_by_name
+from robust_core.io.record import ScanRecord
 from robust_core.io.run_folder import RunFolder
 from robust_core.paper_values import PAPER
 from robust_core.params import ImageParams
 from robust_core.scene.phantom import LABELS
+from robust_core.scene.sweeps import phantom_by_name
 
 __all__ = ["reconstruct_run"]
 

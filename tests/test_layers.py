@@ -22,14 +22,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 
-ALLOWED = {
-    (
-        "robust_core.io.record",
-        "robust_core.scene.phantom",
-    ): "a scan record names its phantom and io.record turns the name into the phantom "
-    "(phantom_by_name) and sweeps probe poses over its skin (sweep_flange_poses); both belong "
-    "in robust_core.scene, which other files' owners move (issue 26, item 3, left open here)",
-}
+ALLOWED: dict[tuple[str, str], str] = {}
 """Imports that break the map, each with the reason it stays for now. The test fails when one of
 them is gone (then it leaves this list too)."""
 
@@ -488,7 +481,8 @@ def test_the_c_checks_name_what_they_are_shown(tmp_path):
 
 def test_the_fmu_build_rebuilds_when_a_module_its_generated_code_reads_changes(repo):
     # the build's input lists (an FMU is stale when one is newer) against the import graph: every
-    # robust_core module that the generators import is an input (errors only carries UserError)
+    # robust_core module that the generators import is an input (errors only carries UserError,
+    # io.atomic only writes the generated files: neither changes what is generated)
     from models import build
 
     found, _, _ = repo
@@ -499,7 +493,9 @@ def test_the_fmu_build_rebuilds_when_a_module_its_generated_code_reads_changes(r
     read = {
         i.imported
         for i in found
-        if i.importer in generators and i.imported.startswith("robust_core.") and i.imported != "robust_core.errors"
+        if i.importer in generators
+        and i.imported.startswith("robust_core.")
+        and i.imported not in ("robust_core.errors", "robust_core.io.atomic")
     }
     assert read, "the generators import nothing of robust_core?"
     assert sorted(m for m in read if mods[m].resolve() not in inputs) == []

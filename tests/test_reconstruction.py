@@ -20,9 +20,9 @@ from robust_core.imaging.reconstruction import (
 )
 from robust_core.imaging.ultrasound import label_record
 from robust_core.io.pointcloud import read_ply
-from robust_core.io.record import record_from_poses, sweep_record
 from robust_core.params import ImageParams, ToolParams
 from robust_core.scene.phantom import LABELS, default_phantom
+from robust_core.scene.sweeps import record_from_poses, sweep_record
 
 T_F_U = ToolParams().T_F_U
 IM = ImageParams()

@@ -5,9 +5,10 @@ import pytest
 
 from robust_core.errors import UserError
 from robust_core.geometry.frames import make_T
-from robust_core.io.record import RecordError, ScanRecord, column_contact_mask, face_sample_x_U, record_from_poses
+from robust_core.io.record import RecordError, ScanRecord, column_contact_mask, face_sample_x_U
 from robust_core.params import ToolParams
 from robust_core.scene.phantom import gelatin_phantom
+from robust_core.scene.sweeps import record_from_poses
 
 T_F_U = ToolParams().T_F_U
 

@@ -6,9 +6,9 @@ import pytest
 from robust_core.errors import UserError
 from robust_core.imaging.segmentation import jugular_iou, segment_improved, segment_paper
 from robust_core.imaging.ultrasound import PRESETS, simulate_record
-from robust_core.io.record import sweep_record
 from robust_core.params import ToolParams
 from robust_core.scene.phantom import LABELS, default_phantom
+from robust_core.scene.sweeps import sweep_record
 
 T_F_U = ToolParams().T_F_U
 

@@ -19,9 +19,9 @@ from robust_core.imaging.ultrasound import (
     pixel_points_B,
     simulate_record,
 )
-from robust_core.io.record import record_from_poses, sweep_flange_poses, sweep_record
 from robust_core.params import ImageParams, ToolParams
 from robust_core.scene.phantom import LABELS, TissueSlab, default_phantom, gelatin_phantom
+from robust_core.scene.sweeps import record_from_poses, sweep_flange_poses, sweep_record
 
 T_F_U = ToolParams().T_F_U
 IM = ImageParams()

@@ -189,7 +189,7 @@ def verify(
     if verdict is None:
         verdict = run_verify(spec, folder, scheduler=scheduler, progress=progress, fmus=fmus)
         verdict["cache_key"] = key
-        from robust_core.errors import atomic_write_text
+        from robust_core.io.atomic import atomic_write_text
 
         atomic_write_text(vpath, json.dumps(verdict, indent=2))
     result = VerifyResult(verdict, folder)

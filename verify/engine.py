@@ -41,7 +41,7 @@ from collections import Counter
 from pathlib import Path
 from typing import Any
 
-from robust_core.errors import atomic_write_text
+from robust_core.io.atomic import atomic_write_text
 
 from .decide import Decision, combine_outer, decide_probabilistic, decide_worst_case, exit_code
 from .evaluate import CosimEvaluator, Sample, encode_rho, violated, write_params_file

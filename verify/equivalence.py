@@ -24,7 +24,8 @@ from pathlib import Path
 from typing import Any
 
 from cosim.panda_alone import fmu_is_stable, fmu_min_stable_armature, fmu_step_response
-from robust_core.errors import UserError, atomic_write_text
+from robust_core.errors import UserError
+from robust_core.io.atomic import atomic_write_text
 from robust_core.params import KC_STATIC, SimParams
 
 __all__ = ["overshoot_from_zeta", "armature_study", "ARMATURE_SWEEP_KG_M2"]

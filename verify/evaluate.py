@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from robust_core.errors import atomic_write_text
+from robust_core.io.atomic import atomic_write_text
 
 __all__ = [
     "Sample",

@@ -1093,7 +1093,7 @@ def simulate_record(
     ``with_labels`` also the ground-truth label images (N, n_rows, n_columns) uint8 (air outside
     the contact columns). ``compress_jugular``: the jugular collapses under the recorded contact
     force (:func:`frame_phantoms`), the labels with it."""
-    from ..io.record import phantom_by_name
+    from ..scene.sweeps import phantom_by_name
 
     if phantom is None:
         phantom = phantom_by_name(record.phantom)
@@ -1129,7 +1129,7 @@ def label_record(
 ) -> np.ndarray:
     """Ground-truth label images (N, n_rows, n_columns) uint8 of a record (contact columns only),
     with the same tissue push and jugular compression as :func:`simulate_record`."""
-    from ..io.record import phantom_by_name
+    from ..scene.sweeps import phantom_by_name
 
     if phantom is None:
         phantom = phantom_by_name(record.phantom)

@@ -28,7 +28,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import UserError, atomic_write_text
+from ..errors import UserError
+from ..io.atomic import atomic_write_text
 
 __all__ = [
     "MotionTable",
