@@ -32,6 +32,7 @@ from typing import Any
 
 import numpy as np
 
+from models.variables import RECORDED
 from robust_core.errors import UserError
 from robust_core.io.atomic import atomic_write_text
 from robust_core.io.outdir import check_out_dir, dumps_json
@@ -88,27 +89,12 @@ DEFAULT_STEP_S = 1e-3
 """Default communication step h of the master (s): one 1 kHz controller period."""
 
 RECORD_VARS: list[tuple[str, str]] = [
-    ("Panda", "p"),
-    ("Panda", "quat"),
-    ("Panda", "v"),
-    ("Panda", "w"),
-    ("Panda", "q"),
-    ("Panda", "F_meas"),
-    ("Panda", "F_true"),
-    ("Motion", "p_ref"),
-    ("Motion", "q_ref"),
-    ("Motion", "index"),
-    ("Motion", "done"),
-    ("Motion", "e_xy"),
-    ("Contact", "F"),
-    ("Contact", "penetration"),
-    ("Contact", "contact_fraction"),
-    ("Contact", "contact_first"),
-    ("Contact", "contact_last"),
-    ("Contact", "surface_offset"),
-    ("Contact", "F_normal"),
+    (next(c for c, f in COMPONENTS.items() if f == fmu), name) for fmu, names in RECORDED.items() for name in names
 ]
-"""What a scan records at 20 Hz (the paper's logging rate)."""
+"""What a scan records at 20 Hz (the paper's logging rate): (component, output) of
+models.variables.RECORDED, the one list of recorded outputs beside their declarations (that each
+is a declared output is models.variables.recorded_outputs's check, run by the tests: calling it
+here would load the Panda's model on every import of this module)."""
 
 
 @functools.lru_cache(maxsize=16)

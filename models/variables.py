@@ -28,7 +28,17 @@ from typing import Any
 
 from robust_core.params import SimParams
 
-__all__ = ["Variable", "FmuDeclaration", "declarations", "parameter_values", "FMU_NAMES", "BASE_UNITS"]
+__all__ = [
+    "Variable",
+    "FmuDeclaration",
+    "declarations",
+    "parameter_values",
+    "FMU_NAMES",
+    "BASE_UNITS",
+    "RECORDED",
+    "recorded_outputs",
+    "declared_unit",
+]
 
 FMU_NAMES = ("MotionGenerator", "PandaImpedance", "PhantomContact")
 
@@ -217,6 +227,7 @@ def _local_variables() -> dict[str, tuple[list[Variable], list[Variable]]]:
                     "output",
                     "continuous",
                     "fraction of the face columns touching the skin",
+                    unit="1",
                     depends_on=("p", "quat"),
                     initial_depends_on=_GEOMETRY,
                 ),
@@ -517,6 +528,59 @@ def declarations() -> dict[str, FmuDeclaration]:
         n: FmuDeclaration(n, DESCRIPTIONS[n], tuple(local[n][0] + _params_variables(n) + local[n][1]))
         for n in FMU_NAMES
     }
+
+
+RECORDED: dict[str, tuple[str, ...]] = {
+    "PandaImpedance": ("p", "quat", "v", "w", "q", "F_meas", "F_true"),
+    "MotionGenerator": ("p_ref", "q_ref", "index", "done", "e_xy"),
+    "PhantomContact": (
+        "F",
+        "penetration",
+        "contact_fraction",
+        "contact_first",
+        "contact_last",
+        "surface_offset",
+        "F_normal",
+    ),
+}
+"""The outputs a scan records at 20 Hz (cosim.run.RECORD_VARS), per FMU, in the order of the
+results files: recording one more declared output is one name here. A list beside the
+declarations rather than a flag on them because the files' order (Panda's pose before its joint
+angles) is not the value-reference order, and value references must not move."""
+
+
+def recorded_outputs() -> list[tuple[str, Variable]]:
+    """(FMU, declared output) of every :data:`RECORDED` name, in its order. UserError naming the
+    FMU and the name when a name is not an output that FMU declares."""
+    from robust_core.errors import UserError
+
+    decls = declarations()
+    out = []
+    for fmu, names in RECORDED.items():
+        by_name = {v.name: v for v in decls[fmu].variables}
+        for name in names:
+            v = by_name.get(name)
+            if v is None or v.causality != "output":
+                what = "no such variable" if v is None else f"a {v.causality}, not an output"
+                raise UserError(f"RECORDED[{fmu!r}]: {name!r} is {what} of {fmu} (models/variables.py)")
+            out.append((fmu, v))
+    return out
+
+
+def declared_unit(fmu: str, scalar: str) -> str:
+    """The declared unit of the scalar variable ``scalar`` of ``fmu`` (``"penetration"``, or one
+    element of a vector, ``"F_meas[3]"`` (1-based, as in modelDescription.xml)). UserError when
+    the FMU declares no such scalar or no unit for it."""
+    from robust_core.errors import UserError
+
+    name, _, index = scalar.partition("[")
+    for v in declarations()[fmu].variables:
+        if v.name == name and scalar in v.scalars():
+            unit = v.element(v.unit, int(index.rstrip("]")) - 1 if index else 0)
+            if unit is None:
+                raise UserError(f"{fmu}.{scalar}: declared without a unit (models/variables.py)")
+            return unit
+    raise UserError(f"{fmu} declares no variable {scalar!r} (models/variables.py)")
 
 
 def parameter_values(params: SimParams) -> dict[str, dict[str, Any]]:

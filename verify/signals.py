@@ -10,6 +10,7 @@ on ``F_zU`` reads the same force the metrics' ``*_force_N`` statistics are made 
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from pathlib import Path
@@ -24,11 +25,33 @@ __all__ = ["Signal", "SIGNALS", "Trace", "load_trace", "trace_from_arrays", "sig
 
 @dataclass(frozen=True)
 class Signal:
+    """A named signal; its unit is the declared unit of the FMU output it is read from
+    (``source``), so it is written once, in models/variables.py; only a signal no output carries
+    (a truth value) states its own."""
+
     name: str
-    unit: str
     description: str
     extract: Callable[[_Arrays], np.ndarray]
     """The run's arrays -> (n,) values in ``unit``."""
+    source: str | None = None
+    """The recorded output scalar whose unit the values carry, ``Component.variable`` or
+    ``Component.variable[i]`` (1-based): the output itself, an element of it, its magnitude, or
+    it rotated or projected (which keep the unit)."""
+    own_unit: str | None = None
+    """The unit of a signal without ``source``."""
+
+    @property
+    def unit(self) -> str:
+        return _declared_unit(self.source) if self.source else str(self.own_unit)
+
+
+@functools.cache
+def _declared_unit(source: str) -> str:
+    from cosim.system import COMPONENTS
+    from models.variables import declared_unit
+
+    component, _, scalar = source.partition(".")
+    return declared_unit(COMPONENTS[component], scalar)
 
 
 class _Arrays:
@@ -54,48 +77,48 @@ SIGNALS: dict[str, Signal] = {
     for s in (
         Signal(
             "F_zU",
-            "N",
             "normal force |F_zU| the robot reports (the force of metrics.json's force "
             "statistics; cosim.metrics.normal_forces)",
             lambda a: a.forces[0],
+            source="Panda.F_meas[3]",
         ),
         Signal(
             "F_true",
-            "N",
             "true normal contact force |F_zU| (the contact FMU's wrench rotated into U)",
             lambda a: a.forces[1],
+            source="Contact.F[3]",
         ),
         Signal(
             "contact",
-            "bool",
             "+1 while any part of the probe face touches the skin "
             "(Contact.contact_fraction > 0), -1 otherwise; `always[scan] contact` has rho -1 if contact is lost",
             lambda a: np.where(a["Contact.contact_fraction"] > 0, 1.0, -1.0),
+            own_unit="bool",
         ),
         Signal(
             "face_contact",
-            "1",
             "share of the probe face's columns touching the skin (0..1)",
             lambda a: a["Contact.contact_fraction"],
+            source="Contact.contact_fraction",
         ),
         Signal(
             "penetration",
-            "m",
             "largest penetration of the face into the skin (negative: the gap to it); "
             "`always[scan] (penetration > 0)` is the quantitative form of `contact`",
             lambda a: a["Contact.penetration"],
+            source="Contact.penetration",
         ),
         Signal(
             "tracking_error",
-            "m",
             "tangent-plane distance of the probe to the planned path (metrics.json's tracking error, at every sample)",
             lambda a: tangent_tracking_error(a["Panda.p"], a.path_T),
+            source="Panda.p[1]",
         ),
         Signal(
             "body_offset",
-            "m",
             "vertical displacement of the body's skin (the moving body's motion)",
             lambda a: a["Contact.surface_offset"],
+            source="Contact.surface_offset",
         ),
     )
 }
