@@ -535,7 +535,9 @@ class ImageParams:
     """B-mode image geometry of Section III: 256 x 460 px over 38 x 70 mm."""
 
     n_columns: int = field(default=256, metadata=_domain(min=1))
+    """Image columns across the width v (Section III: 256 px)."""
     n_rows: int = field(default=460, metadata=_domain(min=1))
+    """Image rows along the depth (Section III: 460 px)."""
     width_m: float = field(default=PROBE_WIDTH_M, metadata=_domain(min=0.0, min_open=True))
     """Image width v along x_U (eq. 2): the probe face's width."""
     depth_m: float = field(default=0.070, metadata=_domain(min=0.0, min_open=True))
