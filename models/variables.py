@@ -17,7 +17,12 @@ one SSP connects either build; output dependencies as ``depends_on``, and as
 ``initial_depends_on`` where the value at exitInitializationMode reads more inputs).
 
 Adding an FMU parameter: a field with ``metadata=_fmu(FMU, name, description, unit=..., min=...)``
-in robust_core/params.py and its use (``D->name``) in that FMU's model.c.
+in robust_core/params.py and its use (``D->name``) in that FMU's model.c (then
+``python -m robust_core.params_doc`` rewrites the README's parameter table).
+
+:data:`RECORDED` names the outputs a scan records (``cosim.run.RECORD_VARS``), and
+:func:`declared_unit` gives an output's unit to what reads it (the STL signals of
+``verify.signals``), so neither list retypes a declaration.
 """
 
 from __future__ import annotations

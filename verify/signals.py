@@ -5,7 +5,8 @@ of ``cosim.run.RECORD_VARS``), ``path.csv`` and ``metrics.json``. :func:`load_tr
 into a :class:`Trace`: one array per signal of :data:`SIGNALS` on the common 20 Hz time base, SI
 units, and the scanning window of ``metrics.json``'s definitions (``cosim.metrics``), which the
 formulas call ``[scan]``. The forces are those of ``cosim.metrics.normal_forces``, so a requirement
-on ``F_zU`` reads the same force the metrics' ``*_force_N`` statistics are made of.
+on ``F_zU`` reads the same force the metrics' ``*_force_N`` statistics are made of. A signal's
+unit is the one its source output declares (models/variables.py), never retyped here.
 """
 
 from __future__ import annotations
