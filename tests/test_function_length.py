@@ -4,7 +4,8 @@ its definition gives the reason. Python functions are measured by their AST (dec
 docstring included), C functions from the line of their signature to their closing brace in
 column 0 (the FMU sources' style). The test names each offender with its length.
 
-The files are those of the `structure` part of issue 26; another part extends the list."""
+The files are the whole tree's: every .py of the packages below and every .c/.h of the FMU
+sources, the master's kernel and robust_core's camera kernel."""
 
 from __future__ import annotations
 
@@ -16,29 +17,18 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 MAX_LINES = 60
-PY_FILES = sorted(
-    [
-        *ROOT.glob("models/*.py"),
-        ROOT / "cosim/master.py",
-        ROOT / "cosim/kernel.py",
-        ROOT / "cosim/system.py",
-        ROOT / "cosim/panda_alone.py",
-        ROOT / "verify/equivalence.py",
-        ROOT / "robust_core/native.py",
-        ROOT / "robust_core/scene/camera_kernels.py",
-        *(p for p in ROOT.glob("analysis/*.py") if p.name != "moving.py"),
-    ]
-)
-C_FILES = sorted(
-    [
-        ROOT / "models/fmu_src/PandaImpedance/model.c",
-        ROOT / "models/fmu_src/MotionGenerator/model.c",
-        *ROOT.glob("models/fmu_src/common/*.c"),
-        *ROOT.glob("models/fmu_src/*/*.h"),
-        ROOT / "cosim/step_kernel.c",
-        ROOT / "robust_core/scene/camera_kernels.c",
-    ]
-)
+PY_PACKAGES = ("robust_core", "models", "cosim", "analysis", "verify", "reports", "stages", "robust_cli")
+
+
+def _sources(folders, exts) -> list[Path]:
+    """The committed sources under ``folders``: build outputs (``build/`` folders, never
+    committed) are not the tree's."""
+    found = (p for f in folders for e in exts for p in ROOT.glob(f"{f}/**/*.{e}"))
+    return sorted(p for p in found if "build" not in p.relative_to(ROOT).parts[:-1])
+
+
+PY_FILES = _sources(PY_PACKAGES, ("py",))
+C_FILES = _sources(("models/fmu_src", "cosim", "robust_core"), ("c", "h"))
 _C_DEF = re.compile(r"^[A-Za-z_][^;=]*\)\s*\{\s*$")
 
 
