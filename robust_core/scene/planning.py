@@ -320,7 +320,33 @@ def plan_path(
     Returns the poses in the cloud's frame. Raises PlanningError naming the bad input.
     """
     pts, L, g, vp, min_nb = _check_inputs(points, limits, g_m, viewpoint, min_neighbours, source)
+    n, e1, e2 = _patch_frame(L, vp)
+    centre = L.mean(axis=0)
+    basis = np.column_stack([e1, e2])
+    sub, cells2, cells3 = _crop(pts, L, g, basis, source)
+    _check_limits_near_cloud(pts, L, g, cells3, source)
+    rho, n_cols, n_rows = _project_grid(L, g, centre, basis, sub, cells2, source)
 
+    # scan order: serpentine, odd rows return
+    order = []
+    for r in range(n_rows):
+        cols = range(n_cols) if r % 2 == 0 else range(n_cols - 1, -1, -1)
+        order.extend((r, c) for c in cols)
+    P = np.array([rho[r, c] for r, c in order])
+    rows = np.array([r for r, _ in order], dtype=int)
+
+    Z, counts = _normals(P, rows, sub, cells3, g, vp, min_nb, source)
+    Rs = _orientations(P, Z, n_rows, n_cols, g, source)
+    quat = quat_from_R(Rs)
+    T = np.array([make_T(R, p) for R, p in zip(Rs, P)])
+    return ScanPath(
+        positions=P, T=T, quat=quat, row=rows, plane_normal=n, n_cols=n_cols, n_rows=n_rows, n_neighbours=counts
+    )
+
+
+def _patch_frame(L: np.ndarray, vp: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The limits' plane: its normal n (pointing away from the viewpoint vp), e1 along the rows,
+    e2 = n x e1 across them. Raises PlanningError if the limits span no area or no row."""
     sv = np.linalg.svd(L - L.mean(axis=0), compute_uv=False)
     if sv[1] < 1e-6 * max(sv[0], 1e-12) or sv[0] < 1e-9:
         raise PlanningError(
@@ -338,12 +364,16 @@ def plan_path(
             "the plane normal; no scan direction"
         )
     e1 /= np.linalg.norm(e1)
-    e2 = np.cross(n, e1)
+    return n, e1, np.cross(n, e1)
 
-    # Only the patch plus a margin g can matter: eq. (3) must hit within g of the ray (checked
-    # below), eq. (4) looks g around a path point. Points are cropped by their projection on
-    # the plane (u along the rows, v across), which contains every point within g in 3-D.
-    basis = np.column_stack([e1, e2])
+
+def _crop(pts, L, g, basis, source):
+    """The cloud points that can matter and their cell indices: (sub, cells2, cells3).
+
+    Only the patch plus a margin g can matter: eq. (3) must hit within g of the ray (checked
+    later), eq. (4) looks g around a path point. Points are cropped by their projection on
+    the plane (u along the rows, v across), which contains every point within g in 3-D."""
+    centre = L.mean(axis=0)
     # einsum rather than a BLAS matmul: on a busy 2-core machine OpenBLAS's threads cost ~3x
     uv_all = np.einsum("ni,ij->nj", pts, basis) - centre @ basis
     uv_lim = (L - centre) @ basis
@@ -360,9 +390,11 @@ def plan_path(
     uv = uv_all[near]
     # cells of g / 4 in the plane (eq. 3's nearest point is mostly within one), g / 2 in 3-D
     # (eq. 4's neighbourhood of g): fewer points to test than cells of g
-    cells2 = _Cells(uv, g / 4)
-    cells3 = _Cells(sub, g / 2)
+    return sub, _Cells(uv, g / 4), _Cells(sub, g / 2)
 
+
+def _check_limits_near_cloud(pts, L, g, cells3, source) -> None:
+    """Every limit within 2 g of the cloud, else PlanningError naming the limit."""
     d_lim, _ = cells3.nearest(L, g)
     for k, d in enumerate(d_lim):
         if d > g:  # the crop holds every point within g of a limit; beyond that ask the whole cloud
@@ -373,6 +405,10 @@ def plan_path(
                 f"point of {source}, farther than 2*g = {2 * g * 1e3:.1f} mm"
             )
 
+
+def _project_grid(L, g, centre, basis, sub, cells2, source):
+    """Eq. (3): the grid σ between the limits projected onto the cloud, refined until
+    neighbouring path points are within g. Returns (rho (n_rows, n_cols, 3), n_cols, n_rows)."""
     n_cols, n_rows = grid_counts(L, g)
     for _ in range(_MAX_REFINE):
         sigma = grid_points(L, n_cols, n_rows)
@@ -388,24 +424,17 @@ def plan_path(
         step_col = np.linalg.norm(np.diff(rho, axis=0), axis=2).max(initial=0.0)
         g_tol = g * (1.0 + 1e-9)  # rounding of exactly-g spacings
         if step_row <= g_tol and step_col <= g_tol:
-            break
+            return rho, n_cols, n_rows
         n_cols += int(step_row > g_tol)
         n_rows += int(step_col > g_tol)
-    else:
-        raise PlanningError(
-            f"{source}: could not keep neighbouring path points within g = {g * 1e3:.1f} mm "
-            f"(cloud too sparse for this g?)"
-        )
+    raise PlanningError(
+        f"{source}: could not keep neighbouring path points within g = {g * 1e3:.1f} mm (cloud too sparse for this g?)"
+    )
 
-    # scan order: serpentine, odd rows return
-    order = []
-    for r in range(n_rows):
-        cols = range(n_cols) if r % 2 == 0 else range(n_cols - 1, -1, -1)
-        order.extend((r, c) for c in cols)
-    P = np.array([rho[r, c] for r, c in order])
-    rows = np.array([r for r, _ in order], dtype=int)
 
-    # eq. (4): PCA normal of the cloud points within g (strictly) of each path point
+def _normals(P, rows, sub, cells3, g, vp, min_nb, source):
+    """Eq. (4): the PCA normal of the cloud points within g (strictly) of each path point,
+    pointing away from the viewpoint. Returns (Z (n, 3), neighbour counts (n,))."""
     radius = np.nextafter(g, 0.0)
     nbrs = [cells3.within(p, radius) for p in P]
     Z = np.empty_like(P)
@@ -419,8 +448,12 @@ def plan_path(
             )
         z = pca_normal(sub[ix])
         Z[i] = z if np.dot(z, P[i] - vp) > 0 else -z
+    return Z, counts
 
-    # orientation (Fig. 3c)
+
+def _orientations(P, Z, n_rows, n_cols, g, source) -> np.ndarray:
+    """The probe orientations of Fig. 3c (n, 3, 3): z_U the normal, y_U along the row's scan
+    direction (the last point of a row keeps its predecessor's), x_U = y_U x z_U."""
     Rs = np.empty((len(P), 3, 3))
     start = 0
     for r in range(n_rows):
@@ -442,8 +475,4 @@ def plan_path(
             y /= ny
             Rs[i] = np.column_stack([np.cross(y, Z[i]), y, Z[i]])
         start = stop
-    quat = quat_from_R(Rs)
-    T = np.array([make_T(R, p) for R, p in zip(Rs, P)])
-    return ScanPath(
-        positions=P, T=T, quat=quat, row=rows, plane_normal=n, n_cols=n_cols, n_rows=n_rows, n_neighbours=counts
-    )
+    return Rs
