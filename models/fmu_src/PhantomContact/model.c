@@ -82,10 +82,45 @@ static fmi2Status load_surface(ModelInstance *inst) {
     return s;
 }
 
-static fmi2Status read_surface(ModelInstance *inst, const char *path) {
+/* The header of the height field in f: grid nx x ny from (x0, y0) = g[0..1] with spacing
+   (dx, dy) = g[2..3], n = nx ny heights; checks the grid and that the file size holds n
+   heights. f stays open either way. */
+static fmi2Status read_surface_header(ModelInstance *inst, FILE *f, const char *path, int *nx, int *ny,
+                                      double g[4], long long *n) {
     unsigned char head[SURFACE_HEADER_LEN];
-    FILE *f;
     long size;
+
+    if (fread(head, 1, sizeof head, f) != sizeof head ||
+        memcmp(head, SURFACE_MAGIC, SURFACE_MAGIC_LEN) != 0) {
+        logError(inst, "surface_file '%s': not a RobUSt height field (bad header)", path);
+        return fmi2Error;
+    }
+    memcpy(nx, head + SURFACE_MAGIC_LEN, 4);
+    memcpy(ny, head + SURFACE_MAGIC_LEN + 4, 4);
+    memcpy(g, head + SURFACE_MAGIC_LEN + 8, 4 * sizeof *g);
+    if (*nx < 2 || *ny < 2 || !(g[2] > 0.0) || !(g[3] > 0.0) || !isfinite(g[0]) || !isfinite(g[1]) ||
+        !isfinite(g[2]) || !isfinite(g[3])) {
+        logError(inst, "surface_file '%s': bad grid nx=%d ny=%d x0=%g y0=%g dx=%g dy=%g "
+                 "(need nx, ny >= 2, dx, dy > 0)", path, *nx, *ny, g[0], g[1], g[2], g[3]);
+        return fmi2Error;
+    }
+    *n = (long long)*nx * (long long)*ny;
+    if (*n > MAX_GRID_POINTS) {
+        logError(inst, "surface_file '%s': grid %d x %d is larger than %lld points", path, *nx, *ny,
+                 MAX_GRID_POINTS);
+        return fmi2Error;
+    }
+    if (fseek(f, 0, SEEK_END) != 0 || (size = ftell(f)) < 0 ||
+        (long long)size != SURFACE_HEADER_LEN + 8 * *n) {
+        logError(inst, "surface_file '%s': expected %lld heights for a %d x %d grid, the file "
+                 "size does not match", path, *n, *nx, *ny);
+        return fmi2Error;
+    }
+    return fmi2OK;
+}
+
+static fmi2Status read_surface(ModelInstance *inst, const char *path) {
+    FILE *f;
     int nx, ny;
     double g[4];
     long long n, i;
@@ -96,34 +131,8 @@ static fmi2Status read_surface(ModelInstance *inst, const char *path) {
         logError(inst, "surface_file '%s': cannot open for reading", path);
         return fmi2Error;
     }
-    if (fread(head, 1, sizeof head, f) != sizeof head ||
-        memcmp(head, SURFACE_MAGIC, SURFACE_MAGIC_LEN) != 0) {
+    if (read_surface_header(inst, f, path, &nx, &ny, g, &n) != fmi2OK) {
         fclose(f);
-        logError(inst, "surface_file '%s': not a RobUSt height field (bad header)", path);
-        return fmi2Error;
-    }
-    memcpy(&nx, head + SURFACE_MAGIC_LEN, 4);
-    memcpy(&ny, head + SURFACE_MAGIC_LEN + 4, 4);
-    memcpy(g, head + SURFACE_MAGIC_LEN + 8, sizeof g);
-    if (nx < 2 || ny < 2 || !(g[2] > 0.0) || !(g[3] > 0.0) || !isfinite(g[0]) || !isfinite(g[1]) ||
-        !isfinite(g[2]) || !isfinite(g[3])) {
-        fclose(f);
-        logError(inst, "surface_file '%s': bad grid nx=%d ny=%d x0=%g y0=%g dx=%g dy=%g "
-                 "(need nx, ny >= 2, dx, dy > 0)", path, nx, ny, g[0], g[1], g[2], g[3]);
-        return fmi2Error;
-    }
-    n = (long long)nx * (long long)ny;
-    if (n > MAX_GRID_POINTS) {
-        fclose(f);
-        logError(inst, "surface_file '%s': grid %d x %d is larger than %lld points", path, nx, ny,
-                 MAX_GRID_POINTS);
-        return fmi2Error;
-    }
-    if (fseek(f, 0, SEEK_END) != 0 || (size = ftell(f)) < 0 ||
-        (long long)size != SURFACE_HEADER_LEN + 8 * n) {
-        fclose(f);
-        logError(inst, "surface_file '%s': expected %lld heights for a %d x %d grid, the file "
-                 "size does not match", path, n, nx, ny);
         return fmi2Error;
     }
     z = (double *)malloc((size_t)n * sizeof *z);
@@ -183,11 +192,37 @@ static fmi2Status load_motion(ModelInstance *inst) {
     return s;
 }
 
+/* The first pass over the profile in f: checks the two header lines, reads the periodic flag
+   and counts the non-empty rows after them (2..MAX_MOTION_ROWS). f stays open either way. */
+static fmi2Status count_motion_rows(ModelInstance *inst, FILE *f, const char *path, int *periodic,
+                                    long *rows) {
+    char line[MOTION_LINE];
+
+    if (!fgets(line, sizeof line, f) || strncmp(line, MOTION_MAGIC, strlen(MOTION_MAGIC)) != 0 ||
+        (line[strlen(MOTION_MAGIC)] != '0' && line[strlen(MOTION_MAGIC)] != '1') ||
+        !fgets(line, sizeof line, f) || strncmp(line, "t_s,dz_m", 8) != 0) {
+        logError(inst, "motion_file '%s': not a RobUSt motion profile (bad header)", path);
+        return fmi2Error;
+    }
+    *periodic = 0;
+    *rows = 0;
+    rewind(f);
+    if (fgets(line, sizeof line, f)) *periodic = line[strlen(MOTION_MAGIC)] == '1';
+    if (!fgets(line, sizeof line, f)) *rows = -1;
+    while (fgets(line, sizeof line, f))
+        if (line[0] != '\n' && line[0] != '\0') (*rows)++;
+    if (*rows < 2 || *rows > MAX_MOTION_ROWS) {
+        logError(inst, "motion_file '%s': %ld rows (need 2..%d)", path, *rows, MAX_MOTION_ROWS);
+        return fmi2Error;
+    }
+    return fmi2OK;
+}
+
 /* Rows "t,dz" after the two header lines; two passes: count, then read. */
 static fmi2Status read_motion(ModelInstance *inst, const char *path) {
     char line[MOTION_LINE];
     FILE *f = fopen(path, "r");
-    long rows = 0, i, no;
+    long rows, i, no;
     int periodic;
     double *mt;
 
@@ -195,22 +230,8 @@ static fmi2Status read_motion(ModelInstance *inst, const char *path) {
         logError(inst, "motion_file '%s': cannot open for reading", path);
         return fmi2Error;
     }
-    if (!fgets(line, sizeof line, f) || strncmp(line, MOTION_MAGIC, strlen(MOTION_MAGIC)) != 0 ||
-        (line[strlen(MOTION_MAGIC)] != '0' && line[strlen(MOTION_MAGIC)] != '1') ||
-        !fgets(line, sizeof line, f) || strncmp(line, "t_s,dz_m", 8) != 0) {
+    if (count_motion_rows(inst, f, path, &periodic, &rows) != fmi2OK) {
         fclose(f);
-        logError(inst, "motion_file '%s': not a RobUSt motion profile (bad header)", path);
-        return fmi2Error;
-    }
-    periodic = 0;
-    rewind(f);
-    if (fgets(line, sizeof line, f)) periodic = line[strlen(MOTION_MAGIC)] == '1';
-    if (!fgets(line, sizeof line, f)) rows = -1;
-    while (fgets(line, sizeof line, f))
-        if (line[0] != '\n' && line[0] != '\0') rows++;
-    if (rows < 2 || rows > MAX_MOTION_ROWS) {
-        fclose(f);
-        logError(inst, "motion_file '%s': %ld rows (need 2..%d)", path, rows, MAX_MOTION_ROWS);
         return fmi2Error;
     }
     mt = (double *)malloc(2 * (size_t)rows * sizeof *mt);
@@ -301,12 +322,66 @@ static void surface(const ModelData *m, double x, double y, double *h, double *h
 
 /* ---- contact ------------------------------------------------------------------------- */
 
+/* R of the unit quaternion q / qn (w, x, y, z): the probe's orientation in B. */
+static void quat_to_R(const double *q, double qn, double R[3][3]) {
+    /* Normalise: a master's quaternion drifts off the unit sphere by rounding. */
+    double qw = q[0] / qn, qx = q[1] / qn, qy = q[2] / qn, qz = q[3] / qn;
+    R[0][0] = 1 - 2 * (qy * qy + qz * qz); R[0][1] = 2 * (qx * qy - qw * qz); R[0][2] = 2 * (qx * qz + qw * qy);
+    R[1][0] = 2 * (qx * qy + qw * qz); R[1][1] = 1 - 2 * (qx * qx + qz * qz); R[1][2] = 2 * (qy * qz - qw * qx);
+    R[2][0] = 2 * (qx * qz - qw * qy); R[2][1] = 2 * (qy * qz + qw * qx); R[2][2] = 1 - 2 * (qx * qx + qy * qy);
+}
+
+/* Body offset o(t) and its rate (m, m/s): the loaded profile, else the built-in sine. */
+static void body_offset(const ModelData *m, double t, double *off, double *doff) {
+    double phase;
+    if (m->mt) {
+        motion_profile(m, t, off, doff);
+        return;
+    }
+    phase = 2.0 * M_PI * t / m->period + m->phase;
+    *off = m->amp * sin(phase);
+    *doff = m->amp * 2.0 * M_PI / m->period * cos(phase);
+}
+
+/* Adds the force of one face sample at a = R s_k from the probe origin, d > 0 into the skin
+   whose normal is n (n[2] given, n[0], n[1] set here from the gradient), to fsum and, as a
+   torque about the origin, to tsum: the normal law (spring-damper or Hunt-Crossley, shares
+   k_m, c_m of the stiffness and damping) plus regularised Coulomb friction. */
+static void sample_force(const ModelData *m, const double a[3], double n[3], double hx, double hy,
+                         double nrm, double d, double doff, double k_m, double c_m, double fsum[3],
+                         double tsum[3]) {
+    double V[3], dd, f, vn, vt[3], vtn, Fk[3];
+    int i;
+    n[0] = -hx / nrm; n[1] = -hy / nrm;
+    /* relative velocity of the face point w.r.t. the skin under it */
+    V[0] = m->v[0] + m->w[1] * a[2] - m->w[2] * a[1];
+    V[1] = m->v[1] + m->w[2] * a[0] - m->w[0] * a[2];
+    V[2] = m->v[2] + m->w[0] * a[1] - m->w[1] * a[0] - doff;
+    vn = V[0] * n[0] + V[1] * n[1] + V[2] * n[2];
+    dd = -vn;
+    if (m->model == 0)
+        f = k_m * d + c_m * dd;
+    else
+        f = k_m * pow(d, m->hc_n) * (1.0 + m->hc_alpha * dd);
+    if (f < 0.0) f = 0.0; /* the skin pushes, it never pulls */
+    for (i = 0; i < 3; i++) Fk[i] = f * n[i];
+    for (i = 0; i < 3; i++) vt[i] = V[i] - vn * n[i];
+    vtn = sqrt(vt[0] * vt[0] + vt[1] * vt[1] + vt[2] * vt[2]);
+    if (vtn > 0.0 && f > 0.0) {
+        double s = -m->mu * f * tanh(vtn / m->v_s) / vtn;
+        for (i = 0; i < 3; i++) Fk[i] += s * vt[i];
+    }
+    for (i = 0; i < 3; i++) fsum[i] += Fk[i];
+    tsum[0] += a[1] * Fk[2] - a[2] * Fk[1];
+    tsum[1] += a[2] * Fk[0] - a[0] * Fk[2];
+    tsum[2] += a[0] * Fk[1] - a[1] * Fk[0];
+}
+
 static fmi2Status compute(ModelInstance *inst, double t) {
     ModelData *m = D;
     const double *q = m->quat;
     double qn = sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]);
-    double qw, qx, qy, qz, R[3][3];
-    double phase, off, doff, inv_m, fsum[3] = {0, 0, 0}, tsum[3] = {0, 0, 0};
+    double R[3][3], off, doff, inv_m, fsum[3] = {0, 0, 0}, tsum[3] = {0, 0, 0};
     double pen = -INFINITY, k_m, c_m, row_off[N_ROWS][3];
     int N = m->n_samples, k, r, i, first = -1, last = -1, touching = 0;
 
@@ -314,19 +389,8 @@ static fmi2Status compute(ModelInstance *inst, double t) {
         logError(inst, "input quat = (%g, %g, %g, %g) has no rotation (norm %g)", q[0], q[1], q[2], q[3], qn);
         return fmi2Error;
     }
-    /* Normalise: a master's quaternion drifts off the unit sphere by rounding. */
-    qw = q[0] / qn; qx = q[1] / qn; qy = q[2] / qn; qz = q[3] / qn;
-    R[0][0] = 1 - 2 * (qy * qy + qz * qz); R[0][1] = 2 * (qx * qy - qw * qz); R[0][2] = 2 * (qx * qz + qw * qy);
-    R[1][0] = 2 * (qx * qy + qw * qz); R[1][1] = 1 - 2 * (qx * qx + qz * qz); R[1][2] = 2 * (qy * qz - qw * qx);
-    R[2][0] = 2 * (qx * qz - qw * qy); R[2][1] = 2 * (qy * qz + qw * qx); R[2][2] = 1 - 2 * (qx * qx + qy * qy);
-
-    if (m->mt) {
-        motion_profile(m, t, &off, &doff);
-    } else {
-        phase = 2.0 * M_PI * t / m->period + m->phase;
-        off = m->amp * sin(phase);
-        doff = m->amp * 2.0 * M_PI / m->period * cos(phase);
-    }
+    quat_to_R(q, qn, R);
+    body_offset(m, t, &off, &doff);
     inv_m = 1.0 / (double)(N * N_ROWS);
     /* Once per step instead of per sample, in the same floating-point operations: each row's
        offset R[:,1] y_u, each column's R[:,0] x_u, the samples' shares k/M and c/M. */
@@ -340,7 +404,7 @@ static fmi2Status compute(ModelInstance *inst, double t) {
         double col[3] = {R[0][0] * xu, R[1][0] * xu, R[2][0] * xu};
         bool col_touch = false;
         for (r = 0; r < N_ROWS; r++) {
-            double a[3], P[3], V[3], h, hx, hy, nrm, n[3], d, dd, f, vn, vt[3], vtn, Fk[3];
+            double a[3], P[3], h, hx, hy, nrm, n[3], d;
             for (i = 0; i < 3; i++) a[i] = col[i] + row_off[r][i]; /* R s_k, s_k = (xu, yu, 0) */
             for (i = 0; i < 3; i++) P[i] = m->p[i] + a[i];
             surface(m, P[0], P[1], &h, &hx, &hy);
@@ -350,29 +414,7 @@ static fmi2Status compute(ModelInstance *inst, double t) {
             if (d > pen) pen = d;
             if (!(d > 0.0)) continue; /* clear of the skin: no normal, velocity or force needed */
             col_touch = true;
-            n[0] = -hx / nrm; n[1] = -hy / nrm;
-            /* relative velocity of the face point w.r.t. the skin under it */
-            V[0] = m->v[0] + m->w[1] * a[2] - m->w[2] * a[1];
-            V[1] = m->v[1] + m->w[2] * a[0] - m->w[0] * a[2];
-            V[2] = m->v[2] + m->w[0] * a[1] - m->w[1] * a[0] - doff;
-            vn = V[0] * n[0] + V[1] * n[1] + V[2] * n[2];
-            dd = -vn;
-            if (m->model == 0)
-                f = k_m * d + c_m * dd;
-            else
-                f = k_m * pow(d, m->hc_n) * (1.0 + m->hc_alpha * dd);
-            if (f < 0.0) f = 0.0; /* the skin pushes, it never pulls */
-            for (i = 0; i < 3; i++) Fk[i] = f * n[i];
-            for (i = 0; i < 3; i++) vt[i] = V[i] - vn * n[i];
-            vtn = sqrt(vt[0] * vt[0] + vt[1] * vt[1] + vt[2] * vt[2]);
-            if (vtn > 0.0 && f > 0.0) {
-                double s = -m->mu * f * tanh(vtn / m->v_s) / vtn;
-                for (i = 0; i < 3; i++) Fk[i] += s * vt[i];
-            }
-            for (i = 0; i < 3; i++) fsum[i] += Fk[i];
-            tsum[0] += a[1] * Fk[2] - a[2] * Fk[1];
-            tsum[1] += a[2] * Fk[0] - a[0] * Fk[2];
-            tsum[2] += a[0] * Fk[1] - a[1] * Fk[0];
+            sample_force(m, a, n, hx, hy, nrm, d, doff, k_m, c_m, fsum, tsum);
         }
         if (col_touch) {
             if (first < 0) first = k;
