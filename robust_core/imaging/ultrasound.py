@@ -684,7 +684,14 @@ def _lateral_kernels(
         H = np.sqrt(P)
         A = np.where(band, H / np.maximum(lift, 1e-3), 0.0)
         rows.append(np.fft.fftshift(np.real(np.fft.ifft(A)))[n_fine // 2 % 2 :: 2])  # the grid's samples
-    K = np.array(rows)
+    return _truncated_rows(np.array(rows))
+
+
+def _truncated_rows(K: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """_lateral_kernels' rows K (n_rows, odd) normalised to 1 at the centre, each kept over +-5
+    taps per tap of its half width at half maximum (at least 2), the outer third tapered by a
+    raised cosine: (n_rows, 2 half + 1) read-only, half-widths (n_rows,) int64 read-only."""
+    n_rows = K.shape[0]
     c = K.shape[1] // 2  # the centre (x = 0) column
     K /= K[:, c : c + 1]
     # per row: +-5 half widths at half maximum
@@ -702,6 +709,44 @@ def _lateral_kernels(
     out.setflags(write=False)
     row_half.setflags(write=False)
     return out, row_half
+
+
+def _unit_energy_lateral(k: np.ndarray) -> np.ndarray:
+    """The lateral kernels k (n_rows, 2 half + 1) scaled in place to unit mean energy at the
+    pixel centres (even half-px) of a source at a uniform random half-px position, bilinearly
+    split onto the half-px grid."""
+    half = (k.shape[1] - 1) // 2
+    f = np.arange(32) / 16.0  # [0, 2) half-px: both parities
+    j0 = np.floor(f).astype(int)
+    fc = f - j0
+    c = np.arange(-(half + 2), half + 3)
+    d0 = 2 * c[None, :] - j0[:, None]  # kernel offsets (32, n_c)
+
+    def kval(d):
+        inside = np.abs(d) <= half
+        return np.where(inside[None], k[:, np.clip(d + half, 0, 2 * half)], 0.0)
+
+    resp = (1 - fc)[None, :, None] * kval(d0) + fc[None, :, None] * kval(d0 - 1)
+    k /= np.sqrt(np.mean(np.sum(resp**2, axis=2), axis=1))[:, None]
+    return k
+
+
+def _unit_energy_axial(ka: np.ndarray) -> np.ndarray:
+    """The axial kernel ka (2 ha + 1,) normalised to unit mean energy at the rows (even
+    half-rows) of a source at a uniform random half-row position, split linearly onto the
+    half-row grid (a 2-row split at 1 px varied a scatterer's energy 2x with its sub-row
+    position; at half-rows +-5 %). float32."""
+    ha = (ka.size - 1) // 2
+    fa = np.arange(32) / 16.0  # [0, 2) half-rows
+    ja = np.floor(fa).astype(int)
+    ca = np.arange(-(ha + 2), ha + 3)
+    da = 2 * ca[None, :] - ja[:, None]
+
+    def kaval(d):
+        return np.where(np.abs(d) <= ha, ka[np.clip(d + ha, 0, 2 * ha)], 0.0)
+
+    resp_a = (1 - (fa - ja))[:, None] * kaval(da) + (fa - ja)[:, None] * kaval(da - 1)
+    return (ka / np.sqrt(np.mean(np.sum(resp_a**2, axis=1)))).astype(np.float32)
 
 
 def _frame_noise(shape, frame_index: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
@@ -754,45 +799,23 @@ class BModeSimulator:
         # onto bilinearly: the rect apertures' two-way beam (Probe.lateral_psf) as its
         # speckle-equivalent real kernel (_lateral_kernels)
         k, self._row_half = _lateral_kernels(pr, im.n_rows, im.pixel_height_m, im.pixel_width_m / 2, f_Hz)
-        k = k.copy()
-        half = (k.shape[1] - 1) // 2
-        # unit mean energy at the pixel centres of a source at a uniform random half-px position
-        f = np.arange(32) / 16.0  # [0, 2) half-px: both parities
-        j0 = np.floor(f).astype(int)
-        fc = f - j0
-        c = np.arange(-(half + 2), half + 3)
-        d0 = 2 * c[None, :] - j0[:, None]  # kernel offsets (32, n_c)
-
-        def kval(d):
-            inside = np.abs(d) <= half
-            return np.where(inside[None], k[:, np.clip(d + half, 0, 2 * half)], 0.0)
-
-        resp = (1 - fc)[None, :, None] * kval(d0) + fc[None, :, None] * kval(d0 - 1)
-        k /= np.sqrt(np.mean(np.sum(resp**2, axis=2), axis=1))[:, None]
-        self._k_lat = k
-        self._pad = half + 2
+        self._k_lat = _unit_energy_lateral(k.copy())
+        self._pad = (k.shape[1] - 1) // 2 + 2
         # axial: the PSF's Gaussian, sigma max(sigma_z, the display's anti-aliasing), on the
         # axially 2x oversampled (half-row) grid the scatterers are split onto linearly (as the
-        # lateral): the split's mean variance (1/6 half-row^2) is taken off the kernel's, and
-        # the kernel normalised to unit mean energy at the rows (even half-rows) of a source at
-        # a uniform random half-row position (a 2-row split at 1 px varied a scatterer's
-        # energy 2x with its sub-row position; at half-rows +-5 %)
+        # lateral)
         ka = _axial_kernel(pr, f_Hz, im.pixel_height_m, s.display_sigma_px)
         ha = (ka.size - 1) // 2
-        fa = np.arange(32) / 16.0  # [0, 2) half-rows
-        ja = np.floor(fa).astype(int)
-        ca = np.arange(-(ha + 2), ha + 3)
-        da = 2 * ca[None, :] - ja[:, None]
-
-        def kaval(d):
-            return np.where(np.abs(d) <= ha, ka[np.clip(d + ha, 0, 2 * ha)], 0.0)
-
-        resp_a = (1 - (fa - ja))[:, None] * kaval(da) + (fa - ja)[:, None] * kaval(da - 1)
-        self._k_ax = (ka / np.sqrt(np.mean(np.sum(resp_a**2, axis=1)))).astype(np.float32)
+        self._k_ax = _unit_energy_axial(ka)
         self._ax_pad = ha + 2
         # a specular echo is one source at its boundary's row: scaled so that its peak there is
         # its amplitude (re. the rms diffuse echo, ImagingSettings.specular_gain)
         self._k_ax_peak_inv = float(1.0 / self._k_ax[ha])
+        self._init_scatterers(s, im, pr, f_Hz)
+
+    def _init_scatterers(self, s: ImagingSettings, im: ImageParams, pr: Probe, f_Hz: float) -> None:
+        """The per-row tables of the scatterer splat (elevation slab and thinning, density
+        norm, attenuation, TGC, noise) and the scatterers' amplitude bank."""
         # elevation: weight exp(-y^2 / 2 s^2) over |y| <= slab(z) = max(slab_half_m, n s(z)),
         # thinned by p(z) = min(1, t_kept / t(z)), t = int w^2 dy the beam's effective thickness
         # (_kernels.splat_scatterers); E|sum|^2 = density * t (the thinning keeps the mean)
@@ -915,9 +938,7 @@ class BModeSimulator:
         """(n_rows, n_columns) float32 echo envelope |IQ| (before compression), 1 = the rms
         echo of unit-echogenicity tissue without loss. ``push_m``: :meth:`tissue_push` of this
         pose if the caller has it already (None: computed here)."""
-        from scipy.ndimage import maximum_filter1d
-
-        from ._kernels import lateral_filter, splat_scatterers
+        from ._kernels import lateral_filter
 
         im, s = self.image, self.settings
         push = self.tissue_push(T_B_U, body_offset_z_m) if push_m is None else push_m
@@ -928,6 +949,34 @@ class BModeSimulator:
         o = np.asarray(T_B_U[:3, 3], dtype=float) - np.array([0.0, 0.0, body_offset_z_m])
         ex, ey, ez = (np.ascontiguousarray(T_B_U[:3, i], dtype=float) for i in range(3))
         push_px = np.zeros(im.n_columns) if push is None else push / im.pixel_height_m
+        g = self._splat(o, ex, ey, ez, push_px, gain)
+        pad = self._pad
+        if sr.size:
+            np.add.at(g[..., 0], (2 * sr + self._ax_pad, 2 * sc + pad), samp * self._k_ax_peak_inv)
+        field = np.empty((im.n_rows, im.n_columns, 2), dtype=np.float32)
+        nre, nim = _frame_noise((im.n_rows, im.n_columns), frame_index, s.seed)
+        lateral_filter(
+            g.reshape(g.shape[0], -1),
+            self._k_lat,
+            self._row_half,
+            pad,
+            self._k_ax,
+            self._ax_pad,
+            self._noise_scale,
+            nre,
+            nim,
+            field,
+        )
+        return np.sqrt(field[..., 0] ** 2 + field[..., 1] ** 2)
+
+    def _splat(self, o, ex, ey, ez, push_px, gain) -> np.ndarray:
+        """The slab's diffuse scatterers (image origin o, axes ex, ey, ez in B, m) splatted onto
+        the oversampled complex grid (2 n_rows + 2 ax_pad, 2 n_columns + 2 pad, 2) float32."""
+        from scipy.ndimage import maximum_filter1d
+
+        from ._kernels import splat_scatterers
+
+        im, s = self.image, self.settings
         axis = int(np.argmax(np.abs(ey)))
         au, av = (axis + 1) % 3, (axis + 2) % 3
         # the (u, v) cell box of the slab: the image rectangle's corners (pushed down to the
@@ -947,8 +996,7 @@ class BModeSimulator:
         cell, cell_a = self._cell_uv_m, self._cell_a_m
         lo = np.floor(corners[:, [au, av]].min(axis=0) / cell).astype(np.int64)
         hi = np.floor(corners[:, [au, av]].max(axis=0) / cell).astype(np.int64)
-        pad = self._pad
-        g = np.zeros((2 * im.n_rows + 2 * self._ax_pad, 2 * im.n_columns + 2 * pad, 2), dtype=np.float32)
+        g = np.zeros((2 * im.n_rows + 2 * self._ax_pad, 2 * im.n_columns + 2 * self._pad, 2), dtype=np.float32)
         splat_scatterers(
             o,
             ex,
@@ -973,30 +1021,14 @@ class BModeSimulator:
             gain,
             self.sigma_elev_m,
             self._elev_norm,
-            pad,
+            self._pad,
             self._two_k,
             _ELEV_TABLE,
             self._amp,
             self._ax_pad,
             g,
         )
-        if sr.size:
-            np.add.at(g[..., 0], (2 * sr + self._ax_pad, 2 * sc + pad), samp * self._k_ax_peak_inv)
-        field = np.empty((im.n_rows, im.n_columns, 2), dtype=np.float32)
-        nre, nim = _frame_noise((im.n_rows, im.n_columns), frame_index, s.seed)
-        lateral_filter(
-            g.reshape(g.shape[0], -1),
-            self._k_lat,
-            self._row_half,
-            pad,
-            self._k_ax,
-            self._ax_pad,
-            self._noise_scale,
-            nre,
-            nim,
-            field,
-        )
-        return np.sqrt(field[..., 0] ** 2 + field[..., 1] ** 2)
+        return g
 
     def compress(self, env: np.ndarray) -> np.ndarray:
         """Log compression (module doc, 7): uint8 grey."""
