@@ -123,51 +123,11 @@ class ScanRecord:
 
     def validate(self, source: str = "scan record") -> "ScanRecord":
         """Coerce dtypes and check shapes, rigidity and index ranges; RecordError naming the field."""
-
-        def arr(name, dtype):
-            value = getattr(self, name)
-            if value is None:
-                raise RecordError(f"{source}: field {name} is missing")
-            try:
-                a = np.asarray(value, dtype=dtype)
-            except (TypeError, ValueError):
-                raise RecordError(f"{source}: field {name} is not numeric") from None
-            setattr(self, name, a)
-            return a
-
-        t = arr("frame_t_s", float)
-        if t.ndim != 1 or t.shape[0] < 1:
-            raise RecordError(f"{source}: frame_t_s must have shape (N,) with N >= 1 (no poses?), got {t.shape}")
-        n = t.shape[0]
-        expected = {
-            "frame_T_B_F": (n, 4, 4),
-            "frame_contact_first": (n,),
-            "frame_contact_last": (n,),
-            "frame_body_offset_z_m": (n,),
-            "frame_force_U_N": (n, 3),
-        }
-        T = arr("frame_T_B_F", float)
-        if T.ndim == 3 and T.shape[0] == 0:
-            raise RecordError(f"{source}: frame_T_B_F holds no poses")
-        for name, shape in expected.items():
-            a = arr(name, np.int64 if "contact" in name else float)
-            if a.shape != shape:
-                raise RecordError(f"{source}: {name} must have shape {shape} for {n} frames, got {a.shape}")
-        Tfu = arr("T_F_U", float)
-        if Tfu.shape != (4, 4):
-            raise RecordError(f"{source}: T_F_U must have shape (4, 4), got {Tfu.shape}")
-        if getattr(self, "frame_true_force_U_N", None) is not None:
-            a = arr("frame_true_force_U_N", float)
-            if a.shape != (n, 3):
-                raise RecordError(
-                    f"{source}: frame_true_force_U_N must have shape {(n, 3)} for {n} frames, got {a.shape}"
-                )
-            if not np.all(np.isfinite(a)):
-                raise RecordError(f"{source}: frame_true_force_U_N contains NaN or infinity")
+        t, T, Tfu = self._coerced_arrays(source)
         for name in ("frame_t_s", "frame_body_offset_z_m", "frame_force_U_N"):
             if not np.all(np.isfinite(getattr(self, name))):
                 raise RecordError(f"{source}: {name} contains NaN or infinity")
-        if n > 1 and np.any(np.diff(t) <= 0):
+        if t.shape[0] > 1 and np.any(np.diff(t) <= 0):
             raise RecordError(f"{source}: frame_t_s must increase strictly")
         try:
             check_rigid(T, "frame_T_B_F", tol=1e-5)
@@ -178,6 +138,61 @@ class ScanRecord:
             check_rigid(Tfu, "T_F_U", tol=1e-5)
         except FrameError as exc:
             raise RecordError(f"{source}: {exc}") from None
+        self._check_contact(source)
+        self.phantom = str(self.phantom)
+        if self.phantom not in PHANTOM_NAMES:
+            raise RecordError(f"{source}: phantom {self.phantom!r} is not one of {', '.join(PHANTOM_NAMES)}")
+        return self
+
+    def _arr(self, name: str, dtype, source: str) -> np.ndarray:
+        """Field ``name`` coerced to an array of ``dtype`` (set back on the record)."""
+        value = getattr(self, name)
+        if value is None:
+            raise RecordError(f"{source}: field {name} is missing")
+        try:
+            a = np.asarray(value, dtype=dtype)
+        except (TypeError, ValueError):
+            raise RecordError(f"{source}: field {name} is not numeric") from None
+        setattr(self, name, a)
+        return a
+
+    def _coerced_arrays(self, source: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Every array field coerced and its shape checked against the N frames of frame_t_s
+        (the optional true force also for finiteness): (frame_t_s, frame_T_B_F, T_F_U)."""
+        t = self._arr("frame_t_s", float, source)
+        if t.ndim != 1 or t.shape[0] < 1:
+            raise RecordError(f"{source}: frame_t_s must have shape (N,) with N >= 1 (no poses?), got {t.shape}")
+        n = t.shape[0]
+        expected = {
+            "frame_T_B_F": (n, 4, 4),
+            "frame_contact_first": (n,),
+            "frame_contact_last": (n,),
+            "frame_body_offset_z_m": (n,),
+            "frame_force_U_N": (n, 3),
+        }
+        T = self._arr("frame_T_B_F", float, source)
+        if T.ndim == 3 and T.shape[0] == 0:
+            raise RecordError(f"{source}: frame_T_B_F holds no poses")
+        for name, shape in expected.items():
+            a = self._arr(name, np.int64 if "contact" in name else float, source)
+            if a.shape != shape:
+                raise RecordError(f"{source}: {name} must have shape {shape} for {n} frames, got {a.shape}")
+        Tfu = self._arr("T_F_U", float, source)
+        if Tfu.shape != (4, 4):
+            raise RecordError(f"{source}: T_F_U must have shape (4, 4), got {Tfu.shape}")
+        if getattr(self, "frame_true_force_U_N", None) is not None:
+            a = self._arr("frame_true_force_U_N", float, source)
+            if a.shape != (n, 3):
+                raise RecordError(
+                    f"{source}: frame_true_force_U_N must have shape {(n, 3)} for {n} frames, got {a.shape}"
+                )
+            if not np.all(np.isfinite(a)):
+                raise RecordError(f"{source}: frame_true_force_U_N contains NaN or infinity")
+        return t, T, Tfu
+
+    def _check_contact(self, source: str) -> None:
+        """n_face_samples an integer >= 2 and the contact indices within -1..n_face_samples - 1,
+        both -1 (no contact) or first <= last."""
         try:
             self.n_face_samples = int(self.n_face_samples)
         except (TypeError, ValueError):
@@ -189,10 +204,6 @@ class ScanRecord:
             raise RecordError(f"{source}: contact indices must lie in -1..{self.n_face_samples - 1}")
         if np.any((f < 0) != (l < 0)) or np.any(l < f):
             raise RecordError(f"{source}: frame_contact_first/last must both be -1 or first <= last")
-        self.phantom = str(self.phantom)
-        if self.phantom not in PHANTOM_NAMES:
-            raise RecordError(f"{source}: phantom {self.phantom!r} is not one of {', '.join(PHANTOM_NAMES)}")
-        return self
 
     def column_contact(self, n_columns: int) -> np.ndarray:
         """(N, n_columns) bool: image columns over touching face samples."""
