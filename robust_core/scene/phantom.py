@@ -177,7 +177,11 @@ class AnthropomorphicPhantom:
 
     # -- skin ----------------------------------------------------------------------------------
     def height(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
-        """Skin height z_B = h(x, y) (m); BED_Z_M outside the body."""
+        """Skin height z_B = h(x, y) (m); BED_Z_M outside the body.
+
+        The one definition of the skin (issue 26): robust_core.scene._phantom_kernels evaluates
+        it compiled (:meth:`height_1d`, inside :meth:`labels`) in the same operations, tested
+        bit for bit against this one (tests/test_phantom.py)."""
         x = np.asarray(x, dtype=float)
         y = np.asarray(y, dtype=float)
         u = x - MIDLINE_X_M
@@ -317,6 +321,13 @@ class AnthropomorphicPhantom:
             sub = lab[box]
             sub[hit] = LABELS["thyroid"]
             lab[box] = sub
+        self._label_tubes(lab, x, y, z, inside)
+        _label_bones(lab, y, z, h, au)
+        return lab
+
+    def _label_tubes(self, lab, x, y, z, inside) -> None:
+        """labels_numpy's vessels: each tube's wall, then its lumen, written into ``lab`` at the
+        points (x, y, z) inside the body."""
         for tube in self.tubes:
             # only points laterally within reach of the tube need its centre (a height call)
             xc0 = tube.x_at_y0_m + tube.x_slope * y
@@ -340,23 +351,6 @@ class AnthropomorphicPhantom:
             sub[rho_wall <= 1.0] = tube.wall_label
             sub[rho_lumen <= 1.0] = tube.lumen_label
             lab[near] = sub
-        # ribs under the chest (along x, beside the sternum) and the clavicles, each evaluated
-        # only in its depth band
-        chest = (y < -0.02) & (au > 0.02) & (au < 0.15) & (np.abs(z - (h - 0.014)) <= 0.004)
-        if chest.any():
-            yc, zc, hc = y[chest], z[chest], h[chest]
-            rib_y = -0.02 - 0.026 * np.round((-0.02 - yc) / 0.026)
-            sub = lab[chest]
-            sub[((yc - rib_y) / 0.006) ** 2 + ((zc - (hc - 0.014)) / 0.004) ** 2 <= 1.0] = LABELS["bone"]
-            lab[chest] = sub
-        band = (au > 0.025) & (au < 0.16) & (np.abs(z - (h - 0.010)) <= 0.006)
-        if band.any():
-            yb, zb, hb, ab = y[band], z[band], h[band], au[band]
-            clav_y = 0.004 + 0.12 * np.maximum(ab - 0.025, 0.0)
-            sub = lab[band]
-            sub[((yb - clav_y) / 0.007) ** 2 + ((zb - (hb - 0.010)) / 0.006) ** 2 <= 1.0] = LABELS["bone"]
-            lab[band] = sub
-        return lab
 
     def with_jugular_area(self, area_fraction: float, push_dir_B=None) -> "AnthropomorphicPhantom":
         """This phantom with the jugular's lumen collapsed to ``area_fraction`` (0..1] of its
@@ -776,3 +770,23 @@ def read_surface_file(path: str | os.PathLike) -> HeightField:
     if not np.all(np.isfinite(z)):
         raise SurfaceFileError(f"surface file {path}: heights contain NaN or infinity")
     return HeightField(x0, y0, dx, dy, z)
+
+
+def _label_bones(lab, y, z, h, au) -> None:
+    """labels_numpy's bones written into ``lab``: the ribs under the chest (along x, beside the
+    sternum) and the clavicles, each evaluated only in its depth band (h the skin height over
+    the points, au their distance from the midline; m)."""
+    chest = (y < -0.02) & (au > 0.02) & (au < 0.15) & (np.abs(z - (h - 0.014)) <= 0.004)
+    if chest.any():
+        yc, zc, hc = y[chest], z[chest], h[chest]
+        rib_y = -0.02 - 0.026 * np.round((-0.02 - yc) / 0.026)
+        sub = lab[chest]
+        sub[((yc - rib_y) / 0.006) ** 2 + ((zc - (hc - 0.014)) / 0.004) ** 2 <= 1.0] = LABELS["bone"]
+        lab[chest] = sub
+    band = (au > 0.025) & (au < 0.16) & (np.abs(z - (h - 0.010)) <= 0.006)
+    if band.any():
+        yb, zb, hb, ab = y[band], z[band], h[band], au[band]
+        clav_y = 0.004 + 0.12 * np.maximum(ab - 0.025, 0.0)
+        sub = lab[band]
+        sub[((yb - clav_y) / 0.007) ** 2 + ((zb - (hb - 0.010)) / 0.006) ** 2 <= 1.0] = LABELS["bone"]
+        lab[band] = sub
