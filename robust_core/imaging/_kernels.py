@@ -48,6 +48,10 @@ def hash_u64(i, j, k, seed):
     return x
 
 
+# long: one numba kernel whose nested loops (cell columns, then the cells of a column) must stay
+# one function for the JIT: the per-column set-up feeds the per-cell loop's registers, and with
+# fastmath a split into called functions would let the compiler reorder the sums differently
+# (the frames are compared bit for bit with the stored references).
 @njit(cache=True, fastmath=True)
 def splat_scatterers(
     o,
