@@ -174,12 +174,7 @@ class DepthCamera:
         ``scene``: ``sample_scene(surface, T_B_F @ T_F_C)``, when the caller keeps it for several
         captures from this pose (None: the camera's own, made on the first capture of this
         surface from this pose and kept: :func:`cached_scene`)."""
-        T_F_C = ToolParams().T_F_C if T_F_C is None else np.asarray(T_F_C, float)
-        T_B_C = np.asarray(T_B_F, float) @ T_F_C
-        if scene is None:
-            scene = cached_scene(self, surface, T_B_C)
-        elif not np.allclose(scene.T_B_C, T_B_C, rtol=0, atol=1e-12):
-            raise UserError("DepthCamera.capture: the scene was sampled for another camera pose than T_B_F T_F_C")
+        T_F_C, T_B_C, scene = self._pose_and_scene(surface, T_B_F, T_F_C, scene)
         rng = np.random.default_rng(seed)
         H, W = self.height_px, self.width_px
         o, R = np.ascontiguousarray(T_B_C[:3, 3]), np.ascontiguousarray(T_B_C[:3, :3])
@@ -221,6 +216,17 @@ class DepthCamera:
             T_F_C=T_F_C.copy(),
             missing=missing,
         )
+
+    def _pose_and_scene(self, surface, T_B_F, T_F_C, scene) -> tuple[np.ndarray, np.ndarray, Scene]:
+        """capture's (T_F_C, T_B_C, scene): the defaults filled in, a given scene checked to be
+        of this pose."""
+        T_F_C = ToolParams().T_F_C if T_F_C is None else np.asarray(T_F_C, float)
+        T_B_C = np.asarray(T_B_F, float) @ T_F_C
+        if scene is None:
+            scene = cached_scene(self, surface, T_B_C)
+        elif not np.allclose(scene.T_B_C, T_B_C, rtol=0, atol=1e-12):
+            raise UserError("DepthCamera.capture: the scene was sampled for another camera pose than T_B_F T_F_C")
+        return T_F_C, T_B_C, scene
 
     def sample_scene(self, surface, T_B_C: np.ndarray, spacing: float = 0.001) -> Scene:
         """``surface`` sampled on a 1 mm grid over what the rays from the camera at T_B_C can
