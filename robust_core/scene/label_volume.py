@@ -63,11 +63,17 @@ def load_label_volume(
     placed in B; ``units`` of its space (default: the header's ``space units``, else mm).
     UserError naming the file for a missing or unreadable file, a volume that is not 3-D
     integer labels, a label the table lacks, a tissue name LABELS lacks."""
+    p = Path(path)
+    data, header = _read_nrrd(p)
+    codes = _tissue_codes(p, data, tissues)
+    return LabelVolume(np.ascontiguousarray(codes), _voxel_map(p, header, units, origin_B_m, rpy_deg))
+
+
+def _read_nrrd(p: Path):
+    """(data, header) of the NRRD at p, checked to be 3-D integer labels of at most
+    MAX_LABEL_VOXELS voxels (the header first, before the data are read)."""
     import nrrd
 
-    from .mesh_surface import rpy_matrix
-
-    p = Path(path)
     if not p.is_file():
         raise UserError(f"label volume {p}: no such file")
     try:
@@ -85,6 +91,12 @@ def load_label_volume(
         raise UserError(f"label volume {p}: cannot read its data ({exc})") from None
     if data.dtype.kind not in "iu":
         raise UserError(f"label volume {p}: labels must be integers, the data are {data.dtype}")
+    return data, header
+
+
+def _tissue_codes(p: Path, data: np.ndarray, tissues: dict[int, str]) -> np.ndarray:
+    """The volume's labels as phantom.LABELS codes through the ``tissues`` table (0, if not
+    given, soft tissue); UserError for an unknown tissue name or a label the table lacks."""
     bad = sorted(set(tissues.values()) - set(LABELS))
     if bad:
         raise UserError(f"label volume {p}: unknown tissue(s) {', '.join(map(repr, bad))}; known: {', '.join(LABELS)}")
@@ -101,7 +113,15 @@ def load_label_volume(
     for v, name in tissues.items():
         if 0 <= v < len(lut):
             lut[v] = LABELS[name]
-    codes = lut[data.astype(np.int64)]
+    return lut[data.astype(np.int64)]
+
+
+def _voxel_map(p: Path, header, units, origin_B_m, rpy_deg) -> np.ndarray:
+    """(3, 4) [A | b] with ijk = A p_B + b: from B to the voxel indices, by the header's space
+    directions and origin in ``units`` (default the header's, else mm) and the volume's
+    placement (origin_B_m, rpy_deg) in B."""
+    from .mesh_surface import rpy_matrix
+
     D = np.asarray(header.get("space directions", np.eye(3)), dtype=float)
     o = np.asarray(header.get("space origin", np.zeros(3)), dtype=float)
     if D.shape != (3, 3) or not np.all(np.isfinite(D)) or abs(np.linalg.det(D)) < 1e-12 or o.shape != (3,):
@@ -116,7 +136,7 @@ def load_label_volume(
     # p_B = O + R s (o + D^T ijk)  =>  ijk = D^-T (R^T (p_B - O) / s - o)
     A = np.linalg.inv(D.T) @ R.T / s
     b = -np.linalg.inv(D.T) @ (R.T @ np.asarray(origin_B_m, dtype=float) / s + o)
-    return LabelVolume(np.ascontiguousarray(codes), np.column_stack([A, b]))
+    return np.column_stack([A, b])
 
 
 class LabelVolumePhantom:
