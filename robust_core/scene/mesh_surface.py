@@ -190,6 +190,22 @@ class MeshHeightField:
         return self.grid.height(x, y)
 
 
+def _deviation(grid: HeightField, tri, cx: np.ndarray, cy: np.ndarray, spacing_m: float) -> float:
+    """Largest |bilinear height - the mesh's height| (m) at the centres and edge midpoints of
+    the grid cells between the nodes cx, cy of the check box."""
+    dev = 0.0
+    for ox, oy in ((0.5, 0.5), (0.5, 0.0), (0.0, 0.5)):
+        px, py = cx[:-1] + ox * spacing_m if ox else cx, cy[:-1] + oy * spacing_m if oy else cy
+        if len(px) < 2 or len(py) < 2:
+            continue
+        exact, _, _ = _top_and_layers(tri, px, py)
+        X, Y = np.meshgrid(px, py)
+        diff = np.abs(grid.height(X, Y) - exact)
+        if np.isfinite(diff).any():
+            dev = max(dev, float(np.nanmax(diff)))
+    return dev
+
+
 def mesh_height_field(
     mesh, check_lo_B_m, check_hi_B_m, margin_m: float, spacing_m: float, name: str = "surface mesh"
 ) -> MeshHeightField:
@@ -239,18 +255,7 @@ def mesh_height_field(
     z_bottom = float(mesh.bounds[0][2])
     Z = np.where(np.isnan(top), z_bottom, top)
     grid = HeightField(float(xs[0]), float(ys[0]), spacing_m, spacing_m, Z)
-    # the bilinear interpolation against the mesh, at the centres and edge midpoints of the box's cells
-    dev = 0.0
-    cx, cy = xs[inx], ys[iny]
-    for ox, oy in ((0.5, 0.5), (0.5, 0.0), (0.0, 0.5)):
-        px, py = cx[:-1] + ox * spacing_m if ox else cx, cy[:-1] + oy * spacing_m if oy else cy
-        if len(px) < 2 or len(py) < 2:
-            continue
-        exact, _, _ = _top_and_layers(tri, px, py)
-        X, Y = np.meshgrid(px, py)
-        diff = np.abs(grid.height(X, Y) - exact)
-        if np.isfinite(diff).any():
-            dev = max(dev, float(np.nanmax(diff)))
+    dev = _deviation(grid, tri, xs[inx], ys[iny], spacing_m)
     if dev > MAX_DEVIATION_M:
         raise UserError(
             f"{name}: its height field at {spacing_m * 1e3:g} mm deviates from the mesh by "
