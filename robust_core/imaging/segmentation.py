@@ -102,6 +102,23 @@ def _fit_features(
     return np.concatenate([P, np.repeat(g, 3, axis=1)], axis=1)
 
 
+def _fit_sample(filt, T_B_U, valid, per_frame, image, n_fit, seed, colour_scale, position_scale) -> np.ndarray:
+    """The XYZRGB features (float32) of min(n_fit, valid pixels) pixels drawn uniformly over all
+    valid pixels: frame-wise counts ``per_frame``, then the features of those pixels only."""
+    rng = np.random.default_rng(seed)
+    n_valid = int(per_frame.sum())
+    pick = np.sort(rng.choice(n_valid, size=min(n_fit, n_valid), replace=False))
+    starts = np.r_[0, np.cumsum(per_frame)]
+    fit = []
+    for k in np.nonzero(per_frame)[0]:
+        sel = pick[(pick >= starts[k]) & (pick < starts[k + 1])] - starts[k]
+        if sel.size:
+            fit.append(
+                _fit_features(filt[k], T_B_U[k], np.nonzero(valid[k])[0], image, sel, colour_scale, position_scale)
+            )
+    return np.concatenate(fit).astype(np.float32)
+
+
 def segment_paper(
     images: np.ndarray,
     T_B_F: np.ndarray,
@@ -129,20 +146,8 @@ def segment_paper(
     filt = np.zeros_like(images)
     for k in np.nonzero(valid.any(axis=1))[0]:
         filt[k] = epf(images[k])[..., 0]
-    rng = np.random.default_rng(seed)
-    # sample uniformly over all valid pixels: frame-wise counts, then features of those pixels only
     per_frame = valid.sum(axis=1) * image.n_rows
-    take = min(n_fit, n_valid)
-    pick = np.sort(rng.choice(n_valid, size=take, replace=False))
-    starts = np.r_[0, np.cumsum(per_frame)]
-    fit = []
-    for k in np.nonzero(per_frame)[0]:
-        sel = pick[(pick >= starts[k]) & (pick < starts[k + 1])] - starts[k]
-        if sel.size:
-            fit.append(
-                _fit_features(filt[k], T_B_U[k], np.nonzero(valid[k])[0], image, sel, colour_scale, position_scale)
-            )
-    data = np.concatenate(fit).astype(np.float32)
+    data = _fit_sample(filt, T_B_U, valid, per_frame, image, n_fit, seed, colour_scale, position_scale)
     cv2.setRNGSeed(seed)
     crit = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 100, 1e-6)
     _, _, centres = cv2.kmeans(data, 3, None, crit, attempts, cv2.KMEANS_PP_CENTERS)
