@@ -170,6 +170,29 @@ class Volume:
         return self.origin_B_m + np.asarray(ijk, dtype=float) * self.spacing_m
 
 
+def _insert_frames(images, T_B_U, valid, image, lo, spacing_m, shape):
+    """Every valid pixel of every frame summed into its nearest voxel of the grid ``shape`` from
+    ``lo`` at ``spacing_m`` (m): (total, count) flat float32, and the number of pixels inserted."""
+    from ._kernels import insert_frame
+
+    nx, ny, nz = shape
+    nvox = nx * ny * nz
+    # float32 accumulators are exact here (integer sums < 2^24); the voxel index per axis is
+    # rint(row term + column term) in float64, the linear index exact below 2^53
+    total = np.zeros(nvox, dtype=np.float32)
+    count = np.zeros(nvox, dtype=np.float32)
+    n_pixels = 0
+    strides = np.array([float(ny * nz), float(nz), 1.0])  # C order of (i, j, k)
+    for k in range(T_B_U.shape[0]):
+        cols = valid[k]
+        if not cols.any():
+            continue
+        row_t, col_t = _affine_terms(T_B_U[k], image, lo, spacing_m)
+        idx = np.nonzero(cols)[0]
+        n_pixels += insert_frame(row_t, np.ascontiguousarray(col_t[:, idx]), idx, images[k], strides, total, count)
+    return total, count, n_pixels
+
+
 def reconstruct_volume(
     images: np.ndarray,
     T_B_F: np.ndarray,
@@ -203,23 +226,8 @@ def reconstruct_volume(
             f"volume of {shape[0]} x {shape[1]} x {shape[2]} voxels at {spacing_m * 1e3:.3g} mm needs "
             f"{need / 2**30:.2f} GiB, more than the {limit / 2**30:.2f} GiB allowed; use a larger voxel spacing"
         )
-    nx, ny, nz = shape
-    nvox = nx * ny * nz
-    # float32 accumulators are exact here (integer sums < 2^24); the voxel index per axis is
-    # rint(row term + column term) in float64, the linear index exact below 2^53
-    from ._kernels import insert_frame
-
-    total = np.zeros(nvox, dtype=np.float32)
-    count = np.zeros(nvox, dtype=np.float32)
-    n_pixels = 0
-    strides = np.array([float(ny * nz), float(nz), 1.0])  # C order of (i, j, k)
-    for k in range(T_B_U.shape[0]):
-        cols = valid[k]
-        if not cols.any():
-            continue
-        row_t, col_t = _affine_terms(T_B_U[k], image, lo, spacing_m)
-        idx = np.nonzero(cols)[0]
-        n_pixels += insert_frame(row_t, np.ascontiguousarray(col_t[:, idx]), idx, images[k], strides, total, count)
+    total, count, n_pixels = _insert_frames(images, T_B_U, valid, image, lo, spacing_m, shape)
+    nvox = total.size
     from ._kernels import mean_and_grey
 
     filled = count > 0
