@@ -89,3 +89,21 @@ def test_no_function_over_60_lines_without_its_reason(path):
     assert path.is_file(), path
     found = long_python_functions(path) if path.suffix == ".py" else long_c_functions(path)
     assert not found, "; ".join(found)
+
+
+def test_the_lists_hold_every_committed_source():
+    """The measured files are the tree's, as git knows them (an independent listing): every
+    committed .py of the packages and .c/.h of the C folders is measured."""
+    import shutil
+    import subprocess
+
+    if shutil.which("git") is None or not (ROOT / ".git").exists():
+        pytest.skip("not a git checkout")
+    out = subprocess.run(["git", "ls-files"], cwd=ROOT, capture_output=True, text=True, check=True).stdout
+    committed = {ROOT / f for f in out.split()}
+    py = {p for p in committed if p.suffix == ".py" and p.relative_to(ROOT).parts[0] in PY_PACKAGES}
+    c_dirs = ("models/fmu_src/", "cosim/", "robust_core/")
+    c = {p for p in committed if p.suffix in (".c", ".h") and str(p.relative_to(ROOT)).startswith(c_dirs)}
+    assert py and c
+    assert py <= set(PY_FILES), sorted(str(p) for p in py - set(PY_FILES))
+    assert c <= set(C_FILES), sorted(str(p) for p in c - set(C_FILES))
