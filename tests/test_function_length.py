@@ -4,7 +4,8 @@ its definition gives the reason. Python functions are measured by their AST (dec
 docstring included), C functions from the line of their signature to their closing brace in
 column 0 (the FMU sources' style). The test names each offender with its length.
 
-The files are those of the `structure` part of issue 26; another part extends the list."""
+The files are the whole tree's: every .py of the packages below and every .c/.h of the FMU
+sources, the master's kernel and robust_core's camera kernel."""
 
 from __future__ import annotations
 
@@ -16,29 +17,18 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 MAX_LINES = 60
-PY_FILES = sorted(
-    [
-        *ROOT.glob("models/*.py"),
-        ROOT / "cosim/master.py",
-        ROOT / "cosim/kernel.py",
-        ROOT / "cosim/system.py",
-        ROOT / "cosim/panda_alone.py",
-        ROOT / "verify/equivalence.py",
-        ROOT / "robust_core/native.py",
-        ROOT / "robust_core/scene/camera_kernels.py",
-        *(p for p in ROOT.glob("analysis/*.py") if p.name != "moving.py"),
-    ]
-)
-C_FILES = sorted(
-    [
-        ROOT / "models/fmu_src/PandaImpedance/model.c",
-        ROOT / "models/fmu_src/MotionGenerator/model.c",
-        *ROOT.glob("models/fmu_src/common/*.c"),
-        *ROOT.glob("models/fmu_src/*/*.h"),
-        ROOT / "cosim/step_kernel.c",
-        ROOT / "robust_core/scene/camera_kernels.c",
-    ]
-)
+PY_PACKAGES = ("robust_core", "models", "cosim", "analysis", "verify", "reports", "stages", "robust_cli")
+
+
+def _sources(folders, exts) -> list[Path]:
+    """The committed sources under ``folders``: build outputs (``build/`` folders, never
+    committed) are not the tree's."""
+    found = (p for f in folders for e in exts for p in ROOT.glob(f"{f}/**/*.{e}"))
+    return sorted(p for p in found if "build" not in p.relative_to(ROOT).parts[:-1])
+
+
+PY_FILES = _sources(PY_PACKAGES, ("py",))
+C_FILES = _sources(("models/fmu_src", "cosim", "robust_core"), ("c", "h"))
 _C_DEF = re.compile(r"^[A-Za-z_][^;=]*\)\s*\{\s*$")
 
 
@@ -99,3 +89,21 @@ def test_no_function_over_60_lines_without_its_reason(path):
     assert path.is_file(), path
     found = long_python_functions(path) if path.suffix == ".py" else long_c_functions(path)
     assert not found, "; ".join(found)
+
+
+def test_the_lists_hold_every_committed_source():
+    """The measured files are the tree's, as git knows them (an independent listing): every
+    committed .py of the packages and .c/.h of the C folders is measured."""
+    import shutil
+    import subprocess
+
+    if shutil.which("git") is None or not (ROOT / ".git").exists():
+        pytest.skip("not a git checkout")
+    out = subprocess.run(["git", "ls-files"], cwd=ROOT, capture_output=True, text=True, check=True).stdout
+    committed = {ROOT / f for f in out.split()}
+    py = {p for p in committed if p.suffix == ".py" and p.relative_to(ROOT).parts[0] in PY_PACKAGES}
+    c_dirs = ("models/fmu_src/", "cosim/", "robust_core/")
+    c = {p for p in committed if p.suffix in (".c", ".h") and str(p.relative_to(ROOT)).startswith(c_dirs)}
+    assert py and c
+    assert py <= set(PY_FILES), sorted(str(p) for p in py - set(PY_FILES))
+    assert c <= set(C_FILES), sorted(str(p) for p in c - set(C_FILES))
