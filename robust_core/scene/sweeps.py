@@ -63,16 +63,7 @@ def record_from_poses(
     n_face_samples = cp.n_face_samples if n_face_samples is None else n_face_samples
     face_width_m = cp.face_width_m if face_width_m is None else face_width_m
     face_thickness_m = cp.face_thickness_m if face_thickness_m is None else face_thickness_m
-    T_B_F = np.asarray(T_B_F, dtype=float)
-    if T_B_F.ndim == 2:
-        T_B_F = T_B_F[None]
-    if T_B_F.ndim != 3 or T_B_F.shape[1:] != (4, 4) or T_B_F.shape[0] < 1:
-        raise RecordError(f"T_B_F must have shape (N, 4, 4) with N >= 1, got {T_B_F.shape}")
-    try:
-        check_rigid(T_B_F, "T_B_F", tol=1e-5)
-        check_rigid(T_F_U, "T_F_U", tol=1e-5)
-    except FrameError as exc:
-        raise RecordError(str(exc)) from None
+    T_B_F = _checked_poses(T_B_F, T_F_U)
     if phantom is None:
         phantom = default_phantom()
     if phantom_name is None:
@@ -80,13 +71,7 @@ def record_from_poses(
     n = T_B_F.shape[0]
     offset = np.broadcast_to(np.asarray(body_offset_z_m, dtype=float), (n,)).copy()
     T_B_U = T_B_F @ np.asarray(T_F_U, dtype=float)
-    xs = face_sample_x_U(n_face_samples, face_width_m)
-    ys = np.array([-face_thickness_m / 2, face_thickness_m / 2])
-    p_U = np.stack([np.tile(xs, 2), np.repeat(ys, xs.size), np.zeros(2 * xs.size)], axis=-1)  # (2S, 3)
-    p_B = np.einsum("nij,sj->nsi", T_B_U[:, :3, :3], p_U) + T_B_U[:, None, :3, 3]  # (N, 2S, 3)
-    skin = phantom.height(p_B[..., 0], p_B[..., 1]) + offset[:, None]
-    touch_rows = (skin >= p_B[..., 2] - tolerance_m).reshape(n, 2, n_face_samples)
-    touch = touch_rows.any(axis=1)
+    touch = _touching_columns(phantom, T_B_U, offset, n_face_samples, face_width_m, face_thickness_m, tolerance_m)
     any_touch = touch.any(axis=1)
     first = np.where(any_touch, np.argmax(touch, axis=1), -1)
     last = np.where(any_touch, n_face_samples - 1 - np.argmax(touch[:, ::-1], axis=1), -1)
@@ -103,6 +88,33 @@ def record_from_poses(
         frame_force_U_N=np.asarray(force_U_N, dtype=float),
         phantom=phantom_name,
     )
+
+
+def _checked_poses(T_B_F, T_F_U) -> np.ndarray:
+    """T_B_F as (N, 4, 4), N >= 1, both transforms rigid; RecordError naming the one that is not."""
+    T_B_F = np.asarray(T_B_F, dtype=float)
+    if T_B_F.ndim == 2:
+        T_B_F = T_B_F[None]
+    if T_B_F.ndim != 3 or T_B_F.shape[1:] != (4, 4) or T_B_F.shape[0] < 1:
+        raise RecordError(f"T_B_F must have shape (N, 4, 4) with N >= 1, got {T_B_F.shape}")
+    try:
+        check_rigid(T_B_F, "T_B_F", tol=1e-5)
+        check_rigid(T_F_U, "T_F_U", tol=1e-5)
+    except FrameError as exc:
+        raise RecordError(str(exc)) from None
+    return T_B_F
+
+
+def _touching_columns(phantom, T_B_U, offset, n_face_samples, face_width_m, face_thickness_m, tolerance_m):
+    """(N, S) bool: face column i of frame k touches the skin on either of its two rows (the
+    contact FMU's sampling: x_i across the face, y = +-t/2)."""
+    n = T_B_U.shape[0]
+    xs = face_sample_x_U(n_face_samples, face_width_m)
+    ys = np.array([-face_thickness_m / 2, face_thickness_m / 2])
+    p_U = np.stack([np.tile(xs, 2), np.repeat(ys, xs.size), np.zeros(2 * xs.size)], axis=-1)  # (2S, 3)
+    p_B = np.einsum("nij,sj->nsi", T_B_U[:, :3, :3], p_U) + T_B_U[:, None, :3, 3]  # (N, 2S, 3)
+    skin = phantom.height(p_B[..., 0], p_B[..., 1]) + offset[:, None]
+    return (skin >= p_B[..., 2] - tolerance_m).reshape(n, 2, n_face_samples).any(axis=1)
 
 
 def sweep_flange_poses(
