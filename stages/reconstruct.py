@@ -319,6 +319,32 @@ def reconstruct_run(
     The results are the same either way: each job is deterministic."""
     out = Path(run_dir)
     rf = RunFolder(out)
+    names, rec, phantom = _check_and_load(rf, setting, spacing_m, cloud_stride)
+    t_start = time.perf_counter()
+
+    def step(msg: str) -> None:
+        if progress:
+            print(f"[reconstruct {time.perf_counter() - t_start:6.1f} s] {msg}", file=sys.stderr, flush=True)
+
+    _, alpha = frame_phantoms(rec, phantom, image, compress_jugular=True)
+    would_collapse = bool((alpha < 1.0).any())  # a living vein, under this record's forces
+    # (setting, jugular compressed, improved segmentation too): the first is formed here, since
+    # its images go on to the volume; the others in forked workers meanwhile
+    jobs = [(n, compress_jugular, True) for n in names]
+    jobs += [(n, not compress_jugular, False) for n in (names if rigid_all_settings else names[:1]) if would_collapse]
+    done, seg, push, files = _run_jobs(
+        rf, rec, phantom, image, jobs, workers, spacing_m, cloud_stride, ply, progress, step
+    )
+    results, timings = _results_and_timings(names, done, compress_jugular)
+    jugular = (compress_jugular, would_collapse, alpha)
+    summary = _summary(rf, rec, names[0], results, timings, seg, push, files, jugular, spacing_m, cloud_stride, ply)
+    atomic_write_text(rf.segmentation, json.dumps(summary, indent=2))
+    return summary
+
+
+def _check_and_load(rf, setting, spacing_m, cloud_stride):
+    """The arguments checked, then the record and its phantom: returns (setting names, record,
+    phantom)."""
     if not (np.isfinite(spacing_m) and spacing_m > 0):
         raise ReconstructionError(f"voxel spacing must be > 0, got {spacing_m!r} m")
     if int(cloud_stride) < 1:
@@ -326,7 +352,7 @@ def reconstruct_run(
     names = list(PRESETS) if setting == "all" else [setting]
     for n in names:
         get_settings(n)
-    rec = ScanRecord.load(out)
+    rec = ScanRecord.load(rf.root)
     scenario = _run_scenario(rf)  # a scan over a user's label volume images that anatomy
     if scenario is not None:
         from cosim.scenarios import scenario_phantom
@@ -334,20 +360,15 @@ def reconstruct_run(
         phantom = scenario_phantom(scenario)
     else:
         phantom = phantom_by_name(rec.phantom)
-    t_start = time.perf_counter()
+    return names, rec, phantom
 
-    def step(msg: str) -> None:
-        if progress:
-            print(f"[reconstruct {time.perf_counter() - t_start:6.1f} s] {msg}", file=sys.stderr, flush=True)
 
-    timings: dict[str, float] = {}
-    _, alpha = frame_phantoms(rec, phantom, image, compress_jugular=True)
-    would_collapse = bool((alpha < 1.0).any())  # a living vein, under this record's forces
+def _run_jobs(rf, rec, phantom, image, jobs, workers, spacing_m, cloud_stride, ply, progress, step):
+    """Every image job of ``jobs`` (the first here, the others in forked workers meanwhile) and
+    the volume and files from the first: returns (job results, first segmentation, push summary,
+    what _volume_and_files returns)."""
+    compress_jugular = jobs[0][1]
     other = "without" if compress_jugular else "with"
-    # (setting, jugular compressed, improved segmentation too): the first is formed here, since
-    # its images go on to the volume; the others in forked workers meanwhile
-    jobs = [(n, compress_jugular, True) for n in names]
-    jobs += [(n, not compress_jugular, False) for n in (names if rigid_all_settings else names[:1]) if would_collapse]
     n_workers = _worker_count(workers, len(jobs) - 1)
     done: dict[tuple[str, bool], tuple[dict, dict]] = {}
     pool = None
@@ -361,16 +382,14 @@ def reconstruct_run(
             futures = {(n, c): pool.submit(_job, n, c, i) for n, c, i in jobs[1:]}
             push = pool.submit(_push_job)
             step(f"{len(futures)} more image job(s) in {n_workers} worker process(es)")
-        name = names[0]
+        name = jobs[0][0]
         step(f"B-mode images of {rec.n_frames} frames, {name}")
         imgs, labs, seg, res, t = _images_and_segmentation(
             rec, phantom, image, name, compress_jugular, improved=True, bar=progress, step=step
         )
         done[(name, compress_jugular)] = (res, t)
         # the volume and the files need only these images: made while the workers go on
-        vol, zc, pts, sp, source, examples, t_volume = _volume_and_files(
-            rf, rec, phantom, image, imgs, labs, seg, spacing_m, cloud_stride, ply, step
-        )
+        files = _volume_and_files(rf, rec, phantom, image, imgs, labs, seg, spacing_m, cloud_stride, ply, step)
         for n, c, i in jobs[1:]:
             what = f"{n}" + ("" if c == compress_jugular else f", {other} the jugular's compression")
             if pool is not None:
@@ -389,6 +408,14 @@ def reconstruct_run(
         if pool is not None:
             pool.shutdown(wait=True, cancel_futures=True)
         _SHARED.clear()
+    return done, seg, push, files
+
+
+def _results_and_timings(names, done, compress_jugular):
+    """Per setting its segmentation results (with the other jugular case's IoU where formed) and
+    the image and segmentation times (s)."""
+    other = "without" if compress_jugular else "with"
+    timings: dict[str, float] = {}
     results: dict[str, dict] = {}
     for n in names:
         res, t = done[(n, compress_jugular)]
@@ -398,6 +425,15 @@ def reconstruct_run(
             res_o, t_o = done[(n, not compress_jugular)]
             results[n][f"iou_jugular_{other}_compression"] = res_o["iou_jugular"]
             timings[f"{other}_compression_{n}_s"] = t_o["images_s"] + t_o["segmentation_s"]
+    return results, timings
+
+
+def _summary(rf, rec, name, results, timings, seg, push, files, jugular, spacing_m, cloud_stride, ply) -> dict:
+    """segmentation.json's summary: ``name`` is the setting the volume and clouds are from,
+    ``files`` what _volume_and_files returned, ``jugular`` (compressed in the images, would
+    collapse in a living neck, area fraction per frame)."""
+    vol, zc, pts, sp, source, examples, t_volume = files
+    compress_jugular, would_collapse, alpha = jugular
     timings["volume_s"] = t_volume
     main = results[name]
     summary = {
@@ -442,5 +478,4 @@ def reconstruct_run(
         "example_frames": examples,
         "ply_written": bool(ply),
     }
-    atomic_write_text(rf.segmentation, json.dumps(summary, indent=2))
     return summary
