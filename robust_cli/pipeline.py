@@ -121,14 +121,7 @@ def run_pipeline(
 
     values: dotted-key parameter overrides (``--set``) for the scan and the analysis; resume:
     skip the stages that are up to date (module docstring); ply: write the PLY clouds."""
-    from cosim.run import run_scenario
-    from reports.run_report import write_run_report
     from robust_core.params import SimParams
-    from stages.accuracy import accuracy
-    from stages.analyse import analyse
-    from stages.paper import paper_experiments
-    from stages.path_picture import path_picture
-    from stages.reconstruct import reconstruct_run
 
     values = dict(values or {})
     sc, _, out = check_pipeline_args(out_dir, scenario, setting, values, with_analysis)
@@ -141,11 +134,51 @@ def run_pipeline(
 
     result = PipelineResult(out)
     rf = RunFolder(out)
-    from models.build import build_fmus
+    wanted = (with_paper_experiments, with_accuracy, with_analysis)
+    stages = _stages(out, rf, scenario, sc, values, params, setting, ply, wanted, note)
+    state = _load_state(rf.stages)
+    records: dict[str, dict[str, Any]] = state.get("records", {})
+    keys = {s.name: _key(s, records) for s in stages}
+    redo = _redo(stages, out, records, keys, resume)
+    result.skipped = [s.name for s in stages if s.name not in redo]
+    for s in stages:  # an earlier run's outputs of those redone are not this run's
+        if s.name in redo:
+            records[s.name] = {"status": "pending"}
+    if "report" in redo:
+        for p in (rf.report_html, rf.report_pdf):
+            p.unlink(missing_ok=True)
+    walls = {
+        k: v
+        for k, v in state.items()  # the wall times of the stages kept from before
+        if k in result.skipped and isinstance(v, (int, float)) and not isinstance(v, bool)
+    }
+    book = _Book(rf.stages, records, walls, keys, result)
+    book.save(False)
+    _run_stages(stages, redo, out, book, note)
+    book.save(True)
+    result.report_html, result.report_pdf = rf.report_html, rf.report_pdf
+    if rf.metrics.is_file():
+        m = json.loads(rf.metrics.read_text())
+        result.warnings = list(m.get("warnings") or [])
+        result.warning_kinds = list(m.get("warning_kinds") or [])
+    note(f"done in {time.perf_counter() - t0:.1f} s: {result.report_html}")
+    return result
 
-    fmu_sha = {m: sha256(p) for m, p in sorted(build_fmus().items())}
+
+def _stages(out, rf, scenario, sc, values, params, setting, ply, wanted, note) -> list[_Stage]:
+    """The stages of a run, in order; ``wanted``: (paper experiments, accuracy, analysis)."""
+    from cosim.run import run_scenario
     from cosim.scenarios import scenario_digest
+    from models.build import build_fmus
+    from reports.run_report import write_run_report
+    from stages.accuracy import accuracy
+    from stages.analyse import analyse
+    from stages.paper import paper_experiments
+    from stages.path_picture import path_picture
+    from stages.reconstruct import reconstruct_run
 
+    with_paper_experiments, with_accuracy, with_analysis = wanted
+    fmu_sha = {m: sha256(p) for m, p in sorted(build_fmus().items())}
     # the scenario's content too: a scenario file (and its mesh) can change under its path
     scan_params = {"scenario": scenario, "scenario_sha256": scenario_digest(sc), "values": values, "fmus": fmu_sha}
     stages = [
@@ -179,57 +212,61 @@ def run_pipeline(
         )
     names = [s.name for s in stages]
     stages.append(_Stage("report", lambda: write_run_report(out), {"stages": names}, tuple(names)))
+    return stages
 
-    state = _load_state(rf.stages)
-    records: dict[str, dict[str, Any]] = state.get("records", {})
-    keys: dict[str, str] = {}
-    for s in stages:
-        keys[s.name] = _key(s, records)
-    todo = [s for s in stages if not (resume and _up_to_date(out, records.get(s.name), keys[s.name]))]
+
+def _redo(stages: list[_Stage], out: Path, records: dict, keys: dict[str, str], resume: bool) -> set[str]:
+    """The names of the stages to run: all, or with ``resume`` those not up to date."""
+    redo = {s.name for s in stages if not (resume and _up_to_date(out, records.get(s.name), keys[s.name]))}
     # a stage is redone when one it needs is: its key changes only once that one's outputs do
-    redo = {s.name for s in todo}
     for s in stages:
         if any(n in redo for n in s.needs):
             redo.add(s.name)
-    todo = [s for s in stages if s.name in redo]
-    result.skipped = [s.name for s in stages if s.name not in redo]
-    for s in todo:  # an earlier run's outputs of these are not this run's
-        records[s.name] = {"status": "pending"}
-    if "report" in redo:
-        for p in (rf.report_html, rf.report_pdf):
-            p.unlink(missing_ok=True)
-    walls = {
-        k: v
-        for k, v in state.items()  # the wall times of the stages kept from before
-        if k in result.skipped and isinstance(v, (int, float)) and not isinstance(v, bool)
-    }
+    return redo
 
-    lock = threading.Lock()  # the records are written from the thread that hears the stages beside
 
-    def save(complete: bool) -> None:
-        with lock:
-            atomic_write_text(rf.stages, json.dumps({**walls, "complete": complete, "records": records}, indent=2))
+@dataclass
+class _Book:
+    """stages.json as the stages complete: ``records`` and ``walls`` (module doc), written from
+    this thread and from the one that hears the stages run beside."""
 
+    path: Path
+    records: dict[str, dict[str, Any]]
+    walls: dict[str, float]
+    keys: dict[str, str]
+    result: PipelineResult
+    lock: threading.Lock = field(default_factory=threading.Lock)
+
+    def save(self, complete: bool) -> None:
+        with self.lock:
+            doc = {**self.walls, "complete": complete, "records": self.records}
+            atomic_write_text(self.path, json.dumps(doc, indent=2))
+
+    def ok(self, name: str, wall_s: float, outputs: dict[str, str]) -> None:
+        with self.lock:
+            self.walls[name] = self.result.stage_wall_s[name] = wall_s
+            self.records[name] = {"status": "ok", "key": self.keys[name], "wall_s": wall_s, "outputs": outputs}
+        self.save(False)
+
+    def failed(self, name: str, error: str) -> None:
+        with self.lock:
+            self.records[name] = {"status": "failed", "error": error, "key": self.keys[name]}
+        self.save(False)
+
+
+def _run_stages(stages: list[_Stage], redo: set[str], out: Path, book: _Book, note: Callable[[str], None]) -> None:
+    """Run the stages ``redo`` names, in order (those with a folder beside the others while the
+    reconstruction is redone: module doc), each recorded in ``book`` as it ends."""
     number = {s.name: i for i, s in enumerate(stages, 1)}
 
     def heard(kind: str, name: str, info: dict) -> None:  # a report of a stage run beside
         if kind == "start":
             note(f"stage {number[name]}/{len(stages)}: {name} (beside the others)")
-            return
-        with lock:
-            if kind == "ok":
-                walls[name] = result.stage_wall_s[name] = info["wall_s"]
-                records[name] = {
-                    "status": "ok",
-                    "key": keys[name],
-                    "wall_s": info["wall_s"],
-                    "outputs": info["outputs"],
-                }
-            else:
-                records[name] = {"status": "failed", "error": info["error"], "key": keys[name]}
-        save(False)
+        elif kind == "ok":
+            book.ok(name, info["wall_s"], info["outputs"])
+        else:
+            book.failed(name, info["error"])
 
-    save(False)
     beside = None
     aside: set[str] = set()  # the folders of the stages run beside, while they run
     apart: set[str] = set()  # their names
@@ -250,48 +287,33 @@ def run_pipeline(
                 beside.wait()
                 aside = set()
             note(f"stage {i}/{len(stages)}: {s.name}")
-            keys[s.name] = _key(s, records)  # the outputs it needs may be new now
-            before = _snapshot(out, skip=aside)
-            ts = time.perf_counter()
-            try:
-                s.run()
-                if SIGINT_SEEN:  # a library swallowed the KeyboardInterrupt of a Ctrl-C
-                    raise KeyboardInterrupt
-            except BaseException as exc:
-                if beside is not None:
-                    beside.stop(interrupt=isinstance(exc, KeyboardInterrupt))
-                what = "interrupted" if isinstance(exc, KeyboardInterrupt) else f"{type(exc).__name__}: {exc}"
-                with lock:
-                    records[s.name] = {"status": "failed", "error": what, "key": keys[s.name]}
-                save(False)
-                raise
-            wall = time.perf_counter() - ts
-            with lock:
-                walls[s.name] = result.stage_wall_s[s.name] = wall
-                records[s.name] = {
-                    "status": "ok",
-                    "key": keys[s.name],
-                    "wall_s": wall,
-                    "outputs": _outputs(out, before, skip=aside),
-                }
-            save(False)
-            if beside is not None and beside.error is not None:
-                beside.wait()  # a stage beside failed: its error ends the run now, as in turn
+            book.keys[s.name] = _key(s, book.records)  # the outputs it needs may be new now
+            _run_stage(s, out, book, beside, aside)
         if beside is not None:
             beside.wait()
     except BaseException as exc:
         if beside is not None:
             beside.stop(interrupt=isinstance(exc, KeyboardInterrupt))
-            save(False)
+            book.save(False)
         raise
-    save(True)
-    result.report_html, result.report_pdf = rf.report_html, rf.report_pdf
-    if rf.metrics.is_file():
-        m = json.loads(rf.metrics.read_text())
-        result.warnings = list(m.get("warnings") or [])
-        result.warning_kinds = list(m.get("warning_kinds") or [])
-    note(f"done in {time.perf_counter() - t0:.1f} s: {result.report_html}")
-    return result
+
+
+def _run_stage(s: _Stage, out: Path, book: _Book, beside, aside: set[str]) -> None:
+    """One stage here, recorded ok or failed; a failure beside ends the run once it is done."""
+    before = _snapshot(out, skip=aside)
+    ts = time.perf_counter()
+    try:
+        s.run()
+        if SIGINT_SEEN:  # a library swallowed the KeyboardInterrupt of a Ctrl-C
+            raise KeyboardInterrupt
+    except BaseException as exc:
+        if beside is not None:
+            beside.stop(interrupt=isinstance(exc, KeyboardInterrupt))
+        book.failed(s.name, "interrupted" if isinstance(exc, KeyboardInterrupt) else f"{type(exc).__name__}: {exc}")
+        raise
+    book.ok(s.name, time.perf_counter() - ts, _outputs(out, before, skip=aside))
+    if beside is not None and beside.error is not None:
+        beside.wait()  # a stage beside failed: its error ends the run now, as in turn
 
 
 def _to_stderr(line: str) -> None:
