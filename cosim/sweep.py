@@ -354,6 +354,22 @@ def run_points(
     every point runs; a caller that runs many batches (verify) builds once and passes them, so no
     batch and no point checks the build; default: built here, once per call, never in a worker.
     """
+    scenario, same, post, fixed, points = _check_points(scenario, points, workers, fixed, imaging, imaging_stage)
+    settings = {"scenario": scenario, **same, "fixed": fixed, "imaging": imaging, "duration_s": duration_s}
+    out, ids, todo = _start_sweep(out_dir, settings, manifest, points, done_file)
+    if fmus is None:
+        from models.build import build_fmus  # build once here, never racing in the workers
+
+        fmus = build_fmus()
+    fmus = {name: Path(path) for name, path in fmus.items()}
+    task = (scenario, fixed, post, duration_s, post_point, fmus)
+    timeouts = (scheduler_timeout_s, no_workers_timeout_s)
+    return _run_todo(out, ids, points, todo, done_file, task, workers, scheduler, timeouts, pool, progress, on_point)
+
+
+def _check_points(scenario, points, workers, fixed, imaging, imaging_stage):
+    """run_points' arguments checked before any work: returns (scenario argument, the settings
+    that name a scenario file's content, the imaging stage or None, fixed values, points)."""
     from cosim.scenarios import SCENARIOS, resolve_scenario, scenario_digest  # a bad scenario named before any work
 
     sc = resolve_scenario(scenario)
@@ -373,42 +389,40 @@ def run_points(
         raise UserError("no parameter points to run")
     if len(points) > MAX_SWEEP_POINTS:
         raise UserError(f"{len(points)} points, above the limit of {MAX_SWEEP_POINTS} points per sweep")
+    return scenario, same, post, fixed, points
+
+
+def _start_sweep(out_dir, settings: dict[str, Any], manifest, points: list[dict[str, Any]], done_file):
+    """The sweep folder checked (the same settings as an earlier run's) and sweep.json written:
+    returns (folder, point ids, the (id, point) pairs not yet finished)."""
     from robust_core.io.outdir import check_out_dir
 
     out = check_out_dir(out_dir)  # absolute: the workers have other working folders
-    _check_same_settings(
-        out, {"scenario": scenario, **same, "fixed": fixed, "imaging": imaging, "duration_s": duration_s}
-    )
+    _check_same_settings(out, settings)
     (out / "points").mkdir(parents=True, exist_ok=True)
     ids = [_point_id(i, p) for i, p in enumerate(points)]
-    atomic_write_text(
-        out / "sweep.json",
-        json.dumps(
-            {
-                "scenario": scenario,
-                **same,
-                **(manifest or {}),
-                "fixed": fixed,
-                "imaging": imaging,
-                "duration_s": duration_s,
-                "points": dict(zip(ids, points)),
-            },
-            indent=2,
-            default=float,
-        ),
-    )
+    same = {k: v for k, v in settings.items() if k == "scenario_sha256"}
+    doc = {
+        "scenario": settings["scenario"],
+        **same,
+        **(manifest or {}),
+        "fixed": settings["fixed"],
+        "imaging": settings["imaging"],
+        "duration_s": settings["duration_s"],
+        "points": dict(zip(ids, points)),
+    }
+    atomic_write_text(out / "sweep.json", json.dumps(doc, indent=2, default=float))
     todo = [
         (pid, p)
         for pid, p in zip(ids, points)
         if not (out / "points" / pid / done_file if done_file else RunFolder(out / "points" / pid).metrics).exists()
     ]
-    n_skipped = len(points) - len(todo)
+    return out, ids, todo
 
-    if fmus is None:
-        from models.build import build_fmus  # build once here, never racing in the workers
 
-        fmus = build_fmus()
-    fmus = {name: Path(path) for name, path in fmus.items()}
+def _run_todo(out, ids, points, todo, done_file, task, workers, scheduler, timeouts, pool, progress, on_point):
+    """The unfinished points run (on Dask with ``scheduler``, else in local processes), the
+    table written as they finish and at the end: returns the SweepResult."""
     t0 = time.perf_counter()
     n_failed = 0
     done = 0
@@ -437,26 +451,17 @@ def run_points(
 
     try:
         if todo and scheduler:
-            _run_on_dask(
-                scheduler,
-                todo,
-                out,
-                finished,
-                lost,
-                (scenario, fixed, post, duration_s, post_point, fmus),
-                scheduler_timeout_s,
-                no_workers_timeout_s,
-            )
+            _run_on_dask(scheduler, todo, out, finished, lost, task, *timeouts)
         elif todo:
             if pool is None:
-                warm_caches(scenario, fixed, todo[0][1], fmus=fmus)
-            _run_local(workers, todo, out, finished, lost, (scenario, fixed, post, duration_s, post_point, fmus), pool)
+                warm_caches(task[0], task[1], todo[0][1], fmus=task[5])
+            _run_local(workers, todo, out, finished, lost, task, pool)
     except BaseException:
         _write_table(out, rows_now())  # every point as it is now
         raise
     rows = rows_now()
     table = _write_table(out, rows)
-    return SweepResult(table, rows, time.perf_counter() - t0, len(todo), n_skipped, n_failed)
+    return SweepResult(table, rows, time.perf_counter() - t0, len(todo), len(points) - len(todo), n_failed)
 
 
 def _run_local(
@@ -505,8 +510,7 @@ def _run_on_dask(
     connect_timeout_s: float,
     no_workers_timeout_s: float,
 ) -> None:
-    import distributed
-    from distributed import Client, KilledWorker
+    from distributed import Client
 
     scenario, fixed, post, duration_s, post_point, fmus = task
     try:
@@ -537,36 +541,46 @@ def _run_on_dask(
             ): pid
             for pid, p in todo
         }
-        pending = set(futures)
-        no_workers_since = None
-        try:
-            while pending:
+        _gather(client, address, futures, finished, lost, no_workers_timeout_s)
+
+
+def _gather(client, address: str, futures: dict, finished, lost, no_workers_timeout_s: float) -> None:
+    """Each Dask future's point to ``finished`` (or ``lost``) as it completes; UserError once
+    the scheduler has had no worker for ``no_workers_timeout_s``; the pending ones cancelled on
+    any exception."""
+    import distributed
+    from distributed import KilledWorker
+
+    pending = set(futures)
+    no_workers_since = None
+    try:
+        while pending:
+            try:
+                ready, pending = distributed.wait(pending, timeout=1.0, return_when="FIRST_COMPLETED")
+            except TimeoutError:
+                # Dask re-runs the tasks of a lost worker elsewhere; with none left it waits forever
+                if client.scheduler_info().get("workers"):
+                    no_workers_since = None
+                elif no_workers_since is None:
+                    no_workers_since = time.perf_counter()
+                elif time.perf_counter() - no_workers_since > no_workers_timeout_s:
+                    raise UserError(
+                        f"Dask scheduler {address} lost every worker (none for "
+                        f"{no_workers_timeout_s:g} s); {len(pending)} points left pending: "
+                        "start workers and rerun"
+                    ) from None
+                continue
+            for fut in ready:
+                pid = futures[fut]
                 try:
-                    ready, pending = distributed.wait(pending, timeout=1.0, return_when="FIRST_COMPLETED")
-                except TimeoutError:
-                    # Dask re-runs the tasks of a lost worker elsewhere; with none left it waits forever
-                    if client.scheduler_info().get("workers"):
-                        no_workers_since = None
-                    elif no_workers_since is None:
-                        no_workers_since = time.perf_counter()
-                    elif time.perf_counter() - no_workers_since > no_workers_timeout_s:
-                        raise UserError(
-                            f"Dask scheduler {address} lost every worker (none for "
-                            f"{no_workers_timeout_s:g} s); {len(pending)} points left pending: "
-                            "start workers and rerun"
-                        ) from None
+                    result = fut.result()
+                except KilledWorker as exc:
+                    lost(pid, f"KilledWorker: every worker that ran it died ({exc}); rerun the sweep to retry")
                     continue
-                for fut in ready:
-                    pid = futures[fut]
-                    try:
-                        result = fut.result()
-                    except KilledWorker as exc:
-                        lost(pid, f"KilledWorker: every worker that ran it died ({exc}); rerun the sweep to retry")
-                        continue
-                    except Exception as exc:  # a task error outside _run_point (unpickling, ...)
-                        lost(pid, f"{type(exc).__name__}: {exc}")
-                        continue
-                    finished(pid, result)
-        except BaseException:
-            client.cancel(list(pending))
-            raise
+                except Exception as exc:  # a task error outside _run_point (unpickling, ...)
+                    lost(pid, f"{type(exc).__name__}: {exc}")
+                    continue
+                finished(pid, result)
+    except BaseException:
+        client.cancel(list(pending))
+        raise
