@@ -599,18 +599,7 @@ def validate(
     in ``out`` are reused (same seed: the same draws); a failed run makes its sample incomplete
     (listed under ``failures``, left out of the bands) and is tried again by the next call.
     """
-    if samples < 1:
-        raise UserError(f"--samples must be >= 1, got {samples}")
-    if workers < 1:
-        raise UserError(f"--workers must be >= 1, got {workers}")
-    if corners < 0 or (corner_samples is not None and corner_samples < 1):
-        raise UserError(f"--corners must be >= 0 and --corner-samples >= 1, got {corners}, {corner_samples}")
-    if duration_s is not None and not (duration_s > 0):
-        raise UserError(f"duration must be > 0 s, got {duration_s!r}")
-    check_table(table)
-    out = Path(out)
-    if out.exists() and not out.is_dir():
-        raise UserError(f"--out {out}: exists and is not a folder")
+    out = _check_validate_args(out, samples, workers, corners, corner_samples, duration_s, table)
     entries, inactive = active_entries(known_keys(), table)
     configs = configurations(
         entries, samples, seed=seed, branches=branches, corners=corners, corner_samples=corner_samples
@@ -629,38 +618,72 @@ def validate(
     t0 = time.perf_counter()
     nominal, n_nominal = _run_nominal(out, scheduler, duration_s, tick)
     acc_cache: dict[tuple, dict[str, float] | None] = {}
-    results, timing = [], []
-    n_run_total = n_nominal
-    for cfg in configs:
-        tc = time.perf_counter()
-        folder = out / "runs" if not cfg.name else out / "configs" / cfg.name / "runs"
-        scans = _run_scans(folder, entries, cfg, seed, workers, scheduler, duration_s, tick)
-        acc = (
-            [_accuracy_cached(entries, cfg, seed, i, tick, acc_cache) for i in range(cfg.samples)]
-            if accuracy
-            else [None] * cfg.samples
-        )
-        per_sample, failures, reasons, loss = _per_sample(scans["rows"], acc, cfg.samples)
-        good = [i for i, x in enumerate(per_sample) if x is not None]
-        feats = _features(entries, good, seed) if cfg.role == "branch" else None
-        rows = _rows(per_sample, good, feats, reasons)
-        results.append(
-            {"config": cfg, "rows": rows, "failures": failures, "good": good, "scans": scans, "contact_loss": loss}
-        )
-        n_run_total += scans["n_run"]
-        wall = time.perf_counter() - tc
-        new = scans["n_run"] / len(EXPERIMENTS)  # samples co-simulated now (the rest reused)
-        timing.append(
-            {
-                "config": cfg.name or "default",
-                "role": cfg.role,
-                "samples": cfg.samples,
-                "runs_this_call": scans["n_run"],
-                "wall_time_s": wall,
-                "s_per_new_sample": wall / new if new else None,
-            }
-        )
+    args = (seed, workers, scheduler, duration_s, tick, accuracy, acc_cache)
+    pairs = [_run_config(out, entries, cfg, *args) for cfg in configs]  # (result, timing row) each
+    results, timing = [r for r, _ in pairs], [t for _, t in pairs]
+    n_run_total = n_nominal + sum(r["scans"]["n_run"] for r in results)
     wall_scans = time.perf_counter() - t0
+    rows, envelope, branch_res = _judge(results, out)
+    run = {
+        "samples": samples, "seed": seed, "corners": corners, "duration_s": duration_s, "scheduler": scheduler,
+        "workers": workers, "fmu_sha256": shas, "timing": timing, "wall_scans": wall_scans, "t0": t0,
+        "n_run_total": n_run_total,
+    }  # fmt: skip
+    result = _validation_doc(rows, results, branch_res, envelope, entries, inactive, configs, nominal, run)
+    result = _finite_or_null(result)
+    atomic_write_text(out / VALIDATION_JSON, json.dumps(result, indent=2, allow_nan=False))
+    return result
+
+
+def _check_validate_args(out, samples, workers, corners, corner_samples, duration_s, table) -> Path:
+    """validate's arguments checked before any work; returns the output folder."""
+    if samples < 1:
+        raise UserError(f"--samples must be >= 1, got {samples}")
+    if workers < 1:
+        raise UserError(f"--workers must be >= 1, got {workers}")
+    if corners < 0 or (corner_samples is not None and corner_samples < 1):
+        raise UserError(f"--corners must be >= 0 and --corner-samples >= 1, got {corners}, {corner_samples}")
+    if duration_s is not None and not (duration_s > 0):
+        raise UserError(f"duration must be > 0 s, got {duration_s!r}")
+    check_table(table)
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise UserError(f"--out {out}: exists and is not a folder")
+    return out
+
+
+def _run_config(out, entries, cfg, seed, workers, scheduler, duration_s, tick, accuracy, acc_cache):
+    """One configuration's scans (and accuracy runs): returns its result (rows, failures,
+    complete samples, scans, contact loss) and its timing row."""
+    tc = time.perf_counter()
+    folder = out / "runs" if not cfg.name else out / "configs" / cfg.name / "runs"
+    scans = _run_scans(folder, entries, cfg, seed, workers, scheduler, duration_s, tick)
+    acc = (
+        [_accuracy_cached(entries, cfg, seed, i, tick, acc_cache) for i in range(cfg.samples)]
+        if accuracy
+        else [None] * cfg.samples
+    )
+    per_sample, failures, reasons, loss = _per_sample(scans["rows"], acc, cfg.samples)
+    good = [i for i, x in enumerate(per_sample) if x is not None]
+    feats = _features(entries, good, seed) if cfg.role == "branch" else None
+    rows = _rows(per_sample, good, feats, reasons)
+    result = {"config": cfg, "rows": rows, "failures": failures, "good": good, "scans": scans, "contact_loss": loss}
+    wall = time.perf_counter() - tc
+    new = scans["n_run"] / len(EXPERIMENTS)  # samples co-simulated now (the rest reused)
+    timing = {
+        "config": cfg.name or "default",
+        "role": cfg.role,
+        "samples": cfg.samples,
+        "runs_this_call": scans["n_run"],
+        "wall_time_s": wall,
+        "s_per_new_sample": wall / new if new else None,
+    }
+    return result, timing
+
+
+def _judge(results: list[dict[str, Any]], out: Path):
+    """The nominal bands written, the envelope, every row scored against it, the branches'
+    p-boxes and the top-level rows with their verdicts: returns (rows, envelope, branches)."""
     default = results[0]
     _write_bands(default["scans"]["runs_dir"], out / "nominal", default["scans"], default["good"], out)
     envelope = _envelope(results)
@@ -674,7 +697,15 @@ def validate(
     _verdicts(rows, branch_res)
     for r in rows:
         r["vv20"] = comparison_error(r)
-    result = {
+    return rows, envelope, branch_res
+
+
+# long: validation.json's keys in one literal, in the order the file shows them, so a reader
+# finds each key of the file here; split up, the file's layout would be scattered over helpers
+def _validation_doc(rows, results, branch_res, envelope, entries, inactive, configs, nominal, run) -> dict[str, Any]:
+    """validation.json's content; ``run``: the call's arguments, checksums and times."""
+    default = results[0]
+    return {
         "rows": rows,
         "closing_note": closing_note(rows),
         "fitted": [f.as_dict() for f in FITTED],
@@ -711,7 +742,7 @@ def validate(
         "vv20_method": "ASME V&V 20: E = S - D (S the default branch's median, D the paper's value), u_val = "
         "√(u_num² + u_input² + u_D²), verdict at k = 2 (cosim/vv.py)",
         "envelope_method": "p-box: lowest 5 % and highest 95 % quantile over every evaluated branch at the "
-        f"epistemic nominal and over {corners} corners of the epistemic box per branch "
+        f"epistemic nominal and over {run['corners']} corners of the epistemic box per branch "
         "(scrambled Sobol points rounded to the intervals' ends, seeded by --seed), "
         f"{configs[1].samples if len(configs) > 1 and configs[1].role == 'corner' else 0} "
         "aleatory samples per corner",
@@ -723,10 +754,10 @@ def validate(
         "only: epistemic and branch inputs are held fixed per run set; run-scoped "
         "parameters one column per run, the motion phase as cos and sin, seeds left out); "
         "variance_r2 is the share a linear model explains",
-        "samples": samples,
+        "samples": run["samples"],
         "complete_samples": len(default["good"]),
         "failures": default["failures"],
-        "seed": seed,
+        "seed": run["seed"],
         "experiments": [dataclasses.asdict(e) for e in EXPERIMENTS],
         "nominal": _nominal_stats(nominal),
         "reused_across_samples": [
@@ -736,19 +767,18 @@ def validate(
             "built FMUs",
             "warm per-process caches of forked workers",
         ],
-        "duration_s": duration_s,
-        "scheduler": scheduler,
-        "workers": workers,
-        "fmu_sha256": shas,
-        "timing": timing,
-        "wall_time_scans_s": wall_scans,
-        "wall_time_s": time.perf_counter() - t0,
-        "runs_this_call": n_run_total,
-        "runs_per_s": n_run_total / wall_scans if wall_scans > 0 and n_run_total else None,
+        "duration_s": run["duration_s"],
+        "scheduler": run["scheduler"],
+        "workers": run["workers"],
+        "fmu_sha256": run["fmu_sha256"],
+        "timing": run["timing"],
+        "wall_time_scans_s": run["wall_scans"],
+        "wall_time_s": time.perf_counter() - run["t0"],
+        "runs_this_call": run["n_run_total"],
+        "runs_per_s": (
+            run["n_run_total"] / run["wall_scans"] if run["wall_scans"] > 0 and run["n_run_total"] else None
+        ),
     }
-    result = _finite_or_null(result)
-    atomic_write_text(out / VALIDATION_JSON, json.dumps(result, indent=2, allow_nan=False))
-    return result
 
 
 def _accuracy_cached(
