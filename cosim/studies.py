@@ -168,64 +168,9 @@ def step_study(
     """
     out = Path(out)
     grid = max(steps_ms) * 1e-3
-    runs = {}
-    for hm in steps_ms:
-        h = hm * 1e-3
-        values = dict(STEP_STUDY_FIXED)
-        d = out / f"{scenario}-h{hm:g}ms"
-        m = run_scenario(
-            scenario,
-            d,
-            values,
-            h=h,
-            duration=duration_s,
-            algorithm=algorithm,
-            record_signals=True,
-            record_interval_s=grid,
-            fmus=fmus,
-        )
-        arrays, info = load_results(d)
-        data = {k: v for k, v in arrays.items() if "." in k}
-        meas, true = normal_forces(data)
-        energy = bond_energy(arrays["signals"], [str(s) for s in arrays["signal_names"]], h, algorithm)
-        touching = np.asarray(data["Contact.contact_fraction"]) > 0
-        runs[hm] = {
-            "t": arrays["t"],
-            "F": meas,
-            "F_true": true,
-            "touching": touching,
-            "mean_force_N": float(np.mean(meas[touching])) if touching.any() else float("nan"),
-            "energy": energy,
-            "wall_time_s": m["wall_time_s"],
-            "real_time_factor": m["real_time_factor"],
-            "control_period_s": values["impedance.control_period_s"],
-            "plant_step_s": values["impedance.plant_step_s"],
-        }
+    runs = {hm: _step_run(out, scenario, hm, duration_s, algorithm, grid, fmus) for hm in steps_ms}
     ref_h = min(steps_ms)
-    ref = runs[ref_h]
-    table = []
-    for hm in steps_ms:
-        r = runs[hm]
-        n = min(len(r["t"]), len(ref["t"]))
-        diff = r["F_true"][:n] - ref["F_true"][:n]
-        rms_ref = float(np.sqrt(np.mean(ref["F_true"][:n] ** 2)))
-        table.append(
-            {
-                "h_ms": hm,
-                "control_period_ms": 1e3 * r["control_period_s"],
-                "plant_step_ms": 1e3 * r["plant_step_s"],
-                "mean_force_N": r["mean_force_N"],
-                "mean_force_error_pct": 100.0 * (r["mean_force_N"] - ref["mean_force_N"]) / ref["mean_force_N"],
-                "force_rms_error_N": float(np.sqrt(np.mean(diff**2))),
-                "force_rms_error_pct": 100.0 * float(np.sqrt(np.mean(diff**2))) / rms_ref,
-                "force_max_error_N": float(np.max(np.abs(diff))),
-                "W_robot_J": r["energy"]["W_robot_J"],
-                "W_tissue_J": r["energy"]["W_tissue_J"],
-                "energy_residual_J": r["energy"]["residual_J"],
-                "energy_residual_relative": r["energy"]["residual_relative"],
-                "real_time_factor": r["real_time_factor"],
-            }
-        )
+    table = [_step_row(hm, runs[hm], runs[ref_h]) for hm in steps_ms]
     within = [row["h_ms"] for row in table if row["h_ms"] != ref_h and abs(row["mean_force_error_pct"]) <= 1.0]
     ok = [hm for hm in steps_ms if hm == ref_h or hm in within]
     # the largest h such that it and every smaller h stay within 1 %
@@ -253,6 +198,64 @@ def step_study(
     }
     _write(out, "step_study.json", res)
     return res
+
+
+def _step_run(out: Path, scenario: str, hm: float, duration_s: float, algorithm: str, grid: float, fmus) -> dict:
+    """One run of the step study at h = ``hm`` ms, recorded every ``grid`` s: its forces,
+    energy balance and speed."""
+    h = hm * 1e-3
+    values = dict(STEP_STUDY_FIXED)
+    d = out / f"{scenario}-h{hm:g}ms"
+    m = run_scenario(
+        scenario,
+        d,
+        values,
+        h=h,
+        duration=duration_s,
+        algorithm=algorithm,
+        record_signals=True,
+        record_interval_s=grid,
+        fmus=fmus,
+    )
+    arrays, info = load_results(d)
+    data = {k: v for k, v in arrays.items() if "." in k}
+    meas, true = normal_forces(data)
+    energy = bond_energy(arrays["signals"], [str(s) for s in arrays["signal_names"]], h, algorithm)
+    touching = np.asarray(data["Contact.contact_fraction"]) > 0
+    return {
+        "t": arrays["t"],
+        "F": meas,
+        "F_true": true,
+        "touching": touching,
+        "mean_force_N": float(np.mean(meas[touching])) if touching.any() else float("nan"),
+        "energy": energy,
+        "wall_time_s": m["wall_time_s"],
+        "real_time_factor": m["real_time_factor"],
+        "control_period_s": values["impedance.control_period_s"],
+        "plant_step_s": values["impedance.plant_step_s"],
+    }
+
+
+def _step_row(hm: float, r: dict, ref: dict) -> dict[str, Any]:
+    """The step study's table row of the run ``r`` at ``hm`` ms, against the reference run."""
+    n = min(len(r["t"]), len(ref["t"]))
+    diff = r["F_true"][:n] - ref["F_true"][:n]
+    rms_ref = float(np.sqrt(np.mean(ref["F_true"][:n] ** 2)))
+    return {
+        "h_ms": hm,
+        "control_period_ms": 1e3 * r["control_period_s"],
+        "plant_step_ms": 1e3 * r["plant_step_s"],
+        "mean_force_N": r["mean_force_N"],
+        "mean_force_error_pct": 100.0 * (r["mean_force_N"] - ref["mean_force_N"]) / ref["mean_force_N"],
+        "force_rms_error_N": float(np.sqrt(np.mean(diff**2))),
+        "force_rms_error_pct": 100.0 * float(np.sqrt(np.mean(diff**2))) / rms_ref,
+        "force_max_error_N": float(np.max(np.abs(diff))),
+        "W_robot_J": r["energy"]["W_robot_J"],
+        "W_tissue_J": r["energy"]["W_tissue_J"],
+        "energy_residual_J": r["energy"]["residual_J"],
+        "energy_residual_relative": r["energy"]["residual_relative"],
+        "real_time_factor": r["real_time_factor"],
+    }
 
 
 # -- calibration -----------------------------------------------------------------------------
@@ -343,7 +346,13 @@ def calibrate(
             ],
         },
     }
-    prev = out / CALIBRATION_JSON
+    _keep_predictions(out / CALIBRATION_JSON, res)
+    _write(out, CALIBRATION_JSON, res)
+    return res
+
+
+def _keep_predictions(prev: Path, res: dict[str, Any]) -> None:
+    """Into ``res``, the predictions of an earlier calibration.json at ``prev`` that used this k_t."""
     if prev.is_file():  # keep a prediction made earlier only if it used this k_t
         old = json.loads(prev.read_text())
         # params.py holds k_t rounded to 1 N/m; a prediction made with that value still belongs
@@ -352,8 +361,6 @@ def calibrate(
             k_old = runs.get("k_t_N_per_m") if key == "moving" else next(iter(runs.values()), {}).get("k_t_N_per_m")
             if k_old is not None and abs(k_old - res["tissue_stiffness_N_per_m"]) <= 0.5:
                 res[key] = runs
-    _write(out, CALIBRATION_JSON, res)
-    return res
 
 
 def _moving_runs(
