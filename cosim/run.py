@@ -267,26 +267,11 @@ def prepare_scenario(
 ) -> Prepared:
     """Parameters, path, q0 and the .ssp of a scenario in ``out_dir`` (created); ``fmus`` (model
     -> .fmu) default to the FMI ``fmi_version`` (2 or 3) builds, built if missing or stale."""
-    from robust_core.scene.body_motion import write_motion_file
-    from robust_core.scene.phantom import write_surface_file
-
     scenario, params = check_run_args(name, values, h=h, duration=duration, algorithm=algorithm)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    world = scenario_world(scenario)
-    if scenario.press:
-        path = _held_path(world.press_T)
-    else:
-        path = _planned_path(
-            scenario, params.planning.g_m, params.planning.min_normal_neighbours, params.camera.noise_seed
-        )
     run = RunFolder(out)
-    path.to_csv(run.path_csv)
-    write_surface_file(run.surface_bin, world.contact)
-    contact_files = {"surface.bin": run.surface_bin}
-    if scenario.motion is not None:
-        write_motion_file(run.motion_csv, scenario.motion.table)
-        contact_files[MOTION_CSV] = run.motion_csv
+    path, contact_files = _write_inputs(scenario, params, run)
     q0 = initial_posture(params, path.T)
     if fmus is None:
         from models.build import build_fmus
@@ -316,6 +301,28 @@ def prepare_scenario(
     )
     atomic_write_text(run.params, params.to_json())
     return Prepared(scenario, params, path, q0, ssp, fmus)
+
+
+def _write_inputs(scenario: Scenario, params, run: RunFolder):
+    """The path (planned, or held for a press) and the contact FMU's files into ``run``: returns
+    the path and the contact files (resource name -> file)."""
+    from robust_core.scene.body_motion import write_motion_file
+    from robust_core.scene.phantom import write_surface_file
+
+    world = scenario_world(scenario)
+    if scenario.press:
+        path = _held_path(world.press_T)
+    else:
+        path = _planned_path(
+            scenario, params.planning.g_m, params.planning.min_normal_neighbours, params.camera.noise_seed
+        )
+    path.to_csv(run.path_csv)
+    write_surface_file(run.surface_bin, world.contact)
+    contact_files = {"surface.bin": run.surface_bin}
+    if scenario.motion is not None:
+        write_motion_file(run.motion_csv, scenario.motion.table)
+        contact_files[MOTION_CSV] = run.motion_csv
+    return path, contact_files
 
 
 def run_scenario(

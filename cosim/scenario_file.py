@@ -268,6 +268,37 @@ def scenario_from_text(
             return {}
         return v
 
+    sc_name, description = _read_header(doc, err)
+
+    surface = _read_surface(table("surface", required=True), base, err)
+    corners, press = _read_region(table("region"), surface, err)
+    motion, motion_over = _read_motion(table("body_motion"), base, err)
+    overrides = _read_overrides(table("overrides"), err)
+    anatomy = _read_anatomy(table("anatomy"), surface, base, err)
+    _merge_probe_and_motion(table("probe"), motion, motion_over, overrides, loc, err)
+
+    stop, duration, delay = _read_stop(doc, press, err)
+    if errors:
+        raise ScenarioError(errors)
+    return Scenario(
+        sc_name,
+        description,
+        surface,
+        tuple(overrides.items()),
+        float(duration),
+        stop == "path-done",
+        float(delay),
+        corners,
+        press,
+        motion,
+        anatomy,
+        source,
+        name,
+    )
+
+
+def _read_header(doc: dict, err) -> tuple[str, str]:
+    """The top-level keys known, the name and the description ("?" and "" when wrong)."""
     for k in doc:
         if k not in _TOP:
             err((k,), f"unknown key; known: {', '.join(sorted(_TOP))}")
@@ -279,13 +310,11 @@ def scenario_from_text(
     if not isinstance(description, str):
         err(("description",), "must be a string")
         description = ""
+    return sc_name, description
 
-    surface = _read_surface(table("surface", required=True), base, err)
-    corners, press = _read_region(table("region"), surface, err)
-    motion, motion_over = _read_motion(table("body_motion"), base, err)
-    overrides = _read_overrides(table("overrides"), err)
-    anatomy = _read_anatomy(table("anatomy"), surface, base, err)
-    probe = table("probe")
+
+def _merge_probe_and_motion(probe: dict, motion, motion_over: dict, overrides: dict, loc, err) -> None:
+    """[probe] (mm) and the [body_motion] overrides into ``overrides``, each given once."""
     for k, v in probe.items():
         if k not in _PROBE:
             err(("probe", k), f"unknown key; known: {', '.join(_PROBE)}")
@@ -308,6 +337,9 @@ def scenario_from_text(
             "a profile body motion replaces the built-in sine; its amplitude must stay 0",
         )
 
+
+def _read_stop(doc: dict, press, err) -> tuple[str, float, float]:
+    """The stop rule, the run length (s) and the stop delay (s), with a press's defaults."""
     stop = doc.get("stop", "duration" if press is not None else "path-done")
     if stop not in ("path-done", "duration"):
         err(("stop",), f"must be 'path-done' or 'duration', got {stop!r}")
@@ -326,23 +358,7 @@ def scenario_from_text(
     if not (_num(delay) and delay >= 0):
         err(("stop_delay_s",), f"must be a number >= 0 (s), got {delay!r}")
         delay = 0.5
-    if errors:
-        raise ScenarioError(errors)
-    return Scenario(
-        sc_name,
-        description,
-        surface,
-        tuple(overrides.items()),
-        float(duration),
-        stop == "path-done",
-        float(delay),
-        corners,
-        press,
-        motion,
-        anatomy,
-        source,
-        name,
-    )
+    return stop, duration, delay
 
 
 def _read_surface(s: dict, base: Path, err) -> SurfaceSpec:
@@ -363,15 +379,25 @@ def _read_surface(s: dict, base: Path, err) -> SurfaceSpec:
             return SurfaceSpec("builtin", builtin="neck")
         return SurfaceSpec("builtin", builtin=s["builtin"])
     if kind == "plane_z_m":
-        z = s["plane_z_m"]
-        if not _num(z):
-            err(("surface", "plane_z_m"), f"must be a number (m), got {z!r}")
-            z = FLAT_TOP_Z_M
-        ext = s.get("extent_B_m", [list(r) for r in FLAT_EXTENT_M])
-        if not (isinstance(ext, list) and len(ext) == 2 and all(_vec(r, 2) and r[1] > r[0] for r in ext)):
-            err(("surface", "extent_B_m"), f"must be [[x_min, x_max], [y_min, y_max]] (m) with min < max, got {ext!r}")
-            ext = [list(r) for r in FLAT_EXTENT_M]
-        return SurfaceSpec("plane", plane_z_m=float(z), extent_B_m=tuple(tuple(map(float, r)) for r in ext))
+        return _read_plane(s, err)
+    return _read_mesh(s, base, err)
+
+
+def _read_plane(s: dict, err) -> SurfaceSpec:
+    """A plane surface's height (m) and extent (m)."""
+    z = s["plane_z_m"]
+    if not _num(z):
+        err(("surface", "plane_z_m"), f"must be a number (m), got {z!r}")
+        z = FLAT_TOP_Z_M
+    ext = s.get("extent_B_m", [list(r) for r in FLAT_EXTENT_M])
+    if not (isinstance(ext, list) and len(ext) == 2 and all(_vec(r, 2) and r[1] > r[0] for r in ext)):
+        err(("surface", "extent_B_m"), f"must be [[x_min, x_max], [y_min, y_max]] (m) with min < max, got {ext!r}")
+        ext = [list(r) for r in FLAT_EXTENT_M]
+    return SurfaceSpec("plane", plane_z_m=float(z), extent_B_m=tuple(tuple(map(float, r)) for r in ext))
+
+
+def _read_mesh(s: dict, base: Path, err) -> SurfaceSpec:
+    """A mesh surface: its file (relative to ``base``), units, pose and sampling grid."""
     mesh = s["mesh"]
     path = ""
     if not (isinstance(mesh, str) and mesh):
