@@ -77,19 +77,7 @@ def run(args: argparse.Namespace) -> int:
     from cosim.run import DEFAULT_STEP_S, check_run_args, run_scenario
     from robust_core.io.outdir import check_out_dir
 
-    values, duration, h_default = {}, args.duration, DEFAULT_STEP_S
-    if args.params is not None:
-        from verify.evaluate import read_params_file
-
-        doc = read_params_file(args.params)
-        if args.scenario and args.scenario not in (doc["scenario"], doc.get("scenario_source")):
-            raise UserError(
-                f"--scenario {args.scenario} differs from the scenario {doc['scenario']!r} of --params {args.params}"
-            )
-        args.scenario = doc.get("scenario_source") or doc["scenario"]
-        values = dict(doc["values"])
-        duration = doc.get("duration_s") if duration is None else duration
-        h_default = doc.get("step_size_s") or DEFAULT_STEP_S
+    values, duration, h_default = _from_params_file(args, DEFAULT_STEP_S)
     if not args.scenario:
         raise UserError("--scenario NAME|FILE is required (or --list)")
     if args.out is None:
@@ -116,21 +104,41 @@ def run(args: argparse.Namespace) -> int:
         progress=not args.no_progress,
         fmi_version=int(args.fmi),
     )
-    keys = (
-        "mean_force_N",
-        "std_force_N",
-        "min_force_N",
-        "max_force_N",
-        "contact_fraction",
-        "path_completed",
-        "max_tracking_error_mm",
-        "steady_force_N",
-        "expected_force_N",
-        "force_error_pct",
-        "sim_time_s",
-        "wall_time_s",
-        "real_time_factor",
-    )
-    print(json.dumps({k: metrics[k] for k in keys if k in metrics}, indent=2))
+    print(json.dumps({k: metrics[k] for k in _SHOWN if k in metrics}, indent=2))
     print(RunFolder(args.out).metrics)
     return report_warnings("scan", metrics.get("warnings", []), args.strict)
+
+
+_SHOWN = (
+    "mean_force_N",
+    "std_force_N",
+    "min_force_N",
+    "max_force_N",
+    "contact_fraction",
+    "path_completed",
+    "max_tracking_error_mm",
+    "steady_force_N",
+    "expected_force_N",
+    "force_error_pct",
+    "sim_time_s",
+    "wall_time_s",
+    "real_time_factor",
+)
+"""The metrics ``robust scan`` prints (metrics.json keys)."""
+
+
+def _from_params_file(args: argparse.Namespace, default_step_s: float):
+    """The values, run length (s) and default step (s) of ``--params`` (a verify counterexample's
+    params.json), its scenario into ``args.scenario``; none without it."""
+    if args.params is None:
+        return {}, args.duration, default_step_s
+    from verify.evaluate import read_params_file
+
+    doc = read_params_file(args.params)
+    if args.scenario and args.scenario not in (doc["scenario"], doc.get("scenario_source")):
+        raise UserError(
+            f"--scenario {args.scenario} differs from the scenario {doc['scenario']!r} of --params {args.params}"
+        )
+    args.scenario = doc.get("scenario_source") or doc["scenario"]
+    duration = doc.get("duration_s") if args.duration is None else args.duration
+    return dict(doc["values"]), duration, doc.get("step_size_s") or default_step_s

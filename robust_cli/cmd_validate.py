@@ -114,20 +114,7 @@ def run(args: argparse.Namespace) -> int:
         return 0
     if args.out is None:
         raise UserError("--out DIR is required (or --list-uncertain)")
-    branches: dict = {}
-    for text in args.branch:
-        key, value = parse_branch(text)
-        if key in branches and branches[key] != value:
-            raise UserError(f"--branch {key}: given twice with different values")
-        branches[key] = value
-    if args.samples < 1:
-        raise UserError(f"--samples must be >= 1, got {args.samples}")
-    if args.corners < 0:
-        raise UserError(f"--corners must be >= 0, got {args.corners}")
-    if args.corner_samples is not None and args.corner_samples < 1:
-        raise UserError(f"--corner-samples must be >= 1, got {args.corner_samples}")
-    if args.scheduler:
-        _check_scheduler(args.scheduler)
+    branches = _checked_branches(args, parse_branch)
     bar = tqdm(total=None, unit="run", desc="validate", dynamic_ncols=True)
 
     def progress(done: int, total: int) -> None:
@@ -155,6 +142,31 @@ def run(args: argparse.Namespace) -> int:
     print(args.out / VALIDATION_JSON)
     for path in paths:
         print(path)
+    _print_rows(res)
+    return 0 if res["complete_samples"] else 1
+
+
+def _checked_branches(args: argparse.Namespace, parse_branch) -> dict:
+    """The ``--branch`` entries (key -> value) and the counts checked, before any work."""
+    branches: dict = {}
+    for text in args.branch:
+        key, value = parse_branch(text)
+        if key in branches and branches[key] != value:
+            raise UserError(f"--branch {key}: given twice with different values")
+        branches[key] = value
+    if args.samples < 1:
+        raise UserError(f"--samples must be >= 1, got {args.samples}")
+    if args.corners < 0:
+        raise UserError(f"--corners must be >= 0, got {args.corners}")
+    if args.corner_samples is not None and args.corner_samples < 1:
+        raise UserError(f"--corner-samples must be >= 1, got {args.corner_samples}")
+    if args.scheduler:
+        _check_scheduler(args.scheduler)
+    return branches
+
+
+def _print_rows(res: dict) -> None:
+    """Per branch its rows against the paper, the verdict and the time of each configuration."""
     g = lambda v: "n/a" if v is None else f"{v:.3g}"
     for br in res["branches"]:
         name = ", ".join(f"{k}={str(v).lower()}" for k, v in br["settings"].items()) or "(no branch inputs)"
@@ -177,4 +189,3 @@ def run(args: argparse.Namespace) -> int:
             f"time {t['config']:<60} {t['role']:<6} {t['samples']:>4} samples, {t['runs_this_call']:>5} runs "
             f"this call, {t['wall_time_s']:.1f} s ({per})"
         )
-    return 0 if res["complete_samples"] else 1

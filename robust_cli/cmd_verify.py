@@ -83,42 +83,12 @@ def _samples(text: str) -> int | str:
 
 def run(args: argparse.Namespace) -> int:
     from robust_core.errors import UserError
-    from verify.spec import SpecError
 
     if args.list_signals:
-        from verify.analysis_req import QUANTITIES
-        from verify.signals import signal_table
-
-        print(signal_table())
-        print('\nanalysis quantities (analysis = "QUANTITY >= BOUND"):')
-        for name, (unit, text, _) in QUANTITIES.items():
-            print(f"  {name:<20} {unit:<4} {text}")
+        _list_signals()
         return 0
-    try:
-        if args.spec is None:
-            raise SpecError(["a requirements file SPEC.toml is required (or --list-signals)"])
-        if args.out is None:
-            raise SpecError(["--out DIR is required"])
-        from robust_core.io.outdir import check_out_dir
-        from verify.engine import override
-        from verify.spec import load_spec
-
-        spec = override(
-            load_spec(args.spec),
-            samples=args.samples,
-            max_samples=args.max_samples,
-            seed=args.seed,
-            budget=args.budget,
-            sobol_n=args.sobol_n,
-            workers=args.workers,
-        )
-        check_out_dir(args.out)
-    except SpecError as exc:
-        for line in exc.errors:
-            print(f"robust verify: error: {line}", file=sys.stderr)
-        return 2
-    except (UserError, OSError) as exc:
-        print(f"robust verify: error: {exc}", file=sys.stderr)
+    spec = _checked_spec(args)
+    if spec is None:
         return 2
     from models.build import build_fmus
     from verify.engine import run_verify
@@ -151,6 +121,52 @@ def run(args: argparse.Namespace) -> int:
     print_verdict(verdict)
     print(args.out / "verdict.json")
     return int(verdict["exit_code"])
+
+
+def _list_signals() -> None:
+    """``--list-signals``: the STL signals and the analysis quantities a SPEC.toml may name."""
+    from verify.analysis_req import QUANTITIES
+    from verify.signals import signal_table
+
+    print(signal_table())
+    print('\nanalysis quantities (analysis = "QUANTITY >= BOUND"):')
+    for name, (unit, text, _) in QUANTITIES.items():
+        print(f"  {name:<20} {unit:<4} {text}")
+
+
+def _checked_spec(args: argparse.Namespace):
+    """The requirements with the command line's overrides and the folder checked, before any
+    work; None once every error is printed (exit 2)."""
+    from robust_core.errors import UserError
+    from verify.spec import SpecError
+
+    try:
+        if args.spec is None:
+            raise SpecError(["a requirements file SPEC.toml is required (or --list-signals)"])
+        if args.out is None:
+            raise SpecError(["--out DIR is required"])
+        from robust_core.io.outdir import check_out_dir
+        from verify.engine import override
+        from verify.spec import load_spec
+
+        spec = override(
+            load_spec(args.spec),
+            samples=args.samples,
+            max_samples=args.max_samples,
+            seed=args.seed,
+            budget=args.budget,
+            sobol_n=args.sobol_n,
+            workers=args.workers,
+        )
+        check_out_dir(args.out)
+        return spec
+    except SpecError as exc:
+        for line in exc.errors:
+            print(f"robust verify: error: {line}", file=sys.stderr)
+        return None
+    except (UserError, OSError) as exc:
+        print(f"robust verify: error: {exc}", file=sys.stderr)
+        return None
 
 
 def _num(x, digits: int = 3) -> str:
