@@ -89,7 +89,16 @@ def path_figure_png(
     Z = path.T[:, :3, 2] * axis_len_m
     Y = path.T[:, :3, 1] * axis_len_m
     fig = plt.figure(figsize=(12, 5.5))
-    ax = fig.add_subplot(1, 2, 1, projection="3d")
+    _path_3d(fig.add_subplot(1, 2, 1, projection="3d"), cloud, P, Z, Y, limits)
+    _path_top(fig, fig.add_subplot(1, 2, 2), cloud, P, Z, Y, limits)
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    return atomic_write_bytes(out_png, figure_from_matplotlib(fig, title).png)
+
+
+def _path_3d(ax, cloud: np.ndarray, P: np.ndarray, Z: np.ndarray, Y: np.ndarray, limits) -> None:
+    """path_figure_png's 3-D view (all inputs in m, drawn in mm)."""
     mm = 1e3
     ax.scatter(cloud[:, 0] * mm, cloud[:, 1] * mm, cloud[:, 2] * mm, c=cloud[:, 2], s=0.5, cmap="copper", alpha=0.4)
     ax.plot(P[:, 0] * mm, P[:, 1] * mm, P[:, 2] * mm, "-o", color="k", ms=3, lw=1)
@@ -101,7 +110,11 @@ def path_figure_png(
     ax.set_ylabel("y_B (mm)")
     ax.set_zlabel("z_B (mm)")
     ax.set_title("path poses: z_U blue, y_U green")
-    ax2 = fig.add_subplot(1, 2, 2)
+
+
+def _path_top(fig, ax2, cloud: np.ndarray, P: np.ndarray, Z: np.ndarray, Y: np.ndarray, limits) -> None:
+    """path_figure_png's top view (all inputs in m, drawn in mm)."""
+    mm = 1e3
     sc = ax2.scatter(cloud[:, 0] * mm, cloud[:, 1] * mm, c=cloud[:, 2] * mm, s=0.5, cmap="copper")
     fig.colorbar(sc, ax=ax2, label="z_B (mm)")
     ax2.plot(P[:, 0] * mm, P[:, 1] * mm, "-o", color="k", ms=3, lw=1, label="scan order")
@@ -136,10 +149,6 @@ def path_figure_png(
     ax2.set_ylabel("y_B (mm)")
     ax2.legend(loc="upper right", fontsize=7)
     ax2.set_title("top view")
-    if title:
-        fig.suptitle(title)
-    fig.tight_layout()
-    return atomic_write_bytes(out_png, figure_from_matplotlib(fig, title).png)
 
 
 def band_figure(panels: list[dict], title: str, caption: str) -> Figure:

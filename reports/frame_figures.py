@@ -200,28 +200,8 @@ def segmentation_figure(
     ny, nx = detected.shape
     xs = np.linspace(ext[0], ext[1], nx)
     ys = np.linspace(ext[3], ext[2], ny)
-    if truth.any():  # the IoU's box: the true lumen's bounding rectangle, where the detection is outlined
-        rr, cc = np.nonzero(truth)
-        box = np.zeros_like(detected)
-        box[rr.min() : rr.max() + 1, cc.min() : cc.max() + 1] = True
-        inside = detected & box
-        if inside.any():
-            ax.contour(xs, ys, inside.astype(float), levels=[0.5], colors=["tab:red"], linewidths=1.0)
-        ax.contour(xs, ys, truth.astype(float), levels=[0.5], colors=["yellow"], linewidths=1.2, linestyles="--")
-        from matplotlib.patches import Rectangle
-
-        px, py = xs[1] - xs[0], ys[1] - ys[0]
-        ax.add_patch(
-            Rectangle(
-                (xs[cc.min()] - px / 2, ys[rr.min()] - py / 2),
-                (cc.max() - cc.min() + 1) * px,
-                (rr.max() - rr.min() + 1) * py,
-                fill=False,
-                ec="cyan",
-                ls=":",
-                lw=1.0,
-            )
-        )
+    if truth.any():
+        _outline_lumens(ax, detected, truth, xs, ys)
     _mark_uncoupled(ax, coupling, image)
     ax.set_ylim(ext[2], ext[3])
     _axes_mm(ax)
@@ -245,4 +225,30 @@ def segmentation_figure(
         f"{score}; "
         f"{coupling.label(1e3 * image.width_m)}",
         0.55,
+    )
+
+
+def _outline_lumens(ax, detected: np.ndarray, truth: np.ndarray, xs: np.ndarray, ys: np.ndarray) -> None:
+    """The IoU's box (the true lumen's bounding rectangle), the detection outlined inside it and
+    the true lumen; ``xs``, ``ys``: the pixel centres, in the image extent's units."""
+    from matplotlib.patches import Rectangle
+
+    rr, cc = np.nonzero(truth)
+    box = np.zeros_like(detected)
+    box[rr.min() : rr.max() + 1, cc.min() : cc.max() + 1] = True
+    inside = detected & box
+    if inside.any():
+        ax.contour(xs, ys, inside.astype(float), levels=[0.5], colors=["tab:red"], linewidths=1.0)
+    ax.contour(xs, ys, truth.astype(float), levels=[0.5], colors=["yellow"], linewidths=1.2, linestyles="--")
+    px, py = xs[1] - xs[0], ys[1] - ys[0]
+    ax.add_patch(
+        Rectangle(
+            (xs[cc.min()] - px / 2, ys[rr.min()] - py / 2),
+            (cc.max() - cc.min() + 1) * px,
+            (rr.max() - rr.min() + 1) * py,
+            fill=False,
+            ec="cyan",
+            ls=":",
+            lw=1.0,
+        )
     )
