@@ -16,24 +16,12 @@ __all__ = ["render_pdf", "write_pdf"]
 
 
 def render_pdf(doc: Document) -> bytes:
-    from reportlab.lib import colors
     from reportlab.lib.pagesizes import A4
-    from reportlab.lib.styles import getSampleStyleSheet
     from reportlab.lib.units import mm
-    from reportlab.lib.utils import ImageReader
-    from reportlab.platypus import Image, KeepTogether, SimpleDocTemplate, Spacer, TableStyle
     from reportlab.platypus import Paragraph as RLParagraph
-    from reportlab.platypus import Table as RLTable
+    from reportlab.platypus import SimpleDocTemplate
 
-    styles = getSampleStyleSheet()
-    regular, bold = _fonts()
-    for st in styles.byName.values():
-        if not hasattr(st, "fontName"):
-            continue  # list styles take their paragraphs' font
-        st.fontName = bold if "Bold" in st.fontName or st.name.startswith(("Heading", "Title")) else regular
-    cell = styles["BodyText"].clone("cell", fontSize=7.5, leading=9)
-    small = styles["BodyText"].clone("small", fontSize=6, leading=7.2)
-    caption = styles["BodyText"].clone("caption", fontSize=8, leading=10, textColor=colors.grey)
+    styles, regular = _styles()
     buf = io.BytesIO()
     page = SimpleDocTemplate(
         buf,
@@ -54,39 +42,9 @@ def render_pdf(doc: Document) -> bytes:
             if isinstance(block, Paragraph):
                 story.append(RLParagraph(escape(block.text), styles["BodyText"]))
             elif isinstance(block, Table):
-                style = cell if len(block.header) < 9 else small
-                data = [[RLParagraph(f"<b>{escape(h)}</b>", style) for h in block.header]]
-                data += [[RLParagraph(escape(str(c)), style) for c in row] for row in block.rows]
-                t = RLTable(data, repeatRows=1, colWidths=_column_widths(block, width, regular, style.fontSize))
-                t.setStyle(
-                    TableStyle(
-                        [
-                            ("GRID", (0, 0), (-1, -1), 0.4, colors.lightgrey),
-                            ("BACKGROUND", (0, 0), (-1, 0), colors.whitesmoke),
-                            ("VALIGN", (0, 0), (-1, -1), "TOP"),
-                        ]
-                    )
-                )
-                story.append(t)
-                if block.caption:
-                    story.append(RLParagraph(escape(block.caption), caption))
-                story.append(Spacer(1, 4 * mm))
+                story += _table_flowables(block, styles, width, regular)
             elif isinstance(block, Figure):
-                reader = ImageReader(io.BytesIO(block.png))
-                iw, ih = reader.getSize()
-                w = width * block.width_frac
-                h = w * ih / iw
-                if h > 200 * mm:
-                    w, h = w * 200 * mm / h, 200 * mm
-                story.append(
-                    KeepTogether(
-                        [
-                            Image(io.BytesIO(block.png), width=w, height=h),
-                            RLParagraph(escape(block.caption), caption),
-                            Spacer(1, 3 * mm),
-                        ]
-                    )
-                )
+                story.append(_figure_flowable(block, styles, width))
             else:
                 raise TypeError(f"unknown report block {type(block).__name__}")
     from reportlab import rl_config
@@ -99,6 +57,74 @@ def render_pdf(doc: Document) -> bytes:
     finally:
         rl_config.useA85 = a85
     return buf.getvalue()
+
+
+def _styles():
+    """ReportLab's sample styles in the report's fonts, with the ``cell``, ``small`` and
+    ``caption`` styles added: returns (styles, the regular font's name)."""
+    from reportlab.lib import colors
+    from reportlab.lib.styles import getSampleStyleSheet
+
+    styles = getSampleStyleSheet()
+    regular, bold = _fonts()
+    for st in styles.byName.values():
+        if not hasattr(st, "fontName"):
+            continue  # list styles take their paragraphs' font
+        st.fontName = bold if "Bold" in st.fontName or st.name.startswith(("Heading", "Title")) else regular
+    styles.add(styles["BodyText"].clone("cell", fontSize=7.5, leading=9))
+    styles.add(styles["BodyText"].clone("small", fontSize=6, leading=7.2))
+    styles.add(styles["BodyText"].clone("caption", fontSize=8, leading=10, textColor=colors.grey))
+    return styles, regular
+
+
+def _table_flowables(block: Table, styles, width: float, regular: str) -> list:
+    """A table (its header repeated on every page), its caption and the space after it."""
+    from reportlab.lib import colors
+    from reportlab.lib.units import mm
+    from reportlab.platypus import Paragraph as RLParagraph
+    from reportlab.platypus import Spacer, TableStyle
+    from reportlab.platypus import Table as RLTable
+
+    style = styles["cell"] if len(block.header) < 9 else styles["small"]
+    data = [[RLParagraph(f"<b>{escape(h)}</b>", style) for h in block.header]]
+    data += [[RLParagraph(escape(str(c)), style) for c in row] for row in block.rows]
+    t = RLTable(data, repeatRows=1, colWidths=_column_widths(block, width, regular, style.fontSize))
+    t.setStyle(
+        TableStyle(
+            [
+                ("GRID", (0, 0), (-1, -1), 0.4, colors.lightgrey),
+                ("BACKGROUND", (0, 0), (-1, 0), colors.whitesmoke),
+                ("VALIGN", (0, 0), (-1, -1), "TOP"),
+            ]
+        )
+    )
+    out = [t]
+    if block.caption:
+        out.append(RLParagraph(escape(block.caption), styles["caption"]))
+    return out + [Spacer(1, 4 * mm)]
+
+
+def _figure_flowable(block: Figure, styles, width: float):
+    """A figure at ``block.width_frac`` of the text width (at most 200 mm high) with its caption,
+    kept on one page."""
+    from reportlab.lib.units import mm
+    from reportlab.lib.utils import ImageReader
+    from reportlab.platypus import Image, KeepTogether, Spacer
+    from reportlab.platypus import Paragraph as RLParagraph
+
+    reader = ImageReader(io.BytesIO(block.png))
+    iw, ih = reader.getSize()
+    w = width * block.width_frac
+    h = w * ih / iw
+    if h > 200 * mm:
+        w, h = w * 200 * mm / h, 200 * mm
+    return KeepTogether(
+        [
+            Image(io.BytesIO(block.png), width=w, height=h),
+            RLParagraph(escape(block.caption), styles["caption"]),
+            Spacer(1, 3 * mm),
+        ]
+    )
 
 
 def _fonts() -> tuple[str, str]:

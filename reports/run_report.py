@@ -197,6 +197,12 @@ def _force_rows(m: dict[str, Any], cal: dict[str, Any]) -> list[list[str]]:
         rows.append(
             _row("static std of the force (4 surfaces)", f"{p.spread} N", std, _diff(std, p.spread), "N", "predicted")
         )
+    return rows + _moving_force_rows(m, cal, scenario)
+
+
+def _moving_force_rows(m: dict[str, Any], cal: dict[str, Any], scenario: str) -> list[list[str]]:
+    """The moving experiment's force (Fig. 9): a study's calibration, else this scan if it moved."""
+    rows: list[list[str]] = []
     moving = cal.get("moving") or {}
     if _moving(m, scenario) and not moving:
         moving = m
@@ -262,6 +268,12 @@ def _loop_rows(a: dict[str, Any]) -> list[list[str]]:
                 kind="predicted",
             )
         )
+    return rows + _loop_setting_rows(a)
+
+
+def _loop_setting_rows(a: dict[str, Any]) -> list[list[str]]:
+    """The analysis of this run's own setting and its linear prediction of the moving min force."""
+    rows: list[list[str]] = []
     own = a.get("this_setting")
     if own:
         m_own = own["margins_contact"]

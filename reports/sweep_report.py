@@ -90,7 +90,32 @@ def sweep_document(sweep_dir: str | os.PathLike) -> Document:
             r["contact_loss"] = 1.0 - r["contact_fraction"]
     keys = [a["key"] for a in meta["axes"]]
     doc = Document(f"RobUSt-sim sweep: {meta['scenario']}", f"{len(rows)} points over {', '.join(keys)}")
-    s = doc.section("Summary")
+    _summary_section(doc.section("Summary"), rows, meta)
+    _plot_sections(doc, rows, keys)
+    table_cols = [
+        "point",
+        *keys,
+        "mean_force_N",
+        "std_force_N",
+        "min_force_N",
+        "max_force_N",
+        "steady_force_N",
+        "contact_fraction",
+        "path_completed",
+        "iou_jugular",
+        "status",
+        "error",
+    ]
+    cols = [c for c in table_cols if any(c in r for r in rows)]
+    t = doc.section("All points")
+    t.add(Table(cols, [[_fmt(r.get(c, "")) for c in cols] for r in rows], "sweep.csv holds every metric"))
+    prov = doc.section("Reproducibility")
+    prov.add(provenance_table(_fmu_checksums(out, rows)))
+    return doc
+
+
+def _summary_section(s, rows: list[dict], meta: dict) -> None:
+    """How many points finished or failed, each kind of warning with its count, the fixed values."""
     n_ok = sum(r["status"] == "ok" for r in rows)
     s.add(
         Paragraph(
@@ -111,6 +136,10 @@ def sweep_document(sweep_dir: str | os.PathLike) -> Document:
         )
     if meta.get("fixed"):
         s.add(Paragraph("Fixed at every point: " + ", ".join(f"{k} = {v}" for k, v in meta["fixed"].items())))
+
+
+def _plot_sections(doc: Document, rows: list[dict], keys: list[str]) -> None:
+    """Heat maps over the first two axes, or the forces along a single axis."""
     if len(keys) >= 2:
         maps = doc.section("Heat maps")
         for metric, label in _MAPS:
@@ -133,26 +162,6 @@ def sweep_document(sweep_dir: str | os.PathLike) -> Document:
         ax.grid(alpha=0.3)
         ax.legend()
         plot.add(figure_from_matplotlib(fig, f"forces over {keys[0]}", 0.7))
-    table_cols = [
-        "point",
-        *keys,
-        "mean_force_N",
-        "std_force_N",
-        "min_force_N",
-        "max_force_N",
-        "steady_force_N",
-        "contact_fraction",
-        "path_completed",
-        "iou_jugular",
-        "status",
-        "error",
-    ]
-    cols = [c for c in table_cols if any(c in r for r in rows)]
-    t = doc.section("All points")
-    t.add(Table(cols, [[_fmt(r.get(c, "")) for c in cols] for r in rows], "sweep.csv holds every metric"))
-    prov = doc.section("Reproducibility")
-    prov.add(provenance_table(_fmu_checksums(out, rows)))
-    return doc
 
 
 def _fmu_checksums(out: Path, rows: list[dict]) -> dict[str, str] | None:

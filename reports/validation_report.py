@@ -93,6 +93,26 @@ def add_validation_sections(doc: Document, directory: str | os.PathLike) -> None
             "paper's value inside the p-box of every plausible branch."
         )
     )
+    _rows_tables(s, v)
+    _branch_tables(s, v)
+    if v.get("closing_note"):
+        s.add(Paragraph("Closing note: " + v["closing_note"]))
+    if v.get("failures"):
+        s.add(
+            Paragraph(
+                f"{len(v['failures'])} sample(s) incomplete (a run failed) and left out: "
+                + "; ".join(f"sample {f['sample']}: {', '.join(f['runs'])}" for f in v["failures"][:10])
+            )
+        )
+    _vv_section(doc, v)
+    _fitted_section(doc, v)
+    _uncertain_section(doc, v)
+    _budget_section(doc, v)
+    _figures_section(doc, vdir)
+
+
+def _rows_tables(s, v: dict) -> None:
+    """The rows of the default branch against the paper, and their definitions."""
     rows = [
         [
             r["statistic"],
@@ -134,6 +154,10 @@ def add_validation_sections(doc: Document, directory: str | os.PathLike) -> None
             ["statistic", "definition (as the paper's)"], [[r["statistic"], r.get("definition", "")] for r in v["rows"]]
         )
     )
+
+
+def _branch_tables(s, v: dict) -> None:
+    """One table per branch, and the envelope over them."""
     for b in v.get("branches", []):
         name = ", ".join(f"{k} = {x}" for k, x in b["settings"].items()) or "(no branch inputs)"
         s.add(
@@ -167,42 +191,42 @@ def add_validation_sections(doc: Document, directory: str | os.PathLike) -> None
                 v.get("envelope_method", ""),
             )
         )
-    if v.get("closing_note"):
-        s.add(Paragraph("Closing note: " + v["closing_note"]))
-    if v.get("failures"):
-        s.add(
-            Paragraph(
-                f"{len(v['failures'])} sample(s) incomplete (a run failed) and left out: "
-                + "; ".join(f"sample {f['sample']}: {', '.join(f['runs'])}" for f in v["failures"][:10])
-            )
-        )
-    if any(r.get("vv20") for r in v["rows"]):
-        s = doc.section("Comparison error (ASME V&V 20) and credibility (ASME V&V 40)")
-        s.add(
-            Table(
-                ["statistic", "E = S - D", "u_num", "u_input", "u_D", "u_val", "verdict"],
+
+
+def _vv_section(doc: Document, v: dict) -> None:
+    """ASME V&V 20's comparison error and V&V 40's credibility factors, if computed."""
+    if not any(r.get("vv20") for r in v["rows"]):
+        return
+    s = doc.section("Comparison error (ASME V&V 20) and credibility (ASME V&V 40)")
+    s.add(
+        Table(
+            ["statistic", "E = S - D", "u_num", "u_input", "u_D", "u_val", "verdict"],
+            [
                 [
-                    [
-                        r["statistic"],
-                        _g(r["vv20"].get("E")),
-                        _g(r["vv20"].get("u_num")),
-                        _g(r["vv20"].get("u_input")),
-                        _g(r["vv20"].get("u_D")),
-                        _g(r["vv20"].get("u_val")),
-                        r["vv20"].get("verdict", ""),
-                    ]
-                    for r in v["rows"]
-                    if r.get("vv20")
-                ],
-                v.get("vv20_method", ""),
-            )
+                    r["statistic"],
+                    _g(r["vv20"].get("E")),
+                    _g(r["vv20"].get("u_num")),
+                    _g(r["vv20"].get("u_input")),
+                    _g(r["vv20"].get("u_D")),
+                    _g(r["vv20"].get("u_val")),
+                    r["vv20"].get("verdict", ""),
+                ]
+                for r in v["rows"]
+                if r.get("vv20")
+            ],
+            v.get("vv20_method", ""),
         )
-        s.add(
-            Table(
-                ["V&V 40 factor", "evidence held", "gaps"],
-                [[c["factor"], c["evidence"], c["gaps"]] for c in v.get("credibility", [])],
-            )
+    )
+    s.add(
+        Table(
+            ["V&V 40 factor", "evidence held", "gaps"],
+            [[c["factor"], c["evidence"], c["gaps"]] for c in v.get("credibility", [])],
         )
+    )
+
+
+def _fitted_section(doc: Document, v: dict) -> None:
+    """Each fitted parameter with its calibration set."""
     s = doc.section("Fitted parameters and their calibration set")
     s.add(
         Table(
@@ -222,6 +246,10 @@ def add_validation_sections(doc: Document, directory: str | os.PathLike) -> None
             ],
         )
     )
+
+
+def _uncertain_section(doc: Document, v: dict) -> None:
+    """The uncertain inputs, and those not in this build."""
     s = doc.section("Uncertain parameters")
     s.add(
         Table(
@@ -234,6 +262,10 @@ def add_validation_sections(doc: Document, directory: str | os.PathLike) -> None
     )
     if v.get("inactive_uncertain"):
         s.add(Paragraph("Not in this build (inactive): " + ", ".join(u["key"] for u in v["inactive_uncertain"])))
+
+
+def _budget_section(doc: Document, v: dict) -> None:
+    """The error budget: variance shares per effect."""
     s = doc.section("Error budget")
     effects = sorted({e for r in v["rows"] for e in (r.get("variance_shares") or {})})
     s.add(
@@ -250,6 +282,10 @@ def add_validation_sections(doc: Document, directory: str | os.PathLike) -> None
             v["budget_method"],
         )
     )
+
+
+def _figures_section(doc: Document, vdir: Path) -> None:
+    """Figs. 8 and 9 from bands.npz."""
     try:
         with np.load(vdir / VALIDATION_BANDS_NPZ) as z:
             bands = {k: z[k] for k in z.files}
