@@ -507,70 +507,78 @@ class _Verification:
 
     # -- verdicts -----------------------------------------------------------------------------
     def _decide(self) -> None:
-        spec = self.spec
         for n in self.names:
-            req, r = spec.requirements[n], self.reqs[n]
-            mc = combine_outer(self.corner_decisions[n])
-            if req.quantifier == "worst-case":
-                found = len(r["counterexamples"])
-                searched = (n in spec.falsify and spec.falsification_budget > 0) or not spec.parameters
-                what = (
-                    f"nominal, {len(self.samples)} Monte Carlo samples"
-                    + (f", falsification of {r['falsification']['n_evaluations']} runs" if "falsification" in r else "")
-                    + (
-                        f", a motion search of {r['motion_search']['n_evaluations']} runs"
-                        if "motion_search" in r
-                        else ""
-                    )
-                )
-                d = decide_worst_case(found, searched, what, (mc.p_lower, mc.p_upper))
-            else:
-                d = mc
-                rare = self.rare.get(n)
-                if d.verdict == "inconclusive" and rare is not None and not spec.epistemic:
-                    if rare["p_upper"] < req.probability_threshold:
-                        d = Decision(
-                            "holds",
-                            rare["p_lower"],
-                            rare["p_upper"],
-                            None,
-                            f"subset simulation: P(violation) <= {rare['p_upper']:.3g} < "
-                            f"{req.probability_threshold:g} ({rare['interval']})",
-                        )
-                    elif rare["p_lower"] > req.probability_threshold:
-                        d = Decision(
-                            "violated",
-                            rare["p_lower"],
-                            rare["p_upper"],
-                            None,
-                            f"subset simulation: P(violation) >= {rare['p_lower']:.3g} > "
-                            f"{req.probability_threshold:g} ({rare['interval']})",
-                        )
-            r.update(
-                verdict=d.verdict,
-                holds=d.verdict == "holds",
-                p_lower=d.p_lower,
-                p_upper=d.p_upper,
-                samples_needed=d.samples_needed if d.verdict == "inconclusive" else None,
-                samples_more=(
-                    max(0, d.samples_needed - min(o["samples"] for o in self.outer))
-                    if d.verdict == "inconclusive" and d.samples_needed is not None
-                    else None
-                ),
-                reason=d.reason,
-                rare_event=self.rare.get(n),
-            )
-            for key in (
-                "counterexample",
-                "sobol_total",
-                "p_violation",
-                "ci_low",
-                "ci_high",
-                "worst_rho",
-                "falsification_min_rho",
-            ):
-                r.setdefault(key, None)
+            self._record(n, self._decision(n))
 
+    def _decision(self, n: str) -> Decision:
+        """Requirement ``n``'s verdict: worst-case from its counterexamples, probabilistic from
+        the Monte Carlo's corners, refined by subset simulation where those are inconclusive."""
+        spec = self.spec
+        req, r = spec.requirements[n], self.reqs[n]
+        mc = combine_outer(self.corner_decisions[n])
+        if req.quantifier == "worst-case":
+            found = len(r["counterexamples"])
+            searched = (n in spec.falsify and spec.falsification_budget > 0) or not spec.parameters
+            what = (
+                f"nominal, {len(self.samples)} Monte Carlo samples"
+                + (f", falsification of {r['falsification']['n_evaluations']} runs" if "falsification" in r else "")
+                + (f", a motion search of {r['motion_search']['n_evaluations']} runs" if "motion_search" in r else "")
+            )
+            d = decide_worst_case(found, searched, what, (mc.p_lower, mc.p_upper))
+        else:
+            d = mc
+            rare = self.rare.get(n)
+            if d.verdict == "inconclusive" and rare is not None and not spec.epistemic:
+                if rare["p_upper"] < req.probability_threshold:
+                    d = Decision(
+                        "holds",
+                        rare["p_lower"],
+                        rare["p_upper"],
+                        None,
+                        f"subset simulation: P(violation) <= {rare['p_upper']:.3g} < "
+                        f"{req.probability_threshold:g} ({rare['interval']})",
+                    )
+                elif rare["p_lower"] > req.probability_threshold:
+                    d = Decision(
+                        "violated",
+                        rare["p_lower"],
+                        rare["p_upper"],
+                        None,
+                        f"subset simulation: P(violation) >= {rare['p_lower']:.3g} > "
+                        f"{req.probability_threshold:g} ({rare['interval']})",
+                    )
+        return d
+
+    def _record(self, n: str, d: Decision) -> None:
+        """Decision ``d`` into requirement ``n``'s entry of verdict.json."""
+        r = self.reqs[n]
+        r.update(
+            verdict=d.verdict,
+            holds=d.verdict == "holds",
+            p_lower=d.p_lower,
+            p_upper=d.p_upper,
+            samples_needed=d.samples_needed if d.verdict == "inconclusive" else None,
+            samples_more=(
+                max(0, d.samples_needed - min(o["samples"] for o in self.outer))
+                if d.verdict == "inconclusive" and d.samples_needed is not None
+                else None
+            ),
+            reason=d.reason,
+            rare_event=self.rare.get(n),
+        )
+        for key in (
+            "counterexample",
+            "sobol_total",
+            "p_violation",
+            "ci_low",
+            "ci_high",
+            "worst_rho",
+            "falsification_min_rho",
+        ):
+            r.setdefault(key, None)
+
+    # long: verdict.json's keys in one literal, in the order the file shows them, so a reader finds
+    # each key of the file here; split up, the file's layout would be scattered over helpers
     def _write(self) -> dict[str, Any]:
         spec = self.spec
         verdicts = [self.reqs[n]["verdict"] for n in self.names]

@@ -166,8 +166,6 @@ def falsify(
     after the batch that passed that wall time."""
     import time
 
-    import nevergrad as ng
-
     lo = np.array([p.low for p in params])
     hi = np.array([p.high for p in params])
     # CMA-ES warns that a suggested (injected) point is not one it would have sampled: that is the intent
@@ -180,31 +178,18 @@ def falsify(
     stopped = "budget"
     for restart in range(restarts):
         seeds = start_points(params, budget, start, worst) if restart == 0 else []
-        # sigma 1/6: the unit box spans 6 sigma, as nevergrad advises for bounded arrays
-        par = ng.p.Array(init=seeds[0] if seeds else 0.5 * np.ones(len(params))).set_mutation(sigma=1.0 / 6.0)
-        par.set_bounds(0.0, 1.0)
-        par.random_state = np.random.RandomState(seed + restart)
-        opt = ng.optimizers.registry[optimizer](parametrization=par, budget=budget, num_workers=max(1, batch))
+        opt = unit_box_optimizer(optimizer, len(params), seeds, seed + restart, budget, batch)
         asked = 0
         while asked < budget and stopped == "budget":
             k = min(batch, budget - asked)
-            cands = []
-            for _ in range(k):
-                if seeds:
-                    opt.suggest(seeds.pop(0))
-                cands.append(opt.ask())
+            cands = ask_batch(opt, k, seeds)
             asked += k
             points.extend(
                 {p.key: float(lo[i] + np.clip(c.value[i], 0, 1) * (hi[i] - lo[i])) for i, p in enumerate(params)}
                 for c in cands
             )
             results = evaluate(points, folder, True)[-k:]
-            for c, s in zip(cands, results):
-                r = -math.inf if s.rho is None else s.rho[name]
-                history.append(r)
-                opt.tell(c, surrogate(r))
-                if best is None or r < best_rho:
-                    best, best_rho = s, r
+            best, best_rho = _tell(opt, cands, results, name, history, best, best_rho)
             if best_rho < 0 and stop_at_violation:
                 stopped = "violation"
             elif max_wall_s is not None and time.perf_counter() - t0 > max_wall_s:
@@ -212,6 +197,39 @@ def falsify(
         if stopped != "budget":
             break
     return FalsificationResult(name, budget, len(points), best_rho, best, best_rho < 0, history, restarts, stopped)
+
+
+def unit_box_optimizer(optimizer: str, n: int, seeds: list, seed: int, budget: int, batch: int):
+    """A nevergrad optimiser of ``n`` values in the unit box, started at the first seed point."""
+    import nevergrad as ng
+
+    # sigma 1/6: the unit box spans 6 sigma, as nevergrad advises for bounded arrays
+    par = ng.p.Array(init=seeds[0] if seeds else 0.5 * np.ones(n)).set_mutation(sigma=1.0 / 6.0)
+    par.set_bounds(0.0, 1.0)
+    par.random_state = np.random.RandomState(seed)
+    return ng.optimizers.registry[optimizer](parametrization=par, budget=budget, num_workers=max(1, batch))
+
+
+def ask_batch(opt, k: int, seeds: list) -> list:
+    """``k`` candidates, each after the next seed point (taken from ``seeds``) is suggested."""
+    cands = []
+    for _ in range(k):
+        if seeds:
+            opt.suggest(seeds.pop(0))
+        cands.append(opt.ask())
+    return cands
+
+
+def _tell(opt, cands: list, results: list, name: str, history: list[float], best, best_rho: float):
+    """Each candidate's ρ (a failed run: -inf) told to the optimiser through :func:`surrogate`
+    and appended to ``history``: returns the best sample and its ρ so far."""
+    for c, s in zip(cands, results):
+        r = -math.inf if s.rho is None else s.rho[name]
+        history.append(r)
+        opt.tell(c, surrogate(r))
+        if best is None or r < best_rho:
+            best, best_rho = s, r
+    return best, best_rho
 
 
 @dataclass

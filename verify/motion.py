@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .methods import surrogate
+from .methods import ask_batch, surrogate, unit_box_optimizer
 
 __all__ = ["MotionSearchResult", "motion_table", "falsify_motion"]
 
@@ -78,15 +78,11 @@ def falsify_motion(
     CosimEvaluator's call); ``point`` holds the uncertain parameters' values for every candidate
     (the nominal). The first candidates are the still body and the two alternating bang-bang
     corners; ``batch`` candidates run at a time."""
-    import nevergrad as ng
-
     from cosim.scenarios import write_motion_variant
 
     folder = Path(folder)
     seeds = [0.5 * np.ones(control_points), np.arange(control_points) % 2 * 1.0, 1.0 - np.arange(control_points) % 2]
-    par = ng.p.Array(init=seeds[0]).set_mutation(sigma=1.0 / 6.0).set_bounds(0.0, 1.0)
-    par.random_state = np.random.RandomState(seed)
-    opt = ng.optimizers.registry[optimizer](parametrization=par, budget=budget, num_workers=max(1, batch))
+    opt = unit_box_optimizer(optimizer, control_points, seeds, seed, budget, batch)
     best: tuple[float, str | None, object] = (math.inf, None, None)
     history: list[float] = []
 
@@ -103,11 +99,7 @@ def falsify_motion(
     with ThreadPoolExecutor(max_workers=max(1, batch)) as threads:
         while done < budget:
             k = min(batch, budget - done)
-            cands = []
-            for _ in range(k):
-                if seeds:
-                    opt.suggest(seeds.pop(0))
-                cands.append(opt.ask())
+            cands = ask_batch(opt, k, seeds)
             results = list(threads.map(run, zip(range(done, done + k), cands)))
             done += k
             for c, (rho, path, table) in zip(cands, results):

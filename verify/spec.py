@@ -246,23 +246,11 @@ def spec_from_text(text: str, name: str = "<spec>") -> Spec:
     reqs = _requirements(c, top, flat)
     names = list(doc.get("requirements", {}) if isinstance(doc.get("requirements"), dict) else {})
     fals = _falsification(c, names, params)
-    sens = _table(doc, "sensitivity", _SENS, c.err)
-    sobol_n = c.number(("sensitivity", "sobol_n"), sens.get("sobol_n"), integer=True, default=0, minimum=0)
-    if sobol_n and (sobol_n & (sobol_n - 1)):
-        c.err(("sensitivity", "sobol_n"), f"must be a power of 2 (Sobol' sequence balance), got {sobol_n}")
-    if sobol_n and not params:
-        c.err(("sensitivity", "sobol_n"), 'Sobol indices need at least one [parameters."KEY"]')
+    sobol_n = _sobol_n(c, doc, params)
     rare = _rare_event(c, names, params)
     synth = _synthesis(c, names, base, fixed, top)
     motion = _motion_search(c, names, top)
-    n_epi = sum(p.epistemic for p in params)
-    if 2**n_epi > MAX_EPISTEMIC_CORNERS:
-        c.err(
-            ("parameters",),
-            f"{n_epi} epistemic parameters make {2**n_epi} corners, above the limit of "
-            f"{MAX_EPISTEMIC_CORNERS} (each corner is a whole Monte Carlo): keep the ones that "
-            "matter by the Sobol indices and fix the rest",
-        )
+    _check_corners(c, params)
     if c.errors:
         raise SpecError(c.errors)
     return Spec(
@@ -294,6 +282,29 @@ def spec_from_text(text: str, name: str = "<spec>") -> Spec:
         synthesis=synth,
         motion_search=motion,
     )
+
+
+def _sobol_n(c: _Checker, doc: dict, params: list[Parameter]) -> int:
+    """[sensitivity] sobol_n: 0 (none) or a power of 2, with at least one parameter."""
+    sens = _table(doc, "sensitivity", _SENS, c.err)
+    sobol_n = c.number(("sensitivity", "sobol_n"), sens.get("sobol_n"), integer=True, default=0, minimum=0)
+    if sobol_n and (sobol_n & (sobol_n - 1)):
+        c.err(("sensitivity", "sobol_n"), f"must be a power of 2 (Sobol' sequence balance), got {sobol_n}")
+    if sobol_n and not params:
+        c.err(("sensitivity", "sobol_n"), 'Sobol indices need at least one [parameters."KEY"]')
+    return sobol_n
+
+
+def _check_corners(c: _Checker, params: list[Parameter]) -> None:
+    """At most MAX_EPISTEMIC_CORNERS corners of the epistemic parameters' box."""
+    n_epi = sum(p.epistemic for p in params)
+    if 2**n_epi > MAX_EPISTEMIC_CORNERS:
+        c.err(
+            ("parameters",),
+            f"{n_epi} epistemic parameters make {2**n_epi} corners, above the limit of "
+            f"{MAX_EPISTEMIC_CORNERS} (each corner is a whole Monte Carlo): keep the ones that "
+            "matter by the Sobol indices and fix the rest",
+        )
 
 
 class _Checker:
@@ -420,18 +431,8 @@ def _parameters(c: _Checker, fixed, base, flat) -> tuple[list[Parameter], dict[s
 
 
 def _parameter(c: _Checker, key, path, d, fixed, base, flat) -> Parameter | None:
-    current = _current_value(flat, key)
-    try:
-        base.with_values({key: 1.0})
-    except UserError as exc:
-        if "unknown parameter" in str(exc):
-            c.err(path, str(exc))
-            return None
-    if current is not None and not isinstance(current, (int, float)) or isinstance(current, bool):
-        c.err(path, f"is not a scalar number (its value is {current!r}); only scalar keys can be uncertain")
-        return None
-    if isinstance(current, int):
-        c.err(path, f"is an integer parameter (value {current!r}); only real-valued keys can be uncertain")
+    ok, current = _uncertain_key(c, key, path, base, flat)
+    if not ok:
         return None
     nature = c.choice(path + ("nature",), d.get("nature"), NATURES, "aleatory")
     form = _form(c, path, d, nature)
@@ -483,6 +484,25 @@ def _parameter(c: _Checker, key, path, d, fixed, base, flat) -> Parameter | None
         )
         return None
     return Parameter(key, dist, par.low, par.high, par.shape, float(nom), nature, source.strip())
+
+
+def _uncertain_key(c: _Checker, key, path, base, flat) -> tuple[bool, Any]:
+    """Whether ``key`` may be uncertain (a known, real-valued scalar; else named as a mistake),
+    and its value in the scenario."""
+    current = _current_value(flat, key)
+    try:
+        base.with_values({key: 1.0})
+    except UserError as exc:
+        if "unknown parameter" in str(exc):
+            c.err(path, str(exc))
+            return False, current
+    if current is not None and not isinstance(current, (int, float)) or isinstance(current, bool):
+        c.err(path, f"is not a scalar number (its value is {current!r}); only scalar keys can be uncertain")
+        return False, current
+    if isinstance(current, int):
+        c.err(path, f"is an integer parameter (value {current!r}); only real-valued keys can be uncertain")
+        return False, current
+    return True, current
 
 
 def _form(c: _Checker, path, d: dict, nature: str) -> tuple[str, tuple[str, ...]] | None:
