@@ -10,7 +10,6 @@ STL formula may name, with their units, and the analysis quantities.
 from __future__ import annotations
 
 import argparse
-import math
 import sys
 import traceback
 from pathlib import Path
@@ -169,27 +168,21 @@ def _checked_spec(args: argparse.Namespace):
         return None
 
 
-def _num(x, digits: int = 3) -> str:
-    """A number for people: ``digits`` significant digits, inf, or "no data"."""
-    if x is None:
-        return "no data"
-    x = float(x)
-    if not math.isfinite(x):
-        return "inf" if x > 0 else ("-inf" if x < 0 else "no data")
-    return f"{x:.{digits}g}"
-
-
 def print_verdict(verdict: dict) -> None:
-    """One line per requirement: verdict, bounds against the threshold, and every smallest ρ."""
+    """One line per requirement: verdict, bounds against the threshold, and every smallest ρ,
+    rounded as the reports round (reports.fmt)."""
+    from reports import fmt
+
     for name, r in verdict["requirements"].items():
-        unit = r["unit"]
-        rhos = [f"nominal {_num(r['rho_nominal'])} {unit}", f"worst sample {_num(r['worst_rho'])} {unit}"]
+        q = lambda x, unit=r["unit"]: fmt.quantity(x, unit)
+        rhos = [f"nominal {q(r['rho_nominal'])}", f"worst sample {q(r['worst_rho'])}"]
         if r.get("falsification_min_rho") is not None:
-            rhos.append(f"falsifier {_num(r['falsification_min_rho'])} {unit}")
+            rhos.append(f"falsifier {q(r['falsification_min_rho'])}")
         need = r.get("samples_needed")
         print(
-            f"{r['verdict'].upper()} {name} ({r['quantifier']}): P(violation) in [{_num(r['p_lower'], 2)}, "
-            f"{_num(r['p_upper'], 2)}] (one-sided {_num(100 * r['confidence'], 3)} %) vs {_num(r['probability_threshold'], 2)}"
+            f"{r['verdict'].upper()} {name} ({r['quantifier']}): P(violation) in [{fmt.prob(r['p_lower'])}, "
+            f"{fmt.prob(r['p_upper'])}] (one-sided {fmt.sig(100 * r['confidence'])} %) vs "
+            f"{fmt.prob(r['probability_threshold'])}"
             f"; rho {', '.join(rhos)}"
             + (f"; about {need} samples would decide it" if need else "")
             + f"; {len(r.get('counterexamples') or [])} counterexample(s)"
