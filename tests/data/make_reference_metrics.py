@@ -23,23 +23,15 @@ from typing import Any
 
 import numpy as np
 
+from cosim.scenarios import SCENARIOS
+
 REF_DIR = Path(__file__).resolve().parent / "reference_metrics"
 WALL_CLOCK_KEYS = ("wall_time_s", "real_time_factor")
 """Metrics that measure this machine, not the simulation: left out of the references."""
-RUNS: tuple[tuple[str, int, str], ...] = tuple(
-    [
-        (name, 2, "gauss-seidel")
-        for name in (
-            "static-neck",
-            "static-chest",
-            "static-clavicle",
-            "static-sternum",
-            "moving-chest",
-            "moving-neck",
-            "flat-press",
-        )
-    ]
-    + [("flat-press", 3, "gauss-seidel"), ("flat-press", 2, "jacobi")]
+RUNS: tuple[tuple[str, int, str], ...] = (
+    *((name, 2, "gauss-seidel") for name in SCENARIOS),
+    ("flat-press", 3, "gauss-seidel"),
+    ("flat-press", 2, "jacobi"),
 )
 """(scenario, FMI version, algorithm) of every reference run."""
 
