@@ -529,24 +529,7 @@ class _Verification:
             d = mc
             rare = self.rare.get(n)
             if d.verdict == "inconclusive" and rare is not None and not spec.epistemic:
-                if rare["p_upper"] < req.probability_threshold:
-                    d = Decision(
-                        "holds",
-                        rare["p_lower"],
-                        rare["p_upper"],
-                        None,
-                        f"subset simulation: P(violation) <= {rare['p_upper']:.3g} < "
-                        f"{req.probability_threshold:g} ({rare['interval']})",
-                    )
-                elif rare["p_lower"] > req.probability_threshold:
-                    d = Decision(
-                        "violated",
-                        rare["p_lower"],
-                        rare["p_upper"],
-                        None,
-                        f"subset simulation: P(violation) >= {rare['p_lower']:.3g} > "
-                        f"{req.probability_threshold:g} ({rare['interval']})",
-                    )
+                d = _rare_decision(rare, req.probability_threshold) or d
         return d
 
     def _record(self, n: str, d: Decision) -> None:
@@ -687,6 +670,21 @@ class _Verification:
             "worst_replay_rho": got,
             "worst_replay_identical": (got == rho) if rho is not None else s.rho is None,
         }
+
+
+def _rare_decision(rare: dict[str, Any], threshold: float) -> Decision | None:
+    """The verdict subset simulation's (approximate) bounds give where the Monte Carlo's could
+    not decide; None when they straddle the threshold too."""
+    lo, up = rare["p_lower"], rare["p_upper"]
+    if up < threshold:
+        verdict, relation = "holds", f"<= {up:.3g} <"
+    elif lo > threshold:
+        verdict, relation = "violated", f">= {lo:.3g} >"
+    else:
+        return None
+    return Decision(
+        verdict, lo, up, None, f"subset simulation: P(violation) {relation} {threshold:g} ({rare['interval']})"
+    )
 
 
 def encode_json(x: Any) -> Any:
