@@ -417,7 +417,9 @@ def test_speckle_grain_within_5_percent_of_pymust(focused):
     moved across the line; fully developed speckle's intensity autocovariance is |R|^2 of the
     PSF's autocorrelation R, the Siegert relation, so no scatterer draw enters PyMUST's side).
     Before: a Gaussian beam fitted to the -6 dB widths, 9-24 % coarser (and the former 25 %
-    test above compared widths, not grains)."""
+    test above compared widths, not grains). The lateral half is partly FITTED: Probe.
+    rx_aperture_fraction was chosen on these very depths (its docstring); the axial half is a
+    prediction. The held-out test below checks the lateral grain at depths the fit did not see."""
     from dataclasses import replace
 
     from robust_core.imaging.ultrasound import Probe
@@ -430,6 +432,28 @@ def test_speckle_grain_within_5_percent_of_pymust(focused):
     for z, (g_lat, g_ax) in zip(depths, ours):
         h = bench.pymust_psf2d(z, pr.transmit_focus_m, pr.f_number_rx, f_number_tx=pr.f_number_tx)
         lat, ax = bench.speckle_grain_of_psf(h)
+        assert g_lat == pytest.approx(lat, rel=0.05), (z, g_lat, lat)
+        assert g_ax == pytest.approx(ax, rel=0.05), (z, g_ax, ax)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("focused", [False, True], ids=["plane-wave", "focused-20mm"])
+def test_speckle_grain_within_5_percent_of_pymust_at_depths_the_fit_did_not_see(focused):
+    """The fitted rx_aperture_fraction (10, 20, 35 mm) held out at 15 and 28 mm against PyMUST's
+    grain, lateral and axial, within the same 5 %. Measured when written: plane wave -4.2 / -1.4 %
+    lateral (unfitted 1.0: -9.3 / -6.4 %), focused +0.6 / +1.1 % (unfitted -4.4 / -3.8 %)."""
+    from dataclasses import replace
+
+    from robust_core.imaging.ultrasound import Probe
+
+    pytest.importorskip("pymust")
+    bench = _bench()
+    pr = Probe() if focused else replace(Probe(), transmit_focus_m=np.inf)
+    depths = (0.015, 0.028)
+    for z, (g_lat, g_ax) in zip(depths, bench.image_grain(depths, probe=pr)):
+        lat, ax = bench.speckle_grain_of_psf(
+            bench.pymust_psf2d(z, pr.transmit_focus_m, pr.f_number_rx, f_number_tx=pr.f_number_tx)
+        )
         assert g_lat == pytest.approx(lat, rel=0.05), (z, g_lat, lat)
         assert g_ax == pytest.approx(ax, rel=0.05), (z, g_ax, ax)
 
