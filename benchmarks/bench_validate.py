@@ -18,8 +18,8 @@ import os
 import tempfile
 import time
 
-from cosim.validation import validate
 from models.build import build_fmus
+from verify.validation import validate
 
 
 def main() -> None:
@@ -29,12 +29,12 @@ def main() -> None:
     ap.add_argument("--corners", type=int, default=0)
     ap.add_argument("--one-branch", action="store_true", help="the default branch only")
     args = ap.parse_args()
-    build_fmus()
+    fmus = build_fmus()
     load0 = os.getloadavg()
     branches = {"robot.friction_link_side": True, "robot.force_offset_removed": False} if args.one_branch else None
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
-        res = validate(tmp, args.samples, workers=args.workers, branches=branches, corners=args.corners)
+        res = validate(tmp, args.samples, fmus=fmus, workers=args.workers, branches=branches, corners=args.corners)
         wall = time.perf_counter() - t0
     for t in res["timing"]:
         print(

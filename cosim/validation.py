@@ -109,7 +109,10 @@ __all__ = [
     "paper_experiment_rows",
     "paper_rows",
     "statistics_of_sample",
-    "validate",
+    "run_sets",
+    "judge_sets",
+    "write_validation",
+    "RunSets",
 ]
 
 
@@ -575,10 +578,26 @@ def _corner_design(epi: list[Uncertain], corners: int, seed: int) -> list[dict[s
     return [{e.key: e.expand(e.high if x >= 0.5 else e.low) for e, x in zip(epi, row)} for row in u]
 
 
-def validate(
+@dataclass
+class RunSets:
+    """What :func:`run_sets` co-simulated: one result per configuration (the default branch first:
+    its rows, failures, complete samples, scans, contact loss), the nominal runs, the uncertainty
+    table's active and inactive entries, the configurations and the call's record (arguments,
+    checksums, times)."""
+
+    results: list[dict[str, Any]]
+    nominal: dict[str, dict[str, Any]]
+    entries: list[Uncertain]
+    inactive: list[Uncertain]
+    configs: list[Config]
+    run: dict[str, Any]
+
+
+def run_sets(
     out: str | Path,
     samples: int = 200,
     *,
+    fmus: dict[str, Path],
     seed: int = 0,
     workers: int = 2,
     scheduler: str | None = None,
@@ -589,23 +608,25 @@ def validate(
     branches: dict[str, Any] | None = None,
     corners: int = 4,
     corner_samples: int | None = None,
-) -> dict[str, Any]:
-    """Run the Monte Carlo into ``out``; returns (and writes) ``validation.json``'s content.
+) -> RunSets:
+    """The experiment sets of a validation run into ``out``: the evaluator of a validation spec
+    (verify.engine runs it and decides; ``robust validate`` is that spec).
 
-    ``samples``: Monte Carlo samples per branch (each runs all ten scans); ``branches`` fixes
-    branch entries (key -> value; the others run every plausible value); ``corners`` /
-    ``corner_samples``: the epistemic design of the envelope (module docstring; default
-    samples // 10, at least 2); ``duration_s`` caps every run's length (tests; None = the
-    scenarios' own); ``progress(done, total)`` is called after every finished run. Finished runs
-    in ``out`` are reused (same seed: the same draws); a failed run makes its sample incomplete
-    (listed under ``failures``, left out of the bands) and is tried again by the next call.
+    ``fmus``: the built system (the caller builds once); ``samples``: Monte Carlo samples per
+    branch (each runs all ten scans); ``branches`` fixes branch entries (key -> value; the others
+    run every plausible value); ``corners`` / ``corner_samples``: the epistemic design of the
+    envelope (module docstring; default samples // 10, at least 2); ``duration_s`` caps every
+    run's length (tests; None = the scenarios' own); ``progress(done, total)`` is called after
+    every finished run. Finished runs in ``out`` are reused (same seed: the same draws); a failed
+    run makes its sample incomplete (listed under ``failures``, left out of the bands) and is
+    tried again by the next call.
     """
     out = _check_validate_args(out, samples, workers, corners, corner_samples, duration_s, table)
     entries, inactive = active_entries(known_keys(), table)
     configs = configurations(
         entries, samples, seed=seed, branches=branches, corners=corners, corner_samples=corner_samples
     )
-    shas = _fmu_checksums()
+    shas = _fmu_checksums(fmus)
     _settings_check(out, {"seed": int(seed), "duration_s": duration_s, "fmu_sha256": shas})
     total = sum(len(EXPERIMENTS) * c.samples + (c.samples if accuracy else 0) for c in configs) + len(EXPERIMENTS)
     done = 0
@@ -617,23 +638,28 @@ def validate(
             progress(done, total)
 
     t0 = time.perf_counter()
-    nominal, n_nominal = _run_nominal(out, scheduler, duration_s, tick)
+    nominal, n_nominal = _run_nominal(out, scheduler, duration_s, tick, fmus)
     acc_cache: dict[tuple, dict[str, float] | None] = {}
-    args = (seed, workers, scheduler, duration_s, tick, accuracy, acc_cache)
+    args = (seed, workers, scheduler, duration_s, tick, accuracy, acc_cache, fmus)
     pairs = [_run_config(out, entries, cfg, *args) for cfg in configs]  # (result, timing row) each
     results, timing = [r for r, _ in pairs], [t for _, t in pairs]
     n_run_total = n_nominal + sum(r["scans"]["n_run"] for r in results)
-    wall_scans = time.perf_counter() - t0
-    rows, envelope, branch_res = _judge(results, out)
     run = {
         "samples": samples, "seed": seed, "corners": corners, "duration_s": duration_s, "scheduler": scheduler,
-        "workers": workers, "fmu_sha256": shas, "timing": timing, "wall_scans": wall_scans, "t0": t0,
-        "n_run_total": n_run_total,
+        "workers": workers, "fmu_sha256": shas, "timing": timing, "wall_scans": time.perf_counter() - t0,
+        "t0": t0, "n_run_total": n_run_total,
     }  # fmt: skip
-    result = _validation_doc(rows, results, branch_res, envelope, entries, inactive, configs, nominal, run)
-    result = _finite_or_null(result)
-    atomic_write_text(out / VALIDATION_JSON, json.dumps(result, indent=2, allow_nan=False))
-    return result
+    return RunSets(results, nominal, entries, inactive, configs, run)
+
+
+def write_validation(out: str | Path, sets: RunSets, rows: list[dict[str, Any]], branch_res, envelope) -> dict:
+    """validation.json from the run sets and the rows the verify engine decided; returns its content."""
+    doc = _validation_doc(
+        rows, sets.results, branch_res, envelope, sets.entries, sets.inactive, sets.configs, sets.nominal, sets.run
+    )
+    doc = _finite_or_null(doc)
+    atomic_write_text(Path(out) / VALIDATION_JSON, json.dumps(doc, indent=2, allow_nan=False))
+    return doc
 
 
 def _check_validate_args(out, samples, workers, corners, corner_samples, duration_s, table) -> Path:
@@ -653,12 +679,12 @@ def _check_validate_args(out, samples, workers, corners, corner_samples, duratio
     return out
 
 
-def _run_config(out, entries, cfg, seed, workers, scheduler, duration_s, tick, accuracy, acc_cache):
+def _run_config(out, entries, cfg, seed, workers, scheduler, duration_s, tick, accuracy, acc_cache, fmus):
     """One configuration's scans (and accuracy runs): returns its result (rows, failures,
     complete samples, scans, contact loss) and its timing row."""
     tc = time.perf_counter()
     folder = out / "runs" if not cfg.name else out / "configs" / cfg.name / "runs"
-    scans = _run_scans(folder, entries, cfg, seed, workers, scheduler, duration_s, tick)
+    scans = _run_scans(folder, entries, cfg, seed, workers, scheduler, duration_s, tick, fmus)
     acc = (
         [_accuracy_cached(entries, cfg, seed, i, tick, acc_cache) for i in range(cfg.samples)]
         if accuracy
@@ -682,11 +708,13 @@ def _run_config(out, entries, cfg, seed, workers, scheduler, duration_s, tick, a
     return result, timing
 
 
-def _judge(results: list[dict[str, Any]], out: Path):
-    """The nominal bands written, the envelope, every row scored against it, the branches'
-    p-boxes and the top-level rows with their verdicts: returns (rows, envelope, branches)."""
+def judge_sets(sets: RunSets, out: str | Path) -> tuple[list[dict[str, Any]], list[dict[str, Any]], list]:
+    """The nominal bands written, the envelope, every row scored against it and the branches'
+    p-boxes: returns (the default branch's rows, a copy the verify engine then decides, the
+    envelope, the branch results)."""
+    results = sets.results
     default = results[0]
-    _write_bands(default["scans"]["runs_dir"], out / "nominal", default["scans"], default["good"], out)
+    _write_bands(default["scans"]["runs_dir"], Path(out) / "nominal", default["scans"], default["good"], Path(out))
     envelope = _envelope(results)
     for r in results:
         _score(r["rows"], envelope)
@@ -695,7 +723,6 @@ def _judge(results: list[dict[str, Any]], out: Path):
     for r in branch_res:
         _pbox_rows(r, [x for x in results if x["config"].settings == r["config"].settings])
     rows = copy.deepcopy(default["rows"])  # the branch keeps its own "inside"; the top level gets the verdict
-    _verdicts(rows, branch_res)
     for r in rows:
         r["vv20"] = comparison_error(r)
     return rows, envelope, branch_res
@@ -847,28 +874,12 @@ def _pbox_rows(branch: dict[str, Any], sets: list[dict[str, Any]]) -> None:
         r["inside_pbox"] = bool(got) and r["pbox_p05"] <= r["paper"] <= r["pbox_p95"]
 
 
-def _verdicts(rows: list[dict[str, Any]], branches: list[dict[str, Any]]) -> None:
-    """Per row of the default branch: in which branches the paper's value lies inside (the band at
-    the epistemic nominal, and the branch's p-box), and the verdict ``inside``: inside the p-box of
-    every plausible evaluated branch (issue 21, item 3)."""
-    for i, row in enumerate(rows):
-        per = [
-            {
-                "settings": b["config"].settings,
-                "plausible": b["config"].plausible,
-                "inside_nominal": b["rows"][i]["inside"],
-                "inside_pbox": b["rows"][i]["inside_pbox"],
-            }
-            for b in branches
-        ]
-        row["inside_branches"] = per
-        row["inside_nominal"] = row["inside"]
-        plaus = [p for p in per if p["plausible"]]
-        row["inside"] = bool(plaus) and all(p["inside_pbox"] for p in plaus)
-
-
 def _run_nominal(
-    out: Path, scheduler: str | None, duration_s: float | None, tick: Callable[[str, dict[str, Any]], None]
+    out: Path,
+    scheduler: str | None,
+    duration_s: float | None,
+    tick: Callable[[str, dict[str, Any]], None],
+    fmus: dict[str, Path],
 ) -> tuple[dict[str, dict[str, Any]], int]:
     """Every experiment once with every parameter at its default (nominal/)."""
     from .sweep import run_points
@@ -885,19 +896,18 @@ def _run_nominal(
             duration_s=duration_s,
             progress=False,
             on_point=tick,
+            fmus=fmus,
         )
         nominal[exp.name] = r.rows[0]
         n += r.n_run
     return nominal, n
 
 
-def _fmu_checksums() -> dict[str, str]:
-    """Short sha256 of each component FMU (built now if stale): which plant the runs belong to."""
-    from models.build import build_fmus
-
+def _fmu_checksums(fmus: dict[str, Path]) -> dict[str, str]:
+    """Short sha256 of each component FMU: which plant the runs belong to."""
     from .system import COMPONENTS, sha256
 
-    return {m: sha256(p)[:16] for m, p in sorted(build_fmus().items()) if m in COMPONENTS.values()}
+    return {m: sha256(p)[:16] for m, p in sorted(fmus.items()) if m in COMPONENTS.values()}
 
 
 CHUNK_SAMPLES = 20
@@ -914,6 +924,7 @@ def _run_scans(
     scheduler: str | None,
     duration_s: float | None,
     tick: Callable[[str, dict[str, Any]], None],
+    fmus: dict[str, Path],
 ) -> dict[str, Any]:
     """Every experiment's sample points of one configuration through the sweep engine, in chunks
     of CHUNK_SAMPLES samples; the sweep rows per experiment and how many runs this call
@@ -945,6 +956,7 @@ def _run_scans(
                 progress=False,
                 on_point=done,
                 manifest={"experiment": exp.name, "seed": seed, "config": cfg.name or "default"},
+                fmus=fmus,
             )
             rows[exp.name] = res.rows
             n_run += res.n_run

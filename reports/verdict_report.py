@@ -151,6 +151,17 @@ def _requirement_section(
             + (f" — {r['description']}" if r.get("description") else "")
         )
     )
+    if r.get("kind") == "agreement":
+        s.add(
+            Paragraph(
+                f"Verdict: {verdict}. {r.get('reason', '')}. Paper {fmt.quantity(r.get('paper'), unit)}; the default "
+                f"branch's 5-95 % band [{fmt.quantity(r.get('p05'), unit)}, {fmt.quantity(r.get('p95'), unit)}], "
+                f"p-box [{fmt.quantity(r.get('pbox_p05'), unit)}, {fmt.quantity(r.get('pbox_p95'), unit)}]"
+                + ("" if r.get("evidence", True) else "; calibrated to this value: not evidence")
+                + ". The validation report (validation.html) shows every branch and the scores."
+            )
+        )
+        return
     n_v, n = r.get("n_violations"), r.get("n_samples")
     s.add(
         Paragraph(

@@ -1,7 +1,8 @@
 """``robust validate --out DIR [--samples N] [--branch KEY=VALUE ...] [--scheduler tcp://HOST:PORT]``:
-the Monte Carlo of the paper's experiments against the paper's statistics (cosim.validation), per
-branch of the uncertainty model, with a progress bar; writes DIR/validation.json, DIR/bands.npz
-and the report DIR/validation.html + .pdf. ``robust validate --list-uncertain`` prints the
+the paper's validation spec (verify/specs/paper_validation.toml, the options laid over it) run by
+the verify engine: the Monte Carlo of the paper's experiments per branch of the uncertainty model
+and each paper row's agreement verdict, with a progress bar; writes DIR/validation.json,
+DIR/verdict.json, DIR/junit.xml, DIR/bands.npz and the report DIR/validation.html + .pdf. ``robust validate --list-uncertain`` prints the
 uncertainty model (key, nature, distribution/interval/branches, source)."""
 
 from __future__ import annotations
@@ -115,6 +116,9 @@ def run(args: argparse.Namespace) -> int:
     if args.out is None:
         raise UserError("--out DIR is required (or --list-uncertain)")
     branches = _checked_branches(args, parse_branch)
+    from models.build import build_fmus
+
+    fmus = build_fmus()  # the one build of the command: the validation runs this built system
     bar = tqdm(total=None, unit="run", desc="validate", dynamic_ncols=True)
 
     def progress(done: int, total: int) -> None:
@@ -136,6 +140,7 @@ def run(args: argparse.Namespace) -> int:
             branches=branches,
             corners=args.corners,
             corner_samples=args.corner_samples,
+            fmus=fmus,
         )
     finally:
         bar.close()
@@ -180,9 +185,10 @@ def _print_rows(res: dict) -> None:
                 f"IS {g(row.get('interval_score'))} (baseline {g(row.get('baseline_interval_score'))}) "
                 f"{row['unit']:<3} {row['kind']}" + ("" if row["n_samples"] else f"  {row['note']}")
             )
-    print("verdict (inside every plausible branch's p-box):")
+    print("verdict (the paper's value against every plausible branch's p-box, beyond the sampling intervals):")
     for row in res["rows"]:
-        print(f"  {row['statistic']:<44} {'inside' if row['inside'] else 'OUTSIDE'}")
+        evidence = "" if row.get("evidence", True) else " (calibrated: not evidence)"
+        print(f"  {row['statistic']:<44} {row.get('verdict', 'n/a'):<12} {row.get('verdict_reason', '')}{evidence}")
     for t in res["timing"]:
         per = "reused" if t.get("s_per_new_sample") is None else f"{t['s_per_new_sample']:.2f} s per new sample"
         print(

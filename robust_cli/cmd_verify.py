@@ -175,6 +175,13 @@ def print_verdict(verdict: dict) -> None:
 
     for name, r in verdict["requirements"].items():
         q = lambda x, unit=r["unit"]: fmt.quantity(x, unit)
+        if r["kind"] == "agreement":
+            print(
+                f"{r['verdict'].upper()} {name} (agreement): paper {q(r['paper'])}, p-box [{q(r['pbox_p05'])}, "
+                f"{q(r['pbox_p95'])}]; {r['reason']}"
+                + ("" if r.get("evidence", True) else " (calibrated: not evidence)")
+            )
+            continue
         rhos = [f"nominal {q(r['rho_nominal'])}", f"worst sample {q(r['worst_rho'])}"]
         if r.get("falsification_min_rho") is not None:
             rhos.append(f"falsifier {q(r['falsification_min_rho'])}")

@@ -676,9 +676,11 @@ def band(values: Sequence[float], low: float = BAND_LOW, high: float = BAND_HIGH
         return {"median": nan, "p05": nan, "p95": nan, "n": 0, "p05_ci": [nan, nan], "p95_ci": [nan, nan]}
 
     def ci(q: float) -> list[float]:
+        # [x_(l), x_(u)] (1-based) with l, u - 1 the binomial 5 % and 95 % points of the count below
+        # the quantile; an order statistic past either end is no bound at all (too few samples)
         lo = int(stats.binom.ppf(0.05, n, q))
         hi = int(stats.binom.ppf(0.95, n, q))
-        return [float(x[max(lo - 1, 0)]), float(x[min(hi, n - 1)])]
+        return [float(x[lo - 1]) if lo >= 1 else -math.inf, float(x[hi]) if hi < n else math.inf]
 
     return {
         "median": float(np.quantile(x, 0.5)),

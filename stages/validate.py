@@ -1,5 +1,7 @@
-"""The validation stage: the Monte Carlo of the paper's experiments (cosim.validation) and its
-report, into a folder of its own or a run folder's validation/ (which the run report embeds)."""
+"""The validation stage: the paper's validation spec run by the verify engine (verify.validation:
+the Monte Carlo of the paper's experiments, cosim.validation.run_sets, and its agreement
+verdicts) and its report, into a folder of its own or a run folder's validation/ (which the run
+report embeds)."""
 
 from __future__ import annotations
 
@@ -21,18 +23,25 @@ def validation(
     duration_s: float | None = None,
     progress: Callable[[int, int], None] | None = None,
     report: bool = True,
+    fmus: dict[str, Path] | None = None,
     branches: dict[str, Any] | None = None,
     corners: int = 4,
     corner_samples: int | None = None,
 ) -> tuple[dict[str, Any], list[Path]]:
-    """cosim.validation.validate into out_dir (validation.json, bands.npz, runs/), then
-    validation.html and validation.pdf unless ``report`` is False. Returns the JSON's content
-    and the report's paths."""
-    from cosim.validation import validate
+    """verify.validation.validate into out_dir (validation.json, verdict.json, junit.xml,
+    bands.npz, runs/), then validation.html and validation.pdf unless ``report`` is False.
+    ``fmus``: the built system (built here when None). Returns the JSON's content and the
+    report's paths."""
+    from verify.validation import validate
 
+    if fmus is None:
+        from models.build import build_fmus
+
+        fmus = build_fmus()
     res = validate(
         out_dir,
         samples,
+        fmus=fmus,
         seed=seed,
         workers=workers,
         scheduler=scheduler,

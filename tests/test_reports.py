@@ -665,11 +665,11 @@ def test_frame_layout_is_cut_apart_and_the_iou_is_the_papers_on_known_masks():
 
 @pytest.fixture(scope="module")
 def validation_dir(tmp_path_factory, fmus):
-    from cosim.validation import validate
     from reports.validation_report import write_validation_report
+    from verify.validation import validate
 
     out = tmp_path_factory.mktemp("validate")
-    validate(out, samples=3, duration_s=6.0)
+    validate(out, samples=3, duration_s=6.0, fmus=fmus)
     write_validation_report(out)
     return out
 

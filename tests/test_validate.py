@@ -364,12 +364,13 @@ DEFAULT_BRANCH = {"robot.friction_link_side": True, "robot.force_offset_removed"
 
 @pytest.fixture(scope="module")
 def short_validation(tmp_path_factory, fmus):
-    from cosim.validation import validate
+    from verify.validation import validate
 
     out = tmp_path_factory.mktemp("validate")
     calls = []
     res = validate(
         out,
+        fmus=fmus,
         samples=3,
         duration_s=6.0,
         progress=lambda d, t: calls.append((d, t)),
@@ -462,18 +463,19 @@ def test_each_branch_reports_its_own_bands(tmp_path, fmus):
     """Both placements of the friction residual evaluated in one call: each branch's rows are
     exactly those of a call that evaluates that branch alone (no mixing), the two differ, and
     the top-level rows are the default branch's."""
-    from cosim.validation import validate
+    from verify.validation import validate
 
     kw = dict(samples=2, duration_s=6.0, corners=0, accuracy=False)
     alone = {}
     for side in (True, False):
         r = validate(
             tmp_path / f"alone-{side}",
+            fmus=fmus,
             branches={"robot.friction_link_side": side, "robot.force_offset_removed": False},
             **kw,
         )
         alone[side] = r["rows"]
-    both = validate(tmp_path / "both", branches={"robot.force_offset_removed": False}, **kw)
+    both = validate(tmp_path / "both", fmus=fmus, branches={"robot.force_offset_removed": False}, **kw)
     got = {b["settings"]["robot.friction_link_side"]: b["rows"] for b in both["branches"]}
     assert set(got) == {True, False}
     for side in (True, False):
@@ -587,7 +589,8 @@ def _seed_with_one_bad_sample(table):
 
 @pytest.mark.slow
 def test_failed_samples_are_reported_and_retried_finished_runs_reused(tmp_path, fmus):
-    from cosim.validation import EXPERIMENTS, validate
+    from cosim.validation import EXPERIMENTS
+    from verify.validation import validate
 
     table = (
         Uncertain(
@@ -607,6 +610,7 @@ def test_failed_samples_are_reported_and_retried_finished_runs_reused(tmp_path, 
     calls = []
     res = validate(
         tmp_path,
+        fmus=fmus,
         samples=2,
         seed=seed,
         duration_s=4.0,
@@ -623,6 +627,7 @@ def test_failed_samples_are_reported_and_retried_finished_runs_reused(tmp_path, 
     calls.clear()
     res2 = validate(
         tmp_path,
+        fmus=fmus,
         samples=2,
         seed=seed,
         duration_s=4.0,
@@ -633,14 +638,14 @@ def test_failed_samples_are_reported_and_retried_finished_runs_reused(tmp_path, 
     )
     assert len(calls) == len(EXPERIMENTS) and res2["complete_samples"] == 1
     with pytest.raises(UserError, match="seed"):
-        validate(tmp_path, samples=2, seed=seed + 1, duration_s=4.0, table=table, accuracy=False)
+        validate(tmp_path, fmus=fmus, samples=2, seed=seed + 1, duration_s=4.0, table=table, accuracy=False)
     # runs made with other FMUs are never mixed in
     settings = tmp_path / "validation_settings.json"
     data = json.loads(settings.read_text())
     data["fmu_sha256"]["PandaImpedance"] = "0" * 16
     settings.write_text(json.dumps(data))
     with pytest.raises(UserError, match="other FMUs"):
-        validate(tmp_path, samples=2, seed=seed, duration_s=4.0, table=table, accuracy=False)
+        validate(tmp_path, fmus=fmus, samples=2, seed=seed, duration_s=4.0, table=table, accuracy=False)
 
 
 def test_list_uncertain_prints_every_input_with_nature_and_source(capsys):
@@ -675,3 +680,20 @@ def test_cli_refuses_bad_input_before_any_run(tmp_path, capsys):
     assert main(["validate", "--out", str(tmp_path / "f"), "--samples", "1"]) == 1
     assert "not a folder" in capsys.readouterr().err
     assert not (tmp_path / "v").exists() and (tmp_path / "f").read_text() == "x"
+
+
+@pytest.mark.slow
+def test_the_validation_writes_the_engines_verdict_beside_its_rows(short_validation):
+    """validation.json's rows and verdict.json's requirements carry the same verdicts (the one
+    engine decided both), junit.xml has a case per row, and the exit code follows the verdicts."""
+    out, res, _ = short_validation
+    verdict = json.loads((out / "verdict.json").read_text())
+    rows = {r["key"]: r for r in res["rows"]}
+    assert set(verdict["requirements"]) == set(rows)
+    for n, r in verdict["requirements"].items():
+        assert r["kind"] == "agreement" and r["verdict"] == rows[n]["verdict"] and r["reason"]
+        assert r["verdict"] in ("holds", "violated", "inconclusive")
+    assert rows["static_mean"]["evidence"] is False and rows["moving_std"]["evidence"] is True
+    assert (out / "junit.xml").read_text().count("<testcase") == len(rows)
+    v = [r["verdict"] for r in verdict["requirements"].values()]
+    assert verdict["exit_code"] == (1 if "violated" in v else 3 if "inconclusive" in v else 0)

@@ -25,6 +25,11 @@ point; the files of an earlier verdict (counterexamples, worst samples, verdict,
 removed first, so none of them outlives the run that made it. A failed point is recorded with its
 reason and counted by the spec's ``sample_failures`` policy (default: as a violation).
 
+A validation spec (``experiments = "paper"``; ``robust validate`` is verify/specs/paper_validation.toml)
+runs instead its experiment sets (cosim.validation.run_sets: per branch and epistemic corner, every
+sample all the set's experiments) and decides each agreement requirement from the p-boxes
+(verify.agreement); it writes DIR/validation.json beside the verdict.
+
 The exit code (``verify.decide.exit_code``): 0 every requirement holds, 1 one is violated, 3 one is
 inconclusive and none violated; the CLI adds 2 (a bad spec or option), 4 (the tool failed) and 130.
 """
@@ -38,6 +43,7 @@ import shutil
 import sys
 import time
 from collections import Counter
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -122,12 +128,15 @@ def run_verify(
     progress: bool = True,
     evaluator=None,
     fmus: dict[str, Path] | None = None,
+    on_run: Callable[[int, int], None] | None = None,
 ) -> dict[str, Any]:
     """Verify ``spec`` into ``out_dir``; returns the verdict (also DIR/verdict.json).
 
     ``fmus``: the built system the co-simulations run (``models.build.build_fmus()``, called once
     by the caller: the CLI or ``verify.api``; verify itself never builds); needed unless an
-    ``evaluator`` is given."""
+    ``evaluator`` is given. A validation spec (``spec.experiments``) runs its experiment sets
+    (cosim.validation.run_sets) and decides its agreement requirements (verify.agreement);
+    ``on_run(done, total)`` is called after each of its runs."""
     if evaluator is None and fmus is None:
         raise TypeError("run_verify needs the built FMUs (fmus=models.build.build_fmus()) or an evaluator")
     from robust_core.io.outdir import check_out_dir
@@ -139,6 +148,12 @@ def run_verify(
             shutil.rmtree(stale)
         else:
             stale.unlink(missing_ok=True)
+    if spec.experiments:
+        if fmus is None:
+            raise TypeError("a validation spec needs the built FMUs (fmus=models.build.build_fmus())")
+        v = _Verification(spec, out, None, progress)
+        v.fmus, v.scheduler, v.on_run = fmus, scheduler, on_run
+        return v.run()
     if evaluator is None:
         with CosimEvaluator(spec, fmus=fmus, scheduler=scheduler, progress=False) as ev:
             return _Verification(spec, out, ev, progress).run()
@@ -175,6 +190,10 @@ class _Verification:
         self.falsified: dict[str, bool] = {}
         self.rare: dict[str, Any] = {}
         self.synthesis: dict[str, Any] | None = None
+        self.agreement: dict[str, Decision] = {}
+        self.fmus: dict[str, Path] | None = None
+        self.scheduler: str | None = None
+        self.on_run: Callable[[int, int], None] | None = None
 
     # -- evaluation ---------------------------------------------------------------------------
     def evaluate(
@@ -195,6 +214,11 @@ class _Verification:
     def run(self) -> dict[str, Any]:
         t_start = time.perf_counter()
         spec = self.spec
+        if spec.experiments:
+            self.timed("validation_s", self._validation)
+            self._decide()
+            self.timings["total_s"] = time.perf_counter() - t_start
+            return self._write()
         self.timed("nominal_s", self._nominal)
         self.timed("montecarlo_s", self._montecarlo)
         if spec.falsification_budget and spec.parameters:
@@ -505,6 +529,40 @@ class _Verification:
                 f"rho {_g(r.min_rho)} in {r.n_evaluations} runs",
             )
 
+    def _validation(self) -> None:
+        """A validation spec's experiment sets, their rows decided (verify.agreement) and
+        validation.json written; every run set is an outer point of verdict.json."""
+        from cosim.validation import judge_sets, run_sets, write_validation
+        from robust_core.uncertainty import UNCERTAIN
+
+        from .agreement import decide_rows
+
+        spec = self.spec
+        sets = run_sets(
+            self.out, spec.samples, fmus=self.fmus, seed=spec.seed, workers=spec.workers, scheduler=self.scheduler,
+            duration_s=spec.duration_s, table=spec.uncertain or UNCERTAIN, progress=self.on_run,
+            accuracy=spec.accuracy, branches=spec.branches, corners=spec.corners, corner_samples=spec.corner_samples,
+        )  # fmt: skip
+        rows, envelope, branch_res = judge_sets(sets, self.out)
+        self.agreement = decide_rows(rows, branch_res, sets.results)
+        write_validation(self.out, sets, rows, branch_res, envelope)
+        by_key = {r["key"]: r for r in rows}
+        for n, req in spec.requirements.items():
+            row = by_key[req.check.statistic]
+            self.reqs[n].update({k: row.get(k) for k in AGREEMENT_KEYS}, row_kind=row["kind"])
+        self.outer = [
+            {
+                "values": {**r["config"].settings, **r["config"].epistemic},
+                "role": r["config"].role,
+                "plausible": r["config"].plausible,
+                "samples": r["config"].samples,
+                "complete_samples": len(r["good"]),
+                "requirements": {},
+            }
+            for r in sets.results
+        ]
+        _say(self.progress, f"validation: {len(sets.results)} run sets, {sets.run['n_run_total']} runs this call")
+
     # -- verdicts -----------------------------------------------------------------------------
     def _decide(self) -> None:
         for n in self.names:
@@ -512,9 +570,12 @@ class _Verification:
 
     def _decision(self, n: str) -> Decision:
         """Requirement ``n``'s verdict: worst-case from its counterexamples, probabilistic from
-        the Monte Carlo's corners, refined by subset simulation where those are inconclusive."""
+        the Monte Carlo's corners, refined by subset simulation where those are inconclusive;
+        agreement from the experiment sets' p-boxes (verify.agreement)."""
         spec = self.spec
         req, r = spec.requirements[n], self.reqs[n]
+        if req.kind == "agreement":
+            return self.agreement[req.check.statistic]
         mc = combine_outer(self.corner_decisions[n])
         if req.quantifier == "worst-case":
             found = len(r["counterexamples"])
@@ -670,6 +731,13 @@ class _Verification:
             "worst_replay_rho": got,
             "worst_replay_identical": (got == rho) if rho is not None else s.rho is None,
         }
+
+
+AGREEMENT_KEYS = (
+    "statistic", "paper", "median", "p05", "p95", "pbox_p05", "pbox_p95", "inside", "inside_branches",
+    "evidence", "definition", "width_rel", "interval_score", "baseline_interval_score", "n_samples",
+)  # fmt: skip
+"""The keys of a validation row an agreement requirement's verdict.json entry carries."""
 
 
 def _rare_decision(rare: dict[str, Any], threshold: float) -> Decision | None:

@@ -36,11 +36,15 @@ def junit_xml(verdict: dict[str, Any]) -> str:
     for name, r in reqs.items():
         case = ET.SubElement(suite, "testcase", classname=f"verify.{verdict['scenario']}", name=name)
         text = (
-            f"{r['kind']} ({r.get('quantifier')}): {r['formula']}; verdict {r.get('verdict')}: {r.get('reason')}; "
-            f"rho nominal {_fmt(r['rho_nominal'])} {r['unit']}; P(violation) {_fmt(r['p_violation'])}, one-sided "
-            f"{_fmt(r.get('confidence'))} bounds [{_fmt(r.get('p_lower'))}, {_fmt(r.get('p_upper'))}] against "
-            f"{_fmt(r.get('probability_threshold'))}; worst rho {_fmt(r['worst_rho'])}; falsification min rho "
-            f"{_fmt(r.get('falsification_min_rho'))}"
+            _agreement_text(r)
+            if r["kind"] == "agreement"
+            else (
+                f"{r['kind']} ({r.get('quantifier')}): {r['formula']}; verdict {r.get('verdict')}: {r.get('reason')}; "
+                f"rho nominal {_fmt(r['rho_nominal'])} {r['unit']}; P(violation) {_fmt(r['p_violation'])}, one-sided "
+                f"{_fmt(r.get('confidence'))} bounds [{_fmt(r.get('p_lower'))}, {_fmt(r.get('p_upper'))}] against "
+                f"{_fmt(r.get('probability_threshold'))}; worst rho {_fmt(r['worst_rho'])}; falsification min rho "
+                f"{_fmt(r.get('falsification_min_rho'))}"
+            )
         )
         if r.get("verdict") == "violated":
             ET.SubElement(case, "failure", message=str(r.get("reason")), type="RequirementViolated").text = text
@@ -52,3 +56,13 @@ def junit_xml(verdict: dict[str, Any]) -> str:
             ET.SubElement(case, "system-out").text = text
     ET.indent(suite)
     return '<?xml version="1.0" encoding="utf-8"?>\n' + ET.tostring(suite, encoding="unicode") + "\n"
+
+
+def _agreement_text(r: dict[str, Any]) -> str:
+    """An agreement requirement's case text: the paper's value against the band and the p-box."""
+    return (
+        f"agreement: {r['formula']}; verdict {r.get('verdict')}: {r.get('reason')}; paper {_fmt(r.get('paper'))} "
+        f"{r['unit']}; default branch 5-95 % [{_fmt(r.get('p05'))}, {_fmt(r.get('p95'))}], p-box "
+        f"[{_fmt(r.get('pbox_p05'))}, {_fmt(r.get('pbox_p95'))}]; {r.get('row_kind')}"
+        + ("" if r.get("evidence", True) else " (calibrated: not evidence)")
+    )

@@ -72,6 +72,22 @@ Form (every key but ``scenario`` and one requirement optional; SI units as the k
     sobol_n = 64                       # Sobol base N (power of 2; 0: off, the default);
                                        # costs N (D + 2) co-simulations for D parameters
 
+A validation spec names an experiment set instead of a scenario (verify.agreement; ``robust
+validate`` runs verify/specs/paper_validation.toml)::
+
+    experiments = "paper"              # the paper's ten scans and its accuracy experiment per sample
+    samples = 200                      # Monte Carlo samples per branch
+    corners = 4                        # epistemic corners per branch (a balanced two-level design)
+    corner_samples = 20                # samples per corner (default samples // 10, at least 2)
+    accuracy = true                    # run the accuracy experiment (Fig. 7) in every sample
+    [branches]                         # fix a branch input (default: every plausible value)
+    "robot.friction_link_side" = true
+    [requirements.moving_std]
+    agreement = "moving_std"           # the paper's number inside the model's 5-95 % p-box
+
+Its uncertain inputs are robust_core.uncertainty's table (``robust validate --list-uncertain``),
+so it holds no [parameters], [set], falsification, rare events, synthesis or sensitivity.
+
 :func:`load_spec` returns a :class:`Spec` or raises :class:`SpecError` listing every mistake,
 one line each, ``FILE:LINE: key: problem``.
 """
@@ -90,6 +106,7 @@ from robust_core.errors import UserError
 from robust_core.io.toml_lines import TomlLines as _Locator
 from robust_core.params import SimParams
 
+from .agreement import AGREEMENT_CONFIDENCE, EXPERIMENT_SETS, AgreementRequirement, parse_agreement
 from .analysis_req import AnalysisRequirement, parse_analysis
 from .decide import QUANTIFIERS
 from .distributions import DISTRIBUTIONS, NATURES, Parameter
@@ -132,9 +149,9 @@ the scipy-based optimisers (NelderMead, Powell, Cobyla, SQP) fail to start."""
 class Requirement:
     name: str
     kind: str
-    """'stl' or 'analysis'."""
+    """'stl', 'analysis' or 'agreement' (a validation spec's)."""
     text: str
-    check: StlRequirement | AnalysisRequirement
+    check: StlRequirement | AnalysisRequirement | AgreementRequirement
     description: str = ""
     quantifier: str = "probabilistic"
     """'probabilistic' (P(violation) <= probability_threshold) or 'worst-case'."""
@@ -180,6 +197,14 @@ class Spec:
     """parameter, low, high, requirement, points, refine, samples (empty: off)."""
     motion_search: dict[str, Any] = field(default_factory=dict)
     """requirements, control_points, max_abs_m, max_rate_m_per_s, budget, optimizer (empty: off)."""
+    experiments: str | None = None
+    """A validation spec's experiment set (verify.agreement.EXPERIMENT_SETS); None: a scenario spec."""
+    corners: int = 4
+    corner_samples: int | None = None
+    accuracy: bool = True
+    branches: dict[str, Any] = field(default_factory=dict)
+    uncertain: tuple = ()
+    """The uncertainty table of a validation spec (empty: robust_core.uncertainty.UNCERTAIN)."""
 
     @property
     def aleatory(self) -> list[Parameter]:
@@ -210,8 +235,18 @@ _TOP = {
     "rare_event",
     "synthesis",
     "motion_search",
+    "experiments",
+    "corners",
+    "corner_samples",
+    "accuracy",
+    "branches",
 }
-_REQ = {"stl", "analysis", "description", "quantifier", "probability_threshold", "confidence"}
+_REQ = {"stl", "analysis", "agreement", "description", "quantifier", "probability_threshold", "confidence"}
+_EXPERIMENT_ONLY = ("corners", "corner_samples", "accuracy", "branches")
+"""Top-level keys only a validation spec (``experiments = ...``) reads."""
+_SCENARIO_ONLY = ("scenario", "set", "parameters", "falsification", "sensitivity", "rare_event", "synthesis")
+_SCENARIO_ONLY += ("motion_search", "max_samples")
+"""Top-level keys a validation spec refuses: its inputs are the uncertainty table's, its samples fixed."""
 _FALS = {"budget", "optimizer", "stop_at_violation", "requirements", "restarts", "max_wall_s", "seed_from_montecarlo"}
 _SENS = {"sobol_n"}
 _RARE = {"requirements", "samples_per_level", "conditional_probability", "max_levels"}
@@ -240,6 +275,11 @@ def spec_from_text(text: str, name: str = "<spec>") -> Spec:
     for k in doc:
         if k not in _TOP:
             c.err((k,), f"unknown key; known: {', '.join(sorted(_TOP))}")
+    if "experiments" in doc:
+        return _validation_spec(c, text, name)
+    for k in _EXPERIMENT_ONLY:
+        if k in doc:
+            c.err((k,), 'is only read by a validation spec (experiments = "paper")')
     top = _top_level(c)
     fixed, base, flat = _fixed(c, top["scenario_obj"])
     params, nominal = _parameters(c, fixed, base, flat)
@@ -544,17 +584,18 @@ def _requirements(c: _Checker, top: dict[str, Any], flat) -> dict[str, Requireme
         for k in r:
             if k not in _REQ:
                 c.err(path + (k,), f"unknown key; allowed: {', '.join(sorted(_REQ))}")
-        kinds = [k for k in ("stl", "analysis") if k in r]
-        if len(kinds) != 1:
-            c.err(path, 'needs exactly one of stl = "..." or analysis = "..."')
+        kinds = [k for k in ("stl", "analysis", "agreement") if k in r]
+        allowed = ("agreement",) if top.get("experiments") else ("stl", "analysis")
+        if len(kinds) != 1 or kinds[0] not in allowed:
+            c.err(path, "needs exactly one of " + " or ".join(f'{k} = "..."' for k in allowed))
             continue
         kind = kinds[0]
         quantifier = c.choice(path + ("quantifier",), r.get("quantifier"), QUANTIFIERS, "probabilistic")
         threshold = c.fraction(path + ("probability_threshold",), r.get("probability_threshold"), top["threshold"])
         confidence = c.fraction(path + ("confidence",), r.get("confidence"), top["confidence"])
         try:
-            check = parse_stl(r[kind], top["run_length_s"]) if kind == "stl" else parse_analysis(r[kind])
-        except UserError as exc:
+            check = _PARSERS[kind](r[kind], top)
+        except (UserError, ValueError) as exc:
             c.err(path + (kind,), str(exc))
             continue
         if threshold is None or confidence is None:
@@ -563,6 +604,70 @@ def _requirements(c: _Checker, top: dict[str, Any], flat) -> dict[str, Requireme
             rname, kind, r[kind], check, str(r.get("description", "")), quantifier, threshold, confidence
         )
     return reqs
+
+
+_PARSERS = {
+    "stl": lambda text, top: parse_stl(text, top["run_length_s"]),
+    "analysis": lambda text, top: parse_analysis(text),
+    "agreement": lambda text, top: parse_agreement(text),
+}
+"""Requirement kind -> its parser (text, the top-level values) -> the checked requirement."""
+
+
+def _validation_spec(c: _Checker, text: str, name: str) -> Spec:
+    """A spec with ``experiments = ...`` (module docstring): an experiment set, agreement
+    requirements, the uncertainty table's inputs."""
+    doc = c.doc
+    for k in _SCENARIO_ONLY:
+        if k in doc:
+            c.err((k,), "a validation spec (experiments = ...) takes its inputs from the uncertainty table "
+                  "(robust validate --list-uncertain): remove this key")  # fmt: skip
+    exp = c.choice(("experiments",), doc.get("experiments"), EXPERIMENT_SETS, None)
+    top = {
+        "experiments": exp,
+        "samples": c.number(("samples",), doc.get("samples"), integer=True, default=200, minimum=1),
+        "seed": c.number(("seed",), doc.get("seed"), integer=True, default=0, minimum=0),
+        "duration_s": c.number(("duration_s",), doc.get("duration_s"), minimum=0, strict=True),
+        "workers": c.number(("workers",), doc.get("workers"), integer=True, default=2, minimum=1),
+        "corners": c.number(("corners",), doc.get("corners"), integer=True, default=4, minimum=0),
+        "corner_samples": c.number(("corner_samples",), doc.get("corner_samples"), integer=True, minimum=1),
+        "threshold": 0.05,
+        "confidence": AGREEMENT_CONFIDENCE,
+        "run_length_s": None,
+    }
+    accuracy = doc.get("accuracy", True)
+    if not isinstance(accuracy, bool):
+        c.err(("accuracy",), f"must be true or false, got {accuracy!r}")
+    branches = _branches(c, doc.get("branches", {}))
+    reqs = _requirements(c, top, {})
+    if c.errors:
+        raise SpecError(c.errors)
+    return Spec(
+        path=name, sha256=hashlib.sha256(text.encode()).hexdigest(), scenario=f"experiments:{exp}",
+        samples=top["samples"], seed=top["seed"],
+        duration_s=None if top["duration_s"] is None else float(top["duration_s"]), probability_threshold=0.05,
+        workers=top["workers"], fixed={}, parameters=[], requirements=reqs, confidence=AGREEMENT_CONFIDENCE,
+        experiments=exp, corners=top["corners"], corner_samples=top["corner_samples"], accuracy=bool(accuracy),
+        branches=dict(branches),
+    )  # fmt: skip
+
+
+def _branches(c: _Checker, table: Any) -> dict[str, Any]:
+    """[branches] KEY = VALUE: each a branch input of the uncertainty table and one of its values."""
+    from robust_core.uncertainty import parse_branch
+
+    if not isinstance(table, dict):
+        c.err(("branches",), "must be a table of KEY = VALUE")
+        return {}
+    out = {}
+    for k, v in table.items():
+        try:
+            key, value = parse_branch(f"{k}={str(v).lower() if isinstance(v, bool) else v}")
+        except UserError as exc:
+            c.err(("branches", k), str(exc).removeprefix("--branch "))
+            continue
+        out[key] = value
+    return out
 
 
 def _falsification(c: _Checker, names: list[str], params: list[Parameter]) -> dict[str, Any]:
