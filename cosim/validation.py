@@ -628,7 +628,7 @@ def run_sets(
     )
     shas = _fmu_checksums(fmus)
     _settings_check(out, {"seed": int(seed), "duration_s": duration_s, "fmu_sha256": shas})
-    total = sum(len(EXPERIMENTS) * c.samples + (c.samples if accuracy else 0) for c in configs) + len(EXPERIMENTS)
+    total = sum(len(EXPERIMENTS) * c.samples + (c.samples if accuracy else 0) for c in configs) + 2 * len(EXPERIMENTS)
     done = 0
 
     def tick(_pid: str, _res: dict[str, Any]) -> None:
@@ -639,15 +639,16 @@ def run_sets(
 
     t0 = time.perf_counter()
     nominal, n_nominal = _run_nominal(out, scheduler, duration_s, tick, fmus)
+    half, n_half = _run_half_step(out, duration_s, tick, fmus)
     acc_cache: dict[tuple, dict[str, float] | None] = {}
     args = (seed, workers, scheduler, duration_s, tick, accuracy, acc_cache, fmus)
     pairs = [_run_config(out, entries, cfg, *args) for cfg in configs]  # (result, timing row) each
     results, timing = [r for r, _ in pairs], [t for _, t in pairs]
-    n_run_total = n_nominal + sum(r["scans"]["n_run"] for r in results)
+    n_run_total = n_nominal + n_half + sum(r["scans"]["n_run"] for r in results)
     run = {
         "samples": samples, "seed": seed, "corners": corners, "duration_s": duration_s, "scheduler": scheduler,
         "workers": workers, "fmu_sha256": shas, "timing": timing, "wall_scans": time.perf_counter() - t0,
-        "t0": t0, "n_run_total": n_run_total,
+        "t0": t0, "n_run_total": n_run_total, "step_delta": _step_delta(nominal, half),
     }  # fmt: skip
     return RunSets(results, nominal, entries, inactive, configs, run)
 
@@ -724,7 +725,7 @@ def judge_sets(sets: RunSets, out: str | Path) -> tuple[list[dict[str, Any]], li
         _pbox_rows(r, [x for x in results if x["config"].settings == r["config"].settings])
     rows = copy.deepcopy(default["rows"])  # the branch keeps its own "inside"; the top level gets the verdict
     for r in rows:
-        r["vv20"] = comparison_error(r)
+        r["vv20"] = comparison_error(r, sets.run["step_delta"].get(r["key"]))
     return rows, envelope, branch_res
 
 
@@ -768,7 +769,8 @@ def _validation_doc(rows, results, branch_res, envelope, entries, inactive, conf
         "envelope": envelope,
         "credibility": list(CREDIBILITY),
         "vv20_method": "ASME V&V 20: E = S - D (S the default branch's median, D the paper's value), u_val = "
-        "√(u_num² + u_input² + u_D²), verdict at k = 2 (cosim/vv.py)",
+        "√(u_num² + u_input² + u_D²), u_num = √(u_mc² + u_step²) (Monte Carlo, and the communication step: "
+        "the nominal at h and h/2, Richardson of order 1), verdict at k = 2 (cosim/vv.py)",
         "envelope_method": "p-box: lowest 5 % and highest 95 % quantile over every evaluated branch at the "
         f"epistemic nominal and over {run['corners']} corners of the epistemic box per branch "
         "(scrambled Sobol points rounded to the intervals' ends, seeded by --seed), "
@@ -901,6 +903,43 @@ def _run_nominal(
         nominal[exp.name] = r.rows[0]
         n += r.n_run
     return nominal, n
+
+
+HALF_STEP_DIR = "nominal_half_step"
+"""The nominal experiments again at half the communication step (calculation verification)."""
+
+
+def _run_half_step(
+    out: Path, duration_s: float | None, tick: Callable[[str, dict[str, Any]], None], fmus: dict[str, Path]
+) -> tuple[dict[str, dict[str, Any]], int]:
+    """Every experiment at the defaults with the step h/2 (HALF_STEP_DIR/), for u_num's step
+    error (cosim.vv.step_uncertainty); a finished run is read back, not rerun."""
+    from .run import DEFAULT_STEP_S, run_scenario
+
+    rows, n = {}, 0
+    for exp in EXPERIMENTS:
+        folder = RunFolder(out / HALF_STEP_DIR / exp.name)
+        if folder.metrics.is_file():
+            rows[exp.name] = {**json.loads(folder.metrics.read_text()), "status": "ok"}
+        else:
+            nom = {} if exp.nominal_phase_rad is None else {"contact.motion_phase_rad": exp.nominal_phase_rad}
+            try:
+                m = run_scenario(exp.scenario, folder.root, nom, h=DEFAULT_STEP_S / 2, duration=duration_s, fmus=fmus)
+                rows[exp.name] = {**m, "status": "ok"}
+            except UserError as exc:  # reported as no step error, the validation goes on
+                rows[exp.name] = {"status": "failed", "error": str(exc)}
+            _prune(folder.root)
+            n += 1
+        tick("", {})
+    return rows, n
+
+
+def _step_delta(nominal: dict[str, dict[str, Any]], half: dict[str, dict[str, Any]]) -> dict[str, float]:
+    """S_h - S_h/2 of every statistic the nominal runs give at both steps."""
+    if any(r.get("status") != "ok" for r in [*nominal.values(), *half.values()]):
+        return {}
+    a, b = statistics_of_sample(nominal, None), statistics_of_sample(half, None)
+    return {k: a[k] - b[k] for k in a if math.isfinite(a[k]) and math.isfinite(b[k])}
 
 
 def _fmu_checksums(fmus: dict[str, Path]) -> dict[str, str]:

@@ -7,9 +7,14 @@ the experiment's D (the paper's number), and u_val = √(u_num² + u_input² + u
 (k = 2 here, about 95 %) means the model error δ_model = E ± u_val cannot be told from zero with
 this evidence; |E| > k u_val is a model error resolved by the comparison.
 
-- u_num: the Monte Carlo's own sampling error of S (the distribution-free 90 % interval of the
-  median's order statistics over 2 x 1.645); the communication-step error is measured apart
-  (``robust study step``) and not added.
+- u_num = √(u_mc² + u_step²): u_mc the Monte Carlo's own sampling error of S (the normal
+  approximation of the median's standard error from the band), u_step the communication-step
+  error of the co-simulated statistics (calculation verification): the nominal experiments run at
+  the step h and again at h/2 (cosim.validation.run_sets), δ = S_h - S_h/2, and with the master's
+  observed order p = 1 (inputs held between communication points: a first-order scheme)
+  Richardson's estimate of S_h's error is |δ| / (2^p - 1) = |δ|, taken as a standard uncertainty;
+  Roache's grid convergence index for two resolutions (safety factor 3, Roache 1998) is reported
+  beside it as ``gci_step``. The accuracy experiment (Fig. 7) is not co-simulated: u_step = 0.
 - u_input: the input uncertainty propagated to S: half the width of the default branch's p-box
   (aleatory band and epistemic corners) over 1.645.
 - u_D: the paper's own data uncertainty, from its replicates: a mean over N independent units
@@ -26,7 +31,7 @@ from typing import Any
 
 from robust_core.paper_values import PAPER
 
-__all__ = ["CREDIBILITY", "comparison_error", "data_uncertainty"]
+__all__ = ["CREDIBILITY", "comparison_error", "data_uncertainty", "step_uncertainty"]
 
 K_COVERAGE = 2.0
 
@@ -51,14 +56,33 @@ def data_uncertainty(key: str) -> tuple[float, str]:
     return table[key]
 
 
-def comparison_error(row: dict[str, Any]) -> dict[str, Any]:
-    """V&V 20's E, u_num, u_input, u_D, u_val and the verdict of one validation row."""
+STEP_ORDER = 1
+"""The master's order in the communication step h (zero-order hold of the exchanged signals)."""
+GCI_SAFETY = 3.0
+"""Roache's safety factor of the grid convergence index for two resolutions."""
+
+
+def step_uncertainty(key: str, step_delta: float | None) -> tuple[float, float | None, str]:
+    """(u_step, GCI, how) of a statistic from δ = S_h - S_h/2 (module docstring)."""
+    if key.startswith("positioning"):
+        return 0.0, None, "not co-simulated (the accuracy experiment of Fig. 7)"
+    if step_delta is None or not math.isfinite(step_delta):
+        return float("nan"), None, "no nominal value at both steps"
+    u = abs(step_delta) / (2**STEP_ORDER - 1)
+    return u, GCI_SAFETY * u, "Richardson, nominal at h and h/2, order 1"
+
+
+def comparison_error(row: dict[str, Any], step_delta: float | None = None) -> dict[str, Any]:
+    """V&V 20's E, u_num, u_input, u_D, u_val and the verdict of one validation row;
+    ``step_delta``: S_h - S_h/2 of the nominal experiments (module docstring)."""
     nan = float("nan")
     S, D = row.get("median"), row["paper"]
     if S is None or not math.isfinite(S):
         return {"E": None, "u_val": None, "verdict": "no data"}
     lo, hi = row.get("pbox_p05", row.get("p05")), row.get("pbox_p95", row.get("p95"))
-    u_num = _median_se(row)
+    u_mc = _median_se(row)
+    u_step, gci, step_how = step_uncertainty(row["key"], step_delta)
+    u_num = math.sqrt(u_mc**2 + (u_step if math.isfinite(u_step) else 0.0) ** 2)
     u_input = (hi - lo) / (2 * 1.645) if lo is not None and hi is not None else nan
     u_D, how = data_uncertainty(row["key"])
     u_val = math.sqrt(u_num**2 + u_input**2 + u_D**2)
@@ -74,6 +98,10 @@ def comparison_error(row: dict[str, Any]) -> dict[str, Any]:
         "E": E,
         "E_rel": E / D if D else None,
         "u_num": u_num,
+        "u_num_mc": u_mc,
+        "u_num_step": u_step,
+        "gci_step": gci,
+        "u_num_step_source": step_how,
         "u_input": u_input,
         "u_D": u_D,
         "u_D_source": how,
@@ -106,8 +134,10 @@ CREDIBILITY: tuple[dict[str, str], ...] = (
     {
         "factor": "calculation verification",
         "evidence": "communication-step study with the power-bond energy residual "
-        "(robust study step); Monte Carlo error of every band end as an order-statistic interval",
-        "gaps": "the step error is not added to u_num here",
+        "(robust study step); the step error of every co-simulated row in u_num (nominal at h and h/2, "
+        "Richardson); Monte Carlo error of every band end as an order-statistic interval",
+        "gaps": "two step sizes only (the order p = 1 is the scheme's, not observed from three); the "
+        "step error is estimated at the nominal, not per sample",
     },
     {
         "factor": "model form",

@@ -243,6 +243,34 @@ def test_vv20_comparison_error_by_hand():
     assert got["verdict"].startswith("model error not resolved")
     assert comparison_error(dict(row, median=12.0))["verdict"].startswith("model error resolved")
     assert data_uncertainty("static_surface_low")[0] == pytest.approx((6.93 - 5.31) / 2.059)
+    # the communication step's error: S_h - S_h/2 = 0.12 N, first order -> u_step = 0.12 N, added in quadrature
+    step = comparison_error(row, 0.12)
+    assert step["u_num_step"] == pytest.approx(0.12) and step["gci_step"] == pytest.approx(0.36)
+    assert step["u_num"] == pytest.approx(np.sqrt(u_num**2 + 0.12**2))
+    assert step["u_val"] == pytest.approx(np.sqrt(u_D**2 + u_in**2 + u_num**2 + 0.12**2))
+    assert comparison_error(dict(row, key="positioning_mean"), None)["u_num_step"] == 0.0
+
+
+@pytest.mark.slow
+def test_the_step_error_is_the_nominal_at_two_steps(short_validation, fmus):
+    """u_num's step part of the static mean: the four nominal static scans rerun here at h and h/2
+    by run_scenario directly and pooled by hand (count-weighted means) give the row's
+    |S_h - S_h/2|; a row without nominal data at both steps says so."""
+    from cosim.experiments import STATIC_SCENARIOS
+    from cosim.run import DEFAULT_STEP_S, run_scenario
+
+    out, res, _ = short_validation
+    rows = {r["key"]: r for r in res["rows"]}
+    means = {}
+    for h in (DEFAULT_STEP_S, DEFAULT_STEP_S / 2):
+        got = [run_scenario(s, out / "check" / f"{s}-{h}", {}, h=h, duration=6.0, fmus=fmus) for s in STATIC_SCENARIOS]
+        means[h] = sum(g["n_force_samples"] * g["mean_force_N"] for g in got) / sum(g["n_force_samples"] for g in got)
+    delta = means[DEFAULT_STEP_S] - means[DEFAULT_STEP_S / 2]
+    assert delta != 0.0 and rows["static_mean"]["vv20"]["u_num_step"] == pytest.approx(abs(delta), rel=1e-9)
+    assert rows["static_mean"]["vv20"]["gci_step"] == pytest.approx(3 * abs(delta), rel=1e-9)
+    for r in rows.values():
+        if r["vv20"].get("u_num_step") is None:  # e.g. the moving runs cut at 6 s lose contact
+            assert r["vv20"]["u_num_step_source"] == "no nominal value at both steps"
 
 
 def test_contact_loss_is_an_outcome_not_a_zero_minimum():
