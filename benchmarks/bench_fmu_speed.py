@@ -9,9 +9,8 @@ Both run the same system (same .ssp parameters, path, surface and q0) through
      does not count), and every recorded sample of both builds compared (max |old - new| per
      signal group: forces, poses, joint angles, reference; the requirement is 1e-12);
   2. cosim.master (fmpy): CPU time (time.process_time around Master.run) and real-time factor,
-     old = the reference FMUs with the per-step Python kernel (the reference master's loop),
-     new = this tree's FMUs with the compiled step kernel (cosim/step_kernel.c); the recorded
-     samples of the new master with both kernels are compared too (same FMI calls: identical).
+     both sets through the master's one step kernel (cosim/step_kernel.c; the per-step Python
+     kernel the reference master used is gone, issue 26).
 Each figure is the best of --repeat runs, old and new interleaved.
 
     PYTHONPATH=. python benchmarks/bench_fmu_speed.py [--base COMMIT] [--repeat 3]
@@ -79,8 +78,8 @@ def run_c(exe: Path, system: Path, rows: Path) -> tuple[float, float]:
     return float(vals["cpu_s"]), float(vals["wall_s"])
 
 
-def run_fmpy(spec, kernel: str):
-    with Master(spec, MasterOptions(record=list(RECORD_VARS), record_interval_s=0.05, kernel=kernel)) as m:
+def run_fmpy(spec):
+    with Master(spec, MasterOptions(record=list(RECORD_VARS), record_interval_s=0.05)) as m:
         c0 = time.process_time()
         r = m.run(DURATION_S)
         return time.process_time() - c0, r.wall_time_s, r
@@ -107,14 +106,8 @@ def main() -> int:
             for k in builds:
                 cpu, wall = run_c(exe, system[k], tmp / f"rows-{k}.txt")
                 best[k, "c"], best[k, "c_wall"] = min(best[k, "c"], cpu), min(best[k, "c_wall"], wall)
-                cpu, wall, res = run_fmpy(spec[k], "python" if k == "old" else "c")
+                cpu, wall, _ = run_fmpy(spec[k])
                 best[k, "py"], best[k, "py_wall"] = min(best[k, "py"], cpu), min(best[k, "py_wall"], wall)
-                if k == "new":
-                    _, _, res_py = run_fmpy(spec[k], "python")
-                    kernel_diff = max(
-                        float(np.max(np.abs(np.asarray(res.data[v], float) - np.asarray(res_py.data[v], float))))
-                        for v in res.data
-                    )
         rows = {k: np.loadtxt(tmp / f"rows-{k}.txt") for k in builds}
         n = int(round(DURATION_S / H_S))
         print(
@@ -124,7 +117,7 @@ def main() -> int:
         print(f"{'':52s} {'old':>10s} {'new':>10s} {'old/new':>8s}")
         for label, key, scale, unit in (
             ("C master, FMUs together", "c", 1e6 / n, "us/step"),
-            ("fmpy master (old: Python kernel; new: C kernel)", "py", 1e6 / n, "us/step"),
+            ("fmpy master (C step kernel)", "py", 1e6 / n, "us/step"),
         ):
             o, w = best["old", key] * scale, best["new", key] * scale
             print(f"{label + ' (' + unit + ')':52s} {o:10.3f} {w:10.3f} {o / w:8.2f}")
@@ -133,7 +126,6 @@ def main() -> int:
             print(f"{label + ' real-time factor (CPU)':52s} {o:9.1f}x {w:9.1f}x {w / o:8.2f}")
             o, w = DURATION_S / best["old", key + "_wall"], DURATION_S / best["new", key + "_wall"]
             print(f"{label + ' real-time factor (wall, loaded)':52s} {o:9.1f}x {w:9.1f}x {w / o:8.2f}")
-        print(f"fmpy master, C kernel vs Python kernel (new FMUs): max |difference| of the records {kernel_diff:.3g}")
         diff = np.abs(rows["old"] - rows["new"])
         groups: dict[str, list[int]] = {}
         for j, c in enumerate(cols):

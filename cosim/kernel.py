@@ -1,20 +1,16 @@
-"""The master's step kernel compiled from ``cosim/step_kernel.c``: many communication steps per
-call from Python, so a step costs the FMUs' time and not the Python interpreter's.
+"""The master's step kernel compiled from ``cosim/step_kernel.c``: the one executor of the
+master's FMI calls (issue 26), many communication steps per call from Python, so a step costs
+the FMUs' time and not the Python interpreter's.
 
 The shared library is compiled on first use by ``robust_core.native`` (system C compiler,
-``models/build/kernel/``, named by the hash of its source).
-
-One kernel runs the steps (issue 26): this one, whenever it compiles, which cosim.master's
-``MasterOptions(kernel="auto")`` (the default) then always uses, the whole-signal log
-included. Measured by ``python benchmarks/bench_step_kernel.py`` (the same samples bit for bit):
-4.0 us a step against 6.8 us for the Python kernel on flat-press, 5.8 against 8.7 us on
-static-neck. The Python kernel (``cosim.master._run_stages``, the same FMI calls in the same
-order) stays for two reasons: it is the fallback on a machine without a C compiler, where the
-master still runs FMUs built elsewhere (an .ssp with its .fmu archives needs no compiler); and
-it makes the one-off calls outside the stepping loop (the initial exchange, the recording
-getters, publishing after a tunable parameter, the profiler's timed phases), where one C call
-per stage would gain nothing. ``kernel="python"`` selects it explicitly (tests and the
-benchmark compare the two).
+``models/build/kernel/``, named by the hash of its source). Every call list of cosim.master runs
+through it: the stepping loop, and the one-off lists (initial exchange, recording getters, the
+rest of a step an FMU ended, publishing after a tunable parameter) as one step of a short list;
+the profiler times each FMU call inside it. A Python executor of the same calls existed before
+(``cosim.master._run_stages``, 6.8 us a step against this kernel's 4.0 on flat-press, 8.7 against
+5.8 on static-neck, measured by the former benchmarks/bench_step_kernel.py, the same samples bit
+for bit): it went, and with it the fallback for a machine without a C compiler, which could not
+build the FMUs either; :func:`load_kernel` then raises a UserError naming the compiler.
 """
 
 from __future__ import annotations
@@ -32,9 +28,10 @@ from ctypes import (
 from functools import lru_cache
 from pathlib import Path
 
+from robust_core.errors import UserError
 from robust_core.native import load_library
 
-__all__ = ["SOURCE", "KernelCall", "load_kernel"]
+__all__ = ["SOURCE", "KernelCall", "load_kernel", "timer_overhead_ns"]
 
 SOURCE = Path(__file__).resolve().with_name("step_kernel.c")
 
@@ -58,11 +55,13 @@ KIND_VALUES2, KIND_VALUES3, KIND_STEP2, KIND_STEP3 = range(4)
 
 
 @lru_cache(maxsize=1)
-def load_kernel():
-    """``robust_run_steps`` of the compiled kernel (ctypes function), or None without a compiler."""
+def _library():
     lib = load_library(SOURCE)
     if lib is None:
-        return None
+        raise UserError(
+            f"the co-simulation master needs a C compiler (cc or gcc on PATH) to compile {SOURCE} "
+            "(its step kernel; the FMUs are built with one too)"
+        )
     f = lib.robust_run_steps
     f.restype = c_int
     f.argtypes = [
@@ -74,5 +73,20 @@ def load_kernel():
         c_longlong,
         c_longlong,
         POINTER(c_longlong),
+        POINTER(c_longlong),
     ]
-    return f
+    lib.robust_timer_overhead_ns.restype = c_longlong
+    lib.robust_timer_overhead_ns.argtypes = [c_longlong]
+    return lib
+
+
+def load_kernel():
+    """``robust_run_steps(calls, stage_end, n_stages, t0, h, k0, n, &k_fail, ns)`` of the compiled
+    kernel (a ctypes function; ``ns`` None or one c_longlong per call for the profiler). Raises
+    UserError without a C compiler."""
+    return _library().robust_run_steps
+
+
+def timer_overhead_ns(reps: int = 100_000) -> float:
+    """Mean nanoseconds one timed interval of the kernel's profiler adds to a call's counter."""
+    return _library().robust_timer_overhead_ns(reps) / reps

@@ -17,11 +17,12 @@ once. Every call the master makes on an FMU is a C function and a tuple of prebu
 (fmi2GetReal(c, vr, n, values) or fmi3GetFloat64(c, vr, n, values, n), ...), so a step is
 a tuple of stages (each FMU's calls whose status codes are OR-ed and checked together; any code
 > fmi2Warning is a failure): both algorithms are only different stage schedules
-(:func:`_schedule`). The stepping loop (:meth:`Master._step_loop`) runs them through a stepper
-(the C kernel of cosim/step_kernel.c, or :func:`_run_stages` without a compiler; each call
-states its C form, :class:`_CForm`) and shows the steps to an observer (:class:`_Recording`:
-the recorded samples, the signal log, the stop rule, the progress bar); the initial exchange,
-the recording getters and the profiler run single stages through :func:`_run_stages`.
+(:func:`_schedule`). Every list of stages runs through one executor, the C kernel of
+cosim/step_kernel.c (:class:`_CallList`; each call states its C form, :class:`_Call`): the
+stepping loop (:meth:`Master._step_loop`) runs many steps per kernel call and shows them to an
+observer (:class:`_Recording`: the recorded samples, the signal log, the stop rule, the progress
+bar); the initial exchange, the recording getters and the rest of a step an FMU ended are short
+lists run once; the profiler's per-call timings are taken inside the kernel.
 
 Before the first step (no FMU starts on zeros): FMUs leave initialisation in the system's init
 order (the Panda first: its outputs depend only on q0), the inputs of the later ones are set
@@ -43,7 +44,7 @@ from __future__ import annotations
 import ctypes
 import itertools
 import time
-from ctypes import POINTER, byref, c_bool, c_double, c_int, c_size_t, c_uint, c_void_p
+from ctypes import POINTER, byref, c_bool, c_double, c_int, c_longlong, c_uint, c_void_p
 from dataclasses import dataclass, field
 from typing import Any, NamedTuple
 
@@ -51,29 +52,13 @@ import numpy as np
 
 from robust_core.errors import UserError
 
-from .kernel import KIND_STEP2, KIND_STEP3, KIND_VALUES2, KIND_VALUES3, KernelCall, load_kernel
+from .kernel import KIND_STEP2, KIND_STEP3, KIND_VALUES2, KIND_VALUES3, KernelCall, load_kernel, timer_overhead_ns
 from .system import SystemSpec
 from .system import _type as _ssp_type
 
 __all__ = ["CosimError", "Master", "MasterOptions", "MasterState", "RunResult"]
 
 _STATUS = ["OK", "Warning", "Discard", "Error", "Fatal", "Pending"]
-_TERMINATE = 8
-"""Added to an FMI 3.0 doStep's status when it succeeded with terminateSimulation (both kernels;
-TERMINATE_BIT in cosim/step_kernel.c): the stage stops the run like a failure, and the master
-tells the two apart by asking the FMU (:meth:`_Component.wants_to_terminate`)."""
-
-
-class _Step3:
-    """fmi3DoStep for the Python kernel: its terminateSimulation folded into the status as the
-    C kernel does (``raw`` is the C function the C kernel calls instead)."""
-
-    def __init__(self, raw, terminate: c_bool) -> None:
-        self.raw, self.terminate = raw, terminate
-
-    def __call__(self, *args) -> int:
-        st = self.raw(*args)
-        return st | _TERMINATE if st <= 1 and self.terminate.value else st
 
 
 class CosimError(UserError):
@@ -107,9 +92,9 @@ class MasterOptions:
     """Show a tqdm bar on stderr with simulated time and real-time factor."""
     start_time: float | None = None
     kernel: str = "auto"
-    """Step kernel: 'c' (cosim/step_kernel.c, many steps per call from Python), 'python'
-    (:func:`_run_stages` per step) or 'auto' (C when it compiles, else Python: cosim/kernel.py
-    says why the Python one stays). Both make the same FMI calls in the same order."""
+    """Step kernel: 'c' or 'auto' (the same: cosim/step_kernel.c, the one executor; without a C
+    compiler the master raises a UserError naming it). 'python' is refused with an error: the
+    Python executor is gone (issue 26, cosim/kernel.py)."""
 
 
 @dataclass
@@ -187,10 +172,6 @@ class _Component:
             )
             self.fmu.instantiate(loggingOn=False, logMessage=lambda env, st, cat, msg: log(env, name, st, cat, msg))
             names = ("fmi3GetFloat64", "fmi3SetFloat64", "fmi3GetInt32", "fmi3GetBoolean", "fmi3DoStep")
-            # doStep's out-arguments, written by every step; only terminateSimulation is read (no
-            # events, no early return)
-            self._terminate = c_bool()
-            self._out = (byref(c_bool()), byref(self._terminate), byref(c_bool()), byref(c_double()))
         else:
             from fmpy.fmi2 import FMU2Slave
 
@@ -201,28 +182,18 @@ class _Component:
             names = ("fmi2GetReal", "fmi2SetReal", "fmi2GetInteger", "fmi2GetBoolean", "fmi2DoStep")
             self.fmu.setupExperiment(startTime=start_time)
         self.c = c_void_p(self.fmu.component)
-        # Fresh function objects of the same symbols without argtypes: every argument is passed
-        # as a prebuilt ctypes object, which skips ctypes' per-call conversion (about 1 us per
-        # call here, as much as the call itself). fmpy's own objects stay as they are.
+        # The C kernel calls the FMI functions by address; fmpy's own objects stay as they are.
         dll = self.fmu.dll
-        self.getReal, self.setReal, self.getInteger, self.getBoolean, self.doStep = (_raw(dll, n) for n in names)
+        self.getReal, self.setReal, self.getInteger, self.getBoolean, self.doStep = (dll[n] for n in names)
 
     def values_call(self, f, vrs, n: int, buf) -> "_Call":
-        """A get/set call of ``n`` values: FMI 3.0 passes the number of values again."""
-        args = (self.c, vrs, c_size_t(n), buf) + ((c_size_t(n),) if self.fmi3 else ())
-        form = _CForm(KIND_VALUES3 if self.fmi3 else KIND_VALUES2, f, self.c, vrs, n, buf)
-        return _Call(f, args, form)
+        """A get/set call of ``n`` values (the kernel passes FMI 3.0's number of values again)."""
+        return _Call(KIND_VALUES3 if self.fmi3 else KIND_VALUES2, f, self.c, vrs, n, buf)
 
-    def step_call(self, t: c_double, h: c_double) -> "_Call":
-        """doStep at the shared t and h (the caller sets t.value), noSetFMUStatePriorToCurrentPoint
-        true: the master never rolls a step back."""
-        if self.fmi3:
-            return _Call(
-                _Step3(self.doStep, self._terminate),
-                (self.c, t, h, c_bool(True)) + self._out,
-                _CForm(KIND_STEP3, self.doStep, self.c, no_set_prior=1),
-            )
-        return _Call(self.doStep, (self.c, t, h, c_int(1)), _CForm(KIND_STEP2, self.doStep, self.c, no_set_prior=1))
+    def step_call(self) -> "_Call":
+        """doStep at the kernel's t and h, noSetFMUStatePriorToCurrentPoint true: the master never
+        rolls a step back."""
+        return _Call(KIND_STEP3 if self.fmi3 else KIND_STEP2, self.doStep, self.c, no_set_prior=1)
 
     def wants_to_terminate(self) -> bool:
         """After a doStep stage failed: did this FMU ask to end the simulation by FMI 2.0's
@@ -281,13 +252,6 @@ class _Component:
                 f.setString(vr, [value])
 
 
-def _raw(dll, name: str):
-    f = dll[name]
-    f.restype = c_int
-    f.argtypes = None
-    return f
-
-
 def _ptr(arr: np.ndarray, offset: int = 0):
     return ctypes.cast(arr.ctypes.data + arr.itemsize * offset, POINTER(c_double))
 
@@ -296,9 +260,12 @@ def _vr_array(vrs: list[int]):
     return (c_uint * len(vrs))(*vrs)
 
 
-class _CForm(NamedTuple):
-    """How cosim/step_kernel.c makes a call (its KernelCall): which FMI signature (``kind``, a
-    ``kernel.KIND_*``), the C function and its arguments, stated where the call is built."""
+class _Call(NamedTuple):
+    """One FMI call as cosim/step_kernel.c makes it (its KernelCall): which FMI signature
+    (``kind``, a ``kernel.KIND_*``: fmi2GetReal/SetReal/GetInteger/GetBoolean or their FMI 3.0
+    counterparts, fmi2DoStep or fmi3DoStep), the C function, the instance and, for get/set, the
+    value references, their count and the buffer (or a pointer into the signal array), stated
+    where the call is built; t and h of a doStep are the kernel's."""
 
     kind: int
     fn: Any
@@ -307,18 +274,6 @@ class _CForm(NamedTuple):
     n: int = 0
     buf: Any = None
     no_set_prior: int = 0
-
-
-class _Call(NamedTuple):
-    """One FMI call ``f(*args)`` with prebuilt ctypes arguments: fmi2GetReal/SetReal/GetInteger/
-    GetBoolean (component, value references, count, buffer or pointer into the signal array),
-    their FMI 3.0 counterparts (the count again), fmi2DoStep (component, t, h,
-    noSetFMUStatePriorToCurrentPoint) or fmi3DoStep (and its four out-arguments); ``form`` is
-    the same call for the C step kernel."""
-
-    f: Any
-    args: tuple
-    form: _CForm
 
 
 class _Stage(NamedTuple):
@@ -384,28 +339,42 @@ class _Column(NamedTuple):
     j: int
 
 
-def _run_stages(stages: tuple[_Stage, ...], t: float, h: float) -> None:
-    """The step kernel: make every call of every stage in order; raise :class:`_Fail` at the
-    first stage whose OR-ed status is worse than fmi2Warning (t + h for ``after_step`` stages).
-    On the hot paths ``stages`` comes through :func:`_compiled`."""
-    for name, what, after_step, calls in stages:
-        st = 0
-        for f, args in calls:
-            st |= f(*args)
-        if st > 1:
-            raise _Fail(name, t + h if after_step else t, what, terminate=(st & ~_TERMINATE) <= 1)
+class _CallList:
+    """Stages as the C kernel's KernelCall array, built once and run any number of times
+    (:meth:`run`): every call of every stage in order, for each step; the first stage whose
+    OR-ed status is worse than fmi2Warning (or whose FMI 3.0 step asked to terminate) raises
+    :class:`_Fail` naming it, at t, or t + h for ``after_step`` stages. The array holds raw
+    pointers: this object keeps the stages (and so their buffers) alive."""
 
+    def __init__(self, stages) -> None:
+        self.stages = tuple(stages)
+        calls = [c for s in self.stages for c in s.calls]
+        self.kinds = [c.kind for c in calls]
+        self._calls = (KernelCall * max(1, len(calls)))()
+        for x, f in zip(self._calls, calls):
+            x.f, x.c, x.kind, x.no_set_prior = ctypes.cast(f.fn, c_void_p).value, f.c.value, f.kind, f.no_set_prior
+            if f.vr is not None:
+                x.vr, x.n, x.buf = ctypes.cast(f.vr, POINTER(c_uint)), f.n, ctypes.cast(f.buf, c_void_p).value
+        self._ends = (c_int * max(1, len(self.stages)))(*itertools.accumulate(len(s.calls) for s in self.stages))
+        self._k_fail = c_longlong(0)
+        self._run_steps = load_kernel()
 
-def _remaining(stages: tuple, fail: "_Fail") -> tuple:
-    """The stages of a step after the one that stopped it (names and actions identify a stage)."""
-    i = next(i for i, s in enumerate(stages) if s[0] == fail.name and s[1] == fail.what)
-    return stages[i + 1 :]
+    def run(self, t0: float, h: float, k0: int = 0, n: int = 1, ns=None) -> None:
+        """Steps k0 .. k0 + n - 1 at t = t0 + k h (a one-off list: ``run(t, 0.0)``); ``ns``: None or
+        one c_longlong per call, to which the kernel adds the nanoseconds spent in it."""
+        n_stages = len(self.stages)
+        s = self._run_steps(self._calls, self._ends, n_stages, t0, h, k0, n, byref(self._k_fail), ns)
+        if s >= 0:
+            stage = self.stages[s % n_stages]
+            t = t0 + self._k_fail.value * h
+            raise _Fail(
+                stage.name, t + h if stage.after_step else t, stage.what, k=self._k_fail.value, terminate=s >= n_stages
+            )
 
-
-def _compiled(stages) -> tuple:
-    """The same stages as plain nested tuples: unpacking a tuple subclass (NamedTuple) in a
-    for-loop takes CPython's slow path, about 35 ns per unpack here, 12 of them per step."""
-    return tuple((s.name, s.what, s.after_step, tuple((c.f, c.args) for c in s.calls)) for s in stages)
+    def remaining(self, fail: "_Fail") -> "_CallList":
+        """The stages of a step after the one that stopped it (names and actions identify a stage)."""
+        i = next(i for i, s in enumerate(self.stages) if s.name == fail.name and s.what == fail.what)
+        return _CallList(self.stages[i + 1 :])
 
 
 def _schedule(plan: tuple[_FmuCalls, ...], algorithm: str, split: bool = False) -> tuple[_Stage, ...]:
@@ -486,8 +455,14 @@ class Master:
         self.algorithm = self.opt.algorithm or spec.algorithm
         if self.algorithm not in ("gauss-seidel", "jacobi"):
             raise UserError(f"master algorithm must be 'gauss-seidel' or 'jacobi', got {self.algorithm!r}")
-        if self.opt.kernel not in ("auto", "c", "python"):
-            raise UserError(f"master kernel must be 'auto', 'c' or 'python', got {self.opt.kernel!r}")
+        if self.opt.kernel == "python":
+            raise UserError(
+                "master kernel 'python' no longer exists: cosim/step_kernel.c is the one executor "
+                "(kernel 'c' or 'auto', the same)"
+            )
+        if self.opt.kernel not in ("auto", "c"):
+            raise UserError(f"master kernel must be 'auto' or 'c', got {self.opt.kernel!r}")
+        load_kernel()  # before any FMU is loaded: without a C compiler, the one clear error now
         self.t0 = float(spec.start_time if self.opt.start_time is None else self.opt.start_time)
         self.log = _Log()
         cb = fmi2CallbackFunctions()
@@ -502,8 +477,6 @@ class Master:
         self._callbacks = cb
         self.comps: dict[str, _Component] = {}
         self._closed = False
-        # doStep's arguments, shared by every step's calls; the kernel's caller sets _t.value
-        self._t, self._h = c_double(self.t0), c_double(self.h)
         t_init = time.perf_counter()
         try:
             for name in spec.loop_order:
@@ -564,7 +537,7 @@ class Master:
                     c.values_call(c.getReal, _vr_array(vrs), len(vrs), _ptr(self.sig, index[(name, sources[name][0])])),
                 )
             rows = [_Row(index[(s, sn)], c.var(dn).valueReference, s) for s, sn, dn in inputs.get(name, [])]
-            plan.append(_FmuCalls(name, _set_runs(c, self.sig, rows), c.step_call(self._t, self._h), gets))
+            plan.append(_FmuCalls(name, _set_runs(c, self.sig, rows), c.step_call(), gets))
         self._plan = tuple(plan)
         """Per FMU in loop order, its prebuilt calls."""
 
@@ -597,7 +570,7 @@ class Master:
                 for j, n in enumerate(names):
                     self._columns[f"{comp}.{n}"] = _Column(len(self._slots), j)
                 self._slots.append(_RecordSlot(comp, kind, names, buf, c.values_call(getter, vrs, len(names), buf)))
-        self._record_stages = _compiled(
+        self._record_calls = _CallList(
             _Stage(comp, "record outputs", False, tuple(s.call for s in self._slots if s.component == comp))
             for comp in by_comp
         )
@@ -620,21 +593,16 @@ class Master:
                 # only the inputs whose source has left initialisation; the others keep their start values
                 rows = [r for s in p.sets for r in s.rows if r.source in done]
                 sets = tuple(s.call for s in _set_runs(c, self.sig, rows))
-                _run_stages(_compiled((_Stage(name, "set inputs in initialization mode", False, sets),)), t0, 0.0)
+                _CallList((_Stage(name, "set inputs in initialization mode", False, sets),)).run(t0, 0.0)
                 self._fmi("exit initialization mode", lambda x: x.fmu.exitInitializationMode(), [c])
-                _run_stages(_compiled((_Stage(name, "get initial outputs", False, p.gets),)), t0, 0.0)
+                _CallList((_Stage(name, "get initial outputs", False, p.gets),)).run(t0, 0.0)
                 done.add(name)
-            _run_stages(
-                _compiled(
-                    tuple(_Stage(p.name, "exchange initial outputs", False, p.gets) for p in self._plan)
-                    + tuple(
-                        _Stage(p.name, "exchange initial outputs", False, tuple(s.call for s in p.sets))
-                        for p in self._plan
-                    )
-                ),
-                t0,
-                0.0,
-            )
+            _CallList(
+                tuple(_Stage(p.name, "exchange initial outputs", False, p.gets) for p in self._plan)
+                + tuple(
+                    _Stage(p.name, "exchange initial outputs", False, tuple(s.call for s in p.sets)) for p in self._plan
+                )
+            ).run(t0, 0.0)
         except _Fail as fail:
             raise CosimError(self._message(fail)) from None
 
@@ -642,16 +610,15 @@ class Master:
     def run(self, stop_time: float | None = None) -> RunResult:
         """Step from where the FMUs are (the start time, or the time of a restored state) to
         ``stop_time`` (s; None: the .ssp's), or until stop_when; the result records from there.
-        The stepping loop (:meth:`_step_loop`) calls a stepper (:meth:`_stepper`: the C kernel
-        or the Python one) between the visits of an observer (:class:`_Recording`)."""
+        The stepping loop (:meth:`_step_loop`) runs the step's call list through the C kernel
+        between the visits of an observer (:class:`_Recording`)."""
         h, base = self.h, self.k
         t_start = self.t0 + base * h  # the FMUs' time: t0 + k h, never an accumulated sum
         stop = float(self.spec.stop_time if stop_time is None else stop_time)
         n_steps = int(round((stop - self.t0) / h)) - base
         if n_steps < 1:
             raise UserError(f"stop time {stop} s must be at least one step ({h} s) after the current time {t_start} s")
-        stages = _schedule(self._plan, self.algorithm)
-        advance = self._stepper(stages)
+        step = _CallList(_schedule(self._plan, self.algorithm))
         rec = _Recording(self, n_steps, t_start)
         if self.opt.progress:
             rec.start_progress(stop)
@@ -662,7 +629,7 @@ class Master:
             raise CosimError(self._message(fail)) from None
         wall0 = time.perf_counter()
         try:
-            status, k_done, error = self._step_loop(advance, _compiled(stages), rec, n_steps)
+            status, k_done, error = self._step_loop(step, rec, n_steps)
         finally:
             rec.close()
         wall = time.perf_counter() - wall0
@@ -686,22 +653,22 @@ class Master:
             raise CosimError(error, result)
         return result
 
-    def _step_loop(self, advance, stages: tuple, rec: "_Recording", n_steps: int) -> tuple[str, int, str | None]:
-        """Steps 0 .. n_steps - 1 of this run (k counted from its start): the stepper runs the
+    def _step_loop(self, step: _CallList, rec: "_Recording", n_steps: int) -> tuple[str, int, str | None]:
+        """Steps 0 .. n_steps - 1 of this run (k counted from its start): the kernel runs the
         steps up to each step the observer wants to see, then the observer looks. Returns
         (status, steps done, error message or None)."""
         h, base, k_next = self.h, self.k, 0
         try:
             for k in _step_indices(n_steps, rec.decim, batched=not rec.every_step):
-                advance(base + k_next, k + 1 - k_next)
+                step.run(self.t0, h, base + k_next, k + 1 - k_next)
                 k_next = k + 1
                 if rec.after_step(k, self.t0 + (base + k) * h + h):
                     return "stopped", k + 1, None
         except _Fail as fail:
-            return self._after_failure(fail, stages, rec)
+            return self._after_failure(fail, step, rec)
         return "complete", n_steps, None
 
-    def _after_failure(self, fail: "_Fail", stages: tuple, rec: "_Recording") -> tuple[str, int, str | None]:
+    def _after_failure(self, fail: "_Fail", step: _CallList, rec: "_Recording") -> tuple[str, int, str | None]:
         """A stage of step ``fail.k`` failed. If an FMU only asked to end the run (FMI 3.0
         terminateSimulation, FMI 2.0 fmi2Discard + fmi2Terminated), the other FMUs complete that
         step and the run is 'stopped' after it; else it 'failed' before it."""
@@ -710,67 +677,35 @@ class Master:
         if fail.what != "do a step" or not (fail.terminate or self.comps[fail.name].wants_to_terminate()):
             return "failed", k_fail, error
         try:
-            t = self.t0 + fail.k * self.h
-            self._t.value = t
-            _run_stages(_remaining(stages, fail), t, self.h)
+            step.remaining(fail).run(self.t0, self.h, fail.k)
         except _Fail as fail2:
             return "failed", k_fail, self._message(fail2)
         rec.signals_now(k_fail + 1)
         return "stopped", k_fail + 1, None
 
-    def _stepper(self, stages: tuple[_Stage, ...]):
-        """``advance(k0, n)``: steps k0 .. k0 + n - 1 (counted from t0) of ``stages``, raising
-        :class:`_Fail` with the failing step. The C kernel (cosim/step_kernel.c) unless the
-        options ask for the Python one or it did not compile ('auto' falls back, 'c' refuses)."""
-        run_steps = None if self.opt.kernel == "python" else load_kernel()
-        if run_steps is None and self.opt.kernel == "c":
-            raise UserError("master kernel 'c': cosim/step_kernel.c did not compile (no C compiler?)")
-        if run_steps is None:
-            return _python_stepper(_compiled(stages), self.t0, self.h, self._t)
-        return _c_stepper(stages, self.t0, self.h, run_steps)
-
     def profile_steps(self, n_steps: int) -> dict[str, float]:
-        """Run ``n_steps`` Gauss-Seidel steps through the step kernel, timing each FMU's set,
-        step and get phase (perf_counter_ns), continuing from where the FMUs are. Returns seconds
-        inside doStep, inside get/set (value exchange, including ctypes), the overhead of the
-        timer and the kernel's call (measured around an empty stage list), and the total wall time."""
-        clock = time.perf_counter_ns
-        phases = [
-            (_compiled((stage,)), stage.what == "do a step")
-            for stage in _schedule(self._plan, "gauss-seidel", split=True)
-        ]
-        h, tc = self.h, self._t
-        overhead = 0
-        for _ in range(1000):
-            a = clock()
-            _run_stages((), 0.0, h)
-            b = clock()
-            overhead += b - a
-        per_phase = overhead / 1000
-        t_step = t_xchg = 0
+        """Run ``n_steps`` Gauss-Seidel steps through the C kernel, continuing from where the FMUs
+        are, timing every FMU call inside the kernel (CLOCK_MONOTONIC, nanoseconds per call).
+        Returns seconds inside doStep, inside get/set (value exchange), the overhead of the timer
+        (what a timed interval adds, measured in the kernel, times the calls timed), and the
+        total wall time of the kernel's call (perf_counter)."""
+        step = _CallList(_schedule(self._plan, "gauss-seidel", split=True))
+        ns = (ctypes.c_longlong * max(1, len(step.kinds)))()
+        per_call = timer_overhead_ns()
         k0 = self.k
-        w0 = clock()
+        w0 = time.perf_counter_ns()
         try:
-            for k in range(k0, k0 + n_steps):
-                t = self.t0 + k * h
-                tc.value = t
-                for stage, is_step in phases:
-                    a = clock()
-                    _run_stages(stage, t, h)
-                    b = clock()
-                    if is_step:
-                        t_step += b - a
-                    else:
-                        t_xchg += b - a
+            step.run(self.t0, self.h, k0, n_steps, ns)
         except _Fail as fail:
             raise CosimError(self._message(fail)) from None
-        wall = clock() - w0
+        wall = time.perf_counter_ns() - w0
         self.k = k0 + n_steps
+        is_step = [kind in (KIND_STEP2, KIND_STEP3) for kind in step.kinds]
         return {
             "steps": n_steps,
-            "do_step_s": t_step * 1e-9,
-            "exchange_s": t_xchg * 1e-9,
-            "timer_overhead_s": n_steps * len(phases) * per_phase * 1e-9,
+            "do_step_s": sum(t for t, st in zip(ns, is_step) if st) * 1e-9,
+            "exchange_s": sum(t for t, st in zip(ns, is_step) if not st) * 1e-9,
+            "timer_overhead_s": n_steps * len(step.kinds) * per_call * 1e-9,
             "wall_s": wall * 1e-9,
         }
 
@@ -823,10 +758,8 @@ class Master:
         self._fmi("set tunable parameters", lambda x: x.set_parameters(typed), [c])
         plan = next(p for p in self._plan if p.name == component)
         try:
-            _run_stages(
-                _compiled((_Stage(component, "get outputs after a parameter change", False, plan.gets),)),
-                self.t0 + self.k * self.h,
-                0.0,
+            _CallList((_Stage(component, "get outputs after a parameter change", False, plan.gets),)).run(
+                self.t0 + self.k * self.h, 0.0
             )
         except _Fail as fail:
             raise CosimError(self._message(fail)) from None
@@ -882,47 +815,6 @@ def _step_indices(n_steps: int, decim: int, batched: bool):
     return last + [n_steps - 1] if not last or last[-1] != n_steps - 1 else last
 
 
-def _python_stepper(stages: tuple, t0: float, h: float, t_arg: c_double):
-    """The Python step kernel as a stepper: :func:`_run_stages` once per step at t = t0 + k h
-    (``t_arg`` is the doStep argument every step call shares); a failure names its step."""
-
-    def advance(k0: int, n: int) -> None:
-        for k in range(k0, k0 + n):
-            t = t0 + k * h
-            t_arg.value = t
-            try:
-                _run_stages(stages, t, h)
-            except _Fail as fail:
-                fail.k = k
-                raise
-
-    return advance
-
-
-def _c_stepper(stages: tuple[_Stage, ...], t0: float, h: float, run_steps):
-    """The C step kernel as a stepper: the stages' calls as one KernelCall array (each call's
-    signature and arguments from its :class:`_CForm`), many steps per call from Python."""
-    forms = [c.form for s in stages for c in s.calls]
-    calls = (KernelCall * max(1, len(forms)))()
-    for x, f in zip(calls, forms):
-        x.f, x.c, x.kind, x.no_set_prior = ctypes.cast(f.fn, c_void_p).value, f.c.value, f.kind, f.no_set_prior
-        if f.vr is not None:
-            x.vr, x.n, x.buf = ctypes.cast(f.vr, POINTER(c_uint)), f.n, ctypes.cast(f.buf, c_void_p).value
-    ends = (c_int * max(1, len(stages)))(*itertools.accumulate(len(s.calls) for s in stages))
-    n_stages, k_fail = len(stages), ctypes.c_longlong(0)
-
-    def advance(k0: int, n: int) -> None:
-        s = run_steps(calls, ends, n_stages, t0, h, k0, n, byref(k_fail))
-        if s >= 0:
-            stage = stages[s % n_stages]
-            t = t0 + k_fail.value * h
-            raise _Fail(
-                stage.name, t + h if stage.after_step else t, stage.what, k=k_fail.value, terminate=s >= n_stages
-            )
-
-    return advance
-
-
 class _Recording:
     """The observer of one run: the recorded variables every ``decim`` steps (one getter stage
     per component), the whole signal array after every step if the options ask for it
@@ -934,7 +826,7 @@ class _Recording:
         self.decim = 1 if opt.record_interval_s is None else max(1, int(round(opt.record_interval_s / h)))
         self.every_step = opt.record_signals
         n_rec = n_steps // self.decim + 1
-        self._slots, self._stages = master._slots, master._record_stages
+        self._slots, self._calls = master._slots, master._record_calls
         self._recorded, self._columns = master._recorded, master._columns
         self._arrays = [
             np.zeros((n_rec, len(s.names)), dtype=float if s.kind == "Real" else np.int32) for s in self._slots
@@ -951,7 +843,7 @@ class _Recording:
 
     def sample(self, row: int, t: float) -> None:
         """Read the recorded variables into ``row`` at time t (s); row 0 also logs the signals."""
-        _run_stages(self._stages, t, 0.0)
+        self._calls.run(t, 0.0)
         for arr, view in zip(self._arrays, self._views):
             arr[row] = view
         self._t[row] = t

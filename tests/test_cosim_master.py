@@ -85,54 +85,166 @@ def test_decimated_recording_is_at_20_hz(fmus, tmp_path):
     assert {"fmpy", "numpy", "python", "platform"} <= set(info["versions"])
 
 
-@pytest.mark.parametrize("fmi_version", [2, 3])
-def test_compiled_step_kernel_gives_the_python_kernels_run(fmus, tmp_path, fmi_version):
-    # another implementation of the same loop: same FMI calls in the same order, so the same
-    # numbers bit for bit, with a decimation that does not divide the run (a short last batch)
+class _FmpyMaster:
+    """An independent master for the C kernel's runs: fmpy's own FMU2Slave/FMU3Slave methods
+    (lists of names and values, no signal array, no prebuilt calls), one FMI call after another in
+    a plain Python loop, in the order the standard's fixed-step masters use (the initial exchange
+    in the init order, then Gauss-Seidel or Jacobi steps at t = k h)."""
+
+    def __init__(self, spec, unzip_root) -> None:
+        from fmpy import extract, read_model_description
+        from fmpy.fmi2 import FMU2Slave
+        from fmpy.fmi3 import FMU3Slave
+
+        self.spec, self.fmu, self.vr, self.v3, self.out = spec, {}, {}, {}, {}
+        for name, comp in spec.components.items():
+            md = read_model_description(str(comp.fmu_path))
+            v3 = md.fmiVersion.startswith("3")
+            cls = FMU3Slave if v3 else FMU2Slave
+            f = cls(
+                guid=md.guid,
+                unzipDirectory=extract(str(comp.fmu_path), unzipdir=str(unzip_root / name)),
+                modelIdentifier=md.coSimulation.modelIdentifier,
+                instanceName=name,
+            )
+            f.instantiate()
+            if not v3:
+                f.setupExperiment(startTime=0.0)
+            self.fmu[name], self.v3[name] = f, v3
+            self.vr[name] = {v.name: v.valueReference for v in md.modelVariables}
+            for pname, (kind, value) in comp.parameters.items():
+                setter = {
+                    "Real": f.setFloat64 if v3 else f.setReal,
+                    "Integer": f.setInt32 if v3 else f.setInteger,
+                    "Enumeration": f.setInt32 if v3 else f.setInteger,
+                    "Boolean": f.setBoolean,
+                    "String": f.setString,
+                }[kind]
+                setter([self.vr[name][pname]], [value])
+        self.sources = {name: [sa for a, sa, _, _ in spec.connections if a == name] for name in spec.components}
+
+    def get(self, name, names, kind="Real"):
+        f, v3 = self.fmu[name], self.v3[name]
+        getter = {"Real": f.getFloat64 if v3 else f.getReal, "Integer": f.getInt32 if v3 else f.getInteger}[kind]
+        return getter([self.vr[name][n] for n in names])
+
+    def publish(self, name) -> None:
+        self.out.update({(name, n): v for n, v in zip(self.sources[name], self.get(name, self.sources[name]))})
+
+    def set_inputs(self, name, done=None) -> None:
+        rows = [(a, sa, sb) for a, sa, b, sb in self.spec.connections if b == name and (done is None or a in done)]
+        if rows:
+            f = self.fmu[name]
+            setter = f.setFloat64 if self.v3[name] else f.setReal
+            setter([self.vr[name][sb] for _, _, sb in rows], [self.out[(a, sa)] for a, sa, _ in rows])
+
+    def initialize(self) -> None:
+        for name, f in self.fmu.items():
+            f.enterInitializationMode(**({"startTime": 0.0} if self.v3[name] else {}))
+        done = set()
+        for name in self.spec.init_order:
+            self.set_inputs(name, done)
+            self.fmu[name].exitInitializationMode()
+            self.publish(name)
+            done.add(name)
+        for name in self.spec.loop_order:
+            self.publish(name)
+        for name in self.spec.loop_order:
+            self.set_inputs(name)
+
+    def step(self, k: int, h: float, algorithm: str) -> None:
+        order = self.spec.loop_order
+        if algorithm == "jacobi":
+            for name in order:
+                self.set_inputs(name)
+            for name in order:
+                self.fmu[name].doStep(k * h, h)
+            for name in order:
+                self.publish(name)
+            return
+        for name in order:
+            self.set_inputs(name)
+            self.fmu[name].doStep(k * h, h)
+            self.publish(name)
+
+    def close(self) -> None:
+        for f in self.fmu.values():
+            f.terminate()
+            f.freeInstance()
+
+
+RECORD = {
+    "Panda.p": ("Panda", ["p[1]", "p[2]", "p[3]"], "Real"),
+    "Contact.F": ("Contact", [f"F[{i}]" for i in range(1, 7)], "Real"),
+    "Motion.index": ("Motion", ["index"], "Integer"),
+}
+"""Recorded in the comparisons: 'Component.variable' -> (component, its scalars, FMI type)."""
+
+
+def _fmpy_run(spec, unzip_root, n_steps: int, algorithm: str, decim: int):
+    """(the :data:`RECORD` samples every ``decim`` steps from t = 0, the connected outputs after
+    every step by 'Component.variable') of :class:`_FmpyMaster`."""
+    ref = _FmpyMaster(spec, unzip_root)
+    samples = {key: [] for key in RECORD}
+    outputs = []
+    try:
+        ref.initialize()
+        for k in range(n_steps + 1):
+            if k:
+                ref.step(k - 1, spec.step_size, algorithm)
+            outputs.append({f"{c}.{n}": v for (c, n), v in ref.out.items()})
+            if k % decim == 0:
+                for key, (comp, names, kind) in RECORD.items():
+                    samples[key].append(ref.get(comp, names, kind))
+    finally:
+        ref.close()
+    return {key: np.array(v) for key, v in samples.items()}, outputs
+
+
+@pytest.mark.parametrize("fmi_version, algorithm", [(2, "gauss-seidel"), (3, "gauss-seidel"), (2, "jacobi")])
+def test_the_c_kernel_steps_as_fmpy_called_call_by_call(fmus, tmp_path, fmi_version, algorithm):
+    # an independent master (fmpy's methods in a Python loop, written here): the same FMI calls in
+    # the same order give the same numbers bit for bit; a decimation that does not divide the run
+    # (a short last batch), the probe in contact (forces compared), the path index moving
     prep = prepare_scenario(
         "moving-chest",
         tmp_path,
         h=1e-3,
-        duration=1.234,
+        duration=0.734,
         fmus=fmus if fmi_version == 2 else None,
         fmi_version=fmi_version,
     )
     spec = read_system(prep.ssp)
-    runs = {}
     try:
-        for kernel in ("python", "c"):
-            opts = MasterOptions(
-                record=[("Panda", "p"), ("Contact", "F"), ("Motion", "index")], record_interval_s=0.05, kernel=kernel
-            )
-            with Master(spec, opts) as m:
-                runs[kernel] = m.run()
+        record = [(k.split(".")[0], k.split(".")[1]) for k in RECORD]
+        with Master(spec, MasterOptions(record=record, record_interval_s=0.05, algorithm=algorithm)) as m:
+            ours = m.run()
+        theirs, _ = _fmpy_run(spec, tmp_path / "ref", 734, algorithm, 50)
     finally:
         spec.cleanup()
-    a, b = runs["python"], runs["c"]
-    assert a.n_steps == b.n_steps == 1234 and np.array_equal(a.t, b.t) and len(a.t) == 25
-    for key in a.data:
-        assert np.array_equal(a.data[key], b.data[key]), key
-    assert np.any(a.data["Contact.F"] != 0.0)  # the probe got into contact: the forces are compared
+    assert ours.n_steps == 734 and len(ours.t) == 15 and np.allclose(ours.t, np.arange(15) * 0.05, rtol=0, atol=1e-12)
+    for key in RECORD:
+        assert np.array_equal(ours.data[key].reshape(theirs[key].shape), theirs[key]), key
+    assert np.any(ours.data["Contact.F"] != 0.0)  # the probe got into contact: the forces are compared
 
 
 @pytest.mark.parametrize("fmi_version", [2, 3])
-def test_the_signal_log_runs_through_the_c_kernel_and_equals_the_python_kernels(fmus, tmp_path, fmi_version):
-    """record_signals (the whole signal array after every step) used to force the Python kernel;
-    the C kernel now runs it one step per call: the same log bit for bit, and a log that moves."""
+def test_the_signal_log_equals_fmpys_outputs_after_every_step(fmus, tmp_path, fmi_version):
+    """record_signals (the whole signal array after every step; the C kernel one step per call)
+    against the connected outputs the fmpy loop read after each step: bit for bit, and moving."""
     prep = prepare_scenario(
         "flat-press", tmp_path, duration=0.3, fmus=fmus if fmi_version == 2 else None, fmi_version=fmi_version
     )
     spec = read_system(prep.ssp)
-    runs = {}
     try:
-        for kernel in ("python", "c"):
-            with Master(spec, MasterOptions(record=[("Panda", "p")], record_signals=True, kernel=kernel)) as m:
-                runs[kernel] = m.run()
+        with Master(spec, MasterOptions(record=[("Panda", "p")], record_signals=True)) as m:
+            r = m.run()
+        _, outputs = _fmpy_run(spec, tmp_path / "ref", 300, spec.algorithm, 300)
     finally:
         spec.cleanup()
-    a, b = runs["python"].signals, runs["c"].signals
-    assert a.shape == b.shape == (301, len(runs["c"].signal_names)) and np.array_equal(a, b)
-    assert np.any(a[-1] != a[0])
+    theirs = np.array([[out[name] for name in r.signal_names] for out in outputs])
+    assert r.signals.shape == theirs.shape == (301, len(r.signal_names)) and np.array_equal(r.signals, theirs)
+    assert np.any(theirs[-1] != theirs[0])
 
 
 def test_every_call_states_its_c_form(fmus, tmp_path):
@@ -145,16 +257,63 @@ def test_every_call_states_its_c_form(fmus, tmp_path):
     try:
         with Master(spec, MasterOptions()) as m:
             for plan in m._plan:
-                assert plan.step.form.kind == KIND_STEP2 and plan.step.form.no_set_prior == 1
+                assert plan.step.kind == KIND_STEP2 and plan.step.no_set_prior == 1 and plan.step.vr is None
                 for call in [s.call for s in plan.sets] + list(plan.gets):
-                    assert call.form.kind == KIND_VALUES2 and call.form.vr is call.args[1]
-                    assert call.form.n == call.args[2].value and call.form.buf is call.args[3]
+                    assert call.kind == KIND_VALUES2 and call.n == len(call.vr) > 0 and call.buf is not None
     finally:
         spec.cleanup()
 
 
-@pytest.mark.parametrize("kernel", ["python", "c"])
-def test_an_fmu_failing_mid_run_stops_the_run_and_keeps_the_record(fmus, tmp_path, kernel):
+def test_the_profiler_times_the_calls_inside_the_kernel_and_steps_as_a_run(fmus, tmp_path):
+    """profile_steps runs the same steps as run() (the FMUs end bit for bit where a plain run
+    ends) and splits its wall time into doStep, get/set and the timer's own cost."""
+    prep = prepare_scenario("flat-press", tmp_path, duration=0.5, fmus=fmus)
+    spec = read_system(prep.ssp)
+    try:
+        with Master(spec, MasterOptions(algorithm="gauss-seidel")) as m:
+            p = m.profile_steps(300)
+            profiled, k = m.sig.copy(), m.k
+        with Master(spec, MasterOptions(algorithm="gauss-seidel")) as m:
+            m.run(0.3)
+            plain = m.sig.copy()
+    finally:
+        spec.cleanup()
+    assert k == 300 and np.array_equal(profiled, plain)
+    assert set(p) == {"steps", "do_step_s", "exchange_s", "timer_overhead_s", "wall_s"} and p["steps"] == 300
+    assert 0 < p["exchange_s"] < p["do_step_s"]  # the Panda's dynamics cost more than copying values
+    assert 0 < p["timer_overhead_s"] and p["do_step_s"] + p["exchange_s"] < p["wall_s"]
+
+
+def test_the_python_kernel_is_refused_and_no_compiler_is_one_clear_error(fmus, tmp_path, monkeypatch):
+    from cosim import kernel
+    from robust_core import native
+    from robust_core.errors import UserError
+
+    prep = prepare_scenario("flat-press", tmp_path, duration=0.1, fmus=fmus)
+    spec = read_system(prep.ssp)
+    try:
+        with pytest.raises(UserError, match="kernel 'python' no longer exists"):
+            Master(spec, MasterOptions(kernel="python"))
+        with pytest.raises(UserError, match="must be 'auto' or 'c', got 'fortran'"):
+            Master(spec, MasterOptions(kernel="fortran"))
+        # a machine without cc or gcc, and no kernel built yet: the error names the compiler
+        monkeypatch.setenv("PATH", str(tmp_path / "empty"))
+        monkeypatch.setattr(native, "BUILD_DIR", tmp_path / "kernel")
+        native.load_library.cache_clear()
+        kernel._library.cache_clear()
+        try:
+            with pytest.raises(UserError, match=r"needs a C compiler \(cc or gcc on PATH\).*step_kernel\.c"):
+                Master(spec, MasterOptions())
+        finally:
+            monkeypatch.undo()
+            native.load_library.cache_clear()
+            kernel._library.cache_clear()
+        assert not (tmp_path / "kernel").exists() or not any((tmp_path / "kernel").iterdir())
+    finally:
+        spec.cleanup()
+
+
+def test_an_fmu_failing_mid_run_stops_the_run_and_keeps_the_record(fmus, tmp_path):
     # Without armature, torque limits or rate limit, a stiff rotation about z_U makes the 1 kHz
     # impedance loop unstable on the bare link-7 inertia: the Panda's state diverges (without the
     # joint stops, which would otherwise hold the runaway joint at its limit).
@@ -168,7 +327,7 @@ def test_an_fmu_failing_mid_run_stops_the_run_and_keeps_the_record(fmus, tmp_pat
     prep = prepare_scenario("flat-press", tmp_path, values, duration=2.0, fmus=fmus)
     spec = read_system(prep.ssp)
     try:
-        with Master(spec, MasterOptions(record=[("Panda", "q"), ("Contact", "F")], kernel=kernel)) as m:
+        with Master(spec, MasterOptions(record=[("Panda", "q"), ("Contact", "F")])) as m:
             with pytest.raises(CosimError, match=r"PandaImpedance \(Panda\).*t = .* s: .*diverged") as info:
                 m.run()
     finally:

@@ -3,7 +3,7 @@ the scenario's stop delay (``stop_delay``, set by cosim.system from the StopRule
 master to end the simulation on the step the delay after ``done`` elapses: FMI 3.0
 ``terminateSimulation`` from fmi3DoStep, FMI 2.0 fmi2Discard from fmi2DoStep with
 fmi2GetBooleanStatus(fmi2Terminated) true. Masters that honour it stop there: fmpy's
-simulate_fmu, our master (both kernels), libcosim (FMI 2.0, which its Python binding loads).
+simulate_fmu, our master, libcosim (FMI 2.0, which its Python binding loads).
 
 Independent truth: the stop delay itself (an FMU without a path is done at t = 0, so it must
 stop at t = stop_delay), and the step at which ``done`` became true, read from every step's
@@ -49,11 +49,11 @@ def neck(fmu_sets, tmp_path_factory):
     return {v: prepare_scenario("static-neck", out / f"fmi{v}", algorithm="jacobi", fmus=fmu_sets[v]) for v in (2, 3)}
 
 
-def _ours(ssp, kernel: str = "auto") -> tuple[float, float]:
+def _ours(ssp) -> tuple[float, float]:
     """(end time, time done first became true) of our master, recording every step."""
     spec = read_system(ssp)
     try:
-        with Master(spec, MasterOptions(record=[("Motion", "done")], kernel=kernel)) as m:
+        with Master(spec, MasterOptions(record=[("Motion", "done")])) as m:
             r = m.run(stop_time=200.0)  # far beyond the scan: only the FMU's request ends it
     finally:
         spec.cleanup()
@@ -62,10 +62,9 @@ def _ours(ssp, kernel: str = "auto") -> tuple[float, float]:
 
 
 @pytest.mark.parametrize("version", (2, 3))
-@pytest.mark.parametrize("kernel", ("c", "python"))
-def test_our_master_stops_the_stop_delay_after_done(neck, version, kernel):
+def test_our_master_stops_the_stop_delay_after_done(neck, version):
     prepared = neck[version]
-    end, t_done = _ours(prepared.ssp, kernel)
+    end, t_done = _ours(prepared.ssp)
     delay = prepared.scenario.stop_delay_s
     assert delay > 0 and t_done > 1.0  # a real scan: done after the path, not at the start
     assert end == pytest.approx(t_done + delay, abs=0.5 * H)
