@@ -23,16 +23,18 @@ Units: SI; state x = [δq (rad), δq̇ (rad/s)] (+ 7 filtered torques with the l
 
 from __future__ import annotations
 
+import ctypes
 import functools
 from dataclasses import dataclass, field
 
 import casadi as ca
 import control
 import numpy as np
-import scipy.linalg
 
+from models.build import SRC_DIR
 from models.panda_symbolic import impedance_torque, panda_expressions, pose_error
 from robust_core.errors import UserError
+from robust_core.native import CFLAGS, load_library
 from robust_core.params import SimParams, ToolParams, gaz_friction_slope_Nm_s_per_rad
 from robust_core.robot.panda import load_panda
 
@@ -72,18 +74,54 @@ def kd_eq8(Kc) -> np.ndarray:
     return np.diag(2.0 * np.sqrt(check_gains(Kc)))
 
 
-def kd_critical(Kc, Lambda: np.ndarray, zeta: float = 1.0) -> np.ndarray:
-    """Damping that gives every mode of Λ ẍ + D ẋ + Kc x = 0 the ratio ζ (double diagonalisation).
+DAMPING_SOURCE = SRC_DIR / "PandaImpedance" / "critical_damping.h"
+"""The one implementation of the critical Kd: PandaImpedance's model.c includes it, and
+:func:`kd_critical` runs the same file compiled as a library."""
 
-    With V from the generalised eigenproblem Kc V = Λ V diag(w) (Vᵀ Λ V = I):
-    D = Λ V diag(2 ζ √w) Vᵀ Λ. For a diagonal Λ this is 2 ζ √(Kc_i Λ_ii) per axis.
+
+@functools.cache
+def _critical_damping_c():
+    """``robust_critical_damping`` of critical_damping.h, compiled once (robust_core.native)."""
+    common = SRC_DIR / "common"
+    flags = (*CFLAGS, "-x", "c", "-DCRITICAL_DAMPING_LIBRARY", f"-I{common}")
+    lib = load_library(DAMPING_SOURCE, flags, depends=(common / "panda_math.h",))
+    if lib is None:
+        raise UserError(
+            f"the critical damping needs a C compiler (cc or gcc on PATH) to compile {DAMPING_SOURCE} "
+            "(the PandaImpedance FMU's own code; the FMUs are built with one too)"
+        )
+    f = lib.robust_critical_damping
+    f.restype = ctypes.c_int
+    dbl = ctypes.POINTER(ctypes.c_double)
+    f.argtypes = [dbl, dbl, ctypes.c_double, dbl]
+    return f
+
+
+def kd_critical(Kc, Lambda: np.ndarray, zeta: float = 1.0) -> np.ndarray:
+    """Damping (6x6; N s/m, Nm s/rad) that gives every mode of Λ ẍ + D ẋ + Kc x = 0 the ratio ζ:
+    D = Λ^½ (2 ζ K_n^½) Λ^½ with K_n = Λ^-½ Kc Λ^-½, for the Cartesian inertia Λ (6x6; kg,
+    kg m²) and the stiffness diag(Kc) (N/m, Nm/rad). Evaluated by the PandaImpedance FMU's own
+    C (critical_damping.h, its damping_mode 1), so the analysis damps as the FMU does. For a
+    diagonal Λ this is 2 ζ √(Kc_i Λ_ii) per axis.
     """
     Kc = check_gains(Kc)
     if not (np.isfinite(zeta) and zeta > 0):
         raise UserError(f"damping ratio must be > 0, got {zeta!r}")
-    w, V = scipy.linalg.eigh(np.diag(Kc), Lambda)
-    w = np.clip(w, 0.0, None)
-    return Lambda @ V @ np.diag(2.0 * zeta * np.sqrt(w)) @ V.T @ Lambda
+    Lambda = np.asarray(Lambda, dtype=float)
+    if Lambda.shape != (6, 6) or not np.all(np.isfinite(Lambda)):
+        raise UserError(f"Cartesian inertia Λ must be a finite 6x6 matrix, got shape {Lambda.shape}")
+    try:
+        inv = np.asfortranarray(np.linalg.inv(0.5 * (Lambda + Lambda.T)))
+    except np.linalg.LinAlgError:
+        raise UserError("Cartesian inertia Λ is singular") from None
+    D = np.zeros((6, 6), order="F")
+    dbl = ctypes.POINTER(ctypes.c_double)
+    ok = _critical_damping_c()(
+        inv.ctypes.data_as(dbl), np.ascontiguousarray(Kc).ctypes.data_as(dbl), float(zeta), D.ctypes.data_as(dbl)
+    )
+    if not ok:
+        raise UserError("Cartesian inertia Λ is not positive definite")
+    return np.ascontiguousarray(D)
 
 
 # -- symbolic Panda ------------------------------------------------------------------------------

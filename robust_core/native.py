@@ -2,8 +2,8 @@
 co-simulation master's step kernel).
 
 A kernel's shared library is compiled with the system C compiler into ``models/build/kernel/``
-(a build output, never committed), named by the hash of its source and compiler flags, so an
-edited source is recompiled and concurrent processes never load half a file (written to a
+(a build output, never committed), named by the hash of its source, compiler flags and the
+headers it includes (``depends``), so an edited source is recompiled and concurrent processes never load half a file (written to a
 temporary name, then renamed). Without a C compiler, or if the source does not compile,
 :func:`load_library` returns None and the caller keeps its fallback.
 """
@@ -28,10 +28,13 @@ computes the same IEEE operations in the order its source writes them (which mad
 C port give the same bits as the numba kernels it replaced)."""
 
 
-def library_path(source: Path, flags: tuple[str, ...] = CFLAGS) -> Path:
-    """Where the library of ``source`` compiled with ``flags`` lives (named by their hash)."""
+def library_path(source: Path, flags: tuple[str, ...] = CFLAGS, depends: tuple[Path, ...] = ()) -> Path:
+    """Where the library of ``source`` compiled with ``flags`` lives (named by their hash and
+    that of the files in ``depends``, the headers it includes)."""
     h = hashlib.sha256(Path(source).read_bytes())
     h.update("\0".join(flags).encode())
+    for dep in depends:
+        h.update(Path(dep).read_bytes())
     return BUILD_DIR / f"{Path(source).stem}_{h.hexdigest()[:16]}.so"
 
 
@@ -54,10 +57,11 @@ def _compile(source: Path, so: Path, flags: tuple[str, ...]) -> bool:
 
 
 @cache
-def load_library(source: Path, flags: tuple[str, ...] = CFLAGS) -> ctypes.CDLL | None:
-    """The shared library of the C file ``source`` (compiled now if it is not built yet), or None
-    without a C compiler or when it does not compile."""
-    so = library_path(source, flags)
+def load_library(source: Path, flags: tuple[str, ...] = CFLAGS, depends: tuple[Path, ...] = ()) -> ctypes.CDLL | None:
+    """The shared library of the C file ``source`` (compiled now if it is not built yet; rebuilt
+    when it, ``flags`` or a file of ``depends`` changed), or None without a C compiler or when it
+    does not compile."""
+    so = library_path(source, flags, depends)
     if not so.is_file() and not _compile(Path(source), so, flags):
         return None
     return ctypes.CDLL(str(so))

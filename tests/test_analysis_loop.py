@@ -88,6 +88,41 @@ def test_one_dof_damping_ratio_formula():
     assert np.allclose(np.diag(kd_critical(KC_STATIC, lam)), 2 * np.sqrt(np.asarray(KC_STATIC) * np.diag(lam)))
 
 
+@pytest.mark.parametrize("zeta", [1.0, 0.7, 1.6])
+def test_kd_critical_is_the_closed_form_and_damps_every_mode_at_zeta(zeta):
+    """kd_critical (the PandaImpedance FMU's C) against D = Λ^½ (2ζ (Λ^-½ Kc Λ^-½)^½) Λ^½ by
+    scipy's sqrtm at random coupled Λ (kg, kg m² over four decades), and the modes it gives: in
+    the modal coordinates of Kc Φ = Λ Φ Ω² (Φᵀ Λ Φ = I) the damping is diagonal, each mode a
+    1-DOF ẍ + 2ζω ẋ + ω² x = 0, whose eigenvalues have ratio ζ."""
+    import scipy.linalg
+
+    rng = np.random.default_rng(7)
+    Kc = np.asarray(KC_STATIC, float)
+    for _ in range(5):
+        Q, _ = np.linalg.qr(rng.normal(size=(6, 6)))
+        Lam = Q @ np.diag(10.0 ** rng.uniform(-2.5, 1.5, 6)) @ Q.T
+        D = kd_critical(Kc, Lam, zeta)
+        S = np.real(scipy.linalg.sqrtm(Lam))
+        Si = np.linalg.inv(S)
+        closed = S @ (2.0 * zeta * np.real(scipy.linalg.sqrtm(Si @ np.diag(Kc) @ Si))) @ S
+        assert np.max(np.abs(D - closed)) < 1e-9 * np.max(np.abs(closed))
+        w2, Phi = scipy.linalg.eigh(np.diag(Kc), Lam)
+        modal = Phi.T @ D @ Phi
+        assert np.max(np.abs(modal - np.diag(np.diag(modal)))) < 1e-9 * np.max(np.abs(modal))
+        for w2_i, d_i in zip(w2, np.diag(modal)):
+            z, wn = zeta_from_pair(*np.roots([1.0, d_i, w2_i]))
+            assert z == pytest.approx(zeta, rel=1e-9) and wn == pytest.approx(np.sqrt(w2_i), rel=1e-9)
+
+
+def test_kd_critical_rejects_a_bad_inertia():
+    with pytest.raises(UserError, match="6x6"):
+        kd_critical(KC_STATIC, np.eye(3))
+    with pytest.raises(UserError, match="not positive definite"):
+        kd_critical(KC_STATIC, -np.eye(6))
+    with pytest.raises(UserError, match="damping ratio"):
+        kd_critical(KC_STATIC, np.eye(6), 0.0)
+
+
 def test_critical_damping_is_critical_with_the_real_inertia(free_eq8):
     Lam = free_eq8.Lambda
     assert np.max(np.abs(Lam - np.diag(np.diag(Lam)))) > 0.5  # the real Λ is coupled

@@ -4,7 +4,9 @@
 - the FMU's controller at many random states of the real FMU against the shared law evaluated by
   CasADi from the shared expressions (what the analysis linearises): the C is handed the right
   state, references, gains, posture target and damping, for both damping modes (Kd of eq. 8 and
-  Kd critical for Λ, which the C still computes itself: compared with ``analysis.loop.kd_critical``);
+  Kd critical for Λ, which the C computes itself (critical_damping.h, the code
+  ``analysis.loop.kd_critical`` runs too): compared with the closed form
+  D = Λ^½ (2ζ (Λ^-½ Kc Λ^-½)^½) Λ^½ by scipy's sqrtm, written here);
 - the law's rotation error against an independent implementation (robust_core.geometry.frames'
   quaternion error, numpy) at random rotations, and against the closed form 2 sin(θ/2) about an axis.
 
@@ -21,8 +23,8 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 import pytest
+import scipy.linalg
 
-from analysis.loop import kd_critical
 from models.panda_symbolic import impedance_torque, kd_eq8_sx, panda_expressions, pose_error
 from robust_core.geometry.frames import R_from_quat, quat_error_vec, quat_from_R, quat_mul
 from robust_core.robot.panda import Q_READY
@@ -31,8 +33,15 @@ H = 0.001
 N_STEPS = 60
 REL_TOL = 1e-9
 """Relative to the largest torque of a sample (Nm): generated C against CasADi's virtual machine
-(measured 4e-16 with Kd of eq. 8; 4e-15 with the critical Kd, which the C computes by warm-started
-Jacobi sweeps and the test by scipy's eigh)."""
+(measured 4e-16 with Kd of eq. 8; with the critical Kd, which the C computes by warm-started
+Jacobi sweeps and the test by scipy's sqrtm, see :func:`_kd_closed_form`)."""
+
+
+def _kd_closed_form(Kc, Lam, zeta: float) -> np.ndarray:
+    """D = Λ^½ (2ζ K_n^½) Λ^½, K_n = Λ^-½ Kc Λ^-½, with scipy's matrix square roots."""
+    S = np.real(scipy.linalg.sqrtm(Lam))
+    Si = np.linalg.inv(S)
+    return S @ (2.0 * zeta * np.real(scipy.linalg.sqrtm(Si @ np.diag(Kc) @ Si))) @ S
 
 
 @pytest.fixture(scope="module")
@@ -93,9 +102,8 @@ def _compare_run(open_slave, fmus, law, rng, damping_mode):
             Kd = np.asarray(kd8(Kc))
         else:
             M, J = (np.asarray(a) for a in mj(q))
-            Kd = kd_critical(
-                Kc, np.linalg.inv(J @ np.linalg.solve(M + np.diag(arm), J.T)), fmu.getReal([s.vr["damping_ratio"]])[0]
-            )
+            Lam = np.linalg.inv(J @ np.linalg.solve(M + np.diag(arm), J.T))
+            Kd = _kd_closed_form(Kc, 0.5 * (Lam + Lam.T), fmu.getReal([s.vr["damping_ratio"]])[0])
         want, tau_ns, e = (np.asarray(a).ravel() for a in f_law(q, dq, p_ref, R_from_quat(q_ref), Kc, Kd, q0, k_ns))
         if np.any(np.abs(want) > 0.99 * tau_max):
             continue  # the FMU clamps to its torque limits there (tests/test_fmu_panda.py checks them)

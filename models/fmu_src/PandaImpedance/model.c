@@ -77,6 +77,7 @@
 #include <math.h>
 #include <string.h>
 
+#include "critical_damping.h"
 #include "model.h"
 #include "panda_math.h"
 
@@ -182,9 +183,9 @@ static void update_T_B_F(ModelData *d) {
 
 /* ---- controller ----------------------------------------------------------------------- */
 
-/* C = lower Cholesky factor of Λ^-1 = J_U (M+A)^-1 J_U^T (upper triangle zeroed), with X =
-   Lm^-1 J_U^T, Λ^-1 = X^T X; regularised by 1e-9 on the diagonal at a singularity, where Λ^-1
-   loses rank. false if even that is not positive definite. */
+/* C = lower Cholesky factor of Λ^-1 = J_U (M+A)^-1 J_U^T (cd_factor: upper triangle zeroed,
+   regularised at a singularity), with X = Lm^-1 J_U^T, Λ^-1 = X^T X. false if not positive
+   definite. */
 static bool lambda_inverse_factor(const ModelData *d, const double *Lm, double *C) {
     double X[NJ * 6];
     int i, j, k;
@@ -198,78 +199,21 @@ static bool lambda_inverse_factor(const ModelData *d, const double *Lm, double *
             for (k = 0; k < NJ; k++) s += X[k + NJ * i] * X[k + NJ * j];
             C[i + 6 * j] = s;
         }
-    if (!pm_cholesky(C, 6)) {
-        for (j = 0; j < 6; j++)
-            for (i = j; i < 6; i++) {
-                double s = 0.0;
-                for (k = 0; k < NJ; k++) s += X[k + NJ * i] * X[k + NJ * j];
-                C[i + 6 * j] = s + (i == j ? 1e-9 : 0.0);
-            }
-        if (!pm_cholesky(C, 6)) return false;
-    }
-    for (i = 0; i < 6; i++) /* lower triangle only was written */
-        for (j = i + 1; j < 6; j++) C[i + 6 * j] = 0.0;
-    return true;
+    return cd_factor(C);
 }
 
-/* Keep the modes' basis G (6x6, columns) orthonormal against rounding over many ticks
-   (modified Gram-Schmidt). */
-static void orthonormalise(double *G) {
-    int i, j, k;
-    for (j = 0; j < 6; j++) {
-        double n = 0.0;
-        for (k = 0; k < j; k++) {
-            double dot = 0.0;
-            for (i = 0; i < 6; i++) dot += G[i + 6 * k] * G[i + 6 * j];
-            for (i = 0; i < 6; i++) G[i + 6 * j] -= dot * G[i + 6 * k];
-        }
-        for (i = 0; i < 6; i++) n += G[i + 6 * j] * G[i + 6 * j];
-        n = sqrt(n);
-        for (i = 0; i < 6; i++) G[i + 6 * j] /= n;
-    }
-}
-
-/* Kd (6x6, column-major) critical for Λ: D = Λ^(1/2) (2ζ K_n^(1/2)) Λ^(1/2), computed without
-   matrix square roots of Λ. With Λ^-1 = C C^T (Cholesky) and S = C^T Kc C = W Ω² W^T,
-   Φ = C W are the modes (Φ^T Λ Φ = I, Φ^T Kc Φ = Ω²) and the same D is
-   Λ Φ (2ζΩ) Φ^T Λ = C^-T W (2ζΩ) W^T C^-1. The eigenvectors W change little from one tick to
-   the next, so the Jacobi sweeps start from the previous ones (d->W_modes). Lm = Cholesky
-   factor of M + A. */
+/* Kd (6x6, column-major) critical for Λ (critical_damping.h, the code analysis.loop.kd_critical
+   runs too); the modal basis of the last tick (d->W_modes) is the Jacobi sweeps' warm start.
+   Where Λ^-1 is not positive definite, eq. (8). Lm = Cholesky factor of M + A. */
 static void critical_damping(ModelData *d, const double *Lm, double *D) {
-    double C[36], S[36], T[36], V[36], lam[6], f[6], G[36];
-    int i, j, k;
+    double C[36];
+    int i;
     if (!lambda_inverse_factor(d, Lm, C)) {
         for (i = 0; i < 36; i++) D[i] = 0.0;
         for (i = 0; i < 6; i++) D[i + 6 * i] = 2.0 * sqrt(d->Kc[i]);
         return;
     }
-    /* S = C^T Kc C, then T = W0^T S W0 in the previous modal basis */
-    for (j = 0; j < 6; j++)
-        for (i = 0; i < 6; i++) {
-            double s = 0.0;
-            for (k = 0; k < 6; k++) s += C[k + 6 * i] * d->Kc[k] * C[k + 6 * j];
-            S[i + 6 * j] = s;
-        }
-    pm_matmul(S, d->W_modes, 6, 6, 6, G);
-    for (j = 0; j < 6; j++)
-        for (i = 0; i < 6; i++) {
-            double s = 0.0;
-            for (k = 0; k < 6; k++) s += d->W_modes[k + 6 * i] * G[k + 6 * j];
-            T[i + 6 * j] = s;
-        }
-    pm_sym_eig(T, 6, lam, V);
-    pm_matmul(d->W_modes, V, 6, 6, 6, G);
-    orthonormalise(G);
-    memcpy(d->W_modes, G, sizeof G);
-    /* G = C^-T W (solve C^T g = w per column), D = G diag(2ζ ω) G^T */
-    for (j = 0; j < 6; j++) pm_backward(C, 6, &G[6 * j]);
-    for (i = 0; i < 6; i++) f[i] = 2.0 * d->damping_ratio * sqrt(lam[i] > 0.0 ? lam[i] : 0.0);
-    for (j = 0; j < 6; j++)
-        for (i = 0; i < 6; i++) {
-            double s = 0.0;
-            for (k = 0; k < 6; k++) s += G[i + 6 * k] * f[k] * G[j + 6 * k];
-            D[i + 6 * j] = s;
-        }
+    cd_damping(C, d->Kc, d->damping_ratio, d->W_modes, D);
 }
 
 /* Lm = Cholesky factor of the plant's (and the controller's model) joint inertia M(q) + A. */
