@@ -798,7 +798,7 @@ class MasterState:
 
 class _Fail(Exception):
     """A stage's status was worse than fmi2Warning, or an FMI 3.0 step asked to terminate: which
-    FMU, when, doing what (and, from the C kernel, in which step)."""
+    FMU, when, doing what (and in which step)."""
 
     def __init__(self, name: str, t: float, what: str, k: int | None = None, terminate: bool = False) -> None:
         self.name, self.t, self.what, self.k = name, t, what, k

@@ -42,8 +42,8 @@ def ready_kernels() -> None:
     """Compile the C kernels a run loads if they are missing (the camera's ray caster, the master's
     step kernel; robust_core.native, into models/build/kernel/), so that after ``robust build`` a
     timed scan only loads them. Here, at the top, because the FMU build (models.build) knows
-    nothing of the camera or the master. Without a C compiler nothing fails here (the camera and
-    the master say so, or fall back, when used)."""
+    nothing of the camera or the master. Without a C compiler the master's kernel raises its
+    UserError naming the compiler here (the FMU build needs one too); the camera says so when used."""
     from cosim.kernel import load_kernel
     from robust_core.scene.camera_kernels import kernels
 

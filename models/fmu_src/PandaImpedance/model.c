@@ -27,7 +27,8 @@
  * Kd, damping_mode 0: eq. (8), Kd = diag(2 sqrt(Kc)) (critical only for unit inertia);
  *     damping_mode 1: critical for the actual Cartesian inertia Λ = (J_U (M+A)^-1 J_U^T)^-1,
  *     D = Λ^(1/2) (2 ζ K_n^(1/2)) Λ^(1/2) with K_n = Λ^(-1/2) Kc Λ^(-1/2) (symmetric roots), so
- *     that Λ ẍ + D ẋ + Kc x = 0 has every mode at damping ratio ζ.
+ *     that Λ ẍ + D ẋ + Kc x = 0 has every mode at damping ratio ζ (critical_damping.h, the one
+ *     implementation, which analysis.loop.kd_critical runs too).
  * Then the torque-rate limit on τ_r (tau_rate_max * period per tick, as franka_ros'
  * saturateTorqueRate) and the joint torque limits on tau = τ_r + g.
  *
