@@ -1,7 +1,7 @@
 """The paper's experiments as scans of this co-simulation: which scenarios, at which phases.
 
 Both the studies (``cosim.studies.paper_experiments``, Figs. 8 and 9 at the defaults) and the
-validation (``cosim.validation``, the Monte Carlo beside the paper's rows) run these, so they live
+validation (``cosim.validation.run_sets``, the Monte Carlo beside the paper's rows) run these, so they live
 here, below both (the studies use the validation's rows; the validation never imports the studies).
 """
 

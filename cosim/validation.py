@@ -1,4 +1,7 @@
-"""Monte Carlo validation of the paper's experiments (issue 11, items 2-4 and 6).
+"""Monte Carlo validation of the paper's experiments (issue 11, items 2-4 and 6): the evaluator
+of the validation spec (verify/specs/paper_validation.toml), which the verify engine runs
+(:func:`run_sets`, :func:`judge_sets`) and whose rows it decides (verify.agreement) before
+:func:`write_validation` writes them.
 
 Each Monte Carlo sample i draws the uncertain parameters of ``robust_core.uncertainty.UNCERTAIN``
 (sample-scoped ones once, run-scoped ones per run) and runs the paper's ten scans with them: the
@@ -110,6 +113,7 @@ __all__ = [
     "paper_rows",
     "statistics_of_sample",
     "run_sets",
+    "check_sets",
     "judge_sets",
     "write_validation",
     "RunSets",
@@ -504,7 +508,7 @@ def _note(stat: Statistic, b: dict[str, Any], inside: bool, why_empty: str = "")
     )
 
 
-def _settings_check(out: Path, settings: dict[str, Any]) -> None:
+def _settings_check(out: Path, settings: dict[str, Any], write: bool = True) -> None:
     path = out / VALIDATION_SETTINGS_JSON
     if path.is_file():
         try:
@@ -523,7 +527,8 @@ def _settings_check(out: Path, settings: dict[str, Any]) -> None:
                 f"{prev.get('fmu_sha256')} now {settings.get('fmu_sha256')}): reusing them would mix "
                 "two plants; choose another --out"
             )
-    atomic_write_text(path, json.dumps(settings, indent=2, default=float))
+    if write:
+        atomic_write_text(path, json.dumps(settings, indent=2, default=float))
 
 
 def configurations(
@@ -591,6 +596,28 @@ class RunSets:
     inactive: list[Uncertain]
     configs: list[Config]
     run: dict[str, Any]
+
+
+def check_sets(
+    out: str | Path,
+    samples: int,
+    *,
+    fmus: dict[str, Path],
+    seed: int = 0,
+    workers: int = 2,
+    duration_s: float | None = None,
+    table: tuple[Uncertain, ...] = UNCERTAIN,
+    branches: dict[str, Any] | None = None,
+    corners: int = 4,
+    corner_samples: int | None = None,
+) -> None:
+    """:func:`run_sets`' checks alone, writing nothing: its arguments, the branches and the runs
+    already in ``out`` (another seed, length or build is refused), one UserError each."""
+    out = _check_validate_args(out, samples, workers, corners, corner_samples, duration_s, table)
+    entries, _ = active_entries(known_keys(), table)
+    configurations(entries, samples, seed=seed, branches=branches, corners=corners, corner_samples=corner_samples)
+    shas = _fmu_checksums(fmus)
+    _settings_check(out, {"seed": int(seed), "duration_s": duration_s, "fmu_sha256": shas}, write=False)
 
 
 def run_sets(

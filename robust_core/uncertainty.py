@@ -1,5 +1,7 @@
-"""The uncertain inputs of the paper's experiments, one model for ``robust validate`` (and, by
-the lead's later wiring, ``robust verify``), and the statistics of a Monte Carlo over them.
+"""The uncertain inputs of the paper's experiments, one model for ``robust validate`` and
+``robust verify`` (a verify spec's [parameters] become :class:`Uncertain` entries through
+verify.distributions.Parameter.to_uncertain; the validation spec reads this table), and the
+statistics of a Monte Carlo over them.
 
 Every entry has a *nature* (issue 21, item 1) and a non-empty *source* (a citation, a
 measurement in this repo, or "assumption: reason"):

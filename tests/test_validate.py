@@ -665,8 +665,10 @@ def test_failed_samples_are_reported_and_retried_finished_runs_reused(tmp_path, 
         corners=0,
     )
     assert len(calls) == len(EXPERIMENTS) and res2["complete_samples"] == 1
+    before = (tmp_path / "verdict.json").read_bytes()
     with pytest.raises(UserError, match="seed"):
         validate(tmp_path, fmus=fmus, samples=2, seed=seed + 1, duration_s=4.0, table=table, accuracy=False)
+    assert (tmp_path / "verdict.json").read_bytes() == before  # refused before any file went
     # runs made with other FMUs are never mixed in
     settings = tmp_path / "validation_settings.json"
     data = json.loads(settings.read_text())

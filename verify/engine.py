@@ -142,6 +142,10 @@ def run_verify(
     from robust_core.io.outdir import check_out_dir
 
     out = check_out_dir(out_dir)  # a writable folder before any work; absolute for the workers
+    if spec.experiments:  # its bad options (a branch, another seed in DIR) refused before a file goes
+        from cosim.validation import check_sets
+
+        check_sets(out, spec.samples, fmus=fmus or {}, **_set_options(spec))
     for name in STALE_OUTPUTS:
         stale = out / name
         if stale.is_dir():
@@ -533,15 +537,13 @@ class _Verification:
         """A validation spec's experiment sets, their rows decided (verify.agreement) and
         validation.json written; every run set is an outer point of verdict.json."""
         from cosim.validation import judge_sets, run_sets, write_validation
-        from robust_core.uncertainty import UNCERTAIN
 
         from .agreement import decide_rows
 
         spec = self.spec
         sets = run_sets(
-            self.out, spec.samples, fmus=self.fmus, seed=spec.seed, workers=spec.workers, scheduler=self.scheduler,
-            duration_s=spec.duration_s, table=spec.uncertain or UNCERTAIN, progress=self.on_run,
-            accuracy=spec.accuracy, branches=spec.branches, corners=spec.corners, corner_samples=spec.corner_samples,
+            self.out, spec.samples, fmus=self.fmus, scheduler=self.scheduler, progress=self.on_run,
+            accuracy=spec.accuracy, **_set_options(spec),
         )  # fmt: skip
         rows, envelope, branch_res = judge_sets(sets, self.out)
         self.agreement = decide_rows(rows, branch_res, sets.results)
@@ -731,6 +733,17 @@ class _Verification:
             "worst_replay_rho": got,
             "worst_replay_identical": (got == rho) if rho is not None else s.rho is None,
         }
+
+
+def _set_options(spec: Spec) -> dict[str, Any]:
+    """What a validation spec fixes of its experiment sets (cosim.validation.run_sets' options)."""
+    from robust_core.uncertainty import UNCERTAIN
+
+    return {
+        "seed": spec.seed, "workers": spec.workers, "duration_s": spec.duration_s,
+        "table": spec.uncertain or UNCERTAIN, "branches": spec.branches, "corners": spec.corners,
+        "corner_samples": spec.corner_samples,
+    }  # fmt: skip
 
 
 AGREEMENT_KEYS = (
