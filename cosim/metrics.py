@@ -24,6 +24,13 @@ Definitions (documented here once; metrics.json carries them):
   component along that pose's z_U removed (the δz offset and the body's motion act along the
   normal by design). ``max_tracking_error_mm`` is the largest over the scanning window.
 - path_completed: the MotionGenerator reported ``done`` by the end of the run.
+- observation_branches: the reported-force statistics (``BRANCH_FORCE_KEYS``) the run would have
+  given with each combination of the observation-only parameters
+  (robust_core.params.OBSERVATION_BRANCH_KEYS) set instead of its own, from Panda ``F_zU_obs``
+  (the same noise draw, rounding and offset logic as ``F_meas``; one trajectory serves them all,
+  as none of those parameters acts on it), keyed by :func:`observation_branch_slug`
+  (``"force_offset_removed=false,friction_link_side=true"``); :func:`metrics_as_branch` gives a
+  run's metrics as that branch's run would have them.
 """
 
 from __future__ import annotations
@@ -32,7 +39,8 @@ from typing import Any
 
 import numpy as np
 
-from robust_core.params import PANDA_REFLEX_FORCE_N
+from robust_core.errors import UserError
+from robust_core.params import OBSERVATION_BRANCH_KEYS, OBSERVATION_BRANCHES, PANDA_REFLEX_FORCE_N
 
 from .recorder import force_in_U, probe_poses
 
@@ -47,6 +55,10 @@ __all__ = [
     "flat_press_metrics",
     "expected_flat_force",
     "DEFINITIONS",
+    "BRANCH_FORCE_KEYS",
+    "observation_branch_slug",
+    "metrics_as_branch",
+    "branch_normal_forces",
 ]
 
 DEFINITIONS = {
@@ -59,7 +71,70 @@ DEFINITIONS = {
     "contact_fraction": "share of the scanning window's samples that are in contact",
     "tracking_error": "distance to the path polyline in the tangent plane of the nearest segment's pose, "
     "over the scanning window",
+    "observation_branches": "the force statistics with each combination of the observation-only parameters "
+    "set (Panda.F_zU_obs: the same run's report under that branch), keyed 'name=value,...' (sorted)",
 }
+
+BRANCH_FORCE_KEYS = ("n_force_samples", "mean_force_N", "std_force_N", "min_force_N", "max_force_N", "contact_fraction")
+"""The metrics of the reported force that ``observation_branches`` holds per branch (what the
+validation's pooling reads: robust_core.uncertainty.pool_runs, cosim.validation's
+statistics_of_sample). The sample count and the contact fraction follow from the contact, the
+same in every branch; they are there so that a branch's entry pools on its own."""
+
+
+def observation_branch_slug(settings: dict[str, bool]) -> str:
+    """``"force_offset_removed=false,friction_link_side=true"``: the key of ``observation_branches``
+    of the settings (dotted keys of OBSERVATION_BRANCH_KEYS -> bool), sorted, booleans lowercase."""
+    return ",".join(f"{k.split('.', 1)[-1]}={str(bool(v)).lower()}" for k, v in sorted(settings.items()))
+
+
+def _branch_index(settings: dict[str, Any]) -> int:
+    """The element of Panda.F_zU_obs (0-based) reporting ``settings``; UserError naming a key
+    that is not an observation branch, one that is missing or a value that is not a bool."""
+    for k, v in settings.items():
+        if k not in OBSERVATION_BRANCH_KEYS:
+            raise UserError(
+                f"{k}: not an observation branch (those are {', '.join(OBSERVATION_BRANCH_KEYS)}); it changes "
+                "the co-simulation itself, so its value needs a run of its own"
+            )
+        if not isinstance(v, (bool, np.bool_)):
+            raise UserError(f"{k}: an observation branch is true or false, got {v!r}")
+    missing = [k for k in OBSERVATION_BRANCH_KEYS if k not in settings]
+    if missing:
+        raise UserError(
+            f"{missing[0]}: missing from the observation branch's settings (all of "
+            f"{', '.join(OBSERVATION_BRANCH_KEYS)} are needed)"
+        )
+    return OBSERVATION_BRANCHES.index({k: bool(settings[k]) for k in OBSERVATION_BRANCH_KEYS})
+
+
+def branch_normal_forces(data: dict[str, np.ndarray], settings: dict[str, bool]) -> np.ndarray:
+    """|F_zU| (N) at every sample as the robot would have reported it with the observation
+    branch ``settings`` (dotted keys -> bool, all of OBSERVATION_BRANCH_KEYS) set: Panda.F_zU_obs.
+    UserError as :func:`metrics_as_branch`, or when the run did not record Panda.F_zU_obs."""
+    i = _branch_index(settings)
+    if "Panda.F_zU_obs" not in data:
+        raise UserError("Panda.F_zU_obs not recorded: the run's FMUs predate the observation branches (robust build)")
+    return np.abs(np.asarray(data["Panda.F_zU_obs"])[:, i])
+
+
+def metrics_as_branch(metrics: dict[str, Any], settings: dict[str, bool]) -> dict[str, Any]:
+    """A run's metrics (scan_metrics, or metrics.json read back) with the reported-force
+    statistics (BRANCH_FORCE_KEYS) replaced by those of the observation branch ``settings``
+    (dotted keys -> bool, every key of OBSERVATION_BRANCH_KEYS), as a run with those values set
+    would give them; ``observation_branch`` says which. Everything else is the run's: the true
+    force, the contact and the path are the same in every branch; ``warnings`` stay those of the
+    run as set (they read its reported peak). UserError naming a key that is not an observation
+    branch or is missing, or when the metrics have no ``observation_branches``."""
+    _branch_index(settings)
+    branches = metrics.get("observation_branches")
+    if not branches:
+        raise UserError("metrics without observation_branches: the run predates them (robust build, run again)")
+    slug = observation_branch_slug(settings)
+    out = dict(metrics)
+    out.update(branches[slug])
+    out["observation_branch"] = slug
+    return out
 
 
 def tangent_tracking_error(p: np.ndarray, path_T: np.ndarray) -> np.ndarray:
@@ -131,6 +206,17 @@ def _stats(x: np.ndarray, prefix: str) -> dict[str, float]:
     }
 
 
+def _observation_branches(F_obs: np.ndarray, in_window: np.ndarray, run: dict[str, Any]) -> dict[str, Any]:
+    """slug -> BRANCH_FORCE_KEYS of each observation branch, from the (n, 4) Panda.F_zU_obs, the
+    in-contact samples of the scanning window and the run's own contact metrics."""
+    out = {}
+    for i, settings in enumerate(OBSERVATION_BRANCHES):
+        stats = _stats(np.abs(np.asarray(F_obs)[:, i])[in_window], "")
+        stats.update({k: run[k] for k in ("n_force_samples", "contact_fraction")})
+        out[observation_branch_slug(settings)] = {k: stats[k] for k in BRANCH_FORCE_KEYS}
+    return out
+
+
 def normal_forces(data: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
     """(|F_zU| reported by the robot, |F_zU| true from the contact) at every sample (N)."""
     T = probe_poses(data["Panda.p"], data["Panda.quat"])
@@ -159,6 +245,8 @@ def scan_metrics(
     out["first_contact_s"] = float(t[int(np.argmax(touching))]) if touching.any() else None
     out["scan_start_s"] = float(t[first]) if first < len(t) else None
     out["n_force_samples"] = int((touching & window).sum())
+    if "Panda.F_zU_obs" in data:
+        out["observation_branches"] = _observation_branches(data["Panda.F_zU_obs"], touching & window, out)
     done = np.asarray(data.get("Motion.done", np.zeros(len(t), dtype=bool)), dtype=bool)
     out["path_completed"] = bool(done[-1]) if len(done) else False
     out["path_poses"] = int(len(path_T))

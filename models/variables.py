@@ -31,7 +31,7 @@ import dataclasses
 from dataclasses import dataclass
 from typing import Any
 
-from robust_core.params import SimParams
+from robust_core.params import OBSERVATION_BRANCHES, SimParams
 
 __all__ = [
     "Variable",
@@ -158,6 +158,31 @@ _F_MEAS = (
 )
 """The knowns of the reported wrench at rest (dq = ddq = 0, sensor noise 0 before the first step;
 joint friction at rest is zero, so friction_scale does not enter)."""
+_F_OBS = (
+    "F_ext[1]",
+    "F_ext[2]",
+    "F_ext[3]",
+    *_FK_POSITION,
+    "force_estimate",
+    "force_resolution",
+    "tau_sensor_bias",
+    "tau_sensor_resolution",
+    "tool_mass_error",
+)
+"""The knowns of the observation branches' z_U force at rest: those of F_meas but the branch
+parameters (every branch is reported whatever they are set to) and what acts on F_meas's torque
+alone. The estimate of a wrench is the wrench (pinv(J_W^T) J_W^T = I), so F_ext's torque stays
+out of the force; the tool model's error shows in the force as its weight error alone (its COM
+error moves the torque); and with the probe on the last joint's axis J_W and z_U do not change
+with that joint (as _FK_POSITION)."""
+
+
+def _branch_order() -> str:
+    """The elements of F_zU_obs in words, from robust_core.params.OBSERVATION_BRANCHES."""
+    return "; ".join(
+        f"[{i}] " + ", ".join(f"{k.split('.', 1)[1]}={str(v).lower()}" for k, v in b.items())
+        for i, b in enumerate(OBSERVATION_BRANCHES, 1)
+    )
 
 
 # long: a declaration table, one Variable per FMU variable in value-reference order; read as a
@@ -459,6 +484,20 @@ def _local_variables() -> dict[str, tuple[list[Variable], list[Variable]]]:
                     depends_on=(),
                     initial_depends_on=("F_ext", "q0"),
                 ),
+                # after the vectors above, so their value references stay; one co-simulation
+                # reports every branch (robust_core.params.OBSERVATION_BRANCH_KEYS)
+                Variable(
+                    "F_zU_obs",
+                    R,
+                    "output",
+                    "continuous",
+                    "z_U force the robot would report (F_meas[3], same noise draw and rounding) with "
+                    "each observation branch set instead of the parameters: " + _branch_order(),
+                    4,
+                    "N",
+                    depends_on=(),
+                    initial_depends_on=_F_OBS,
+                ),
             ],
         ),
     }
@@ -536,7 +575,7 @@ def declarations() -> dict[str, FmuDeclaration]:
 
 
 RECORDED: dict[str, tuple[str, ...]] = {
-    "PandaImpedance": ("p", "quat", "v", "w", "q", "F_meas", "F_true"),
+    "PandaImpedance": ("p", "quat", "v", "w", "q", "F_meas", "F_true", "F_zU_obs"),
     "MotionGenerator": ("p_ref", "q_ref", "index", "done", "e_xy"),
     "PhantomContact": (
         "F",

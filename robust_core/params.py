@@ -48,6 +48,8 @@ __all__ = [
     "GAZ_FRICTION_PHI3_RAD_PER_S",
     "gaz_friction_Nm",
     "gaz_friction_slope_Nm_s_per_rad",
+    "OBSERVATION_BRANCH_KEYS",
+    "OBSERVATION_BRANCHES",
 ]
 
 KC_STATIC: tuple[float, ...] = (3000.0, 3000.0, 200.0, 150.0, 10.0, 150.0)
@@ -763,6 +765,20 @@ class RobotParams:
                 f"robot.tool_mass_error_kg = {self.tool_mass_error_kg!r} would make the "
                 "robot's tool model massless or negative"
             )
+
+
+OBSERVATION_BRANCH_KEYS: tuple[str, ...] = ("robot.force_offset_removed", "robot.friction_link_side")
+"""The parameters (dotted keys, sorted) that change only what the robot REPORTS, never what it does:
+both act on PandaImpedance's wrench estimate alone (F_meas), which no other FMU reads and no
+dynamics use (models/fmu_src/PandaImpedance/model.c, the file comment's "Observation branches"),
+so every combination of them shares one trajectory and one co-simulation reports them all
+(PandaImpedance.F_zU_obs, in the order of OBSERVATION_BRANCHES)."""
+
+OBSERVATION_BRANCHES: tuple[dict[str, bool], ...] = tuple(
+    {OBSERVATION_BRANCH_KEYS[0]: a, OBSERVATION_BRANCH_KEYS[1]: b} for a in (False, True) for b in (False, True)
+)
+"""Every combination of OBSERVATION_BRANCH_KEYS (key -> value), in the order of the elements of
+PandaImpedance.F_zU_obs: element 1 + 2 force_offset_removed + friction_link_side (1-based)."""
 
 
 PANDA_REFLEX_FORCE_N: float = 20.0

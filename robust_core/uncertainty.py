@@ -11,7 +11,11 @@ measurement in this repo, or "assumption: reason"):
   value or at a corner of the interval (cosim.validation's design).
 - ``branch``: a modelling choice the sources do not settle (a switch); a list of
   :class:`Branch` values, each declared plausible or not with its source. Never drawn: every
-  evaluated branch is a run set of its own.
+  evaluated branch is a run set of its own. The observation-only branches
+  (robust_core.params.OBSERVATION_BRANCH_KEYS: where the friction residual sits relative to the
+  sensors, whether the wrench was zeroed) act on the reported wrench alone, not on the
+  trajectory, so one co-simulation reports all their combinations (PandaImpedance.F_zU_obs) and
+  their run sets can be read off the same runs (cosim.metrics.metrics_as_branch).
 
 An aleatory parameter is drawn once per Monte Carlo sample (``scope="sample"``: shared by every
 experiment of that sample) or afresh for every run (``scope="run"``: e.g. the registration error

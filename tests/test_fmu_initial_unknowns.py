@@ -130,6 +130,11 @@ def _base(name, tmp_path) -> tuple[dict, dict]:
         "tool_com_error[3]": 0.02,
         "force_offset_removed": False,
         "q0[6]": 1.2,  # the flange tilted: a tool-model error along z_F has a lever arm
+        # out of the plane of joints 2, 4, 6: in it, the z_U force would not see joint 1's,
+        # 3's, 5's, 7's sensor bias nor F_ext along y_B (F_zU_obs)
+        "q0[1]": 0.3,
+        "q0[3]": 0.4,
+        "q0[5]": 0.3,
         **{f"tau_sensor_bias[{i}]": b for i, b in enumerate((0.2, -0.1, 0.15, 0.05, -0.05, 0.1, 0.02), 1)},
     }
     steps = {f"F_ext[{i}]": base[f"F_ext[{i}]"] + (1.0 if i <= 3 else 0.5) for i in range(1, 7)}

@@ -26,6 +26,8 @@ from cosim.system import read_system
 pytestmark = pytest.mark.slow
 
 ROOT = Path(__file__).resolve().parents[1]
+RECORDED_THEN = [v for v in RECORD_VARS if v != ("Panda", "F_zU_obs")]
+"""What both builds declare: the reference build predates the observation branches' output."""
 
 
 def _has_commit(ref: str) -> bool:
@@ -39,7 +41,7 @@ def _run(fmus, out: Path) -> dict[str, np.ndarray]:
     prep = prepare_scenario("moving-chest", out, h=1e-3, duration=3.0, fmus=fmus)
     spec = read_system(prep.ssp, extract_to=out / "ssp")
     try:
-        with Master(spec, MasterOptions(record=list(RECORD_VARS))) as m:
+        with Master(spec, MasterOptions(record=RECORDED_THEN)) as m:
             return m.run().data
     finally:
         spec.cleanup()

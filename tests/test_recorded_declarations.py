@@ -37,6 +37,9 @@ RECORD_VARS_BEFORE = [
     ("Contact", "surface_offset"),
     ("Contact", "F_normal"),
 ]
+# and what was recorded since, after the outputs of its FMU: the observation branches' reported
+# z_U force (tests/test_observation_branches.py)
+RECORD_VARS_NOW = RECORD_VARS_BEFORE[:7] + [("Panda", "F_zU_obs")] + RECORD_VARS_BEFORE[7:]
 
 # the physical kind of each signal, independent of any declaration: forces in N, lengths in m, a
 # share of columns dimensionless, a truth value bool
@@ -52,7 +55,7 @@ SIGNAL_KIND = {
 
 
 def test_record_vars_keep_the_order_of_the_files():
-    assert RECORD_VARS == RECORD_VARS_BEFORE
+    assert RECORD_VARS == RECORD_VARS_NOW
 
 
 def test_every_recorded_name_is_an_output_the_built_fmu_declares(fmus):
@@ -64,7 +67,7 @@ def test_every_recorded_name_is_an_output_the_built_fmu_declares(fmus):
         outputs[fmu] = {v.name.split("[")[0] for v in md.modelVariables if v.causality == "output"}
     for component, name in RECORD_VARS:
         assert name in outputs[COMPONENTS[component]], (component, name)
-    assert [(f, v.name) for f, v in variables.recorded_outputs()] == [(COMPONENTS[c], n) for c, n in RECORD_VARS_BEFORE]
+    assert [(f, v.name) for f, v in variables.recorded_outputs()] == [(COMPONENTS[c], n) for c, n in RECORD_VARS_NOW]
 
 
 def test_a_recorded_name_that_is_not_an_output_is_one_clear_error(monkeypatch):

@@ -27,6 +27,9 @@ typedef struct {
     PcRng rng;                   /* the noise source, seeded by noise_seed */
     double F_est_U[6];           /* the robot's wrench estimate in U before rounding and offset */
     double F_offset_U[6];        /* force_offset_removed: the estimate at the start, subtracted */
+    double F_zU_est_obs[2];      /* z of the estimate in U per friction_link_side (0, 1), before
+                                    rounding and offset: the observation branches */
+    double F_zU_offset_obs[2];   /* the same at the start: each branch's offset if removed */
     double W_modes[36];          /* damping_mode 1: last modal basis, warm start of Jacobi */
     /* kinematics and dynamics at (q, dq), from panda_ctrl (CasADi, column-major); the probe
        position is the output p */

@@ -73,6 +73,25 @@
  * (exitInitializationMode, at rest in free space) is subtracted from every later one, as a user
  * zeroes the wrench before a task; the sensor offsets and the tool-model error then act only
  * through how their map changes with the posture.
+ *
+ * Observation branches (robust_core.params.OBSERVATION_BRANCH_KEYS): friction_link_side and
+ * force_offset_removed change what the robot REPORTS and nothing it does. Derivation, from the
+ * code below: friction_link_side is read only in estimate_wrenches (f_seen: whether the sensors
+ * carry r); the plant always feels r (plant_substep reads friction_scale alone: r is by
+ * definition the residual the link feels, the branch only says which side of the sensor it
+ * acts on). force_offset_removed is read only in start_state, to fill F_offset_U, which only
+ * F_meas reads. Neither the controller (control: state, references, Kc, Kd), the torque
+ * (apply_torque: ĝ from the tool model, not the estimate), the noise draws (one per joint per
+ * tick, whatever the branch) nor the plant reads F_meas, F_est_U or F_offset_U; and no other FMU
+ * does (cosim/system.py CONNECTIONS: Contact reads p, quat, v, w; Motion p, quat). So q, dq,
+ * tau, p, quat, F_ext (and every other output) are the same for every value of the two, bit for
+ * bit, and each combination's F_meas is a function of that one trajectory, its noise draws and
+ * the combination. F_zU_obs[1 + 2 o + s] (o = force_offset_removed, s = friction_link_side) is
+ * F_meas[3] as a run with (o, s) set would report it: both sides' estimates from the same
+ * tau_ext terms (one J_W J_W^T factorisation, the same operations per side), each side's start
+ * estimate as its offset, the same rounding; so one co-simulation serves all four branches
+ * (tests/test_observation_branches.py compares it with the four runs, bit for bit). A new
+ * parameter that acts on the estimate only may join them; one that acts on the link may not.
  */
 #include <math.h>
 #include <string.h>
@@ -111,27 +130,43 @@ static void tool_gravity_error(ModelData *d, double *dg) {
 }
 
 /* The wrench on the probe (at p, world-aligned) that the robot estimates from its joint torque
-   sensors and its model (see the file comment); false at a singularity. */
-static bool estimate_wrench(ModelData *d, double *F_hat) {
-    double tau_f[NJ], dg[NJ], tau_ext[NJ];
-    int i, j;
+   sensors and its model (see the file comment), F_hat[s] with the friction residual on either
+   side of the sensors (s = friction_link_side: 0 motor side, 1 link side), both from the one
+   state, noise draw and sensor reading: the observation branches; false at a singularity. */
+static bool estimate_wrenches(ModelData *d, double F_hat[2][6]) {
+    double tau_f[NJ], dg[NJ], tau_ext[2][NJ];
+    int i, j, s;
     pc_friction(d->dq, d->friction_scale, tau_f);
     tool_gravity_error(d, dg);
     for (j = 0; j < NJ; j++) {
-        double ext = 0.0, tj, tj_meas, f_seen = d->friction_link_side ? tau_f[j] : 0.0;
+        double ext = 0.0;
         for (i = 0; i < 6; i++) ext += d->J_W[i + 6 * j] * d->F_ext[i];
-        /* link-side torque; motor-side friction is lost before the sensor */
-        tj = d->tau[j] - d->joint_armature[j] * d->ddq[j] - (tau_f[j] - f_seen);
-        tj_meas = quantise(tj + d->tau_sensor_bias[j] + d->tau_noise[j], d->tau_sensor_resolution);
-        tau_ext[j] = ext + dg[j] - f_seen - (tj_meas - tj);
+        for (s = 0; s < 2; s++) {
+            double tj, tj_meas, f_seen = s ? tau_f[j] : 0.0;
+            /* link-side torque; motor-side friction is lost before the sensor */
+            tj = d->tau[j] - d->joint_armature[j] * d->ddq[j] - (tau_f[j] - f_seen);
+            tj_meas = quantise(tj + d->tau_sensor_bias[j] + d->tau_noise[j], d->tau_sensor_resolution);
+            tau_ext[s][j] = ext + dg[j] - f_seen - (tj_meas - tj);
+        }
     }
-    return pc_wrench_from_torques(d->J_W, tau_ext, F_hat);
+    return pc_wrenches_from_torques(d->J_W, 2, &tau_ext[0][0], &F_hat[0][0]);
+}
+
+/* F_zU_obs[1 + 2 o + s] (o = force_offset_removed, s = friction_link_side): the z_U force each
+   branch would report, from F_zU_est_obs and the start's F_zU_offset_obs, with F_meas's
+   arithmetic (its offset 0 when not removed, as F_offset_U is then). */
+static void report_observations(ModelData *d) {
+    int o, s;
+    for (o = 0; o < 2; o++)
+        for (s = 0; s < 2; s++)
+            d->F_zU_obs[2 * o + s] = quantise(d->F_zU_est_obs[s] - (o ? d->F_zU_offset_obs[s] : 0.0),
+                                              d->force_resolution);
 }
 
 /* Outputs that depend on the state and the held F_ext: pose, twist, true and reported wrench. */
 static void update_outputs(ModelData *d) {
-    double F_hat[6];
-    int i, j;
+    double F_side[2][6], *F_hat = F_side[d->friction_link_side ? 1 : 0];
+    int i, j, s;
     double q[4];
     pm_quat_from_R(d->R_U, q);
     pm_quat_follow(d->quat, q); /* the hemisphere of the previous output: no sign flips */
@@ -145,10 +180,9 @@ static void update_outputs(ModelData *d) {
         d->v[i] = sv;
         d->w[i] = sw;
     }
-    if (d->force_estimate == 1) {
-        if (!estimate_wrench(d, F_hat)) memcpy(F_hat, d->F_ext, sizeof F_hat);
-    } else {
-        memcpy(F_hat, d->F_ext, sizeof F_hat);
+    if (d->force_estimate != 1 || !estimate_wrenches(d, F_side)) {
+        memcpy(F_side[0], d->F_ext, sizeof F_side[0]);
+        memcpy(F_side[1], d->F_ext, sizeof F_side[1]);
     }
     for (i = 0; i < 3; i++) { /* R^T (-f), R^T (-n): column i of R dotted */
         double f = 0.0, n = 0.0, fh = 0.0, nh = 0.0;
@@ -165,6 +199,12 @@ static void update_outputs(ModelData *d) {
         d->F_meas[i] = quantise(fh - d->F_offset_U[i], d->force_resolution);
         d->F_meas[3 + i] = quantise(nh - d->F_offset_U[3 + i], d->force_resolution);
     }
+    for (s = 0; s < 2; s++) { /* as fh of i = 2 above, for either side */
+        double fz = 0.0;
+        for (j = 0; j < 3; j++) fz -= d->R_U[j + 3 * 2] * F_side[s][j];
+        d->F_zU_est_obs[s] = fz;
+    }
+    report_observations(d);
 }
 
 static void update_T_B_F(ModelData *d) {
@@ -419,7 +459,11 @@ static void start_state(ModelData *d) {
         for (i = 0; i < NJ; i++) d->tau[i] = d->g[i] + dg[i];
     }
     memset(d->F_offset_U, 0, sizeof d->F_offset_U);
+    memset(d->F_zU_offset_obs, 0, sizeof d->F_zU_offset_obs);
     update_outputs(d);
+    /* each observation branch's offset, as its own run would take it here */
+    memcpy(d->F_zU_offset_obs, d->F_zU_est_obs, sizeof d->F_zU_offset_obs);
+    report_observations(d);
     if (d->force_offset_removed) { /* the estimate zeroed at the start posture (F_ext as set, noise 0) */
         memcpy(d->F_offset_U, d->F_est_U, sizeof d->F_offset_U);
         update_outputs(d);

@@ -137,29 +137,31 @@ static inline void pc_tool_gravity_error(const double *J_W, const double *p_U, c
 
 /* ---- the wrench estimate --------------------------------------------------------------- */
 
-/* F (6): the wrench on the probe at p_U, world-aligned, that best explains the external joint
-   torques tau_ext (7) in least squares: F = pinv(J_W^T) tau_ext = (J_W J_W^T)^-1 J_W tau_ext
-   (the 7-joint arm: J_W^T has full column rank away from singularities). False at a
-   singularity (then F is left zero). */
-static inline bool pc_wrench_from_torques(const double *J_W, const double *tau_ext, double *F) {
+/* F (n x 6, one wrench after the other): the wrenches on the probe at p_U, world-aligned, that
+   best explain each of the n external joint torque vectors tau_ext (n x 7) in least squares:
+   F = pinv(J_W^T) tau_ext = (J_W J_W^T)^-1 J_W tau_ext (the 7-joint arm: J_W^T has full column
+   rank away from singularities). J_W J_W^T is factored once for all n; each wrench gets the same
+   operations as if it were solved alone. False at a singularity (then every F is left zero). */
+static inline bool pc_wrenches_from_torques(const double *J_W, int n, const double *tau_ext, double *F) {
     double A[36];
-    int i, j, k;
+    int i, j, k, r;
     for (j = 0; j < 6; j++)
         for (i = 0; i < 6; i++) {
             double s = 0.0;
             for (k = 0; k < 7; k++) s += J_W[i + 6 * k] * J_W[j + 6 * k];
             A[i + 6 * j] = s;
         }
-    for (i = 0; i < 6; i++) {
-        double s = 0.0;
-        for (k = 0; k < 7; k++) s += J_W[i + 6 * k] * tau_ext[k];
-        F[i] = s;
-    }
+    for (r = 0; r < n; r++)
+        for (i = 0; i < 6; i++) {
+            double s = 0.0;
+            for (k = 0; k < 7; k++) s += J_W[i + 6 * k] * tau_ext[7 * r + k];
+            F[6 * r + i] = s;
+        }
     if (!pm_cholesky(A, 6)) {
-        for (i = 0; i < 6; i++) F[i] = 0.0;
+        for (i = 0; i < 6 * n; i++) F[i] = 0.0;
         return false;
     }
-    pm_chol_solve(A, 6, F);
+    for (r = 0; r < n; r++) pm_chol_solve(A, 6, &F[6 * r]);
     return true;
 }
 
