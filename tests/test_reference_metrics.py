@@ -77,3 +77,14 @@ def test_scenario_matches_its_reference(run, fmu_sets):
     new = ref_tool.reference_run(name, version, algorithm, fmus=dict(fmu_sets[version]))
     diffs = _differences(ref, json.loads(json.dumps(new)))
     assert not diffs, f"{len(diffs)} difference(s) from the reference, first: " + "; ".join(diffs[:8])
+
+
+def test_new_keys_only_adds_and_never_refreshes():
+    """``--new-keys-only``: a key the reference lacks is added at any depth, a value it holds is
+    kept even where the fresh run differs (a refresh would hide a change of behaviour)."""
+    ref = {"metrics": {"a": 1.0, "d": {"x": 2}}, "signals": {"s": [1.0]}}
+    new = {"metrics": {"a": 1.5, "b": {"y": 3}, "d": {"x": 9, "z": 4}}, "signals": {"s": [7.0], "t": [0.0]}}
+    assert ref_tool.with_new_keys(ref, new) == {
+        "metrics": {"a": 1.0, "b": {"y": 3}, "d": {"x": 2, "z": 4}},
+        "signals": {"s": [1.0], "t": [0.0]},
+    }

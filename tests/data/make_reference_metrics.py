@@ -11,6 +11,10 @@ which tolerance and why; JSON round-trips a float64 exactly, so 0 is a bit-for-b
 The references were made on the base of the `structure` branch (issue 26) before its refactor.
 Regenerate them (this script) only after a deliberate change of behaviour, and say so in the
 commit: they are not to be refreshed to make a failing comparison pass.
+
+``--new-keys-only`` adds what a fresh run has and a reference lacks (a new metric, a new recorded
+signal) and leaves every value the reference holds as it is: for an addition that changes no
+existing output (the observation branches' F_zU_obs and observation_branches were added so).
 """
 
 from __future__ import annotations
@@ -74,15 +78,25 @@ def reference_run(name: str, fmi_version: int, algorithm: str, fmus: dict | None
     }
 
 
-def main() -> int:
+def with_new_keys(ref: Any, new: Any) -> Any:
+    """``ref`` with the keys of ``new`` it lacks added, at any depth; its own values kept."""
+    if not (isinstance(ref, dict) and isinstance(new, dict)):
+        return ref
+    return {**new, **{k: with_new_keys(v, new.get(k)) for k, v in ref.items()}}
+
+
+def main(argv: list[str]) -> int:
+    new_keys_only = "--new-keys-only" in argv
     REF_DIR.mkdir(parents=True, exist_ok=True)
     for name, version, algorithm in RUNS:
         ref = reference_run(name, version, algorithm)
         path = REF_DIR / f"{run_key(name, version, algorithm)}.json"
+        if new_keys_only:
+            ref = with_new_keys(json.loads(path.read_text()), ref)
         path.write_text(json.dumps(ref, indent=1, sort_keys=True) + "\n")
         print(f"wrote {path}")
     return 0
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(main(sys.argv[1:]))
