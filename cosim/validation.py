@@ -20,7 +20,13 @@ the warm per-process caches of the forked workers. The camera's depth noise ther
 through e: plans from three noise seeds of the capture differ by at most 1.3 deg in normal and
 by 1.9 mm along it (clavicle and chest; measured 2026-12-15 on the four scan regions), the part
 along the normal being what e (sd 1.5 mm) covers, and a 1.3 deg tilt changes the normal force
-by < 0.03 %. Not reused: the approach (cosim.branch can branch runs from a saved FMU state of a shared
+by < 0.03 %. Branches that change only what the robot reports (robust_core.params.OBSERVATION_BRANCH_KEYS:
+where the friction residual sits against the torque sensors, whether the wrench was zeroed)
+share their co-simulations: nothing the plant, the contact or the motion generator reads depends on
+them, PandaImpedance reports the z force of every such combination from one run (F_zU_obs, bit
+for bit what a run with the parameter set reports, tests/test_observation_branches.py), and a
+configuration that differs from an earlier one only there reads that one's runs
+(``Config.runs_of``, ``timing[].runs_of``). Not reused: the approach (cosim.branch can branch runs from a saved FMU state of a shared
 approach, but the sampled friction, sensor and tool-model errors and the tissue act from the first
 tick, so each sample's approach differs). Per point the big regenerable files
 (``system.ssp``, ``surface.bin``, ``record.npz``) are deleted once its metrics are in; the 20 Hz
@@ -308,6 +314,11 @@ class Config:
     """"branch" (epistemic at nominal) or "corner" (an epistemic corner of that branch)."""
     plausible: bool
     samples: int
+    runs_of: str | None = None
+    """The configuration whose co-simulations this one reads (its name), when the two differ only
+    in observation branches (robust_core.params.OBSERVATION_BRANCH_KEYS: what the robot reports,
+    not what happens; PandaImpedance reports every such combination from one run, bit for bit);
+    None: its own runs."""
 
 
 def _fixed(entries: list[Uncertain], config: Config, kind: str) -> dict[str, Any]:
@@ -558,18 +569,33 @@ def configurations(
     nominal = {u.key: u.expand(u.nominal) for u in epistemic_entries(entries) if u.nominal is not None}
     design = _corner_design(epi, corners, seed)
     n_corner = max(2, samples // 10) if corner_samples is None else int(corner_samples)
-    out = []
+    out: list[Config] = []
     for combo in combos:
         settings = dict(zip([u.key for u in bent], combo))
         ok = all(plaus[k][v] for k, v in settings.items())
         slug = ",".join(f"{k.split('.')[-1]}={str(v).lower()}" for k, v in settings.items())
         home = combo == tuple(u.default_branch for u in bent)  # params.py's own branch keeps runs/
-        out.append(Config("" if home else slug, settings, nominal, "branch", ok, samples))
+        out.append(_sharing(out, Config("" if home else slug, settings, nominal, "branch", ok, samples)))
         for j, corner in enumerate(design):
-            out.append(
-                Config(f"{slug or 'default'},corner-{j}", settings, {**nominal, **corner}, "corner", ok, n_corner)
-            )
+            name = f"{slug or 'default'},corner-{j}"
+            out.append(_sharing(out, Config(name, settings, {**nominal, **corner}, "corner", ok, n_corner)))
     return out
+
+
+def _run_key(c: Config) -> str:
+    """What a configuration's co-simulations depend on: all but its observation branches."""
+    from robust_core.params import OBSERVATION_BRANCH_KEYS
+
+    acting = {k: v for k, v in c.settings.items() if k not in OBSERVATION_BRANCH_KEYS}
+    return repr((sorted(acting.items()), sorted(c.epistemic.items()), c.samples))
+
+
+def _sharing(earlier: list[Config], c: Config) -> Config:
+    """``c`` reading the runs of the first earlier configuration that differs from it only in
+    observation branches (Config.runs_of), or ``c`` as it is."""
+    key = _run_key(c)
+    src = next((e for e in earlier if e.runs_of is None and _run_key(e) == key), None)
+    return c if src is None else dataclasses.replace(c, runs_of=src.name)
 
 
 def _corner_design(epi: list[Uncertain], corners: int, seed: int) -> list[dict[str, Any]]:
@@ -669,7 +695,8 @@ def run_sets(
     half, n_half = _run_half_step(out, duration_s, tick, fmus)
     acc_cache: dict[tuple, dict[str, float] | None] = {}
     args = (seed, workers, scheduler, duration_s, tick, accuracy, acc_cache, fmus)
-    pairs = [_run_config(out, entries, cfg, *args) for cfg in configs]  # (result, timing row) each
+    scans_of: dict[str, dict[str, Any]] = {}  # configuration name -> its scans, for those that share them
+    pairs = [_run_config(out, entries, cfg, *args, scans_of) for cfg in configs]  # (result, timing row) each
     results, timing = [r for r, _ in pairs], [t for _, t in pairs]
     n_run_total = n_nominal + n_half + sum(r["scans"]["n_run"] for r in results)
     run = {
@@ -707,12 +734,17 @@ def _check_validate_args(out, samples, workers, corners, corner_samples, duratio
     return out
 
 
-def _run_config(out, entries, cfg, seed, workers, scheduler, duration_s, tick, accuracy, acc_cache, fmus):
-    """One configuration's scans (and accuracy runs): returns its result (rows, failures,
-    complete samples, scans, contact loss) and its timing row."""
+def _run_config(out, entries, cfg, seed, workers, scheduler, duration_s, tick, accuracy, acc_cache, fmus, scans_of):
+    """One configuration's scans (and accuracy runs), or the scans of the configuration it shares
+    them with read as its branch: returns its result (rows, failures, complete samples, scans,
+    contact loss) and its timing row."""
     tc = time.perf_counter()
     folder = out / "runs" if not cfg.name else out / "configs" / cfg.name / "runs"
-    scans = _run_scans(folder, entries, cfg, seed, workers, scheduler, duration_s, tick, fmus)
+    if cfg.runs_of is None:
+        scans = _run_scans(folder, entries, cfg, seed, workers, scheduler, duration_s, tick, fmus)
+    else:
+        scans = _scans_as_branch(scans_of[cfg.runs_of], cfg, tick)
+    scans_of[cfg.name] = scans
     acc = (
         [_accuracy_cached(entries, cfg, seed, i, tick, acc_cache) for i in range(cfg.samples)]
         if accuracy
@@ -727,6 +759,7 @@ def _run_config(out, entries, cfg, seed, workers, scheduler, duration_s, tick, a
     new = scans["n_run"] / len(EXPERIMENTS)  # samples co-simulated now (the rest reused)
     timing = {
         "config": cfg.name or "default",
+        "runs_of": None if cfg.runs_of is None else (cfg.runs_of or "default"),
         "role": cfg.role,
         "samples": cfg.samples,
         "runs_this_call": scans["n_run"],
@@ -957,7 +990,7 @@ def _run_half_step(
                 rows[exp.name] = {"status": "failed", "error": str(exc)}
             _prune(folder.root)
             n += 1
-        tick("", {})
+            tick("", {})  # as the sweep engine does: a run read back is no progress
     return rows, n
 
 
@@ -1030,6 +1063,31 @@ def _run_scans(
         for row in rows[exp.name]:
             _prune(runs_dir / exp.name / "points" / row["point"])
     return {"rows": rows, "n_run": n_run, "runs_dir": runs_dir}
+
+
+def _scans_as_branch(src: dict[str, Any], cfg: Config, tick: Callable[[str, dict[str, Any]], None]) -> dict[str, Any]:
+    """The scans ``src`` of another configuration read as ``cfg``'s observation branch: each finished
+    run's reported-force statistics replaced by those its metrics.json holds for cfg's settings
+    (cosim.metrics.metrics_as_branch; the other branch keys as the source ran them)."""
+    from robust_core.params import OBSERVATION_BRANCH_KEYS
+
+    from .metrics import BRANCH_FORCE_KEYS, metrics_as_branch
+
+    rows: dict[str, list[dict[str, Any]]] = {}
+    for exp, rs in src["rows"].items():
+        rows[exp] = []
+        for r in rs:
+            if r.get("status") == "ok":
+                d = src["runs_dir"] / exp / "points" / r["point"]
+                ran = json.loads(RunFolder(d).params.read_text())  # {group: {name: value}}
+                settings = {
+                    k: bool(cfg.settings.get(k, ran[k.split(".")[0]][k.split(".")[1]])) for k in OBSERVATION_BRANCH_KEYS
+                }
+                b = metrics_as_branch(json.loads(RunFolder(d).metrics.read_text()), settings)
+                r = {**r, **{k: b[k] for k in BRANCH_FORCE_KEYS}, "observation_branch": b["observation_branch"]}
+            rows[exp].append(r)
+            tick(r.get("point", ""), r)
+    return {"rows": rows, "n_run": 0, "runs_dir": src["runs_dir"], "shared": True}
 
 
 def _accuracy_or_none(

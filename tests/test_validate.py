@@ -489,8 +489,8 @@ def test_validation_statistics_are_the_runs_own(short_validation):
 @pytest.mark.slow
 def test_each_branch_reports_its_own_bands(tmp_path, fmus):
     """Both placements of the friction residual evaluated in one call: each branch's rows are
-    exactly those of a call that evaluates that branch alone (no mixing), the two differ, and
-    the top-level rows are the default branch's."""
+    exactly those of a call that evaluates that branch alone (no mixing), though the call reads
+    the motor-side branch off the link-side runs, and the top-level rows are the default branch's."""
     from verify.validation import validate
 
     kw = dict(samples=2, duration_s=6.0, corners=0, accuracy=False)
@@ -509,6 +509,12 @@ def test_each_branch_reports_its_own_bands(tmp_path, fmus):
     for side in (True, False):
         assert [r["median"] for r in got[side]] == [r["median"] for r in alone[side]]
         assert [r["p95"] for r in got[side]] == [r["p95"] for r in alone[side]]
+    # the motor-side branch was read off the link-side runs (an observation branch), not co-simulated:
+    # the equality above is the shared run's report against a run with the parameter set
+    shared = {t["config"]: t for t in both["timing"]}
+    assert shared["friction_link_side=false,force_offset_removed=false"]["runs_of"] == "default"
+    assert shared["friction_link_side=false,force_offset_removed=false"]["runs_this_call"] == 0
+    assert not (tmp_path / "both" / "configs").exists()
     assert [r["median"] for r in got[True]] != [r["median"] for r in got[False]]
     assert [r["median"] for r in both["rows"]] == [r["median"] for r in got[True]]
     # the top level's "inside" is the verdict over both plausible branches' p-boxes
