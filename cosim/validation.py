@@ -542,6 +542,11 @@ def _settings_check(out: Path, settings: dict[str, Any], write: bool = True) -> 
         atomic_write_text(path, json.dumps(settings, indent=2, default=float))
 
 
+CORNER_DESIGNS = ("screened", "sobol")
+"""How the epistemic corners are chosen (module docstring): "screened" (one input at a time, then
+the vertices its effects point to) or "sobol" (a balanced two-level design)."""
+
+
 def configurations(
     entries: list[Uncertain],
     samples: int,
@@ -550,16 +555,22 @@ def configurations(
     branches: dict[str, Any] | None = None,
     corners: int = 4,
     corner_samples: int | None = None,
+    corner_design: str = "sobol",
+    screen_samples: int = 4,
 ) -> list[Config]:
     """The run sets of a validation (module docstring): every combination of the plausible values
     of each branch entry (or the value ``branches`` fixes for it), each at the epistemic nominal,
-    then ``corners`` epistemic corners of each. The default combination (params.py's values, or
-    what ``branches`` fixes) is first; params.py's own combination keeps the folder ``runs/``."""
+    then ``corners`` Sobol corners of each ("sobol"), or each epistemic input at either end of its
+    interval with ``screen_samples`` samples ("screened": the vertices follow from their results,
+    :func:`vertex_configs`). The default combination (params.py's values, or what ``branches``
+    fixes) is first; params.py's own combination keeps the folder ``runs/``."""
     fixed = dict(branches or {})
     bent = branch_entries(entries)
     unknown = set(fixed) - {u.key for u in bent}
     if unknown:
         raise UserError(f"--branch {sorted(unknown)[0]}: not a branch input of this build")
+    if corner_design not in CORNER_DESIGNS:
+        raise UserError(f"--corner-design {corner_design!r}: not one of {', '.join(CORNER_DESIGNS)}")
     choices = [[fixed[u.key]] if u.key in fixed else [b.value for b in u.branches if b.plausible] for u in bent]
     plaus = {u.key: {b.value: b.plausible for b in u.branches} for u in bent}
     default = tuple(fixed.get(u.key, u.default_branch) for u in bent)
@@ -567,35 +578,117 @@ def configurations(
     combos.sort(key=lambda c: c != default)
     epi = [u for u in epistemic_entries(entries) if u.high > u.low]
     nominal = {u.key: u.expand(u.nominal) for u in epistemic_entries(entries) if u.nominal is not None}
-    design = _corner_design(epi, corners, seed)
-    n_corner = max(2, samples // 10) if corner_samples is None else int(corner_samples)
+    if corner_design == "sobol":
+        points = [(f"corner-{j}", c, "corner") for j, c in enumerate(_corner_design(epi, corners, seed))]
+        n_extra = max(2, samples // 10) if corner_samples is None else int(corner_samples)
+    else:
+        points = [(f"screen-{e.key}={end}", {e.key: e.expand(getattr(e, end))}, "screen") for e in epi
+                  for end in ("low", "high")] if corners > 0 else []  # fmt: skip
+        n_extra = min(int(screen_samples), samples)
     out: list[Config] = []
     for combo in combos:
         settings = dict(zip([u.key for u in bent], combo))
         ok = all(plaus[k][v] for k, v in settings.items())
-        slug = ",".join(f"{k.split('.')[-1]}={str(v).lower()}" for k, v in settings.items())
+        slug = _slug(settings)
         home = combo == tuple(u.default_branch for u in bent)  # params.py's own branch keeps runs/
-        out.append(_sharing(out, Config("" if home else slug, settings, nominal, "branch", ok, samples)))
-        for j, corner in enumerate(design):
-            name = f"{slug or 'default'},corner-{j}"
-            out.append(_sharing(out, Config(name, settings, {**nominal, **corner}, "corner", ok, n_corner)))
+        out.append(_sharing(entries, out, Config("" if home else slug, settings, nominal, "branch", ok, samples)))
+        for tail, corner, role in points:
+            name = f"{slug or 'default'},{tail}"
+            out.append(_sharing(entries, out, Config(name, settings, {**nominal, **corner}, role, ok, n_extra)))
     return out
 
 
-def _run_key(c: Config) -> str:
-    """What a configuration's co-simulations depend on: all but its observation branches."""
+def _run_key(entries: list[Uncertain], c: Config) -> str:
+    """What a configuration's co-simulations depend on: the values its scans set (not the accuracy
+    experiment's inputs) but its observation branches."""
     from robust_core.params import OBSERVATION_BRANCH_KEYS
 
-    acting = {k: v for k, v in c.settings.items() if k not in OBSERVATION_BRANCH_KEYS}
-    return repr((sorted(acting.items()), sorted(c.epistemic.items()), c.samples))
+    return repr(
+        [sorted((k, v) for k, v in _fixed(entries, c, kind).items() if k not in OBSERVATION_BRANCH_KEYS)
+         for kind in ("static", "moving")]
+    )  # fmt: skip
 
 
-def _sharing(earlier: list[Config], c: Config) -> Config:
-    """``c`` reading the runs of the first earlier configuration that differs from it only in
-    observation branches (Config.runs_of), or ``c`` as it is."""
-    key = _run_key(c)
-    src = next((e for e in earlier if e.runs_of is None and _run_key(e) == key), None)
+def _sharing(entries: list[Uncertain], earlier: list[Config], c: Config) -> Config:
+    """``c`` reading the runs of the first earlier configuration whose scans set the same values
+    but observation branches, with at least c's samples (Config.runs_of), or ``c`` as it is."""
+    key = _run_key(entries, c)
+    src = next(
+        (e for e in earlier if e.runs_of is None and e.samples >= c.samples and _run_key(entries, e) == key), None
+    )
     return c if src is None else dataclasses.replace(c, runs_of=src.name)
+
+
+def screening(results: list[dict[str, Any]], entries: list[Uncertain]) -> dict[str, Any]:
+    """The one-at-a-time effects of the screened design: per evaluated branch (its slug) and
+    epistemic input, per statistic, the mean over samples of S(input at high) - S(input at low)
+    (common random numbers: sample i draws the same aleatory values in both), its standard error
+    and whether it matters (|effect| > 2 SE, or a nonzero effect that one sample cannot qualify)."""
+    sets = {r["config"].name: r for r in results}
+    out: dict[str, Any] = {"effects": {}}
+    for b in (r for r in results if r["config"].role == "branch"):
+        slug = _slug(b["config"].settings)
+        table = out["effects"].setdefault(slug, {})
+        for e in (u for u in epistemic_entries(entries) if u.high > u.low):
+            base = f"{slug or 'default'},screen-{e.key}="
+            lo, hi = sets.get(base + "low"), sets.get(base + "high")
+            if lo is None or hi is None:
+                continue
+            table[e.key] = {st.key: _effect(lo["per_sample"], hi["per_sample"], st.key) for st in STATISTICS}
+    return out
+
+
+def _effect(lo: list, hi: list, key: str) -> dict[str, Any]:
+    d = np.array([h[key] - l_[key] for l_, h in zip(lo, hi) if l_ is not None and h is not None], dtype=float)
+    d = d[np.isfinite(d)]
+    n = int(d.size)
+    if n == 0:
+        return {"effect": None, "se": None, "n": 0, "matters": False}
+    mean = float(d.mean())
+    se = float(d.std(ddof=1) / math.sqrt(n)) if n > 1 else float("nan")
+    matters = mean != 0.0 and (not math.isfinite(se) or abs(mean) > 2.0 * se)
+    return {"effect": mean, "se": se, "n": n, "matters": bool(matters)}
+
+
+def vertex_configs(
+    entries: list[Uncertain], configs: list[Config], screen: dict[str, Any], cap: int, n_corner: int
+) -> tuple[list[Config], list[dict[str, Any]], list[str]]:
+    """The vertex corners of the screened design: for each branch and statistic the corner that
+    raises it (every input that matters at the end its effect points to, the others at nominal)
+    and the one that lowers it (the vertex method under monotone effects), deduplicated and, past
+    ``cap``, the ``cap`` that serve the most (branch, statistic, direction) targets; run for every
+    branch. Returns the configurations, the vertices with the targets each serves, and the targets
+    left without their vertex."""
+    by_key = {u.key: u for u in epistemic_entries(entries)}
+    serves: dict[str, list[str]] = {}
+    corner_of: dict[str, dict[str, Any]] = {}
+    for slug, table in screen["effects"].items():
+        for st in STATISTICS:
+            for sign, direction in ((1.0, "max"), (-1.0, "min")):
+                ends = {k: ("high" if sign * eff[st.key]["effect"] > 0 else "low")
+                        for k, eff in table.items() if eff[st.key]["matters"]}  # fmt: skip
+                if not ends:
+                    continue
+                c = {k: by_key[k].expand(getattr(by_key[k], end)) for k, end in sorted(ends.items())}
+                key = repr(sorted(c.items()))
+                corner_of[key] = c
+                serves.setdefault(key, []).append(f"{slug or 'default'}:{st.key}:{direction}")
+    ranked = sorted(serves, key=lambda k: -len(serves[k]))
+    keep, drop = ranked[: max(cap, 0)], ranked[max(cap, 0) :]
+    out: list[Config] = []
+    branches = [c for c in configs if c.role == "branch"]
+    for b in branches:
+        slug = _slug(b.settings)
+        for j, key in enumerate(keep):
+            cfg = Config(f"{slug or 'default'},vertex-{j}", b.settings, {**b.epistemic, **corner_of[key]}, "corner",
+                         b.plausible, n_corner)  # fmt: skip
+            out.append(_sharing(entries, [*configs, *out], cfg))
+    vertices = [{"epistemic": corner_of[k], "serves": serves[k]} for k in keep]
+    return out, vertices, [t for k in drop for t in serves[k]]
+
+
+def _slug(settings: dict[str, Any]) -> str:
+    return ",".join(f"{k.split('.')[-1]}={str(v).lower()}" for k, v in settings.items())
 
 
 def _corner_design(epi: list[Uncertain], corners: int, seed: int) -> list[dict[str, Any]]:
@@ -623,6 +716,11 @@ class RunSets:
     configs: list[Config]
     run: dict[str, Any]
 
+    @property
+    def decisive(self) -> list[dict[str, Any]]:
+        """The run sets the bands and p-boxes are made of: all but the screening's few-sample sets."""
+        return [r for r in self.results if r["config"].role != "screen"]
+
 
 def check_sets(
     out: str | Path,
@@ -636,12 +734,19 @@ def check_sets(
     branches: dict[str, Any] | None = None,
     corners: int = 4,
     corner_samples: int | None = None,
+    corner_design: str = "sobol",
+    screen_samples: int = 4,
 ) -> None:
     """:func:`run_sets`' checks alone, writing nothing: its arguments, the branches and the runs
     already in ``out`` (another seed, length or build is refused), one UserError each."""
     out = _check_validate_args(out, samples, workers, corners, corner_samples, duration_s, table)
     entries, _ = active_entries(known_keys(), table)
-    configurations(entries, samples, seed=seed, branches=branches, corners=corners, corner_samples=corner_samples)
+    if screen_samples < 1:
+        raise UserError(f"--screen-samples must be >= 1, got {screen_samples}")
+    configurations(
+        entries, samples, seed=seed, branches=branches, corners=corners, corner_samples=corner_samples,
+        corner_design=corner_design, screen_samples=screen_samples,
+    )  # fmt: skip
     shas = _fmu_checksums(fmus)
     _settings_check(out, {"seed": int(seed), "duration_s": duration_s, "fmu_sha256": shas}, write=False)
 
@@ -661,6 +766,8 @@ def run_sets(
     branches: dict[str, Any] | None = None,
     corners: int = 4,
     corner_samples: int | None = None,
+    corner_design: str = "sobol",
+    screen_samples: int = 4,
 ) -> RunSets:
     """The experiment sets of a validation run into ``out``: the evaluator of a validation spec
     (verify.engine runs it and decides; ``robust validate`` is that spec).
@@ -676,9 +783,8 @@ def run_sets(
     """
     out = _check_validate_args(out, samples, workers, corners, corner_samples, duration_s, table)
     entries, inactive = active_entries(known_keys(), table)
-    configs = configurations(
-        entries, samples, seed=seed, branches=branches, corners=corners, corner_samples=corner_samples
-    )
+    design = {"corners": corners, "corner_samples": corner_samples, "corner_design": corner_design}
+    configs = configurations(entries, samples, seed=seed, branches=branches, screen_samples=screen_samples, **design)
     shas = _fmu_checksums(fmus)
     _settings_check(out, {"seed": int(seed), "duration_s": duration_s, "fmu_sha256": shas})
     total = sum(len(EXPERIMENTS) * c.samples + (c.samples if accuracy else 0) for c in configs) + 2 * len(EXPERIMENTS)
@@ -697,6 +803,14 @@ def run_sets(
     args = (seed, workers, scheduler, duration_s, tick, accuracy, acc_cache, fmus)
     scans_of: dict[str, dict[str, Any]] = {}  # configuration name -> its scans, for those that share them
     pairs = [_run_config(out, entries, cfg, *args, scans_of) for cfg in configs]  # (result, timing row) each
+    screen = None
+    if corner_design == "screened":  # the vertices the screening's effects point to, run second
+        screen = screening([r for r, _ in pairs], entries)
+        extra, screen["vertices"], screen["dropped"] = vertex_configs(
+            entries, configs, screen, corners, max(2, samples // 10) if corner_samples is None else corner_samples
+        )
+        configs = [*configs, *extra]
+        pairs += [_run_config(out, entries, cfg, *args, scans_of) for cfg in extra]
     results, timing = [r for r, _ in pairs], [t for _, t in pairs]
     n_run_total = n_nominal + n_half + sum(r["scans"]["n_run"] for r in results)
     run = {
@@ -704,13 +818,14 @@ def run_sets(
         "workers": workers, "fmu_sha256": shas, "timing": timing, "wall_scans": time.perf_counter() - t0,
         "t0": t0, "n_run_total": n_run_total, "step_delta": _step_delta(nominal, half),
     }  # fmt: skip
+    run.update(corner_design=corner_design, screen_samples=screen_samples, screening=screen)
     return RunSets(results, nominal, entries, inactive, configs, run)
 
 
 def write_validation(out: str | Path, sets: RunSets, rows: list[dict[str, Any]], branch_res, envelope) -> dict:
     """validation.json from the run sets and the rows the verify engine decided; returns its content."""
     doc = _validation_doc(
-        rows, sets.results, branch_res, envelope, sets.entries, sets.inactive, sets.configs, sets.nominal, sets.run
+        rows, sets.decisive, branch_res, envelope, sets.entries, sets.inactive, sets.configs, sets.nominal, sets.run
     )
     doc = _finite_or_null(doc)
     atomic_write_text(Path(out) / VALIDATION_JSON, json.dumps(doc, indent=2, allow_nan=False))
@@ -754,7 +869,10 @@ def _run_config(out, entries, cfg, seed, workers, scheduler, duration_s, tick, a
     good = [i for i, x in enumerate(per_sample) if x is not None]
     feats = _features(entries, good, seed) if cfg.role == "branch" else None
     rows = _rows(per_sample, good, feats, reasons)
-    result = {"config": cfg, "rows": rows, "failures": failures, "good": good, "scans": scans, "contact_loss": loss}
+    result = {
+        "config": cfg, "rows": rows, "failures": failures, "good": good, "scans": scans, "contact_loss": loss,
+        "per_sample": per_sample,
+    }  # fmt: skip
     wall = time.perf_counter() - tc
     new = scans["n_run"] / len(EXPERIMENTS)  # samples co-simulated now (the rest reused)
     timing = {
@@ -773,7 +891,7 @@ def judge_sets(sets: RunSets, out: str | Path) -> tuple[list[dict[str, Any]], li
     """The nominal bands written, the envelope, every row scored against it and the branches'
     p-boxes: returns (the default branch's rows, a copy the verify engine then decides, the
     envelope, the branch results)."""
-    results = sets.results
+    results = sets.decisive
     default = results[0]
     _write_bands(default["scans"]["runs_dir"], Path(out) / "nominal", default["scans"], default["good"], Path(out))
     envelope = _envelope(results)
@@ -831,11 +949,9 @@ def _validation_doc(rows, results, branch_res, envelope, entries, inactive, conf
         "vv20_method": "ASME V&V 20: E = S - D (S the default branch's median, D the paper's value), u_val = "
         "√(u_num² + u_input² + u_D²), u_num = √(u_mc² + u_step²) (Monte Carlo, and the communication step: "
         "the nominal at h and h/2, Richardson of order 1), verdict at k = 2 (cosim/vv.py)",
-        "envelope_method": "p-box: lowest 5 % and highest 95 % quantile over every evaluated branch at the "
-        f"epistemic nominal and over {run['corners']} corners of the epistemic box per branch "
-        "(scrambled Sobol points rounded to the intervals' ends, seeded by --seed), "
-        f"{configs[1].samples if len(configs) > 1 and configs[1].role == 'corner' else 0} "
-        "aleatory samples per corner",
+        "envelope_method": _envelope_method(run, configs),
+        "corner_design": run["corner_design"],
+        "screening": run["screening"],
         "baseline": "the envelope: every uncertain input over its whole range, branches pooled (a model that "
         "does not know which branch or epistemic value holds)",
         "contact_loss": default["contact_loss"],
@@ -1076,7 +1192,7 @@ def _scans_as_branch(src: dict[str, Any], cfg: Config, tick: Callable[[str, dict
     rows: dict[str, list[dict[str, Any]]] = {}
     for exp, rs in src["rows"].items():
         rows[exp] = []
-        for r in rs:
+        for r in rs[: cfg.samples]:  # sample i's points do not depend on how many samples a set has
             if r.get("status") == "ok":
                 d = src["runs_dir"] / exp / "points" / r["point"]
                 ran = json.loads(RunFolder(d).params.read_text())  # {group: {name: value}}
@@ -1213,6 +1329,25 @@ def _write_bands(runs_dir: Path, nominal_dir: Path, scans: dict[str, Any], good:
     buf = io.BytesIO()
     np.savez_compressed(buf, **bands)
     atomic_write_bytes(out / VALIDATION_BANDS_NPZ, buf.getvalue())
+
+
+def _envelope_method(run: dict[str, Any], configs: list[Config]) -> str:
+    """How the p-box was made, in words (validation.json's ``envelope_method``)."""
+    n = next((c.samples for c in configs if c.role == "corner"), 0)
+    head = "p-box: lowest 5 % and highest 95 % quantile over every evaluated branch at the epistemic nominal and "
+    if run["corner_design"] == "sobol":
+        return (
+            head + f"over {run['corners']} corners of the epistemic box per branch (scrambled Sobol points rounded "
+            f"to the intervals' ends, seeded by --seed), {n} aleatory samples per corner"
+        )
+    k = len((run.get("screening") or {}).get("vertices") or [])
+    return (
+        head + f"over {k} vertices of the epistemic box per branch (at most {run['corners']}), {n} aleatory samples "
+        f"each: every epistemic input screened one at a time at both ends of its interval ({run['screen_samples']} "
+        "samples, common random numbers), then per branch and statistic the vertex that raises it and the one that "
+        "lowers it (inputs whose effect exceeds 2 standard errors at the end it points to, the rest at nominal: the "
+        "vertex method under monotone effects; interactions and non-monotone effects are not searched)"
+    )
 
 
 def closing_note(rows: list[dict[str, Any]]) -> str:

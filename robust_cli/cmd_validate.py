@@ -43,8 +43,23 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--corners",
         type=int,
-        default=4,
-        help="epistemic corners per branch for the envelope (a balanced two-level design; default 4)",
+        default=None,
+        help="the most epistemic vertices (--corner-design screened) or the Sobol corners (sobol) per branch "
+        "for the envelope (default: the spec's, 8)",
+    )
+    p.add_argument(
+        "--corner-design",
+        choices=("screened", "sobol"),
+        default=None,
+        help="screened: each epistemic input at both ends of its interval, then the vertices its effects point "
+        "to; sobol: a balanced two-level design (default: the spec's, screened)",
+    )
+    p.add_argument(
+        "--screen-samples",
+        type=int,
+        default=None,
+        metavar="N",
+        help="samples at each end of each epistemic input in the screened design (default: the spec's, 4)",
     )
     p.add_argument(
         "--corner-samples",
@@ -140,6 +155,8 @@ def run(args: argparse.Namespace) -> int:
             branches=branches,
             corners=args.corners,
             corner_samples=args.corner_samples,
+            corner_design=args.corner_design,
+            screen_samples=args.screen_samples,
             fmus=fmus,
         )
     finally:
@@ -161,8 +178,10 @@ def _checked_branches(args: argparse.Namespace, parse_branch) -> dict:
         branches[key] = value
     if args.samples < 1:
         raise UserError(f"--samples must be >= 1, got {args.samples}")
-    if args.corners < 0:
+    if args.corners is not None and args.corners < 0:
         raise UserError(f"--corners must be >= 0, got {args.corners}")
+    if args.screen_samples is not None and args.screen_samples < 1:
+        raise UserError(f"--screen-samples must be >= 1, got {args.screen_samples}")
     if args.corner_samples is not None and args.corner_samples < 1:
         raise UserError(f"--corner-samples must be >= 1, got {args.corner_samples}")
     if args.scheduler:

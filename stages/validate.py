@@ -25,8 +25,10 @@ def validation(
     report: bool = True,
     fmus: dict[str, Path] | None = None,
     branches: dict[str, Any] | None = None,
-    corners: int = 4,
+    corners: int | None = None,
     corner_samples: int | None = None,
+    corner_design: str | None = None,
+    screen_samples: int | None = None,
 ) -> tuple[dict[str, Any], list[Path]]:
     """verify.validation.validate into out_dir (validation.json, verdict.json, junit.xml,
     bands.npz, runs/), then validation.html and validation.pdf unless ``report`` is False.
@@ -50,6 +52,8 @@ def validation(
         branches=branches,
         corners=corners,
         corner_samples=corner_samples,
+        corner_design=corner_design,
+        screen_samples=screen_samples,
     )
     paths: list[Path] = []
     if report:

@@ -117,4 +117,45 @@ def test_the_built_in_validation_spec_has_one_requirement_per_paper_row():
 
     s = validation_spec()
     assert [r.check.statistic for r in s.requirements.values()] == [st.key for st in STATISTICS]
-    assert PAPER_VALIDATION_SPEC.is_file() and s.samples == 200 and s.corners == 4
+    assert PAPER_VALIDATION_SPEC.is_file() and s.samples == 200 and s.corners == 8
+    assert s.corner_design == "screened" and s.screen_samples == 4
+
+
+def _screen_results(effect_a: float):
+    """A branch and four screening sets by hand: input A (tissue stiffness) raises the static mean
+    by ``effect_a`` with a little noise, input B (friction residual) changes nothing."""
+    from cosim.validation import STATISTICS, Config
+
+    rng = np.random.default_rng(5)
+    base = [{s.key: 6.0 + rng.normal(0, 0.3) for s in STATISTICS} for _ in range(4)]
+
+    def shifted(d):
+        return [{**b, "static_mean": b["static_mean"] + d + rng.normal(0, 0.01)} for b in base]
+
+    res = [{"config": Config("", {}, {}, "branch", True, 4), "per_sample": base}]
+    for key, lo, hi in (("contact.tissue_stiffness_N_per_m", base, shifted(effect_a)),
+                        ("robot.friction_scale", base, base)):  # fmt: skip
+        for end, ps in (("low", lo), ("high", hi)):
+            res.append({"config": Config(f"default,screen-{key}={end}", {}, {}, "screen", True, 4), "per_sample": ps})
+    return res
+
+
+def test_the_screened_design_puts_each_input_that_matters_at_the_end_its_effect_points_to():
+    from cosim.validation import screening, vertex_configs
+    from robust_core.uncertainty import UNCERTAIN
+
+    entries = [u for u in UNCERTAIN if u.key in ("contact.tissue_stiffness_N_per_m", "robot.friction_scale")]
+    k_t = entries[0]
+    screen = screening(_screen_results(+0.8), entries)
+    eff = screen["effects"][""]
+    assert eff[k_t.key]["static_mean"]["matters"] and eff[k_t.key]["static_mean"]["effect"] > 0.7
+    assert not eff["robot.friction_scale"]["static_mean"]["matters"]  # exactly zero with common random numbers
+    branch = _screen_results(+0.8)[0]["config"]
+    configs, vertices, dropped = vertex_configs(entries, [branch], screen, cap=8, n_corner=5)
+    by_target = {t: v["epistemic"] for v in vertices for t in v["serves"]}
+    assert by_target["default:static_mean:max"] == {k_t.key: k_t.high}  # B stays at nominal
+    assert by_target["default:static_mean:min"] == {k_t.key: k_t.low}
+    assert not dropped and len(configs) == len(vertices) == 2 and all(c.samples == 5 for c in configs)
+    # one vertex allowed: the other's targets are reported as left without their vertex
+    _, kept, dropped = vertex_configs(entries, [branch], screen, cap=1, n_corner=5)
+    assert len(kept) == 1 and dropped and set(dropped).isdisjoint(kept[0]["serves"])

@@ -669,7 +669,7 @@ def validation_dir(tmp_path_factory, fmus):
     from verify.validation import validate
 
     out = tmp_path_factory.mktemp("validate")
-    validate(out, samples=3, duration_s=6.0, fmus=fmus)
+    validate(out, samples=3, duration_s=6.0, fmus=fmus, corners=4, corner_design="sobol")
     write_validation_report(out)
     return out
 

@@ -404,6 +404,7 @@ def short_validation(tmp_path_factory, fmus):
         progress=lambda d, t: calls.append((d, t)),
         branches=DEFAULT_BRANCH,
         corners=1,
+        corner_design="sobol",
         corner_samples=2,
     )
     return out, res, calls
@@ -733,3 +734,36 @@ def test_the_validation_writes_the_engines_verdict_beside_its_rows(short_validat
     assert (out / "junit.xml").read_text().count("<testcase") == len(rows)
     v = [r["verdict"] for r in verdict["requirements"].values()]
     assert verdict["exit_code"] == (1 if "violated" in v else 3 if "inconclusive" in v else 0)
+
+
+@pytest.mark.slow
+def test_the_screened_design_runs_the_vertices_its_screening_points_to(tmp_path, fmus):
+    """Two epistemic inputs, screened at both ends, then the vertices: the tissue stiffness raises the
+    static mean as the series spring says (F = Kz k δz / (Kz + k) grows with k), so the vertex of
+    the static mean's maximum holds it at its upper end; every branch reads the same runs."""
+    from robust_core.params import SimParams
+    from robust_core.uncertainty import UNCERTAIN
+    from verify.validation import validate
+
+    keep = ("contact.tissue_stiffness_N_per_m", "robot.friction_scale", "contact.motion_phase_rad")
+    table = tuple(u for u in UNCERTAIN if u.key in keep or u.nature == "branch")
+    k_t = next(u for u in table if u.key == keep[0])
+    p = SimParams()
+    Kz, dz = p.impedance.Kc[2], p.motion.delta_z_m
+    assert Kz * k_t.high * dz / (Kz + k_t.high) > Kz * k_t.low * dz / (Kz + k_t.low)
+    v = validate(
+        tmp_path, fmus=fmus, samples=3, duration_s=6.0, table=table, accuracy=False, corners=4,
+        corner_design="screened", screen_samples=2, corner_samples=2,
+    )  # fmt: skip
+    assert v["corner_design"] == "screened"
+    slug = ",".join(f"{k.split('.')[-1]}={str(x).lower()}" for k, x in v["branches"][0]["settings"].items())
+    eff = v["screening"]["effects"][slug]
+    assert eff[k_t.key]["static_mean"]["effect"] > 0 and eff[k_t.key]["static_mean"]["matters"]
+    serves = {t: x["epistemic"] for x in v["screening"]["vertices"] for t in x["serves"]}
+    assert serves[f"{slug}:static_mean:max"][k_t.key] == k_t.high
+    assert serves[f"{slug}:static_mean:min"][k_t.key] == k_t.low
+    n_vertices = len(v["screening"]["vertices"])
+    assert 2 <= n_vertices <= 4 and len(v["corners"]) == 4 * n_vertices  # each vertex in each of the 4 branches
+    # the other three branches co-simulate nothing: their sets read the default branch's runs
+    others = [t for t in v["timing"] if t["config"] != "default" and not t["config"].startswith(slug)]
+    assert others and all(t["runs_this_call"] == 0 and t["runs_of"] for t in others)

@@ -546,7 +546,7 @@ class _Verification:
             accuracy=spec.accuracy, **_set_options(spec),
         )  # fmt: skip
         rows, envelope, branch_res = judge_sets(sets, self.out)
-        self.agreement = decide_rows(rows, branch_res, sets.results)
+        self.agreement = decide_rows(rows, branch_res, sets.decisive)
         write_validation(self.out, sets, rows, branch_res, envelope)
         by_key = {r["key"]: r for r in rows}
         for n, req in spec.requirements.items():
@@ -561,7 +561,7 @@ class _Verification:
                 "complete_samples": len(r["good"]),
                 "requirements": {},
             }
-            for r in sets.results
+            for r in sets.decisive
         ]
         _say(self.progress, f"validation: {len(sets.results)} run sets, {sets.run['n_run_total']} runs this call")
 
@@ -742,7 +742,8 @@ def _set_options(spec: Spec) -> dict[str, Any]:
     return {
         "seed": spec.seed, "workers": spec.workers, "duration_s": spec.duration_s,
         "table": spec.uncertain or UNCERTAIN, "branches": spec.branches, "corners": spec.corners,
-        "corner_samples": spec.corner_samples,
+        "corner_samples": spec.corner_samples, "corner_design": spec.corner_design,
+        "screen_samples": spec.screen_samples,
     }  # fmt: skip
 
 

@@ -77,8 +77,11 @@ validate`` runs verify/specs/paper_validation.toml)::
 
     experiments = "paper"              # the paper's ten scans and its accuracy experiment per sample
     samples = 200                      # Monte Carlo samples per branch
-    corners = 4                        # epistemic corners per branch (a balanced two-level design)
+    corner_design = "screened"         # "screened": each epistemic input one at a time, then the vertices
+                                       #   its effects point to; "sobol": a balanced two-level design
+    corners = 8                        # the most vertices ("screened") or the Sobol corners per branch
     corner_samples = 20                # samples per corner (default samples // 10, at least 2)
+    screen_samples = 4                 # samples at each end of each input ("screened")
     accuracy = true                    # run the accuracy experiment (Fig. 7) in every sample
     [branches]                         # fix a branch input (default: every plausible value)
     "robot.friction_link_side" = true
@@ -201,6 +204,9 @@ class Spec:
     """A validation spec's experiment set (verify.agreement.EXPERIMENT_SETS); None: a scenario spec."""
     corners: int = 4
     corner_samples: int | None = None
+    corner_design: str = "sobol"
+    """How a validation spec chooses its epistemic corners (cosim.validation.CORNER_DESIGNS)."""
+    screen_samples: int = 4
     accuracy: bool = True
     branches: dict[str, Any] = field(default_factory=dict)
     uncertain: tuple = ()
@@ -238,11 +244,13 @@ _TOP = {
     "experiments",
     "corners",
     "corner_samples",
+    "corner_design",
+    "screen_samples",
     "accuracy",
     "branches",
 }
 _REQ = {"stl", "analysis", "agreement", "description", "quantifier", "probability_threshold", "confidence"}
-_EXPERIMENT_ONLY = ("corners", "corner_samples", "accuracy", "branches")
+_EXPERIMENT_ONLY = ("corners", "corner_samples", "corner_design", "screen_samples", "accuracy", "branches")
 """Top-level keys only a validation spec (``experiments = ...``) reads."""
 _SCENARIO_ONLY = ("scenario", "set", "parameters", "falsification", "sensitivity", "rare_event", "synthesis")
 _SCENARIO_ONLY += ("motion_search", "max_samples")
@@ -622,6 +630,8 @@ def _validation_spec(c: _Checker, text: str, name: str) -> Spec:
         if k in doc:
             c.err((k,), "a validation spec (experiments = ...) takes its inputs from the uncertainty table "
                   "(robust validate --list-uncertain): remove this key")  # fmt: skip
+    from cosim.validation import CORNER_DESIGNS
+
     exp = c.choice(("experiments",), doc.get("experiments"), EXPERIMENT_SETS, None)
     top = {
         "experiments": exp,
@@ -631,6 +641,8 @@ def _validation_spec(c: _Checker, text: str, name: str) -> Spec:
         "workers": c.number(("workers",), doc.get("workers"), integer=True, default=2, minimum=1),
         "corners": c.number(("corners",), doc.get("corners"), integer=True, default=4, minimum=0),
         "corner_samples": c.number(("corner_samples",), doc.get("corner_samples"), integer=True, minimum=1),
+        "corner_design": c.choice(("corner_design",), doc.get("corner_design"), CORNER_DESIGNS, "sobol"),
+        "screen_samples": c.number(("screen_samples",), doc.get("screen_samples"), integer=True, default=4, minimum=1),
         "threshold": 0.05,
         "confidence": AGREEMENT_CONFIDENCE,
         "run_length_s": None,
@@ -648,6 +660,7 @@ def _validation_spec(c: _Checker, text: str, name: str) -> Spec:
         duration_s=None if top["duration_s"] is None else float(top["duration_s"]), probability_threshold=0.05,
         workers=top["workers"], fixed={}, parameters=[], requirements=reqs, confidence=AGREEMENT_CONFIDENCE,
         experiments=exp, corners=top["corners"], corner_samples=top["corner_samples"], accuracy=bool(accuracy),
+        corner_design=top["corner_design"], screen_samples=top["screen_samples"],
         branches=dict(branches),
     )  # fmt: skip
 

@@ -27,13 +27,16 @@ def validation_spec(
     branches: dict[str, Any] | None = None,
     corners: int | None = None,
     corner_samples: int | None = None,
+    corner_design: str | None = None,
+    screen_samples: int | None = None,
 ):
     """The built-in validation spec with the given values in place of its own (None keeps the file's)."""
     from robust_core.errors import UserError
 
     from .spec import load_spec
 
-    for name, v, low in (("--samples", samples, 1), ("--corners", corners, 0), ("--corner-samples", corner_samples, 1)):
+    checks = (("--samples", samples, 1), ("--corners", corners, 0), ("--corner-samples", corner_samples, 1))
+    for name, v, low in (*checks, ("--screen-samples", screen_samples, 1)):
         if v is not None and v < low:
             raise UserError(f"{name} must be >= {low}, got {v}")
     if workers is not None and workers < 1:
@@ -43,7 +46,8 @@ def validation_spec(
     spec = load_spec(PAPER_VALIDATION_SPEC)
     given = {
         "samples": samples, "seed": seed, "workers": workers, "duration_s": duration_s, "accuracy": accuracy,
-        "corners": corners, "corner_samples": corner_samples,
+        "corners": corners, "corner_samples": corner_samples, "corner_design": corner_design,
+        "screen_samples": screen_samples,
     }  # fmt: skip
     spec = dataclasses.replace(spec, **{k: v for k, v in given.items() if v is not None}, uncertain=tuple(table))
     if branches:
