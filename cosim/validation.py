@@ -802,7 +802,9 @@ def run_sets(
     acc_cache: dict[tuple, dict[str, float] | None] = {}
     args = (seed, workers, scheduler, duration_s, tick, accuracy, acc_cache, fmus)
     scans_of: dict[str, dict[str, Any]] = {}  # configuration name -> its scans, for those that share them
-    pairs = [_run_config(out, entries, cfg, *args, scans_of) for cfg in configs]  # (result, timing row) each
+    nominal_of: dict[str, list] = {}  # branch slug -> its nominal set's per-sample statistics (control variates)
+    args = (*args, scans_of, nominal_of)
+    pairs = [_run_config(out, entries, cfg, *args) for cfg in configs]  # (result, timing row) each
     screen = None
     if corner_design == "screened":  # the vertices the screening's effects point to, run second
         screen = screening([r for r, _ in pairs], entries)
@@ -810,7 +812,7 @@ def run_sets(
             entries, configs, screen, corners, max(2, samples // 10) if corner_samples is None else corner_samples
         )
         configs = [*configs, *extra]
-        pairs += [_run_config(out, entries, cfg, *args, scans_of) for cfg in extra]
+        pairs += [_run_config(out, entries, cfg, *args) for cfg in extra]
     results, timing = [r for r, _ in pairs], [t for _, t in pairs]
     n_run_total = n_nominal + n_half + sum(r["scans"]["n_run"] for r in results)
     run = {
@@ -849,7 +851,11 @@ def _check_validate_args(out, samples, workers, corners, corner_samples, duratio
     return out
 
 
-def _run_config(out, entries, cfg, seed, workers, scheduler, duration_s, tick, accuracy, acc_cache, fmus, scans_of):
+# long: the run or the reading of one configuration's scans and the assembly of its result and timing row,
+# in the order validation.json shows them
+def _run_config(
+    out, entries, cfg, seed, workers, scheduler, duration_s, tick, accuracy, acc_cache, fmus, scans_of, nominal_of
+):
     """One configuration's scans (and accuracy runs), or the scans of the configuration it shares
     them with read as its branch: returns its result (rows, failures, complete samples, scans,
     contact loss) and its timing row."""
@@ -868,7 +874,10 @@ def _run_config(out, entries, cfg, seed, workers, scheduler, duration_s, tick, a
     per_sample, failures, reasons, loss = _per_sample(scans["rows"], acc, cfg.samples)
     good = [i for i, x in enumerate(per_sample) if x is not None]
     feats = _features(entries, good, seed) if cfg.role == "branch" else None
-    rows = _rows(per_sample, good, feats, reasons)
+    if cfg.role == "branch":
+        nominal_of[_slug(cfg.settings)] = per_sample
+    control = nominal_of.get(_slug(cfg.settings)) if cfg.role == "corner" else None
+    rows = _rows(per_sample, good, feats, reasons, control)
     result = {
         "config": cfg, "rows": rows, "failures": failures, "good": good, "scans": scans, "contact_loss": loss,
         "per_sample": per_sample,
@@ -938,7 +947,13 @@ def _validation_doc(rows, results, branch_res, envelope, entries, inactive, conf
                 "epistemic": r["config"].epistemic,
                 "samples": r["config"].samples,
                 "complete_samples": len(r["good"]),
-                "rows": [{k: x[k] for k in ("key", "median", "p05", "p95", "n_samples")} for x in r["rows"]],
+                "rows": [
+                    {
+                        k: x[k]
+                        for k in ("key", "median", "p05", "p95", "p05_ci90", "p95_ci90", "n_samples", "band_method")
+                    }
+                    for x in r["rows"]
+                ],
                 "contact_loss": r["contact_loss"],
             }
             for r in results
@@ -1267,13 +1282,21 @@ def _rows(
     good: list[int],
     features: dict[str, dict[str, np.ndarray]] | None,
     reasons: dict[str, str] | None = None,
+    control: list[dict[str, float] | None] | None = None,
 ) -> list[dict[str, Any]]:
-    """Rows of one run set: each statistic's band beside the paper's value, with its budget."""
+    """Rows of one run set: each statistic's band beside the paper's value, with its budget; a
+    corner's band through the nominal set ``control`` it is paired with (robust_core.cv_band)."""
+    from robust_core.cv_band import paired_band
+
     rows = []
     reasons = reasons or {}
-    for stat in STATISTICS:
+    for j, stat in enumerate(STATISTICS):
         y = [per_sample[i][stat.key] for i in good]
-        b = band(y)
+        if control is None:
+            b = {**band(y), "r2": None, "method": "order statistics of the set's own samples"}
+        else:
+            pairs = [(control[i][stat.key], per_sample[i][stat.key]) for i in good if control[i] is not None]
+            b = paired_band([c[stat.key] for c in control if c is not None], pairs, seed=j)
         inside = inside_band(b, stat.paper)
         if features is not None and b["n"]:
             shares = variance_shares(y, _features_for(stat, features))
@@ -1297,6 +1320,8 @@ def _rows(
                 "n_samples": b["n"],
                 "p05_ci90": b["p05_ci"],
                 "p95_ci90": b["p95_ci"],
+                "band_method": b["method"],
+                "band_r2": b["r2"],
                 "variance_shares": shares["shares"],
                 "variance_r2": shares["r2"],
             }

@@ -89,10 +89,14 @@ def add_validation_sections(doc: Document, directory: str | os.PathLike) -> None
             "accuracy experiment. Only aleatory inputs are drawn; each branch (a modelling choice the sources do "
             "not settle) is a run set of its own with the epistemic inputs at their nominal values, and its p-box "
             "adds the epistemic corners. 'calibrated' rows are reproduced by construction (a parameter was fitted "
-            "to them): they are not agreement. 'predicted' rows use no data of their own. Verdict 'inside': the "
-            "paper's value inside the p-box of every plausible branch."
+            "to them): they are not agreement. 'predicted' rows use no data of their own. 'inside': the "
+            "paper's value inside the p-box of every plausible branch; the verdict (the verify engine's, as in "
+            "verdict.json): 'holds' when it is inside beyond the 90 % order-statistic interval of each p-box end, "
+            "'violated' when it is outside one beyond it, 'inconclusive' when the samples cannot decide."
         )
     )
+    if v.get("envelope_method"):
+        s.add(Paragraph("Epistemic design: " + v["envelope_method"] + "."))
     _rows_tables(s, v)
     _branch_tables(s, v)
     if v.get("closing_note"):
@@ -104,6 +108,7 @@ def add_validation_sections(doc: Document, directory: str | os.PathLike) -> None
                 + "; ".join(f"sample {f['sample']}: {', '.join(f['runs'])}" for f in v["failures"][:10])
             )
         )
+    _screening_section(doc, v)
     _vv_section(doc, v)
     _fitted_section(doc, v)
     _uncertain_section(doc, v)
@@ -124,6 +129,7 @@ def _rows_tables(s, v: dict) -> None:
             _g(r.get("width_rel")),
             f"{_g(r.get('interval_score'))} / {_g(r.get('baseline_interval_score'))}",
             "yes" if r["inside"] else "NO",
+            r.get("verdict", "n/a") + ("" if r.get("evidence", True) else " (calibrated)"),
             r["note"],
         ]
         for r in v["rows"]
@@ -140,6 +146,7 @@ def _rows_tables(s, v: dict) -> None:
                 "width / paper",
                 "interval score / baseline",
                 "inside",
+                "verdict",
                 "note",
             ],
             rows,
@@ -193,6 +200,42 @@ def _branch_tables(s, v: dict) -> None:
         )
 
 
+def _screening_section(doc: Document, v: dict) -> None:
+    """The screened design's one-at-a-time effects (default branch) and the vertices they chose."""
+    scr = v.get("screening") or {}
+    if not scr.get("effects"):
+        return
+    table = next(iter(scr["effects"].values()))
+    keys = [r["key"] for r in v["rows"]]
+    s = doc.section("Epistemic screening (one input at a time, default branch)")
+    s.add(
+        Table(
+            ["input", *keys],
+            [
+                [name]
+                + [
+                    "-" if (e := eff[k])["effect"] is None else f"{_g(e['effect'])}{'*' if e['matters'] else ''}"
+                    for k in keys
+                ]
+                for name, eff in table.items()
+            ],
+            "effect = mean over samples of S(input at its high end) - S(input at its low end), paper units; "
+            "* the effect exceeds 2 standard errors (the input matters and its vertex end is set by the sign)",
+        )
+    )
+    s.add(
+        Paragraph(
+            f"{len(scr.get('vertices') or [])} vertices run in every branch"
+            + (
+                f"; {len(scr['dropped'])} (branch, statistic, direction) targets left without their vertex by the cap"
+                if scr.get("dropped")
+                else ""
+            )  # fmt: skip
+            + "."
+        )
+    )
+
+
 def _vv_section(doc: Document, v: dict) -> None:
     """ASME V&V 20's comparison error and V&V 40's credibility factors, if computed."""
     if not any(r.get("vv20") for r in v["rows"]):
@@ -200,12 +243,12 @@ def _vv_section(doc: Document, v: dict) -> None:
     s = doc.section("Comparison error (ASME V&V 20) and credibility (ASME V&V 40)")
     s.add(
         Table(
-            ["statistic", "E = S - D", "u_num", "u_input", "u_D", "u_val", "verdict"],
+            ["statistic", "E = S - D", "u_num (of it: step)", "u_input", "u_D", "u_val", "verdict"],
             [
                 [
                     r["statistic"],
                     _g(r["vv20"].get("E")),
-                    _g(r["vv20"].get("u_num")),
+                    f"{_g(r['vv20'].get('u_num'))} ({_g(r['vv20'].get('u_num_step'))})",
                     _g(r["vv20"].get("u_input")),
                     _g(r["vv20"].get("u_D")),
                     _g(r["vv20"].get("u_val")),

@@ -764,6 +764,8 @@ def test_the_screened_design_runs_the_vertices_its_screening_points_to(tmp_path,
     assert serves[f"{slug}:static_mean:min"][k_t.key] == k_t.low
     n_vertices = len(v["screening"]["vertices"])
     assert 2 <= n_vertices <= 4 and len(v["corners"]) == 4 * n_vertices  # each vertex in each of the 4 branches
+    # the vertices' 2 samples are too few for control variates (robust_core.cv_band.MIN_PAIRS): own order statistics
+    assert all(r["band_method"].startswith("order statistics") for c in v["corners"] for r in c["rows"])
     # the other three branches co-simulate nothing: their sets read the default branch's runs
     others = [t for t in v["timing"] if t["config"] != "default" and not t["config"].startswith(slug)]
     assert others and all(t["runs_this_call"] == 0 and t["runs_of"] for t in others)
