@@ -35,11 +35,19 @@ results stay (they give Figs. 8 and 9's bands).
 Unknowns kept apart (issue 21): only the *aleatory* entries of the table are drawn. Each
 evaluated combination of *branch* values (a modelling choice the sources do not settle) is a run
 set of its own ("branch"), with every *epistemic* entry at its nominal value; its rows are that
-branch's bands. The envelope is a p-box over the branches and over the corners of the epistemic
-box: ``corners`` points of a two-level design (a scrambled Sobol sequence in the epistemic box,
-each coordinate rounded to its interval's nearer end: a balanced set of corners), each run with
-``corner_samples`` aleatory samples in every evaluated branch; the envelope's band is the lowest
-5 % and the highest 95 % quantile over all of them. A row is "inside" when the paper's value is
+branch's bands. The envelope is a p-box over the branches and over corners of the epistemic box,
+each run with ``corner_samples`` aleatory samples in every evaluated branch; the envelope's band
+is the lowest 5 % and the highest 95 % quantile over all of them. The corners are chosen by
+``corner_design``: "screened" (the validation spec's) runs every epistemic input at either end
+of its interval with ``screen_samples`` samples (common random numbers: the effect of an input
+is a mean of paired differences), then, per branch and statistic, the vertex that raises it and
+the one that lowers it (each input whose effect exceeds 2 standard errors at the end its sign
+points to, the others at nominal: the vertex method, exact for effects monotone in each input;
+interactions are not searched), at most ``corners`` of them (the ones serving the most targets;
+the rest listed as dropped); "sobol" takes ``corners`` points of a scrambled Sobol sequence
+rounded to the intervals' ends (a balanced two-level design). A corner's band comes through the
+nominal set it is paired with (robust_core.cv_band: control variates), as its few samples alone
+cannot bound a 5 % or 95 % quantile; the screening's sets stay out of the bands. A row is "inside" when the paper's value is
 inside the band of every plausible evaluated branch, that branch's epistemic corners included
 (``inside_branches`` says in which). Sharpness: ``width_rel`` = band width / paper value, and the
 interval score of the 5-95 % band (alpha = 0.1) beside the baseline's, the naive baseline being
@@ -770,48 +778,35 @@ def run_sets(
     screen_samples: int = 4,
 ) -> RunSets:
     """The experiment sets of a validation run into ``out``: the evaluator of a validation spec
-    (verify.engine runs it and decides; ``robust validate`` is that spec).
-
-    ``fmus``: the built system (the caller builds once); ``samples``: Monte Carlo samples per
-    branch (each runs all ten scans); ``branches`` fixes branch entries (key -> value; the others
-    run every plausible value); ``corners`` / ``corner_samples``: the epistemic design of the
-    envelope (module docstring; default samples // 10, at least 2); ``duration_s`` caps every
-    run's length (tests; None = the scenarios' own); ``progress(done, total)`` is called after
-    every finished run. Finished runs in ``out`` are reused (same seed: the same draws); a failed
-    run makes its sample incomplete (listed under ``failures``, left out of the bands) and is
-    tried again by the next call.
-    """
+    (verify.engine runs it and decides; ``robust validate`` is that spec). ``fmus``: the built
+    system; ``samples`` per branch (each runs all ten scans); ``branches`` fixes branch entries
+    (the others run every plausible value); ``corner_design``, ``corners``, ``corner_samples``
+    (default samples // 10, at least 2), ``screen_samples``: the epistemic design (module
+    docstring); ``duration_s`` caps every run (None: the scenarios' own); ``progress(done, total)``
+    after every run. Finished runs in ``out`` are reused (same seed: the same draws); a failed run
+    makes its sample incomplete (``failures``, out of the bands) and is tried again next call."""
     out = _check_validate_args(out, samples, workers, corners, corner_samples, duration_s, table)
     entries, inactive = active_entries(known_keys(), table)
     design = {"corners": corners, "corner_samples": corner_samples, "corner_design": corner_design}
     configs = configurations(entries, samples, seed=seed, branches=branches, screen_samples=screen_samples, **design)
     shas = _fmu_checksums(fmus)
     _settings_check(out, {"seed": int(seed), "duration_s": duration_s, "fmu_sha256": shas})
-    total = sum(len(EXPERIMENTS) * c.samples + (c.samples if accuracy else 0) for c in configs) + 2 * len(EXPERIMENTS)
-    done = 0
-
-    def tick(_pid: str, _res: dict[str, Any]) -> None:
-        nonlocal done
-        done += 1
-        if progress:
-            progress(done, total)
-
+    tick = _Ticker(progress, 2 * len(EXPERIMENTS))
+    tick.expect(configs, accuracy)
     t0 = time.perf_counter()
     nominal, n_nominal = _run_nominal(out, scheduler, duration_s, tick, fmus)
     half, n_half = _run_half_step(out, duration_s, tick, fmus)
-    acc_cache: dict[tuple, dict[str, float] | None] = {}
-    args = (seed, workers, scheduler, duration_s, tick, accuracy, acc_cache, fmus)
-    scans_of: dict[str, dict[str, Any]] = {}  # configuration name -> its scans, for those that share them
-    nominal_of: dict[str, list] = {}  # branch slug -> its nominal set's per-sample statistics (control variates)
-    args = (*args, scans_of, nominal_of)
+    # the caches _run_config shares: accuracy results, each set's scans (for those that read them),
+    # each branch's nominal per-sample statistics (the control variates of its corners)
+    args = (seed, workers, scheduler, duration_s, tick, accuracy, {}, fmus, {}, {})
     pairs = [_run_config(out, entries, cfg, *args) for cfg in configs]  # (result, timing row) each
     screen = None
     if corner_design == "screened":  # the vertices the screening's effects point to, run second
+        n_corner = max(2, samples // 10) if corner_samples is None else corner_samples
         screen = screening([r for r, _ in pairs], entries)
-        extra, screen["vertices"], screen["dropped"] = vertex_configs(
-            entries, configs, screen, corners, max(2, samples // 10) if corner_samples is None else corner_samples
-        )
+        extra, screen["vertices"], screen["dropped"] = vertex_configs(entries, configs, screen, corners, n_corner)
         configs = [*configs, *extra]
+        tick.expect(extra, accuracy)
         pairs += [_run_config(out, entries, cfg, *args) for cfg in extra]
     results, timing = [r for r, _ in pairs], [t for _, t in pairs]
     n_run_total = n_nominal + n_half + sum(r["scans"]["n_run"] for r in results)
@@ -822,6 +817,22 @@ def run_sets(
     }  # fmt: skip
     run.update(corner_design=corner_design, screen_samples=screen_samples, screening=screen)
     return RunSets(results, nominal, entries, inactive, configs, run)
+
+
+class _Ticker:
+    """The progress of a validation: ``progress(done, total)`` after each run (or run read as a
+    branch, or accuracy experiment); the total grows as run sets are planned."""
+
+    def __init__(self, progress: Callable[[int, int], None] | None, total: int) -> None:
+        self.progress, self.total, self.done = progress, total, 0
+
+    def expect(self, configs: list[Config], accuracy: bool) -> None:
+        self.total += sum(len(EXPERIMENTS) * c.samples + (c.samples if accuracy else 0) for c in configs)
+
+    def __call__(self, _pid: str, _res: dict[str, Any]) -> None:
+        self.done += 1
+        if self.progress:
+            self.progress(self.done, self.total)
 
 
 def write_validation(out: str | Path, sets: RunSets, rows: list[dict[str, Any]], branch_res, envelope) -> dict:

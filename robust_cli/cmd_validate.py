@@ -40,6 +40,28 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         default=200,
         help="Monte Carlo samples per branch; each runs the paper's 10 scans and one accuracy experiment (default 200)",
     )
+    _add_design_arguments(p)
+    p.add_argument("--seed", type=int, default=0, help="seed of the draws (default 0)")
+    p.add_argument("--workers", type=int, default=2, help="local worker processes (default 2)")
+    p.add_argument(
+        "--scheduler",
+        default=None,
+        metavar="tcp://HOST:PORT",
+        help="send the runs to this Dask distributed scheduler instead of local workers",
+    )
+    p.add_argument(
+        "--duration",
+        type=float,
+        default=None,
+        metavar="S",
+        help="cap every run at S seconds (default: the scenarios' own lengths; for quick checks)",
+    )
+    p.add_argument("--no-report", action="store_true", help="skip the HTML/PDF report")
+
+
+def _add_design_arguments(p: argparse.ArgumentParser) -> None:
+    """The options of the epistemic design (the spec's corner_design, corners, corner_samples,
+    screen_samples)."""
     p.add_argument(
         "--corners",
         type=int,
@@ -68,22 +90,6 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         metavar="N",
         help="Monte Carlo samples per epistemic corner (default samples // 10, at least 2)",
     )
-    p.add_argument("--seed", type=int, default=0, help="seed of the draws (default 0)")
-    p.add_argument("--workers", type=int, default=2, help="local worker processes (default 2)")
-    p.add_argument(
-        "--scheduler",
-        default=None,
-        metavar="tcp://HOST:PORT",
-        help="send the runs to this Dask distributed scheduler instead of local workers",
-    )
-    p.add_argument(
-        "--duration",
-        type=float,
-        default=None,
-        metavar="S",
-        help="cap every run at S seconds (default: the scenarios' own lengths; for quick checks)",
-    )
-    p.add_argument("--no-report", action="store_true", help="skip the HTML/PDF report")
 
 
 def _check_scheduler(address: str) -> None:

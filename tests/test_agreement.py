@@ -118,7 +118,7 @@ def test_the_built_in_validation_spec_has_one_requirement_per_paper_row():
     s = validation_spec()
     assert [r.check.statistic for r in s.requirements.values()] == [st.key for st in STATISTICS]
     assert PAPER_VALIDATION_SPEC.is_file() and s.samples == 200 and s.corners == 8
-    assert s.corner_design == "screened" and s.screen_samples == 4
+    assert s.corner_design == "screened" and s.screen_samples == 3 and s.corner_samples == 12
 
 
 def _screen_results(effect_a: float):
