@@ -659,14 +659,46 @@ def _effect(lo: list, hi: list, key: str) -> dict[str, Any]:
 
 
 def vertex_configs(
-    entries: list[Uncertain], configs: list[Config], screen: dict[str, Any], cap: int, n_corner: int
+    entries: list[Uncertain],
+    configs: list[Config],
+    screen: dict[str, Any],
+    cap: int,
+    n_corner: int,
+    results: list[dict[str, Any]] | None = None,
 ) -> tuple[list[Config], list[dict[str, Any]], list[str]]:
     """The vertex corners of the screened design: for each branch and statistic the corner that
     raises it (every input that matters at the end its effect points to, the others at nominal)
-    and the one that lowers it (the vertex method under monotone effects), deduplicated and, past
-    ``cap``, the ``cap`` that serve the most (branch, statistic, direction) targets; run for every
-    branch. Returns the configurations, the vertices with the targets each serves, and the targets
-    left without their vertex."""
+    and the one that lowers it (the vertex method under monotone effects), deduplicated; run for
+    every branch. A vertex whose scans an earlier set already ran (one of accuracy inputs only)
+    costs nothing and is always kept; of the others at most ``cap``: first those that can change
+    a verdict (``results``: the branches' nominal rows; the paper's value at or beyond the
+    nominal band's end the vertex pushes, within that end's sampling interval or past it), then
+    those serving the most (branch, statistic, direction) targets. Returns the configurations,
+    the vertices with the targets each serves, and the targets left without their vertex."""
+    serves, corner_of = _vertex_targets(entries, screen)
+    nominal_sets = [c for c in configs if c.role == "branch"]
+    first = nominal_sets[0]
+    free = {k for k in serves if _sharing(entries, configs, _vertex(first, corner_of[k], n_corner)).runs_of is not None}
+    relevant = _relevant_targets(results or [])
+    ranked = sorted(
+        (k for k in serves if k not in free), key=lambda k: (-sum(t in relevant for t in serves[k]), -len(serves[k]))
+    )
+    kept = [k for k in serves if k in free] + ranked[: max(cap, 0)]
+    out: list[Config] = []
+    for b in nominal_sets:
+        for j, key in enumerate(kept):
+            out.append(_sharing(entries, [*configs, *out], _vertex(b, corner_of[key], n_corner, j)))
+    vertices = [{"epistemic": corner_of[k], "serves": serves[k], "co_simulated": k not in free} for k in kept]
+    return out, vertices, [t for k in ranked[max(cap, 0) :] for t in serves[k]]
+
+
+def _vertex(b: Config, corner: dict[str, Any], n: int, j: int = 0) -> Config:
+    name = f"{_slug(b.settings) or 'default'},vertex-{j}"
+    return Config(name, b.settings, {**b.epistemic, **corner}, "corner", b.plausible, n)
+
+
+def _vertex_targets(entries: list[Uncertain], screen: dict[str, Any]) -> tuple[dict[str, list[str]], dict[str, Any]]:
+    """Each distinct vertex (its key) -> the "branch:statistic:max|min" targets it serves, and key -> vertex."""
     by_key = {u.key: u for u in epistemic_entries(entries)}
     serves: dict[str, list[str]] = {}
     corner_of: dict[str, dict[str, Any]] = {}
@@ -681,18 +713,26 @@ def vertex_configs(
                 key = repr(sorted(c.items()))
                 corner_of[key] = c
                 serves.setdefault(key, []).append(f"{slug or 'default'}:{st.key}:{direction}")
-    ranked = sorted(serves, key=lambda k: -len(serves[k]))
-    keep, drop = ranked[: max(cap, 0)], ranked[max(cap, 0) :]
-    out: list[Config] = []
-    branches = [c for c in configs if c.role == "branch"]
-    for b in branches:
-        slug = _slug(b.settings)
-        for j, key in enumerate(keep):
-            cfg = Config(f"{slug or 'default'},vertex-{j}", b.settings, {**b.epistemic, **corner_of[key]}, "corner",
-                         b.plausible, n_corner)  # fmt: skip
-            out.append(_sharing(entries, [*configs, *out], cfg))
-    vertices = [{"epistemic": corner_of[k], "serves": serves[k]} for k in keep]
-    return out, vertices, [t for k in drop for t in serves[k]]
+    return serves, corner_of
+
+
+def _relevant_targets(results: list[dict[str, Any]]) -> set[str]:
+    """The targets whose vertex can change a verdict: the paper's value at or beyond the end of
+    the branch's nominal band that the vertex pushes (above the lower bound of the 95 % quantile
+    for a "max", below the upper bound of the 5 % one for a "min")."""
+    out = set()
+    for r in results:
+        if r["config"].role != "branch":
+            continue
+        slug = _slug(r["config"].settings) or "default"
+        for row in r["rows"]:
+            if not row["n_samples"]:
+                continue
+            if row["paper"] >= row["p95_ci90"][0]:
+                out.add(f"{slug}:{row['key']}:max")
+            if row["paper"] <= row["p05_ci90"][1]:
+                out.add(f"{slug}:{row['key']}:min")
+    return out
 
 
 def _slug(settings: dict[str, Any]) -> str:
@@ -804,7 +844,9 @@ def run_sets(
     if corner_design == "screened":  # the vertices the screening's effects point to, run second
         n_corner = max(2, samples // 10) if corner_samples is None else corner_samples
         screen = screening([r for r, _ in pairs], entries)
-        extra, screen["vertices"], screen["dropped"] = vertex_configs(entries, configs, screen, corners, n_corner)
+        extra, screen["vertices"], screen["dropped"] = vertex_configs(
+            entries, configs, screen, corners, n_corner, [r for r, _ in pairs]
+        )
         configs = [*configs, *extra]
         tick.expect(extra, accuracy)
         pairs += [_run_config(out, entries, cfg, *args) for cfg in extra]
@@ -1307,7 +1349,8 @@ def _rows(
             b = {**band(y), "r2": None, "method": "order statistics of the set's own samples"}
         else:
             pairs = [(control[i][stat.key], per_sample[i][stat.key]) for i in good if control[i] is not None]
-            b = paired_band([c[stat.key] for c in control if c is not None], pairs, seed=j)
+            # every statistic is of magnitudes (|F_zU|, its spread, a distance): none below 0
+            b = paired_band([c[stat.key] for c in control if c is not None], pairs, seed=j, low=0.0)
         inside = inside_band(b, stat.paper)
         if features is not None and b["n"]:
             shares = variance_shares(y, _features_for(stat, features))

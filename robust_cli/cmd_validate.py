@@ -67,7 +67,7 @@ def _add_design_arguments(p: argparse.ArgumentParser) -> None:
         type=int,
         default=None,
         help="the most epistemic vertices (--corner-design screened) or the Sobol corners (sobol) per branch "
-        "for the envelope (default: the spec's, 8)",
+        "for the envelope (default: the spec's, 10)",
     )
     p.add_argument(
         "--corner-design",

@@ -34,34 +34,37 @@ BOOTSTRAP = 400
 seeds at 400)."""
 
 
-def _quantiles(x: np.ndarray, pairs_x: np.ndarray, pairs_y: np.ndarray) -> tuple[np.ndarray, float]:
-    """(q05, median, q95) of a + b x_j + e_k, and R² of the fit on the pairs."""
+def _quantiles(x: np.ndarray, pairs_x: np.ndarray, pairs_y: np.ndarray, low: float) -> tuple[np.ndarray, float]:
+    """(q05, median, q95) of a + b x_j + e_k (at least ``low``), and R² of the fit on the pairs."""
     sx = pairs_x.std()
     b = float(np.cov(pairs_x, pairs_y, bias=True)[0, 1] / sx**2) if sx > 0 else 0.0
     a = float(pairs_y.mean() - b * pairs_x.mean())
     e = pairs_y - (a + b * pairs_x)
     sy = pairs_y.var()
     r2 = float(1.0 - e.var() / sy) if sy > 0 else 1.0
-    grid = (a + b * x)[:, None] + e[None, :]
+    grid = np.maximum((a + b * x)[:, None] + e[None, :], low)
     return np.quantile(grid, (BAND_LOW, 0.5, BAND_HIGH)), r2
 
 
-def paired_band(nominal: Sequence[float], pairs: Sequence[tuple[float, float]], seed: int = 0) -> dict[str, Any]:
+def paired_band(
+    nominal: Sequence[float], pairs: Sequence[tuple[float, float]], seed: int = 0, low: float = -np.inf
+) -> dict[str, Any]:
     """The band of :func:`robust_core.uncertainty.band` (median, p05, p95, n, p05_ci, p95_ci) of a
     set known through ``pairs`` (x_i nominal, y_i this set's, one per shared sample) and the
-    nominal set's values ``nominal`` (module docstring); with ``r2`` and ``method``. NaNs dropped;
-    fewer than MIN_PAIRS pairs: the set's own order statistics."""
+    nominal set's values ``nominal`` (module docstring); with ``r2`` and ``method``. ``low``: the
+    statistic's lower support (0 for a magnitude: the linear carry-over must not reach below
+    it). NaNs dropped; fewer than MIN_PAIRS pairs: the set's own order statistics."""
     x = np.asarray([v for v in nominal if v is not None and np.isfinite(v)], dtype=float)
     p = np.asarray([(u, v) for u, v in pairs if np.isfinite(u) and np.isfinite(v)], dtype=float).reshape(-1, 2)
     if len(p) < MIN_PAIRS or len(x) <= len(p):
         out = band([v for _, v in pairs])
         return {**out, "r2": None, "method": "order statistics of the set's own samples"}
-    (q05, q50, q95), r2 = _quantiles(x, p[:, 0], p[:, 1])
+    (q05, q50, q95), r2 = _quantiles(x, p[:, 0], p[:, 1], low)
     rng = np.random.default_rng(seed)
     boot = np.empty((BOOTSTRAP, 3))
     for k in range(BOOTSTRAP):
         pk = p[rng.integers(0, len(p), len(p))]
-        boot[k], _ = _quantiles(x[rng.integers(0, len(x), len(x))], pk[:, 0], pk[:, 1])
+        boot[k], _ = _quantiles(x[rng.integers(0, len(x), len(x))], pk[:, 0], pk[:, 1], low)
     lo, hi = np.quantile(boot, (0.05, 0.95), axis=0)
     return {
         "median": float(q50),

@@ -117,7 +117,7 @@ def test_the_built_in_validation_spec_has_one_requirement_per_paper_row():
 
     s = validation_spec()
     assert [r.check.statistic for r in s.requirements.values()] == [st.key for st in STATISTICS]
-    assert PAPER_VALIDATION_SPEC.is_file() and s.samples == 200 and s.corners == 8
+    assert PAPER_VALIDATION_SPEC.is_file() and s.samples == 200 and s.corners == 10
     assert s.corner_design == "screened" and s.screen_samples == 3 and s.corner_samples == 12
 
 
@@ -159,3 +159,30 @@ def test_the_screened_design_puts_each_input_that_matters_at_the_end_its_effect_
     # one vertex allowed: the other's targets are reported as left without their vertex
     _, kept, dropped = vertex_configs(entries, [branch], screen, cap=1, n_corner=5)
     assert len(kept) == 1 and dropped and set(dropped).isdisjoint(kept[0]["serves"])
+
+
+def test_the_vertex_that_can_change_a_verdict_is_run_first_and_a_free_one_always():
+    """cap = 1: of the static mean's two vertices the one pushing towards the paper's value (above
+    the nominal band here) is kept; a vertex of an accuracy input only (its scans are the nominal
+    set's) costs no co-simulation and is kept beyond the cap."""
+    from cosim.validation import Config, screening, vertex_configs
+    from robust_core.uncertainty import UNCERTAIN
+
+    keys = ("contact.tissue_stiffness_N_per_m", "robot.friction_scale", "accuracy.pose_noise_m")
+    entries = [u for u in UNCERTAIN if u.key in keys]
+    res = _screen_results(+0.8)
+    noise = next(u for u in entries if u.key == "accuracy.pose_noise_m")
+    ps = res[0]["per_sample"]
+    for end, d in (("low", 0.0), ("high", 0.3)):
+        shifted = [{**b, "positioning_mean": b["positioning_mean"] + d} for b in ps]
+        cfg = Config(f"default,screen-{noise.key}={end}", {}, {}, "screen", True, 4)
+        res.append({"config": cfg, "per_sample": shifted})
+    screen = screening(res, entries)
+    branch = Config("", {}, {}, "branch", True, 200)
+    rows = [{"key": "static_mean", "paper": 9.0, "n_samples": 200, "p05_ci90": [5.0, 5.2], "p95_ci90": [6.8, 7.0]}]
+    nominal = [{"config": branch, "rows": rows}]
+    _, kept, dropped = vertex_configs(entries, [branch], screen, cap=1, n_corner=12, results=nominal)
+    run = [v for v in kept if v["co_simulated"]]
+    assert len(run) == 1 and run[0]["serves"] == ["default:static_mean:max"]
+    assert "default:static_mean:min" in dropped
+    assert any(not v["co_simulated"] and set(v["epistemic"]) == {noise.key} for v in kept)

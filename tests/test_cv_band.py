@@ -49,3 +49,14 @@ def test_too_few_pairs_fall_back_to_the_sets_own_order_statistics():
     x, pairs = _draw(np.random.default_rng(2), m=4)
     got = paired_band(x, pairs)
     assert got["r2"] is None and got["n"] == 4 and got["p95_ci"][1] == math.inf
+
+
+def test_a_magnitude_is_not_carried_below_its_support():
+    """y = |x| - 1 + noise crosses 0 in the linear carry-over; with low = 0 no quantile or bound is below 0."""
+    rng = np.random.default_rng(3)
+    x = rng.normal(0.0, 1.0, 200)
+    pairs = [(u, max(0.0, 0.5 * u + 0.2 + rng.normal(0.0, 0.3))) for u in x[:15]]
+    free = paired_band(x, pairs)
+    clipped = paired_band(x, pairs, low=0.0)
+    assert free["p05"] < 0.0 and clipped["p05"] >= 0.0 and clipped["p05_ci"][0] >= 0.0
+    assert clipped["p95"] == free["p95"]  # the upper quantile is untouched
