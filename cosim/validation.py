@@ -1348,7 +1348,9 @@ def _rows(
         if control is None:
             b = {**band(y), "r2": None, "method": "order statistics of the set's own samples"}
         else:
-            pairs = [(control[i][stat.key], per_sample[i][stat.key]) for i in good if control[i] is not None]
+            pairs = [
+                (control[i][stat.key], per_sample[i][stat.key]) for i in good if i < len(control) and control[i]
+            ]  # a corner with more samples than its nominal set pairs only the samples both have
             # every statistic is of magnitudes (|F_zU|, its spread, a distance): none below 0
             b = paired_band([c[stat.key] for c in control if c is not None], pairs, seed=j, low=0.0)
         inside = inside_band(b, stat.paper)

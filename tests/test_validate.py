@@ -763,7 +763,11 @@ def test_the_screened_design_runs_the_vertices_its_screening_points_to(tmp_path,
     assert serves[f"{slug}:static_mean:max"][k_t.key] == k_t.high
     assert serves[f"{slug}:static_mean:min"][k_t.key] == k_t.low
     n_vertices = len(v["screening"]["vertices"])
-    assert 2 <= n_vertices <= 4 and len(v["corners"]) == 4 * n_vertices  # each vertex in each of the 4 branches
+    n_run = sum(x["co_simulated"] for x in v["screening"]["vertices"])
+    assert n_vertices >= 2 and n_run <= 4  # the cap counts co-simulated vertices only
+    assert len(v["corners"]) == 4 * n_vertices  # each vertex in each of the 4 branches
+    # a vertex equal to a screening set (one input at one end, as many samples) reads its runs
+    assert all(not x["co_simulated"] for x in v["screening"]["vertices"] if len(x["epistemic"]) == 1)
     # the vertices' 2 samples are too few for control variates (robust_core.cv_band.MIN_PAIRS): own order statistics
     assert all(r["band_method"].startswith("order statistics") for c in v["corners"] for r in c["rows"])
     # the other three branches co-simulate nothing: their sets read the default branch's runs
