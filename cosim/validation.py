@@ -588,7 +588,7 @@ def configurations(
     nominal = {u.key: u.expand(u.nominal) for u in epistemic_entries(entries) if u.nominal is not None}
     if corner_design == "sobol":
         points = [(f"corner-{j}", c, "corner") for j, c in enumerate(_corner_design(epi, corners, seed))]
-        n_extra = max(2, samples // 10) if corner_samples is None else int(corner_samples)
+        n_extra = corner_sample_count(samples, corner_samples)
     else:
         points = [(f"screen-{e.key}={end}", {e.key: e.expand(getattr(e, end))}, "screen") for e in epi
                   for end in ("low", "high")] if corners > 0 else []  # fmt: skip
@@ -604,6 +604,12 @@ def configurations(
             name = f"{slug or 'default'},{tail}"
             out.append(_sharing(entries, out, Config(name, settings, {**nominal, **corner}, role, ok, n_extra)))
     return out
+
+
+def corner_sample_count(samples: int, corner_samples: int | None) -> int:
+    """Samples per corner: ``corner_samples`` (default samples // 10, at least 2), never more than
+    the nominal set's (a corner pairs its samples with the nominal's: robust_core.cv_band)."""
+    return min(samples, max(2, samples // 10) if corner_samples is None else int(corner_samples))
 
 
 def _run_key(entries: list[Uncertain], c: Config) -> str:
@@ -842,7 +848,7 @@ def run_sets(
     pairs = [_run_config(out, entries, cfg, *args) for cfg in configs]  # (result, timing row) each
     screen = None
     if corner_design == "screened":  # the vertices the screening's effects point to, run second
-        n_corner = max(2, samples // 10) if corner_samples is None else corner_samples
+        n_corner = corner_sample_count(samples, corner_samples)
         screen = screening([r for r, _ in pairs], entries)
         extra, screen["vertices"], screen["dropped"] = vertex_configs(
             entries, configs, screen, corners, n_corner, [r for r, _ in pairs]
