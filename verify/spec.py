@@ -79,9 +79,9 @@ validate`` runs verify/specs/paper_validation.toml)::
     samples = 200                      # Monte Carlo samples per branch
     corner_design = "screened"         # "screened": each epistemic input one at a time, then the vertices
                                        #   its effects point to; "sobol": a balanced two-level design
-    corners = 8                        # the most vertices ("screened") or the Sobol corners per branch
-    corner_samples = 20                # samples per corner (default samples // 10, at least 2)
-    screen_samples = 4                 # samples at each end of each input ("screened")
+    corners = 10                       # the most co-simulated vertices ("screened") or the Sobol corners
+    corner_samples = 12                # samples per corner (default samples // 10, at least 2)
+    screen_samples = 3                 # samples at each end of each input ("screened"; default 4)
     accuracy = true                    # run the accuracy experiment (Fig. 7) in every sample
     [branches]                         # fix a branch input (default: every plausible value)
     "robot.friction_link_side" = true
