@@ -259,6 +259,13 @@ def _step_row(hm: float, r: dict, ref: dict) -> dict[str, Any]:
     }
 
 
+_RUN_KEYS = (
+    "mean_force_N", "std_force_N", "min_force_N", "max_force_N", "contact_fraction", "max_tracking_error_mm",
+    "sim_time_s", "real_time_factor",
+)  # fmt: skip
+"""The metrics.json keys a study keeps of each run (the static scans add path_completed)."""
+
+
 # -- calibration -----------------------------------------------------------------------------
 def _static_round(out: Path, k_t: float, tag: str, fmus=None) -> dict[str, Any]:
     per, pooled = {}, []
@@ -267,20 +274,7 @@ def _static_round(out: Path, k_t: float, tag: str, fmus=None) -> dict[str, Any]:
         m = run_scenario(name, d, {"contact.tissue_stiffness_N_per_m": k_t}, fmus=fmus)
         f = _contact_forces(d)
         pooled.append(f)
-        per[name] = {
-            k: m[k]
-            for k in (
-                "mean_force_N",
-                "std_force_N",
-                "min_force_N",
-                "max_force_N",
-                "contact_fraction",
-                "path_completed",
-                "max_tracking_error_mm",
-                "sim_time_s",
-                "real_time_factor",
-            )
-        }
+        per[name] = {k: m[k] for k in (*_RUN_KEYS, "path_completed")}
     allf = np.concatenate(pooled)
     return {
         "k_t_N_per_m": k_t,
@@ -379,19 +373,7 @@ def _moving_runs(
             {
                 "scenario": name,
                 "phase_rad": phase,
-                **{
-                    k: m[k]
-                    for k in (
-                        "mean_force_N",
-                        "std_force_N",
-                        "min_force_N",
-                        "max_force_N",
-                        "contact_fraction",
-                        "sim_time_s",
-                        "real_time_factor",
-                        "max_tracking_error_mm",
-                    )
-                },
+                **{k: m[k] for k in _RUN_KEYS},
             }
         )
     allf = np.concatenate(pooled)

@@ -129,6 +129,8 @@ __all__ = [
     "run_sets",
     "check_sets",
     "judge_sets",
+    "branch_slug",
+    "vertex_target",
     "write_validation",
     "RunSets",
 ]
@@ -322,6 +324,8 @@ class Config:
     """"branch" (epistemic at nominal) or "corner" (an epistemic corner of that branch)."""
     plausible: bool
     samples: int
+    screen: tuple[str, str] | None = None
+    """A screening set's (epistemic key, "low" | "high"); None for every other set."""
     runs_of: str | None = None
     """The configuration whose co-simulations this one reads (its name), when the two differ only
     in observation branches (robust_core.params.OBSERVATION_BRANCH_KEYS: what the robot reports,
@@ -587,22 +591,23 @@ def configurations(
     epi = [u for u in epistemic_entries(entries) if u.high > u.low]
     nominal = {u.key: u.expand(u.nominal) for u in epistemic_entries(entries) if u.nominal is not None}
     if corner_design == "sobol":
-        points = [(f"corner-{j}", c, "corner") for j, c in enumerate(_corner_design(epi, corners, seed))]
+        points = [(f"corner-{j}", c, None) for j, c in enumerate(_corner_design(epi, corners, seed))]
         n_extra = corner_sample_count(samples, corner_samples)
     else:
-        points = [(f"screen-{e.key}={end}", {e.key: e.expand(getattr(e, end))}, "screen") for e in epi
+        points = [(f"screen-{e.key}={end}", {e.key: e.expand(getattr(e, end))}, (e.key, end)) for e in epi
                   for end in ("low", "high")] if corners > 0 else []  # fmt: skip
         n_extra = min(int(screen_samples), samples)
     out: list[Config] = []
     for combo in combos:
         settings = dict(zip([u.key for u in bent], combo))
         ok = all(plaus[k][v] for k, v in settings.items())
-        slug = _slug(settings)
+        slug = branch_slug(settings)
         home = combo == tuple(u.default_branch for u in bent)  # params.py's own branch keeps runs/
         out.append(_sharing(entries, out, Config("" if home else slug, settings, nominal, "branch", ok, samples)))
-        for tail, corner, role in points:
-            name = f"{slug or 'default'},{tail}"
-            out.append(_sharing(entries, out, Config(name, settings, {**nominal, **corner}, role, ok, n_extra)))
+        for tail, corner, screen in points:
+            name, role = f"{slug or 'default'},{tail}", "corner" if screen is None else "screen"
+            cfg = Config(name, settings, {**nominal, **corner}, role, ok, n_extra, screen=screen)
+            out.append(_sharing(entries, out, cfg))
     return out
 
 
@@ -638,14 +643,13 @@ def screening(results: list[dict[str, Any]], entries: list[Uncertain]) -> dict[s
     epistemic input, per statistic, the mean over samples of S(input at high) - S(input at low)
     (common random numbers: sample i draws the same aleatory values in both), its standard error
     and whether it matters (|effect| > 2 SE, or a nonzero effect that one sample cannot qualify)."""
-    sets = {r["config"].name: r for r in results}
+    sets = {(branch_slug(r["config"].settings), *r["config"].screen): r for r in results if r["config"].screen}
     out: dict[str, Any] = {"effects": {}}
     for b in (r for r in results if r["config"].role == "branch"):
-        slug = _slug(b["config"].settings)
+        slug = branch_slug(b["config"].settings)
         table = out["effects"].setdefault(slug, {})
         for e in (u for u in epistemic_entries(entries) if u.high > u.low):
-            base = f"{slug or 'default'},screen-{e.key}="
-            lo, hi = sets.get(base + "low"), sets.get(base + "high")
+            lo, hi = sets.get((slug, e.key, "low")), sets.get((slug, e.key, "high"))
             if lo is None or hi is None:
                 continue
             table[e.key] = {st.key: _effect(lo["per_sample"], hi["per_sample"], st.key) for st in STATISTICS}
@@ -699,7 +703,7 @@ def vertex_configs(
 
 
 def _vertex(b: Config, corner: dict[str, Any], n: int, j: int = 0) -> Config:
-    name = f"{_slug(b.settings) or 'default'},vertex-{j}"
+    name = f"{branch_slug(b.settings) or 'default'},vertex-{j}"
     return Config(name, b.settings, {**b.epistemic, **corner}, "corner", b.plausible, n)
 
 
@@ -718,7 +722,7 @@ def _vertex_targets(entries: list[Uncertain], screen: dict[str, Any]) -> tuple[d
                 c = {k: by_key[k].expand(getattr(by_key[k], end)) for k, end in sorted(ends.items())}
                 key = repr(sorted(c.items()))
                 corner_of[key] = c
-                serves.setdefault(key, []).append(f"{slug or 'default'}:{st.key}:{direction}")
+                serves.setdefault(key, []).append(vertex_target(slug, st.key, direction))
     return serves, corner_of
 
 
@@ -730,18 +734,26 @@ def _relevant_targets(results: list[dict[str, Any]]) -> set[str]:
     for r in results:
         if r["config"].role != "branch":
             continue
-        slug = _slug(r["config"].settings) or "default"
+        slug = branch_slug(r["config"].settings)
         for row in r["rows"]:
             if not row["n_samples"]:
                 continue
             if row["paper"] >= row["p95_ci90"][0]:
-                out.add(f"{slug}:{row['key']}:max")
+                out.add(vertex_target(slug, row["key"], "max"))
             if row["paper"] <= row["p05_ci90"][1]:
-                out.add(f"{slug}:{row['key']}:min")
+                out.add(vertex_target(slug, row["key"], "min"))
     return out
 
 
-def _slug(settings: dict[str, Any]) -> str:
+def vertex_target(slug: str, key: str, direction: str) -> str:
+    """``"BRANCH:STATISTIC:max|min"``: what a vertex is run for (``screening.vertices[].serves``,
+    ``screening.dropped``)."""
+    return f"{slug or 'default'}:{key}:{direction}"
+
+
+def branch_slug(settings: dict[str, Any]) -> str:
+    """``"friction_link_side=true,force_offset_removed=false"``: a branch combination's name (its
+    folder under configs/, its targets' prefix; "" for no branch input)."""
     return ",".join(f"{k.split('.')[-1]}={str(v).lower()}" for k, v in settings.items())
 
 
@@ -934,8 +946,8 @@ def _run_config(
     good = [i for i, x in enumerate(per_sample) if x is not None]
     feats = _features(entries, good, seed) if cfg.role == "branch" else None
     if cfg.role == "branch":
-        nominal_of[_slug(cfg.settings)] = per_sample
-    control = nominal_of.get(_slug(cfg.settings)) if cfg.role == "corner" else None
+        nominal_of[branch_slug(cfg.settings)] = per_sample
+    control = nominal_of.get(branch_slug(cfg.settings)) if cfg.role == "corner" else None
     rows = _rows(per_sample, good, feats, reasons, control)
     result = {
         "config": cfg, "rows": rows, "failures": failures, "good": good, "scans": scans, "contact_loss": loss,
@@ -1126,6 +1138,11 @@ def _pbox_rows(branch: dict[str, Any], sets: list[dict[str, Any]]) -> None:
         r["inside_pbox"] = bool(got) and r["pbox_p05"] <= r["paper"] <= r["pbox_p95"]
 
 
+def _nominal_values(exp: Experiment) -> dict[str, Any]:
+    """An experiment's run with every parameter at its default: its moving runs' own phase."""
+    return {} if exp.nominal_phase_rad is None else {"contact.motion_phase_rad": exp.nominal_phase_rad}
+
+
 def _run_nominal(
     out: Path,
     scheduler: str | None,
@@ -1138,10 +1155,9 @@ def _run_nominal(
 
     nominal, n = {}, 0
     for exp in EXPERIMENTS:
-        nom = {} if exp.nominal_phase_rad is None else {"contact.motion_phase_rad": exp.nominal_phase_rad}
         r = run_points(
             exp.scenario,
-            [nom],
+            [_nominal_values(exp)],
             out / "nominal" / exp.name,
             workers=1,
             scheduler=scheduler,
@@ -1172,9 +1188,15 @@ def _run_half_step(
         if folder.metrics.is_file():
             rows[exp.name] = {**json.loads(folder.metrics.read_text()), "status": "ok"}
         else:
-            nom = {} if exp.nominal_phase_rad is None else {"contact.motion_phase_rad": exp.nominal_phase_rad}
             try:
-                m = run_scenario(exp.scenario, folder.root, nom, h=DEFAULT_STEP_S / 2, duration=duration_s, fmus=fmus)
+                m = run_scenario(
+                    exp.scenario,
+                    folder.root,
+                    _nominal_values(exp),
+                    h=DEFAULT_STEP_S / 2,
+                    duration=duration_s,
+                    fmus=fmus,
+                )
                 rows[exp.name] = {**m, "status": "ok"}
             except UserError as exc:  # reported as no step error, the validation goes on
                 rows[exp.name] = {"status": "failed", "error": str(exc)}
@@ -1269,10 +1291,12 @@ def _scans_as_branch(src: dict[str, Any], cfg: Config, tick: Callable[[str, dict
         for r in rs[: cfg.samples]:  # sample i's points do not depend on how many samples a set has
             if r.get("status") == "ok":
                 d = src["runs_dir"] / exp / "points" / r["point"]
-                ran = json.loads(RunFolder(d).params.read_text())  # {group: {name: value}}
-                settings = {
-                    k: bool(cfg.settings.get(k, ran[k.split(".")[0]][k.split(".")[1]])) for k in OBSERVATION_BRANCH_KEYS
-                }
+                settings = {k: cfg.settings[k] for k in OBSERVATION_BRANCH_KEYS if k in cfg.settings}
+                if len(settings) < len(OBSERVATION_BRANCH_KEYS):  # the others as the source ran them
+                    ran = json.loads(RunFolder(d).params.read_text())  # {group: {name: value}}
+                    settings = {
+                        k: bool(settings.get(k, ran[k.split(".")[0]][k.split(".")[1]])) for k in OBSERVATION_BRANCH_KEYS
+                    }
                 b = metrics_as_branch(json.loads(RunFolder(d).metrics.read_text()), settings)
                 r = {**r, **{k: b[k] for k in BRANCH_FORCE_KEYS}, "observation_branch": b["observation_branch"]}
             rows[exp].append(r)
@@ -1450,12 +1474,9 @@ def closing_note(rows: list[dict[str, Any]]) -> str:
         shares = {k: v for k, v in (r.get("variance_shares") or {}).items() if v is not None}
         top = ", ".join(f"{k} {100 * v:.0f} %" for k, v in sorted(shares.items(), key=lambda kv: -kv[1])[:2])
 
-        def name(b: dict[str, Any]) -> str:
-            return ",".join(f"{k.split('.')[-1]}={str(v).lower()}" for k, v in b["settings"].items()) or "default"
-
         per = r.get("inside_branches", [])
-        ins = [name(b) for b in per if b["inside_pbox"]]
-        outs = [name(b) for b in per if b["plausible"] and not b["inside_pbox"]]
+        ins = [branch_slug(b["settings"]) or "default" for b in per if b["inside_pbox"]]
+        outs = [branch_slug(b["settings"]) or "default" for b in per if b["plausible"] and not b["inside_pbox"]]
         why = (
             ("" if ins else " " + r["note"].split("): ", 1)[-1])
             if r["note"].startswith("predicted; the paper's value is") and not r["inside_nominal"]

@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from .uncertainty import BAND_HIGH, BAND_LOW, band
+from .uncertainty import BAND_CI, BAND_HIGH, BAND_LOW, band
 
 __all__ = ["paired_band", "MIN_PAIRS", "BOOTSTRAP"]
 
@@ -65,7 +65,8 @@ def paired_band(
     for k in range(BOOTSTRAP):
         pk = p[rng.integers(0, len(p), len(p))]
         boot[k], _ = _quantiles(x[rng.integers(0, len(x), len(x))], pk[:, 0], pk[:, 1], low)
-    lo, hi = np.quantile(boot, (0.05, 0.95), axis=0)
+    tail = (1.0 - BAND_CI) / 2
+    lo, hi = np.quantile(boot, (tail, 1.0 - tail), axis=0)
     return {
         "median": float(q50),
         "p05": float(q05),

@@ -45,6 +45,7 @@ from .fitted import fitted
 from .params import ContactParams, ImpedanceParams
 
 __all__ = [
+    "BAND_CI",
     "BAND_HIGH",
     "BAND_LOW",
     "NATURES",
@@ -69,6 +70,8 @@ __all__ = [
 
 BAND_LOW, BAND_HIGH = 0.05, 0.95
 """The predicted band: 5 % and 95 % quantiles of a statistic over the Monte Carlo samples."""
+BAND_CI = 0.90
+"""Confidence of the sampling interval of each band end (:func:`band`; its ``p05_ci``, ``p95_ci``)."""
 
 NATURES = ("aleatory", "epistemic", "branch")
 _DISTS = ("normal", "uniform", "lognormal", "loguniform", "randint", "triangular")
@@ -684,8 +687,9 @@ def band(values: Sequence[float], low: float = BAND_LOW, high: float = BAND_HIGH
     def ci(q: float) -> list[float]:
         # [x_(l), x_(u)] (1-based) with l, u - 1 the binomial 5 % and 95 % points of the count below
         # the quantile; an order statistic past either end is no bound at all (too few samples)
-        lo = int(stats.binom.ppf(0.05, n, q))
-        hi = int(stats.binom.ppf(0.95, n, q))
+        tail = (1.0 - BAND_CI) / 2
+        lo = int(stats.binom.ppf(tail, n, q))
+        hi = int(stats.binom.ppf(1.0 - tail, n, q))
         return [float(x[lo - 1]) if lo >= 1 else -math.inf, float(x[hi]) if hi < n else math.inf]
 
     return {

@@ -72,6 +72,23 @@ def test_too_few_samples_never_decide_on_the_band_end():
     assert b["p95_ci"][1] == np.inf and b["p05_ci"][0] == -np.inf
 
 
+def test_a_value_outside_on_a_side_whose_vertex_was_not_run_is_not_violated():
+    """Far above the band, but the design left the vertex that raises the statistic unrun: that
+    vertex might take it in, so the samples cannot say violated; below, with the "max" vertex
+    unrun, the "min" side still decides."""
+    rng = np.random.default_rng(6)
+    x = rng.normal(0.0, 1.0, 200)
+    cfg = Config("", {"robot.friction_link_side": True}, {}, "branch", True, 200)
+
+    def verdict(paper, unrun):
+        sets = [{"config": cfg, "rows": [dict(_row(x, paper), inside_pbox=False)]}]
+        return decide_rows([dict(sets[0]["rows"][0])], sets, sets, unrun)["x"].verdict
+
+    assert verdict(10.0, set()) == "violated"
+    assert verdict(10.0, {"friction_link_side=true:x:max"}) == "inconclusive"
+    assert verdict(-10.0, {"friction_link_side=true:x:max"}) == "violated"
+
+
 def test_an_implausible_branch_does_not_decide():
     rng = np.random.default_rng(4)
     assert _verdict(rng.normal(0.0, 1.0, 200), 10.0, plausible=False) == "inconclusive"
@@ -136,7 +153,8 @@ def _screen_results(effect_a: float):
     for key, lo, hi in (("contact.tissue_stiffness_N_per_m", base, shifted(effect_a)),
                         ("robot.friction_scale", base, base)):  # fmt: skip
         for end, ps in (("low", lo), ("high", hi)):
-            res.append({"config": Config(f"default,screen-{key}={end}", {}, {}, "screen", True, 4), "per_sample": ps})
+            cfg = Config(f"default,screen-{key}={end}", {}, {}, "screen", True, 4, screen=(key, end))
+            res.append({"config": cfg, "per_sample": ps})
     return res
 
 
@@ -175,7 +193,7 @@ def test_the_vertex_that_can_change_a_verdict_is_run_first_and_a_free_one_always
     ps = res[0]["per_sample"]
     for end, d in (("low", 0.0), ("high", 0.3)):
         shifted = [{**b, "positioning_mean": b["positioning_mean"] + d} for b in ps]
-        cfg = Config(f"default,screen-{noise.key}={end}", {}, {}, "screen", True, 4)
+        cfg = Config(f"default,screen-{noise.key}={end}", {}, {}, "screen", True, 4, screen=(noise.key, end))
         res.append({"config": cfg, "per_sample": shifted})
     screen = screening(res, entries)
     branch = Config("", {}, {}, "branch", True, 200)

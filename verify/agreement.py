@@ -33,6 +33,8 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
+from robust_core.uncertainty import BAND_CI
+
 from .decide import Decision
 
 __all__ = ["AgreementRequirement", "parse_agreement", "decide_rows", "EXPERIMENT_SETS", "AGREEMENT_CONFIDENCE"]
@@ -41,9 +43,9 @@ EXPERIMENT_SETS = ("paper",)
 """Experiment sets a spec may name: "paper", the ten scans of Figs. 8-9 and the accuracy
 experiment of Fig. 7 (cosim.validation.EXPERIMENTS)."""
 
-AGREEMENT_CONFIDENCE = 0.9
-"""The band ends' sampling intervals are the distribution-free 90 % ones of
-robust_core.uncertainty.band."""
+AGREEMENT_CONFIDENCE = BAND_CI
+"""The confidence of the band ends' sampling intervals (robust_core.uncertainty.band's order
+statistics, robust_core.cv_band's bootstrap)."""
 
 
 @dataclass(frozen=True)
@@ -103,11 +105,18 @@ def _branch_verdict(paper: float, ends, n: int) -> tuple[str, int | None]:
 
 
 def decide_rows(
-    rows: list[dict[str, Any]], branches: list[dict[str, Any]], sets: list[dict[str, Any]]
+    rows: list[dict[str, Any]],
+    branches: list[dict[str, Any]],
+    sets: list[dict[str, Any]],
+    unrun: frozenset[str] | set[str] = frozenset(),
 ) -> dict[str, Decision]:
     """Every row's verdict against the branches' p-boxes (module docstring), written into the row
     (``inside``, ``inside_nominal``, ``inside_branches``, ``verdict``, ``verdict_reason``,
-    ``evidence``); returns statistic key -> Decision."""
+    ``evidence``); returns statistic key -> Decision. ``unrun``: the vertex targets the design left
+    without their vertex (cosim.validation.vertex_target); a value outside a branch's p-box on the
+    side whose vertex was not run is undecided, not outside: that vertex might take it in."""
+    from cosim.validation import branch_slug, vertex_target
+
     out: dict[str, Decision] = {}
     for i, row in enumerate(rows):
         per, needed = [], []
@@ -115,6 +124,9 @@ def decide_rows(
             own = [s for s in sets if s["config"].settings == b["config"].settings]
             ends = _ends(own, i)
             call, n_more = _branch_verdict(row["paper"], ends, b["rows"][i]["n_samples"])
+            side = "max" if ends is not None and row["paper"] > ends[3] else "min"
+            if call == "outside" and vertex_target(branch_slug(b["config"].settings), row["key"], side) in unrun:
+                call = "unsearched"
             per.append(
                 {
                     "settings": b["config"].settings,
@@ -137,9 +149,15 @@ def decide_rows(
 
 
 def _decision(row: dict[str, Any], plaus: list[dict[str, Any]], needed: list[int]) -> Decision:
+    from cosim.validation import branch_slug
+
     D = f"the paper's {row['paper']:g} {row['unit']}"
-    name = lambda p: ",".join(f"{k.split('.')[-1]}={str(v).lower()}" for k, v in p["settings"].items()) or "default"
+
+    def name(p: dict[str, Any]) -> str:
+        return branch_slug(p["settings"]) or "default"
+
     out = [name(p) for p in plaus if p["decided"] == "outside"]
+    unsearched = [name(p) for p in plaus if p["decided"] == "unsearched"]
     undecided = [name(p) for p in plaus if p["decided"] == "undecided"]
     empty = [name(p) for p in plaus if p["decided"] == "no data"]
     if not plaus:
@@ -151,6 +169,15 @@ def _decision(row: dict[str, Any], plaus: list[dict[str, Any]], needed: list[int
     if empty:
         return Decision(
             "inconclusive", None, None, None, f"no data in {'; '.join(empty)} ({row.get('note') or 'no sample'})"
+        )
+    if unsearched:
+        return Decision(
+            "inconclusive",
+            None,
+            None,
+            None,
+            f"{D} lies outside the p-box of {'; '.join(unsearched)}, whose vertex on that side the design left "
+            "unrun (screening.dropped): it might take it in",
         )
     if undecided:
         return Decision(

@@ -141,11 +141,11 @@ def run_verify(
         raise TypeError("run_verify needs the built FMUs (fmus=models.build.build_fmus()) or an evaluator")
     from robust_core.io.outdir import check_out_dir
 
-    out = check_out_dir(out_dir)  # a writable folder before any work; absolute for the workers
     if spec.experiments:  # its bad options (a branch, another seed in DIR) refused before a file goes
         from cosim.validation import check_sets
 
-        check_sets(out, spec.samples, fmus=fmus or {}, **_set_options(spec))
+        check_sets(out_dir, spec.samples, fmus=fmus or {}, **_set_options(spec))
+    out = check_out_dir(out_dir)  # a writable folder before any work; absolute for the workers
     for name in STALE_OUTPUTS:
         stale = out / name
         if stale.is_dir():
@@ -546,7 +546,8 @@ class _Verification:
             accuracy=spec.accuracy, **_set_options(spec),
         )  # fmt: skip
         rows, envelope, branch_res = judge_sets(sets, self.out)
-        self.agreement = decide_rows(rows, branch_res, sets.decisive)
+        unrun = set((sets.run.get("screening") or {}).get("dropped") or ())
+        self.agreement = decide_rows(rows, branch_res, sets.decisive, unrun)
         write_validation(self.out, sets, rows, branch_res, envelope)
         by_key = {r["key"]: r for r in rows}
         for n, req in spec.requirements.items():

@@ -31,18 +31,9 @@ def validation_spec(
     screen_samples: int | None = None,
 ):
     """The built-in validation spec with the given values in place of its own (None keeps the file's)."""
-    from robust_core.errors import UserError
-
     from .spec import load_spec
 
-    checks = (("--samples", samples, 1), ("--corners", corners, 0), ("--corner-samples", corner_samples, 1))
-    for name, v, low in (*checks, ("--screen-samples", screen_samples, 1)):
-        if v is not None and v < low:
-            raise UserError(f"{name} must be >= {low}, got {v}")
-    if workers is not None and workers < 1:
-        raise UserError(f"--workers must be >= 1, got {workers}")
-    if duration_s is not None and not duration_s > 0:
-        raise UserError(f"duration must be > 0 s, got {duration_s!r}")
+    # the values are checked where the engine starts (cosim.validation.check_sets), before a file goes
     spec = load_spec(PAPER_VALIDATION_SPEC)
     given = {
         "samples": samples, "seed": seed, "workers": workers, "duration_s": duration_s, "accuracy": accuracy,
